@@ -1,0 +1,154 @@
+//! Typed errors of the kinematics core. Variants carry the facts a caller needs to say
+//! what went wrong and by how much; higher layers add the file, line or target.
+
+use core::fmt;
+
+/// Which limit of a mechanism's workspace a configuration or a pose breaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Limit {
+    /// The lower end of an actuator's stroke (a lower bound).
+    StrokeMin,
+    /// The upper end of an actuator's stroke (an upper bound).
+    StrokeMax,
+    /// The smallest distance between two actuators that do not collide (a lower bound).
+    MinGap,
+    /// The smallest link angle that keeps the mechanism away from a singularity (a bound on
+    /// the configuration that shows up as a lower bound on the pose).
+    MinLinkAngle,
+    /// The reach of the fully extended linkage (an upper bound).
+    Reach,
+    /// A coordinate that is not a finite number.
+    Finite,
+}
+
+impl Limit {
+    /// A short name of the limit, as used in messages and JSON.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Limit::StrokeMin => "stroke_min",
+            Limit::StrokeMax => "stroke_max",
+            Limit::MinGap => "min_gap",
+            Limit::MinLinkAngle => "min_link_angle",
+            Limit::Reach => "reach",
+            Limit::Finite => "finite",
+        }
+    }
+
+    fn describe(self) -> &'static str {
+        match self {
+            Limit::StrokeMin => "the lower end of the stroke",
+            Limit::StrokeMax => "the upper end of the stroke",
+            Limit::MinGap => "the smallest gap between the sliders",
+            Limit::MinLinkAngle => "the smallest link angle",
+            Limit::Reach => "the reach of the extended links",
+            Limit::Finite => "a finite number",
+        }
+    }
+}
+
+/// A configuration or pose that breaks a limit: `quantity = value` against `bound`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LimitViolation {
+    /// The limit that is broken.
+    pub limit: Limit,
+    /// The quantity that breaks it, named as in the spec (`d1`, `d2 - d1`, `x`, `y`).
+    pub quantity: &'static str,
+    /// The value of the quantity, mm.
+    pub value: f64,
+    /// The bound it must respect, mm.
+    pub bound: f64,
+    /// `true` when `bound` is a lower bound (`value` must be at least `bound`).
+    pub lower: bool,
+}
+
+impl LimitViolation {
+    /// By how much the limit is broken, mm (non-negative).
+    #[must_use]
+    pub fn excess(&self) -> f64 {
+        (self.value - self.bound).abs()
+    }
+}
+
+impl fmt::Display for LimitViolation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.limit == Limit::Finite {
+            return write!(f, "{} = {} is not {}", self.quantity, self.value, self.limit.describe());
+        }
+        let relation = if self.lower { "is below" } else { "exceeds" };
+        write!(
+            f,
+            "{} = {} mm {} {} mm ({}, limit `{}`) by {:.6} mm",
+            self.quantity,
+            self.value,
+            relation,
+            self.bound,
+            self.limit.describe(),
+            self.limit.name(),
+            self.excess()
+        )
+    }
+}
+
+/// What can go wrong in a kinematics computation. Never a NaN: each numerical fault is one
+/// of these.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum KinematicsError {
+    /// A pose or a configuration outside the admissible workspace.
+    #[error("outside the workspace: {0}")]
+    OutsideWorkspace(LimitViolation),
+    /// A circle intersection of the link chain has no solution: the links are too short
+    /// (or too long) to close at this configuration.
+    #[error(
+        "the links cannot be assembled at pivot {joint}: the two circles miss each other by {gap:.6e} mm"
+    )]
+    CannotAssemble {
+        /// The pivot that cannot be constructed (`C`, `E`, ...).
+        joint: &'static str,
+        /// How far apart the two circles are, mm (positive).
+        gap: f64,
+    },
+    /// A square root or inverse trigonometric function would leave its domain.
+    #[error("{what} is outside the domain of the formula (value {value})")]
+    Domain {
+        /// The quantity that leaves the domain.
+        what: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// An iterative solver stopped without reaching its tolerance.
+    #[error(
+        "{solver} did not converge in {iterations} iterations: residual {residual:.3e} mm, tolerance {tolerance:.1e} mm"
+    )]
+    NoConvergence {
+        /// The solver's name.
+        solver: &'static str,
+        /// Iterations done.
+        iterations: usize,
+        /// The residual left, mm.
+        residual: f64,
+        /// The tolerance asked for, mm.
+        tolerance: f64,
+    },
+    /// A Jacobian that cannot be inverted (a singular configuration).
+    #[error("singular Jacobian at this configuration (|det| = {determinant:.3e})")]
+    Singular {
+        /// The determinant found.
+        determinant: f64,
+    },
+}
+
+/// A geometry or error-parameter value that does not describe a physical machine. The key
+/// is the one used in machine files.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("`{key}` = {value}: {reason}")]
+pub struct InvalidModel {
+    /// The machine-file key of the offending value.
+    pub key: &'static str,
+    /// The value given.
+    pub value: f64,
+    /// What it must satisfy.
+    pub reason: String,
+}

@@ -1,0 +1,29 @@
+//! # pkcal-core
+//!
+//! The kinematics that a motion controller links: mechanism models behind one
+//! [`Mechanism`] trait, their ideal and real kinematics with analytic Jacobians, their
+//! workspaces, and (later) the application of a compensation map. No I/O, no allocation on
+//! the kinematics paths, no dependency beyond `nalgebra` and `thiserror`.
+//!
+//! Units: millimetres and radians.
+//!
+//! ```
+//! use pkcal_core::{Mechanism, Pose, Scissor};
+//! let machine = Scissor::paper_2015();
+//! let target = Pose::<2>::new(350.0, 300.0);
+//! machine.check_pose(&target)?;
+//! let command = machine.inverse(&target)?; // the real machine's inverse kinematics
+//! assert!((machine.forward(&command)? - target).norm() < 1e-10);
+//! # Ok::<(), pkcal_core::KinematicsError>(())
+//! ```
+#![deny(missing_docs)]
+
+pub mod circle;
+mod error;
+mod mechanism;
+pub mod scissor;
+
+pub use error::{InvalidModel, KinematicsError, Limit, LimitViolation};
+pub use mechanism::{Command, Mechanism, NewtonOptions, Pose, newton_inverse};
+pub use nalgebra;
+pub use scissor::{ErrorParams, Geometry, Scissor};
