@@ -1,1 +1,12 @@
-//! placeholder
+//! # pkcal-calib
+//!
+//! Calibration of parallel mechanisms, generic over [`pkcal_core::Mechanism`]:
+//! the paper's pointwise non-parametric compensation ([`nonparametric`]) and the
+//! statistics of position errors ([`stats`]). No I/O.
+#![deny(missing_docs)]
+
+pub mod nonparametric;
+pub mod stats;
+
+pub use nonparametric::{Iteration, IterationOptions, Stop, correct, iterate};
+pub use stats::{ComponentStats, ErrorStats};

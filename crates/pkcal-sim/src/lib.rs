@@ -1,1 +1,17 @@
-//! placeholder
+//! # pkcal-sim
+//!
+//! Simulation for pkcal: a virtual instrument with seeded Gaussian noise
+//! ([`instrument`]), target paths, grids and random targets ([`paths`]), and the
+//! scenario of the paper's simulation with its run ([`scenario`]). No file I/O: scenario
+//! files are read by `pkcal-io`.
+#![deny(missing_docs)]
+
+pub mod instrument;
+pub mod paths;
+pub mod scenario;
+
+pub use instrument::{Instrument, VirtualInstrument};
+pub use scenario::{
+    Axis, PAPER_TABLE_1, PaperRow, PathResult, PathSpec, Scenario, SimulationError,
+    SimulationResult, simulate,
+};

@@ -1,0 +1,114 @@
+//! Statistics of position errors, as reported by the paper (max, min, mean) and beyond
+//! (rms, 95th percentile).
+
+use pkcal_core::Pose;
+
+/// Statistics of the absolute value of one error component over a set of poses.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ComponentStats {
+    /// Largest absolute error.
+    pub max: f64,
+    /// Smallest absolute error.
+    pub min: f64,
+    /// Mean absolute error.
+    pub mean: f64,
+    /// Root mean square.
+    pub rms: f64,
+    /// 95th percentile of the absolute error (linear interpolation between order
+    /// statistics).
+    pub p95: f64,
+}
+
+impl ComponentStats {
+    /// Statistics of |v| over `values`; all zero for an empty set.
+    #[must_use]
+    pub fn of(values: impl IntoIterator<Item = f64>) -> Self {
+        let mut abs: Vec<f64> = values.into_iter().map(f64::abs).collect();
+        if abs.is_empty() {
+            return Self::default();
+        }
+        abs.sort_by(f64::total_cmp);
+        let n = abs.len() as f64;
+        Self {
+            max: abs[abs.len() - 1],
+            min: abs[0],
+            mean: abs.iter().sum::<f64>() / n,
+            rms: (abs.iter().map(|v| v * v).sum::<f64>() / n).sqrt(),
+            p95: percentile_sorted(&abs, 0.95),
+        }
+    }
+
+    /// The same statistics multiplied by `factor` (for a change of unit).
+    #[must_use]
+    pub fn scaled(&self, factor: f64) -> Self {
+        Self {
+            max: self.max * factor,
+            min: self.min * factor,
+            mean: self.mean * factor,
+            rms: self.rms * factor,
+            p95: self.p95 * factor,
+        }
+    }
+}
+
+/// The q-quantile (0 ≤ q ≤ 1) of sorted values, interpolated linearly.
+fn percentile_sorted(sorted: &[f64], q: f64) -> f64 {
+    let pos = q * (sorted.len() - 1) as f64;
+    let lo = pos.floor() as usize;
+    let hi = pos.ceil() as usize;
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+}
+
+/// Statistics of planar position errors: each component and the Euclidean norm.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ErrorStats {
+    /// |error x|.
+    pub x: ComponentStats,
+    /// |error y|.
+    pub y: ComponentStats,
+    /// Euclidean error.
+    pub norm: ComponentStats,
+}
+
+impl ErrorStats {
+    /// Statistics of a set of error vectors.
+    #[must_use]
+    pub fn of(errors: &[Pose<2>]) -> Self {
+        Self {
+            x: ComponentStats::of(errors.iter().map(|e| e.x)),
+            y: ComponentStats::of(errors.iter().map(|e| e.y)),
+            norm: ComponentStats::of(errors.iter().map(|e| e.norm())),
+        }
+    }
+
+    /// The same statistics multiplied by `factor` (1000: mm to µm).
+    #[must_use]
+    pub fn scaled(&self, factor: f64) -> Self {
+        Self { x: self.x.scaled(factor), y: self.y.scaled(factor), norm: self.norm.scaled(factor) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stats_of_a_known_set() {
+        let s = ComponentStats::of([3.0, -4.0, 0.0, 1.0, -2.0]);
+        assert_eq!(s.max, 4.0);
+        assert_eq!(s.min, 0.0);
+        assert!((s.mean - 2.0).abs() < 1e-15);
+        assert!((s.rms - 6f64.sqrt()).abs() < 1e-15);
+        // Sorted |v|: 0 1 2 3 4; position 0.95·4 = 3.8 → 3.8.
+        assert!((s.p95 - 3.8).abs() < 1e-12);
+        assert_eq!(ComponentStats::of(std::iter::empty()), ComponentStats::default());
+    }
+
+    #[test]
+    fn norm_stats_use_the_euclidean_length() {
+        let s = ErrorStats::of(&[Pose::<2>::new(3.0, 4.0), Pose::<2>::new(0.0, -1.0)]);
+        assert_eq!(s.norm.max, 5.0);
+        assert_eq!(s.y.max, 4.0);
+        assert_eq!(s.scaled(1000.0).norm.min, 1000.0);
+    }
+}

@@ -1,0 +1,192 @@
+//! The scenario file (TOML): a real machine, an instrument and target paths.
+//!
+//! ```toml
+//! name = "paper-2015"
+//! [machine.geometry]     # as in a machine file
+//! [machine.errors]       # the real machine
+//! [instrument]
+//! noise_um = 0.0
+//! repeats = 1
+//! seed = 1
+//! [[path]]
+//! name = "x"
+//! from = [150.0, 300.0]
+//! to = [550.0, 300.0]
+//! points = 41
+//! axis = "x"
+//! ```
+
+use std::fmt::Write as _;
+
+use pkcal_core::Pose;
+use pkcal_sim::{Axis, Instrument, PathSpec, Scenario};
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::FormatError;
+use crate::machine::{MachineToml, write_machine_tables};
+use crate::spans::{toml_error, value_error};
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InstrumentToml {
+    #[serde(default)]
+    noise_um: Option<Spanned<f64>>,
+    #[serde(default)]
+    repeats: Option<Spanned<i64>>,
+    #[serde(default)]
+    seed: Option<Spanned<i64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PathToml {
+    name: Spanned<String>,
+    from: Spanned<[f64; 2]>,
+    to: Spanned<[f64; 2]>,
+    points: Spanned<i64>,
+    axis: Spanned<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScenarioToml {
+    name: String,
+    machine: MachineToml,
+    instrument: Option<InstrumentToml>,
+    #[serde(default)]
+    path: Vec<PathToml>,
+}
+
+/// Reads a scenario file. `file` names it in messages.
+///
+/// # Errors
+/// [`FormatError`] naming the line, column, key and value of the first problem.
+pub fn parse_scenario(file: &str, text: &str) -> Result<Scenario, FormatError> {
+    let raw: ScenarioToml = toml::from_str(text).map_err(|e| toml_error(file, text, &e))?;
+    let machine = raw.machine.build(file, text, "machine.")?;
+    let bad = |span, key: &str, value: &dyn ToString, reason: &str| {
+        Err(value_error(file, text, span, key, value.to_string(), reason))
+    };
+
+    let mut instrument = Instrument::default();
+    let mut seed = 1u64;
+    if let Some(i) = &raw.instrument {
+        if let Some(n) = &i.noise_um {
+            let v = *n.get_ref();
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(n.span(), "instrument.noise_um", &v, "must be a finite number ≥ 0 (µm)");
+            }
+            instrument.noise_um = v;
+        }
+        if let Some(r) = &i.repeats {
+            let v = *r.get_ref();
+            instrument.repeats = match u32::try_from(v) {
+                Ok(n) if n >= 1 => n,
+                _ => return bad(r.span(), "instrument.repeats", &v, "must be a whole number ≥ 1"),
+            };
+        }
+        if let Some(s) = &i.seed {
+            let v = *s.get_ref();
+            seed = match u64::try_from(v) {
+                Ok(n) => n,
+                Err(_) => return bad(s.span(), "instrument.seed", &v, "must be a whole number ≥ 0"),
+            };
+        }
+    }
+
+    if raw.path.is_empty() {
+        return Err(FormatError::Syntax {
+            file: file.to_owned(),
+            line: 1,
+            column: 1,
+            message: "the scenario has no [[path]]: at least one is needed".into(),
+        });
+    }
+    let mut paths = Vec::with_capacity(raw.path.len());
+    for (k, p) in raw.path.iter().enumerate() {
+        let key = |field: &str| format!("path[{k}].{field}");
+        let name = p.name.get_ref().clone();
+        if paths.iter().any(|q: &PathSpec| q.name == name) {
+            return bad(p.name.span(), &key("name"), &format!("{name:?}"), "names another path already: names must be unique");
+        }
+        for (field, point) in [("from", &p.from), ("to", &p.to)] {
+            if point.get_ref().iter().any(|v| !v.is_finite()) {
+                return bad(point.span(), &key(field), &format!("{:?}", point.get_ref()), "coordinates must be finite (mm)");
+            }
+        }
+        let points = match usize::try_from(*p.points.get_ref()) {
+            Ok(n) if n >= 1 => n,
+            _ => return bad(p.points.span(), &key("points"), p.points.get_ref(), "must be a whole number ≥ 1"),
+        };
+        let axis = match p.axis.get_ref().as_str() {
+            "x" => Axis::X,
+            "y" => Axis::Y,
+            other => return bad(p.axis.span(), &key("axis"), &format!("{other:?}"), "must be \"x\" or \"y\""),
+        };
+        let [fx, fy] = *p.from.get_ref();
+        let [tx, ty] = *p.to.get_ref();
+        paths.push(PathSpec { name, from: Pose::<2>::new(fx, fy), to: Pose::<2>::new(tx, ty), points, axis });
+    }
+    Ok(Scenario { name: raw.name, machine, instrument, seed, paths })
+}
+
+/// Writes a scenario as a scenario file that [`parse_scenario`] reads back exactly.
+#[must_use]
+pub fn scenario_to_toml(scenario: &Scenario) -> String {
+    let mut out = String::new();
+    // Writing to a String cannot fail.
+    let _ = writeln!(out, "name = {:?}", scenario.name);
+    let _ = writeln!(out);
+    write_machine_tables(&mut out, &scenario.machine, "machine.");
+    let _ = writeln!(out);
+    let _ = writeln!(out, "[instrument]");
+    let _ = writeln!(out, "noise_um = {:?}         # standard deviation of one reading per axis, µm", scenario.instrument.noise_um);
+    let _ = writeln!(out, "repeats = {}              # readings averaged per measured pose", scenario.instrument.repeats);
+    let _ = writeln!(out, "seed = {}                 # of the instrument's noise", scenario.seed);
+    for p in &scenario.paths {
+        let _ = writeln!(out);
+        let _ = writeln!(out, "[[path]]");
+        let _ = writeln!(out, "name = {:?}", p.name);
+        let _ = writeln!(out, "from = [{:?}, {:?}]", p.from.x, p.from.y);
+        let _ = writeln!(out, "to = [{:?}, {:?}]", p.to.x, p.to.y);
+        let _ = writeln!(out, "points = {}", p.points);
+        let _ = writeln!(out, "axis = {:?}             # the component reported for this path", p.axis.name());
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_built_in_scenario_round_trips() {
+        let s = Scenario::paper_2015();
+        let text = scenario_to_toml(&s);
+        assert_eq!(parse_scenario("s.toml", &text).expect("reads back"), s);
+    }
+
+    fn refusal(from: &str, to: &str) -> FormatError {
+        let text = scenario_to_toml(&Scenario::paper_2015()).replacen(from, to, 1);
+        assert_ne!(text, scenario_to_toml(&Scenario::paper_2015()), "pattern {from:?} not found");
+        parse_scenario("s.toml", &text).expect_err("must be refused")
+    }
+
+    #[test]
+    fn refusals_name_the_key() {
+        let key_of = |e: FormatError| match e {
+            FormatError::Value { key, .. } => key,
+            other => panic!("{other}"),
+        };
+        assert_eq!(key_of(refusal("noise_um = 0.0", "noise_um = -1.0")), "instrument.noise_um");
+        assert_eq!(key_of(refusal("repeats = 1", "repeats = 0")), "instrument.repeats");
+        assert_eq!(key_of(refusal("seed = 1", "seed = -4")), "instrument.seed");
+        assert_eq!(key_of(refusal("points = 41", "points = 0")), "path[0].points");
+        assert_eq!(key_of(refusal("axis = \"y\"", "axis = \"z\"")), "path[1].axis");
+        assert_eq!(key_of(refusal("name = \"y\"", "name = \"x\"")), "path[1].name");
+        assert_eq!(key_of(refusal("link_length = 200.0", "link_length = 0.0")), "machine.geometry.link_length");
+        assert_eq!(key_of(refusal("h1 = -0.05", "h1 = inf")), "machine.errors.h1");
+        assert!(matches!(refusal("[instrument]", "[instrument]\ncolour = 2"), FormatError::Syntax { .. }));
+    }
+}

@@ -1,0 +1,249 @@
+//! A simulation scenario (a real machine, an instrument, target paths) and its run: the
+//! paper's simulation (section 3.4 and Table 1; spec section 5).
+
+use pkcal_calib::{ErrorStats, IterationOptions, iterate};
+use pkcal_core::{Command, KinematicsError, Mechanism, Pose, Scissor};
+
+use crate::instrument::{Instrument, VirtualInstrument};
+use crate::paths::line;
+
+/// The error component that the paper reports for a path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Axis {
+    /// |x_actual − x_target|.
+    X,
+    /// |y_actual − y_target|.
+    Y,
+}
+
+impl Axis {
+    /// `"x"` or `"y"`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Axis::X => "x",
+            Axis::Y => "y",
+        }
+    }
+}
+
+/// A straight path of targets.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathSpec {
+    /// The path's name in reports.
+    pub name: String,
+    /// First point, mm.
+    pub from: Pose<2>,
+    /// Last point, mm.
+    pub to: Pose<2>,
+    /// Number of evenly spaced points, ends included.
+    pub points: usize,
+    /// The component reported for this path.
+    pub axis: Axis,
+}
+
+impl PathSpec {
+    /// The targets of the path.
+    #[must_use]
+    pub fn targets(&self) -> Vec<Pose<2>> {
+        line(&self.from, &self.to, self.points)
+    }
+}
+
+/// A simulation: the real machine (its nominal model is what the controller uses), the
+/// instrument, its seed, and the paths to calibrate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario<Mech = Scissor> {
+    /// The scenario's name.
+    pub name: String,
+    /// The real machine, errors included.
+    pub machine: Mech,
+    /// The instrument that measures the real machine.
+    pub instrument: Instrument,
+    /// Seed of the instrument's noise.
+    pub seed: u64,
+    /// The paths of targets.
+    pub paths: Vec<PathSpec>,
+}
+
+impl Scenario<Scissor> {
+    /// The built-in scenario "paper-2015" (spec section 5).
+    #[must_use]
+    pub fn paper_2015() -> Self {
+        Self {
+            name: "paper-2015".into(),
+            machine: Scissor::paper_2015(),
+            instrument: Instrument::default(),
+            seed: 1,
+            paths: vec![
+                PathSpec {
+                    name: "x".into(),
+                    from: Pose::<2>::new(150.0, 300.0),
+                    to: Pose::<2>::new(550.0, 300.0),
+                    points: 41,
+                    axis: Axis::X,
+                },
+                PathSpec {
+                    name: "y".into(),
+                    from: Pose::<2>::new(350.0, 200.0),
+                    to: Pose::<2>::new(350.0, 400.0),
+                    points: 41,
+                    axis: Axis::Y,
+                },
+            ],
+        }
+    }
+}
+
+/// One row of the paper's Table 1: position error of the end effector, µm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperRow {
+    /// The path (`"x"`: along x, `"y"`: along y).
+    pub path: &'static str,
+    /// Before calibration: max, min, mean, µm.
+    pub before: [f64; 3],
+    /// After calibration: max, min, mean, µm.
+    pub after: [f64; 3],
+}
+
+/// The paper's Table 1 (Li et al. 2015), quoted so that reports can show it beside ours.
+pub const PAPER_TABLE_1: [PaperRow; 2] = [
+    PaperRow { path: "x", before: [472.0, 192.3, 255.4], after: [0.36068, 0.12362, 0.17200] },
+    PaperRow { path: "y", before: [3778.4, 3778.4, 3778.4], after: [11.3, 11.3, 11.3] },
+];
+
+/// What can stop a simulation.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimulationError {
+    /// A path point outside the workspace, found before anything runs.
+    #[error("path `{path}`, point {index} (x = {x}, y = {y}): {source}")]
+    OutsideWorkspace {
+        /// The path's name.
+        path: String,
+        /// The point's index in the path, from 0.
+        index: usize,
+        /// The point, mm.
+        x: f64,
+        /// The point, mm.
+        y: f64,
+        /// The limit it breaks.
+        source: KinematicsError,
+    },
+    /// A kinematics failure while running a point.
+    #[error("path `{path}`, point {index} (x = {x}, y = {y}): {source}")]
+    Kinematics {
+        /// The path's name.
+        path: String,
+        /// The point's index, from 0.
+        index: usize,
+        /// The point, mm.
+        x: f64,
+        /// The point, mm.
+        y: f64,
+        /// What failed.
+        source: KinematicsError,
+    },
+}
+
+/// The calibration of one path.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathResult {
+    /// The path's name.
+    pub name: String,
+    /// The component reported for it.
+    pub axis: Axis,
+    /// The targets, mm.
+    pub targets: Vec<Pose<2>>,
+    /// The compensated commands, mm.
+    pub commands: Vec<Command<2>>,
+    /// True error at the ideal command, actual − target, mm.
+    pub before: Vec<Pose<2>>,
+    /// True error at the compensated command, mm.
+    pub after: Vec<Pose<2>>,
+    /// Statistics of `before`, µm.
+    pub before_um: ErrorStats,
+    /// Statistics of `after`, µm.
+    pub after_um: ErrorStats,
+}
+
+/// The result of [`simulate`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimulationResult {
+    /// The scenario's name.
+    pub scenario: String,
+    /// Correction steps made per point.
+    pub iterations: usize,
+    /// The instrument used.
+    pub instrument: Instrument,
+    /// One result per path, in the scenario's order.
+    pub paths: Vec<PathResult>,
+}
+
+/// Runs the paper's simulation: for each target of each path, command the ideal inverse
+/// kinematics on the real machine, measure it with the virtual instrument, correct
+/// (`iterations` steps, re-measuring after each), and record the true error before and
+/// after. Errors are the real machine's true errors (not the instrument's readings).
+///
+/// # Errors
+/// [`SimulationError::OutsideWorkspace`] for the first path point outside the workspace
+/// (checked before anything runs), or a kinematics failure naming the point.
+pub fn simulate<Mech: Mechanism<2, 2>>(
+    scenario: &Scenario<Mech>,
+    iterations: usize,
+) -> Result<SimulationResult, SimulationError> {
+    let real = &scenario.machine;
+    let nominal = real.with_params(&vec![0.0; real.param_names().len()]);
+    let path_targets: Vec<Vec<Pose<2>>> = scenario.paths.iter().map(PathSpec::targets).collect();
+    for (spec, targets) in scenario.paths.iter().zip(&path_targets) {
+        for (index, p) in targets.iter().enumerate() {
+            nominal.check_pose(p).map_err(|source| SimulationError::OutsideWorkspace {
+                path: spec.name.clone(),
+                index,
+                x: p.x,
+                y: p.y,
+                source,
+            })?;
+        }
+    }
+    let mut instrument = VirtualInstrument::new(scenario.instrument, scenario.seed);
+    let options = IterationOptions { steps: iterations, tolerance: None };
+    let mut paths = Vec::with_capacity(scenario.paths.len());
+    for (spec, targets) in scenario.paths.iter().zip(path_targets) {
+        let mut result = PathResult {
+            name: spec.name.clone(),
+            axis: spec.axis,
+            targets: Vec::with_capacity(targets.len()),
+            commands: Vec::with_capacity(targets.len()),
+            before: Vec::with_capacity(targets.len()),
+            after: Vec::with_capacity(targets.len()),
+            before_um: ErrorStats::default(),
+            after_um: ErrorStats::default(),
+        };
+        for (index, target) in targets.into_iter().enumerate() {
+            let fail = |source| SimulationError::Kinematics { path: spec.name.clone(), index, x: target.x, y: target.y, source };
+            let history = iterate(
+                &nominal,
+                &target,
+                |q: &Command<2>| -> Result<Pose<2>, KinematicsError> {
+                    real.check_command(q)?;
+                    Ok(instrument.measure(&real.forward(q)?))
+                },
+                options,
+            )
+            .map_err(fail)?;
+            let command = history.command();
+            real.check_command(&command).map_err(fail)?;
+            result.before.push(real.forward(&history.commands[0]).map_err(fail)? - target);
+            result.after.push(real.forward(&command).map_err(fail)? - target);
+            result.commands.push(command);
+            result.targets.push(target);
+        }
+        result.before_um = ErrorStats::of(&result.before).scaled(1e3);
+        result.after_um = ErrorStats::of(&result.after).scaled(1e3);
+        paths.push(result);
+    }
+    Ok(SimulationResult { scenario: scenario.name.clone(), iterations, instrument: scenario.instrument, paths })
+}
+
+#[cfg(test)]
+mod tests;
