@@ -35,7 +35,10 @@ pub struct IterationOptions {
 
 impl Default for IterationOptions {
     fn default() -> Self {
-        Self { steps: 1, tolerance: None }
+        Self {
+            steps: 1,
+            tolerance: None,
+        }
     }
 }
 
@@ -145,7 +148,12 @@ mod tests {
         let real = Scissor::paper_2015();
         let nominal = real.to_nominal();
         let g = |q: &Command<2>| nominal.ideal_inverse(&real.forward(q).expect("fk")).expect("ik") - q;
-        for target in [Pose::<2>::new(150.0, 300.0), Pose::<2>::new(350.0, 300.0), Pose::<2>::new(550.0, 300.0), Pose::<2>::new(350.0, 200.0)] {
+        for target in [
+            Pose::<2>::new(150.0, 300.0),
+            Pose::<2>::new(350.0, 300.0),
+            Pose::<2>::new(550.0, 300.0),
+            Pose::<2>::new(350.0, 200.0),
+        ] {
             let it = iterate(&nominal, &target, truth(&real), IterationOptions::default()).expect("runs");
             assert_eq!(it.commands.len(), 2);
             assert_eq!(it.measured.len(), 1);
@@ -162,7 +170,10 @@ mod tests {
             let before = (real.forward(&qt).expect("fk") - target).norm();
             assert!(after.norm() < 1e-3 * before, "after {after} before {before}");
             // Agreement to third order: the relative mismatch is of the size of G.
-            assert!((after - predicted).norm() <= 0.05 * predicted.norm() + 1e-9, "{after} vs {predicted}");
+            assert!(
+                (after - predicted).norm() <= 0.05 * predicted.norm() + 1e-9,
+                "{after} vs {predicted}"
+            );
         }
     }
 
@@ -171,11 +182,28 @@ mod tests {
         let real = Scissor::paper_2015();
         let nominal = real.to_nominal();
         let target = Pose::<2>::new(420.0, 260.0);
-        let it = iterate(&nominal, &target, truth(&real), IterationOptions { steps: 4, tolerance: None }).expect("runs");
+        let it = iterate(
+            &nominal,
+            &target,
+            truth(&real),
+            IterationOptions {
+                steps: 4,
+                tolerance: None,
+            },
+        )
+        .expect("runs");
         let exact = real.inverse(&target).expect("converges");
-        assert!((it.command() - exact).norm() < 1e-9, "{} vs {exact}", it.command());
+        assert!(
+            (it.command() - exact).norm() < 1e-9,
+            "{} vs {exact}",
+            it.command()
+        );
         // Each step shrinks the error: a contraction.
-        let errors: Vec<f64> = it.commands.iter().map(|q| (real.forward(q).expect("fk") - target).norm()).collect();
+        let errors: Vec<f64> = it
+            .commands
+            .iter()
+            .map(|q| (real.forward(q).expect("fk") - target).norm())
+            .collect();
         for w in errors.windows(2).take(3) {
             assert!(w[1] < 0.01 * w[0], "{errors:?}");
         }
@@ -186,7 +214,16 @@ mod tests {
         let real = Scissor::paper_2015();
         let nominal = real.to_nominal();
         let target = Pose::<2>::new(300.0, 320.0);
-        let it = iterate(&nominal, &target, truth(&real), IterationOptions { steps: 50, tolerance: Some(1e-6) }).expect("runs");
+        let it = iterate(
+            &nominal,
+            &target,
+            truth(&real),
+            IterationOptions {
+                steps: 50,
+                tolerance: Some(1e-6),
+            },
+        )
+        .expect("runs");
         assert_eq!(it.stop, Stop::Tolerance);
         assert!(it.commands.len() < 10);
         assert_eq!(it.measured.len(), it.commands.len());
@@ -197,7 +234,13 @@ mod tests {
     fn a_perfect_machine_needs_no_correction() {
         let nominal = Scissor::paper_2015().to_nominal();
         let target = Pose::<2>::new(250.0, 300.0);
-        let it = iterate(&nominal, &target, |q: &Command<2>| nominal.forward(q), IterationOptions::default()).expect("runs");
+        let it = iterate(
+            &nominal,
+            &target,
+            |q: &Command<2>| nominal.forward(q),
+            IterationOptions::default(),
+        )
+        .expect("runs");
         assert!((it.command() - it.commands[0]).norm() < 1e-9);
     }
 }

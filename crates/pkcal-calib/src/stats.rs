@@ -84,7 +84,11 @@ impl ErrorStats {
     /// The same statistics multiplied by `factor` (1000: mm to µm).
     #[must_use]
     pub fn scaled(&self, factor: f64) -> Self {
-        Self { x: self.x.scaled(factor), y: self.y.scaled(factor), norm: self.norm.scaled(factor) }
+        Self {
+            x: self.x.scaled(factor),
+            y: self.y.scaled(factor),
+            norm: self.norm.scaled(factor),
+        }
     }
 }
 

@@ -137,11 +137,21 @@ mod tests {
             p[k] += h;
             m[k] -= h;
             let f = |z: [f64; 6]| {
-                intersect(Vector2::new(z[0], z[1]), Vector2::new(z[2], z[3]), z[4], z[5], "C")
-                    .expect("meet")
+                intersect(
+                    Vector2::new(z[0], z[1]),
+                    Vector2::new(z[2], z[3]),
+                    z[4],
+                    z[5],
+                    "C",
+                )
+                .expect("meet")
             };
             let fd = (f(p) - f(m)) / (2.0 * h);
-            assert!((fd - t.column(k)).norm() < 1e-7, "column {k}: {fd} vs {}", t.column(k));
+            assert!(
+                (fd - t.column(k)).norm() < 1e-7,
+                "column {k}: {fd} vs {}",
+                t.column(k)
+            );
         }
     }
 }

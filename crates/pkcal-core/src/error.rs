@@ -74,12 +74,20 @@ impl LimitViolation {
 impl fmt::Display for LimitViolation {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if self.limit == Limit::Finite {
-            return write!(f, "{} = {} is not {}", self.quantity, self.value, self.limit.describe());
+            return write!(
+                f,
+                "{} = {} is not {}",
+                self.quantity,
+                self.value,
+                self.limit.describe()
+            );
         }
         let relation = if self.lower { "is below" } else { "exceeds" };
+        // A bound on y depends on x: say so, or the number looks arbitrary.
+        let at = if self.quantity == "y" { " at this x" } else { "" };
         write!(
             f,
-            "{} = {} mm {} {} mm ({}, limit `{}`) by {:.6} mm",
+            "{} = {} mm {} {} mm ({}{at}, limit `{}`) by {:.6} mm",
             self.quantity,
             self.value,
             relation,

@@ -113,11 +113,7 @@ pub trait Mechanism<const N: usize, const M: usize>: Clone + Send + Sync {
     ///
     /// # Errors
     /// As [`Mechanism::inverse`].
-    fn inverse_with(
-        &self,
-        pose: &Pose<M>,
-        options: NewtonOptions,
-    ) -> Result<Command<N>, KinematicsError> {
+    fn inverse_with(&self, pose: &Pose<M>, options: NewtonOptions) -> Result<Command<N>, KinematicsError> {
         newton_inverse(self, pose, self.ideal_inverse(pose)?, options)
     }
 }
@@ -127,7 +123,7 @@ pub trait Mechanism<const N: usize, const M: usize>: Clone + Send + Sync {
 ///
 /// # Errors
 /// As [`Mechanism::inverse`].
-pub fn newton_inverse<Mech: Mechanism<N, M> + ?Sized, const N: usize, const M: usize>(
+pub fn newton_inverse<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
     mechanism: &Mech,
     pose: &Pose<M>,
     start: Command<N>,
@@ -141,9 +137,7 @@ pub fn newton_inverse<Mech: Mechanism<N, M> + ?Sized, const N: usize, const M: u
         if residual <= options.tolerance {
             return Ok(q);
         }
-        let j = mechanism.jacobian(&q)?;
-        let step = solve_square_or_least_squares(&j, &r)?;
-        q -= step;
+        q -= solve_square_or_least_squares(&mechanism.jacobian(&q)?, &r)?;
     }
     Err(KinematicsError::NoConvergence {
         solver: "Newton (real inverse kinematics)",

@@ -58,7 +58,16 @@ impl MachineToml {
             *g.min_gap.get_ref(),
             g.min_link_angle_deg.get_ref().to_radians(),
         )
-        .map_err(|e| value_error(file, text, span_of(e.key), format!("{prefix}geometry.{}", e.key), e.value, e.reason))?;
+        .map_err(|e| {
+            value_error(
+                file,
+                text,
+                span_of(e.key),
+                format!("{prefix}geometry.{}", e.key),
+                e.value,
+                e.reason,
+            )
+        })?;
 
         let mut values = [0.0; 13];
         for (key, value) in &self.errors {
@@ -69,14 +78,24 @@ impl MachineToml {
                     value.span(),
                     format!("{prefix}errors.{key}"),
                     value.get_ref(),
-                    format!("unknown error parameter; the known ones are {}", PARAM_NAMES.join(", ")),
+                    format!(
+                        "unknown error parameter; the known ones are {}",
+                        PARAM_NAMES.join(", ")
+                    ),
                 ));
             };
             values[index] = *value.get_ref();
         }
         Scissor::new(geometry, ErrorParams::from_array(values)).map_err(|e| {
             let span = self.errors.get(e.key).map_or(0..0, Spanned::span);
-            value_error(file, text, span, format!("{prefix}errors.{}", e.key), e.value, e.reason)
+            value_error(
+                file,
+                text,
+                span,
+                format!("{prefix}errors.{}", e.key),
+                e.value,
+                e.reason,
+            )
         })
     }
 }
@@ -108,10 +127,21 @@ pub(crate) fn write_machine_tables(out: &mut String, machine: &Scissor, prefix: 
     let _ = writeln!(out, "[{prefix}geometry]");
     let _ = writeln!(out, "link_length = {:?}        # l, mm", g.link_length());
     let _ = writeln!(out, "stroke = [{s0:?}, {s1:?}]      # travel of both sliders, mm");
-    let _ = writeln!(out, "min_gap = {:?}             # smallest d2 - d1, mm", g.min_gap());
-    let _ = writeln!(out, "min_link_angle_deg = {:?}   # theta_min", g.min_link_angle().to_degrees());
+    let _ = writeln!(
+        out,
+        "min_gap = {:?}             # smallest d2 - d1, mm",
+        g.min_gap()
+    );
+    let _ = writeln!(
+        out,
+        "min_link_angle_deg = {:?}   # theta_min",
+        g.min_link_angle().to_degrees()
+    );
     let _ = writeln!(out);
-    let _ = writeln!(out, "[{prefix}errors]                   # the real machine; mm, except s1 s2 (1) and gamma (rad)");
+    let _ = writeln!(
+        out,
+        "[{prefix}errors]                   # the real machine; mm, except s1 s2 (1) and gamma (rad)"
+    );
     for (name, value) in PARAM_NAMES.iter().zip(machine.errors().to_array()) {
         let _ = writeln!(out, "{name} = {value:?}");
     }
@@ -146,7 +176,15 @@ mod tests {
         let back = parse_machine("out.toml", &text).expect("reads back");
         assert_eq!(back, m);
         // Awkward numbers survive too.
-        let odd = Scissor::new(*m.geometry(), ErrorParams { h1: 0.1 + 0.2, gamma: 1e-7 / 3.0, ..ErrorParams::default() }).expect("valid");
+        let odd = Scissor::new(
+            *m.geometry(),
+            ErrorParams {
+                h1: 0.1 + 0.2,
+                gamma: 1e-7 / 3.0,
+                ..ErrorParams::default()
+            },
+        )
+        .expect("valid");
         assert_eq!(parse_machine("o", &machine_to_toml(&odd)).expect("reads"), odd);
     }
 
@@ -157,26 +195,50 @@ mod tests {
     #[test]
     fn refusals_name_line_key_and_value() {
         let e = error_of(&GOOD.replace("h1 = -0.05", "h3 = -0.05"));
-        assert!(matches!(&e, FormatError::Value { key, line: 7, .. } if key == "errors.h3"), "{e}");
+        assert!(
+            matches!(&e, FormatError::Value { key, line: 7, .. } if key == "errors.h3"),
+            "{e}"
+        );
         let e = error_of(&GOOD.replace("min_gap = 40\n", ""));
         assert!(e.to_string().contains("min_gap"), "{e}");
         let e = error_of(&GOOD.replace("link_length = 200.0", "link_length = -3.0"));
-        assert!(matches!(&e, FormatError::Value { key, line: 2, value, .. } if key == "geometry.link_length" && value == "-3"), "{e}");
+        assert!(
+            matches!(&e, FormatError::Value { key, line: 2, value, .. } if key == "geometry.link_length" && value == "-3"),
+            "{e}"
+        );
         let e = error_of(&GOOD.replace("e1 = 3.73", "e1 = nan"));
-        assert!(matches!(&e, FormatError::Value { key, line: 8, .. } if key == "errors.e1"), "{e}");
+        assert!(
+            matches!(&e, FormatError::Value { key, line: 8, .. } if key == "errors.e1"),
+            "{e}"
+        );
         let e = error_of(&GOOD.replace("stroke = [0.0, 600.0]", "stroke = [600.0, 0.0]"));
-        assert!(matches!(&e, FormatError::Value { key, line: 3, .. } if key == "geometry.stroke"), "{e}");
+        assert!(
+            matches!(&e, FormatError::Value { key, line: 3, .. } if key == "geometry.stroke"),
+            "{e}"
+        );
         let e = error_of(&GOOD.replace("min_link_angle_deg = 5.0", "min_link_angle_deg = 95.0"));
-        assert!(matches!(&e, FormatError::Value { key, .. } if key == "geometry.min_link_angle_deg"), "{e}");
+        assert!(
+            matches!(&e, FormatError::Value { key, .. } if key == "geometry.min_link_angle_deg"),
+            "{e}"
+        );
         let e = error_of(&GOOD.replace("min_gap = 40", "min_gap = 400"));
-        assert!(matches!(&e, FormatError::Value { key, .. } if key == "geometry.min_gap"), "{e}");
+        assert!(
+            matches!(&e, FormatError::Value { key, .. } if key == "geometry.min_gap"),
+            "{e}"
+        );
         let e = error_of(&GOOD.replace("[geometry]", "[geometry]\ncolour = 1"));
-        assert!(matches!(&e, FormatError::Syntax { line: 2, message, .. } if message.contains("colour")), "{e}");
+        assert!(
+            matches!(&e, FormatError::Syntax { line: 2, message, .. } if message.contains("colour")),
+            "{e}"
+        );
         let e = error_of(&GOOD.replace("link_length = 200.0", "link_length = \"long\""));
         assert!(matches!(&e, FormatError::Syntax { line: 2, .. }), "{e}");
         let e = error_of("[geometry\n");
         assert!(matches!(&e, FormatError::Syntax { line: 1, .. }), "{e}");
         let e = error_of(&GOOD.replace("e1 = 3.73", "dl_ac = -250.0"));
-        assert!(matches!(&e, FormatError::Value { key, line: 8, .. } if key == "errors.dl_ac"), "{e}");
+        assert!(
+            matches!(&e, FormatError::Value { key, line: 8, .. } if key == "errors.dl_ac"),
+            "{e}"
+        );
     }
 }

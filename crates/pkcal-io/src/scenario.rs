@@ -75,7 +75,12 @@ pub fn parse_scenario(file: &str, text: &str) -> Result<Scenario, FormatError> {
         if let Some(n) = &i.noise_um {
             let v = *n.get_ref();
             if !(v.is_finite() && v >= 0.0) {
-                return bad(n.span(), "instrument.noise_um", &v, "must be a finite number ≥ 0 (µm)");
+                return bad(
+                    n.span(),
+                    "instrument.noise_um",
+                    &v,
+                    "must be a finite number ≥ 0 (µm)",
+                );
             }
             instrument.noise_um = v;
         }
@@ -108,27 +113,63 @@ pub fn parse_scenario(file: &str, text: &str) -> Result<Scenario, FormatError> {
         let key = |field: &str| format!("path[{k}].{field}");
         let name = p.name.get_ref().clone();
         if paths.iter().any(|q: &PathSpec| q.name == name) {
-            return bad(p.name.span(), &key("name"), &format!("{name:?}"), "names another path already: names must be unique");
+            return bad(
+                p.name.span(),
+                &key("name"),
+                &format!("{name:?}"),
+                "names another path already: names must be unique",
+            );
         }
         for (field, point) in [("from", &p.from), ("to", &p.to)] {
             if point.get_ref().iter().any(|v| !v.is_finite()) {
-                return bad(point.span(), &key(field), &format!("{:?}", point.get_ref()), "coordinates must be finite (mm)");
+                return bad(
+                    point.span(),
+                    &key(field),
+                    &format!("{:?}", point.get_ref()),
+                    "coordinates must be finite (mm)",
+                );
             }
         }
         let points = match usize::try_from(*p.points.get_ref()) {
             Ok(n) if n >= 1 => n,
-            _ => return bad(p.points.span(), &key("points"), p.points.get_ref(), "must be a whole number ≥ 1"),
+            _ => {
+                return bad(
+                    p.points.span(),
+                    &key("points"),
+                    p.points.get_ref(),
+                    "must be a whole number ≥ 1",
+                );
+            }
         };
         let axis = match p.axis.get_ref().as_str() {
             "x" => Axis::X,
             "y" => Axis::Y,
-            other => return bad(p.axis.span(), &key("axis"), &format!("{other:?}"), "must be \"x\" or \"y\""),
+            other => {
+                return bad(
+                    p.axis.span(),
+                    &key("axis"),
+                    &format!("{other:?}"),
+                    "must be \"x\" or \"y\"",
+                );
+            }
         };
         let [fx, fy] = *p.from.get_ref();
         let [tx, ty] = *p.to.get_ref();
-        paths.push(PathSpec { name, from: Pose::<2>::new(fx, fy), to: Pose::<2>::new(tx, ty), points, axis });
+        paths.push(PathSpec {
+            name,
+            from: Pose::<2>::new(fx, fy),
+            to: Pose::<2>::new(tx, ty),
+            points,
+            axis,
+        });
     }
-    Ok(Scenario { name: raw.name, machine, instrument, seed, paths })
+    Ok(Scenario {
+        name: raw.name,
+        machine,
+        instrument,
+        seed,
+        paths,
+    })
 }
 
 /// Writes a scenario as a scenario file that [`parse_scenario`] reads back exactly.
@@ -141,9 +182,21 @@ pub fn scenario_to_toml(scenario: &Scenario) -> String {
     write_machine_tables(&mut out, &scenario.machine, "machine.");
     let _ = writeln!(out);
     let _ = writeln!(out, "[instrument]");
-    let _ = writeln!(out, "noise_um = {:?}         # standard deviation of one reading per axis, µm", scenario.instrument.noise_um);
-    let _ = writeln!(out, "repeats = {}              # readings averaged per measured pose", scenario.instrument.repeats);
-    let _ = writeln!(out, "seed = {}                 # of the instrument's noise", scenario.seed);
+    let _ = writeln!(
+        out,
+        "noise_um = {:?}         # standard deviation of one reading per axis, µm",
+        scenario.instrument.noise_um
+    );
+    let _ = writeln!(
+        out,
+        "repeats = {}              # readings averaged per measured pose",
+        scenario.instrument.repeats
+    );
+    let _ = writeln!(
+        out,
+        "seed = {}                 # of the instrument's noise",
+        scenario.seed
+    );
     for p in &scenario.paths {
         let _ = writeln!(out);
         let _ = writeln!(out, "[[path]]");
@@ -151,7 +204,11 @@ pub fn scenario_to_toml(scenario: &Scenario) -> String {
         let _ = writeln!(out, "from = [{:?}, {:?}]", p.from.x, p.from.y);
         let _ = writeln!(out, "to = [{:?}, {:?}]", p.to.x, p.to.y);
         let _ = writeln!(out, "points = {}", p.points);
-        let _ = writeln!(out, "axis = {:?}             # the component reported for this path", p.axis.name());
+        let _ = writeln!(
+            out,
+            "axis = {:?}             # the component reported for this path",
+            p.axis.name()
+        );
     }
     out
 }
@@ -169,7 +226,11 @@ mod tests {
 
     fn refusal(from: &str, to: &str) -> FormatError {
         let text = scenario_to_toml(&Scenario::paper_2015()).replacen(from, to, 1);
-        assert_ne!(text, scenario_to_toml(&Scenario::paper_2015()), "pattern {from:?} not found");
+        assert_ne!(
+            text,
+            scenario_to_toml(&Scenario::paper_2015()),
+            "pattern {from:?} not found"
+        );
         parse_scenario("s.toml", &text).expect_err("must be refused")
     }
 
@@ -179,14 +240,26 @@ mod tests {
             FormatError::Value { key, .. } => key,
             other => panic!("{other}"),
         };
-        assert_eq!(key_of(refusal("noise_um = 0.0", "noise_um = -1.0")), "instrument.noise_um");
-        assert_eq!(key_of(refusal("repeats = 1", "repeats = 0")), "instrument.repeats");
+        assert_eq!(
+            key_of(refusal("noise_um = 0.0", "noise_um = -1.0")),
+            "instrument.noise_um"
+        );
+        assert_eq!(
+            key_of(refusal("repeats = 1", "repeats = 0")),
+            "instrument.repeats"
+        );
         assert_eq!(key_of(refusal("seed = 1", "seed = -4")), "instrument.seed");
         assert_eq!(key_of(refusal("points = 41", "points = 0")), "path[0].points");
         assert_eq!(key_of(refusal("axis = \"y\"", "axis = \"z\"")), "path[1].axis");
         assert_eq!(key_of(refusal("name = \"y\"", "name = \"x\"")), "path[1].name");
-        assert_eq!(key_of(refusal("link_length = 200.0", "link_length = 0.0")), "machine.geometry.link_length");
+        assert_eq!(
+            key_of(refusal("link_length = 200.0", "link_length = 0.0")),
+            "machine.geometry.link_length"
+        );
         assert_eq!(key_of(refusal("h1 = -0.05", "h1 = inf")), "machine.errors.h1");
-        assert!(matches!(refusal("[instrument]", "[instrument]\ncolour = 2"), FormatError::Syntax { .. }));
+        assert!(matches!(
+            refusal("[instrument]", "[instrument]\ncolour = 2"),
+            FormatError::Syntax { .. }
+        ));
     }
 }

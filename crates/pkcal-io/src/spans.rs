@@ -14,7 +14,12 @@ pub(crate) fn line_column(text: &str, offset: usize) -> (usize, usize) {
 /// A TOML error as a [`FormatError`] at the place the parser reports.
 pub(crate) fn toml_error(file: &str, text: &str, err: &toml::de::Error) -> FormatError {
     let (line, column) = err.span().map_or((1, 1), |s| line_column(text, s.start));
-    FormatError::Syntax { file: file.to_owned(), line, column, message: err.message().trim().to_owned() }
+    FormatError::Syntax {
+        file: file.to_owned(),
+        line,
+        column,
+        message: err.message().trim().to_owned(),
+    }
 }
 
 /// A value error at `span`.

@@ -17,7 +17,10 @@ pub struct Instrument {
 
 impl Default for Instrument {
     fn default() -> Self {
-        Self { noise_um: 0.0, repeats: 1 }
+        Self {
+            noise_um: 0.0,
+            repeats: 1,
+        }
     }
 }
 
@@ -37,8 +40,14 @@ impl VirtualInstrument {
     #[must_use]
     pub fn new(instrument: Instrument, seed: u64) -> Self {
         let sigma_mm = instrument.noise_um * 1e-3;
-        let normal = (sigma_mm.is_finite() && sigma_mm > 0.0).then(|| Normal::new(0.0, sigma_mm).ok()).flatten();
-        Self { instrument, rng: ChaCha8Rng::seed_from_u64(seed), normal }
+        let normal = (sigma_mm.is_finite() && sigma_mm > 0.0)
+            .then(|| Normal::new(0.0, sigma_mm).ok())
+            .flatten();
+        Self {
+            instrument,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            normal,
+        }
     }
 
     /// The instrument's description.
@@ -76,15 +85,32 @@ mod tests {
 
     #[test]
     fn noise_has_the_given_sigma_and_averaging_lowers_it_by_root_r() {
-        let s1 = spread(Instrument { noise_um: 5.0, repeats: 1 }, 7, 20_000);
-        let s4 = spread(Instrument { noise_um: 5.0, repeats: 4 }, 7, 20_000);
+        let s1 = spread(
+            Instrument {
+                noise_um: 5.0,
+                repeats: 1,
+            },
+            7,
+            20_000,
+        );
+        let s4 = spread(
+            Instrument {
+                noise_um: 5.0,
+                repeats: 4,
+            },
+            7,
+            20_000,
+        );
         assert!((s1 - 5.0).abs() < 0.1, "{s1}");
         assert!((s4 - 2.5).abs() < 0.05, "{s4}");
     }
 
     #[test]
     fn same_seed_same_readings() {
-        let inst = Instrument { noise_um: 3.0, repeats: 2 };
+        let inst = Instrument {
+            noise_um: 3.0,
+            repeats: 2,
+        };
         let mut a = VirtualInstrument::new(inst, 42);
         let mut b = VirtualInstrument::new(inst, 42);
         let mut c = VirtualInstrument::new(inst, 43);

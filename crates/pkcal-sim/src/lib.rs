@@ -12,6 +12,6 @@ pub mod scenario;
 
 pub use instrument::{Instrument, VirtualInstrument};
 pub use scenario::{
-    Axis, PAPER_TABLE_1, PaperRow, PathResult, PathSpec, Scenario, SimulationError,
-    SimulationResult, simulate,
+    Axis, PAPER_TABLE_1, PaperRow, PathResult, PathSpec, Scenario, SimulationError, SimulationResult,
+    simulate,
 };

@@ -24,7 +24,9 @@ pub fn line<const M: usize>(from: &Pose<M>, to: &Pose<M>, n: usize) -> Vec<Pose<
 pub fn grid(x: [f64; 2], y: [f64; 2], nx: usize, ny: usize) -> Vec<Pose<2>> {
     let xs = line(&Pose::<1>::new(x[0]), &Pose::<1>::new(x[1]), nx);
     let ys = line(&Pose::<1>::new(y[0]), &Pose::<1>::new(y[1]), ny);
-    ys.iter().flat_map(|py| xs.iter().map(move |px| Pose::<2>::new(px.x, py.x))).collect()
+    ys.iter()
+        .flat_map(|py| xs.iter().map(move |px| Pose::<2>::new(px.x, py.x)))
+        .collect()
 }
 
 /// `n` targets drawn uniformly in the rectangle [x0, x1] × [y0, y1] and kept when the

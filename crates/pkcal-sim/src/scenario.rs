@@ -108,8 +108,16 @@ pub struct PaperRow {
 
 /// The paper's Table 1 (Li et al. 2015), quoted so that reports can show it beside ours.
 pub const PAPER_TABLE_1: [PaperRow; 2] = [
-    PaperRow { path: "x", before: [472.0, 192.3, 255.4], after: [0.36068, 0.12362, 0.17200] },
-    PaperRow { path: "y", before: [3778.4, 3778.4, 3778.4], after: [11.3, 11.3, 11.3] },
+    PaperRow {
+        path: "x",
+        before: [472.0, 192.3, 255.4],
+        after: [0.36068, 0.12362, 0.17200],
+    },
+    PaperRow {
+        path: "y",
+        before: [3778.4, 3778.4, 3778.4],
+        after: [11.3, 11.3, 11.3],
+    },
 ];
 
 /// What can stop a simulation.
@@ -196,17 +204,22 @@ pub fn simulate<Mech: Mechanism<2, 2>>(
     let path_targets: Vec<Vec<Pose<2>>> = scenario.paths.iter().map(PathSpec::targets).collect();
     for (spec, targets) in scenario.paths.iter().zip(&path_targets) {
         for (index, p) in targets.iter().enumerate() {
-            nominal.check_pose(p).map_err(|source| SimulationError::OutsideWorkspace {
-                path: spec.name.clone(),
-                index,
-                x: p.x,
-                y: p.y,
-                source,
-            })?;
+            nominal
+                .check_pose(p)
+                .map_err(|source| SimulationError::OutsideWorkspace {
+                    path: spec.name.clone(),
+                    index,
+                    x: p.x,
+                    y: p.y,
+                    source,
+                })?;
         }
     }
     let mut instrument = VirtualInstrument::new(scenario.instrument, scenario.seed);
-    let options = IterationOptions { steps: iterations, tolerance: None };
+    let options = IterationOptions {
+        steps: iterations,
+        tolerance: None,
+    };
     let mut paths = Vec::with_capacity(scenario.paths.len());
     for (spec, targets) in scenario.paths.iter().zip(path_targets) {
         let mut result = PathResult {
@@ -220,7 +233,13 @@ pub fn simulate<Mech: Mechanism<2, 2>>(
             after_um: ErrorStats::default(),
         };
         for (index, target) in targets.into_iter().enumerate() {
-            let fail = |source| SimulationError::Kinematics { path: spec.name.clone(), index, x: target.x, y: target.y, source };
+            let fail = |source| SimulationError::Kinematics {
+                path: spec.name.clone(),
+                index,
+                x: target.x,
+                y: target.y,
+                source,
+            };
             let history = iterate(
                 &nominal,
                 &target,
@@ -233,7 +252,9 @@ pub fn simulate<Mech: Mechanism<2, 2>>(
             .map_err(fail)?;
             let command = history.command();
             real.check_command(&command).map_err(fail)?;
-            result.before.push(real.forward(&history.commands[0]).map_err(fail)? - target);
+            result
+                .before
+                .push(real.forward(&history.commands[0]).map_err(fail)? - target);
             result.after.push(real.forward(&command).map_err(fail)? - target);
             result.commands.push(command);
             result.targets.push(target);
@@ -242,7 +263,12 @@ pub fn simulate<Mech: Mechanism<2, 2>>(
         result.after_um = ErrorStats::of(&result.after).scaled(1e3);
         paths.push(result);
     }
-    Ok(SimulationResult { scenario: scenario.name.clone(), iterations, instrument: scenario.instrument, paths })
+    Ok(SimulationResult {
+        scenario: scenario.name.clone(),
+        iterations,
+        instrument: scenario.instrument,
+        paths,
+    })
 }
 
 #[cfg(test)]

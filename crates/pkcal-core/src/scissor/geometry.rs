@@ -2,6 +2,10 @@
 
 use crate::{InvalidModel, KinematicsError, Limit, LimitViolation};
 
+/// Slack of the command limits, mm: 1 nm, far below any machine's resolution and far above
+/// the rounding of an inverse kinematics round trip (about 1e-13 mm).
+pub const COMMAND_TOLERANCE: f64 = 1e-9;
+
 /// Nominal geometry of the scissor mechanism: every half link has the length l.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Geometry {
@@ -48,7 +52,10 @@ impl Geometry {
             return bad(
                 "stroke",
                 stroke[1],
-                format!("the stroke [{}, {}] is empty: its upper end must exceed its lower end", stroke[0], stroke[1]),
+                format!(
+                    "the stroke [{}, {}] is empty: its upper end must exceed its lower end",
+                    stroke[0], stroke[1]
+                ),
             );
         }
         let deg = min_link_angle.to_degrees();
@@ -70,16 +77,17 @@ impl Geometry {
             return bad(
                 "min_gap",
                 min_gap,
-                format!(
-                    "leaves no workspace: it must be smaller than 2 l cos θ_min = {max_gap} mm"
-                ),
+                format!("leaves no workspace: it must be smaller than 2 l cos θ_min = {max_gap} mm"),
             );
         }
         if min_gap > stroke[1] - stroke[0] {
             return bad(
                 "min_gap",
                 min_gap,
-                format!("leaves no workspace: it exceeds the stroke length {} mm", stroke[1] - stroke[0]),
+                format!(
+                    "leaves no workspace: it exceeds the stroke length {} mm",
+                    stroke[1] - stroke[0]
+                ),
             );
         }
         Ok(Self {
@@ -137,7 +145,10 @@ impl Geometry {
         if sq >= 0.0 {
             Ok(sq.sqrt())
         } else {
-            Err(KinematicsError::Domain { what: "x/3 against l", value: x })
+            Err(KinematicsError::Domain {
+                what: "x/3 against l",
+                value: x,
+            })
         }
     }
 
@@ -153,7 +164,10 @@ impl Geometry {
         if sq >= 0.0 {
             Ok(3.0 * sq.sqrt())
         } else {
-            Err(KinematicsError::Domain { what: "(d2 - d1)/2 against l", value: gap })
+            Err(KinematicsError::Domain {
+                what: "(d2 - d1)/2 against l",
+                value: gap,
+            })
         }
     }
 
@@ -169,7 +183,10 @@ impl Geometry {
     /// Range of y over the workspace, [s_min + g/2, s_max − g/2], mm.
     #[must_use]
     pub fn y_range(&self) -> [f64; 2] {
-        [self.stroke[0] + 0.5 * self.min_gap, self.stroke[1] - 0.5 * self.min_gap]
+        [
+            self.stroke[0] + 0.5 * self.min_gap,
+            self.stroke[1] - 0.5 * self.min_gap,
+        ]
     }
 
     /// The admissible y at lateral position x, [s_min + δ/2, s_max − δ/2] with
@@ -210,13 +227,21 @@ impl Geometry {
         span * (x1 - x0) - (antiderivative(x1) - antiderivative(x0))
     }
 
-    /// Whether slider inputs (d1, d2) are admissible (spec section 2).
+    /// Whether slider inputs (d1, d2) are admissible (spec section 2). Each limit is
+    /// enforced to [`COMMAND_TOLERANCE`], so that the command of a target on the
+    /// workspace's boundary is not refused for the rounding of the inverse kinematics.
     ///
     /// # Errors
     /// [`KinematicsError::OutsideWorkspace`] naming the first limit broken.
     pub fn check_command(&self, d1: f64, d2: f64) -> Result<(), KinematicsError> {
         let out = |limit, quantity, value, bound, lower| {
-            Err(KinematicsError::OutsideWorkspace(LimitViolation { limit, quantity, value, bound, lower }))
+            Err(KinematicsError::OutsideWorkspace(LimitViolation {
+                limit,
+                quantity,
+                value,
+                bound,
+                lower,
+            }))
         };
         if !d1.is_finite() {
             return out(Limit::Finite, "d1", d1, 0.0, true);
@@ -224,24 +249,25 @@ impl Geometry {
         if !d2.is_finite() {
             return out(Limit::Finite, "d2", d2, 0.0, true);
         }
+        let tol = COMMAND_TOLERANCE;
         let [s0, s1] = self.stroke;
-        if d1 < s0 {
+        if d1 < s0 - tol {
             return out(Limit::StrokeMin, "d1", d1, s0, true);
         }
-        if d2 > s1 {
+        if d2 > s1 + tol {
             return out(Limit::StrokeMax, "d2", d2, s1, false);
         }
-        if d1 > s1 {
+        if d1 > s1 + tol {
             return out(Limit::StrokeMax, "d1", d1, s1, false);
         }
-        if d2 < s0 {
+        if d2 < s0 - tol {
             return out(Limit::StrokeMin, "d2", d2, s0, true);
         }
         let gap = d2 - d1;
-        if gap < self.min_gap {
+        if gap < self.min_gap - tol {
             return out(Limit::MinGap, "d2 - d1", gap, self.min_gap, true);
         }
-        if gap > self.max_gap {
+        if gap > self.max_gap + tol {
             return out(Limit::MinLinkAngle, "d2 - d1", gap, self.max_gap, false);
         }
         Ok(())
@@ -254,7 +280,13 @@ impl Geometry {
     /// target's coordinates.
     pub fn check_pose(&self, x: f64, y: f64) -> Result<(), KinematicsError> {
         let out = |limit, quantity, value, bound, lower| {
-            Err(KinematicsError::OutsideWorkspace(LimitViolation { limit, quantity, value, bound, lower }))
+            Err(KinematicsError::OutsideWorkspace(LimitViolation {
+                limit,
+                quantity,
+                value,
+                bound,
+                lower,
+            }))
         };
         if !x.is_finite() {
             return out(Limit::Finite, "x", x, 0.0, true);
@@ -302,8 +334,14 @@ mod tests {
             (Geometry::new(200.0, [0.0, 600.0], 399.0, deg5), "min_gap"),
             (Geometry::new(200.0, [0.0, 600.0], -1.0, deg5), "min_gap"),
             (Geometry::new(200.0, [0.0, 30.0], 40.0, deg5), "min_gap"),
-            (Geometry::new(200.0, [0.0, 600.0], 40.0, 0.0), "min_link_angle_deg"),
-            (Geometry::new(200.0, [0.0, 600.0], 40.0, 90f64.to_radians()), "min_link_angle_deg"),
+            (
+                Geometry::new(200.0, [0.0, 600.0], 40.0, 0.0),
+                "min_link_angle_deg",
+            ),
+            (
+                Geometry::new(200.0, [0.0, 600.0], 40.0, 90f64.to_radians()),
+                "min_link_angle_deg",
+            ),
         ];
         for (result, key) in cases {
             let err = result.expect_err("invalid");
@@ -313,7 +351,10 @@ mod tests {
 
     #[test]
     fn area_matches_a_fine_riemann_sum() {
-        for g in [Geometry::paper_2015(), Geometry::new(150.0, [10.0, 250.0], 20.0, 0.2).expect("valid")] {
+        for g in [
+            Geometry::paper_2015(),
+            Geometry::new(150.0, [10.0, 250.0], 20.0, 0.2).expect("valid"),
+        ] {
             let [x0, x1] = g.x_range();
             let n = 200_000;
             let dx = (x1 - x0) / n as f64;

@@ -3,12 +3,14 @@
 
 mod geometry;
 
+pub use geometry::COMMAND_TOLERANCE;
+
 pub use geometry::Geometry;
 
 use nalgebra::{DMatrix, Matrix2, SMatrix, Vector2};
 
 use crate::circle::{intersect, intersect_tangent};
-use crate::mechanism::{Command, Mechanism, Pose};
+use crate::mechanism::{Command, Mechanism, NewtonOptions, Pose};
 use crate::{InvalidModel, KinematicsError};
 
 /// Names of the 13 error parameters, in the order of [`ErrorParams::to_array`].
@@ -71,16 +73,44 @@ impl ErrorParams {
     #[must_use]
     pub fn to_array(&self) -> [f64; 13] {
         [
-            self.h1, self.h2, self.e1, self.e2, self.s1, self.s2, self.gamma, self.dl_ac,
-            self.dl_cp, self.dl_bc, self.dl_cq, self.dl_pe, self.dl_qe,
+            self.h1, self.h2, self.e1, self.e2, self.s1, self.s2, self.gamma, self.dl_ac, self.dl_cp,
+            self.dl_bc, self.dl_cq, self.dl_pe, self.dl_qe,
         ]
     }
 
     /// Parameters from values in the order of [`PARAM_NAMES`].
     #[must_use]
     pub fn from_array(v: [f64; 13]) -> Self {
-        let [h1, h2, e1, e2, s1, s2, gamma, dl_ac, dl_cp, dl_bc, dl_cq, dl_pe, dl_qe] = v;
-        Self { h1, h2, e1, e2, s1, s2, gamma, dl_ac, dl_cp, dl_bc, dl_cq, dl_pe, dl_qe }
+        let [
+            h1,
+            h2,
+            e1,
+            e2,
+            s1,
+            s2,
+            gamma,
+            dl_ac,
+            dl_cp,
+            dl_bc,
+            dl_cq,
+            dl_pe,
+            dl_qe,
+        ] = v;
+        Self {
+            h1,
+            h2,
+            e1,
+            e2,
+            s1,
+            s2,
+            gamma,
+            dl_ac,
+            dl_cp,
+            dl_bc,
+            dl_cq,
+            dl_pe,
+            dl_qe,
+        }
     }
 }
 
@@ -113,11 +143,22 @@ impl Scissor {
     pub fn new(geometry: Geometry, errors: ErrorParams) -> Result<Self, InvalidModel> {
         for (key, value) in PARAM_NAMES.iter().zip(errors.to_array()) {
             if !value.is_finite() {
-                return Err(InvalidModel { key, value, reason: "must be a finite number".into() });
+                return Err(InvalidModel {
+                    key,
+                    value,
+                    reason: "must be a finite number".into(),
+                });
             }
         }
         let l = geometry.link_length();
-        let dls = [errors.dl_ac, errors.dl_cp, errors.dl_bc, errors.dl_cq, errors.dl_pe, errors.dl_qe];
+        let dls = [
+            errors.dl_ac,
+            errors.dl_cp,
+            errors.dl_bc,
+            errors.dl_cq,
+            errors.dl_pe,
+            errors.dl_qe,
+        ];
         for (key, dl) in PARAM_NAMES[7..].iter().zip(dls) {
             if l + dl <= 0.0 {
                 return Err(InvalidModel {
@@ -129,7 +170,11 @@ impl Scissor {
         }
         for (key, s) in [("s1", errors.s1), ("s2", errors.s2)] {
             if s <= -1.0 {
-                return Err(InvalidModel { key, value: s, reason: "must exceed -1 (a slider that does not move)".into() });
+                return Err(InvalidModel {
+                    key,
+                    value: s,
+                    reason: "must exceed -1 (a slider that does not move)".into(),
+                });
             }
         }
         Ok(Self::build(geometry, errors))
@@ -267,9 +312,12 @@ impl Mechanism<2, 2> for Scissor {
     }
 
     fn with_params(&self, params: &[f64]) -> Self {
-        let array: [f64; 13] = params
-            .try_into()
-            .unwrap_or_else(|_| panic!("the scissor mechanism has 13 error parameters, got {}", params.len()));
+        let array: [f64; 13] = params.try_into().unwrap_or_else(|_| {
+            panic!(
+                "the scissor mechanism has 13 error parameters, got {}",
+                params.len()
+            )
+        });
         Self::build(self.geometry, ErrorParams::from_array(array))
     }
 
@@ -318,6 +366,32 @@ impl Mechanism<2, 2> for Scissor {
         }
         let (_, j) = self.forward_tangent(command.x, command.y, &seed)?;
         Ok(DMatrix::from_column_slice(2, 13, j.as_slice()))
+    }
+
+    /// Newton's method as [`crate::newton_inverse`], with the 2×2 Newton step solved in
+    /// closed form (the generic normal-equation solve costs as much as the kinematics).
+    fn inverse_with(&self, pose: &Pose<2>, options: NewtonOptions) -> Result<Command<2>, KinematicsError> {
+        let mut q = self.ideal_inverse(pose)?;
+        let mut residual = f64::INFINITY;
+        for _ in 0..=options.max_iterations {
+            let r = self.forward(&q)? - pose;
+            residual = r.norm();
+            if residual <= options.tolerance {
+                return Ok(q);
+            }
+            let j = self.jacobian(&q)?;
+            let det = j.determinant();
+            if !(det.abs() > 1e-12) {
+                return Err(KinematicsError::Singular { determinant: det });
+            }
+            q -= Matrix2::new(j.m22, -j.m12, -j.m21, j.m11) * r / det;
+        }
+        Err(KinematicsError::NoConvergence {
+            solver: "Newton (real inverse kinematics)",
+            iterations: options.max_iterations,
+            residual,
+            tolerance: options.tolerance,
+        })
     }
 
     fn check_command(&self, command: &Command<2>) -> Result<(), KinematicsError> {

@@ -117,7 +117,11 @@ proptest! {
 fn slider_offsets_shift_the_command_exactly() {
     // With only e1, e2 the real machine is the ideal one commanded at d + e: an
     // independent check of the offset model.
-    let errors = ErrorParams { e1: 3.73, e2: 3.81, ..ErrorParams::default() };
+    let errors = ErrorParams {
+        e1: 3.73,
+        e2: 3.81,
+        ..ErrorParams::default()
+    };
     let m = Scissor::new(Geometry::paper_2015(), errors).expect("valid");
     let q = Command::<2>::new(150.0, 420.0);
     let real = m.forward(&q).expect("fk");
@@ -129,7 +133,14 @@ fn slider_offsets_shift_the_command_exactly() {
 fn rail_tilt_rotates_the_whole_machine() {
     // With only gamma the machine is the nominal one rotated about the origin by −γ.
     let gamma = 2e-3;
-    let m = Scissor::new(Geometry::paper_2015(), ErrorParams { gamma, ..ErrorParams::default() }).expect("valid");
+    let m = Scissor::new(
+        Geometry::paper_2015(),
+        ErrorParams {
+            gamma,
+            ..ErrorParams::default()
+        },
+    )
+    .expect("valid");
     let q = Command::<2>::new(120.0, 380.0);
     let real = m.forward(&q).expect("fk");
     let ideal = m.ideal_forward(&q).expect("fk");
@@ -158,18 +169,45 @@ fn links_that_cannot_close_are_an_error_not_a_nan() {
         Err(KinematicsError::CannotAssemble { joint: "C", gap }) => assert!((gap - 20.0).abs() < 1e-9),
         other => panic!("{other:?}"),
     }
-    assert!(matches!(m.ideal_forward(&Command::<2>::new(0.0, 420.0)), Err(KinematicsError::Domain { .. })));
-    assert!(matches!(m.ideal_inverse(&Pose::<2>::new(601.0, 300.0)), Err(KinematicsError::Domain { .. })));
+    assert!(matches!(
+        m.ideal_forward(&Command::<2>::new(0.0, 420.0)),
+        Err(KinematicsError::Domain { .. })
+    ));
+    assert!(matches!(
+        m.ideal_inverse(&Pose::<2>::new(601.0, 300.0)),
+        Err(KinematicsError::Domain { .. })
+    ));
 }
 
 #[test]
 fn non_physical_errors_are_refused_by_name() {
     let g = Geometry::paper_2015();
-    let e = Scissor::new(g, ErrorParams { dl_pe: -200.0, ..ErrorParams::default() }).expect_err("bad");
+    let e = Scissor::new(
+        g,
+        ErrorParams {
+            dl_pe: -200.0,
+            ..ErrorParams::default()
+        },
+    )
+    .expect_err("bad");
     assert_eq!(e.key, "dl_pe");
-    let e = Scissor::new(g, ErrorParams { h1: f64::NAN, ..ErrorParams::default() }).expect_err("bad");
+    let e = Scissor::new(
+        g,
+        ErrorParams {
+            h1: f64::NAN,
+            ..ErrorParams::default()
+        },
+    )
+    .expect_err("bad");
     assert_eq!(e.key, "h1");
-    let e = Scissor::new(g, ErrorParams { s2: -1.0, ..ErrorParams::default() }).expect_err("bad");
+    let e = Scissor::new(
+        g,
+        ErrorParams {
+            s2: -1.0,
+            ..ErrorParams::default()
+        },
+    )
+    .expect_err("bad");
     assert_eq!(e.key, "s2");
 }
 

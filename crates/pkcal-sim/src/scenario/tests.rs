@@ -22,40 +22,69 @@ fn before_errors_are_of_the_papers_size_and_first_order_predictable() {
             let err = Pose::<2>::new(predicted[0], predicted[1]) - before;
             // Second order: |errors|² / l ≈ 3.8² / 200 mm would bound it crudely; the offsets
             // act almost linearly, so the mismatch is far smaller: 1 % of the error.
-            assert!(err.norm() < 0.01 * before.norm(), "{target}: {before} vs {predicted}");
+            assert!(
+                err.norm() < 0.01 * before.norm(),
+                "{target}: {before} vs {predicted}"
+            );
         }
     }
     let x = &result.paths[0];
     let y = &result.paths[1];
     assert_eq!((x.name.as_str(), x.axis), ("x", Axis::X));
     // Along x: a few hundred µm, as in the paper (472 / 192 / 255).
-    assert!(x.before_um.x.max > 100.0 && x.before_um.x.max < 1000.0, "{:?}", x.before_um.x);
+    assert!(
+        x.before_um.x.max > 100.0 && x.before_um.x.max < 1000.0,
+        "{:?}",
+        x.before_um.x
+    );
     // Along y: about 3.8 mm, constant along the path. With s = γ = 0 the real machine is
     // invariant under a common shift of both sliders, so the error cannot vary along a
     // vertical path: any spread would be a bug.
     let e = real.errors();
-    assert!((y.before_um.y.mean - 1e3 * (e.e1 + e.e2) / 2.0).abs() < 50.0, "{:?}", y.before_um.y);
-    assert!(y.before_um.y.max - y.before_um.y.min < 1e-6, "{:?}", y.before_um.y);
+    assert!(
+        (y.before_um.y.mean - 1e3 * (e.e1 + e.e2) / 2.0).abs() < 50.0,
+        "{:?}",
+        y.before_um.y
+    );
+    assert!(
+        y.before_um.y.max - y.before_um.y.min < 1e-6,
+        "{:?}",
+        y.before_um.y
+    );
 }
 
 #[test]
 fn one_step_is_sub_micrometre_and_three_reach_the_floor() {
     let one = run(1);
     for path in &one.paths {
-        assert!(path.after_um.norm.max < 1.0, "{}: {:?}", path.name, path.after_um.norm);
+        assert!(
+            path.after_um.norm.max < 1.0,
+            "{}: {:?}",
+            path.name,
+            path.after_um.norm
+        );
         // A real improvement of orders of magnitude, not a rounding.
         assert!(path.after_um.norm.max < 1e-2 * path.before_um.norm.min);
     }
     let three = run(3);
     for path in &three.paths {
-        assert!(path.after_um.norm.max <= 1e-5, "{}: {:?}", path.name, path.after_um.norm);
+        assert!(
+            path.after_um.norm.max <= 1e-5,
+            "{}: {:?}",
+            path.name,
+            path.after_um.norm
+        );
     }
 }
 
 #[test]
 fn the_papers_table_is_quoted_for_both_paths() {
     assert_eq!(PAPER_TABLE_1.map(|r| r.path), ["x", "y"]);
-    let names: Vec<_> = Scenario::paper_2015().paths.iter().map(|p| p.name.clone()).collect();
+    let names: Vec<_> = Scenario::paper_2015()
+        .paths
+        .iter()
+        .map(|p| p.name.clone())
+        .collect();
     assert_eq!(names, ["x", "y"]);
 }
 

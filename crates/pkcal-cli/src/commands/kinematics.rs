@@ -1,0 +1,91 @@
+//! `ik`, `fk` and `workspace`.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use pkcal_core::{Command, Mechanism, Pose, Scissor};
+use serde_json::json;
+
+use crate::output::{finite, print_json, write_atomic};
+
+pub fn ik(machine: &Scissor, x: f64, y: f64, real: bool, json: bool) -> Result<()> {
+    let target = Pose::<2>::new(x, y);
+    let context = || format!("target (x, y) = ({x}, {y})");
+    machine.check_pose(&target).with_context(context)?;
+    let q = if real {
+        machine.inverse(&target)
+    } else {
+        machine.ideal_inverse(&target)
+    }
+    .with_context(context)?;
+    machine
+        .check_command(&q)
+        .with_context(|| format!("the command (d1, d2) = ({}, {}) for {}", q.x, q.y, context()))?;
+    let (d1, d2) = (finite("d1", q.x)?, finite("d2", q.y)?);
+    if json {
+        print_json(&json!({ "d1": d1, "d2": d2 }));
+    } else {
+        println!("{d1} {d2}");
+    }
+    Ok(())
+}
+
+pub fn fk(machine: &Scissor, d1: f64, d2: f64, json: bool) -> Result<()> {
+    let q = Command::<2>::new(d1, d2);
+    let context = || format!("command (d1, d2) = ({d1}, {d2})");
+    machine.check_command(&q).with_context(context)?;
+    let p = machine.forward(&q).with_context(context)?;
+    let (x, y) = (finite("x", p.x)?, finite("y", p.y)?);
+    if json {
+        print_json(&json!({ "x": x, "y": y }));
+    } else {
+        println!("{x} {y}");
+    }
+    Ok(())
+}
+
+pub fn workspace(
+    machine: &Scissor,
+    grid: Option<usize>,
+    output: Option<&Path>,
+    force: bool,
+    json: bool,
+) -> Result<()> {
+    let g = machine.geometry();
+    let [x_min, x_max] = g.x_range();
+    let [y_min, y_max] = g.y_range();
+    if let Some(n) = grid {
+        anyhow::ensure!(n >= 2, "--grid {n}: a grid needs at least 2 points per side");
+        let points = pkcal_sim::paths::grid([x_min, x_max], [y_min, y_max], n, n);
+        let mut csv = String::from("x,y\n");
+        let mut kept = 0usize;
+        for p in points.iter().filter(|p| machine.check_pose(p).is_ok()) {
+            // Writing to a String cannot fail.
+            let _ = writeln!(csv, "{},{}", p.x, p.y);
+            kept += 1;
+        }
+        match output {
+            Some(path) => {
+                write_atomic(path, csv.as_bytes(), force)?;
+                eprintln!(
+                    "wrote {kept} admissible points of the {n}×{n} grid to {}",
+                    path.display()
+                );
+            }
+            None => print!("{csv}"),
+        }
+        return Ok(());
+    }
+    let area = g.area();
+    if json {
+        print_json(&json!({
+            "x_min": x_min, "x_max": x_max, "y_min": y_min, "y_max": y_max, "area_mm2": area,
+        }));
+    } else {
+        println!("x range: {x_min} .. {x_max} mm");
+        println!("y range: {y_min} .. {y_max} mm");
+        println!("area:    {area} mm²");
+    }
+    Ok(())
+}

@@ -1,0 +1,75 @@
+//! One module per command; `run` dispatches.
+
+mod kinematics;
+mod simulate;
+
+use std::fs;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use pkcal_core::{Geometry, Scissor};
+
+use crate::cli::{Cli, Command, MachineArg};
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Machine => {
+            print!("{}", pkcal_io::machine_to_toml(&Scissor::paper_2015()));
+            Ok(())
+        }
+        Command::Ik {
+            x,
+            y,
+            real,
+            machine,
+            json,
+        } => kinematics::ik(&load_machine(&machine)?, x, y, real, json.json),
+        Command::Fk {
+            d1,
+            d2,
+            machine,
+            json,
+        } => kinematics::fk(&load_machine(&machine)?, d1, d2, json.json),
+        Command::Workspace {
+            grid,
+            output,
+            force,
+            machine,
+            json,
+        } => kinematics::workspace(
+            &load_machine(&machine)?,
+            grid,
+            output.as_deref(),
+            force,
+            json.json,
+        ),
+        Command::Simulate(args) => simulate::simulate(&args),
+        Command::Scenario => {
+            print!(
+                "{}",
+                pkcal_io::scenario_to_toml(&pkcal_sim::Scenario::paper_2015())
+            );
+            Ok(())
+        }
+    }
+}
+
+/// Reads a text file, naming it when it cannot be read.
+pub fn read_text(path: &Path) -> Result<String> {
+    let bytes = fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = String::from_utf8(bytes).with_context(|| format!("{} is not UTF-8 text", path.display()))?;
+    // A byte-order mark is accepted and ignored.
+    Ok(text.strip_prefix('\u{feff}').map(str::to_owned).unwrap_or(text))
+}
+
+/// The machine of `--machine`, or the built-in paper-2015 geometry with no errors.
+pub fn load_machine(arg: &MachineArg) -> Result<Scissor> {
+    match &arg.machine {
+        None => Ok(Scissor::nominal(Geometry::paper_2015())),
+        Some(path) => {
+            let text = read_text(path)?;
+            Ok(pkcal_io::parse_machine(&path.display().to_string(), &text)?)
+        }
+    }
+}
