@@ -19,10 +19,12 @@
 #![deny(missing_docs)]
 
 pub mod circle;
+pub mod compensation;
 mod error;
 mod mechanism;
 pub mod scissor;
 
+pub use compensation::{BicubicField, CompensationError, ErrorField, Outside, ThinPlateField};
 pub use error::{InvalidModel, KinematicsError, Limit, LimitViolation};
 pub use mechanism::{Command, Mechanism, NewtonOptions, Pose, newton_inverse};
 pub use nalgebra;
