@@ -93,7 +93,10 @@ pub fn solve_model_pose<F: ErrorField + ?Sized>(
             return Ok(u);
         }
     }
-    Err(CompensationError::NoConvergence { iterations: MAX_FIXED_POINT_ITERATIONS, step })
+    Err(CompensationError::NoConvergence {
+        iterations: MAX_FIXED_POINT_ITERATIONS,
+        step,
+    })
 }
 
 /// The command that puts the real machine on `target` according to the map: the model's
@@ -132,8 +135,13 @@ impl BicubicField {
     /// `nodes` has one entry per node.
     #[must_use]
     pub fn new(xs: Vec<f64>, ys: Vec<f64>, nodes: Vec<[[f64; 4]; 2]>) -> Option<Self> {
-        let increasing = |v: &[f64]| v.len() >= 2 && v.iter().all(|x| x.is_finite()) && v.windows(2).all(|w| w[0] < w[1]);
-        (increasing(&xs) && increasing(&ys) && nodes.len() == xs.len() * ys.len()).then_some(Self { xs, ys, nodes })
+        let increasing =
+            |v: &[f64]| v.len() >= 2 && v.iter().all(|x| x.is_finite()) && v.windows(2).all(|w| w[0] < w[1]);
+        (increasing(&xs) && increasing(&ys) && nodes.len() == xs.len() * ys.len()).then_some(Self {
+            xs,
+            ys,
+            nodes,
+        })
     }
 
     /// The grid's x nodes, mm.
@@ -164,7 +172,12 @@ fn cell(nodes: &[f64], v: f64) -> (usize, f64, f64) {
 fn hermite(t: f64) -> [f64; 4] {
     let t2 = t * t;
     let t3 = t2 * t;
-    [2.0 * t3 - 3.0 * t2 + 1.0, t3 - 2.0 * t2 + t, -2.0 * t3 + 3.0 * t2, t3 - t2]
+    [
+        2.0 * t3 - 3.0 * t2 + 1.0,
+        t3 - 2.0 * t2 + t,
+        -2.0 * t3 + 3.0 * t2,
+        t3 - t2,
+    ]
 }
 
 impl ErrorField for BicubicField {
@@ -183,7 +196,10 @@ impl ErrorField for BicubicField {
             for (a, wxa) in wx.iter().enumerate() {
                 let node = &self.nodes[(j + b) * nx + i + a];
                 for (k, comp) in node.iter().enumerate() {
-                    out[k] += wxa[0] * wyb[0] * comp[0] + wxa[1] * wyb[0] * comp[1] + wxa[0] * wyb[1] * comp[2] + wxa[1] * wyb[1] * comp[3];
+                    out[k] += wxa[0] * wyb[0] * comp[0]
+                        + wxa[1] * wyb[0] * comp[1]
+                        + wxa[0] * wyb[1] * comp[2]
+                        + wxa[1] * wyb[1] * comp[3];
                 }
             }
         }
@@ -242,8 +258,14 @@ impl ThinPlateField {
         affine: [[f64; 3]; 2],
         hull: Vec<Pose<2>>,
     ) -> Option<Self> {
-        (points.len() == weights.len() && scale > 0.0 && hull.len() >= 3)
-            .then_some(Self { centre, scale, points, weights, affine, hull })
+        (points.len() == weights.len() && scale > 0.0 && hull.len() >= 3).then_some(Self {
+            centre,
+            scale,
+            points,
+            weights,
+            affine,
+            hull,
+        })
     }
 
     /// The region's convex hull, counter-clockwise, mm.
@@ -306,7 +328,12 @@ mod tests {
 
     /// A bicubic field that holds the bicubic polynomial g exactly (its node derivatives).
     fn polynomial_field() -> (BicubicField, impl Fn(f64, f64) -> [f64; 2]) {
-        let g = |x: f64, y: f64| [1e-3 * (x * x * y - 2.0 * y * y * y) * 1e-4 + 0.01, 2e-3 + 1e-5 * x * y];
+        let g = |x: f64, y: f64| {
+            [
+                1e-3 * (x * x * y - 2.0 * y * y * y) * 1e-4 + 0.01,
+                2e-3 + 1e-5 * x * y,
+            ]
+        };
         let gx = |x: f64, y: f64| [1e-7 * 2.0 * x * y, 1e-5 * y];
         let gy = |x: f64, y: f64| [1e-7 * (x * x - 6.0 * y * y), 1e-5 * x];
         let gxy = |x: f64, _y: f64| [1e-7 * 2.0 * x, 1e-5];
@@ -325,14 +352,26 @@ mod tests {
     #[test]
     fn bicubic_patches_reproduce_a_bicubic_polynomial() {
         let (field, g) = polynomial_field();
-        for (x, y) in [(100.0, 200.0), (115.3, 287.0), (199.9, 201.0), (170.0, 250.0), (140.0, 299.0)] {
+        for (x, y) in [
+            (100.0, 200.0),
+            (115.3, 287.0),
+            (199.9, 201.0),
+            (170.0, 250.0),
+            (140.0, 299.0),
+        ] {
             let e = field.error(&Pose::<2>::new(x, y));
             let want = g(x, y);
-            assert!((e.x - want[0]).abs() < 1e-13 && (e.y - want[1]).abs() < 1e-13, "({x}, {y}): {e} vs {want:?}");
+            assert!(
+                (e.x - want[0]).abs() < 1e-13 && (e.y - want[1]).abs() < 1e-13,
+                "({x}, {y}): {e} vs {want:?}"
+            );
         }
         assert!(field.contains(&Pose::<2>::new(150.0, 250.0)));
         assert!(!field.contains(&Pose::<2>::new(99.0, 250.0)));
-        assert_eq!(field.clamp(&Pose::<2>::new(99.0, 400.0)), Pose::<2>::new(100.0, 300.0));
+        assert_eq!(
+            field.clamp(&Pose::<2>::new(99.0, 400.0)),
+            Pose::<2>::new(100.0, 300.0)
+        );
         assert!(BicubicField::new(vec![1.0, 1.0], vec![0.0, 1.0], vec![[[0.0; 4]; 2]; 4]).is_none());
     }
 
@@ -346,16 +385,31 @@ mod tests {
         let q = compensate(&model, &field, &target, Outside::Refuse).expect("inside");
         assert!((model.ideal_forward(&q).expect("fk") - u).norm() < 1e-9);
         let far = Pose::<2>::new(300.0, 260.0);
-        assert!(matches!(solve_model_pose(&field, &far, Outside::Refuse), Err(CompensationError::OutsideRegion { .. })));
+        assert!(matches!(
+            solve_model_pose(&field, &far, Outside::Refuse),
+            Err(CompensationError::OutsideRegion { .. })
+        ));
         assert!(solve_model_pose(&field, &far, Outside::Clamp).is_ok());
         assert!(solve_model_pose(&field, &far, Outside::Extrapolate).is_ok());
     }
 
     #[test]
     fn thin_plate_hull_contains_and_clamps() {
-        let hull = vec![Pose::<2>::new(0.0, 0.0), Pose::<2>::new(10.0, 0.0), Pose::<2>::new(10.0, 10.0), Pose::<2>::new(0.0, 10.0)];
-        let f = ThinPlateField::new(Pose::<2>::zeros(), 1.0, vec![Pose::<2>::zeros()], vec![[0.0, 0.0]], [[0.5, 0.0, 0.0], [0.0, 0.0, 0.0]], hull)
-            .expect("valid");
+        let hull = vec![
+            Pose::<2>::new(0.0, 0.0),
+            Pose::<2>::new(10.0, 0.0),
+            Pose::<2>::new(10.0, 10.0),
+            Pose::<2>::new(0.0, 10.0),
+        ];
+        let f = ThinPlateField::new(
+            Pose::<2>::zeros(),
+            1.0,
+            vec![Pose::<2>::zeros()],
+            vec![[0.0, 0.0]],
+            [[0.5, 0.0, 0.0], [0.0, 0.0, 0.0]],
+            hull,
+        )
+        .expect("valid");
         assert!(f.contains(&Pose::<2>::new(5.0, 5.0)));
         assert!(f.contains(&Pose::<2>::new(10.0, 5.0)));
         assert!(!f.contains(&Pose::<2>::new(10.1, 5.0)));

@@ -1,0 +1,158 @@
+//! Maps against closed forms and the real machine.
+
+use super::*;
+use pkcal_core::Scissor;
+use pkcal_core::compensation::{Outside, compensate};
+
+#[test]
+fn not_a_knot_slopes_are_exact_for_cubics() {
+    let nodes = [0.0, 1.0, 2.5, 3.0, 4.5, 6.0];
+    let f = |x: f64| 2.0 - x + 0.5 * x * x - 0.1 * x * x * x;
+    let df = |x: f64| -1.0 + x - 0.3 * x * x;
+    let op = spline_slope_operator(&nodes);
+    let y = DVector::from_iterator(nodes.len(), nodes.iter().map(|x| f(*x)));
+    let s = op * y;
+    for (k, x) in nodes.iter().enumerate() {
+        assert!((s[k] - df(*x)).abs() < 1e-12, "{x}: {} vs {}", s[k], df(*x));
+    }
+    // Three nodes: the parabola's slopes.
+    let op3 = spline_slope_operator(&[0.0, 1.0, 3.0]);
+    let g = |x: f64| 1.0 + 2.0 * x - x * x;
+    let s3 = op3 * DVector::from_vec(vec![g(0.0), g(1.0), g(3.0)]);
+    assert!((s3[2] - (2.0 - 6.0)).abs() < 1e-12);
+}
+
+#[test]
+fn convex_hull_of_a_square_with_inner_points() {
+    let pts = [
+        (0.0, 0.0),
+        (1.0, 0.0),
+        (1.0, 1.0),
+        (0.0, 1.0),
+        (0.5, 0.5),
+        (0.2, 0.7),
+        (1.0, 0.5),
+    ];
+    let hull = convex_hull(&pts.map(|(x, y)| Pose::<2>::new(x, y)));
+    assert_eq!(hull.len(), 4, "{hull:?}");
+    // Counter-clockwise: positive area.
+    let area: f64 = (0..4)
+        .map(|k| hull[k].x * hull[(k + 1) % 4].y - hull[(k + 1) % 4].x * hull[k].y)
+        .sum::<f64>()
+        / 2.0;
+    assert!((area - 1.0).abs() < 1e-12);
+}
+
+/// Noise-free samples of the paper's real machine at the ideal commands of `poses`.
+fn samples(real: &Scissor, poses: &[Pose<2>]) -> Vec<Sample> {
+    poses
+        .iter()
+        .map(|p| {
+            let command = real.ideal_inverse(p).expect("inside");
+            Sample {
+                command,
+                measured: real.forward(&command).expect("fk"),
+            }
+        })
+        .collect()
+}
+
+fn grid(n: usize) -> Vec<Pose<2>> {
+    let mut out = Vec::new();
+    for j in 0..n {
+        for i in 0..n {
+            out.push(Pose::<2>::new(
+                150.0 + 400.0 * i as f64 / (n - 1) as f64,
+                200.0 + 200.0 * j as f64 / (n - 1) as f64,
+            ));
+        }
+    }
+    out
+}
+
+#[test]
+fn a_bicubic_map_of_an_exactly_cubic_field_is_exact() {
+    // A synthetic "machine" error that is a bicubic polynomial in the model pose: the
+    // not-a-knot tensor spline must reproduce it to rounding between the nodes too.
+    let model = Scissor::paper_2015().to_nominal();
+    let e = |u: &Pose<2>| {
+        let (x, y) = ((u.x - 350.0) / 200.0, (u.y - 300.0) / 100.0);
+        Pose::<2>::new(0.1 * x * x * x - 0.02 * x * y + 0.3, 0.05 * y * y * y * x - 0.01)
+    };
+    let data: Vec<Sample> = grid(6)
+        .iter()
+        .map(|p| {
+            let command = model.ideal_inverse(p).expect("inside");
+            let u = model.forward(&command).expect("fk");
+            Sample {
+                command,
+                measured: u + e(&u),
+            }
+        })
+        .collect();
+    let (field, report) = fit_map(&model, &data, Method::Bicubic, Smoothing::Off).expect("fits");
+    for p in [
+        Pose::<2>::new(163.0, 211.0),
+        Pose::<2>::new(401.7, 333.3),
+        Pose::<2>::new(549.0, 399.0),
+    ] {
+        assert!((field.error(&p) - e(&p)).norm() < 1e-12, "{p}");
+    }
+    assert!(report.residual_rms_um < 1e-9);
+}
+
+#[test]
+fn grids_with_holes_or_too_few_lines_are_refused() {
+    let real = Scissor::paper_2015();
+    let model = real.to_nominal();
+    let mut poses = grid(5);
+    poses.remove(7);
+    let err = fit_map(&model, &samples(&real, &poses), Method::Bicubic, Smoothing::Off).expect_err("hole");
+    assert!(
+        matches!(&err, MapError::NotAGrid { detail } if detail.contains("1 of the 5 × 5")),
+        "{err}"
+    );
+    let err = fit_map(&model, &samples(&real, &grid(3)), Method::Bicubic, Smoothing::Off).expect_err("small");
+    assert!(matches!(err, MapError::TooFew { .. }), "{err}");
+    assert!(matches!(
+        fit_map(
+            &model,
+            &samples(&real, &grid(5)),
+            Method::Bicubic,
+            Smoothing::Value(-1.0)
+        ),
+        Err(MapError::BadSmoothing(_))
+    ));
+    let mut dup = samples(&real, &grid(5));
+    dup.push(dup[3]);
+    assert!(matches!(
+        fit_map(&model, &dup, Method::Scattered, Smoothing::Off),
+        Err(MapError::Duplicate { first: 3, .. })
+    ));
+}
+
+#[test]
+fn compensation_with_a_map_beats_the_one_step_formula_between_measured_poses() {
+    let real = Scissor::paper_2015();
+    let model = real.to_nominal();
+    let (field, report) = fit_map(
+        &model,
+        &samples(&real, &grid(11)),
+        Method::Bicubic,
+        Smoothing::Off,
+    )
+    .expect("fits");
+    assert!(
+        report.leave_out_rms_um.is_finite() && report.leave_out_rms_um < 10.0,
+        "{report:?}"
+    );
+    for p in [
+        Pose::<2>::new(170.0, 215.0),
+        Pose::<2>::new(333.0, 350.0),
+        Pose::<2>::new(520.0, 380.0),
+    ] {
+        let q = compensate(&model, &field, &p, Outside::Refuse).expect("inside");
+        let err = (real.forward(&q).expect("fk") - p).norm();
+        assert!(err < 1e-3, "{p}: {err} mm");
+    }
+}
