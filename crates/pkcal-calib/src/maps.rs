@@ -55,6 +55,8 @@ pub enum Smoothing {
     Off,
     /// A given λ ≥ 0.
     Value(f64),
+    /// Given λ along x and along y (a grid); the thin-plate spline takes the first.
+    Axes([f64; 2]),
 }
 
 /// A place the measurements leave uncovered.
@@ -192,9 +194,12 @@ pub fn fit_map<Mech: Mechanism<2, 2>>(
     method: Method,
     smoothing: Smoothing,
 ) -> Result<(FittedField, FitReport), MapError> {
-    if let Smoothing::Value(v) = smoothing
-        && !(v.is_finite() && v >= 0.0)
-    {
+    let given = match smoothing {
+        Smoothing::Value(v) => vec![v],
+        Smoothing::Axes(v) => v.to_vec(),
+        Smoothing::Auto | Smoothing::Off => vec![],
+    };
+    if let Some(v) = given.into_iter().find(|v| !(v.is_finite() && *v >= 0.0)) {
         return Err(MapError::BadSmoothing(v));
     }
     let data = model_errors(model, samples)?;
@@ -469,6 +474,7 @@ fn fit_bicubic(
     let lambda = match smoothing {
         Smoothing::Off => GridLambda { x: 0.0, y: 0.0 },
         Smoothing::Value(v) => GridLambda { x: v, y: v },
+        Smoothing::Axes([x, y]) => GridLambda { x, y },
         Smoothing::Auto => choose_grid_lambda(&z),
     };
     let smoothed = smooth_grid(&z, lambda);
@@ -695,7 +701,7 @@ fn fit_scattered(
     let sys = tps_system(&xi);
     let lambda = match smoothing {
         Smoothing::Off => 0.0,
-        Smoothing::Value(v) => v,
+        Smoothing::Value(v) | Smoothing::Axes([v, _]) => v,
         Smoothing::Auto => {
             let score = tps_gcv(&sys, &z);
             choose_lambda(score, -12.0, 0.0)

@@ -1,13 +1,17 @@
 //! # pkcal-io
 //!
-//! The file formats of pkcal and their checks: machine files and scenario files (TOML).
+//! The file formats of pkcal and their checks: machine and scenario files (TOML), pose,
+//! command and measurement files (CSV), compensation maps (JSON).
 //! Every refusal names the file, the line and column, the key and the value.
 #![deny(missing_docs)]
 
 mod error;
 pub mod machine;
+pub mod map;
+pub mod points;
 pub mod scenario;
 mod spans;
+pub mod table;
 
 pub use error::FormatError;
 pub use machine::{machine_to_toml, parse_machine};

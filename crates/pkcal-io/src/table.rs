@@ -1,0 +1,229 @@
+//! Numeric CSV tables with a header: the pose, command and measurement files.
+//!
+//! Lines starting with `#` are comments; a byte-order mark and CRLF line ends are
+//! accepted. Every refusal names the file, the line, the column and the value.
+
+use crate::FormatError;
+
+/// One data row: its line in the file (from 1) and the values of the requested columns,
+/// required ones first, then the optional ones (`None` when the file lacks the column).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// Line in the file, from 1.
+    pub line: usize,
+    /// Values in the order of `required` then `optional`.
+    pub values: Vec<Option<f64>>,
+}
+
+impl Row {
+    /// The value of required column `k` (always present).
+    #[must_use]
+    pub fn get(&self, k: usize) -> f64 {
+        self.values[k].unwrap_or(f64::NAN)
+    }
+}
+
+fn syntax(file: &str, line: usize, column: usize, message: String) -> FormatError {
+    FormatError::Syntax {
+        file: file.to_owned(),
+        line,
+        column,
+        message,
+    }
+}
+
+/// Reads a CSV table whose header names exactly the `required` columns plus any of the
+/// `optional` ones, in any order. Values must be finite numbers.
+///
+/// # Errors
+/// [`FormatError`] for an empty file, a file with a header only, a missing, unknown or
+/// repeated column, a row with the wrong number of fields, a value that is not a finite
+/// number.
+pub fn read_table(
+    file: &str,
+    text: &str,
+    required: &[&str],
+    optional: &[&str],
+) -> Result<Vec<Row>, FormatError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let expected = if optional.is_empty() {
+        required.join(",")
+    } else {
+        format!("{}[,{}]", required.join(","), optional.join(","))
+    };
+    // Plain numeric CSV (no quoting), read line by line: the csv crate does not count
+    // comment lines in its record positions, and every message here needs the true line.
+    let mut lines = text
+        .split('\n')
+        .enumerate()
+        .map(|(k, l)| (k + 1, l.strip_suffix('\r').unwrap_or(l).trim()))
+        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
+    let Some((header_line, header)) = lines.next() else {
+        return Err(syntax(
+            file,
+            1,
+            1,
+            format!("the file is empty: expected a header line `{expected}`"),
+        ));
+    };
+    let header: Vec<&str> = header.split(',').map(str::trim).collect();
+    let wanted: Vec<&str> = required.iter().chain(optional).copied().collect();
+    let mut index = vec![None; wanted.len()];
+    for (col, name) in header.iter().enumerate() {
+        let Some(k) = wanted.iter().position(|w| w == name) else {
+            return Err(syntax(
+                file,
+                header_line,
+                col + 1,
+                format!("unknown column `{name}` in the header; expected `{expected}`"),
+            ));
+        };
+        if index[k].is_some() {
+            return Err(syntax(
+                file,
+                header_line,
+                col + 1,
+                format!("column `{name}` appears twice in the header"),
+            ));
+        }
+        index[k] = Some(col);
+    }
+    if let Some(k) = (0..required.len()).find(|k| index[*k].is_none()) {
+        return Err(syntax(
+            file,
+            header_line,
+            1,
+            format!(
+                "missing column `{}` in the header; expected `{expected}`",
+                required[k]
+            ),
+        ));
+    }
+    let width = header.len();
+    let mut rows = Vec::new();
+    for (line, text) in lines {
+        let fields: Vec<&str> = text.split(',').map(str::trim).collect();
+        if fields.len() != width {
+            return Err(syntax(
+                file,
+                line,
+                1,
+                format!("{} fields, the header has {width}", fields.len()),
+            ));
+        }
+        let mut values = Vec::with_capacity(wanted.len());
+        for (k, col) in index.iter().enumerate() {
+            let Some(col) = *col else {
+                values.push(None);
+                continue;
+            };
+            let raw = fields[col];
+            let value: f64 = raw.parse().map_err(|_| {
+                syntax(
+                    file,
+                    line,
+                    col + 1,
+                    format!("`{}` = `{raw}` is not a number", wanted[k]),
+                )
+            })?;
+            if !value.is_finite() {
+                return Err(syntax(
+                    file,
+                    line,
+                    col + 1,
+                    format!("`{}` = {raw} is not a finite number", wanted[k]),
+                ));
+            }
+            values.push(Some(value));
+        }
+        rows.push(Row { line, values });
+    }
+    if rows.is_empty() {
+        return Err(syntax(
+            file,
+            header_line + 1,
+            1,
+            "the file has a header but no data rows".into(),
+        ));
+    }
+    Ok(rows)
+}
+
+/// A CSV table as text: the header, then one line per row, each number in the shortest
+/// form that round-trips an f64.
+#[must_use]
+pub fn write_table(header: &[&str], rows: impl IntoIterator<Item = Vec<f64>>) -> String {
+    use std::fmt::Write as _;
+    let mut out = header.join(",");
+    out.push('\n');
+    for row in rows {
+        let mut first = true;
+        for v in row {
+            if !first {
+                out.push(',');
+            }
+            first = false;
+            // Writing to a String cannot fail.
+            let _ = write!(out, "{v}");
+        }
+        out.push('\n');
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err(text: &str) -> FormatError {
+        read_table("t.csv", text, &["x", "y"], &["z"]).expect_err("refused")
+    }
+
+    fn at(e: &FormatError) -> (usize, usize) {
+        match e {
+            FormatError::Syntax { line, column, .. } | FormatError::Value { line, column, .. } => {
+                (*line, *column)
+            }
+        }
+    }
+
+    #[test]
+    fn reads_with_comments_bom_crlf_and_optional_columns() {
+        let rows = read_table(
+            "t.csv",
+            "\u{feff}# poses\r\ny,x\r\n1,2\r\n# more\r\n3.5,-4e-3\r\n",
+            &["x", "y"],
+            &["z"],
+        )
+        .expect("valid");
+        assert_eq!(rows.len(), 2);
+        assert_eq!(rows[0].values, vec![Some(2.0), Some(1.0), None]);
+        assert_eq!(rows[1].line, 5);
+        assert_eq!(rows[1].get(0), -4e-3);
+    }
+
+    #[test]
+    fn refusals_name_line_and_column() {
+        assert_eq!(at(&err("")), (1, 1));
+        assert!(err("x,y\n").to_string().contains("no data rows"));
+        assert!(err("x\n1\n").to_string().contains("missing column `y`"));
+        let e = err("x,y,w\n1,2,3\n");
+        assert_eq!(at(&e), (1, 3));
+        assert!(e.to_string().contains("unknown column `w`"));
+        let e = err("x,y\n1,2\n3,abc\n");
+        assert_eq!(at(&e), (3, 2));
+        assert!(e.to_string().contains("abc"));
+        assert_eq!(at(&err("x,y\n1,NaN\n")), (2, 2));
+        assert_eq!(at(&err("x,y\ninf,1\n")), (2, 1));
+        assert_eq!(at(&err("x,y\n1,2,3\n")), (2, 1));
+        assert!(err("x,x\n1,2\n").to_string().contains("twice"));
+    }
+
+    #[test]
+    fn written_tables_read_back_exactly() {
+        let text = write_table(&["x", "y"], [vec![0.1 + 0.2, 1e-300], vec![-5.0, 123456.789]]);
+        let rows = read_table("t", &text, &["x", "y"], &[]).expect("valid");
+        assert_eq!(rows[0].values, vec![Some(0.1 + 0.2), Some(1e-300)]);
+        assert_eq!(rows[1].values, vec![Some(-5.0), Some(123456.789)]);
+    }
+}
