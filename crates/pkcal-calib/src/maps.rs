@@ -87,6 +87,9 @@ pub struct FitReport {
     pub leave_out_rms_um: f64,
     /// How the leave-out estimate was made.
     pub leave_out: String,
+    /// The measurement noise per axis estimated from the residuals, σ̂² = RSS/(2(n − tr S)),
+    /// µm; `None` for an interpolating fit (no degrees of freedom left).
+    pub noise_um: Option<f64>,
     /// Places the measurements leave uncovered.
     pub gaps: Vec<Gap>,
 }
@@ -142,6 +145,23 @@ pub enum FittedField {
     Bicubic(BicubicField),
     /// A thin-plate field.
     ThinPlate(ThinPlateField),
+}
+
+impl FitReport {
+    /// The expected error of the map between measured poses, µm: the leave-out RMS with
+    /// the measurement noise it contains (2σ̂² for the Euclidean error) taken out.
+    #[must_use]
+    pub fn expected_accuracy_um(&self) -> f64 {
+        let noise_sq = self.noise_um.map_or(0.0, |s| 2.0 * s * s);
+        (self.leave_out_rms_um.powi(2) - noise_sq).max(0.0).sqrt()
+    }
+}
+
+/// σ̂ per axis from the residual sum of squares (both components, mm²) and the trace of the
+/// smoother, µm.
+fn noise_estimate(rss_mm2: f64, n: usize, trace: f64) -> Option<f64> {
+    let dof = n as f64 - trace;
+    (dof > 0.5 && trace < n as f64 - 0.5).then(|| (rss_mm2 / (2.0 * dof)).sqrt() * 1e3)
 }
 
 impl ErrorField for FittedField {
@@ -478,6 +498,8 @@ fn fit_bicubic(
         Smoothing::Auto => choose_grid_lambda(&z),
     };
     let smoothed = smooth_grid(&z, lambda);
+    let trace = whittaker(nx, lambda.x).trace() * whittaker(ny, lambda.y).trace();
+    let rss = (&smoothed[0] - &z[0]).norm_squared() + (&smoothed[1] - &z[1]).norm_squared();
     let field = bicubic_from_grid(&xs, &ys, &smoothed);
     let residual_rms_um = rms_um(data.iter().map(|(u, e)| field.error(u) - e));
 
@@ -516,6 +538,7 @@ fn fit_bicubic(
         residual_rms_um,
         leave_out_rms_um,
         leave_out,
+        noise_um: noise_estimate(rss, data.len(), trace),
         gaps: uneven_spacing(&xs, &ys),
     };
     Ok((FittedField::Bicubic(field), report))
@@ -592,8 +615,8 @@ fn tps_solve(
         .copy_from(&(&sys.k + DMatrix::identity(n, n) * (n as f64 * lambda)));
     a.view_mut((0, n), (n, 3)).copy_from(&sys.p);
     a.view_mut((n, 0), (3, n)).copy_from(&sys.p.transpose());
-    let mut rhs = DMatrix::zeros(n + 3, 2);
-    rhs.view_mut((0, 0), (n, 2)).copy_from(z);
+    let mut rhs = DMatrix::zeros(n + 3, z.ncols());
+    rhs.view_mut((0, 0), (n, z.ncols())).copy_from(z);
     let sol = a
         .lu()
         .solve(&rhs)
@@ -708,6 +731,16 @@ fn fit_scattered(
         }
     };
     let (w, a) = tps_solve(&sys, &z, lambda)?;
+    // tr A = n − nλ tr W, with W the kernel weights for the identity as data (the residual
+    // of a fit is nλ w).
+    let n = data.len();
+    let trace = if lambda > 0.0 {
+        let (w_id, _) = tps_solve(&sys, &DMatrix::identity(n, n), lambda)?;
+        n as f64 - n as f64 * lambda * w_id.trace()
+    } else {
+        n as f64
+    };
+    let rss = (&w * (n as f64 * lambda)).norm_squared();
     let hull = convex_hull(&us);
     let field = tps_field(centre, scale, &xi, &w, &a, hull.clone())?;
     let residual_rms_um = rms_um(data.iter().map(|(u, e)| field.error(u) - e));
@@ -735,6 +768,7 @@ fn fit_scattered(
         leave_out_rms_um: rms_um(diffs.into_iter()),
         leave_out: "5-fold cross-validation: refit without every fifth pose, error at the poses left out"
             .into(),
+        noise_um: noise_estimate(rss, n, trace),
         gaps: scattered_gaps(&us, &field),
     };
     Ok((FittedField::ThinPlate(field), report))

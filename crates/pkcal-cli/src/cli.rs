@@ -84,6 +84,14 @@ pub enum Command {
     Simulate(SimulateArgs),
     /// Print the built-in scenario as a scenario file.
     Scenario,
+    /// Plan measurement poses: a grid or seeded random poses inside the workspace.
+    Plan(PlanArgs),
+    /// The virtual instrument: measure poses or commands on a real machine (simulated).
+    Measure(MeasureArgs),
+    /// Build a compensation map from measurements.
+    Calibrate(CalibrateArgs),
+    /// Compensate targets or a path with a map: write the commands to run.
+    Compensate(CompensateArgs),
 }
 
 /// Options of `simulate`.
@@ -106,4 +114,121 @@ pub struct SimulateArgs {
     pub seed: Option<u64>,
     #[command(flatten)]
     pub json: JsonArg,
+}
+
+/// Options of `plan`.
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("layout").required(true).args(["grid", "random"])))]
+pub struct PlanArgs {
+    /// A grid of NX × NY target poses, e.g. `21x21`.
+    #[arg(long, value_name = "NXxNY")]
+    pub grid: Option<String>,
+    /// N seeded random target poses.
+    #[arg(long, value_name = "N")]
+    pub random: Option<usize>,
+    /// Seed of `--random`.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The region X0,X1,Y0,Y1 (mm); default: the workspace's bounding box.
+    #[arg(long, value_name = "X0,X1,Y0,Y1", allow_hyphen_values = true)]
+    pub region: Option<String>,
+    /// Keep poses at least this far (mm) inside the workspace boundary.
+    #[arg(long, value_name = "MM", default_value_t = 0.0, allow_negative_numbers = true)]
+    pub margin: f64,
+    /// Output file (default: standard output).
+    #[arg(short = 'o', long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+    /// Overwrite an existing output file.
+    #[arg(long)]
+    pub force: bool,
+    #[command(flatten)]
+    pub machine: MachineArg,
+}
+
+/// Options of `measure`.
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("input").required(true).args(["poses", "commands"])))]
+pub struct MeasureArgs {
+    /// The real machine to measure (machine file with its errors).
+    #[arg(long, value_name = "FILE")]
+    pub machine: PathBuf,
+    /// Target poses (`x,y`): commands their ideal inverse kinematics.
+    #[arg(long, value_name = "FILE")]
+    pub poses: Option<PathBuf>,
+    /// Commands (`d1,d2[,x,y]`), e.g. the output of `compensate`: the verification step.
+    #[arg(long, value_name = "FILE")]
+    pub commands: Option<PathBuf>,
+    /// Instrument noise per axis, µm.
+    #[arg(long, value_name = "S", default_value_t = 0.0, allow_negative_numbers = true)]
+    pub noise_um: f64,
+    /// Readings per pose (each written as its own row).
+    #[arg(long, value_name = "R", default_value_t = 1)]
+    pub repeats: u32,
+    /// Seed of the instrument's noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Measurement file to write (`d1,d2,x,y,x_target,y_target`).
+    #[arg(short = 'o', long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+    /// Overwrite an existing output file.
+    #[arg(long)]
+    pub force: bool,
+    #[command(flatten)]
+    pub json: JsonArg,
+}
+
+/// Options of `calibrate`.
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// The nominal machine (the controller's model).
+    #[arg(long, value_name = "FILE")]
+    pub machine: Option<PathBuf>,
+    /// Measurement file (`d1,d2,x,y[,x_target,y_target]`).
+    #[arg(long, value_name = "FILE")]
+    pub measurements: PathBuf,
+    /// Map file to write (JSON).
+    #[arg(short = 'o', long, value_name = "FILE")]
+    pub output: PathBuf,
+    /// `bicubic` (measurements on a grid) or `scattered` (any layout).
+    #[arg(long, default_value = "bicubic", value_parser = ["bicubic", "scattered"])]
+    pub method: String,
+    /// `auto` (generalised cross-validation), `off`, or a value of λ.
+    #[arg(long, default_value = "auto")]
+    pub smoothing: String,
+    /// Overwrite an existing output file.
+    #[arg(long)]
+    pub force: bool,
+    #[command(flatten)]
+    pub json: JsonArg,
+}
+
+/// Options of `compensate`.
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("input").required(true).args(["targets", "path"])))]
+pub struct CompensateArgs {
+    /// The nominal machine the map belongs to.
+    #[arg(long, value_name = "FILE")]
+    pub machine: Option<PathBuf>,
+    /// The compensation map (from `calibrate`).
+    #[arg(long, value_name = "FILE")]
+    pub map: PathBuf,
+    /// Targets (`x,y`).
+    #[arg(long, value_name = "FILE")]
+    pub targets: Option<PathBuf>,
+    /// A path of targets (`x,y`) joined by straight lines, split so that the compensated
+    /// motion stays within --tolerance-um of the lines.
+    #[arg(long, value_name = "FILE")]
+    pub path: Option<PathBuf>,
+    /// Largest deviation from the straight path, µm.
+    #[arg(long, value_name = "T", default_value_t = 1.0, allow_negative_numbers = true)]
+    pub tolerance_um: f64,
+    /// A target outside the map's region: `refuse`, `clamp` or `extrapolate`.
+    #[arg(long, default_value = "refuse", value_parser = ["refuse", "clamp", "extrapolate"])]
+    pub outside: String,
+    /// Command file to write (`x,y,d1,d2`).
+    #[arg(short = 'o', long, value_name = "FILE")]
+    pub output: PathBuf,
+    /// Overwrite an existing output file.
+    #[arg(long)]
+    pub force: bool,
 }

@@ -36,6 +36,21 @@ pub fn write_atomic(path: &Path, contents: &[u8], force: bool) -> Result<()> {
     result
 }
 
+/// Refuses an output path that is one of the inputs: nothing is lost.
+pub fn ensure_distinct(output: &Path, inputs: &[&Path]) -> Result<()> {
+    let canon = |p: &Path| fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+    let out = canon(output);
+    for input in inputs {
+        if canon(input) == out {
+            bail!(
+                "the output {} is also an input: refusing to overwrite an input",
+                output.display()
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Refuses a non-finite number at an output boundary.
 pub fn finite(what: &str, value: f64) -> Result<f64> {
     if value.is_finite() {

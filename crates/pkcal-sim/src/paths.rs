@@ -39,6 +39,17 @@ pub fn random_targets<Mech: Mechanism<2, 2>>(
     n: usize,
     seed: u64,
 ) -> Vec<Pose<2>> {
+    random_targets_where(x, y, n, seed, |p| mechanism.check_pose(p).is_ok())
+}
+
+/// As [`random_targets`], keeping the targets that `keep` accepts.
+pub fn random_targets_where(
+    x: [f64; 2],
+    y: [f64; 2],
+    n: usize,
+    seed: u64,
+    keep: impl Fn(&Pose<2>) -> bool,
+) -> Vec<Pose<2>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut out = Vec::with_capacity(n);
     let mut draws = 0usize;
@@ -47,7 +58,7 @@ pub fn random_targets<Mech: Mechanism<2, 2>>(
         let u: f64 = rng.random();
         let v: f64 = rng.random();
         let p = Pose::<2>::new(x[0] + (x[1] - x[0]) * u, y[0] + (y[1] - y[0]) * v);
-        if mechanism.check_pose(&p).is_ok() {
+        if keep(&p) {
             out.push(p);
         }
     }

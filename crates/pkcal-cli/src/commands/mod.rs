@@ -2,6 +2,7 @@
 
 mod kinematics;
 mod simulate;
+mod workflow;
 
 use std::fs;
 use std::path::Path;
@@ -45,6 +46,10 @@ pub fn run(cli: Cli) -> Result<()> {
             json.json,
         ),
         Command::Simulate(args) => simulate::simulate(&args),
+        Command::Plan(args) => workflow::plan(&args),
+        Command::Measure(args) => workflow::measure(&args),
+        Command::Calibrate(args) => workflow::calibrate(&args),
+        Command::Compensate(args) => workflow::compensate_cmd(&args),
         Command::Scenario => {
             print!(
                 "{}",

@@ -1,0 +1,494 @@
+//! The measurement workflow: `plan`, `measure`, `calibrate`, `compensate`.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail, ensure};
+use pkcal_calib::ComponentStats;
+use pkcal_calib::maps::{Method, Sample, Smoothing, fit_map};
+use pkcal_core::compensation::{Outside, compensate};
+use pkcal_core::{Command, ErrorField, Mechanism, Pose, Scissor};
+use pkcal_io::map::{MapFile, load_map};
+use pkcal_io::points::{
+    Reading, parse_commands, parse_measurements, parse_poses, write_commands, write_measurements, write_poses,
+};
+use pkcal_sim::paths::{grid, random_targets_where};
+use pkcal_sim::{Instrument, VirtualInstrument};
+use serde_json::json;
+
+use super::{load_machine, read_text};
+use crate::cli::{CalibrateArgs, CompensateArgs, MachineArg, MeasureArgs, PlanArgs};
+use crate::output::{ensure_distinct, finite, print_json, write_atomic};
+
+fn name(path: &Path) -> String {
+    path.display().to_string()
+}
+
+/// `NXxNY` → (NX, NY), each at least 2.
+fn parse_grid(text: &str) -> Result<(usize, usize)> {
+    let parts: Vec<&str> = text.split(['x', 'X', '×']).collect();
+    let parsed: Option<Vec<usize>> =
+        (parts.len() == 2).then(|| parts.iter().filter_map(|p| p.trim().parse().ok()).collect());
+    match parsed.as_deref() {
+        Some(&[nx, ny]) if nx >= 2 && ny >= 2 => Ok((nx, ny)),
+        _ => bail!("--grid {text:?}: expected NXxNY with whole numbers of at least 2 each, e.g. 21x21"),
+    }
+}
+
+/// `X0,X1,Y0,Y1` → ([x0, x1], [y0, y1]).
+fn parse_region(text: &str) -> Result<([f64; 2], [f64; 2])> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| anyhow::anyhow!("--region {text:?}: expected four numbers X0,X1,Y0,Y1 (mm)"))?;
+    ensure!(
+        v.len() == 4 && v.iter().all(|x| x.is_finite()),
+        "--region {text:?}: expected four finite numbers X0,X1,Y0,Y1 (mm)"
+    );
+    ensure!(
+        v[0] < v[1] && v[2] < v[3],
+        "--region {text:?}: needs X0 < X1 and Y0 < Y1"
+    );
+    Ok(([v[0], v[1]], [v[2], v[3]]))
+}
+
+pub fn plan(args: &PlanArgs) -> Result<()> {
+    let machine = load_machine(&args.machine)?;
+    let g = machine.geometry();
+    let (rx, ry) = match &args.region {
+        Some(r) => parse_region(r)?,
+        None => (g.x_range(), g.y_range()),
+    };
+    let m = args.margin;
+    ensure!(
+        m.is_finite() && m >= 0.0,
+        "--margin {m}: must be a finite number ≥ 0 (mm)"
+    );
+    let admissible = |p: &Pose<2>| {
+        [(0.0, 0.0), (m, 0.0), (-m, 0.0), (0.0, m), (0.0, -m)]
+            .iter()
+            .all(|(dx, dy)| machine.check_pose(&Pose::<2>::new(p.x + dx, p.y + dy)).is_ok())
+    };
+    let (poses, description) = if let Some(spec) = &args.grid {
+        let (nx, ny) = parse_grid(spec)?;
+        let all = grid(rx, ry, nx, ny);
+        let kept: Vec<Pose<2>> = all.iter().copied().filter(admissible).collect();
+        let left_out = all.len() - kept.len();
+        (
+            kept,
+            format!(
+                "a {nx}×{ny} grid over [{}, {}] × [{}, {}] mm; {left_out} of its points outside the workspace (margin {m} mm) left out",
+                rx[0], rx[1], ry[0], ry[1]
+            ),
+        )
+    } else {
+        let n = args.random.unwrap_or(0);
+        ensure!(n >= 1, "--random {n}: at least one pose is needed");
+        let poses = random_targets_where(rx, ry, n, args.seed, admissible);
+        ensure!(
+            poses.len() == n,
+            "--region: only {} of {n} random poses fall inside the workspace (margin {m} mm) after {} draws",
+            poses.len(),
+            n * 1000
+        );
+        (
+            poses,
+            format!(
+                "random in [{}, {}] × [{}, {}] mm, seed {}",
+                rx[0], rx[1], ry[0], ry[1], args.seed
+            ),
+        )
+    };
+    ensure!(
+        !poses.is_empty(),
+        "--region: no pose of the plan lies inside the workspace (margin {m} mm)"
+    );
+    let text = write_poses(&poses);
+    match &args.output {
+        Some(path) => {
+            write_atomic(path, text.as_bytes(), args.force)?;
+            eprintln!(
+                "plan: wrote {} poses to {} ({description})",
+                poses.len(),
+                path.display()
+            );
+        }
+        None => {
+            print!("{text}");
+            eprintln!("plan: {} poses ({description})", poses.len());
+        }
+    }
+    Ok(())
+}
+
+pub fn measure(args: &MeasureArgs) -> Result<()> {
+    let real = load_machine(&MachineArg {
+        machine: Some(args.machine.clone()),
+    })?;
+    ensure!(
+        args.noise_um.is_finite() && args.noise_um >= 0.0,
+        "--noise-um {}: must be a finite number ≥ 0 (µm)",
+        args.noise_um
+    );
+    ensure!(
+        args.repeats >= 1,
+        "--repeats {}: at least one reading is needed",
+        args.repeats
+    );
+    let inputs: Vec<&Path> = [
+        Some(args.machine.as_path()),
+        args.poses.as_deref(),
+        args.commands.as_deref(),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    if let Some(out) = &args.output {
+        ensure_distinct(out, &inputs)?;
+    }
+    let mut instrument = VirtualInstrument::new(
+        Instrument {
+            noise_um: args.noise_um,
+            repeats: 1,
+        },
+        args.seed,
+    );
+    // (command, target, line) per pose, checked before anything is measured.
+    let mut jobs: Vec<(Command<2>, Option<Pose<2>>, String)> = Vec::new();
+    if let Some(path) = &args.poses {
+        for p in parse_poses(&name(path), &read_text(path)?)? {
+            let at = format!(
+                "{}:{}: target (x, y) = ({}, {})",
+                path.display(),
+                p.line,
+                p.value.x,
+                p.value.y
+            );
+            real.check_pose(&p.value).with_context(|| at.clone())?;
+            let q = real.ideal_inverse(&p.value).with_context(|| at.clone())?;
+            real.check_command(&q).with_context(|| at.clone())?;
+            jobs.push((q, Some(p.value), at));
+        }
+    } else if let Some(path) = &args.commands {
+        for c in parse_commands(&name(path), &read_text(path)?)? {
+            let q = c.value.command;
+            let at = format!(
+                "{}:{}: command (d1, d2) = ({}, {})",
+                path.display(),
+                c.line,
+                q.x,
+                q.y
+            );
+            real.check_command(&q).with_context(|| at.clone())?;
+            jobs.push((q, c.value.target, at));
+        }
+    }
+    let mut readings = Vec::with_capacity(jobs.len() * args.repeats as usize);
+    let mut errors_um = Vec::new();
+    for (q, target, at) in &jobs {
+        let truth = real.forward(q).with_context(|| at.clone())?;
+        let mut sum = Pose::<2>::zeros();
+        for _ in 0..args.repeats {
+            let measured = instrument.measure(&truth);
+            finite("a measured coordinate", measured.x + measured.y)?;
+            sum += measured;
+            readings.push(Reading {
+                command: *q,
+                measured,
+                target: *target,
+            });
+        }
+        if let Some(t) = target {
+            errors_um.push((sum / f64::from(args.repeats) - t).norm() * 1e3);
+        }
+    }
+    let text = write_measurements(&readings);
+    match &args.output {
+        Some(path) => {
+            write_atomic(path, text.as_bytes(), args.force)?;
+            eprintln!(
+                "measure: wrote {} readings of {} poses to {}",
+                readings.len(),
+                jobs.len(),
+                path.display()
+            );
+        }
+        None if args.poses.is_some() => print!("{text}"),
+        None => {}
+    }
+    if args.commands.is_some() {
+        report_verification(&errors_um, jobs.len(), args.json.json)?;
+    }
+    Ok(())
+}
+
+fn report_verification(errors_um: &[f64], commands: usize, json: bool) -> Result<()> {
+    if errors_um.is_empty() {
+        eprintln!(
+            "measure: {commands} commands measured; the file gives no targets, so there is no error to report"
+        );
+        return Ok(());
+    }
+    let s = ComponentStats::of(errors_um.iter().copied());
+    if json {
+        print_json(&json!({
+            "points": errors_um.len(),
+            "max_um": finite("max", s.max)?, "mean_um": finite("mean", s.mean)?,
+            "rms_um": finite("rms", s.rms)?, "p95_um": finite("p95", s.p95)?,
+        }));
+    } else {
+        println!(
+            "position error at {} targets (measured − target, Euclidean), µm:",
+            errors_um.len()
+        );
+        println!(
+            "  max {:.4}  mean {:.4}  rms {:.4}  P95 {:.4}",
+            s.max, s.mean, s.rms, s.p95
+        );
+    }
+    Ok(())
+}
+
+fn parse_smoothing(text: &str) -> Result<Smoothing> {
+    Ok(match text {
+        "auto" => Smoothing::Auto,
+        "off" => Smoothing::Off,
+        other => match other.parse::<f64>() {
+            Ok(v) if v.is_finite() && v >= 0.0 => Smoothing::Value(v),
+            _ => bail!("--smoothing {other:?}: expected `auto`, `off` or a number ≥ 0"),
+        },
+    })
+}
+
+pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
+    let machine = load_machine(&MachineArg {
+        machine: args.machine.clone(),
+    })?;
+    let inputs: Vec<&Path> = [args.machine.as_deref(), Some(args.measurements.as_path())]
+        .into_iter()
+        .flatten()
+        .collect();
+    ensure_distinct(&args.output, &inputs)?;
+    let method = if args.method == "scattered" {
+        Method::Scattered
+    } else {
+        Method::Bicubic
+    };
+    let smoothing = parse_smoothing(&args.smoothing)?;
+    let file = name(&args.measurements);
+    let measurements = parse_measurements(&file, &read_text(&args.measurements)?)?;
+    for m in &measurements {
+        machine.check_command(&m.command).with_context(|| {
+            format!(
+                "{file}:{}: command (d1, d2) = ({}, {})",
+                m.line, m.command.x, m.command.y
+            )
+        })?;
+    }
+    let samples: Vec<Sample> = measurements
+        .iter()
+        .map(|m| Sample {
+            command: m.command,
+            measured: m.measured,
+        })
+        .collect();
+    let (field, report) = fit_map(&machine, &samples, method, smoothing)
+        .with_context(|| format!("{file}: cannot build a {} map", method.name()))?;
+    let with_readings: Vec<(Sample, usize)> = samples
+        .iter()
+        .copied()
+        .zip(measurements.iter().map(|m| m.readings))
+        .collect();
+    let map = MapFile::new(&machine, &with_readings, &field, &report, smoothing);
+    for v in [report.residual_rms_um, report.lambda[0], report.lambda[1]] {
+        finite("a fit statistic", v)?;
+    }
+    write_atomic(&args.output, map.to_json().as_bytes(), args.force)?;
+    for gap in &report.gaps {
+        eprintln!(
+            "warning: the measurements leave a gap around (x, y) = ({:.1}, {:.1}) mm: {:.1} mm to the nearest measured pose (typical spacing {:.1} mm); the map is less accurate there",
+            gap.at.x, gap.at.y, gap.radius, gap.typical
+        );
+    }
+    let readings: usize = measurements.iter().map(|m| m.readings).sum();
+    if args.json.json {
+        print_json(&json!({
+            "method": method.name(), "lambda": report.lambda, "samples": report.samples, "readings": readings,
+            "residual_rms_um": report.residual_rms_um,
+            "leave_out_rms_um": if report.leave_out_rms_um.is_finite() { json!(report.leave_out_rms_um) } else { json!(null) },
+            "leave_out": report.leave_out,
+            "noise_um": report.noise_um,
+            "expected_accuracy_um": if report.leave_out_rms_um.is_finite() { json!(report.expected_accuracy_um()) } else { json!(null) },
+            "gaps": report.gaps.iter().map(|g| json!({"x": g.at.x, "y": g.at.y, "radius_mm": g.radius})).collect::<Vec<_>>(),
+        }));
+    } else {
+        println!(
+            "calibrate: {} map from {} measured poses ({readings} readings) -> {}",
+            method.name(),
+            report.samples,
+            args.output.display()
+        );
+        println!(
+            "  smoothing λ = {:e} (x), {:e} (y) [{}]",
+            report.lambda[0], report.lambda[1], args.smoothing
+        );
+        println!(
+            "  residual at the measured poses: {:.4} µm rms",
+            report.residual_rms_um
+        );
+        if let Some(noise) = report.noise_um {
+            println!("  measurement noise estimated from the residuals: {noise:.4} µm per axis");
+        }
+        if report.leave_out_rms_um.is_finite() {
+            println!(
+                "  leave-out check: {:.4} µm rms ({})",
+                report.leave_out_rms_um, report.leave_out
+            );
+            println!(
+                "  expected accuracy between measured poses: {:.4} µm rms (the leave-out error less the measurement noise; pessimistic: the refit has fewer poses)",
+                report.expected_accuracy_um()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Model-predicted position of the real machine at command q: u + e(u), u = FK_model(q).
+fn predicted(model: &Scissor, field: &dyn ErrorField, q: &Command<2>) -> Result<Pose<2>> {
+    let u = model.forward(q)?;
+    Ok(u + field.error(&u))
+}
+
+/// Distance from p to the segment a–b.
+fn distance_to_segment(p: &Pose<2>, a: &Pose<2>, b: &Pose<2>) -> f64 {
+    let ab = b - a;
+    let len_sq = ab.norm_squared();
+    let t = if len_sq > 0.0 {
+        ((p - a).dot(&ab) / len_sq).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + ab * t)).norm()
+}
+
+pub fn compensate_cmd(args: &CompensateArgs) -> Result<()> {
+    let machine = load_machine(&MachineArg {
+        machine: args.machine.clone(),
+    })?;
+    let inputs: Vec<&Path> = [
+        args.machine.as_deref(),
+        Some(args.map.as_path()),
+        args.targets.as_deref(),
+        args.path.as_deref(),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    ensure_distinct(&args.output, &inputs)?;
+    let outside = match args.outside.as_str() {
+        "clamp" => Outside::Clamp,
+        "extrapolate" => Outside::Extrapolate,
+        _ => Outside::Refuse,
+    };
+    let loaded = load_map(&name(&args.map), &read_text(&args.map)?, &machine)?;
+    let (model, field) = (&loaded.machine, &loaded.field);
+    let input = args
+        .targets
+        .as_ref()
+        .or(args.path.as_ref())
+        .context("--targets or --path is needed")?;
+    let file = name(input);
+    let points = parse_poses(&file, &read_text(input)?)?;
+    let solve = |p: &Pose<2>, at: &dyn Fn() -> String| -> Result<Command<2>> {
+        model.check_pose(p).with_context(at)?;
+        let q = compensate(model, field, p, outside).with_context(at)?;
+        model.check_command(&q).with_context(at)?;
+        finite("d1", q.x)?;
+        finite("d2", q.y)?;
+        Ok(q)
+    };
+    let mut rows: Vec<(Pose<2>, Command<2>)> = Vec::with_capacity(points.len());
+    for pt in &points {
+        let p = pt.value;
+        let at = || format!("{file}:{}: target (x, y) = ({}, {})", pt.line, p.x, p.y);
+        rows.push((p, solve(&p, &at)?));
+    }
+    if args.path.is_some() {
+        let tol = args.tolerance_um;
+        ensure!(
+            tol.is_finite() && tol > 0.0,
+            "--tolerance-um {tol}: must be a finite number > 0 (µm)"
+        );
+        ensure!(rows.len() >= 2, "{file}: a path needs at least two points");
+        let mut out = vec![rows[0]];
+        for (k, w) in rows.windows(2).enumerate() {
+            let line = points[k + 1].line;
+            split_segment(
+                model,
+                field,
+                w[0],
+                w[1],
+                tol * 1e-3,
+                0,
+                &mut out,
+                &|p: &Pose<2>| {
+                    let at = || format!("{file}:{line}: path point (x, y) = ({}, {})", p.x, p.y);
+                    solve(p, &at)
+                },
+            )?;
+        }
+        eprintln!(
+            "compensate: {} path points split into {} commands (tolerance {tol} µm)",
+            rows.len(),
+            out.len()
+        );
+        rows = out;
+    }
+    write_atomic(&args.output, write_commands(&rows).as_bytes(), args.force)?;
+    if args.path.is_none() {
+        eprintln!(
+            "compensate: wrote {} commands to {}",
+            rows.len(),
+            args.output.display()
+        );
+    }
+    Ok(())
+}
+
+/// Splits the segment a → b at its midpoint until the motion the controller makes between
+/// the commands (linear in slider space) stays within `tol` (mm) of the straight line, as
+/// predicted by the model and the map; appends the commands after `a`.
+#[allow(clippy::too_many_arguments)]
+fn split_segment(
+    model: &Scissor,
+    field: &dyn ErrorField,
+    a: (Pose<2>, Command<2>),
+    b: (Pose<2>, Command<2>),
+    tol: f64,
+    depth: usize,
+    out: &mut Vec<(Pose<2>, Command<2>)>,
+    solve: &dyn Fn(&Pose<2>) -> Result<Command<2>>,
+) -> Result<()> {
+    let mut worst = 0.0f64;
+    for k in 1..8 {
+        let t = f64::from(k) / 8.0;
+        let q = a.1 + (b.1 - a.1) * t;
+        worst = worst.max(distance_to_segment(&predicted(model, field, &q)?, &a.0, &b.0));
+    }
+    if worst <= tol {
+        out.push(b);
+        return Ok(());
+    }
+    ensure!(
+        depth < 30,
+        "cannot keep the path between ({}, {}) and ({}, {}) within the tolerance",
+        a.0.x,
+        a.0.y,
+        b.0.x,
+        b.0.y
+    );
+    let mid = (a.0 + b.0) / 2.0;
+    let m = (mid, solve(&mid)?);
+    split_segment(model, field, a, m, tol, depth + 1, out, solve)?;
+    split_segment(model, field, m, b, tol, depth + 1, out, solve)
+}
