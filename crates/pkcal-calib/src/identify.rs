@@ -1,0 +1,671 @@
+//! Parametric calibration: identification of the error parameters by Levenberg–Marquardt on
+//! the forward residuals, with the analytic parameter Jacobian, and the identifiability
+//! analysis that says which parameters the poses can separate.
+//!
+//! The residual of measured pose i is R(φ)·FK(q_i; θ) + t − p_i, where θ are the mechanism's
+//! error parameters and (t, φ) the optional frame of the instrument.
+
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
+use pkcal_core::nalgebra::{DMatrix, DVector, Dyn, Owned, Vector2};
+use pkcal_core::{Command, KinematicsError, Mechanism, Pose};
+
+use crate::maps::Sample;
+
+/// A planar rigid transform from the machine's frame to the instrument's:
+/// p_instrument = R(rotation)·p_machine + (tx, ty).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Frame {
+    /// Translation along x, mm.
+    pub tx: f64,
+    /// Translation along y, mm.
+    pub ty: f64,
+    /// Rotation, rad (counter-clockwise).
+    pub rotation: f64,
+}
+
+impl Frame {
+    /// A machine pose seen in the instrument's frame.
+    #[must_use]
+    pub fn to_instrument(&self, p: &Pose<2>) -> Pose<2> {
+        let (s, c) = self.rotation.sin_cos();
+        Pose::<2>::new(c * p.x - s * p.y + self.tx, s * p.x + c * p.y + self.ty)
+    }
+
+    /// An instrument reading in the machine's frame (the inverse transform).
+    #[must_use]
+    pub fn to_machine(&self, p: &Pose<2>) -> Pose<2> {
+        let (s, c) = self.rotation.sin_cos();
+        let (x, y) = (p.x - self.tx, p.y - self.ty);
+        Pose::<2>::new(c * x + s * y, -s * x + c * y)
+    }
+}
+
+impl Frame {
+    /// The rigid transform that best maps `from` onto `to` in least squares (2-D
+    /// Procrustes: rotation from the cross-covariance of the centred point sets).
+    #[must_use]
+    pub fn fit(from: &[Pose<2>], to: &[Pose<2>]) -> Self {
+        let n = from.len().min(to.len()).max(1) as f64;
+        let cf = from.iter().fold(Pose::<2>::zeros(), |a, p| a + p) / n;
+        let ct = to.iter().fold(Pose::<2>::zeros(), |a, p| a + p) / n;
+        let (mut sxx, mut sxy) = (0.0, 0.0);
+        for (a, b) in from.iter().zip(to) {
+            let (u, v) = (a - cf, b - ct);
+            sxx += u.x * v.x + u.y * v.y;
+            sxy += u.x * v.y - u.y * v.x;
+        }
+        let rotation = sxy.atan2(sxx);
+        let rotated = Frame {
+            tx: 0.0,
+            ty: 0.0,
+            rotation,
+        }
+        .to_instrument(&cf);
+        Frame {
+            tx: ct.x - rotated.x,
+            ty: ct.y - rotated.y,
+            rotation,
+        }
+    }
+}
+
+/// The names of the frame's parameters in reports.
+pub const FRAME_NAMES: [&str; 3] = ["frame_tx", "frame_ty", "frame_rotation"];
+
+/// The identifiability of a set of parameters from a set of poses: the singular values of
+/// the column-scaled Jacobian and what they imply.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Analysis {
+    /// The parameters analysed, in column order.
+    pub names: Vec<String>,
+    /// Singular values of the Jacobian with unit-norm columns, largest first.
+    pub singular_values: Vec<f64>,
+    /// σ_max / σ_min (infinite when rank-deficient).
+    pub condition_number: f64,
+    /// Number of singular values above the rank tolerance.
+    pub rank: usize,
+    /// Each direction of parameter space that the poses cannot see, as coefficients per
+    /// parameter (in the parameters' own units, largest coefficient ±1).
+    pub unidentifiable: Vec<Vec<(String, f64)>>,
+    /// A base (identifiable) set chosen by QR with column pivoting, in pivot order.
+    pub base: Vec<String>,
+    /// Observability index O1: the product of the singular values (scaled Jacobian).
+    pub o1: f64,
+    /// O2: σ_min/σ_max, the inverse condition number.
+    pub o2: f64,
+    /// O3: the smallest singular value.
+    pub o3: f64,
+}
+
+/// Relative tolerance on singular values for the numerical rank.
+pub const RANK_TOLERANCE: f64 = 1e-8;
+
+/// Analyses the identifiability of the Jacobian `j` (m × p) whose columns are `names`.
+#[must_use]
+pub fn analyze(j: &DMatrix<f64>, names: &[String]) -> Analysis {
+    let p = j.ncols();
+    let norms: Vec<f64> = (0..p).map(|k| j.column(k).norm()).collect();
+    let scaled = DMatrix::from_fn(j.nrows(), p, |r, c| {
+        if norms[c] > 0.0 { j[(r, c)] / norms[c] } else { 0.0 }
+    });
+    let svd = scaled.clone().svd(false, true);
+    let mut order: Vec<usize> = (0..svd.singular_values.len()).collect();
+    order.sort_by(|a, b| svd.singular_values[*b].total_cmp(&svd.singular_values[*a]));
+    let sv: Vec<f64> = order.iter().map(|k| svd.singular_values[*k]).collect();
+    let smax = sv.first().copied().unwrap_or(0.0);
+    let rank = sv.iter().filter(|s| **s > RANK_TOLERANCE * smax).count();
+    let smin = sv.last().copied().unwrap_or(0.0);
+    let mut unidentifiable = Vec::new();
+    if let Some(vt) = &svd.v_t {
+        for &k in order.iter().skip(rank) {
+            // The direction in scaled space, back to the parameters' units: d = D⁻¹ v.
+            let d: Vec<f64> = (0..p)
+                .map(|c| {
+                    if norms[c] > 0.0 {
+                        vt[(k, c)] / norms[c]
+                    } else {
+                        vt[(k, c)]
+                    }
+                })
+                .collect();
+            let peak = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let dir: Vec<(String, f64)> = d
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| v.abs() > 1e-6 * peak)
+                .map(|(c, v)| (names[c].clone(), v / peak))
+                .collect();
+            unidentifiable.push(dir);
+        }
+        // A parameter with no effect at all has a zero column: its own direction.
+        for (c, n) in norms.iter().enumerate() {
+            if *n == 0.0 && !unidentifiable.iter().any(|d| d.len() == 1 && d[0].0 == names[c]) {
+                unidentifiable.push(vec![(names[c].clone(), 1.0)]);
+            }
+        }
+    }
+    // A·P = Q·R: applying P to the row of column indices gives the pivot order.
+    let qr = scaled.col_piv_qr();
+    let mut idx = DMatrix::from_fn(1, p, |_, c| c as f64);
+    qr.p().permute_columns(&mut idx);
+    let perm: Vec<usize> = idx.iter().map(|v| *v as usize).collect();
+    let base = perm.iter().take(rank).map(|c| names[*c].clone()).collect();
+    Analysis {
+        names: names.to_vec(),
+        condition_number: if rank < p || smin == 0.0 {
+            f64::INFINITY
+        } else {
+            smax / smin
+        },
+        rank,
+        unidentifiable,
+        base,
+        o1: sv.iter().product(),
+        o2: if smax > 0.0 { smin / smax } else { 0.0 },
+        o3: smin,
+        singular_values: sv,
+    }
+}
+
+/// The loss of the identification.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Loss {
+    /// Least squares.
+    #[default]
+    L2,
+    /// Huber's loss (iteratively reweighted), robust to gross errors.
+    Huber,
+}
+
+/// What to identify.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct IdentifyOptions {
+    /// Indices (in the mechanism's `param_names`) of the parameters to identify; the others
+    /// keep their starting values.
+    pub free: Vec<usize>,
+    /// Identify the instrument's frame too.
+    pub frame: bool,
+    /// The loss.
+    pub loss: Loss,
+}
+
+/// The result of an identification.
+#[derive(Debug, Clone)]
+pub struct Identification<Mech> {
+    /// The identified machine.
+    pub machine: Mech,
+    /// The identified frame (identity when not identified).
+    pub frame: Frame,
+    /// Names of the identified parameters (base set), with the frame's when identified.
+    pub names: Vec<String>,
+    /// Their values (mm, rad or 1, as the parameter).
+    pub values: Vec<f64>,
+    /// Their standard errors, from σ²(JᵀJ)⁻¹ with σ² = RSS/(m − p).
+    pub std_errors: Vec<f64>,
+    /// Correlation matrix of the identified parameters.
+    pub correlation: DMatrix<f64>,
+    /// Identifiability of all requested parameters at the start.
+    pub analysis: Analysis,
+    /// Requested parameters left at their starting values because the poses cannot
+    /// separate them from the others.
+    pub fixed_unidentifiable: Vec<String>,
+    /// RMS of the Euclidean residual before, µm.
+    pub rms_before_um: f64,
+    /// After, µm.
+    pub rms_after_um: f64,
+    /// Indices of samples whose residual is a gross error (more than 5 robust σ).
+    pub outliers: Vec<usize>,
+    /// Function evaluations of the solver.
+    pub evaluations: usize,
+}
+
+/// Why an identification fails.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum IdentifyError {
+    /// Fewer residuals than parameters.
+    #[error(
+        "{samples} measured poses give {residuals} residuals for {params} parameters: more poses are needed"
+    )]
+    TooFew {
+        /// Measured poses.
+        samples: usize,
+        /// Residuals (2 per pose).
+        residuals: usize,
+        /// Parameters to identify.
+        params: usize,
+    },
+    /// Nothing identifiable.
+    #[error("none of the requested parameters is identifiable from these poses")]
+    NothingIdentifiable,
+    /// The model fails at a measured command.
+    #[error("measured pose {index}: {source}")]
+    Kinematics {
+        /// Index of the measurement.
+        index: usize,
+        /// The failure.
+        source: KinematicsError,
+    },
+    /// The solver did not converge.
+    #[error(
+        "Levenberg–Marquardt did not converge ({reason}) after {evaluations} evaluations: residual rms {rms_um:.4} µm"
+    )]
+    NoConvergence {
+        /// The solver's reason.
+        reason: String,
+        /// Evaluations done.
+        evaluations: usize,
+        /// The residual left, µm rms.
+        rms_um: f64,
+    },
+}
+
+/// Parameters of the least-squares problem: the free mechanism parameters, then the frame.
+struct Problem<'a, Mech> {
+    start: Mech,
+    base: Vec<f64>,
+    free: Vec<usize>,
+    frame: bool,
+    samples: &'a [Sample],
+    weights: Vec<f64>,
+    // The frame's parameters are solved as corrections to this estimate, so that LM's
+    // step bound (relative to |x|) is not inflated by a translation of a metre.
+    frame0: Frame,
+    x: DVector<f64>,
+}
+
+impl<Mech: Mechanism<2, 2>> Problem<'_, Mech> {
+    fn split(&self, x: &DVector<f64>) -> (Mech, Frame) {
+        let mut theta = self.base.clone();
+        for (k, &i) in self.free.iter().enumerate() {
+            theta[i] = x[k];
+        }
+        let f = self.free.len();
+        let frame = if self.frame {
+            Frame {
+                tx: self.frame0.tx + x[f],
+                ty: self.frame0.ty + x[f + 1],
+                rotation: self.frame0.rotation + x[f + 2],
+            }
+        } else {
+            Frame::default()
+        };
+        (self.start.with_params(&theta), frame)
+    }
+
+    fn residuals_at(&self, x: &DVector<f64>) -> Result<DVector<f64>, IdentifyError> {
+        let (m, frame) = self.split(x);
+        let mut r = DVector::zeros(2 * self.samples.len());
+        for (i, s) in self.samples.iter().enumerate() {
+            let p = m
+                .forward(&s.command)
+                .map_err(|source| IdentifyError::Kinematics { index: i, source })?;
+            let d = (frame.to_instrument(&p) - s.measured) * self.weights[i];
+            r[2 * i] = d.x;
+            r[2 * i + 1] = d.y;
+        }
+        Ok(r)
+    }
+
+    fn jacobian_at(&self, x: &DVector<f64>) -> Result<DMatrix<f64>, IdentifyError> {
+        let (m, frame) = self.split(x);
+        let cols = self.free.len() + if self.frame { 3 } else { 0 };
+        let mut j = DMatrix::zeros(2 * self.samples.len(), cols);
+        let (s, c) = frame.rotation.sin_cos();
+        for (i, sample) in self.samples.iter().enumerate() {
+            let err = |source| IdentifyError::Kinematics { index: i, source };
+            let jp = m.param_jacobian(&sample.command).map_err(err)?;
+            let w = self.weights[i];
+            for (k, &pi) in self.free.iter().enumerate() {
+                let (dx, dy) = (jp[(0, pi)], jp[(1, pi)]);
+                j[(2 * i, k)] = (c * dx - s * dy) * w;
+                j[(2 * i + 1, k)] = (s * dx + c * dy) * w;
+            }
+            if self.frame {
+                let p = m.forward(&sample.command).map_err(err)?;
+                let f = self.free.len();
+                j[(2 * i, f)] = w;
+                j[(2 * i + 1, f + 1)] = w;
+                j[(2 * i, f + 2)] = (-s * p.x - c * p.y) * w;
+                j[(2 * i + 1, f + 2)] = (c * p.x - s * p.y) * w;
+            }
+        }
+        Ok(j)
+    }
+}
+
+impl<Mech: Mechanism<2, 2>> LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_, Mech> {
+    type ResidualStorage = Owned<f64, Dyn>;
+    type JacobianStorage = Owned<f64, Dyn, Dyn>;
+    type ParameterStorage = Owned<f64, Dyn>;
+
+    fn set_params(&mut self, x: &DVector<f64>) {
+        self.x.copy_from(x);
+    }
+    fn params(&self) -> DVector<f64> {
+        self.x.clone()
+    }
+    fn residuals(&self) -> Option<DVector<f64>> {
+        self.residuals_at(&self.x).ok()
+    }
+    fn jacobian(&self) -> Option<DMatrix<f64>> {
+        self.jacobian_at(&self.x).ok()
+    }
+}
+
+fn rms_um(r: &DVector<f64>) -> f64 {
+    let n = r.len() / 2;
+    if n == 0 {
+        0.0
+    } else {
+        (r.norm_squared() / n as f64).sqrt() * 1e3
+    }
+}
+
+/// The Jacobian of the forward residuals with respect to the mechanism's parameters
+/// `free` (and the frame) at `machine`, for the commands of `samples`, with its column
+/// names: the input of [`analyze`] before anything is measured.
+///
+/// # Errors
+/// A kinematics failure at a command.
+pub fn residual_jacobian<Mech: Mechanism<2, 2>>(
+    machine: &Mech,
+    commands: &[Command<2>],
+    free: &[usize],
+    frame: bool,
+) -> Result<(DMatrix<f64>, Vec<String>), IdentifyError> {
+    let samples: Vec<Sample> = commands
+        .iter()
+        .map(|q| Sample {
+            command: *q,
+            measured: Pose::<2>::zeros(),
+        })
+        .collect();
+    let problem = Problem {
+        start: machine.clone(),
+        base: machine.params(),
+        free: free.to_vec(),
+        frame,
+        samples: &samples,
+        weights: vec![1.0; samples.len()],
+        frame0: Frame::default(),
+        x: DVector::zeros(free.len() + if frame { 3 } else { 0 }),
+    };
+    let x = initial(machine, free, frame);
+    let names = names_of(machine, free, frame);
+    Ok((problem.jacobian_at(&x)?, names))
+}
+
+fn initial<Mech: Mechanism<2, 2>>(machine: &Mech, free: &[usize], frame: bool) -> DVector<f64> {
+    let theta = machine.params();
+    let mut x: Vec<f64> = free.iter().map(|i| theta[*i]).collect();
+    if frame {
+        x.extend([0.0; 3]);
+    }
+    DVector::from_vec(x)
+}
+
+fn names_of<Mech: Mechanism<2, 2>>(machine: &Mech, free: &[usize], frame: bool) -> Vec<String> {
+    let all = machine.param_names();
+    let mut names: Vec<String> = free.iter().map(|i| all[*i].to_owned()).collect();
+    if frame {
+        names.extend(FRAME_NAMES.iter().map(|s| (*s).to_owned()));
+    }
+    names
+}
+
+/// Identifies the error parameters `options.free` of `start` (and the instrument's frame)
+/// from measured poses. Parameters that the poses cannot separate are left at their
+/// starting values and named in [`Identification::fixed_unidentifiable`]: the solve is
+/// made on a base set chosen by pivoted QR, never on a singular system.
+///
+/// # Errors
+/// [`IdentifyError`] naming what failed.
+pub fn identify<Mech: Mechanism<2, 2>>(
+    start: &Mech,
+    samples: &[Sample],
+    options: &IdentifyOptions,
+) -> Result<Identification<Mech>, IdentifyError> {
+    let commands: Vec<Command<2>> = samples.iter().map(|s| s.command).collect();
+    let (j0, names) = residual_jacobian(start, &commands, &options.free, options.frame)?;
+    let start_analysis = analyze(&j0, &names);
+    if start_analysis.rank == 0 {
+        return Err(IdentifyError::NothingIdentifiable);
+    }
+    let all = start.param_names();
+    let mut current = start.clone();
+    // Locate the instrument first, in closed form from the model's poses: LM then starts
+    // next to the solution instead of a rotation away from it.
+    let mut current_frame = if options.frame {
+        let model: Vec<Pose<2>> = commands
+            .iter()
+            .enumerate()
+            .map(|(index, q)| {
+                start
+                    .forward(q)
+                    .map_err(|source| IdentifyError::Kinematics { index, source })
+            })
+            .collect::<Result<_, _>>()?;
+        let measured: Vec<Pose<2>> = samples.iter().map(|s| s.measured).collect();
+        Frame::fit(&model, &measured)
+    } else {
+        Frame::default()
+    };
+    let mut analysis = start_analysis;
+    let mut evaluations = 0;
+    let r0 = {
+        let p0 = problem_for(start, &[], false, samples, Frame::default());
+        p0.residuals_at(&p0.x)?
+    };
+    let rms_before_um = rms_um(&r0);
+    // A degeneracy of the nominal point (all links equal, say) need not hold at the real
+    // machine: solve on the base set, re-analyse at the estimate, and free what has become
+    // identifiable, until the base set stops growing.
+    let mut solved;
+    let mut jacobian = j0;
+    loop {
+        // The frame first (an instrument must be located), then the parameters in pivot
+        // order, each kept when it raises the rank.
+        let keep = greedy_base(&jacobian, &names, &analysis.base, options.frame);
+        let free: Vec<usize> = options
+            .free
+            .iter()
+            .copied()
+            .filter(|i| keep.iter().any(|b| b == all[*i]))
+            .collect();
+        let frame = options.frame && FRAME_NAMES.iter().all(|n| keep.iter().any(|b| b == n));
+        let p = free.len() + if frame { 3 } else { 0 };
+        if 2 * samples.len() < p {
+            return Err(IdentifyError::TooFew {
+                samples: samples.len(),
+                residuals: 2 * samples.len(),
+                params: p,
+            });
+        }
+        let (problem, evals) = solve(
+            problem_for(&current, &free, frame, samples, current_frame),
+            options.loss,
+            samples.len(),
+        )?;
+        evaluations += evals;
+        let (machine, frame_id) = problem.split(&problem.x);
+        let (j, _) = residual_jacobian(&machine, &commands, &options.free, options.frame)?;
+        let next = analyze(&j, &names);
+        let grew = next.rank > analysis.rank;
+        jacobian = j;
+        (current, current_frame, analysis) = (machine, frame_id, next);
+        solved = problem;
+        if !grew {
+            break;
+        }
+    }
+    let mut problem = solved;
+    let (free, frame) = (problem.free.clone(), problem.frame);
+    let p = free.len() + if frame { 3 } else { 0 };
+    problem.weights = vec![1.0; samples.len()];
+    let r = problem.residuals_at(&problem.x)?;
+    let rms_after_um = rms_um(&r);
+    let sigma = robust_sigma(&r);
+    let outliers: Vec<usize> = (0..samples.len())
+        .filter(|i| Vector2::new(r[2 * i], r[2 * i + 1]).norm() > 5.0 * sigma.max(1e-9))
+        .collect();
+    let j = problem.jacobian_at(&problem.x)?;
+    let dof = (r.len() as f64 - p as f64).max(1.0);
+    let s2 = r.norm_squared() / dof;
+    let cov = (j.transpose() * &j)
+        .try_inverse()
+        .unwrap_or_else(|| DMatrix::zeros(p, p))
+        * s2;
+    let std_errors: Vec<f64> = (0..p).map(|k| cov[(k, k)].max(0.0).sqrt()).collect();
+    let correlation = DMatrix::from_fn(p, p, |a, b| {
+        let d = std_errors[a] * std_errors[b];
+        if d > 0.0 {
+            cov[(a, b)] / d
+        } else if a == b {
+            1.0
+        } else {
+            0.0
+        }
+    });
+    let fixed_unidentifiable: Vec<String> = names
+        .iter()
+        .filter(|n| !analysis.base.contains(n))
+        .cloned()
+        .collect();
+    Ok(Identification {
+        machine: current,
+        frame: current_frame,
+        names: names_of(start, &free, frame),
+        values: {
+            let mut v: Vec<f64> = problem.x.iter().copied().collect();
+            if frame {
+                let f = free.len();
+                (v[f], v[f + 1], v[f + 2]) = (current_frame.tx, current_frame.ty, current_frame.rotation);
+            }
+            v
+        },
+        std_errors,
+        correlation,
+        analysis,
+        fixed_unidentifiable,
+        rms_before_um,
+        rms_after_um,
+        outliers,
+        evaluations,
+    })
+}
+
+/// A base set: the frame's columns first when `frame_first`, then the columns in
+/// `pivot_order`, each kept when it raises the numerical rank of the kept columns.
+fn greedy_base(j: &DMatrix<f64>, names: &[String], pivot_order: &[String], frame_first: bool) -> Vec<String> {
+    let norms: Vec<f64> = (0..j.ncols()).map(|k| j.column(k).norm()).collect();
+    let mut order: Vec<usize> = Vec::new();
+    if frame_first {
+        order.extend(
+            names
+                .iter()
+                .enumerate()
+                .filter(|(_, n)| FRAME_NAMES.contains(&n.as_str()))
+                .map(|(k, _)| k),
+        );
+    }
+    for name in pivot_order.iter().chain(names) {
+        if let Some(k) = names.iter().position(|n| n == name)
+            && !order.contains(&k)
+        {
+            order.push(k);
+        }
+    }
+    let mut kept: Vec<usize> = Vec::new();
+    for k in order {
+        if norms[k] == 0.0 {
+            continue;
+        }
+        let mut trial = kept.clone();
+        trial.push(k);
+        let m = DMatrix::from_fn(j.nrows(), trial.len(), |r, c| j[(r, trial[c])] / norms[trial[c]]);
+        let sv = m.singular_values();
+        let smax = sv.max();
+        if sv.iter().all(|s| *s > RANK_TOLERANCE * smax) {
+            kept = trial;
+        }
+    }
+    kept.into_iter().map(|k| names[k].clone()).collect()
+}
+
+fn problem_for<'a, Mech: Mechanism<2, 2>>(
+    start: &Mech,
+    free: &[usize],
+    frame: bool,
+    samples: &'a [Sample],
+    frame_start: Frame,
+) -> Problem<'a, Mech> {
+    Problem {
+        start: start.clone(),
+        base: start.params(),
+        free: free.to_vec(),
+        frame,
+        samples,
+        weights: vec![1.0; samples.len()],
+        frame0: frame_start,
+        x: initial(start, free, frame),
+    }
+}
+
+/// Levenberg–Marquardt, reweighted for Huber's loss; returns the solved problem and the
+/// evaluations used.
+fn solve<Mech: Mechanism<2, 2>>(
+    mut problem: Problem<'_, Mech>,
+    loss: Loss,
+    n: usize,
+) -> Result<(Problem<'_, Mech>, usize), IdentifyError> {
+    let passes = if loss == Loss::Huber { 6 } else { 1 };
+    let mut evaluations = 0;
+    for _ in 0..passes {
+        let solver = LevenbergMarquardt::new()
+            .with_patience(200)
+            .with_tol(1e-15)
+            .with_stepbound(1.0);
+        let (solved, report) = solver.minimize(problem);
+        problem = solved;
+        evaluations += report.number_of_evaluations;
+        if !report.termination.was_successful() {
+            let r = problem.residuals_at(&problem.x)?;
+            return Err(IdentifyError::NoConvergence {
+                reason: format!("{:?}", report.termination),
+                evaluations,
+                rms_um: rms_um(&r),
+            });
+        }
+        if loss == Loss::Huber {
+            // Reweight: w = min(1, k/|r|) with k = 1.345 σ̂, σ̂ from the median residual.
+            problem.weights = vec![1.0; n];
+            let r = problem.residuals_at(&problem.x)?;
+            let k = 1.345 * robust_sigma(&r);
+            problem.weights = (0..n)
+                .map(|i| {
+                    let norm = Vector2::new(r[2 * i], r[2 * i + 1]).norm();
+                    if norm > k && norm > 0.0 {
+                        (k / norm).sqrt()
+                    } else {
+                        1.0
+                    }
+                })
+                .collect();
+        }
+    }
+    Ok((problem, evaluations))
+}
+
+/// σ per axis from the median Euclidean residual: for 2-D Gaussian noise the median of
+/// |r| is σ·sqrt(2 ln 2).
+fn robust_sigma(r: &DVector<f64>) -> f64 {
+    let mut norms: Vec<f64> = (0..r.len() / 2)
+        .map(|i| Vector2::new(r[2 * i], r[2 * i + 1]).norm())
+        .collect();
+    norms.sort_by(f64::total_cmp);
+    norms.get(norms.len() / 2).copied().unwrap_or(0.0) / (2.0 * 2f64.ln()).sqrt()
+}
+
+#[cfg(test)]
+mod tests;
