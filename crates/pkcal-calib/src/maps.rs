@@ -185,7 +185,8 @@ impl ErrorField for FittedField {
     }
 }
 
-/// Model poses and forward errors of the samples.
+/// Nominal poses ν = FK_ideal(q) of the samples' commands (the map's coordinates) and
+/// their forward errors against the model, e = p_measured − FK_model(q).
 fn model_errors<Mech: Mechanism<2, 2>>(
     model: &Mech,
     samples: &[Sample],
@@ -194,10 +195,10 @@ fn model_errors<Mech: Mechanism<2, 2>>(
         .iter()
         .enumerate()
         .map(|(index, s)| {
-            let u = model
-                .forward(&s.command)
-                .map_err(|source| MapError::Kinematics { index, source })?;
-            Ok((u, s.measured - u))
+            let fail = |source| MapError::Kinematics { index, source };
+            let nu = model.ideal_forward(&s.command).map_err(fail)?;
+            let p = model.forward(&s.command).map_err(fail)?;
+            Ok((nu, s.measured - p))
         })
         .collect()
 }

@@ -1,10 +1,13 @@
 //! Applying a compensation map: the part of calibration that runs in a controller.
 //!
-//! A map is a forward error field e(u): where the real machine ends up, minus where the
-//! controller's model puts it, as a function of the model's pose u = FK_model(q) of the
-//! command. To reach a target p the controller solves u + e(u) = p by fixed-point
-//! iteration and commands q = IK_model(u). This removes the second-order residual that the
-//! paper's one-step formula leaves, without any further measurement.
+//! A map is a forward error field e(ν): where the real machine ends up, minus where the
+//! controller's model puts it, e = p − FK_model(q), as a function of the nominal pose
+//! ν = FK_ideal(q) of the command (the planned grid, whatever the model). To reach a
+//! target p the controller solves FK_model(q) + e(ν) = p for ν by fixed-point iteration,
+//! ν ← p − e(ν) − d(ν) with d(ν) = FK_model(IK_ideal(ν)) − ν the model's own deviation
+//! from the ideal one (zero for the nominal model), and commands q = IK_ideal(ν). This
+//! removes the second-order residual that the paper's one-step formula leaves, without any
+//! further measurement.
 
 use nalgebra::Vector2;
 
@@ -63,18 +66,21 @@ pub enum CompensationError {
     Kinematics(#[from] KinematicsError),
 }
 
-/// Model pose u with u + e(u) = target: the pose the controller's model must be sent to.
+/// The nominal pose ν whose command q = IK_ideal(ν) puts the machine on `target`
+/// according to `model` and the map: FK_model(q) + e(ν) = target.
 ///
 /// # Errors
-/// [`CompensationError::OutsideRegion`] under [`Outside::Refuse`] when u lies outside the
+/// [`CompensationError::OutsideRegion`] under [`Outside::Refuse`] when ν lies outside the
 /// field's region; [`CompensationError::NoConvergence`] if the fixed point does not
-/// settle (a field far steeper than any machine's).
+/// settle (a field far steeper than any machine's); a kinematics failure of the model.
 #[inline]
-pub fn solve_model_pose<F: ErrorField + ?Sized>(
+pub fn solve_model_pose<Mech: Mechanism<2, 2>, F: ErrorField + ?Sized>(
+    model: &Mech,
     field: &F,
     target: &Pose<2>,
     outside: Outside,
 ) -> Result<Pose<2>, CompensationError> {
+    let nominal = model.is_nominal();
     let eval = |u: &Pose<2>| match outside {
         Outside::Clamp => field.error(&field.clamp(u)),
         Outside::Refuse | Outside::Extrapolate => field.error(u),
@@ -82,7 +88,12 @@ pub fn solve_model_pose<F: ErrorField + ?Sized>(
     let mut u = *target;
     let mut step = f64::INFINITY;
     for _ in 0..MAX_FIXED_POINT_ITERATIONS {
-        let next = target - eval(&u);
+        let deviation = if nominal {
+            Pose::<2>::zeros()
+        } else {
+            model.forward(&model.ideal_inverse(&u)?)? - u
+        };
+        let next = target - eval(&u) - deviation;
         step = (next - u).norm();
         u = next;
         // 1e-12 mm: the rounding floor of coordinates of a few hundred mm.
@@ -99,21 +110,34 @@ pub fn solve_model_pose<F: ErrorField + ?Sized>(
     })
 }
 
-/// The command that puts the real machine on `target` according to the map: the model's
-/// inverse kinematics of the solution of u + e(u) = target. `model` is the controller's
-/// model (the nominal machine, or an identified one in a hybrid calibration); its
-/// `forward`/`inverse` are used, which for a machine without errors are the ideal ones.
+/// The command that puts the real machine on `target` according to the map (see the
+/// module documentation). `model` is the controller's model: the nominal machine, or an
+/// identified one in a hybrid calibration.
 ///
 /// # Errors
-/// As [`solve_model_pose`], and the model's inverse kinematics.
+/// As [`solve_model_pose`].
+#[inline]
 pub fn compensate<Mech: Mechanism<2, 2>, F: ErrorField + ?Sized>(
     model: &Mech,
     field: &F,
     target: &Pose<2>,
     outside: Outside,
 ) -> Result<Command<2>, CompensationError> {
-    let u = solve_model_pose(field, target, outside)?;
-    Ok(model.inverse(&u)?)
+    let u = solve_model_pose(model, field, target, outside)?;
+    Ok(model.ideal_inverse(&u)?)
+}
+
+/// Where the real machine is at `command` according to the model and the map:
+/// FK_model(q) + e(FK_ideal(q)).
+///
+/// # Errors
+/// A kinematics failure of the model.
+pub fn predict<Mech: Mechanism<2, 2>, F: ErrorField + ?Sized>(
+    model: &Mech,
+    field: &F,
+    command: &Command<2>,
+) -> Result<Pose<2>, KinematicsError> {
+    Ok(model.forward(command)? + field.error(&model.ideal_forward(command)?))
 }
 
 /// A tensor-product bicubic field on a rectilinear grid: per node the value and the
@@ -379,18 +403,23 @@ mod tests {
     fn compensation_solves_the_fixed_point_and_refuses_outside() {
         let (field, _) = polynomial_field();
         let target = Pose::<2>::new(150.0, 260.0);
-        let u = solve_model_pose(&field, &target, Outside::Refuse).expect("inside");
-        assert!((u + field.error(&u) - target).norm() < 1e-12 * (1.0 + target.norm()));
         let model = Scissor::paper_2015().to_nominal();
+        let u = solve_model_pose(&model, &field, &target, Outside::Refuse).expect("inside");
+        assert!((u + field.error(&u) - target).norm() < 1e-12 * (1.0 + target.norm()));
         let q = compensate(&model, &field, &target, Outside::Refuse).expect("inside");
         assert!((model.ideal_forward(&q).expect("fk") - u).norm() < 1e-9);
+        assert!((predict(&model, &field, &q).expect("fk") - target).norm() < 1e-9);
+        // With a model that has errors of its own, the prediction still lands on target.
+        let real = Scissor::paper_2015();
+        let q = compensate(&real, &field, &target, Outside::Refuse).expect("inside");
+        assert!((predict(&real, &field, &q).expect("fk") - target).norm() < 1e-9);
         let far = Pose::<2>::new(300.0, 260.0);
         assert!(matches!(
-            solve_model_pose(&field, &far, Outside::Refuse),
+            solve_model_pose(&model, &field, &far, Outside::Refuse),
             Err(CompensationError::OutsideRegion { .. })
         ));
-        assert!(solve_model_pose(&field, &far, Outside::Clamp).is_ok());
-        assert!(solve_model_pose(&field, &far, Outside::Extrapolate).is_ok());
+        assert!(solve_model_pose(&model, &field, &far, Outside::Clamp).is_ok());
+        assert!(solve_model_pose(&model, &field, &far, Outside::Extrapolate).is_ok());
     }
 
     #[test]

@@ -41,6 +41,11 @@ pub trait Mechanism<const N: usize, const M: usize>: Clone + Send + Sync {
     /// Current values of the error parameters (units as documented by the mechanism).
     fn params(&self) -> Vec<f64>;
 
+    /// Whether every error parameter is zero: the real model is then the ideal one.
+    fn is_nominal(&self) -> bool {
+        self.params().iter().all(|p| *p == 0.0)
+    }
+
     /// The same nominal mechanism with other error parameters.
     ///
     /// # Panics

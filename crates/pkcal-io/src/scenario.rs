@@ -19,7 +19,7 @@
 use std::fmt::Write as _;
 
 use pkcal_core::Pose;
-use pkcal_sim::{Axis, Instrument, PathSpec, Scenario};
+use pkcal_sim::{Axis, Instrument, PathSpec, Scenario, Unmodelled};
 use serde::Deserialize;
 use toml::Spanned;
 
@@ -48,12 +48,25 @@ struct PathToml {
     axis: Spanned<String>,
 }
 
+/// `[unmodelled]`: errors that no parameter describes (see `pkcal_sim::physical`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct UnmodelledToml {
+    backlash_mm: Option<Spanned<[f64; 2]>>,
+    sag_mm: Option<Spanned<f64>>,
+    thermal_delta_t: Option<Spanned<f64>>,
+    thermal_alpha: Option<Spanned<f64>>,
+    straightness_amplitude_mm: Option<Spanned<f64>>,
+    straightness_wavelength_mm: Option<Spanned<f64>>,
+}
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ScenarioToml {
     name: String,
     machine: MachineToml,
     instrument: Option<InstrumentToml>,
+    unmodelled: Option<UnmodelledToml>,
     #[serde(default)]
     path: Vec<PathToml>,
 }
@@ -97,6 +110,58 @@ pub fn parse_scenario(file: &str, text: &str) -> Result<Scenario, FormatError> {
                 Ok(n) => n,
                 Err(_) => return bad(s.span(), "instrument.seed", &v, "must be a whole number ≥ 0"),
             };
+        }
+    }
+
+    let mut unmodelled = Unmodelled::default();
+    if let Some(u) = &raw.unmodelled {
+        let scalar = |v: &Option<Spanned<f64>>, key: &str, non_negative: bool| -> Result<f64, FormatError> {
+            let Some(v) = v else { return Ok(0.0) };
+            let x = *v.get_ref();
+            if !x.is_finite() || (non_negative && x < 0.0) {
+                let what = if non_negative {
+                    "must be a finite number ≥ 0"
+                } else {
+                    "must be a finite number"
+                };
+                return Err(value_error(
+                    file,
+                    text,
+                    v.span(),
+                    format!("unmodelled.{key}"),
+                    x,
+                    what,
+                ));
+            }
+            Ok(x)
+        };
+        if let Some(b) = &u.backlash_mm {
+            let v = *b.get_ref();
+            if v.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+                return bad(
+                    b.span(),
+                    "unmodelled.backlash_mm",
+                    &format!("{v:?}"),
+                    "both values must be finite numbers ≥ 0 (mm)",
+                );
+            }
+            unmodelled.backlash_mm = v;
+        }
+        unmodelled.sag_mm = scalar(&u.sag_mm, "sag_mm", true)?;
+        unmodelled.thermal_delta_t = scalar(&u.thermal_delta_t, "thermal_delta_t", false)?;
+        unmodelled.thermal_alpha = scalar(&u.thermal_alpha, "thermal_alpha", false)?;
+        unmodelled.straightness_amplitude_mm =
+            scalar(&u.straightness_amplitude_mm, "straightness_amplitude_mm", true)?;
+        unmodelled.straightness_wavelength_mm =
+            scalar(&u.straightness_wavelength_mm, "straightness_wavelength_mm", true)?;
+        if unmodelled.straightness_amplitude_mm > 0.0 && unmodelled.straightness_wavelength_mm <= 0.0 {
+            let span = u.straightness_wavelength_mm.as_ref().map_or(0..0, Spanned::span);
+            return bad(
+                span,
+                "unmodelled.straightness_wavelength_mm",
+                &unmodelled.straightness_wavelength_mm,
+                "must be > 0 when the amplitude is not zero (mm)",
+            );
         }
     }
 
@@ -166,6 +231,7 @@ pub fn parse_scenario(file: &str, text: &str) -> Result<Scenario, FormatError> {
     Ok(Scenario {
         name: raw.name,
         machine,
+        unmodelled,
         instrument,
         seed,
         paths,
@@ -197,6 +263,32 @@ pub fn scenario_to_toml(scenario: &Scenario) -> String {
         "seed = {}                 # of the instrument's noise",
         scenario.seed
     );
+    let u = &scenario.unmodelled;
+    if !u.is_none() {
+        let _ = writeln!(out);
+        let _ = writeln!(
+            out,
+            "[unmodelled]            # errors no parameter describes (simulated)"
+        );
+        let _ = writeln!(
+            out,
+            "backlash_mm = [{:?}, {:?}]",
+            u.backlash_mm[0], u.backlash_mm[1]
+        );
+        let _ = writeln!(out, "sag_mm = {:?}", u.sag_mm);
+        let _ = writeln!(out, "thermal_delta_t = {:?}", u.thermal_delta_t);
+        let _ = writeln!(out, "thermal_alpha = {:?}", u.thermal_alpha);
+        let _ = writeln!(
+            out,
+            "straightness_amplitude_mm = {:?}",
+            u.straightness_amplitude_mm
+        );
+        let _ = writeln!(
+            out,
+            "straightness_wavelength_mm = {:?}",
+            u.straightness_wavelength_mm
+        );
+    }
     for p in &scenario.paths {
         let _ = writeln!(out);
         let _ = writeln!(out, "[[path]]");
@@ -216,6 +308,36 @@ pub fn scenario_to_toml(scenario: &Scenario) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn unmodelled_errors_round_trip_and_are_checked() {
+        let mut s = Scenario::paper_2015();
+        s.unmodelled = Unmodelled {
+            backlash_mm: [0.01, 0.02],
+            sag_mm: 0.03,
+            thermal_delta_t: 5.0,
+            thermal_alpha: 1.2e-5,
+            straightness_amplitude_mm: 0.01,
+            straightness_wavelength_mm: 150.0,
+        };
+        let text = scenario_to_toml(&s);
+        assert_eq!(parse_scenario("s.toml", &text).expect("reads back"), s);
+        let bad =
+            parse_scenario("s.toml", &text.replace("sag_mm = 0.03", "sag_mm = -1.0")).expect_err("refused");
+        assert!(
+            matches!(&bad, FormatError::Value { key, .. } if key == "unmodelled.sag_mm"),
+            "{bad}"
+        );
+        let bad = parse_scenario(
+            "s.toml",
+            &text.replace(
+                "straightness_wavelength_mm = 150.0",
+                "straightness_wavelength_mm = 0.0",
+            ),
+        )
+        .expect_err("refused");
+        assert!(bad.to_string().contains("straightness_wavelength_mm"), "{bad}");
+    }
 
     #[test]
     fn the_built_in_scenario_round_trips() {

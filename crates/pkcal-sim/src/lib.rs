@@ -6,11 +6,14 @@
 //! files are read by `pkcal-io`.
 #![deny(missing_docs)]
 
+pub mod compare;
 pub mod instrument;
 pub mod paths;
+pub mod physical;
 pub mod scenario;
 
 pub use instrument::{Instrument, VirtualInstrument};
+pub use physical::{PhysicalMachine, Unmodelled};
 pub use scenario::{
     Axis, PAPER_TABLE_1, PaperRow, PathResult, PathSpec, Scenario, SimulationError, SimulationResult,
     simulate,

@@ -6,6 +6,7 @@ use pkcal_core::{Command, KinematicsError, Mechanism, Pose, Scissor};
 
 use crate::instrument::{Instrument, VirtualInstrument};
 use crate::paths::line;
+use crate::physical::{PhysicalMachine, Unmodelled};
 
 /// The error component that the paper reports for a path.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -53,11 +54,13 @@ impl PathSpec {
 /// A simulation: the real machine (its nominal model is what the controller uses), the
 /// instrument, its seed, and the paths to calibrate.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Scenario<Mech = Scissor> {
+pub struct Scenario {
     /// The scenario's name.
     pub name: String,
     /// The real machine, errors included.
-    pub machine: Mech,
+    pub machine: Scissor,
+    /// Errors of the real machine that no parameter describes.
+    pub unmodelled: Unmodelled,
     /// The instrument that measures the real machine.
     pub instrument: Instrument,
     /// Seed of the instrument's noise.
@@ -66,13 +69,14 @@ pub struct Scenario<Mech = Scissor> {
     pub paths: Vec<PathSpec>,
 }
 
-impl Scenario<Scissor> {
+impl Scenario {
     /// The built-in scenario "paper-2015" (spec section 5).
     #[must_use]
     pub fn paper_2015() -> Self {
         Self {
             name: "paper-2015".into(),
             machine: Scissor::paper_2015(),
+            unmodelled: Unmodelled::default(),
             instrument: Instrument::default(),
             seed: 1,
             paths: vec![
@@ -91,6 +95,29 @@ impl Scenario<Scissor> {
                     axis: Axis::Y,
                 },
             ],
+        }
+    }
+}
+
+impl Scenario {
+    /// The built-in comparison scenario "compare-2015": the paper's real machine measured
+    /// with a 5 µm instrument, with an elastic sag of 30 µm at the far end of the workspace
+    /// and a rail waviness of 10 µm amplitude and 300 mm wavelength.
+    #[must_use]
+    pub fn compare_2015() -> Self {
+        Self {
+            name: "compare-2015".into(),
+            unmodelled: Unmodelled {
+                sag_mm: 0.03,
+                straightness_amplitude_mm: 0.01,
+                straightness_wavelength_mm: 300.0,
+                ..Unmodelled::default()
+            },
+            instrument: Instrument {
+                noise_um: 5.0,
+                repeats: 1,
+            },
+            ..Self::paper_2015()
         }
     }
 }
@@ -195,12 +222,10 @@ pub struct SimulationResult {
 /// # Errors
 /// [`SimulationError::OutsideWorkspace`] for the first path point outside the workspace
 /// (checked before anything runs), or a kinematics failure naming the point.
-pub fn simulate<Mech: Mechanism<2, 2>>(
-    scenario: &Scenario<Mech>,
-    iterations: usize,
-) -> Result<SimulationResult, SimulationError> {
+pub fn simulate(scenario: &Scenario, iterations: usize) -> Result<SimulationResult, SimulationError> {
     let real = &scenario.machine;
-    let nominal = real.with_params(&vec![0.0; real.param_names().len()]);
+    let nominal = real.to_nominal();
+    let mut physical = PhysicalMachine::new(*real, scenario.unmodelled);
     let path_targets: Vec<Vec<Pose<2>>> = scenario.paths.iter().map(PathSpec::targets).collect();
     for (spec, targets) in scenario.paths.iter().zip(&path_targets) {
         for (index, p) in targets.iter().enumerate() {
@@ -240,22 +265,30 @@ pub fn simulate<Mech: Mechanism<2, 2>>(
                 y: target.y,
                 source,
             };
+            // The true pose at the ideal command: the first move of the iteration.
+            let mut before = None;
             let history = iterate(
                 &nominal,
                 &target,
                 |q: &Command<2>| -> Result<Pose<2>, KinematicsError> {
                     real.check_command(q)?;
-                    Ok(instrument.measure(&real.forward(q)?))
+                    let truth = physical.move_to(q)?;
+                    before.get_or_insert(truth);
+                    Ok(instrument.measure(&truth))
                 },
                 options,
             )
             .map_err(fail)?;
             let command = history.command();
             real.check_command(&command).map_err(fail)?;
+            let before = match before {
+                Some(p) => p,
+                None => physical.move_to(&history.commands[0]).map_err(fail)?,
+            };
+            result.before.push(before - target);
             result
-                .before
-                .push(real.forward(&history.commands[0]).map_err(fail)? - target);
-            result.after.push(real.forward(&command).map_err(fail)? - target);
+                .after
+                .push(physical.move_to(&command).map_err(fail)? - target);
             result.commands.push(command);
             result.targets.push(target);
         }

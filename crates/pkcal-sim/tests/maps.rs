@@ -38,7 +38,7 @@ fn held_out(
     let candidates = random_targets(&model, REGION_X, REGION_Y, 2000, 77);
     let targets: Vec<Pose<2>> = candidates
         .into_iter()
-        .filter(|p| pkcal_core::compensation::solve_model_pose(&field, p, Outside::Refuse).is_ok())
+        .filter(|p| pkcal_core::compensation::solve_model_pose(&model, &field, p, Outside::Refuse).is_ok())
         .take(200)
         .collect();
     assert_eq!(targets.len(), 200);

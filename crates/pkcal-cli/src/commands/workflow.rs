@@ -5,7 +5,7 @@ use std::path::Path;
 use anyhow::{Context, Result, bail, ensure};
 use pkcal_calib::ComponentStats;
 use pkcal_calib::maps::{Method, Sample, Smoothing, fit_map};
-use pkcal_core::compensation::{Outside, compensate};
+use pkcal_core::compensation::{Outside, compensate, predict};
 use pkcal_core::{Command, ErrorField, Mechanism, Pose, Scissor};
 use pkcal_io::map::{MapFile, load_map};
 use pkcal_io::points::{
@@ -353,12 +353,6 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
     Ok(())
 }
 
-/// Model-predicted position of the real machine at command q: u + e(u), u = FK_model(q).
-fn predicted(model: &Scissor, field: &dyn ErrorField, q: &Command<2>) -> Result<Pose<2>> {
-    let u = model.forward(q)?;
-    Ok(u + field.error(&u))
-}
-
 /// Distance from p to the segment a–b.
 fn distance_to_segment(p: &Pose<2>, a: &Pose<2>, b: &Pose<2>) -> f64 {
     let ab = b - a;
@@ -473,7 +467,7 @@ fn split_segment(
     for k in 1..8 {
         let t = f64::from(k) / 8.0;
         let q = a.1 + (b.1 - a.1) * t;
-        worst = worst.max(distance_to_segment(&predicted(model, field, &q)?, &a.0, &b.0));
+        worst = worst.max(distance_to_segment(&predict(model, field, &q)?, &a.0, &b.0));
     }
     if worst <= tol {
         out.push(b);

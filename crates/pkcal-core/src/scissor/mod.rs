@@ -311,6 +311,10 @@ impl Mechanism<2, 2> for Scissor {
         self.errors.to_array().to_vec()
     }
 
+    fn is_nominal(&self) -> bool {
+        self.errors == ErrorParams::default()
+    }
+
     fn with_params(&self, params: &[f64]) -> Self {
         let array: [f64; 13] = params.try_into().unwrap_or_else(|_| {
             panic!(
