@@ -87,6 +87,10 @@ pub struct Analysis {
     /// Each direction of parameter space that the poses cannot see, as coefficients per
     /// parameter (in the parameters' own units, largest coefficient ±1).
     pub unidentifiable: Vec<Vec<(String, f64)>>,
+    /// Directions that are identifiable in exact arithmetic but so weakly (σ below
+    /// [`WEAK_TOLERANCE`]·σ_max) that no real instrument separates them: same form as
+    /// `unidentifiable`.
+    pub weak: Vec<Vec<(String, f64)>>,
     /// A base (identifiable) set chosen by QR with column pivoting, in pivot order.
     pub base: Vec<String>,
     /// Observability index O1: the product of the singular values (scaled Jacobian).
@@ -99,6 +103,11 @@ pub struct Analysis {
 
 /// Relative tolerance on singular values for the numerical rank.
 pub const RANK_TOLERANCE: f64 = 1e-8;
+
+/// Relative singular value below which a direction is called weakly identifiable: with
+/// columns scaled to unit norm, σ/σ_max = 1e-4 amplifies the measurement noise by 10⁴ in
+/// that direction.
+pub const WEAK_TOLERANCE: f64 = 1e-4;
 
 /// Analyses the identifiability of the Jacobian `j` (m × p) whose columns are `names`.
 #[must_use]
@@ -115,27 +124,34 @@ pub fn analyze(j: &DMatrix<f64>, names: &[String]) -> Analysis {
     let smax = sv.first().copied().unwrap_or(0.0);
     let rank = sv.iter().filter(|s| **s > RANK_TOLERANCE * smax).count();
     let smin = sv.last().copied().unwrap_or(0.0);
+    let direction = |k: usize, vt: &DMatrix<f64>| -> Vec<(String, f64)> {
+        // The direction in scaled space, back to the parameters' units: d = D⁻¹ v.
+        let d: Vec<f64> = (0..p)
+            .map(|c| {
+                if norms[c] > 0.0 {
+                    vt[(k, c)] / norms[c]
+                } else {
+                    vt[(k, c)]
+                }
+            })
+            .collect();
+        let peak = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        d.iter()
+            .enumerate()
+            .filter(|(_, v)| v.abs() > 1e-6 * peak)
+            .map(|(c, v)| (names[c].clone(), v / peak))
+            .collect()
+    };
     let mut unidentifiable = Vec::new();
+    let mut weak = Vec::new();
     if let Some(vt) = &svd.v_t {
         for &k in order.iter().skip(rank) {
-            // The direction in scaled space, back to the parameters' units: d = D⁻¹ v.
-            let d: Vec<f64> = (0..p)
-                .map(|c| {
-                    if norms[c] > 0.0 {
-                        vt[(k, c)] / norms[c]
-                    } else {
-                        vt[(k, c)]
-                    }
-                })
-                .collect();
-            let peak = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let dir: Vec<(String, f64)> = d
-                .iter()
-                .enumerate()
-                .filter(|(_, v)| v.abs() > 1e-6 * peak)
-                .map(|(c, v)| (names[c].clone(), v / peak))
-                .collect();
-            unidentifiable.push(dir);
+            unidentifiable.push(direction(k, vt));
+        }
+        for &k in order.iter().take(rank) {
+            if svd.singular_values[k] < WEAK_TOLERANCE * smax {
+                weak.push(direction(k, vt));
+            }
         }
         // A parameter with no effect at all has a zero column: its own direction.
         for (c, n) in norms.iter().enumerate() {
@@ -159,6 +175,7 @@ pub fn analyze(j: &DMatrix<f64>, names: &[String]) -> Analysis {
         },
         rank,
         unidentifiable,
+        weak,
         base,
         o1: sv.iter().product(),
         o2: if smax > 0.0 { smin / smax } else { 0.0 },
@@ -204,8 +221,11 @@ pub struct Identification<Mech> {
     pub std_errors: Vec<f64>,
     /// Correlation matrix of the identified parameters.
     pub correlation: DMatrix<f64>,
-    /// Identifiability of all requested parameters at the start.
+    /// Identifiability of all requested parameters at the identified machine.
     pub analysis: Analysis,
+    /// The same at the starting machine (the nominal one, usually), where symmetric
+    /// geometries hide exact combinations.
+    pub start_analysis: Analysis,
     /// Requested parameters left at their starting values because the poses cannot
     /// separate them from the others.
     pub fixed_unidentifiable: Vec<String>,
@@ -429,6 +449,7 @@ pub fn identify<Mech: Mechanism<2, 2>>(
     let commands: Vec<Command<2>> = samples.iter().map(|s| s.command).collect();
     let (j0, names) = residual_jacobian(start, &commands, &options.free, options.frame)?;
     let start_analysis = analyze(&j0, &names);
+    let first = start_analysis.clone();
     if start_analysis.rank == 0 {
         return Err(IdentifyError::NothingIdentifiable);
     }
@@ -451,7 +472,7 @@ pub fn identify<Mech: Mechanism<2, 2>>(
     } else {
         Frame::default()
     };
-    let mut analysis = start_analysis;
+    let mut analysis = first;
     let mut evaluations = 0;
     let r0 = {
         let p0 = problem_for(start, &[], false, samples, Frame::default());
@@ -547,6 +568,7 @@ pub fn identify<Mech: Mechanism<2, 2>>(
         std_errors,
         correlation,
         analysis,
+        start_analysis,
         fixed_unidentifiable,
         rms_before_um,
         rms_after_um,
@@ -576,6 +598,12 @@ fn greedy_base(j: &DMatrix<f64>, names: &[String], pivot_order: &[String], frame
             order.push(k);
         }
     }
+    // J = Q·R: the columns S of J have the singular values of the columns S of the small
+    // R, so each rank test is a p×k SVD instead of an m×k one.
+    let scaled = DMatrix::from_fn(j.nrows(), j.ncols(), |r, c| {
+        if norms[c] > 0.0 { j[(r, c)] / norms[c] } else { 0.0 }
+    });
+    let r = scaled.qr().r();
     let mut kept: Vec<usize> = Vec::new();
     for k in order {
         if norms[k] == 0.0 {
@@ -583,7 +611,7 @@ fn greedy_base(j: &DMatrix<f64>, names: &[String], pivot_order: &[String], frame
         }
         let mut trial = kept.clone();
         trial.push(k);
-        let m = DMatrix::from_fn(j.nrows(), trial.len(), |r, c| j[(r, trial[c])] / norms[trial[c]]);
+        let m = DMatrix::from_fn(r.nrows(), trial.len(), |row, c| r[(row, trial[c])]);
         let sv = m.singular_values();
         let smax = sv.max();
         if sv.iter().all(|s| *s > RANK_TOLERANCE * smax) {
@@ -622,10 +650,7 @@ fn solve<Mech: Mechanism<2, 2>>(
     let passes = if loss == Loss::Huber { 6 } else { 1 };
     let mut evaluations = 0;
     for _ in 0..passes {
-        let solver = LevenbergMarquardt::new()
-            .with_patience(200)
-            .with_tol(1e-15)
-            .with_stepbound(1.0);
+        let solver = LevenbergMarquardt::new().with_patience(200).with_stepbound(1.0);
         let (solved, report) = solver.minimize(problem);
         problem = solved;
         evaluations += report.number_of_evaluations;

@@ -92,6 +92,67 @@ pub enum Command {
     Calibrate(CalibrateArgs),
     /// Compensate targets or a path with a map: write the commands to run.
     Compensate(CompensateArgs),
+    /// Parametric calibration: identify the error parameters from measurements, or analyse
+    /// the identifiability of planned poses (--analyze).
+    Identify(IdentifyArgs),
+    /// Parametric, non-parametric and hybrid calibration side by side on a simulated
+    /// machine with noise and unmodelled errors.
+    Compare(CompareArgs),
+}
+
+/// Options of `identify`.
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("input").required(true).args(["measurements", "analyze"])))]
+pub struct IdentifyArgs {
+    /// The nominal machine (the starting point; its errors, if any, are the start values).
+    #[arg(long, value_name = "FILE")]
+    pub machine: Option<PathBuf>,
+    /// Measurement file (`d1,d2,x,y[,x_target,y_target]`).
+    #[arg(long, value_name = "FILE")]
+    pub measurements: Option<PathBuf>,
+    /// Analyse planned poses (`x,y`) instead: identifiability before measuring.
+    #[arg(long, value_name = "POSES")]
+    pub analyze: Option<PathBuf>,
+    /// Parameters to identify: `all` or a comma-separated list of names.
+    #[arg(long, default_value = "all")]
+    pub params: String,
+    /// Parameters to keep at their start values (comma-separated names).
+    #[arg(long, value_name = "LIST")]
+    pub fix: Option<String>,
+    /// `l2` (least squares) or `huber` (robust to gross errors).
+    #[arg(long, default_value = "l2", value_parser = ["l2", "huber"])]
+    pub loss: String,
+    /// Identify the instrument's frame too (tx, ty, rotation); written to FILE.frame.toml.
+    #[arg(long)]
+    pub frame: bool,
+    /// The identified machine file to write.
+    #[arg(short = 'o', long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+    /// Overwrite existing output files.
+    #[arg(long)]
+    pub force: bool,
+    #[command(flatten)]
+    pub json: JsonArg,
+}
+
+/// Options of `compare`.
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// Scenario file (machine, [unmodelled], instrument); default: the built-in
+    /// compare-2015 (σ = 5 µm, sag 30 µm, rail waviness 10 µm over 300 mm).
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Measured grid NXxNY over [150, 550] × [200, 400] mm.
+    #[arg(long, default_value = "21x21", value_name = "NXxNY")]
+    pub grid: String,
+    /// Held-out targets.
+    #[arg(long, default_value_t = 200, value_name = "N")]
+    pub targets: usize,
+    /// Seed of the instrument's noise (overrides the scenario's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    #[command(flatten)]
+    pub json: JsonArg,
 }
 
 /// Options of `simulate`.
@@ -118,7 +179,7 @@ pub struct SimulateArgs {
 
 /// Options of `plan`.
 #[derive(Debug, Args)]
-#[command(group(clap::ArgGroup::new("layout").required(true).args(["grid", "random"])))]
+#[command(group(clap::ArgGroup::new("layout").required(true).args(["grid", "random", "optimal"])))]
 pub struct PlanArgs {
     /// A grid of NX × NY target poses, e.g. `21x21`.
     #[arg(long, value_name = "NXxNY")]
@@ -126,6 +187,12 @@ pub struct PlanArgs {
     /// N seeded random target poses.
     #[arg(long, value_name = "N")]
     pub random: Option<usize>,
+    /// N poses picked from --from that maximise the D-optimality of the identification.
+    #[arg(long, value_name = "N", requires = "from")]
+    pub optimal: Option<usize>,
+    /// Candidate poses (`x,y`) for --optimal.
+    #[arg(long, value_name = "FILE")]
+    pub from: Option<PathBuf>,
     /// Seed of `--random`.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -150,20 +217,29 @@ pub struct PlanArgs {
 #[command(group(clap::ArgGroup::new("input").required(true).args(["poses", "commands"])))]
 pub struct MeasureArgs {
     /// The real machine to measure (machine file with its errors).
+    #[arg(
+        long,
+        value_name = "FILE",
+        required_unless_present = "scenario",
+        conflicts_with = "scenario"
+    )]
+    pub machine: Option<PathBuf>,
+    /// A scenario file instead: its machine and its [unmodelled] errors (and its
+    /// instrument, unless --noise-um or --repeats say otherwise).
     #[arg(long, value_name = "FILE")]
-    pub machine: PathBuf,
+    pub scenario: Option<PathBuf>,
     /// Target poses (`x,y`): commands their ideal inverse kinematics.
     #[arg(long, value_name = "FILE")]
     pub poses: Option<PathBuf>,
     /// Commands (`d1,d2[,x,y]`), e.g. the output of `compensate`: the verification step.
     #[arg(long, value_name = "FILE")]
     pub commands: Option<PathBuf>,
-    /// Instrument noise per axis, µm.
-    #[arg(long, value_name = "S", default_value_t = 0.0, allow_negative_numbers = true)]
-    pub noise_um: f64,
-    /// Readings per pose (each written as its own row).
-    #[arg(long, value_name = "R", default_value_t = 1)]
-    pub repeats: u32,
+    /// Instrument noise per axis, µm (default 0, or the scenario's).
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub noise_um: Option<f64>,
+    /// Readings per pose, each written as its own row (default 1, or the scenario's).
+    #[arg(long, value_name = "R")]
+    pub repeats: Option<u32>,
     /// Seed of the instrument's noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -195,6 +271,14 @@ pub struct CalibrateArgs {
     /// `auto` (generalised cross-validation), `off`, or a value of λ.
     #[arg(long, default_value = "auto")]
     pub smoothing: String,
+    /// Hybrid calibration: build the map on the residuals of this identified machine
+    /// (from `identify`); the map then belongs to it.
+    #[arg(long, value_name = "FILE")]
+    pub base: Option<PathBuf>,
+    /// The instrument's frame (`[frame] tx, ty, rotation`, as `identify --frame` writes):
+    /// measurements are brought into the machine's frame first.
+    #[arg(long, value_name = "FILE")]
+    pub frame: Option<PathBuf>,
     /// Overwrite an existing output file.
     #[arg(long)]
     pub force: bool,

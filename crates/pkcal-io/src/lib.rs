@@ -6,6 +6,7 @@
 #![deny(missing_docs)]
 
 mod error;
+pub mod frame;
 pub mod machine;
 pub mod map;
 pub mod points;

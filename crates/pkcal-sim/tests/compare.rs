@@ -4,7 +4,11 @@ use pkcal_sim::compare::{CompareOptions, compare};
 use pkcal_sim::{Scenario, Unmodelled};
 
 fn noise_only(seed: u64) -> Scenario {
-    Scenario { unmodelled: Unmodelled::default(), seed, ..Scenario::compare_2015() }
+    Scenario {
+        unmodelled: Unmodelled::default(),
+        seed,
+        ..Scenario::compare_2015()
+    }
 }
 
 #[test]
@@ -25,7 +29,10 @@ fn with_sag_and_waviness_the_map_beats_parametric_and_the_hybrid_beats_both() {
     // a 150 mm wavelength the map and the hybrid come out equal (both limited by the noise
     // they must follow to resolve the waves); the README says so.
     for seed in [1, 2] {
-        let scenario = Scenario { seed, ..Scenario::compare_2015() };
+        let scenario = Scenario {
+            seed,
+            ..Scenario::compare_2015()
+        };
         let c = compare(&scenario, &CompareOptions::default()).expect("runs");
         assert!(c.nonparametric.mean < c.parametric.mean, "seed {seed}: {c:?}");
         assert!(c.hybrid.mean < c.nonparametric.mean, "seed {seed}: {c:?}");

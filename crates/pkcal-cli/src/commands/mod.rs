@@ -1,6 +1,7 @@
 //! One module per command; `run` dispatches.
 
 mod kinematics;
+mod parametric;
 mod simulate;
 mod workflow;
 
@@ -47,6 +48,8 @@ pub fn run(cli: Cli) -> Result<()> {
         ),
         Command::Simulate(args) => simulate::simulate(&args),
         Command::Plan(args) => workflow::plan(&args),
+        Command::Identify(args) => parametric::identify_cmd(&args),
+        Command::Compare(args) => parametric::compare_cmd(&args),
         Command::Measure(args) => workflow::measure(&args),
         Command::Calibrate(args) => workflow::calibrate(&args),
         Command::Compensate(args) => workflow::compensate_cmd(&args),

@@ -12,7 +12,7 @@ use pkcal_io::points::{
     Reading, parse_commands, parse_measurements, parse_poses, write_commands, write_measurements, write_poses,
 };
 use pkcal_sim::paths::{grid, random_targets_where};
-use pkcal_sim::{Instrument, VirtualInstrument};
+use pkcal_sim::{Instrument, PhysicalMachine, Unmodelled, VirtualInstrument};
 use serde_json::json;
 
 use super::{load_machine, read_text};
@@ -54,6 +54,9 @@ fn parse_region(text: &str) -> Result<([f64; 2], [f64; 2])> {
 
 pub fn plan(args: &PlanArgs) -> Result<()> {
     let machine = load_machine(&args.machine)?;
+    if args.optimal.is_some() {
+        return super::parametric::plan_optimal(args, &machine);
+    }
     let g = machine.geometry();
     let (rx, ry) = match &args.region {
         Some(r) => parse_region(r)?,
@@ -122,21 +125,32 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
 }
 
 pub fn measure(args: &MeasureArgs) -> Result<()> {
-    let real = load_machine(&MachineArg {
-        machine: Some(args.machine.clone()),
-    })?;
+    let (real, unmodelled, instrument) = match &args.scenario {
+        Some(path) => {
+            let s = pkcal_io::parse_scenario(&name(path), &read_text(path)?)?;
+            (s.machine, s.unmodelled, s.instrument)
+        }
+        None => (
+            load_machine(&MachineArg {
+                machine: args.machine.clone(),
+            })?,
+            Unmodelled::default(),
+            Instrument::default(),
+        ),
+    };
+    let noise_um = args.noise_um.unwrap_or(instrument.noise_um);
+    let repeats = args.repeats.unwrap_or(instrument.repeats);
     ensure!(
-        args.noise_um.is_finite() && args.noise_um >= 0.0,
-        "--noise-um {}: must be a finite number ≥ 0 (µm)",
-        args.noise_um
+        noise_um.is_finite() && noise_um >= 0.0,
+        "--noise-um {noise_um}: must be a finite number ≥ 0 (µm)"
     );
     ensure!(
-        args.repeats >= 1,
-        "--repeats {}: at least one reading is needed",
-        args.repeats
+        repeats >= 1,
+        "--repeats {repeats}: at least one reading is needed"
     );
     let inputs: Vec<&Path> = [
-        Some(args.machine.as_path()),
+        args.machine.as_deref(),
+        args.scenario.as_deref(),
         args.poses.as_deref(),
         args.commands.as_deref(),
     ]
@@ -146,14 +160,9 @@ pub fn measure(args: &MeasureArgs) -> Result<()> {
     if let Some(out) = &args.output {
         ensure_distinct(out, &inputs)?;
     }
-    let mut instrument = VirtualInstrument::new(
-        Instrument {
-            noise_um: args.noise_um,
-            repeats: 1,
-        },
-        args.seed,
-    );
-    // (command, target, line) per pose, checked before anything is measured.
+    let mut instrument = VirtualInstrument::new(Instrument { noise_um, repeats: 1 }, args.seed);
+    let mut physical = PhysicalMachine::new(real, unmodelled);
+    // (command, target, place) per pose, all checked before anything is measured.
     let mut jobs: Vec<(Command<2>, Option<Pose<2>>, String)> = Vec::new();
     if let Some(path) = &args.poses {
         for p in parse_poses(&name(path), &read_text(path)?)? {
@@ -183,12 +192,12 @@ pub fn measure(args: &MeasureArgs) -> Result<()> {
             jobs.push((q, c.value.target, at));
         }
     }
-    let mut readings = Vec::with_capacity(jobs.len() * args.repeats as usize);
+    let mut readings = Vec::with_capacity(jobs.len() * repeats as usize);
     let mut errors_um = Vec::new();
     for (q, target, at) in &jobs {
-        let truth = real.forward(q).with_context(|| at.clone())?;
+        let truth = physical.move_to(q).with_context(|| at.clone())?;
         let mut sum = Pose::<2>::zeros();
-        for _ in 0..args.repeats {
+        for _ in 0..repeats {
             let measured = instrument.measure(&truth);
             finite("a measured coordinate", measured.x + measured.y)?;
             sum += measured;
@@ -199,7 +208,7 @@ pub fn measure(args: &MeasureArgs) -> Result<()> {
             });
         }
         if let Some(t) = target {
-            errors_um.push((sum / f64::from(args.repeats) - t).norm() * 1e3);
+            errors_um.push((sum / f64::from(repeats) - t).norm() * 1e3);
         }
     }
     let text = write_measurements(&readings);
@@ -261,13 +270,37 @@ fn parse_smoothing(text: &str) -> Result<Smoothing> {
 }
 
 pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
-    let machine = load_machine(&MachineArg {
+    let nominal = load_machine(&MachineArg {
         machine: args.machine.clone(),
     })?;
-    let inputs: Vec<&Path> = [args.machine.as_deref(), Some(args.measurements.as_path())]
-        .into_iter()
-        .flatten()
-        .collect();
+    // Hybrid: the identified machine is the model the map corrects, and the one it belongs to.
+    let machine = match &args.base {
+        None => nominal,
+        Some(path) => {
+            let base = load_machine(&MachineArg {
+                machine: Some(path.clone()),
+            })?;
+            ensure!(
+                args.machine.is_none() || base.geometry() == nominal.geometry(),
+                "--base {}: its geometry differs from --machine's; a base must be identified from that machine",
+                path.display()
+            );
+            base
+        }
+    };
+    let frame = match &args.frame {
+        None => None,
+        Some(path) => Some(pkcal_io::frame::parse_frame(&name(path), &read_text(path)?)?),
+    };
+    let inputs: Vec<&Path> = [
+        args.machine.as_deref(),
+        args.base.as_deref(),
+        args.frame.as_deref(),
+        Some(args.measurements.as_path()),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
     ensure_distinct(&args.output, &inputs)?;
     let method = if args.method == "scattered" {
         Method::Scattered
@@ -289,7 +322,7 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
         .iter()
         .map(|m| Sample {
             command: m.command,
-            measured: m.measured,
+            measured: frame.map_or(m.measured, |f| f.to_machine(&m.measured)),
         })
         .collect();
     let (field, report) = fit_map(&machine, &samples, method, smoothing)

@@ -1,0 +1,50 @@
+//! Identification of the 13 error parameters from 441 noise-free poses of the paper's
+//! real machine, and the fit of a 21×21 bicubic map with GCV.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use pkcal_calib::identify::{IdentifyOptions, identify};
+use pkcal_calib::maps::{Method, Sample, Smoothing, fit_map};
+use pkcal_core::{Mechanism, Pose, Scissor};
+
+fn samples(real: &Scissor) -> Vec<Sample> {
+    let mut out = Vec::new();
+    for j in 0..21 {
+        for i in 0..21 {
+            let p = Pose::<2>::new(150.0 + 20.0 * f64::from(i), 200.0 + 10.0 * f64::from(j));
+            let command = real.ideal_inverse(&p).expect("inside");
+            out.push(Sample {
+                command,
+                measured: real.forward(&command).expect("fk"),
+            });
+        }
+    }
+    out
+}
+
+fn bench(c: &mut Criterion) {
+    let real = Scissor::paper_2015();
+    let nominal = real.to_nominal();
+    let data = samples(&real);
+    let options = IdentifyOptions {
+        free: (0..13).collect(),
+        ..IdentifyOptions::default()
+    };
+    c.bench_function("identify 13 parameters, 441 poses", |b| {
+        b.iter(|| identify(black_box(&nominal), black_box(&data), &options))
+    });
+    c.bench_function("fit bicubic map 21x21, GCV", |b| {
+        b.iter(|| {
+            fit_map(
+                black_box(&nominal),
+                black_box(&data),
+                Method::Bicubic,
+                Smoothing::Auto,
+            )
+        })
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
