@@ -482,9 +482,9 @@ pub fn identify<Mech: Mechanism<2, 2>>(
     // A degeneracy of the nominal point (all links equal, say) need not hold at the real
     // machine: solve on the base set, re-analyse at the estimate, and free what has become
     // identifiable, until the base set stops growing.
-    let mut solved;
+    let mut solved: Option<Problem<'_, Mech>> = None;
     let mut jacobian = j0;
-    loop {
+    for _stage in 0..4 {
         // The frame first (an instrument must be located), then the parameters in pivot
         // order, each kept when it raises the rank.
         let keep = greedy_base(&jacobian, &names, &analysis.base, options.frame);
@@ -503,11 +503,20 @@ pub fn identify<Mech: Mechanism<2, 2>>(
                 params: p,
             });
         }
-        let (problem, evals) = solve(
+        let (problem, evals) = match solve(
             problem_for(&current, &free, frame, samples, current_frame),
             options.loss,
             samples.len(),
-        )?;
+        ) {
+            Ok(done) => done,
+            // Directions freed at a later stage may be too weak for the noise to pin
+            // down: keep the converged solution of the stage before.
+            Err(IdentifyError::NoConvergence { evaluations: e, .. }) if solved.is_some() => {
+                evaluations += e;
+                break;
+            }
+            Err(e) => return Err(e),
+        };
         evaluations += evals;
         let (machine, frame_id) = problem.split(&problem.x);
         let (j, _) = residual_jacobian(&machine, &commands, &options.free, options.frame)?;
@@ -515,12 +524,14 @@ pub fn identify<Mech: Mechanism<2, 2>>(
         let grew = next.rank > analysis.rank;
         jacobian = j;
         (current, current_frame, analysis) = (machine, frame_id, next);
-        solved = problem;
+        solved = Some(problem);
         if !grew {
             break;
         }
     }
-    let mut problem = solved;
+    let Some(mut problem) = solved else {
+        return Err(IdentifyError::NothingIdentifiable);
+    };
     let (free, frame) = (problem.free.clone(), problem.frame);
     let p = free.len() + if frame { 3 } else { 0 };
     problem.weights = vec![1.0; samples.len()];
@@ -548,15 +559,16 @@ pub fn identify<Mech: Mechanism<2, 2>>(
             0.0
         }
     });
+    let identified = names_of(start, &free, frame);
     let fixed_unidentifiable: Vec<String> = names
         .iter()
-        .filter(|n| !analysis.base.contains(n))
+        .filter(|n| !identified.contains(n))
         .cloned()
         .collect();
     Ok(Identification {
         machine: current,
         frame: current_frame,
-        names: names_of(start, &free, frame),
+        names: identified,
         values: {
             let mut v: Vec<f64> = problem.x.iter().copied().collect();
             if frame {
@@ -650,7 +662,7 @@ fn solve<Mech: Mechanism<2, 2>>(
     let passes = if loss == Loss::Huber { 6 } else { 1 };
     let mut evaluations = 0;
     for _ in 0..passes {
-        let solver = LevenbergMarquardt::new().with_patience(200).with_stepbound(1.0);
+        let solver = LevenbergMarquardt::new().with_patience(50).with_stepbound(1.0);
         let (solved, report) = solver.minimize(problem);
         problem = solved;
         evaluations += report.number_of_evaluations;

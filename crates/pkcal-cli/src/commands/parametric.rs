@@ -395,7 +395,18 @@ pub fn plan_optimal(args: &PlanArgs, machine: &Scissor) -> Result<()> {
         }
     }
     chosen.sort_unstable();
-    let optimal = analyze(&stacked(&rows, &chosen), &base);
+    // Observability with the scaling fixed across plans (the candidates' column norms),
+    // so that O1 compares the plans' information, not their own normalisations.
+    let observability = |j: &DMatrix<f64>| {
+        let sv = j.singular_values();
+        let (max, min) = (sv.max(), sv.min());
+        (
+            sv.iter().product::<f64>(),
+            if max > 0.0 { min / max } else { 0.0 },
+            min,
+        )
+    };
+    let optimal = observability(&stacked(&rows, &chosen));
     // The plain grid of the same size over the candidates' bounding box.
     let (x0, x1) = candidates
         .iter()
@@ -430,7 +441,7 @@ pub fn plan_optimal(args: &PlanArgs, machine: &Scissor) -> Result<()> {
         .collect::<Result<_, _>>()?;
     let (jg, _) = residual_jacobian(machine, &grid_commands, &free, false)?;
     let jg = DMatrix::from_fn(jg.nrows(), p, |r, c| jg[(r, c)] / norms[c]);
-    let plain = analyze(&jg, &base);
+    let plain = observability(&jg);
     let poses: Vec<Pose<2>> = chosen.iter().map(|k| candidates[*k]).collect();
     let text = write_poses(&poses);
     match &args.output {
@@ -448,14 +459,14 @@ pub fn plan_optimal(args: &PlanArgs, machine: &Scissor) -> Result<()> {
     );
     eprintln!(
         "  {:<26}{:>14.4e}{:>14.4e}{:>14.4e}",
-        "optimal plan", optimal.o1, optimal.o2, optimal.o3
+        "optimal plan", optimal.0, optimal.1, optimal.2
     );
     eprintln!(
         "  {:<26}{:>14.4e}{:>14.4e}{:>14.4e}",
         format!("plain grid of {n}"),
-        plain.o1,
-        plain.o2,
-        plain.o3
+        plain.0,
+        plain.1,
+        plain.2
     );
     Ok(())
 }
