@@ -46,5 +46,46 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench);
+fn compensation(c: &mut Criterion) {
+    use pkcal_core::compensation::{Outside, compensate};
+    let real = Scissor::paper_2015();
+    let nominal = real.to_nominal();
+    let (field, _) = fit_map(&nominal, &samples(&real), Method::Bicubic, Smoothing::Off).expect("fits");
+    let targets: Vec<Pose<2>> = (0..1024)
+        .map(|k| {
+            Pose::<2>::new(
+                170.0 + 360.0 * ((f64::from(k) * 0.618_034) % 1.0),
+                215.0 + 170.0 * ((f64::from(k) * 0.414_214) % 1.0),
+            )
+        })
+        .collect();
+    let mut g = c.benchmark_group("compensation");
+    g.throughput(criterion::Throughput::Elements(targets.len() as u64));
+    g.bench_function("bicubic map, one target at a time", |b| {
+        b.iter(|| {
+            for p in &targets {
+                black_box(compensate(&nominal, &field, black_box(p), Outside::Refuse).ok());
+            }
+        });
+    });
+    let xs: Vec<f64> = targets.iter().map(|p| p.x).collect();
+    let ys: Vec<f64> = targets.iter().map(|p| p.y).collect();
+    let (mut d1, mut d2) = (vec![0.0; xs.len()], vec![0.0; xs.len()]);
+    g.bench_function("bicubic map, batch", |b| {
+        b.iter(|| {
+            pkcal_core::batch::compensate(
+                &nominal,
+                &field,
+                Outside::Refuse,
+                black_box(&xs),
+                black_box(&ys),
+                &mut d1,
+                &mut d2,
+            )
+        });
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench, compensation);
 criterion_main!(benches);

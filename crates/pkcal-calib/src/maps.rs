@@ -328,12 +328,28 @@ pub fn spline_slope_operator(nodes: &[f64]) -> DMatrix<f64> {
 /// then the cubic and higher part only).
 const PENALTY_ORDER: usize = 3;
 
-/// The Whittaker–Henderson smoother (I + λ DᵀD)⁻¹ with D the differences of
-/// [`PENALTY_ORDER`], n×n: a discrete smoothing spline on equally spaced nodes.
-fn whittaker(n: usize, lambda: f64) -> DMatrix<f64> {
+/// Smoothing parameters of a grid: one per axis, since a machine's error field often
+/// varies much faster along one axis than along the other.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridLambda {
+    /// λ along x.
+    pub x: f64,
+    /// λ along y.
+    pub y: f64,
+}
+
+/// The candidates of the GCV search: 0 and 10^(−6 … 8) in quarter decades.
+fn lambda_candidates() -> Vec<f64> {
+    std::iter::once(0.0)
+        .chain((0..=56).map(|k| 10f64.powf(-6.0 + 0.25 * f64::from(k))))
+        .collect()
+}
+
+/// Eigen-decomposition DᵀD = U diag(μ) Uᵀ of the difference penalty on n nodes.
+fn penalty_eigen(n: usize) -> (DMatrix<f64>, DVector<f64>) {
     let order = PENALTY_ORDER;
-    if lambda == 0.0 || n <= order {
-        return DMatrix::identity(n, n);
+    if n <= order {
+        return (DMatrix::identity(n, n), DVector::zeros(n));
     }
     // Rows of D: the binomial differences (1, −3, 3, −1) for order 3.
     let mut coeffs = vec![1.0];
@@ -351,60 +367,137 @@ fn whittaker(n: usize, lambda: f64) -> DMatrix<f64> {
             d[(i, i + k)] = *c;
         }
     }
-    let a = DMatrix::identity(n, n) + d.transpose() * d * lambda;
-    a.cholesky()
-        .map_or_else(|| DMatrix::identity(n, n), |c| c.inverse())
+    let eig = (d.transpose() * d).symmetric_eigen();
+    (eig.eigenvectors, eig.eigenvalues.map(|m| m.max(0.0)))
 }
 
-/// Smoothing parameters of a grid: one per axis, since a machine's error field often
-/// varies much faster along one axis than along the other.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct GridLambda {
-    x: f64,
-    y: f64,
+/// What a grid fit needs that does not depend on the data, computed once per grid and
+/// reused (a Monte Carlo fits thousands of machines on the same grid).
+///
+/// The smoother along each axis is the Whittaker–Henderson smoother
+/// S(λ) = (I + λ DᵀD)⁻¹ = U diag(1/(1 + λμ)) Uᵀ, a discrete smoothing spline; the tensor
+/// smoother is S_y ⊗ S_x. In the eigenbases the GCV score of any (λx, λy) costs O(n):
+/// with Ẑ = U_yᵀ Z U_x, RSS = Σ (1 − a_i b_j)² Ẑ_ij² and tr S = Σa · Σb, where
+/// a = 1/(1 + λy μ_y) and b = 1/(1 + λx μ_x).
+#[derive(Debug, Clone)]
+pub struct GridFitter {
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    ux: DMatrix<f64>,
+    mux: DVector<f64>,
+    uy: DMatrix<f64>,
+    muy: DVector<f64>,
+    slope_x: DMatrix<f64>,
+    slope_y: DMatrix<f64>,
 }
 
-/// Smooths grid values (rows: y, columns: x); returns the smoothed values.
-fn smooth_grid(z: &[DMatrix<f64>; 2], lambda: GridLambda) -> [DMatrix<f64>; 2] {
-    let (ny, nx) = z[0].shape();
-    let sx = whittaker(nx, lambda.x);
-    let sy = whittaker(ny, lambda.y);
-    [&sy * &z[0] * sx.transpose(), &sy * &z[1] * sx.transpose()]
-}
-
-/// λ per axis minimising the GCV score n·RSS/(n − tr S)² of the separable smoother
-/// S = S_y ⊗ S_x (tr S = tr S_x · tr S_y), over log-spaced candidates.
-fn choose_grid_lambda(z: &[DMatrix<f64>; 2]) -> GridLambda {
-    let (ny, nx) = z[0].shape();
-    let candidates: Vec<f64> = std::iter::once(0.0)
-        .chain((0..=56).map(|k| 10f64.powf(-6.0 + 0.25 * f64::from(k))))
-        .collect();
-    let sx: Vec<DMatrix<f64>> = candidates.iter().map(|l| whittaker(nx, *l)).collect();
-    let sy: Vec<DMatrix<f64>> = candidates.iter().map(|l| whittaker(ny, *l)).collect();
-    let n = (nx * ny) as f64;
-    let mut best = (f64::INFINITY, GridLambda { x: 0.0, y: 0.0 });
-    for (a, sxa) in sx.iter().enumerate() {
-        // Smooth along x once per candidate, then along y for each candidate.
-        let zx = [&z[0] * sxa.transpose(), &z[1] * sxa.transpose()];
-        for (b, syb) in sy.iter().enumerate() {
-            let trace = sxa.trace() * syb.trace();
-            if trace >= n - 0.5 {
-                continue;
-            }
-            let rss = (syb * &zx[0] - &z[0]).norm_squared() + (syb * &zx[1] - &z[1]).norm_squared();
-            let score = (rss / (2.0 * n)) / (1.0 - trace / n).powi(2);
-            if score < best.0 {
-                best = (
-                    score,
-                    GridLambda {
-                        x: candidates[a],
-                        y: candidates[b],
-                    },
-                );
-            }
+impl GridFitter {
+    /// The fitter of a grid with nodes `xs` (columns) and `ys` (rows), each increasing.
+    #[must_use]
+    pub fn new(xs: &[f64], ys: &[f64]) -> Self {
+        let (ux, mux) = penalty_eigen(xs.len());
+        let (uy, muy) = penalty_eigen(ys.len());
+        Self {
+            xs: xs.to_vec(),
+            ys: ys.to_vec(),
+            ux,
+            mux,
+            uy,
+            muy,
+            slope_x: spline_slope_operator(xs),
+            slope_y: spline_slope_operator(ys),
         }
     }
-    best.1
+
+    fn weights(mu: &DVector<f64>, lambda: f64) -> DVector<f64> {
+        mu.map(|m| 1.0 / (1.0 + lambda * m))
+    }
+
+    /// λ per axis minimising the GCV score (RSS/2n)/(1 − tr S/n)² over the candidates,
+    /// for grid values `z` (rows: y, columns: x; the error's x and y components).
+    #[must_use]
+    pub fn choose(&self, z: &[DMatrix<f64>; 2]) -> GridLambda {
+        let n = z[0].len() as f64;
+        // Ŵ = Ẑx² + Ẑy²: both components share λ.
+        let hat = |m: &DMatrix<f64>| self.uy.transpose() * m * &self.ux;
+        let (hx, hy) = (hat(&z[0]), hat(&z[1]));
+        let w = hx.component_mul(&hx) + hy.component_mul(&hy);
+        let total: f64 = w.sum();
+        let candidates = lambda_candidates();
+        let a: Vec<DVector<f64>> = candidates.iter().map(|l| Self::weights(&self.muy, *l)).collect();
+        let mut best = (f64::INFINITY, GridLambda { x: 0.0, y: 0.0 });
+        for (bx, lx) in candidates.iter().enumerate() {
+            let b = Self::weights(&self.mux, *lx);
+            let b2 = b.component_mul(&b);
+            let (v1, v2) = (&w * &b, &w * &b2);
+            let tb = b.sum();
+            for (ay, ly) in candidates.iter().enumerate() {
+                let ai = &a[ay];
+                let trace = ai.sum() * tb;
+                if trace >= n - 0.5 {
+                    continue;
+                }
+                // Σ (1 − a_i b_j)² W_ij = ΣW − 2 Σ a_i (W b)_i + Σ a_i² (W b²)_i.
+                let rss = total - 2.0 * ai.dot(&v1) + ai.component_mul(ai).dot(&v2);
+                let score = (rss.max(0.0) / (2.0 * n)) / (1.0 - trace / n).powi(2);
+                if score < best.0 {
+                    best = (
+                        score,
+                        GridLambda {
+                            x: candidates[bx],
+                            y: *ly,
+                        },
+                    );
+                }
+                let _ = bx;
+            }
+        }
+        best.1
+    }
+
+    /// The smoothed grid values and the trace of the smoother.
+    #[must_use]
+    pub fn smooth(&self, z: &[DMatrix<f64>; 2], lambda: GridLambda) -> ([DMatrix<f64>; 2], f64) {
+        if lambda.x == 0.0 && lambda.y == 0.0 {
+            return (z.clone(), z[0].len() as f64);
+        }
+        let a = Self::weights(&self.muy, lambda.y);
+        let b = Self::weights(&self.mux, lambda.x);
+        let smooth = |m: &DMatrix<f64>| {
+            let mut h = self.uy.transpose() * m * &self.ux;
+            for j in 0..h.ncols() {
+                for i in 0..h.nrows() {
+                    h[(i, j)] *= a[i] * b[j];
+                }
+            }
+            &self.uy * h * self.ux.transpose()
+        };
+        ([smooth(&z[0]), smooth(&z[1])], a.sum() * b.sum())
+    }
+
+    /// The bicubic field of (smoothed) grid values: node slopes from not-a-knot splines.
+    #[must_use]
+    pub fn field(&self, z: &[DMatrix<f64>; 2]) -> BicubicField {
+        let d: Vec<[DMatrix<f64>; 3]> = z
+            .iter()
+            .map(|zc| {
+                let fx = zc * self.slope_x.transpose();
+                let fy = &self.slope_y * zc;
+                let fxy = &self.slope_y * &fx;
+                [fx, fy, fxy]
+            })
+            .collect();
+        let (nx, ny) = (self.xs.len(), self.ys.len());
+        let mut nodes = Vec::with_capacity(nx * ny);
+        for j in 0..ny {
+            for i in 0..nx {
+                let comp = |c: usize| [z[c][(j, i)], d[c][0][(j, i)], d[c][1][(j, i)], d[c][2][(j, i)]];
+                nodes.push([comp(0), comp(1)]);
+            }
+        }
+        BicubicField::new(self.xs.clone(), self.ys.clone(), nodes)
+            .unwrap_or_else(|| unreachable!("nodes are increasing"))
+    }
 }
 
 /// λ minimising a GCV score over a log-spaced range.
@@ -419,29 +512,6 @@ fn choose_lambda(score: impl Fn(f64) -> f64, lo_exp: f64, hi_exp: f64) -> f64 {
         }
     }
     best.1
-}
-
-fn bicubic_from_grid(xs: &[f64], ys: &[f64], z: &[DMatrix<f64>; 2]) -> BicubicField {
-    let slope_x = spline_slope_operator(xs);
-    let slope_y = spline_slope_operator(ys);
-    let d: Vec<[DMatrix<f64>; 3]> = z
-        .iter()
-        .map(|zc| {
-            let fx = zc * slope_x.transpose();
-            let fy = &slope_y * zc;
-            let fxy = &slope_y * &fx;
-            [fx, fy, fxy]
-        })
-        .collect();
-    let (nx, ny) = (xs.len(), ys.len());
-    let mut nodes = Vec::with_capacity(nx * ny);
-    for j in 0..ny {
-        for i in 0..nx {
-            let comp = |c: usize| [z[c][(j, i)], d[c][0][(j, i)], d[c][1][(j, i)], d[c][2][(j, i)]];
-            nodes.push([comp(0), comp(1)]);
-        }
-    }
-    BicubicField::new(xs.to_vec(), ys.to_vec(), nodes).unwrap_or_else(|| unreachable!("nodes are increasing"))
 }
 
 fn fit_bicubic(
@@ -492,16 +562,16 @@ fn fit_bicubic(
             ),
         });
     }
+    let fitter = GridFitter::new(&xs, &ys);
     let lambda = match smoothing {
         Smoothing::Off => GridLambda { x: 0.0, y: 0.0 },
         Smoothing::Value(v) => GridLambda { x: v, y: v },
         Smoothing::Axes([x, y]) => GridLambda { x, y },
-        Smoothing::Auto => choose_grid_lambda(&z),
+        Smoothing::Auto => fitter.choose(&z),
     };
-    let smoothed = smooth_grid(&z, lambda);
-    let trace = whittaker(nx, lambda.x).trace() * whittaker(ny, lambda.y).trace();
+    let (smoothed, trace) = fitter.smooth(&z, lambda);
     let rss = (&smoothed[0] - &z[0]).norm_squared() + (&smoothed[1] - &z[1]).norm_squared();
-    let field = bicubic_from_grid(&xs, &ys, &smoothed);
+    let field = fitter.field(&smoothed);
     let residual_rms_um = rms_um(data.iter().map(|(u, e)| field.error(u) - e));
 
     // Leave-out: refit on every other grid column (x) and row (y), keeping the edges, and
@@ -511,12 +581,11 @@ fn fit_bicubic(
     let (leave_out_rms_um, leave_out) = if kx.len() >= 4 && ky.len() >= 4 {
         let sub = |m: &DMatrix<f64>| DMatrix::from_fn(ky.len(), kx.len(), |j, i| m[(ky[j], kx[i])]);
         let zs = [sub(&z[0]), sub(&z[1])];
-        let zs_smoothed = smooth_grid(&zs, lambda);
-        let sub_field = bicubic_from_grid(
+        let sub = GridFitter::new(
             &kx.iter().map(|i| xs[*i]).collect::<Vec<_>>(),
             &ky.iter().map(|j| ys[*j]).collect::<Vec<_>>(),
-            &zs_smoothed,
         );
+        let sub_field = sub.field(&sub.smooth(&zs, lambda).0);
         let left_out = data.iter().enumerate().filter(|(k, _)| {
             let o = owner.iter().position(|o| o == k).unwrap_or(0);
             !(kx.contains(&(o % nx)) && ky.contains(&(o / nx)))

@@ -11,6 +11,9 @@ pub struct Cli {
     /// The command to run.
     #[command(subcommand)]
     pub command: Command,
+    /// No progress bars (they are drawn on stderr only when it is a terminal).
+    #[arg(long, global = true)]
+    pub quiet: bool,
 }
 
 /// The machine to use.
@@ -98,6 +101,111 @@ pub enum Command {
     /// Parametric, non-parametric and hybrid calibration side by side on a simulated
     /// machine with noise and unmodelled errors.
     Compare(CompareArgs),
+    /// A self-contained HTML report: of a simulation (default), or of measured data.
+    Report(ReportArgs),
+    /// One figure of the report alone, as SVG or PNG (by the output's extension).
+    Plot(PlotArgs),
+    /// Monte Carlo tolerance analysis: a batch of machines built to tolerances, before and
+    /// after calibration.
+    Montecarlo(MonteCarloArgs),
+}
+
+/// Options of `montecarlo`.
+#[derive(Debug, Args)]
+pub struct MonteCarloArgs {
+    /// Tolerance file (`[tolerances]` with `{ normal = σ }` or `{ uniform = ± }` per parameter).
+    #[arg(long, value_name = "FILE")]
+    pub tolerances: PathBuf,
+    /// Machines to draw.
+    #[arg(long, value_name = "N")]
+    pub machines: usize,
+    /// Measured grid NXxNY over [150, 550] × [200, 400] mm.
+    #[arg(long, default_value = "21x21", value_name = "NXxNY")]
+    pub grid: String,
+    /// Instrument noise per axis, µm.
+    #[arg(long, default_value_t = 0.0, value_name = "S", allow_negative_numbers = true)]
+    pub noise_um: f64,
+    /// Held-out targets per machine.
+    #[arg(long, default_value_t = 200, value_name = "N")]
+    pub targets: usize,
+    /// Seed of the run.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The accuracy a machine must reach (its largest error after calibration), µm.
+    #[arg(long, value_name = "UM")]
+    pub spec_um: Option<f64>,
+    /// "How many poses do I need": the after-calibration P95 for each grid size N (N×N).
+    #[arg(long, value_name = "N,N,...")]
+    pub sweep_grid: Option<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    #[command(flatten)]
+    pub json: JsonArg,
+}
+
+/// The inputs of a report or a figure.
+#[derive(Debug, Args)]
+pub struct ReportInputs {
+    /// Scenario file for a simulation report (default: the built-in paper-2015).
+    #[arg(long, value_name = "FILE", conflicts_with = "measurements")]
+    pub scenario: Option<PathBuf>,
+    /// Correction steps of the simulation.
+    #[arg(long, default_value_t = 1)]
+    pub iterations: usize,
+    /// Instrument noise per axis, µm (overrides the scenario's).
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub noise_um: Option<f64>,
+    /// Readings averaged (overrides the scenario's).
+    #[arg(long, value_name = "R")]
+    pub repeats: Option<u32>,
+    /// Seed of the instrument's noise (overrides the scenario's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// The nominal machine, for a report of measured data.
+    #[arg(long, value_name = "FILE")]
+    pub machine: Option<PathBuf>,
+    /// Measurement file: a report of measured data.
+    #[arg(long, value_name = "FILE")]
+    pub measurements: Option<PathBuf>,
+    /// A compensation map built from these measurements.
+    #[arg(long, value_name = "FILE", requires = "measurements")]
+    pub map: Option<PathBuf>,
+    /// An identified machine (from `identify`).
+    #[arg(long, value_name = "FILE", requires = "measurements")]
+    pub identified: Option<PathBuf>,
+}
+
+/// Options of `report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    #[command(flatten)]
+    pub inputs: ReportInputs,
+    /// The HTML file to write.
+    #[arg(short = 'o', long, value_name = "FILE")]
+    pub output: PathBuf,
+    /// Overwrite an existing output file.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Options of `plot`.
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// The figure: workspace, path-error, error-map-before, error-map-after, singular-values.
+    #[arg(value_parser = ["workspace", "path-error", "error-map-before", "error-map-after", "singular-values"])]
+    pub kind: String,
+    /// The path of `path-error` (default: the first).
+    #[arg(long, value_name = "NAME")]
+    pub path: Option<String>,
+    #[command(flatten)]
+    pub inputs: ReportInputs,
+    /// The figure file to write: .svg or .png.
+    #[arg(short = 'o', long, value_name = "FILE")]
+    pub output: PathBuf,
+    /// Overwrite an existing output file.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Options of `identify`.

@@ -5,6 +5,7 @@
 mod cli;
 mod commands;
 mod output;
+mod progress;
 
 use std::process::ExitCode;
 
@@ -12,6 +13,7 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     let args = cli::Cli::parse();
+    progress::set_quiet(args.quiet);
     match commands::run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {

@@ -72,6 +72,21 @@ fn bench(c: &mut Criterion) {
         });
     });
     g.finish();
+
+    // Structure-of-arrays batches over the same poses.
+    let xs: Vec<f64> = targets.iter().map(|p| p.x).collect();
+    let ys: Vec<f64> = targets.iter().map(|p| p.y).collect();
+    let (mut d1, mut d2) = (vec![0.0; xs.len()], vec![0.0; xs.len()]);
+    let (mut fx, mut fy) = (vec![0.0; xs.len()], vec![0.0; xs.len()]);
+    let mut g = c.benchmark_group("batch");
+    g.throughput(Throughput::Elements(xs.len() as u64));
+    g.bench_function("ideal_inverse", |b| {
+        b.iter(|| pkcal_core::batch::ideal_inverse(&m, black_box(&xs), black_box(&ys), &mut d1, &mut d2));
+    });
+    g.bench_function("forward_real", |b| {
+        b.iter(|| pkcal_core::batch::forward(&m, black_box(&d1), black_box(&d2), &mut fx, &mut fy));
+    });
+    g.finish();
 }
 
 criterion_group!(benches, bench);

@@ -147,6 +147,10 @@ pub fn predict<Mech: Mechanism<2, 2>, F: ErrorField + ?Sized>(
 pub struct BicubicField {
     xs: Vec<f64>,
     ys: Vec<f64>,
+    // For evenly spaced nodes (what a planned grid gives): first node and 1/spacing, so
+    // that the cell is found by one multiplication instead of a binary search.
+    uniform_x: Option<(f64, f64)>,
+    uniform_y: Option<(f64, f64)>,
     // nodes[j * nx + i] = [component][f, fx, fy, fxy] at (xs[i], ys[j]).
     nodes: Vec<[[f64; 4]; 2]>,
 }
@@ -161,7 +165,19 @@ impl BicubicField {
     pub fn new(xs: Vec<f64>, ys: Vec<f64>, nodes: Vec<[[f64; 4]; 2]>) -> Option<Self> {
         let increasing =
             |v: &[f64]| v.len() >= 2 && v.iter().all(|x| x.is_finite()) && v.windows(2).all(|w| w[0] < w[1]);
-        (increasing(&xs) && increasing(&ys) && nodes.len() == xs.len() * ys.len()).then_some(Self {
+        if !(increasing(&xs) && increasing(&ys) && nodes.len() == xs.len() * ys.len()) {
+            return None;
+        }
+        let uniform = |v: &[f64]| {
+            let h = (v[v.len() - 1] - v[0]) / (v.len() - 1) as f64;
+            v.iter()
+                .enumerate()
+                .all(|(k, x)| (x - (v[0] + h * k as f64)).abs() <= 1e-9 * h)
+                .then_some((v[0], 1.0 / h))
+        };
+        Some(Self {
+            uniform_x: uniform(&xs),
+            uniform_y: uniform(&ys),
             xs,
             ys,
             nodes,
@@ -184,9 +200,13 @@ impl BicubicField {
 /// Index of the cell of `v` among `nodes` (clamped to the edge cells) and the local
 /// coordinate t in it (outside [0, 1] beyond the edges).
 #[inline]
-fn cell(nodes: &[f64], v: f64) -> (usize, f64, f64) {
+fn cell(nodes: &[f64], uniform: Option<(f64, f64)>, v: f64) -> (usize, f64, f64) {
     let n = nodes.len();
-    let i = nodes.partition_point(|x| *x <= v).saturating_sub(1).min(n - 2);
+    let i = match uniform {
+        // The float-to-int cast saturates (NaN gives 0), so the index stays in range.
+        Some((x0, inv_h)) => (((v - x0) * inv_h).floor().max(0.0) as usize).min(n - 2),
+        None => nodes.partition_point(|x| *x <= v).saturating_sub(1).min(n - 2),
+    };
     let h = nodes[i + 1] - nodes[i];
     (i, (v - nodes[i]) / h, h)
 }
@@ -208,8 +228,8 @@ impl ErrorField for BicubicField {
     #[inline]
     fn error(&self, u: &Pose<2>) -> Pose<2> {
         let nx = self.xs.len();
-        let (i, t, hx) = cell(&self.xs, u.x);
-        let (j, s, hy) = cell(&self.ys, u.y);
+        let (i, t, hx) = cell(&self.xs, self.uniform_x, u.x);
+        let (j, s, hy) = cell(&self.ys, self.uniform_y, u.y);
         let bt = hermite(t);
         let bs = hermite(s);
         // Value and slope weights of the two corners along each axis.

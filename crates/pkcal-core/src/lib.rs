@@ -18,6 +18,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod batch;
 pub mod circle;
 pub mod compensation;
 mod error;

@@ -13,6 +13,7 @@ pub mod points;
 pub mod scenario;
 mod spans;
 pub mod table;
+pub mod tolerances;
 
 pub use error::FormatError;
 pub use machine::{machine_to_toml, parse_machine};

@@ -8,6 +8,7 @@
 
 pub mod compare;
 pub mod instrument;
+pub mod montecarlo;
 pub mod paths;
 pub mod physical;
 pub mod scenario;

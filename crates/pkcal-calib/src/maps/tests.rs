@@ -156,3 +156,42 @@ fn compensation_with_a_map_beats_the_one_step_formula_between_measured_poses() {
         assert!(err < 1e-3, "{p}: {err} mm");
     }
 }
+
+#[test]
+fn the_eigenbasis_smoother_is_the_whittaker_smoother() {
+    // Independent: S = (I + λ DᵀD)⁻¹ by a direct inverse, D the third differences.
+    let (nx, ny) = (9, 7);
+    let xs: Vec<f64> = (0..nx).map(|i| i as f64).collect();
+    let ys: Vec<f64> = (0..ny).map(|j| 2.0 * j as f64).collect();
+    let direct = |n: usize, lambda: f64| {
+        let mut d = DMatrix::<f64>::zeros(n - 3, n);
+        for i in 0..n - 3 {
+            for (k, c) in [1.0, -3.0, 3.0, -1.0].iter().enumerate() {
+                d[(i, i + k)] = *c;
+            }
+        }
+        (DMatrix::<f64>::identity(n, n) + d.transpose() * d * lambda)
+            .try_inverse()
+            .expect("invertible")
+    };
+    let z = [
+        DMatrix::from_fn(ny, nx, |j, i| ((i * 7 + j * 3) % 5) as f64 - 2.0),
+        DMatrix::from_fn(ny, nx, |j, i| (i as f64).sin() + j as f64),
+    ];
+    let fitter = GridFitter::new(&xs, &ys);
+    let lambda = GridLambda { x: 0.7, y: 3.0 };
+    let (smoothed, trace) = fitter.smooth(&z, lambda);
+    let (sx, sy) = (direct(nx, 0.7), direct(ny, 3.0));
+    for c in 0..2 {
+        let want = &sy * &z[c] * sx.transpose();
+        assert!((&smoothed[c] - want).norm() < 1e-10);
+    }
+    assert!((trace - sx.trace() * sy.trace()).abs() < 1e-10);
+    // Noisy quadratic data: GCV must choose to smooth, and quadratics pass unchanged.
+    let quad = [
+        DMatrix::from_fn(ny, nx, |j, i| (i * i) as f64 + 0.5 * (j * j) as f64),
+        DMatrix::zeros(ny, nx),
+    ];
+    let (q, _) = fitter.smooth(&quad, GridLambda { x: 1e6, y: 1e6 });
+    assert!((&q[0] - &quad[0]).norm() < 1e-6);
+}

@@ -1,7 +1,9 @@
 //! One module per command; `run` dispatches.
 
 mod kinematics;
+mod montecarlo;
 mod parametric;
+mod report;
 mod simulate;
 mod workflow;
 
@@ -50,6 +52,9 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Plan(args) => workflow::plan(&args),
         Command::Identify(args) => parametric::identify_cmd(&args),
         Command::Compare(args) => parametric::compare_cmd(&args),
+        Command::Report(args) => report::report(&args),
+        Command::Plot(args) => report::plot(&args),
+        Command::Montecarlo(args) => montecarlo::montecarlo(&args),
         Command::Measure(args) => workflow::measure(&args),
         Command::Calibrate(args) => workflow::calibrate(&args),
         Command::Compensate(args) => workflow::compensate_cmd(&args),

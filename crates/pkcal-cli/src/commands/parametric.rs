@@ -176,6 +176,7 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
     } else {
         Loss::L2
     };
+    let spin = crate::progress::spinner("identifying");
     let id = identify(
         &machine,
         &samples,
@@ -186,6 +187,7 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
         },
     )
     .with_context(|| format!("{file}: identification failed"))?;
+    spin.finish_and_clear();
     for v in id.values.iter().chain(&id.std_errors) {
         finite("an identified value", *v)?;
     }

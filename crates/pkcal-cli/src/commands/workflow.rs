@@ -325,8 +325,10 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
             measured: frame.map_or(m.measured, |f| f.to_machine(&m.measured)),
         })
         .collect();
+    let spin = crate::progress::spinner("fitting the map");
     let (field, report) = fit_map(&machine, &samples, method, smoothing)
         .with_context(|| format!("{file}: cannot build a {} map", method.name()))?;
+    spin.finish_and_clear();
     let with_readings: Vec<(Sample, usize)> = samples
         .iter()
         .copied()
@@ -434,11 +436,37 @@ pub fn compensate_cmd(args: &CompensateArgs) -> Result<()> {
         finite("d2", q.y)?;
         Ok(q)
     };
-    let mut rows: Vec<(Pose<2>, Command<2>)> = Vec::with_capacity(points.len());
+    // Every target checked against the workspace first, then compensated in parallel
+    // batches (bit-identical to one by one); a failure names the target's line.
     for pt in &points {
         let p = pt.value;
-        let at = || format!("{file}:{}: target (x, y) = ({}, {})", pt.line, p.x, p.y);
-        rows.push((p, solve(&p, &at)?));
+        model
+            .check_pose(&p)
+            .with_context(|| format!("{file}:{}: target (x, y) = ({}, {})", pt.line, p.x, p.y))?;
+    }
+    let xs: Vec<f64> = points.iter().map(|p| p.value.x).collect();
+    let ys: Vec<f64> = points.iter().map(|p| p.value.y).collect();
+    let (mut d1, mut d2) = (vec![0.0; xs.len()], vec![0.0; xs.len()]);
+    if let Err(e) = pkcal_core::batch::par_compensate(model, field, outside, &xs, &ys, &mut d1, &mut d2) {
+        let pt = &points[e.index];
+        return Err(anyhow::Error::new(e.source).context(format!(
+            "{file}:{}: target (x, y) = ({}, {})",
+            pt.line, pt.value.x, pt.value.y
+        )));
+    }
+    let mut rows: Vec<(Pose<2>, Command<2>)> = Vec::with_capacity(points.len());
+    for (k, pt) in points.iter().enumerate() {
+        let q = Command::<2>::new(d1[k], d2[k]);
+        let at = || {
+            format!(
+                "{file}:{}: target (x, y) = ({}, {})",
+                pt.line, pt.value.x, pt.value.y
+            )
+        };
+        model.check_command(&q).with_context(at)?;
+        finite("d1", q.x)?;
+        finite("d2", q.y)?;
+        rows.push((pt.value, q));
     }
     if args.path.is_some() {
         let tol = args.tolerance_um;

@@ -100,9 +100,10 @@ proptest! {
         prop_assert_eq!(jp.shape(), (2, 13));
         let base = m.params();
         for k in 0..13 {
-            // The rail tilt and scales act through d ~ 600 mm: a smaller step keeps the
-            // truncation error of the difference small.
-            let step = if k == 4 || k == 5 || k == 6 { 1e-8 } else { h };
+            // The rail tilt and the scales act through d ≈ 600 mm: a step of 1e-6 moves the pose
+            // by ~1e-3 mm, far above the rounding of 600 mm coordinates (1e-13 mm), with a
+            // truncation error (h²·f‴/6 ≈ 1e-9) far below the tolerance.
+            let step = if k == 4 || k == 5 || k == 6 { 1e-6 } else { h };
             let (mut plus, mut minus) = (base.clone(), base.clone());
             plus[k] += step;
             minus[k] -= step;

@@ -1,0 +1,345 @@
+//! Rendering figures with plotters: SVG into a string (for the report and `plot`), PNG
+//! into a file. PNG text uses DejaVu Sans, embedded in the binary and registered with
+//! plotters' ab_glyph text renderer, so it renders on a machine without system fonts.
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+
+use crate::figure::{Figure, SeriesStyle};
+
+/// Why a figure cannot be rendered.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot draw the figure `{figure}`: {message}")]
+pub struct RenderError {
+    /// The figure's title.
+    pub figure: String,
+    /// The backend's message.
+    pub message: String,
+}
+
+static FONT: Once = Once::new();
+
+/// Registers the embedded DejaVu Sans as plotters' sans-serif font (once).
+fn register_font() {
+    FONT.call_once(|| {
+        // The font is compiled in and valid; a failure would only leave text unrendered.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
+    });
+}
+
+/// A colour map from 0 to 1: dark blue → teal → yellow (perceptually ordered, prints in
+/// grey as a ramp).
+#[must_use]
+pub fn colour(t: f64) -> RGBColor {
+    const STOPS: [(f64, f64, f64); 5] = [
+        (68.0, 1.0, 84.0),
+        (59.0, 82.0, 139.0),
+        (33.0, 145.0, 140.0),
+        (94.0, 201.0, 98.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 } * 4.0;
+    let k = (t.floor() as usize).min(3);
+    let f = t - k as f64;
+    let (a, b) = (STOPS[k], STOPS[k + 1]);
+    let mix = |u: f64, v: f64| (u + (v - u) * f).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+fn err<E: std::fmt::Display>(fig: &Figure) -> impl Fn(E) -> RenderError + '_ {
+    move |e| RenderError {
+        figure: fig.title.clone(),
+        message: e.to_string(),
+    }
+}
+
+/// Draws `fig` on a drawing area.
+///
+/// # Errors
+/// [`RenderError`] with the backend's message.
+pub fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &Figure) -> Result<(), RenderError> {
+    register_font();
+    root.fill(&WHITE).map_err(err(fig))?;
+    let (plot, bar) = if fig.heat.is_some() {
+        let (w, _) = root.dim_in_pixel();
+        root.split_horizontally(w.saturating_sub(115))
+    } else {
+        let (w, _) = root.dim_in_pixel();
+        root.split_horizontally(w)
+    };
+    let (x0, x1) = fig.x_range;
+    let (y0, y1) = fig.y_range;
+    let mut builder = ChartBuilder::on(&plot);
+    builder
+        .caption(&fig.title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(70);
+    if fig.log_y {
+        let mut chart = builder
+            .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
+            .map_err(err(fig))?;
+        body(&mut chart, fig)?;
+    } else {
+        let mut chart = builder.build_cartesian_2d(x0..x1, y0..y1).map_err(err(fig))?;
+        body(&mut chart, fig)?;
+    }
+    if let Some(heat) = &fig.heat {
+        colour_bar(&bar, heat, fig)?;
+    }
+    root.present().map_err(err(fig))
+}
+
+fn body<'a, DB, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, Y>>,
+    fig: &Figure,
+) -> Result<(), RenderError>
+where
+    DB: DrawingBackend + 'a,
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    Y: AsRangedCoord<CoordDescType = Y, Value = f64>,
+{
+    chart
+        .configure_mesh()
+        .x_desc(&fig.x_label)
+        .y_desc(&fig.y_label)
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 15))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(err(fig))?;
+    if let Some(heat) = &fig.heat {
+        let (lo, hi) = heat.range();
+        let span = if hi > lo { hi - lo } else { 1.0 };
+        let half = |v: &[f64], k: usize| {
+            let left = if k > 0 {
+                (v[k] - v[k - 1]) / 2.0
+            } else if v.len() > 1 {
+                (v[1] - v[0]) / 2.0
+            } else {
+                1.0
+            };
+            let right = if k + 1 < v.len() {
+                (v[k + 1] - v[k]) / 2.0
+            } else {
+                left
+            };
+            (v[k] - left, v[k] + right)
+        };
+        let nx = heat.xs.len();
+        let cells = heat.values.iter().enumerate().filter_map(|(k, v)| {
+            let v = (*v)?;
+            let (xa, xb) = half(&heat.xs, k % nx);
+            let (ya, yb) = half(&heat.ys, k / nx);
+            Some(Rectangle::new(
+                [(xa, ya), (xb, yb)],
+                colour((v - lo) / span).filled(),
+            ))
+        });
+        chart.draw_series(cells).map_err(err(fig))?;
+        let discs = heat
+            .points
+            .iter()
+            .map(|(p, v)| Circle::new(*p, 5, colour((v - lo) / span).filled()));
+        chart.draw_series(discs).map_err(err(fig))?;
+    }
+    for s in &fig.series {
+        let c = RGBColor(s.color.0, s.color.1, s.color.2);
+        let style = ShapeStyle::from(&c).stroke_width(2);
+        // A log axis cannot show zero: such points are left out, not moved.
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .copied()
+            .filter(|(_, y)| !fig.log_y || *y > 0.0)
+            .collect();
+        let anno = match s.style {
+            SeriesStyle::Line => chart.draw_series(LineSeries::new(pts, style)).map_err(err(fig))?,
+            SeriesStyle::Dashed => chart
+                .draw_series(DashedLineSeries::new(pts, 8, 5, style))
+                .map_err(err(fig))?,
+            SeriesStyle::Outline => {
+                let mut closed = pts.clone();
+                if let Some(first) = pts.first() {
+                    closed.push(*first);
+                }
+                chart
+                    .draw_series(LineSeries::new(closed, style))
+                    .map_err(err(fig))?
+            }
+            SeriesStyle::Points => chart
+                .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))
+                .map_err(err(fig))?,
+        };
+        anno.label(&s.name).legend(move |(x, y)| {
+            PathElement::new(vec![(x, y), (x + 18, y)], ShapeStyle::from(&c).stroke_width(2))
+        });
+    }
+    if !fig.arrows.is_empty() {
+        let arrows = fig.arrows.iter().map(|((x, y), (dx, dy))| {
+            PathElement::new(
+                vec![(*x, *y), (x + dx, y + dy)],
+                ShapeStyle::from(&WHITE).stroke_width(1),
+            )
+        });
+        chart.draw_series(arrows).map_err(err(fig))?;
+        let heads = fig
+            .arrows
+            .iter()
+            .map(|((x, y), (dx, dy))| Circle::new((x + dx, y + dy), 2, WHITE.filled()));
+        chart.draw_series(heads).map_err(err(fig))?;
+    }
+    if fig.series.iter().any(|s| !s.name.is_empty()) {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(err(fig))?;
+    }
+    Ok(())
+}
+
+fn colour_bar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    heat: &crate::figure::Heat,
+    fig: &Figure,
+) -> Result<(), RenderError> {
+    let (lo, hi) = heat.range();
+    let hi = if hi > lo { hi } else { lo + 1.0 };
+    let mut chart = ChartBuilder::on(area)
+        .margin_top(40)
+        .margin_bottom(56)
+        .margin_right(8)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.0..1.0, lo..hi)
+        .map_err(err(fig))?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .disable_x_axis()
+        .y_desc(&heat.label)
+        .label_style(("sans-serif", 12))
+        .axis_desc_style(("sans-serif", 13))
+        .draw()
+        .map_err(err(fig))?;
+    let n = 64;
+    let step = (hi - lo) / f64::from(n);
+    chart
+        .draw_series((0..n).map(|k| {
+            let v = lo + step * f64::from(k);
+            Rectangle::new(
+                [(0.0, v), (1.0, v + step)],
+                colour(f64::from(k) / f64::from(n - 1)).filled(),
+            )
+        }))
+        .map_err(err(fig))?;
+    Ok(())
+}
+
+/// The figure as an SVG document.
+///
+/// # Errors
+/// [`RenderError`] with the backend's message.
+pub fn to_svg(fig: &Figure, size: (u32, u32)) -> Result<String, RenderError> {
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, size).into_drawing_area();
+        draw(&root, fig)?;
+    }
+    Ok(out)
+}
+
+/// Writes the figure as a PNG file.
+///
+/// # Errors
+/// [`RenderError`] with the backend's message.
+pub fn to_png(fig: &Figure, size: (u32, u32), path: &Path) -> Result<(), RenderError> {
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    draw(&root, fig)
+}
+
+/// PNG bytes of the figure (rendered in memory).
+///
+/// # Errors
+/// [`RenderError`] with the backend's message.
+pub fn to_rgb(fig: &Figure, size: (u32, u32)) -> Result<Vec<u8>, RenderError> {
+    let mut buf = vec![0u8; (size.0 * size.1 * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
+        draw(&root, fig)?;
+    }
+    Ok(buf)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::figure::{Heat, Series};
+
+    fn sample() -> Figure {
+        let mut f = Figure::new("Errors", "x (mm)", "error (µm)");
+        f.log_y = true;
+        f.series.push(Series {
+            name: "before".into(),
+            points: (0..41).map(|k| (f64::from(k), 200.0 + f64::from(k))).collect(),
+            style: SeriesStyle::Line,
+            color: (200, 30, 30),
+        });
+        f.series.push(Series {
+            name: "after".into(),
+            points: (0..41)
+                .map(|k| (f64::from(k), 0.1 + 0.001 * f64::from(k)))
+                .collect(),
+            style: SeriesStyle::Line,
+            color: (30, 30, 200),
+        });
+        f.fit()
+    }
+
+    #[test]
+    fn svg_has_one_polyline_per_series_and_the_labels() {
+        let svg = to_svg(&sample(), (800, 500)).expect("renders");
+        assert!(svg.starts_with("<svg"), "{}", &svg[..80]);
+        // Two data polylines plus the two legend samples.
+        let polylines = svg.matches("<polyline").count();
+        assert!(polylines >= 2, "{polylines} polylines");
+        for text in ["Errors", "x (mm)", "error (µm)", "before", "after"] {
+            assert!(svg.contains(text), "{text} missing");
+        }
+    }
+
+    #[test]
+    fn png_text_renders_without_system_fonts() {
+        // Render a title on a blank figure and count non-white pixels in the title's band:
+        // without a font, text draws nothing.
+        let f = Figure::new("Title text", "x", "y");
+        let buf = to_rgb(&f, (400, 200)).expect("renders");
+        let band: usize = (0..400 * 30).filter(|k| buf[3 * k] < 200).count();
+        assert!(band > 50, "{band} dark pixels in the caption band");
+    }
+
+    #[test]
+    fn heat_maps_draw_a_colour_bar() {
+        let mut f = Figure::new("map", "x (mm)", "y (mm)");
+        f.heat = Some(Heat {
+            xs: vec![0.0, 1.0, 2.0],
+            ys: vec![0.0, 1.0],
+            values: vec![Some(1.0), Some(2.0), None, Some(4.0), Some(5.0), Some(6.0)],
+            label: "|error| (µm)".into(),
+            points: vec![],
+        });
+        let svg = to_svg(&f.fit(), (600, 400)).expect("renders");
+        assert!(svg.contains("|error| (µm)"));
+        assert!(svg.matches("<rect").count() >= 5 + 64);
+        assert_eq!(colour(0.0), RGBColor(68, 1, 84));
+        assert_eq!(colour(1.0), RGBColor(253, 231, 37));
+    }
+}
