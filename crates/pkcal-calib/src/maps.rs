@@ -889,3 +889,110 @@ fn scattered_gaps(us: &[Pose<2>], field: &ThinPlateField) -> Vec<Gap> {
 
 #[cfg(test)]
 mod tests;
+
+/// A measurement that disagrees with the others: a gross error (a tracker reading off, a
+/// swapped row).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outlier {
+    /// Index of the measurement, from 0.
+    pub index: usize,
+    /// Distance between the measurement and what the other measurements predict there, mm.
+    pub residual: f64,
+    /// The position the other measurements predict for this command, mm.
+    pub predicted: Pose<2>,
+}
+
+/// Gross errors are at least this far from the prediction of the other measurements, mm:
+/// 10 µm, above the interpolation error of a thin-plate spline between measured poses.
+pub const OUTLIER_FLOOR: f64 = 0.01;
+
+/// σ per axis from the median Euclidean residual (2-D Gaussian: median |r| = σ·sqrt(2 ln 2)).
+fn median_sigma(mut norms: Vec<f64>) -> f64 {
+    if norms.is_empty() {
+        return 0.0;
+    }
+    norms.sort_by(f64::total_cmp);
+    norms[norms.len() / 2] / (2.0 * 2f64.ln()).sqrt()
+}
+
+/// Finds gross errors among measurements by the robust residual test: each measurement
+/// is compared with the leave-one-out prediction of a regularised thin-plate spline through
+/// the others (r_i = w_i / W_ii, from one solve with the identity as data), and the worst
+/// one beyond max(6σ̂, [`OUTLIER_FLOOR`]) is set aside, until none is left; σ̂ is the
+/// robust σ of the remaining residuals. Works for any layout, grids included.
+///
+/// # Errors
+/// [`MapError`] when the measurements cannot be fitted at all.
+pub fn find_outliers<Mech: Mechanism<2, 2>>(
+    model: &Mech,
+    samples: &[Sample],
+) -> Result<Vec<Outlier>, MapError> {
+    if samples.len() < 10 {
+        return Ok(Vec::new());
+    }
+    let data = model_errors(model, samples)?;
+    let us: Vec<Pose<2>> = data.iter().map(|(u, _)| *u).collect();
+    let (centre, scale) = scaling(&us);
+    let xi: Vec<Pose<2>> = us.iter().map(|u| (u - centre) / scale).collect();
+    // λ once, by GCV on all the data (outliers make it smoother, which suits detection),
+    // floored so that every point keeps a leave-one-out residual.
+    let z_all = DMatrix::from_fn(data.len(), 2, |i, c| data[i].1[c]);
+    let sys_all = tps_system(&xi);
+    let lambda = choose_lambda(tps_gcv(&sys_all, &z_all), -12.0, 0.0).max(1e-9);
+    let mut active: Vec<usize> = (0..data.len()).collect();
+    let mut flagged: Vec<usize> = Vec::new();
+    for _ in 0..data.len() / 5 {
+        let xi_a: Vec<Pose<2>> = active.iter().map(|i| xi[*i]).collect();
+        let sys = tps_system(&xi_a);
+        let n = active.len();
+        // Data and identity in one solve: columns 0–1 the error, 2.. the identity.
+        let mut rhs = DMatrix::zeros(n, 2 + n);
+        for (r, i) in active.iter().enumerate() {
+            rhs[(r, 0)] = data[*i].1.x;
+            rhs[(r, 1)] = data[*i].1.y;
+            rhs[(r, 2 + r)] = 1.0;
+        }
+        let (w, _) = tps_solve(&sys, &rhs, lambda)?;
+        let loo: Vec<f64> = (0..n)
+            .map(|r| {
+                let d = w[(r, 2 + r)];
+                if d.abs() > 0.0 {
+                    (w[(r, 0)] / d).hypot(w[(r, 1)] / d)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let sigma = median_sigma(loo.clone());
+        let threshold = (6.0 * sigma).max(OUTLIER_FLOOR);
+        let worst = (0..n).max_by(|a, b| loo[*a].total_cmp(&loo[*b]));
+        match worst {
+            Some(r) if loo[r] > threshold => {
+                flagged.push(active.remove(r));
+            }
+            _ => break,
+        }
+    }
+    if flagged.is_empty() {
+        return Ok(Vec::new());
+    }
+    // The flagged measurements' distance to the fit through all the others.
+    let xi_a: Vec<Pose<2>> = active.iter().map(|i| xi[*i]).collect();
+    let z = DMatrix::from_fn(active.len(), 2, |r, c| data[active[r]].1[c]);
+    let (w, a) = tps_solve(&tps_system(&xi_a), &z, lambda)?;
+    let field = tps_field(centre, scale, &xi_a, &w, &a, convex_hull(&us))?;
+    let mut out: Vec<Outlier> = flagged
+        .into_iter()
+        .map(|i| {
+            let predicted_error = field.error(&data[i].0);
+            Outlier {
+                index: i,
+                residual: (predicted_error - data[i].1).norm(),
+                // measured = FK_model + e, so the prediction is FK_model + ê.
+                predicted: samples[i].measured - data[i].1 + predicted_error,
+            }
+        })
+        .collect();
+    out.sort_by_key(|o| o.index);
+    Ok(out)
+}

@@ -233,6 +233,10 @@ pub struct IdentifyArgs {
     /// Identify the instrument's frame too (tx, ty, rotation); written to FILE.frame.toml.
     #[arg(long)]
     pub frame: bool,
+    /// Leave gross errors out of the fit (found by a robust residual test); without it
+    /// they are an error (under `--loss huber` they are reported and down-weighted).
+    #[arg(long)]
+    pub drop_outliers: bool,
     /// The identified machine file to write.
     #[arg(short = 'o', long, value_name = "FILE")]
     pub output: Option<PathBuf>,
@@ -387,6 +391,11 @@ pub struct CalibrateArgs {
     /// measurements are brought into the machine's frame first.
     #[arg(long, value_name = "FILE")]
     pub frame: Option<PathBuf>,
+    /// Leave gross errors out of the fit (found by a robust residual test); without it
+    /// they are an error. On a grid (`bicubic`) a dropped node is filled with what the
+    /// other measurements predict there.
+    #[arg(long)]
+    pub drop_outliers: bool,
     /// Overwrite an existing output file.
     #[arg(long)]
     pub force: bool,

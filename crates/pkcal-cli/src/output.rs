@@ -28,7 +28,13 @@ pub fn write_atomic(path: &Path, contents: &[u8], force: bool) -> Result<()> {
         f.sync_all()
             .with_context(|| format!("cannot sync {}", tmp.display()))?;
         fs::rename(&tmp, path)
-            .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))
+            .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
+        // The rename is durable once the folder is synced (where a folder can be opened;
+        // elsewhere the rename is still atomic).
+        if let Ok(d) = fs::File::open(&dir) {
+            let _ = d.sync_all();
+        }
+        Ok(())
     })();
     if result.is_err() {
         let _ = fs::remove_file(&tmp);

@@ -71,8 +71,9 @@ pub struct MapFit {
     pub samples: usize,
     /// RMS of map − measurement at the measured poses, µm.
     pub residual_rms_um: f64,
-    /// RMS error at poses left out of a refit, µm (includes the instrument's noise).
-    pub leave_out_rms_um: f64,
+    /// RMS error at poses left out of a refit, µm (includes the instrument's noise);
+    /// absent when the grid is too small to leave lines out.
+    pub leave_out_rms_um: Option<f64>,
     /// How the leave-out estimate was made.
     pub leave_out: String,
 }
@@ -95,8 +96,12 @@ pub struct MapFile {
     pub smoothing: String,
     /// The region where the map interpolates.
     pub region: MapRegion,
-    /// The measurements, in actuator space.
+    /// The measurements, in actuator space (on a grid, a dropped outlier's node holds what
+    /// the other measurements predict there).
     pub measurements: Vec<MapMeasurement>,
+    /// Measurements left out as gross errors (`--drop-outliers`), as they were read.
+    #[serde(default)]
+    pub dropped_outliers: Vec<MapMeasurement>,
     /// The fit statistics.
     pub fit: MapFit,
     /// SHA-256 of the content above (see [`MapFile::content_digest`]), hex.
@@ -227,10 +232,14 @@ impl MapFile {
                     readings: *readings,
                 })
                 .collect(),
+            dropped_outliers: Vec::new(),
             fit: MapFit {
                 samples: report.samples,
                 residual_rms_um: report.residual_rms_um,
-                leave_out_rms_um: report.leave_out_rms_um,
+                leave_out_rms_um: report
+                    .leave_out_rms_um
+                    .is_finite()
+                    .then_some(report.leave_out_rms_um),
                 leave_out: report.leave_out.clone(),
             },
             content_sha256: String::new(),

@@ -11,7 +11,7 @@ use std::collections::HashMap;
 use pkcal_core::{Command, Pose};
 
 use crate::FormatError;
-use crate::table::{read_table, write_table};
+use crate::table::{NonFinite, read_table, write_table};
 
 /// A point read from a file, with its line.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,8 +37,10 @@ pub fn parse_poses(file: &str, text: &str) -> Result<Vec<Located<Pose<2>>>, Form
 }
 
 /// Writes a pose file.
-#[must_use]
-pub fn write_poses(poses: &[Pose<2>]) -> String {
+///
+/// # Errors
+/// [`NonFinite`] for a NaN or an infinity.
+pub fn write_poses(poses: &[Pose<2>]) -> Result<String, NonFinite> {
     write_table(&["x", "y"], poses.iter().map(|p| vec![p.x, p.y]))
 }
 
@@ -78,8 +80,10 @@ pub fn parse_commands(file: &str, text: &str) -> Result<Vec<Located<CommandRow>>
 }
 
 /// Writes a command file `x,y,d1,d2` (targets first, as `compensate` writes them).
-#[must_use]
-pub fn write_commands(rows: &[(Pose<2>, Command<2>)]) -> String {
+///
+/// # Errors
+/// [`NonFinite`] for a NaN or an infinity.
+pub fn write_commands(rows: &[(Pose<2>, Command<2>)]) -> Result<String, NonFinite> {
     write_table(
         &["x", "y", "d1", "d2"],
         rows.iter().map(|(p, q)| vec![p.x, p.y, q.x, q.y]),
@@ -187,8 +191,10 @@ pub struct Reading {
 }
 
 /// Writes a measurement file, one row per reading; with targets when every reading has one.
-#[must_use]
-pub fn write_measurements(readings: &[Reading]) -> String {
+///
+/// # Errors
+/// [`NonFinite`] for a NaN or an infinity.
+pub fn write_measurements(readings: &[Reading]) -> Result<String, NonFinite> {
     if readings.iter().all(|r| r.target.is_some()) {
         write_table(
             &["d1", "d2", "x", "y", "x_target", "y_target"],
@@ -245,18 +251,18 @@ mod tests {
             measured: Pose::<2>::new(0.1, 0.2),
             target: Some(Pose::<2>::new(3.0, 4.0)),
         }];
-        let m = parse_measurements("m", &write_measurements(&readings)).expect("valid");
+        let m = parse_measurements("m", &write_measurements(&readings).expect("finite")).expect("valid");
         assert_eq!(
             (m[0].command, m[0].measured, m[0].target),
             (readings[0].command, readings[0].measured, readings[0].target)
         );
         let c = parse_commands(
             "c",
-            &write_commands(&[(Pose::<2>::new(1.0, 2.0), Command::<2>::new(3.0, 4.0))]),
+            &write_commands(&[(Pose::<2>::new(1.0, 2.0), Command::<2>::new(3.0, 4.0))]).expect("finite"),
         )
         .expect("valid");
         assert_eq!(c[0].value.target, Some(Pose::<2>::new(1.0, 2.0)));
-        let p = parse_poses("p", &write_poses(&[Pose::<2>::new(0.5, 7.0)])).expect("valid");
+        let p = parse_poses("p", &write_poses(&[Pose::<2>::new(0.5, 7.0)]).expect("finite")).expect("valid");
         assert_eq!(p[0].value, Pose::<2>::new(0.5, 7.0));
     }
 }

@@ -149,26 +149,45 @@ pub fn read_table(
     Ok(rows)
 }
 
+/// A number that is not finite at an output boundary: nothing is written.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("internal error: row {row}, column `{column}` would be written as {value}; nothing was written")]
+pub struct NonFinite {
+    /// The data row, from 1.
+    pub row: usize,
+    /// The column's name.
+    pub column: String,
+    /// The value.
+    pub value: f64,
+}
+
 /// A CSV table as text: the header, then one line per row, each number in the shortest
 /// form that round-trips an f64.
-#[must_use]
-pub fn write_table(header: &[&str], rows: impl IntoIterator<Item = Vec<f64>>) -> String {
+///
+/// # Errors
+/// [`NonFinite`] for a NaN or an infinity: a file never carries one.
+pub fn write_table(header: &[&str], rows: impl IntoIterator<Item = Vec<f64>>) -> Result<String, NonFinite> {
     use std::fmt::Write as _;
     let mut out = header.join(",");
     out.push('\n');
-    for row in rows {
-        let mut first = true;
-        for v in row {
-            if !first {
+    for (r, row) in rows.into_iter().enumerate() {
+        for (c, v) in row.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(NonFinite {
+                    row: r + 1,
+                    column: header.get(c).map_or_else(|| c.to_string(), |h| (*h).to_owned()),
+                    value: *v,
+                });
+            }
+            if c > 0 {
                 out.push(',');
             }
-            first = false;
             // Writing to a String cannot fail.
             let _ = write!(out, "{v}");
         }
         out.push('\n');
     }
-    out
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -221,7 +240,10 @@ mod tests {
 
     #[test]
     fn written_tables_read_back_exactly() {
-        let text = write_table(&["x", "y"], [vec![0.1 + 0.2, 1e-300], vec![-5.0, 123456.789]]);
+        let text =
+            write_table(&["x", "y"], [vec![0.1 + 0.2, 1e-300], vec![-5.0, 123456.789]]).expect("finite");
+        let bad = write_table(&["x", "y"], [vec![1.0, 2.0], vec![f64::NAN, 1.0]]).expect_err("NaN refused");
+        assert_eq!((bad.row, bad.column.as_str()), (2, "x"));
         let rows = read_table("t", &text, &["x", "y"], &[]).expect("valid");
         assert_eq!(rows[0].values, vec![Some(0.1 + 0.2), Some(1e-300)]);
         assert_eq!(rows[1].values, vec![Some(-5.0), Some(123456.789)]);

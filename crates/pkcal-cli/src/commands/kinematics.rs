@@ -1,6 +1,5 @@
 //! `ik`, `fk` and `workspace`.
 
-use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::{Context, Result};
@@ -57,14 +56,12 @@ pub fn workspace(
     let [y_min, y_max] = g.y_range();
     if let Some(n) = grid {
         anyhow::ensure!(n >= 2, "--grid {n}: a grid needs at least 2 points per side");
-        let points = pkcal_sim::paths::grid([x_min, x_max], [y_min, y_max], n, n);
-        let mut csv = String::from("x,y\n");
-        let mut kept = 0usize;
-        for p in points.iter().filter(|p| machine.check_pose(p).is_ok()) {
-            // Writing to a String cannot fail.
-            let _ = writeln!(csv, "{},{}", p.x, p.y);
-            kept += 1;
-        }
+        let points: Vec<Pose<2>> = pkcal_sim::paths::grid([x_min, x_max], [y_min, y_max], n, n)
+            .into_iter()
+            .filter(|p| machine.check_pose(p).is_ok())
+            .collect();
+        let kept = points.len();
+        let csv = pkcal_io::points::write_poses(&points)?;
         match output {
             Some(path) => {
                 write_atomic(path, csv.as_bytes(), force)?;

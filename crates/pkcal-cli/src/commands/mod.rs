@@ -86,3 +86,29 @@ pub fn load_machine(arg: &MachineArg) -> Result<Scissor> {
         }
     }
 }
+
+/// Gross errors among measurements, as one line naming each by file and line, or `None`.
+pub fn outlier_list(
+    file: &str,
+    measurements: &[pkcal_io::points::Measurement],
+    outliers: &[pkcal_calib::maps::Outlier],
+) -> Option<String> {
+    if outliers.is_empty() {
+        return None;
+    }
+    let rows: Vec<String> = outliers
+        .iter()
+        .map(|o| {
+            format!(
+                "{file}:{} ({:.1} µm off)",
+                measurements[o.index].line,
+                o.residual * 1e3
+            )
+        })
+        .collect();
+    Some(format!(
+        "{} gross error(s) among the measurements (robust residual test against the other measurements): {}",
+        outliers.len(),
+        rows.join(", ")
+    ))
+}

@@ -176,17 +176,88 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
     } else {
         Loss::L2
     };
+    // Gross errors first, against the other measurements (not against a model that is
+    // still to be identified). The frame case compares in the tracker's frame: a rigid
+    // transform does not change which readings disagree with their neighbours.
+    let outliers = if args.frame {
+        Vec::new()
+    } else {
+        pkcal_calib::maps::find_outliers(&machine, &samples)
+            .with_context(|| format!("{file}: cannot check the measurements"))?
+    };
+    let mut samples = samples;
+    let mut lines: Vec<usize> = measurements.iter().map(|m| m.line).collect();
+    if let Some(list) = super::outlier_list(&file, &measurements, &outliers) {
+        if !args.drop_outliers && loss != Loss::Huber {
+            bail!(
+                "{list}; check those readings, pass --drop-outliers to leave them out, or --loss huber to down-weight them"
+            );
+        }
+        if args.drop_outliers {
+            eprintln!("warning: left out: {list}");
+            let drop: Vec<usize> = outliers.iter().map(|o| o.index).collect();
+            samples = samples
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| !drop.contains(i))
+                .map(|(_, s)| *s)
+                .collect();
+            lines = lines
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| !drop.contains(i))
+                .map(|(_, l)| *l)
+                .collect();
+        } else {
+            eprintln!("warning: down-weighted by the Huber loss: {list}");
+        }
+    }
+    let options = IdentifyOptions {
+        free,
+        frame: args.frame,
+        loss,
+    };
     let spin = crate::progress::spinner("identifying");
-    let id = identify(
-        &machine,
-        &samples,
-        &IdentifyOptions {
-            free,
-            frame: args.frame,
-            loss,
-        },
-    )
-    .with_context(|| format!("{file}: identification failed"))?;
+    let id =
+        identify(&machine, &samples, &options).with_context(|| format!("{file}: identification failed"))?;
+    // The guard: identify again without every fifth pose and compare, at those poses, the
+    // identified model's prediction with the starting model's. A model that predicts them
+    // worse would make the machine worse: refuse it.
+    let held: Vec<Sample> = samples
+        .iter()
+        .copied()
+        .enumerate()
+        .filter(|(i, _)| i % 5 == 0)
+        .map(|(_, s)| s)
+        .collect();
+    let train: Vec<Sample> = samples
+        .iter()
+        .copied()
+        .enumerate()
+        .filter(|(i, _)| i % 5 != 0)
+        .map(|(_, s)| s)
+        .collect();
+    if train.len() >= 10 && !held.is_empty() {
+        let check = identify(&machine, &train, &options)
+            .with_context(|| format!("{file}: identification of the held-in poses failed"))?;
+        let rms = |m: &Scissor, f: &pkcal_calib::identify::Frame| -> Result<f64> {
+            let mut sq = 0.0;
+            for s in &held {
+                sq += (f.to_instrument(&m.forward(&s.command)?) - s.measured).norm_squared();
+            }
+            Ok((sq / held.len() as f64).sqrt() * 1e3)
+        };
+        let start_frame = if args.frame {
+            check.frame
+        } else {
+            pkcal_calib::identify::Frame::default()
+        };
+        let (with, without) = (rms(&check.machine, &check.frame)?, rms(&machine, &start_frame)?);
+        ensure!(
+            with < without,
+            "{file}: refused: the identified model predicts poses held out of the fit worse than the starting model ({with:.4} µm rms against {without:.4} µm); nothing was written"
+        );
+    }
     spin.finish_and_clear();
     for v in id.values.iter().chain(&id.std_errors) {
         finite("an identified value", *v)?;
@@ -203,7 +274,7 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
             args.force,
         )?;
     }
-    let outlier_rows: Vec<usize> = id.outliers.iter().map(|k| measurements[*k].line).collect();
+    let outlier_rows: Vec<usize> = id.outliers.iter().map(|k| lines[*k]).collect();
     if args.json.json {
         let params: serde_json::Map<String, Value> = id
             .names
@@ -445,7 +516,7 @@ pub fn plan_optimal(args: &PlanArgs, machine: &Scissor) -> Result<()> {
     let jg = DMatrix::from_fn(jg.nrows(), p, |r, c| jg[(r, c)] / norms[c]);
     let plain = observability(&jg);
     let poses: Vec<Pose<2>> = chosen.iter().map(|k| candidates[*k]).collect();
-    let text = write_poses(&poses);
+    let text = write_poses(&poses)?;
     match &args.output {
         Some(path) => write_atomic(path, text.as_bytes(), args.force)?,
         None => print!("{text}"),

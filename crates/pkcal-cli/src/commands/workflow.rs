@@ -106,7 +106,7 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
         !poses.is_empty(),
         "--region: no pose of the plan lies inside the workspace (margin {m} mm)"
     );
-    let text = write_poses(&poses);
+    let text = write_poses(&poses)?;
     match &args.output {
         Some(path) => {
             write_atomic(path, text.as_bytes(), args.force)?;
@@ -211,7 +211,7 @@ pub fn measure(args: &MeasureArgs) -> Result<()> {
             errors_um.push((sum / f64::from(repeats) - t).norm() * 1e3);
         }
     }
-    let text = write_measurements(&readings);
+    let text = write_measurements(&readings)?;
     match &args.output {
         Some(path) => {
             write_atomic(path, text.as_bytes(), args.force)?;
@@ -318,23 +318,77 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
             )
         })?;
     }
-    let samples: Vec<Sample> = measurements
+    let mut samples: Vec<Sample> = measurements
         .iter()
         .map(|m| Sample {
             command: m.command,
             measured: frame.map_or(m.measured, |f| f.to_machine(&m.measured)),
         })
         .collect();
+    let spin = crate::progress::spinner("checking for gross errors");
+    let outliers = pkcal_calib::maps::find_outliers(&machine, &samples)
+        .with_context(|| format!("{file}: cannot check the measurements"))?;
+    spin.finish_and_clear();
+    let mut dropped = Vec::new();
+    if let Some(list) = super::outlier_list(&file, &measurements, &outliers) {
+        if !args.drop_outliers {
+            bail!("{list}; check those readings, or pass --drop-outliers to leave them out");
+        }
+        eprintln!("warning: left out: {list}");
+        for o in &outliers {
+            let s = &mut samples[o.index];
+            dropped.push(pkcal_io::map::MapMeasurement {
+                d1: s.command.x,
+                d2: s.command.y,
+                x: s.measured.x,
+                y: s.measured.y,
+                readings: measurements[o.index].readings,
+            });
+            // A grid needs every node: there the prediction of the others stands in.
+            s.measured = o.predicted;
+        }
+    }
+    let keep: Vec<bool> = (0..samples.len())
+        .map(|i| method == Method::Bicubic || !outliers.iter().any(|o| o.index == i))
+        .collect();
+    let fit_samples: Vec<Sample> = samples
+        .iter()
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|(s, _)| *s)
+        .collect();
+    let readings: Vec<usize> = measurements
+        .iter()
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|(m, _)| m.readings)
+        .collect();
     let spin = crate::progress::spinner("fitting the map");
-    let (field, report) = fit_map(&machine, &samples, method, smoothing)
+    let (field, report) = fit_map(&machine, &fit_samples, method, smoothing)
         .with_context(|| format!("{file}: cannot build a {} map", method.name()))?;
     spin.finish_and_clear();
-    let with_readings: Vec<(Sample, usize)> = samples
-        .iter()
-        .copied()
-        .zip(measurements.iter().map(|m| m.readings))
-        .collect();
-    let map = MapFile::new(&machine, &with_readings, &field, &report, smoothing);
+    // The guard: a map that predicts the held-out poses worse than no map at all would make
+    // the machine worse there. Refuse it.
+    let before_rms_um = {
+        let sq: f64 = fit_samples
+            .iter()
+            .map(|s| Ok((s.measured - machine.forward(&s.command)?).norm_squared()))
+            .sum::<Result<f64, pkcal_core::KinematicsError>>()?;
+        (sq / fit_samples.len() as f64).sqrt() * 1e3
+    };
+    if report.leave_out_rms_um.is_finite() && report.leave_out_rms_um >= before_rms_um {
+        bail!(
+            "{file}: refused: the map would make the machine worse at poses held out of the fit ({:.4} µm rms with the map, {:.4} µm without); nothing was written",
+            report.leave_out_rms_um,
+            before_rms_um
+        );
+    }
+    let with_readings: Vec<(Sample, usize)> = fit_samples.iter().copied().zip(readings).collect();
+    let mut map = MapFile::new(&machine, &with_readings, &field, &report, smoothing);
+    if !dropped.is_empty() {
+        map.dropped_outliers = dropped;
+        map.content_sha256 = map.content_digest();
+    }
     for v in [report.residual_rms_um, report.lambda[0], report.lambda[1]] {
         finite("a fit statistic", v)?;
     }
@@ -499,7 +553,7 @@ pub fn compensate_cmd(args: &CompensateArgs) -> Result<()> {
         );
         rows = out;
     }
-    write_atomic(&args.output, write_commands(&rows).as_bytes(), args.force)?;
+    write_atomic(&args.output, write_commands(&rows)?.as_bytes(), args.force)?;
     if args.path.is_none() {
         eprintln!(
             "compensate: wrote {} commands to {}",
