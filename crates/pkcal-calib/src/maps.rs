@@ -903,8 +903,9 @@ pub struct Outlier {
 }
 
 /// Gross errors are at least this far from the prediction of the other measurements, mm:
-/// 10 µm, above the interpolation error of a thin-plate spline between measured poses.
-pub const OUTLIER_FLOOR: f64 = 0.01;
+/// 50 µm, above what a thin-plate spline through the others mispredicts at the corner of a
+/// coarse grid (14 µm on a 5×5 grid of the paper's machine, noise-free).
+pub const OUTLIER_FLOOR: f64 = 0.05;
 
 /// σ per axis from the median Euclidean residual (2-D Gaussian: median |r| = σ·sqrt(2 ln 2)).
 fn median_sigma(mut norms: Vec<f64>) -> f64 {
@@ -918,7 +919,7 @@ fn median_sigma(mut norms: Vec<f64>) -> f64 {
 /// Finds gross errors among measurements by the robust residual test: each measurement
 /// is compared with the leave-one-out prediction of a regularised thin-plate spline through
 /// the others (r_i = w_i / W_ii, from one solve with the identity as data), and the worst
-/// one beyond max(6σ̂, [`OUTLIER_FLOOR`]) is set aside, until none is left; σ̂ is the
+/// one beyond max(10σ̂, [`OUTLIER_FLOOR`]) is set aside, until none is left; σ̂ is the
 /// robust σ of the remaining residuals. Works for any layout, grids included.
 ///
 /// # Errors
@@ -964,7 +965,8 @@ pub fn find_outliers<Mech: Mechanism<2, 2>>(
             })
             .collect();
         let sigma = median_sigma(loo.clone());
-        let threshold = (6.0 * sigma).max(OUTLIER_FLOOR);
+        // 10σ̂: a Gaussian residual passes it with probability e⁻⁵⁰, never in practice.
+        let threshold = (10.0 * sigma).max(OUTLIER_FLOOR);
         let worst = (0..n).max_by(|a, b| loo[*a].total_cmp(&loo[*b]));
         match worst {
             Some(r) if loo[r] > threshold => {

@@ -14,11 +14,24 @@ pub(crate) fn line_column(text: &str, offset: usize) -> (usize, usize) {
 /// A TOML error as a [`FormatError`] at the place the parser reports.
 pub(crate) fn toml_error(file: &str, text: &str, err: &toml::de::Error) -> FormatError {
     let (line, column) = err.span().map_or((1, 1), |s| line_column(text, s.start));
+    let mut message = err.message().trim().to_owned();
+    // Name the key of a value the parser rejects (a wrong type says only what it expected).
+    if let Some(key) = text
+        .lines()
+        .nth(line - 1)
+        .and_then(|l| l.split_once('='))
+        .map(|(k, _)| k.trim())
+        && !key.is_empty()
+        && !key.starts_with('[')
+        && !message.contains(key)
+    {
+        message = format!("`{key}`: {message}");
+    }
     FormatError::Syntax {
         file: file.to_owned(),
         line,
         column,
-        message: err.message().trim().to_owned(),
+        message,
     }
 }
 
