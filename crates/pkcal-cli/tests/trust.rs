@@ -146,11 +146,14 @@ fn bad_csv_files_are_refused_with_their_place() {
                 &format!("\n{}", lines[5]),
                 &format!(
                     "\n{}",
-                    lines[5].replacen(',', ",NaN,", 1).replacen(",NaN,", ",NaN,", 1)
+                    lines[5]
+                        .split_once(",")
+                        .map(|(_, rest)| format!("NaN,{rest}"))
+                        .unwrap_or_default()
                 ),
                 1,
             ),
-            vec!["nan.csv:6"],
+            vec!["nan.csv:6:1", "NaN is not a finite number"],
         ),
         (
             "word.csv",
