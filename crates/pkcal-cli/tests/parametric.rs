@@ -1,42 +1,14 @@
 //! Parametric calibration from the command line: identify, analyse, optimal plans, the
 //! hybrid, frames, and the comparison.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod common;
 
-fn pkcal(dir: &PathBuf, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pkcal"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
+use std::path::{Path, PathBuf};
 
-fn ok(dir: &PathBuf, args: &[&str]) -> String {
-    let o = pkcal(dir, args);
-    assert!(
-        o.status.success(),
-        "pkcal {args:?} failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn json(dir: &PathBuf, args: &[&str]) -> serde_json::Value {
-    serde_json::from_str(&ok(dir, args)).expect("one JSON object")
-}
+use common::{json, ok, pkcal};
 
 fn setup(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("pkcal-par-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let real = ok(&dir, &["machine"]);
-    std::fs::write(dir.join("real.toml"), &real).expect("write");
-    std::fs::write(
-        dir.join("nominal.toml"),
-        real.split("[errors]").next().expect("geometry"),
-    )
-    .expect("write");
+    let dir = common::setup("par", name);
     ok(
         &dir,
         &[
@@ -52,7 +24,7 @@ fn setup(name: &str) -> PathBuf {
     dir
 }
 
-fn fk(dir: &PathBuf, machine: &str, d1: f64, d2: f64) -> (f64, f64) {
+fn fk(dir: &Path, machine: &str, d1: f64, d2: f64) -> (f64, f64) {
     let v = json(
         dir,
         &[

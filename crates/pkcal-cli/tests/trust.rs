@@ -2,70 +2,15 @@
 //! written or changed, gross errors are caught, a worse calibration is refused, and a run
 //! killed while it writes leaves no broken file.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 
-fn pkcal(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pkcal"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn ok(dir: &Path, args: &[&str]) -> String {
-    let o = pkcal(dir, args);
-    assert!(
-        o.status.success(),
-        "pkcal {args:?} failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-/// Snapshot of every file in the folder: name → content.
-fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
-        .expect("dir")
-        .filter_map(Result::ok)
-        .filter(|e| e.path().is_file())
-        .map(|e| {
-            (
-                e.file_name().to_string_lossy().into_owned(),
-                std::fs::read(e.path()).expect("read"),
-            )
-        })
-        .collect();
-    v.sort();
-    v
-}
-
-/// The command must fail with exit code 1, name every needle, and leave the folder as it
-/// was (no new file, no file changed).
-fn refused(dir: &Path, args: &[&str], needles: &[&str]) {
-    let before = snapshot(dir);
-    let o = pkcal(dir, args);
-    let err = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert_eq!(o.status.code(), Some(1), "pkcal {args:?}: {err}");
-    let last = err.lines().last().unwrap_or("");
-    assert!(last.starts_with("error: "), "{err}");
-    for n in needles {
-        assert!(err.contains(n), "pkcal {args:?}: {err:?} does not name {n:?}");
-    }
-    assert_eq!(snapshot(dir), before, "pkcal {args:?} changed the folder");
-}
+use common::{ok, pkcal, refused, write};
 
 fn setup(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("pkcal-trust-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let real = ok(&dir, &["machine"]);
-    std::fs::write(dir.join("real.toml"), &real).expect("write");
-    std::fs::write(
-        dir.join("nominal.toml"),
-        real.split("[errors]").next().expect("geometry"),
-    )
-    .expect("write");
+    let dir = common::setup("trust", name);
     ok(
         &dir,
         &[
@@ -93,10 +38,6 @@ fn setup(name: &str) -> PathBuf {
         ],
     );
     dir
-}
-
-fn write(dir: &Path, name: &str, text: &str) {
-    std::fs::write(dir.join(name), text).expect("write");
 }
 
 #[test]

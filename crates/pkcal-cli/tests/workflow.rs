@@ -1,49 +1,21 @@
 //! The measurement workflow end to end, as the README shows it:
 //! plan → measure → calibrate → compensate → measure.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod common;
 
-fn pkcal(dir: &PathBuf, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pkcal"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("the binary runs")
+use std::path::Path;
+
+use common::ok;
+
+fn refused(dir: &Path, args: &[&str], needles: &[&str]) {
+    common::refused(dir, args, needles);
 }
 
-fn ok(dir: &PathBuf, args: &[&str]) -> String {
-    let o = pkcal(dir, args);
-    assert!(
-        o.status.success(),
-        "pkcal {args:?} failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
+fn setup(name: &str) -> std::path::PathBuf {
+    common::setup("wf", name)
 }
 
-fn refused(dir: &PathBuf, args: &[&str], needles: &[&str]) {
-    let o = pkcal(dir, args);
-    assert_eq!(o.status.code(), Some(1), "pkcal {args:?}");
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.starts_with("error: "), "{err}");
-    for n in needles {
-        assert!(err.contains(n), "{err:?} does not name {n:?}");
-    }
-}
-
-fn setup(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("pkcal-wf-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let real = ok(&dir, &["machine"]);
-    std::fs::write(dir.join("real.toml"), &real).expect("write");
-    let nominal = real.split("[errors]").next().expect("geometry").to_owned();
-    std::fs::write(dir.join("nominal.toml"), nominal).expect("write");
-    dir
-}
-
-fn verify(dir: &PathBuf, commands: &str) -> serde_json::Value {
+fn verify(dir: &Path, commands: &str) -> serde_json::Value {
     serde_json::from_str(&ok(
         dir,
         &[

@@ -41,22 +41,20 @@ pub(crate) struct MachineToml {
     errors: BTreeMap<String, Spanned<f64>>,
 }
 
-impl MachineToml {
-    /// Validates the machine; `prefix` is the table path in the file (`machine.` in a
-    /// scenario).
-    pub(crate) fn build(&self, file: &str, text: &str, prefix: &str) -> Result<Scissor, FormatError> {
-        let g = &self.geometry;
+impl GeometryToml {
+    /// Validates the geometry; `prefix` is the table path in the file.
+    pub(crate) fn build(&self, file: &str, text: &str, prefix: &str) -> Result<Geometry, FormatError> {
         let span_of = |key: &str| match key {
-            "link_length" => g.link_length.span(),
-            "stroke" => g.stroke.span(),
-            "min_gap" => g.min_gap.span(),
-            _ => g.min_link_angle_deg.span(),
+            "link_length" => self.link_length.span(),
+            "stroke" => self.stroke.span(),
+            "min_gap" => self.min_gap.span(),
+            _ => self.min_link_angle_deg.span(),
         };
-        let geometry = Geometry::new(
-            *g.link_length.get_ref(),
-            *g.stroke.get_ref(),
-            *g.min_gap.get_ref(),
-            g.min_link_angle_deg.get_ref().to_radians(),
+        Geometry::new(
+            *self.link_length.get_ref(),
+            *self.stroke.get_ref(),
+            *self.min_gap.get_ref(),
+            self.min_link_angle_deg.get_ref().to_radians(),
         )
         .map_err(|e| {
             value_error(
@@ -67,7 +65,15 @@ impl MachineToml {
                 e.value,
                 e.reason,
             )
-        })?;
+        })
+    }
+}
+
+impl MachineToml {
+    /// Validates the machine; `prefix` is the table path in the file (`machine.` in a
+    /// scenario).
+    pub(crate) fn build(&self, file: &str, text: &str, prefix: &str) -> Result<Scissor, FormatError> {
+        let geometry = self.geometry.build(file, text, prefix)?;
 
         let mut values = [0.0; 13];
         for (key, value) in &self.errors {

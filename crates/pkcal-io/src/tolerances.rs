@@ -20,16 +20,8 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use crate::FormatError;
+use crate::machine::GeometryToml;
 use crate::spans::{toml_error, value_error};
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct GeometryToml {
-    link_length: Spanned<f64>,
-    stroke: Spanned<[f64; 2]>,
-    min_gap: Spanned<f64>,
-    min_link_angle_deg: Spanned<f64>,
-}
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -53,21 +45,7 @@ pub fn parse_tolerances(file: &str, text: &str) -> Result<Tolerances, FormatErro
     let raw: TolerancesToml = toml::from_str(text).map_err(|e| toml_error(file, text, &e))?;
     let geometry = match &raw.geometry {
         None => Geometry::paper_2015(),
-        Some(g) => Geometry::new(
-            *g.link_length.get_ref(),
-            *g.stroke.get_ref(),
-            *g.min_gap.get_ref(),
-            g.min_link_angle_deg.get_ref().to_radians(),
-        )
-        .map_err(|e| {
-            let span = match e.key {
-                "link_length" => g.link_length.span(),
-                "stroke" => g.stroke.span(),
-                "min_gap" => g.min_gap.span(),
-                _ => g.min_link_angle_deg.span(),
-            };
-            value_error(file, text, span, format!("geometry.{}", e.key), e.value, e.reason)
-        })?,
+        Some(g) => g.build(file, text, "")?,
     };
     let mut params = [Tolerance::Exact; 13];
     for (key, dist) in &raw.tolerances {
