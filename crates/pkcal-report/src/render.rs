@@ -104,10 +104,19 @@ where
     Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
     Y: AsRangedCoord<CoordDescType = Y, Value = f64>,
 {
+    // Log axes label their decades as 1e-3, 1e0, ...; linear axes keep plotters' labels.
+    let log_label = |v: &f64| format!("{v:.0e}");
+    let linear_label = |v: &f64| {
+        let s = format!("{v:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_owned()
+    };
+    let y_label: &dyn Fn(&f64) -> String = if fig.log_y { &log_label } else { &linear_label };
     chart
         .configure_mesh()
         .x_desc(&fig.x_label)
         .y_desc(&fig.y_label)
+        .y_label_formatter(y_label)
+        .x_label_formatter(&linear_label)
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 15))
         .light_line_style(RGBColor(235, 235, 235))
