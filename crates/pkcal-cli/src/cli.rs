@@ -150,18 +150,8 @@ pub struct ReportInputs {
     /// Scenario file for a simulation report (default: the built-in paper-2015).
     #[arg(long, value_name = "FILE", conflicts_with = "measurements")]
     pub scenario: Option<PathBuf>,
-    /// Correction steps of the simulation.
-    #[arg(long, default_value_t = 1)]
-    pub iterations: usize,
-    /// Instrument noise per axis, µm (overrides the scenario's).
-    #[arg(long, value_name = "S", allow_negative_numbers = true)]
-    pub noise_um: Option<f64>,
-    /// Readings averaged (overrides the scenario's).
-    #[arg(long, value_name = "R")]
-    pub repeats: Option<u32>,
-    /// Seed of the instrument's noise (overrides the scenario's).
-    #[arg(long)]
-    pub seed: Option<u64>,
+    #[command(flatten)]
+    pub sim: SimOverrides,
     /// The nominal machine, for a report of measured data.
     #[arg(long, value_name = "FILE")]
     pub machine: Option<PathBuf>,
@@ -267,12 +257,9 @@ pub struct CompareArgs {
     pub json: JsonArg,
 }
 
-/// Options of `simulate`.
+/// What a simulation overrides in its scenario.
 #[derive(Debug, Args)]
-pub struct SimulateArgs {
-    /// Scenario file (TOML); without it the built-in paper-2015 scenario.
-    #[arg(long, value_name = "FILE")]
-    pub scenario: Option<PathBuf>,
+pub struct SimOverrides {
     /// Correction steps per target (1: the paper's method).
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub iterations: usize,
@@ -285,6 +272,16 @@ pub struct SimulateArgs {
     /// Seed of the instrument's noise (overrides the scenario's).
     #[arg(long, value_name = "N")]
     pub seed: Option<u64>,
+}
+
+/// Options of `simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Scenario file (TOML); without it the built-in paper-2015 scenario.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    #[command(flatten)]
+    pub sim: SimOverrides,
     #[command(flatten)]
     pub json: JsonArg,
 }

@@ -4,7 +4,7 @@ mod kinematics;
 mod montecarlo;
 mod parametric;
 mod report;
-mod simulate;
+pub mod simulate;
 mod workflow;
 
 use std::fs;

@@ -69,25 +69,8 @@ fn um(v: f64) -> String {
 
 /// The figures and sections of a simulation report.
 fn simulation(inputs: &ReportInputs) -> Result<(Vec<Named>, Vec<Section>, Scenario)> {
-    let mut scenario = match &inputs.scenario {
-        None => Scenario::paper_2015(),
-        Some(path) => pkcal_io::parse_scenario(&path.display().to_string(), &read_text(path)?)?,
-    };
-    if let Some(n) = inputs.noise_um {
-        ensure!(
-            n.is_finite() && n >= 0.0,
-            "--noise-um {n}: must be a finite number ≥ 0 (µm)"
-        );
-        scenario.instrument.noise_um = n;
-    }
-    if let Some(r) = inputs.repeats {
-        ensure!(r >= 1, "--repeats {r}: at least one reading is needed");
-        scenario.instrument.repeats = r;
-    }
-    if let Some(s) = inputs.seed {
-        scenario.seed = s;
-    }
-    let result = pkcal_sim::simulate(&scenario, inputs.iterations)
+    let scenario = super::simulate::load_scenario(inputs.scenario.as_deref(), &inputs.sim)?;
+    let result = pkcal_sim::simulate(&scenario, inputs.sim.iterations)
         .with_context(|| format!("scenario `{}`", scenario.name))?;
     let real = scenario.machine;
     let g = *real.geometry();
@@ -132,7 +115,7 @@ fn simulation(inputs: &ReportInputs) -> Result<(Vec<Named>, Vec<Section>, Scenar
     let mut instrument = VirtualInstrument::new(scenario.instrument, scenario.seed);
     let mut physical = PhysicalMachine::new(real, scenario.unmodelled);
     let options = IterationOptions {
-        steps: inputs.iterations,
+        steps: inputs.sim.iterations,
         tolerance: None,
     };
     figures.push(Named {

@@ -6,29 +6,35 @@ use pkcal_sim::{Axis, PAPER_TABLE_1, Scenario, SimulationResult};
 use serde_json::{Value, json};
 
 use super::read_text;
-use crate::cli::SimulateArgs;
+use crate::cli::{SimOverrides, SimulateArgs};
 use crate::output::{finite, print_json};
 
-pub fn simulate(args: &SimulateArgs) -> Result<()> {
-    let mut scenario = match &args.scenario {
+/// The scenario of `path` (or the built-in paper-2015) with the command line's overrides.
+pub fn load_scenario(path: Option<&std::path::Path>, o: &SimOverrides) -> Result<Scenario> {
+    let mut scenario = match path {
         None => Scenario::paper_2015(),
         Some(path) => pkcal_io::parse_scenario(&path.display().to_string(), &read_text(path)?)?,
     };
-    if let Some(noise) = args.noise_um {
+    if let Some(noise) = o.noise_um {
         ensure!(
             noise.is_finite() && noise >= 0.0,
             "--noise-um {noise}: the noise must be a finite number ≥ 0 (µm)"
         );
         scenario.instrument.noise_um = noise;
     }
-    if let Some(r) = args.repeats {
+    if let Some(r) = o.repeats {
         ensure!(r >= 1, "--repeats {r}: at least one reading is needed");
         scenario.instrument.repeats = r;
     }
-    if let Some(seed) = args.seed {
+    if let Some(seed) = o.seed {
         scenario.seed = seed;
     }
-    let result = pkcal_sim::simulate(&scenario, args.iterations)
+    Ok(scenario)
+}
+
+pub fn simulate(args: &SimulateArgs) -> Result<()> {
+    let scenario = load_scenario(args.scenario.as_deref(), &args.sim)?;
+    let result = pkcal_sim::simulate(&scenario, args.sim.iterations)
         .with_context(|| format!("scenario `{}`", scenario.name))?;
     if args.json.json {
         print_json(&to_json(&result)?);
