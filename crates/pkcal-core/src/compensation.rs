@@ -86,7 +86,11 @@ pub fn solve_model_pose<Mech: Mechanism<2, 2>, F: ErrorField + ?Sized>(
         Outside::Refuse | Outside::Extrapolate => field.error(u),
     };
     let mut u = *target;
-    let mut step = f64::INFINITY;
+    let mut step_sq = f64::INFINITY;
+    // 1e-12 mm relative: the rounding floor of coordinates of a few hundred mm. Compared
+    // squared, so that no square root is taken per step.
+    let tolerance = 1e-12 * (1.0 + target.norm());
+    let tolerance_sq = tolerance * tolerance;
     for _ in 0..MAX_FIXED_POINT_ITERATIONS {
         let deviation = if nominal {
             Pose::<2>::zeros()
@@ -94,10 +98,19 @@ pub fn solve_model_pose<Mech: Mechanism<2, 2>, F: ErrorField + ?Sized>(
             model.forward(&model.ideal_inverse(&u)?)? - u
         };
         let next = target - eval(&u) - deviation;
-        step = (next - u).norm();
+        let previous_sq = step_sq;
+        step_sq = (next - u).norm_squared();
         u = next;
-        // 1e-12 mm: the rounding floor of coordinates of a few hundred mm.
-        if step <= 1e-12 * (1.0 + target.norm()) {
+        // A contraction of rate ρ leaves |u − u*| ≤ ρ/(1 − ρ)·|step|; with ρ from the last two
+        // steps (trusted when ρ ≤ 1/2, as for any machine's map), stop once that is in
+        // tolerance, one step before the step itself is.
+        let rho_sq = step_sq / previous_sq;
+        let bound_sq = if previous_sq.is_finite() && rho_sq <= 0.25 {
+            step_sq * rho_sq / (1.0 - rho_sq.sqrt()).powi(2)
+        } else {
+            step_sq
+        };
+        if step_sq <= tolerance_sq || bound_sq <= tolerance_sq {
             if outside == Outside::Refuse && !field.contains(&u) {
                 return Err(CompensationError::OutsideRegion { ux: u.x, uy: u.y });
             }
@@ -106,7 +119,7 @@ pub fn solve_model_pose<Mech: Mechanism<2, 2>, F: ErrorField + ?Sized>(
     }
     Err(CompensationError::NoConvergence {
         iterations: MAX_FIXED_POINT_ITERATIONS,
-        step,
+        step: step_sq.sqrt(),
     })
 }
 
