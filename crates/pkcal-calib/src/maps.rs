@@ -215,6 +215,31 @@ pub fn fit_map<Mech: Mechanism<2, 2>>(
     method: Method,
     smoothing: Smoothing,
 ) -> Result<(FittedField, FitReport), MapError> {
+    fit(model, samples, method, smoothing, true)
+}
+
+/// Rebuilds a map from its stored measurements and smoothing parameters, without the
+/// diagnostics of a calibration (leave-out refits, noise estimate, gaps): what loading a
+/// map file needs. The report holds the method, λ and the residual RMS only.
+///
+/// # Errors
+/// As [`fit_map`].
+pub fn rebuild_map<Mech: Mechanism<2, 2>>(
+    model: &Mech,
+    samples: &[Sample],
+    method: Method,
+    lambda: [f64; 2],
+) -> Result<(FittedField, FitReport), MapError> {
+    fit(model, samples, method, Smoothing::Axes(lambda), false)
+}
+
+fn fit<Mech: Mechanism<2, 2>>(
+    model: &Mech,
+    samples: &[Sample],
+    method: Method,
+    smoothing: Smoothing,
+    diagnostics: bool,
+) -> Result<(FittedField, FitReport), MapError> {
     let given = match smoothing {
         Smoothing::Value(v) => vec![v],
         Smoothing::Axes(v) => v.to_vec(),
@@ -225,8 +250,8 @@ pub fn fit_map<Mech: Mechanism<2, 2>>(
     }
     let data = model_errors(model, samples)?;
     match method {
-        Method::Bicubic => fit_bicubic(&data, smoothing),
-        Method::Scattered => fit_scattered(&data, smoothing),
+        Method::Bicubic => fit_bicubic(&data, smoothing, diagnostics),
+        Method::Scattered => fit_scattered(&data, smoothing, diagnostics),
     }
 }
 
@@ -517,6 +542,7 @@ fn choose_lambda(score: impl Fn(f64) -> f64, lo_exp: f64, hi_exp: f64) -> f64 {
 fn fit_bicubic(
     data: &[(Pose<2>, Pose<2>)],
     smoothing: Smoothing,
+    diagnostics: bool,
 ) -> Result<(FittedField, FitReport), MapError> {
     if data.len() < 16 {
         return Err(MapError::TooFew {
@@ -573,6 +599,19 @@ fn fit_bicubic(
     let rss = (&smoothed[0] - &z[0]).norm_squared() + (&smoothed[1] - &z[1]).norm_squared();
     let field = fitter.field(&smoothed);
     let residual_rms_um = rms_um(data.iter().map(|(u, e)| field.error(u) - e));
+    if !diagnostics {
+        let report = FitReport {
+            method: Method::Bicubic,
+            lambda: [lambda.x, lambda.y],
+            samples: data.len(),
+            residual_rms_um,
+            leave_out_rms_um: f64::NAN,
+            leave_out: String::new(),
+            noise_um: None,
+            gaps: Vec::new(),
+        };
+        return Ok((FittedField::Bicubic(field), report));
+    }
 
     // Leave-out: refit on every other grid column (x) and row (y), keeping the edges, and
     // compare with the measurements left out.
@@ -772,6 +811,7 @@ pub fn convex_hull(points: &[Pose<2>]) -> Vec<Pose<2>> {
 fn fit_scattered(
     data: &[(Pose<2>, Pose<2>)],
     smoothing: Smoothing,
+    diagnostics: bool,
 ) -> Result<(FittedField, FitReport), MapError> {
     if data.len() < 10 {
         return Err(MapError::TooFew {
@@ -804,7 +844,7 @@ fn fit_scattered(
     // tr A = n − nλ tr W, with W the kernel weights for the identity as data (the residual
     // of a fit is nλ w).
     let n = data.len();
-    let trace = if lambda > 0.0 {
+    let trace = if diagnostics && lambda > 0.0 {
         let (w_id, _) = tps_solve(&sys, &DMatrix::identity(n, n), lambda)?;
         n as f64 - n as f64 * lambda * w_id.trace()
     } else {
@@ -815,6 +855,19 @@ fn fit_scattered(
     let field = tps_field(centre, scale, &xi, &w, &a, hull.clone())?;
     let residual_rms_um = rms_um(data.iter().map(|(u, e)| field.error(u) - e));
 
+    if !diagnostics {
+        let report = FitReport {
+            method: Method::Scattered,
+            lambda: [lambda, lambda],
+            samples: data.len(),
+            residual_rms_um,
+            leave_out_rms_um: f64::NAN,
+            leave_out: String::new(),
+            noise_um: None,
+            gaps: Vec::new(),
+        };
+        return Ok((FittedField::ThinPlate(field), report));
+    }
     // Leave-out: 5-fold cross-validation (every fifth pose out), refit with the same λ.
     let folds = 5;
     let mut diffs = Vec::with_capacity(data.len());

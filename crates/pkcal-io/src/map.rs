@@ -7,7 +7,7 @@
 //! statistics; and a SHA-256 of the content, so that a truncated or hand-edited file is
 //! refused. The field itself is rebuilt from the measurements on loading.
 
-use pkcal_calib::maps::{FitReport, FittedField, Method, Sample, Smoothing, fit_map};
+use pkcal_calib::maps::{FitReport, FittedField, Method, Sample, Smoothing, rebuild_map};
 use pkcal_core::{Command, ErrorField, Pose, Scissor};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -319,8 +319,8 @@ pub fn load_map(file: &str, text: &str, given: &Scissor) -> Result<LoadedMap, Ma
             measured: Pose::<2>::new(m.x, m.y),
         })
         .collect();
-    let (field, report) = fit_map(&machine, &samples, method, Smoothing::Axes(map.lambda))
-        .map_err(|e| content(e.to_string()))?;
+    let (field, report) =
+        rebuild_map(&machine, &samples, method, map.lambda).map_err(|e| content(e.to_string()))?;
     // The rebuilt map must fit as the stored one did: anything else is a damaged file or a
     // build that computes differently, and neither may move a machine.
     let tolerance = 1e-6 * (1.0 + map.fit.residual_rms_um);
