@@ -697,11 +697,11 @@ fn solve<Mech: Mechanism<2, 2>>(
 /// σ per axis from the median Euclidean residual: for 2-D Gaussian noise the median of
 /// |r| is σ·sqrt(2 ln 2).
 fn robust_sigma(r: &DVector<f64>) -> f64 {
-    let mut norms: Vec<f64> = (0..r.len() / 2)
-        .map(|i| Vector2::new(r[2 * i], r[2 * i + 1]).norm())
-        .collect();
-    norms.sort_by(f64::total_cmp);
-    norms.get(norms.len() / 2).copied().unwrap_or(0.0) / (2.0 * 2f64.ln()).sqrt()
+    crate::maps::median_sigma(
+        (0..r.len() / 2)
+            .map(|i| Vector2::new(r[2 * i], r[2 * i + 1]).norm())
+            .collect(),
+    )
 }
 
 #[cfg(test)]

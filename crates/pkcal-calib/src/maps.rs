@@ -474,7 +474,6 @@ impl GridFitter {
                         },
                     );
                 }
-                let _ = bx;
             }
         }
         best.1
@@ -961,7 +960,7 @@ pub struct Outlier {
 pub const OUTLIER_FLOOR: f64 = 0.05;
 
 /// σ per axis from the median Euclidean residual (2-D Gaussian: median |r| = σ·sqrt(2 ln 2)).
-fn median_sigma(mut norms: Vec<f64>) -> f64 {
+pub(crate) fn median_sigma(mut norms: Vec<f64>) -> f64 {
     if norms.is_empty() {
         return 0.0;
     }

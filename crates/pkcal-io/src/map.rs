@@ -8,7 +8,7 @@
 //! refused. The field itself is rebuilt from the measurements on loading.
 
 use pkcal_calib::maps::{FitReport, FittedField, Method, Sample, Smoothing, rebuild_map};
-use pkcal_core::{Command, ErrorField, Pose, Scissor};
+use pkcal_core::{Command, Pose, Scissor};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
@@ -330,7 +330,6 @@ pub fn load_map(file: &str, text: &str, given: &Scissor) -> Result<LoadedMap, Ma
             report.residual_rms_um, map.fit.residual_rms_um
         )));
     }
-    let _ = field.contains(&Pose::<2>::zeros());
     Ok(LoadedMap {
         file: map,
         machine,

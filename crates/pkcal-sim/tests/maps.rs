@@ -5,7 +5,7 @@
 use pkcal_calib::maps::{FitReport, Method, Sample, Smoothing, fit_map};
 use pkcal_calib::{ComponentStats, stats};
 use pkcal_core::compensation::{Outside, compensate};
-use pkcal_core::{ErrorField, Mechanism, Pose, Scissor};
+use pkcal_core::{Mechanism, Pose, Scissor};
 use pkcal_sim::paths::{grid, random_targets};
 use pkcal_sim::{Instrument, VirtualInstrument};
 
@@ -46,7 +46,6 @@ fn held_out(
         let q = compensate(&model, &field, p, Outside::Refuse).expect("inside");
         (real.forward(&q).expect("fk") - p).norm() * 1e3
     });
-    let _ = field.contains(&targets[0]);
     (stats::ComponentStats::of(errors), report)
 }
 

@@ -8,17 +8,6 @@ use super::read_text;
 use crate::cli::MonteCarloArgs;
 use crate::output::print_json;
 
-fn parse_grid(text: &str) -> Result<(usize, usize)> {
-    let parts: Vec<usize> = text
-        .split(['x', 'X'])
-        .filter_map(|p| p.trim().parse().ok())
-        .collect();
-    match parts.as_slice() {
-        [nx, ny] if *nx >= 4 && *ny >= 4 => Ok((*nx, *ny)),
-        _ => bail!("--grid {text:?}: expected NXxNY with at least 4 each, e.g. 21x21"),
-    }
-}
-
 fn pct(p: &Percentiles) -> Value {
     json!({ "p50": p.p50, "p95": p.p95, "p99": p.p99, "max": p.max })
 }
@@ -48,7 +37,7 @@ pub fn montecarlo(args: &MonteCarloArgs) -> Result<()> {
         );
     }
     let grids: Vec<(usize, usize)> = match &args.sweep_grid {
-        None => vec![parse_grid(&args.grid)?],
+        None => vec![super::parse_grid(&args.grid, 4)?],
         Some(list) => list
             .split(',')
             .map(|n| match n.trim().parse::<usize>() {

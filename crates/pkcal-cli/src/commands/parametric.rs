@@ -557,18 +557,7 @@ pub fn compare_cmd(args: &CompareArgs) -> Result<()> {
     if let Some(seed) = args.seed {
         scenario.seed = seed;
     }
-    let parts: Vec<usize> = args
-        .grid
-        .split(['x', 'X'])
-        .filter_map(|p| p.trim().parse().ok())
-        .collect();
-    let (nx, ny) = match parts.as_slice() {
-        [nx, ny] if *nx >= 4 && *ny >= 4 => (*nx, *ny),
-        _ => bail!(
-            "--grid {:?}: expected NXxNY with at least 4 each, e.g. 21x21",
-            args.grid
-        ),
-    };
+    let (nx, ny) = super::parse_grid(&args.grid, 4)?;
     ensure!(
         args.targets >= 1,
         "--targets {}: at least one held-out target is needed",

@@ -23,17 +23,6 @@ fn name(path: &Path) -> String {
     path.display().to_string()
 }
 
-/// `NXxNY` → (NX, NY), each at least 2.
-fn parse_grid(text: &str) -> Result<(usize, usize)> {
-    let parts: Vec<&str> = text.split(['x', 'X', '×']).collect();
-    let parsed: Option<Vec<usize>> =
-        (parts.len() == 2).then(|| parts.iter().filter_map(|p| p.trim().parse().ok()).collect());
-    match parsed.as_deref() {
-        Some(&[nx, ny]) if nx >= 2 && ny >= 2 => Ok((nx, ny)),
-        _ => bail!("--grid {text:?}: expected NXxNY with whole numbers of at least 2 each, e.g. 21x21"),
-    }
-}
-
 /// `X0,X1,Y0,Y1` → ([x0, x1], [y0, y1]).
 fn parse_region(text: &str) -> Result<([f64; 2], [f64; 2])> {
     let v: Vec<f64> = text
@@ -73,7 +62,7 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
             .all(|(dx, dy)| machine.check_pose(&Pose::<2>::new(p.x + dx, p.y + dy)).is_ok())
     };
     let (poses, description) = if let Some(spec) = &args.grid {
-        let (nx, ny) = parse_grid(spec)?;
+        let (nx, ny) = super::parse_grid(spec, 2)?;
         let all = grid(rx, ry, nx, ny);
         let kept: Vec<Pose<2>> = all.iter().copied().filter(admissible).collect();
         let left_out = all.len() - kept.len();
