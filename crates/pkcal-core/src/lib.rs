@@ -22,11 +22,15 @@ pub mod batch;
 pub mod circle;
 pub mod compensation;
 mod error;
+pub mod kind;
 mod mechanism;
+pub mod registry;
 pub mod scissor;
 
 pub use compensation::{BicubicField, CompensationError, ErrorField, Outside, ThinPlateField};
 pub use error::{InvalidModel, KinematicsError, Limit, LimitViolation};
+pub use kind::{Kind, KindInfo};
 pub use mechanism::{Command, Mechanism, NewtonOptions, Pose, newton_inverse};
 pub use nalgebra;
+pub use registry::{AnyMachine, KINDS, find_kind};
 pub use scissor::{ErrorParams, Geometry, Scissor};

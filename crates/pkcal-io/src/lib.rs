@@ -8,6 +8,7 @@
 mod error;
 pub mod frame;
 pub mod machine;
+pub mod machine_file;
 pub mod map;
 pub mod points;
 pub mod scenario;

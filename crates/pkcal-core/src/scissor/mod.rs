@@ -2,6 +2,7 @@
 //! 1–3, after Li, Zhang, Wu and Bao, 2015).
 
 mod geometry;
+pub mod kind;
 
 pub use geometry::COMMAND_TOLERANCE;
 
