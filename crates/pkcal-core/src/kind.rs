@@ -2,7 +2,7 @@
 //! parameters and the schema of its machine file. The generic layers (files, reports,
 //! identification, the CLI) read these instead of knowing any mechanism.
 
-use crate::{InvalidModel, Mechanism};
+use crate::{InvalidModel, Mechanism, Pose};
 
 /// The unit of an axis, a parameter or a geometry value.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -41,7 +41,7 @@ pub struct Axis {
 }
 
 /// An error parameter of the real machine.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Param {
     /// The name used in machine files, tolerance files and reports.
     pub name: &'static str,
@@ -49,6 +49,9 @@ pub struct Param {
     pub unit: Unit,
     /// What it is, in a line.
     pub description: &'static str,
+    /// A typical manufacturing error of this parameter, in its unit: the scale of random
+    /// machines in tests and tolerance studies, and of finite-difference steps.
+    pub typical: f64,
 }
 
 /// The shape of a geometry value in a machine file.
@@ -166,6 +169,17 @@ pub trait Kind<const N: usize, const M: usize>: Mechanism<N, M> + Sized {
     /// # Errors
     /// [`InvalidModel`] naming the key (a geometry field or a parameter) and its value.
     fn from_values(geometry: &[Vec<f64>], params: &[f64]) -> Result<Self, InvalidModel>;
+
+    /// The bounding box of the nominal workspace, `[min, max]` per pose axis (in the pose
+    /// axes' units). Every admissible pose lies inside it.
+    fn pose_bounds(&self) -> [[f64; 2]; M];
+
+    /// The error of pose `a` relative to pose `b` in the kind's pose-error chart: `a − b`
+    /// for positions; kinds with orientation override it with a proper rotation error.
+    #[must_use]
+    fn pose_error(&self, a: &Pose<M>, b: &Pose<M>) -> Pose<M> {
+        a - b
+    }
 
     /// The same nominal mechanism with other error parameters, checked.
     ///

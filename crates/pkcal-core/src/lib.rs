@@ -26,6 +26,8 @@ pub mod kind;
 mod mechanism;
 pub mod registry;
 pub mod scissor;
+#[cfg(any(test, feature = "testing"))]
+pub mod testing;
 
 pub use compensation::{BicubicField, CompensationError, ErrorField, Outside, ThinPlateField};
 pub use error::{InvalidModel, KinematicsError, Limit, LimitViolation};

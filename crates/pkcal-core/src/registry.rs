@@ -141,6 +141,11 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_scissor_conforms() {
+        crate::testing::conformance::<crate::Scissor, 2, 2>(7);
+    }
+
+    #[test]
     fn kinds_are_found_by_name_and_alias() {
         assert_eq!(find_kind("scissor").expect("alias").name, "scissor-2015");
         let e = find_kind("hexapod").expect_err("unknown");

@@ -6,11 +6,17 @@ use crate::{InvalidModel, kind::check_param_count};
 
 const MM: Unit = Unit::Millimetre;
 
+/// A parameter; its typical error is 0.1 mm for lengths and 1e-3 for scales and angles.
 const fn param(name: &'static str, unit: Unit, description: &'static str) -> Param {
+    let typical = match unit {
+        Unit::Millimetre => 0.1,
+        _ => 1e-3,
+    };
     Param {
         name,
         unit,
         description,
+        typical,
     }
 }
 
@@ -90,6 +96,10 @@ impl Kind<2, 2> for Scissor {
 
     fn default_machine() -> Self {
         Scissor::nominal(Geometry::paper_2015())
+    }
+
+    fn pose_bounds(&self) -> [[f64; 2]; 2] {
+        [self.geometry().x_range(), self.geometry().y_range()]
     }
 
     fn geometry_values(&self) -> GeometryValues {
