@@ -32,11 +32,26 @@ pub struct JsonArg {
     pub json: bool,
 }
 
+/// A registered kind's description, by name or alias (a usage error otherwise).
+fn parse_kind(name: &str) -> Result<&'static pkcal_core::KindInfo, String> {
+    pkcal_core::find_kind(name).map_err(|e| e.to_string())
+}
+
 /// The commands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Print the built-in paper-2015 machine, its real errors included, as a machine file.
-    Machine,
+    /// Print a machine file: the built-in paper-2015 machine with its real errors, or with
+    /// --kind the documented default machine of a kind (nominal), commented.
+    Machine {
+        /// The mechanism kind (`pkcal kinds` lists them).
+        #[arg(long, value_name = "KIND", value_parser = parse_kind)]
+        kind: Option<&'static pkcal_core::KindInfo>,
+    },
+    /// List the mechanism kinds with their command axes, pose axes and error parameters.
+    Kinds {
+        #[command(flatten)]
+        json: JsonArg,
+    },
     /// Slider inputs d1 d2 for a target (ideal model, or the real machine with --real).
     Ik {
         /// Target x, mm.

@@ -295,6 +295,108 @@ fn value_text(shape: Shape, values: &[f64]) -> String {
     }
 }
 
+/// A kind's description as data (for `pkcal kinds --json` and reports).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct KindSummary {
+    /// The kind's name.
+    pub kind: &'static str,
+    /// Other accepted names.
+    pub aliases: &'static [&'static str],
+    /// A one-line description.
+    pub title: &'static str,
+    /// Command axes as `name` (unit).
+    pub command_axes: Vec<Named>,
+    /// Pose axes as `name` (unit).
+    pub pose_axes: Vec<Named>,
+    /// Error parameters as `name` (unit) with their description.
+    pub params: Vec<Named>,
+    /// The keys of the `[geometry]` table.
+    pub geometry: Vec<Named>,
+}
+
+/// A named quantity with its unit symbol and, where there is one, a description.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Named {
+    /// Its name.
+    pub name: &'static str,
+    /// Its unit symbol (empty when dimensionless).
+    pub unit: &'static str,
+    /// What it is (empty for axes).
+    pub description: &'static str,
+}
+
+/// The summary of a kind.
+#[must_use]
+pub fn kind_summary(info: &KindInfo) -> KindSummary {
+    let axes = |axes: &[pkcal_core::kind::Axis]| {
+        axes.iter()
+            .map(|a| Named {
+                name: a.name,
+                unit: a.unit.symbol(),
+                description: "",
+            })
+            .collect()
+    };
+    KindSummary {
+        kind: info.name,
+        aliases: info.aliases,
+        title: info.title,
+        command_axes: axes(info.command_axes),
+        pose_axes: axes(info.pose_axes),
+        params: info
+            .params
+            .iter()
+            .map(|p| Named {
+                name: p.name,
+                unit: p.unit.symbol(),
+                description: p.description,
+            })
+            .collect(),
+        geometry: info
+            .geometry
+            .iter()
+            .map(|f| Named {
+                name: f.name,
+                unit: f.unit.symbol(),
+                description: f.description,
+            })
+            .collect(),
+    }
+}
+
+impl KindSummary {
+    /// The summary as text: a header line and one line each for axes and parameters.
+    #[must_use]
+    pub fn to_text(&self) -> String {
+        let list = |v: &[Named]| {
+            v.iter()
+                .map(|n| {
+                    if n.unit.is_empty() {
+                        n.name.to_owned()
+                    } else {
+                        format!("{} ({})", n.name, n.unit)
+                    }
+                })
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let aliases = if self.aliases.is_empty() {
+            String::new()
+        } else {
+            format!(" (also: {})", self.aliases.join(", "))
+        };
+        format!(
+            "{}{aliases}: {}\n  commands: {}\n  pose: {}\n  error parameters ({}): {}\n",
+            self.kind,
+            self.title,
+            list(&self.command_axes),
+            list(&self.pose_axes),
+            self.params.len(),
+            list(&self.params)
+        )
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,5 +1,6 @@
 //! One module per command; `run` dispatches.
 
+mod kinds;
 mod kinematics;
 mod montecarlo;
 mod parametric;
@@ -18,10 +19,8 @@ use crate::cli::{Cli, Command, MachineArg};
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Machine => {
-            print!("{}", pkcal_io::machine_to_toml(&Scissor::paper_2015()));
-            Ok(())
-        }
+        Command::Machine { kind } => kinds::machine(kind),
+        Command::Kinds { json } => kinds::kinds(json.json),
         Command::Ik {
             x,
             y,
