@@ -1,6 +1,6 @@
 //! `pkcal kinds` and `pkcal machine`: the registered mechanism kinds and their machine files.
 
-use anyhow::Result;
+use anyhow::{Result, anyhow};
 use pkcal_core::{AnyMachine, KINDS, KindInfo, Scissor};
 use pkcal_io::machine_file::{any_machine_to_toml, kind_summary};
 
@@ -18,14 +18,13 @@ pub fn kinds(json: bool) -> Result<()> {
 }
 
 /// Prints a machine file: the paper-2015 real machine, or a kind's commented default.
-pub fn machine(kind: Option<&str>) -> Result<()> {
-    let Some(kind) = kind else {
+pub fn machine(kind: Option<&KindInfo>) -> Result<()> {
+    let Some(info) = kind else {
         print!("{}", pkcal_io::machine_to_toml(&Scissor::paper_2015()));
         return Ok(());
     };
-    let info = find_kind(kind)?;
     let machine =
-        AnyMachine::default_of(info).ok_or_else(|| anyhow::anyhow!("kind {kind} has no default machine"))?;
+        AnyMachine::default_of(info).ok_or_else(|| anyhow!("kind {} has no default machine", info.name))?;
     print!("{}", any_machine_to_toml(&machine));
     Ok(())
 }
