@@ -20,6 +20,15 @@ pub enum Limit {
     Reach,
     /// A coordinate that is not a finite number.
     Finite,
+    /// The lowest admissible z of the effector (a lower bound; a delta's
+    /// `minimum_z_position`).
+    MinZ,
+    /// The highest admissible z of the effector (an upper bound; a delta's lowest
+    /// `position_endstop`).
+    MaxZ,
+    /// The radius of admissible effector xy positions (an upper bound; a delta's
+    /// `print_radius`, tapered near the top of the build volume).
+    PrintRadius,
 }
 
 impl Limit {
@@ -33,6 +42,9 @@ impl Limit {
             Limit::MinLinkAngle => "min_link_angle",
             Limit::Reach => "reach",
             Limit::Finite => "finite",
+            Limit::MinZ => "min_z",
+            Limit::MaxZ => "max_z",
+            Limit::PrintRadius => "print_radius",
         }
     }
 
@@ -44,6 +56,9 @@ impl Limit {
             Limit::MinLinkAngle => "the smallest link angle",
             Limit::Reach => "the reach of the extended links",
             Limit::Finite => "a finite number",
+            Limit::MinZ => "the lowest z",
+            Limit::MaxZ => "the highest z",
+            Limit::PrintRadius => "the print radius",
         }
     }
 }

@@ -21,11 +21,13 @@
 pub mod batch;
 pub mod circle;
 pub mod compensation;
+pub mod delta;
 mod error;
 mod mechanism;
 pub mod scissor;
 
 pub use compensation::{BicubicField, CompensationError, ErrorField, Outside, ThinPlateField};
+pub use delta::LinearDelta;
 pub use error::{InvalidModel, KinematicsError, Limit, LimitViolation};
 pub use mechanism::{Command, Mechanism, NewtonOptions, Pose, newton_inverse};
 pub use nalgebra;

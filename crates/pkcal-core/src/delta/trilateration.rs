@@ -1,0 +1,50 @@
+//! The effector from the three arm spheres: trilateration, lower root.
+
+use nalgebra::Vector3;
+
+/// Why three spheres have no lower intersection point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Miss {
+    /// Two centres coincide or the three are collinear: the frame is undefined.
+    Degenerate,
+    /// The spheres do not meet: the point where their radical planes cross lies this far
+    /// outside the first sphere, mm (positive).
+    Apart(f64),
+    /// A carriage command that is not a finite number.
+    NotFinite(f64),
+}
+
+/// The lower of the two points at distance sqrt(r2[i]) from the centres c[i], mm.
+///
+/// In the frame with origin c₀, ex towards c₁ and ey towards c₂ in the centres' plane, the
+/// point is c₀ + u ex + v ey ± w ez with u = (r₀² − r₁² + d²)/(2d),
+/// v = (r₀² − r₂² + i² + j² − 2 i u)/(2j), w = sqrt(r₀² − u² − v²), where d = |c₁ − c₀|,
+/// i and j are the ex and ey coordinates of c₂. Klipper (`mathutil.trilateration`) always
+/// takes −w, which is the lower point when the towers a, b, c run counterclockwise, as its
+/// defaults do; here the sign is the one that gives the lower point for any order.
+#[inline]
+pub(crate) fn lower_intersection(c: &[Vector3<f64>; 3], r2: [f64; 3]) -> Result<Vector3<f64>, Miss> {
+    let s21 = c[1] - c[0];
+    let s31 = c[2] - c[0];
+    let d = s21.norm();
+    if !(d > 0.0) {
+        return Err(Miss::Degenerate);
+    }
+    let ex = s21 / d;
+    let i = ex.dot(&s31);
+    let towards_third = s31 - ex * i;
+    let j = towards_third.norm();
+    if !(j > 1e-9 * s31.norm()) {
+        return Err(Miss::Degenerate);
+    }
+    let ey = towards_third / j;
+    let ez = ex.cross(&ey);
+    let u = (r2[0] - r2[1] + d * d) / (2.0 * d);
+    let v = (r2[0] - r2[2] + i * i + j * j - 2.0 * i * u) / (2.0 * j);
+    let w2 = r2[0] - u * u - v * v;
+    if !(w2 >= 0.0) {
+        return Err(Miss::Apart(u.hypot(v) - r2[0].sqrt()));
+    }
+    let w = if ez.z > 0.0 { -w2.sqrt() } else { w2.sqrt() };
+    Ok(c[0] + ex * u + ey * v + ez * w)
+}
