@@ -132,13 +132,12 @@ impl Geometry {
     }
 
     fn check_centre_admissible(&self) -> Result<(), InvalidModel> {
-        for i in 0..3 {
-            let rise = (self.spec.arm_length[i].powi(2) - self.spec.delta_radius.powi(2)).sqrt();
-            if rise < self.spec.arm_length[i] * self.min_arm_sine {
+        for (name, arm) in TOWER_NAMES.iter().zip(self.spec.arm_length) {
+            let rise = (arm.powi(2) - self.spec.delta_radius.powi(2)).sqrt();
+            if rise < arm * self.min_arm_sine {
                 let reason = format!(
-                    "leaves no workspace: tower {}'s arm is at {:.3}° at the centre",
-                    TOWER_NAMES[i],
-                    (rise / self.spec.arm_length[i]).asin().to_degrees()
+                    "leaves no workspace: tower {name}'s arm is at {:.3}° at the centre",
+                    (rise / arm).asin().to_degrees()
                 );
                 return Err(invalid("min_arm_angle_deg", self.spec.min_arm_angle_deg, reason));
             }
@@ -306,11 +305,11 @@ impl Geometry {
 
     fn check_arm_angles(&self, p: &Vector3<f64>, tol: f64) -> Result<(), KinematicsError> {
         const RISE: [&str; 3] = ["h_a - z", "h_b - z", "h_c - z"];
-        for i in 0..3 {
+        for (i, quantity) in RISE.into_iter().enumerate() {
             let bound = self.spec.arm_length[i] * self.min_arm_sine;
             let rise = self.arm_rise(i, p.x, p.y).unwrap_or(0.0);
             if rise < bound - tol {
-                return out(Limit::MinLinkAngle, RISE[i], rise, bound, true);
+                return out(Limit::MinLinkAngle, quantity, rise, bound, true);
             }
         }
         Ok(())
