@@ -1,0 +1,158 @@
+//! Typed errors of the firmware crate. Lines are 1-based.
+
+use pkcal_core::InvalidModel;
+
+/// What is wrong with a Klipper config text.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// A line that is neither a header, an option, a continuation nor a comment.
+    #[error("line {line}: `{text}` is neither a [section], a `key: value` option nor a comment")]
+    Syntax {
+        /// The line.
+        line: usize,
+        /// Its text.
+        text: String,
+    },
+    /// An `[include ...]` line: the included file cannot be read by a pure function.
+    #[error(
+        "line {line}: [include {file}] cannot be followed here: pass the config with its includes merged"
+    )]
+    Include {
+        /// The line.
+        line: usize,
+        /// The file named.
+        file: String,
+    },
+    /// `[printer] kinematics` is not `delta`.
+    #[error("line {line}: kinematics: {value} is not a linear delta (expected `delta`)")]
+    NotADelta {
+        /// The line of the `kinematics` option.
+        line: usize,
+        /// Its value.
+        value: String,
+    },
+    /// A value that does not parse or is out of its range.
+    #[error("line {line}: [{section}] {key}: `{value}` {expected}")]
+    Malformed {
+        /// The line.
+        line: usize,
+        /// The section.
+        section: String,
+        /// The option.
+        key: String,
+        /// The value given.
+        value: String,
+        /// What it must be.
+        expected: String,
+    },
+    /// A required option (or section) that is absent.
+    #[error("[{section}] {key} is missing{}", at_line(*.section_line))]
+    Missing {
+        /// The section.
+        section: String,
+        /// The option.
+        key: String,
+        /// The line of the section's header, when the section exists.
+        section_line: Option<usize>,
+    },
+    /// A delta geometry that Klipper would refuse or that has no workspace.
+    #[error("line {line}: [{section}] {key}: {source}")]
+    Invalid {
+        /// The line of the offending option (or of its section when defaulted).
+        line: usize,
+        /// The section.
+        section: String,
+        /// The option.
+        key: String,
+        /// Why the geometry is refused.
+        source: InvalidModel,
+    },
+}
+
+fn at_line(line: Option<usize>) -> String {
+    line.map_or_else(
+        || " (no such section)".to_string(),
+        |l| format!(" (section at line {l})"),
+    )
+}
+
+/// What stops a G-code rewrite.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("line {line}: {kind}")]
+pub struct GcodeError {
+    /// The 1-based line of the input.
+    pub line: usize,
+    /// What is wrong.
+    pub kind: GcodeErrorKind,
+}
+
+/// The reasons a G-code line is refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum GcodeErrorKind {
+    /// An arc move (G2/G3), which pre-compensation does not linearise.
+    #[error("arc move G{0} cannot be pre-compensated: have the slicer emit lines (disable arc fitting)")]
+    Arc(u32),
+    /// A move that does not parse.
+    #[error("malformed move `{0}`")]
+    Malformed(String),
+    /// A word whose value is not a finite number.
+    #[error("`{word}` is not a finite number")]
+    BadNumber {
+        /// The word as written.
+        word: String,
+    },
+    /// A move whose start or end is unknown (after G28, before any absolute move).
+    #[error(
+        "the {axis} position is unknown here (after homing, before an absolute move): give the home position"
+    )]
+    UnknownPosition {
+        /// The axis.
+        axis: char,
+    },
+    /// A move combined with other commands or a line number on one line.
+    #[error("`{0}`: a move must stand alone on its line (no N numbers, no other commands)")]
+    Compound(String),
+    /// The intended-to-firmware map refused a point.
+    #[error("cannot pre-compensate ({x:.4}, {y:.4}, {z:.4}) mm: {reason}")]
+    Map {
+        /// The point's x, mm.
+        x: f64,
+        /// The point's y, mm.
+        y: f64,
+        /// The point's z, mm.
+        z: f64,
+        /// The map's error.
+        reason: String,
+    },
+    /// A move that even 2^k pieces do not bring within tolerance.
+    #[error("the move stays {deviation_um:.3} µm off the tolerance after splitting into {pieces} pieces")]
+    Tolerance {
+        /// Pieces tried.
+        pieces: usize,
+        /// Largest deviation left, µm.
+        deviation_um: f64,
+    },
+}
+
+/// What stops an export.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ExportError {
+    /// The firmware places its towers only at trims of 210°, 330° and 90°: a tower trimmed
+    /// by more than ±90° would be a different machine.
+    #[error(
+        "tower {tower} at {angle_deg}° is {trim_deg}° from the firmware's default; {firmware} takes trims within ±90°"
+    )]
+    TowerOrder {
+        /// The firmware.
+        firmware: &'static str,
+        /// The tower (a, b, c).
+        tower: &'static str,
+        /// Its angle, degrees.
+        angle_deg: f64,
+        /// Its trim from the default, degrees.
+        trim_deg: f64,
+    },
+}

@@ -1,0 +1,27 @@
+//! # pkcal-firmware
+//!
+//! Interoperation with the firmwares that drive linear delta printers, as pure functions
+//! on text: read a Klipper `printer.cfg` (geometry, step distances and the SAVE_CONFIG
+//! calibration records), write a nominal geometry as Klipper, Marlin or RepRapFirmware
+//! settings, and pre-compensate G-code for a machine whose firmware model is not the real
+//! machine. No I/O.
+//!
+//! ```
+//! let cfg = "[printer]\nkinematics: delta\ndelta_radius: 134.4\n\
+//!            [stepper_a]\narm_length: 269\nposition_endstop: 295.6\nstep_distance: 0.0125\n\
+//!            [stepper_b]\nstep_distance: 0.0125\n[stepper_c]\nstep_distance: 0.0125\n";
+//! let printer = pkcal_firmware::parse_klipper_delta(cfg)?;
+//! assert_eq!(printer.geometry.arm_length, [269.0; 3]);
+//! # Ok::<(), pkcal_firmware::ConfigError>(())
+//! ```
+#![deny(missing_docs)]
+
+pub mod config;
+mod error;
+pub mod export;
+pub mod klipper;
+pub mod precompensate;
+
+pub use error::{ConfigError, ExportError, GcodeError, GcodeErrorKind};
+pub use klipper::{DistanceRecord, KlipperDelta, ProbeRecord, parse_klipper_delta};
+pub use precompensate::{Home, Options, Rewrite, precompensate};

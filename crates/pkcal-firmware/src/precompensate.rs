@@ -1,0 +1,511 @@
+//! G-code pre-compensation: rewrite every G0/G1 move so that a machine whose firmware
+//! computes with its own model reaches the intended XYZ.
+//!
+//! A closure maps an intended point (mm, machine frame) to the point the firmware must be
+//! told. Each move's end point is replaced by its image; a move is split into 2ᵏ equal
+//! pieces (of the intended segment) until, on every piece, the image of the intended
+//! midpoint lies within the tolerance of the midpoint of the told chord: the firmware
+//! moves straight between told points, so this bounds how far the machine strays from the
+//! intended straight line (to first order in the map's curvature). Extrusion is shared
+//! over the pieces in proportion to their length.
+//!
+//! Handled: G90/G91, M82/M83 (E is relative in G91 as in Klipper and Marlin), G92 (with
+//! no axes: all zero, as Klipper), G20/G21 (values converted for the map, written back in
+//! the file's units), G28 (the position becomes the given home, or unknown), comments
+//! (kept on the move's last piece), every other line passed through unchanged (Klipper
+//! extended commands included). Refused with the line: G2/G3 arcs, a move on a line with
+//! an N number or other commands, a move whose position is unknown, a malformed move.
+
+use core::fmt::{Display, Write};
+
+use crate::{GcodeError, GcodeErrorKind};
+
+/// Where the machine is after G28, in both frames.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Home {
+    /// The intended (real machine) position after homing, mm.
+    pub intended: [f64; 3],
+    /// The position the firmware believes after homing, mm.
+    pub told: [f64; 3],
+}
+
+/// Options of [`precompensate`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// The largest admissible distance between a piece's told chord midpoint and the image
+    /// of its intended midpoint, mm.
+    pub tolerance: f64,
+    /// The position after G28; `None`: unknown until an absolute move sets X, Y and Z.
+    pub home: Option<Home>,
+    /// The most pieces one move may be split into (a power of two is reached first).
+    pub max_pieces: usize,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            tolerance: 1e-3,
+            home: None,
+            max_pieces: 1 << 12,
+        }
+    }
+}
+
+/// The rewritten program and what was done.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Rewrite {
+    /// The new G-code text.
+    pub text: String,
+    /// Moves (G0/G1 with X, Y or Z) rewritten.
+    pub moves: usize,
+    /// Move lines written for them.
+    pub pieces: usize,
+    /// The most pieces one move needed.
+    pub most_pieces: usize,
+}
+
+/// The modal state of the program and the position in the three frames.
+struct State {
+    absolute: bool,
+    extrude_absolute: bool,
+    inches: bool,
+    /// Intended (machine) position, mm; `None` where unknown.
+    intended: [Option<f64>; 3],
+    /// Told position: the map's image of `intended`, mm.
+    told: Option<[f64; 3]>,
+    /// Program coordinate = intended − `program_offset` (G92), mm.
+    program_offset: [f64; 3],
+    /// Firmware coordinate = told − `firmware_offset` (the same G92 in the firmware), mm.
+    firmware_offset: [f64; 3],
+    /// E in program units.
+    e: f64,
+}
+
+impl State {
+    fn new() -> Self {
+        Self {
+            absolute: true,
+            extrude_absolute: true,
+            inches: false,
+            intended: [None; 3],
+            told: None,
+            program_offset: [0.0; 3],
+            firmware_offset: [0.0; 3],
+            e: 0.0,
+        }
+    }
+    fn unit(&self) -> f64 {
+        if self.inches { 25.4 } else { 1.0 }
+    }
+    fn e_relative(&self) -> bool {
+        !self.absolute || !self.extrude_absolute
+    }
+}
+
+/// One word of a move: its letter, value (program units) and text as written.
+struct Word<'a> {
+    letter: char,
+    value: f64,
+    text: &'a str,
+}
+
+/// A parsed line: its G/M number when it has exactly one code, and its words.
+struct Line<'a> {
+    code: Option<(char, u32)>,
+    words: Vec<Word<'a>>,
+    comment: &'a str,
+    compound: bool,
+}
+
+/// Rewrites `input` so that the firmware, told the image of every intended point under
+/// `map`, reaches the intended path within `options.tolerance`.
+///
+/// # Errors
+/// [`GcodeError`] with the 1-based line: an arc, a compound or malformed move, a move
+/// whose start or end is unknown, a point the map refuses, a move that `max_pieces`
+/// pieces do not bring within tolerance.
+pub fn precompensate<F, E>(input: &str, options: &Options, mut map: F) -> Result<Rewrite, GcodeError>
+where
+    F: FnMut([f64; 3]) -> Result<[f64; 3], E>,
+    E: Display,
+{
+    let mut state = State::new();
+    let mut out = Rewrite {
+        text: String::with_capacity(input.len() + input.len() / 4),
+        ..Rewrite::default()
+    };
+    for (index, raw) in input.lines().enumerate() {
+        let fail = |kind| GcodeError {
+            line: index + 1,
+            kind,
+        };
+        let line = parse_line(raw).map_err(fail)?;
+        match line.code {
+            Some(('G', 0 | 1)) if line.words.iter().any(|w| matches!(w.letter, 'X' | 'Y' | 'Z')) => {
+                if line.compound {
+                    return Err(fail(GcodeErrorKind::Compound(raw.trim().to_string())));
+                }
+                let pieces =
+                    rewrite_move(&line, &mut state, options, &mut map, &mut out.text).map_err(fail)?;
+                out.moves += 1;
+                out.pieces += pieces;
+                out.most_pieces = out.most_pieces.max(pieces);
+                continue;
+            }
+            Some(('G', n @ (2 | 3))) => return Err(fail(GcodeErrorKind::Arc(n))),
+            Some(code) => apply_modal(code, &line, &mut state, options).map_err(fail)?,
+            None => {}
+        }
+        out.text.push_str(raw);
+        out.text.push('\n');
+    }
+    Ok(out)
+}
+
+/// A line's single code and words, through the `gcode` crate; numbers are re-read as f64
+/// from the source text (the crate stores f32). A line the crate does not accept is a
+/// pass-through unless it starts like a move.
+fn parse_line(raw: &str) -> Result<Line<'_>, GcodeErrorKind> {
+    let none = Line {
+        code: None,
+        words: Vec::new(),
+        comment: "",
+        compound: false,
+    };
+    let Ok(program) = gcode::parse(raw) else {
+        return if starts_like_move(raw) {
+            Err(GcodeErrorKind::Malformed(raw.trim().to_string()))
+        } else {
+            Ok(none)
+        };
+    };
+    let Some(block) = program.blocks.first() else {
+        return Ok(none);
+    };
+    let comment = block.comments.first().map_or("", |c| &raw[c.span.start..]);
+    let compound = block.codes.len() > 1 || block.line_number.is_some() || !block.word_addresses.is_empty();
+    let (code, args) = match block.codes.first() {
+        Some(gcode::Code::General(g)) => (('G', g.number.major()), &g.args),
+        Some(gcode::Code::Miscellaneous(m)) => (('M', m.number.major()), &m.args),
+        _ => {
+            return Ok(Line {
+                comment,
+                compound,
+                ..none
+            });
+        }
+    };
+    let words = args.iter().map(|a| word(raw, a)).collect::<Result<Vec<_>, _>>()?;
+    Ok(Line {
+        code: Some(code),
+        words,
+        comment,
+        compound,
+    })
+}
+
+fn starts_like_move(raw: &str) -> bool {
+    let t = raw.trim_start().as_bytes();
+    t.len() >= 2
+        && t[0].eq_ignore_ascii_case(&b'G')
+        && matches!(t[1], b'0'..=b'3')
+        && t.get(2).is_none_or(|c| !c.is_ascii_digit())
+}
+
+fn word<'a>(raw: &'a str, arg: &gcode::Argument) -> Result<Word<'a>, GcodeErrorKind> {
+    let text = raw[arg.span.start..arg.span.end()].trim();
+    let number = text.get(1..).unwrap_or("").trim();
+    match number.parse::<f64>() {
+        Ok(value) if value.is_finite() => Ok(Word {
+            letter: arg.letter.to_ascii_uppercase(),
+            value,
+            text,
+        }),
+        _ => Err(GcodeErrorKind::BadNumber {
+            word: text.to_string(),
+        }),
+    }
+}
+
+fn apply_modal(
+    code: (char, u32),
+    line: &Line<'_>,
+    state: &mut State,
+    options: &Options,
+) -> Result<(), GcodeErrorKind> {
+    match code {
+        ('G', 90) => state.absolute = true,
+        ('G', 91) => state.absolute = false,
+        ('G', 20) => state.inches = true,
+        ('G', 21) => state.inches = false,
+        ('M', 82) => state.extrude_absolute = true,
+        ('M', 83) => state.extrude_absolute = false,
+        ('G', 28) => {
+            state.intended = options.home.map_or([None; 3], |h| h.intended.map(Some));
+            state.told = options.home.map(|h| h.told);
+        }
+        ('G', 92) => set_position(line, state)?,
+        ('G', 0 | 1) => update_extrusion(line, state),
+        _ => {}
+    }
+    Ok(())
+}
+
+/// G92: the current position gets new program coordinates, in the program and (the same
+/// line passed through) in the firmware. Without words: all axes zero.
+fn set_position(line: &Line<'_>, state: &mut State) -> Result<(), GcodeErrorKind> {
+    let all_zero = [('X', 0.0), ('Y', 0.0), ('Z', 0.0), ('E', 0.0)];
+    let words: Vec<(char, f64)> = if line.words.is_empty() {
+        all_zero.to_vec()
+    } else {
+        line.words.iter().map(|w| (w.letter, w.value)).collect()
+    };
+    for (letter, value) in words {
+        let Some(axis) = axis_index(letter) else {
+            if letter == 'E' {
+                state.e = value;
+            }
+            continue;
+        };
+        let intended = state.intended[axis].ok_or(GcodeErrorKind::UnknownPosition { axis: letter })?;
+        let told = state
+            .told
+            .ok_or(GcodeErrorKind::UnknownPosition { axis: letter })?;
+        state.program_offset[axis] = intended - value * state.unit();
+        state.firmware_offset[axis] = told[axis] - value * state.unit();
+    }
+    Ok(())
+}
+
+/// An E- or F-only G0/G1 passes through; only the program's E changes.
+fn update_extrusion(line: &Line<'_>, state: &mut State) {
+    if let Some(e) = line.words.iter().find(|w| w.letter == 'E') {
+        state.e = if state.e_relative() {
+            state.e + e.value
+        } else {
+            e.value
+        };
+    }
+}
+
+fn axis_index(letter: char) -> Option<usize> {
+    match letter {
+        'X' => Some(0),
+        'Y' => Some(1),
+        'Z' => Some(2),
+        _ => None,
+    }
+}
+
+/// The intended end point of a move, mm.
+fn target(line: &Line<'_>, state: &State) -> Result<[f64; 3], GcodeErrorKind> {
+    let mut end = state.intended;
+    for w in &line.words {
+        let Some(axis) = axis_index(w.letter) else {
+            continue;
+        };
+        let mm = w.value * state.unit();
+        end[axis] = if state.absolute {
+            Some(mm + state.program_offset[axis])
+        } else {
+            let start = state.intended[axis].ok_or(GcodeErrorKind::UnknownPosition { axis: w.letter })?;
+            Some(start + mm)
+        };
+    }
+    let mut out = [0.0; 3];
+    for (axis, value) in end.iter().enumerate() {
+        out[axis] = value.ok_or(GcodeErrorKind::UnknownPosition {
+            axis: ['X', 'Y', 'Z'][axis],
+        })?;
+    }
+    Ok(out)
+}
+
+fn mapped<F, E>(map: &mut F, p: [f64; 3]) -> Result<[f64; 3], GcodeErrorKind>
+where
+    F: FnMut([f64; 3]) -> Result<[f64; 3], E>,
+    E: Display,
+{
+    map(p).map_err(|e| GcodeErrorKind::Map {
+        x: p[0],
+        y: p[1],
+        z: p[2],
+        reason: e.to_string(),
+    })
+}
+
+fn lerp(a: [f64; 3], b: [f64; 3], t: f64) -> [f64; 3] {
+    core::array::from_fn(|i| a[i] + (b[i] - a[i]) * t)
+}
+
+fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt()
+}
+
+/// The told points of 2ᵏ equal pieces from `start` to `end` (intended), with k the
+/// smallest that meets the tolerance; `told[0]` is the told start.
+fn split<F, E>(
+    start: [f64; 3],
+    end: [f64; 3],
+    told_start: [f64; 3],
+    options: &Options,
+    map: &mut F,
+) -> Result<Vec<[f64; 3]>, GcodeErrorKind>
+where
+    F: FnMut([f64; 3]) -> Result<[f64; 3], E>,
+    E: Display,
+{
+    let mut told = vec![told_start, mapped(map, end)?];
+    loop {
+        let n = told.len() - 1;
+        let mids = (0..n)
+            .map(|k| mapped(map, lerp(start, end, (k as f64 + 0.5) / n as f64)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let worst = (0..n)
+            .map(|k| distance(mids[k], lerp(told[k], told[k + 1], 0.5)))
+            .fold(0.0, f64::max);
+        if worst <= options.tolerance {
+            return Ok(told);
+        }
+        if 2 * n > options.max_pieces {
+            let deviation_um = (worst - options.tolerance) * 1e3;
+            return Err(GcodeErrorKind::Tolerance {
+                pieces: n,
+                deviation_um,
+            });
+        }
+        told = told
+            .iter()
+            .zip(mids.iter())
+            .flat_map(|(t, m)| [*t, *m])
+            .chain(told.last().copied())
+            .collect();
+    }
+}
+
+fn rewrite_move<F, E>(
+    line: &Line<'_>,
+    state: &mut State,
+    options: &Options,
+    map: &mut F,
+    out: &mut String,
+) -> Result<usize, GcodeErrorKind>
+where
+    F: FnMut([f64; 3]) -> Result<[f64; 3], E>,
+    E: Display,
+{
+    let end = target(line, state)?;
+    let told = match (known(state.intended), state.told) {
+        (Some(start), Some(told_start)) => split(start, end, told_start, options, map)?,
+        // Start unknown (no home given): the end point alone, as one piece.
+        _ => vec![mapped(map, end)?, mapped(map, end)?],
+    };
+    let e_delta = line.words.iter().find(|w| w.letter == 'E').map(|w| {
+        if state.e_relative() {
+            w.value
+        } else {
+            w.value - state.e
+        }
+    });
+    write_pieces(line, state, &told, e_delta, out);
+    if let Some(de) = e_delta {
+        state.e += de;
+    }
+    state.intended = end.map(Some);
+    state.told = told.last().copied();
+    Ok(told.len() - 1)
+}
+
+fn known(p: [Option<f64>; 3]) -> Option<[f64; 3]> {
+    Some([p[0]?, p[1]?, p[2]?])
+}
+
+/// Decimals written: 6 for XYZ (1 nm), 5 for E.
+const XYZ_DECIMALS: usize = 6;
+const E_DECIMALS: usize = 5;
+
+fn round_to(x: f64, decimals: usize) -> f64 {
+    let scale = 10f64.powi(decimals as i32);
+    (x * scale).round() / scale
+}
+
+/// The firmware coordinate of a told point, rounded as written, in program units.
+fn firmware_coordinate(told: [f64; 3], state: &State) -> [f64; 3] {
+    core::array::from_fn(|i| round_to((told[i] - state.firmware_offset[i]) / state.unit(), XYZ_DECIMALS))
+}
+
+fn write_pieces(line: &Line<'_>, state: &State, told: &[[f64; 3]], e_delta: Option<f64>, out: &mut String) {
+    let n = told.len() - 1;
+    let code = match line.code {
+        Some((_, 0)) => "G0",
+        _ => "G1",
+    };
+    for k in 1..=n {
+        let at = firmware_coordinate(told[k], state);
+        let xyz = if state.absolute {
+            at
+        } else {
+            let before = firmware_coordinate(told[k - 1], state);
+            core::array::from_fn(|i| at[i] - before[i])
+        };
+        let _ = write!(
+            out,
+            "{code} X{} Y{} Z{}",
+            number(xyz[0], XYZ_DECIMALS),
+            number(xyz[1], XYZ_DECIMALS),
+            number(xyz[2], XYZ_DECIMALS)
+        );
+        if let Some(de) = e_delta {
+            out.push_str(" E");
+            write_e(out, line, state, de, k, n);
+        }
+        for w in line
+            .words
+            .iter()
+            .filter(|w| !matches!(w.letter, 'X' | 'Y' | 'Z' | 'E'))
+        {
+            // F is modal: written once; other words on every piece.
+            if w.letter != 'F' || k == 1 {
+                out.push(' ');
+                out.push_str(w.text);
+            }
+        }
+        if k == n && !line.comment.is_empty() {
+            out.push(' ');
+            out.push_str(line.comment.trim_end());
+        }
+        out.push('\n');
+    }
+}
+
+/// E of piece k of n: the original word on a single piece and on the last piece in
+/// absolute mode; otherwise the share k/n of the move's extrusion, rounded so that the
+/// written relative pieces add up to the whole rounded to 5 decimals.
+fn write_e(out: &mut String, line: &Line<'_>, state: &State, de: f64, k: usize, n: usize) {
+    if n == 1 || (k == n && !state.e_relative()) {
+        let original = line
+            .words
+            .iter()
+            .find(|w| w.letter == 'E')
+            .map_or("", |w| &w.text[1..]);
+        out.push_str(original);
+        return;
+    }
+    let share = |j: usize| round_to(de * j as f64 / n as f64, E_DECIMALS);
+    let value = if state.e_relative() {
+        share(k) - share(k - 1)
+    } else {
+        state.e + share(k)
+    };
+    out.push_str(&number(value, E_DECIMALS));
+}
+
+/// A number with at most `decimals` decimals, trailing zeros dropped, never `-0`.
+fn number(x: f64, decimals: usize) -> String {
+    let mut s = format!("{:.*}", decimals, x);
+    if s.contains('.') {
+        let trimmed = s.trim_end_matches('0').trim_end_matches('.').len();
+        s.truncate(trimmed);
+    }
+    if s == "-0" { "0".to_string() } else { s }
+}
