@@ -21,6 +21,7 @@
 pub mod batch;
 pub mod circle;
 pub mod compensation;
+pub mod delta;
 mod error;
 pub mod kind;
 mod mechanism;
@@ -30,6 +31,7 @@ pub mod scissor;
 pub mod testing;
 
 pub use compensation::{BicubicField, CompensationError, ErrorField, Outside, ThinPlateField};
+pub use delta::LinearDelta;
 pub use error::{InvalidModel, KinematicsError, Limit, LimitViolation};
 pub use kind::{Kind, KindInfo};
 pub use mechanism::{Command, Mechanism, NewtonOptions, Pose, newton_inverse};
