@@ -20,6 +20,13 @@ pub enum Limit {
     Reach,
     /// A coordinate that is not a finite number.
     Finite,
+    /// The largest bending angle of a spherical or universal joint, degrees (an upper bound).
+    JointAngle,
+    /// The largest condition number of the Jacobian: the margin to a singularity
+    /// (dimensionless, an upper bound).
+    Singularity,
+    /// The range ±180° of a roll-pitch-yaw angle, degrees.
+    AngleRange,
 }
 
 impl Limit {
@@ -33,6 +40,9 @@ impl Limit {
             Limit::MinLinkAngle => "min_link_angle",
             Limit::Reach => "reach",
             Limit::Finite => "finite",
+            Limit::JointAngle => "joint_angle",
+            Limit::Singularity => "singularity_margin",
+            Limit::AngleRange => "angle_range",
         }
     }
 
@@ -44,6 +54,19 @@ impl Limit {
             Limit::MinLinkAngle => "the smallest link angle",
             Limit::Reach => "the reach of the extended links",
             Limit::Finite => "a finite number",
+            Limit::JointAngle => "the largest joint bending angle",
+            Limit::Singularity => "the largest condition number of the Jacobian",
+            Limit::AngleRange => "the range of a roll-pitch-yaw angle",
+        }
+    }
+
+    /// The unit of the quantity and bound, as printed after a number (with its space).
+    #[must_use]
+    pub fn unit(self) -> &'static str {
+        match self {
+            Limit::JointAngle | Limit::AngleRange => "°",
+            Limit::Singularity => "",
+            _ => " mm",
         }
     }
 }
@@ -55,16 +78,16 @@ pub struct LimitViolation {
     pub limit: Limit,
     /// The quantity that breaks it, named as in the spec (`d1`, `d2 - d1`, `x`, `y`).
     pub quantity: &'static str,
-    /// The value of the quantity, mm.
+    /// The value of the quantity, in the limit's unit ([`Limit::unit`]; mm for lengths).
     pub value: f64,
-    /// The bound it must respect, mm.
+    /// The bound it must respect, in the limit's unit.
     pub bound: f64,
     /// `true` when `bound` is a lower bound (`value` must be at least `bound`).
     pub lower: bool,
 }
 
 impl LimitViolation {
-    /// By how much the limit is broken, mm (non-negative).
+    /// By how much the limit is broken, in the limit's unit (non-negative).
     #[must_use]
     pub fn excess(&self) -> f64 {
         (self.value - self.bound).abs()
@@ -85,9 +108,10 @@ impl fmt::Display for LimitViolation {
         let relation = if self.lower { "is below" } else { "exceeds" };
         // A bound on y depends on x: say so, or the number looks arbitrary.
         let at = if self.quantity == "y" { " at this x" } else { "" };
+        let unit = self.limit.unit();
         write!(
             f,
-            "{} = {} mm {} {} mm ({}{at}, limit `{}`) by {:.6} mm",
+            "{} = {}{unit} {} {}{unit} ({}{at}, limit `{}`) by {:.6}{unit}",
             self.quantity,
             self.value,
             relation,

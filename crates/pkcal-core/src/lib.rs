@@ -24,9 +24,13 @@ pub mod compensation;
 mod error;
 mod mechanism;
 pub mod scissor;
+pub mod stewart;
 
 pub use compensation::{BicubicField, CompensationError, ErrorField, Outside, ThinPlateField};
 pub use error::{InvalidModel, KinematicsError, Limit, LimitViolation};
 pub use mechanism::{Command, Mechanism, NewtonOptions, Pose, newton_inverse};
 pub use nalgebra;
 pub use scissor::{ErrorParams, Geometry, Scissor};
+pub use stewart::{
+    ErrorParams as StewartErrors, Geometry as StewartGeometry, Stewart, pose_error,
+};

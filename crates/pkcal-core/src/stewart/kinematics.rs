@@ -1,0 +1,302 @@
+//! Kinematics of the Stewart platform: closed-form inverse kinematics, forward kinematics
+//! by Newton's method on the leg-length equations with a rotation-vector update, and the
+//! analytic Jacobians.
+
+use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3, Vector6};
+
+use super::Stewart;
+use super::rotation::{exp_rotation, pose_from, rotation_of, rpy_rate_matrix};
+use crate::KinematicsError;
+use crate::mechanism::{Command, NewtonOptions, Pose};
+
+/// Options of the forward kinematics' Newton solve: stop when every leg residual
+/// |Lᵢ(pose) − Lᵢ| is at most 1e-11 mm, give up after 30 iterations.
+pub const FORWARD_OPTIONS: NewtonOptions = NewtonOptions {
+    tolerance: 1e-11,
+    max_iterations: 30,
+};
+
+/// The largest rotation of one Newton step, rad (a longer step is shortened, direction
+/// kept), so that the iteration does not jump from a far guess into another assembly mode.
+const MAX_ROTATION_STEP: f64 = 0.3;
+/// The largest translation of one Newton step, as a fraction of the longest leg.
+const MAX_TRANSLATION_STEP: f64 = 0.3;
+
+/// The translation (mm) and rotation of a pose, refusing non-finite coordinates.
+#[inline]
+pub(super) fn frame_of(pose: &Pose<6>) -> Result<(Vector3<f64>, Matrix3<f64>), KinematicsError> {
+    if let Some(v) = pose.iter().find(|v| !v.is_finite()) {
+        return Err(KinematicsError::Domain {
+            what: "a pose coordinate",
+            value: *v,
+        });
+    }
+    Ok((Vector3::new(pose[0], pose[1], pose[2]), rotation_of(pose)))
+}
+
+/// The leg-length residuals Lᵢ(t, R) − lengthᵢ and the rows [uᵢ, (R·Pᵢ) × uᵢ] of
+/// ∂L/∂(δt, ω) (ω the rotation vector of a left perturbation exp(ω)·R, rad).
+#[inline]
+fn residuals_and_rows(
+    base: &[Vector3<f64>; 6],
+    platform: &[Vector3<f64>; 6],
+    lengths: &[f64; 6],
+    t: &Vector3<f64>,
+    r: &Matrix3<f64>,
+) -> Result<(Vector6<f64>, Matrix6<f64>), KinematicsError> {
+    let mut f = Vector6::zeros();
+    let mut a = Matrix6::zeros();
+    for i in 0..6 {
+        let arm = r * platform[i];
+        let leg = t + arm - base[i];
+        let length = leg.norm();
+        if !(length > 0.0) {
+            return Err(KinematicsError::Domain {
+                what: "a leg of zero length (its direction)",
+                value: length,
+            });
+        }
+        let u = leg / length;
+        let moment = arm.cross(&u);
+        f[i] = length - lengths[i];
+        a.fixed_view_mut::<1, 3>(i, 0).copy_from(&u.transpose());
+        a.fixed_view_mut::<1, 3>(i, 3).copy_from(&moment.transpose());
+    }
+    Ok((f, a))
+}
+
+/// Newton's method on Lᵢ(t, R) = lengthsᵢ from `guess`, updating R ← exp(ω)·R.
+fn solve_forward(
+    base: &[Vector3<f64>; 6],
+    platform: &[Vector3<f64>; 6],
+    lengths: &[f64; 6],
+    guess: &Pose<6>,
+    options: NewtonOptions,
+) -> Result<Pose<6>, KinematicsError> {
+    if let Some(l) = lengths.iter().find(|l| !(l.is_finite() && **l > 0.0)) {
+        return Err(KinematicsError::Domain {
+            what: "a physical leg length (must be positive)",
+            value: *l,
+        });
+    }
+    let (mut t, mut r) = frame_of(guess)?;
+    let longest = lengths.iter().fold(0.0, |m: f64, l| m.max(*l));
+    let mut iterations = 0;
+    let residual = loop {
+        let (f, a) = residuals_and_rows(base, platform, lengths, &t, &r)?;
+        let residual = f.amax();
+        if residual <= options.tolerance {
+            return Ok(pose_from(&t, &r));
+        }
+        // Beyond ten leg lengths the platform has flown off: no solution near the guess.
+        if iterations == options.max_iterations || !(residual < 10.0 * longest) {
+            break residual;
+        }
+        let lu = a.lu();
+        let Some(step) = lu.solve(&(-f)) else {
+            return Err(KinematicsError::Singular {
+                determinant: lu.determinant(),
+            });
+        };
+        let (dt, dw) = clamp_step(step, longest);
+        t += dt;
+        r = exp_rotation(&dw) * r;
+        iterations += 1;
+    };
+    Err(KinematicsError::NoConvergence {
+        solver: "Newton (Stewart forward kinematics)",
+        iterations,
+        residual,
+        tolerance: options.tolerance,
+    })
+}
+
+/// The Newton step as (translation mm, rotation vector rad), shortened as a whole when it
+/// turns by more than [`MAX_ROTATION_STEP`] or moves by more than
+/// [`MAX_TRANSLATION_STEP`] × the longest leg.
+#[inline]
+fn clamp_step(step: Vector6<f64>, longest: f64) -> (Vector3<f64>, Vector3<f64>) {
+    let dt = step.fixed_rows::<3>(0).into_owned();
+    let dw = step.fixed_rows::<3>(3).into_owned();
+    let shrink = (MAX_ROTATION_STEP / dw.norm())
+        .min(MAX_TRANSLATION_STEP * longest / dt.norm())
+        .min(1.0);
+    (dt * shrink, dw * shrink)
+}
+
+fn invert(m: &Matrix6<f64>) -> Result<Matrix6<f64>, KinematicsError> {
+    let lu = m.lu();
+    lu.try_inverse().ok_or(KinematicsError::Singular {
+        determinant: lu.determinant(),
+    })
+}
+
+impl Stewart {
+    /// The real machine's inverse kinematics in closed form: the commands
+    /// lᵢ = (|t + R·P′ᵢ − B′ᵢ| − leg_i)/(1 + scale_i) with the real joints B′, P′, mm.
+    ///
+    /// # Errors
+    /// [`KinematicsError::Domain`] when a pose coordinate is not finite.
+    #[inline]
+    pub fn legs(&self, pose: &Pose<6>) -> Result<Command<6>, KinematicsError> {
+        let (t, r) = frame_of(pose)?;
+        Ok(Command::<6>::from_fn(|i, _| {
+            let physical = (t + r * self.platform[i] - self.base[i]).norm();
+            (physical - self.errors.leg[i]) / self.gain[i]
+        }))
+    }
+
+    /// The nominal machine's inverse kinematics in closed form: lᵢ = |t + R·Pᵢ − Bᵢ|, mm.
+    ///
+    /// # Errors
+    /// [`KinematicsError::Domain`] when a pose coordinate is not finite.
+    #[inline]
+    pub fn ideal_legs(&self, pose: &Pose<6>) -> Result<Command<6>, KinematicsError> {
+        let (t, r) = frame_of(pose)?;
+        Ok(Command::<6>::from(self.geometry.legs_at(&t, &r)))
+    }
+
+    /// The physical leg lengths (1 + scale_i)·lᵢ + leg_i of commands, mm.
+    #[inline]
+    fn physical(&self, command: &Command<6>) -> [f64; 6] {
+        core::array::from_fn(|i| self.gain[i] * command[i] + self.errors.leg[i])
+    }
+
+    /// The real machine's forward kinematics from a guess of the pose (for instance the
+    /// last pose of a trajectory): Newton's method on the six leg-length equations, each
+    /// step solved exactly (6×6 LU) and applied as a translation plus a rotation
+    /// R ← exp(ω)·R (never added to the angles), shortened to at most 0.3 rad and 0.3 × the
+    /// longest leg. It converges quadratically to the assembly mode in whose basin the
+    /// guess lies: the nearest one for a guess near a solution. Angles come back on the
+    /// principal branch (|a|, |c| ≤ 180°, |b| ≤ 90°). See [`FORWARD_OPTIONS`].
+    ///
+    /// # Errors
+    /// [`KinematicsError::NoConvergence`] with the iterations done and the largest leg
+    /// residual left, mm; [`KinematicsError::Singular`] on an exactly singular step;
+    /// [`KinematicsError::Domain`] for non-finite input or a non-positive physical length.
+    pub fn forward_from(&self, command: &Command<6>, guess: &Pose<6>) -> Result<Pose<6>, KinematicsError> {
+        self.forward_from_with(command, guess, FORWARD_OPTIONS)
+    }
+
+    /// [`Stewart::forward_from`] with explicit options; `tolerance` bounds the largest leg
+    /// residual, mm.
+    ///
+    /// # Errors
+    /// As [`Stewart::forward_from`].
+    pub fn forward_from_with(
+        &self,
+        command: &Command<6>,
+        guess: &Pose<6>,
+        options: NewtonOptions,
+    ) -> Result<Pose<6>, KinematicsError> {
+        solve_forward(&self.base, &self.platform, &self.physical(command), guess, options)
+    }
+
+    /// The nominal machine's forward kinematics from a guess, as [`Stewart::forward_from`].
+    ///
+    /// # Errors
+    /// As [`Stewart::forward_from`].
+    pub fn ideal_forward_from(&self, command: &Command<6>, guess: &Pose<6>) -> Result<Pose<6>, KinematicsError> {
+        let lengths: [f64; 6] = (*command).into();
+        let g = &self.geometry;
+        solve_forward(&g.base, &g.platform, &lengths, guess, FORWARD_OPTIONS)
+    }
+
+    /// ∂command/∂pose of the real machine at a pose, in the pose's own coordinates (mm and
+    /// degrees): row i is [uᵢ, ((R·P′ᵢ) × uᵢ)ᵀ·E·π/180]/(1 + scale_i), with E the RPY rate
+    /// matrix ([`super::rotation::rpy_rate_matrix`]).
+    ///
+    /// # Errors
+    /// [`KinematicsError::Domain`] for a non-finite pose or a leg of zero length.
+    pub fn leg_jacobian(&self, pose: &Pose<6>) -> Result<Matrix6<f64>, KinematicsError> {
+        let mut j = self.leg_jacobian_chart(pose)?;
+        let e = rpy_rate_matrix(pose[4].to_radians(), pose[5].to_radians());
+        let angular = j.fixed_view::<6, 3>(0, 3) * e;
+        j.fixed_view_mut::<6, 3>(0, 3).copy_from(&angular);
+        Ok(j)
+    }
+
+    /// ∂command/∂pose of the real machine in the pose-error chart of
+    /// [`super::rotation::pose_error`]: columns δt (mm) and the rotation vector ω of a
+    /// base-frame perturbation exp(ω)·R (degrees); row i is
+    /// [uᵢ, ((R·P′ᵢ) × uᵢ)·π/180]/(1 + scale_i).
+    ///
+    /// # Errors
+    /// As [`Stewart::leg_jacobian`].
+    pub fn leg_jacobian_chart(&self, pose: &Pose<6>) -> Result<Matrix6<f64>, KinematicsError> {
+        let (t, r) = frame_of(pose)?;
+        let (_, mut a) = residuals_and_rows(&self.base, &self.platform, &[0.0; 6], &t, &r)?;
+        for i in 0..6 {
+            let mut row = a.row_mut(i);
+            row /= self.gain[i];
+            row.columns_mut(3, 3).scale_mut(core::f64::consts::PI / 180.0);
+        }
+        Ok(a)
+    }
+
+    /// ∂command/∂pose of the nominal machine, as [`Stewart::leg_jacobian`].
+    ///
+    /// # Errors
+    /// As [`Stewart::leg_jacobian`].
+    pub fn ideal_leg_jacobian(&self, pose: &Pose<6>) -> Result<Matrix6<f64>, KinematicsError> {
+        self.to_nominal().leg_jacobian(pose)
+    }
+
+    /// ∂pose/∂command of the real machine at a known pose (mm and degrees): the inverse of
+    /// [`Stewart::leg_jacobian`], without a forward solve.
+    ///
+    /// # Errors
+    /// As [`Stewart::leg_jacobian`], and [`KinematicsError::Singular`] at a singularity
+    /// (including the RPY gimbal lock |b| = 90°).
+    pub fn jacobian_at(&self, pose: &Pose<6>) -> Result<Matrix6<f64>, KinematicsError> {
+        invert(&self.leg_jacobian(pose)?)
+    }
+
+    /// ∂command/∂parameters at a fixed pose, a 6×48 matrix in the order of
+    /// [`super::PARAM_NAMES`]: what an identification by inverse-kinematic residuals
+    /// (measured pose → predicted commands) needs. Row i: −uᵢ/(1 + sᵢ) on base_i,
+    /// R′ᵀuᵢ/(1 + sᵢ) on platform_i, −1/(1 + sᵢ) on leg_i, −lᵢ/(1 + sᵢ) on scale_i.
+    ///
+    /// # Errors
+    /// As [`Stewart::leg_jacobian`].
+    pub fn command_param_jacobian(&self, pose: &Pose<6>) -> Result<SMatrix<f64, 6, 48>, KinematicsError> {
+        let (t, r) = frame_of(pose)?;
+        let mut j = SMatrix::<f64, 6, 48>::zeros();
+        for i in 0..6 {
+            let leg = t + r * self.platform[i] - self.base[i];
+            let length = leg.norm();
+            if !(length > 0.0) {
+                return Err(KinematicsError::Domain {
+                    what: "a leg of zero length (its direction)",
+                    value: length,
+                });
+            }
+            let u = leg / length;
+            let g = self.gain[i];
+            let command = (length - self.errors.leg[i]) / g;
+            j.fixed_view_mut::<1, 3>(i, 3 * i).copy_from(&(-u.transpose() / g));
+            j.fixed_view_mut::<1, 3>(i, 18 + 3 * i).copy_from(&((r.transpose() * u).transpose() / g));
+            j[(i, 36 + i)] = -1.0 / g;
+            j[(i, 42 + i)] = -command / g;
+        }
+        Ok(j)
+    }
+
+    /// ∂pose/∂parameters at fixed commands, evaluated at the pose those commands reach,
+    /// a 6×48 matrix in the pose's coordinates (mm, degrees): −(∂l/∂pose)⁻¹·∂l/∂θ.
+    ///
+    /// # Errors
+    /// As [`Stewart::jacobian_at`].
+    pub fn param_jacobian_at(&self, pose: &Pose<6>) -> Result<SMatrix<f64, 6, 48>, KinematicsError> {
+        Ok(-self.jacobian_at(pose)? * self.command_param_jacobian(pose)?)
+    }
+
+    /// As [`Stewart::param_jacobian_at`] in the pose-error chart (mm, rotation vector in
+    /// degrees; see [`Stewart::leg_jacobian_chart`]).
+    ///
+    /// # Errors
+    /// As [`Stewart::jacobian_at`].
+    pub fn param_jacobian_chart(&self, pose: &Pose<6>) -> Result<SMatrix<f64, 6, 48>, KinematicsError> {
+        Ok(-invert(&self.leg_jacobian_chart(pose)?)? * self.command_param_jacobian(pose)?)
+    }
+}
