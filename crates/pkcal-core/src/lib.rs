@@ -31,6 +31,4 @@ pub use error::{InvalidModel, KinematicsError, Limit, LimitViolation};
 pub use mechanism::{Command, Mechanism, NewtonOptions, Pose, newton_inverse};
 pub use nalgebra;
 pub use scissor::{ErrorParams, Geometry, Scissor};
-pub use stewart::{
-    ErrorParams as StewartErrors, Geometry as StewartGeometry, Stewart, pose_error,
-};
+pub use stewart::{ErrorParams as StewartErrors, Geometry as StewartGeometry, Stewart, pose_error};

@@ -106,7 +106,8 @@ pub fn measured_pose_jacobian(machine: &Stewart, pose: &Pose<6>) -> Result<DMatr
     let (t, r) = super::kinematics::frame_of(pose)?;
     let deg = 180.0 / core::f64::consts::PI;
     let mut j = DMatrix::<f64>::zeros(6, EXTENDED_PARAMS);
-    j.columns_mut(0, 48).copy_from(&machine.param_jacobian_chart(pose)?);
+    j.columns_mut(0, 48)
+        .copy_from(&machine.param_jacobian_chart(pose)?);
     // W = (exp(φ), t_w): position t + φ × t + t_w, rotation exp(φ)·R.
     j.view_mut((0, 48), (3, 3)).fill_with_identity();
     j.view_mut((0, 51), (3, 3)).copy_from(&(-skew(&t)));

@@ -8,9 +8,10 @@ use crate::mechanism::Pose;
 use crate::{InvalidModel, KinematicsError};
 
 /// The default largest condition number of the scaled leg Jacobian (the singularity
-/// margin, see [`Geometry::max_condition`]): 100, above both built-in geometries' values
-/// across their workspaces (≈ 2.6 for [`Geometry::real_sized`] and ≈ 9.5 for
-/// [`Geometry::genhexkins`] at home) and far below a singularity.
+/// margin, see [`Geometry::max_condition`]): 100, far above both built-in geometries'
+/// values near home (1.62 for [`Geometry::genhexkins`], 2.66 for [`Geometry::real_sized`],
+/// at most 2.2 and 3.3 within ±3 mm / ±40 mm and ±10° of it) and far below a singularity
+/// (where it is infinite).
 pub const DEFAULT_MAX_CONDITION: f64 = 100.0;
 
 /// Nominal geometry of a Stewart platform (a general 6-6 hexapod; 6-3 designs, where two
@@ -97,7 +98,11 @@ impl Geometry {
     /// breaks it.
     pub fn with_max_condition(mut self, max_condition: f64) -> Result<Self, InvalidModel> {
         if !(max_condition > 1.0 && max_condition.is_finite()) {
-            return bad("max_condition", max_condition, "must be a finite number above 1".into());
+            return bad(
+                "max_condition",
+                max_condition,
+                "must be a finite number above 1".into(),
+            );
         }
         self.max_condition = max_condition;
         self.check_home().map_err(|e| InvalidModel {
@@ -132,8 +137,14 @@ impl Geometry {
             [-9.459, -6.616, 0.0],
             [-10.459, -4.884, 0.0],
         ];
-        Self::new(base, platform, [22.0, 40.0], [75.0, 75.0], [0.0, 0.0, 20.0, 0.0, 0.0, 0.0])
-            .unwrap_or_else(|e| unreachable!("the built-in genhexkins geometry is valid: {e}"))
+        Self::new(
+            base,
+            platform,
+            [22.0, 40.0],
+            [75.0, 75.0],
+            [0.0, 0.0, 20.0, 0.0, 0.0, 0.0],
+        )
+        .unwrap_or_else(|e| unreachable!("the built-in genhexkins geometry is valid: {e}"))
     }
 
     /// A real-sized 6-6 hexapod of our own choosing, with the proportions of common
@@ -291,7 +302,11 @@ fn check_joints(key: &'static str, side: &str, joints: &[Vector3<f64>; 6]) -> Re
         }
     }
     if largest_distance_from_line(joints) <= tol {
-        return bad(key, extent, format!("the {side} joints are all collinear: the platform is degenerate"));
+        return bad(
+            key,
+            extent,
+            format!("the {side} joints are all collinear: the platform is degenerate"),
+        );
     }
     Ok(())
 }

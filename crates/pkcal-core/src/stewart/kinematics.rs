@@ -189,14 +189,24 @@ impl Stewart {
         guess: &Pose<6>,
         options: NewtonOptions,
     ) -> Result<Pose<6>, KinematicsError> {
-        solve_forward(&self.base, &self.platform, &self.physical(command), guess, options)
+        solve_forward(
+            &self.base,
+            &self.platform,
+            &self.physical(command),
+            guess,
+            options,
+        )
     }
 
     /// The nominal machine's forward kinematics from a guess, as [`Stewart::forward_from`].
     ///
     /// # Errors
     /// As [`Stewart::forward_from`].
-    pub fn ideal_forward_from(&self, command: &Command<6>, guess: &Pose<6>) -> Result<Pose<6>, KinematicsError> {
+    pub fn ideal_forward_from(
+        &self,
+        command: &Command<6>,
+        guess: &Pose<6>,
+    ) -> Result<Pose<6>, KinematicsError> {
         let lengths: [f64; 6] = (*command).into();
         let g = &self.geometry;
         solve_forward(&g.base, &g.platform, &lengths, guess, FORWARD_OPTIONS)
@@ -274,8 +284,10 @@ impl Stewart {
             let u = leg / length;
             let g = self.gain[i];
             let command = (length - self.errors.leg[i]) / g;
-            j.fixed_view_mut::<1, 3>(i, 3 * i).copy_from(&(-u.transpose() / g));
-            j.fixed_view_mut::<1, 3>(i, 18 + 3 * i).copy_from(&((r.transpose() * u).transpose() / g));
+            j.fixed_view_mut::<1, 3>(i, 3 * i)
+                .copy_from(&(-u.transpose() / g));
+            j.fixed_view_mut::<1, 3>(i, 18 + 3 * i)
+                .copy_from(&((r.transpose() * u).transpose() / g));
             j[(i, 36 + i)] = -1.0 / g;
             j[(i, 42 + i)] = -command / g;
         }

@@ -90,18 +90,40 @@ pub(super) fn check_pose_limits(g: &Geometry, pose: &Pose<6>) -> Result<(), Kine
 }
 
 /// Joint angles and singularity margin of the nominal machine at (t, R).
-pub(super) fn check_configuration(g: &Geometry, t: &Vector3<f64>, r: &Matrix3<f64>) -> Result<(), KinematicsError> {
+pub(super) fn check_configuration(
+    g: &Geometry,
+    t: &Vector3<f64>,
+    r: &Matrix3<f64>,
+) -> Result<(), KinematicsError> {
     let [base, platform] = joint_angles_deg(&g.base, &g.platform, t, r);
     let [base_max, platform_max] = g.max_joint_angle_deg;
     if let Some(i) = base.iter().position(|a| !(*a <= base_max)) {
-        return Err(out(Limit::JointAngle, BASE_JOINT_NAMES[i], base[i], base_max, false));
+        return Err(out(
+            Limit::JointAngle,
+            BASE_JOINT_NAMES[i],
+            base[i],
+            base_max,
+            false,
+        ));
     }
     if let Some(i) = platform.iter().position(|a| !(*a <= platform_max)) {
-        return Err(out(Limit::JointAngle, PLATFORM_JOINT_NAMES[i], platform[i], platform_max, false));
+        return Err(out(
+            Limit::JointAngle,
+            PLATFORM_JOINT_NAMES[i],
+            platform[i],
+            platform_max,
+            false,
+        ));
     }
     let condition = condition_number(&g.base, &g.platform, g.platform_radius, t, r);
     if !(condition <= g.max_condition) {
-        return Err(out(Limit::Singularity, CONDITION_NAME, condition, g.max_condition, false));
+        return Err(out(
+            Limit::Singularity,
+            CONDITION_NAME,
+            condition,
+            g.max_condition,
+            false,
+        ));
     }
     Ok(())
 }

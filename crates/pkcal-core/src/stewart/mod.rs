@@ -34,8 +34,8 @@
 //! (`singularity_margin` on `cond(J)`, the condition number of the scaled leg Jacobian) and,
 //! for target poses, the angle range ±180° (`angle_range`).
 
-mod geometry;
 pub mod gauge;
+mod geometry;
 mod kinematics;
 pub mod limits;
 pub mod rotation;
@@ -51,13 +51,54 @@ use crate::{InvalidModel, KinematicsError};
 
 /// Names of the 48 error parameters, in the order of [`ErrorParams::to_array`].
 pub const PARAM_NAMES: [&str; 48] = [
-    "base_1_x", "base_1_y", "base_1_z", "base_2_x", "base_2_y", "base_2_z", "base_3_x", "base_3_y",
-    "base_3_z", "base_4_x", "base_4_y", "base_4_z", "base_5_x", "base_5_y", "base_5_z", "base_6_x",
-    "base_6_y", "base_6_z", "platform_1_x", "platform_1_y", "platform_1_z", "platform_2_x",
-    "platform_2_y", "platform_2_z", "platform_3_x", "platform_3_y", "platform_3_z", "platform_4_x",
-    "platform_4_y", "platform_4_z", "platform_5_x", "platform_5_y", "platform_5_z", "platform_6_x",
-    "platform_6_y", "platform_6_z", "leg_1", "leg_2", "leg_3", "leg_4", "leg_5", "leg_6", "scale_1",
-    "scale_2", "scale_3", "scale_4", "scale_5", "scale_6",
+    "base_1_x",
+    "base_1_y",
+    "base_1_z",
+    "base_2_x",
+    "base_2_y",
+    "base_2_z",
+    "base_3_x",
+    "base_3_y",
+    "base_3_z",
+    "base_4_x",
+    "base_4_y",
+    "base_4_z",
+    "base_5_x",
+    "base_5_y",
+    "base_5_z",
+    "base_6_x",
+    "base_6_y",
+    "base_6_z",
+    "platform_1_x",
+    "platform_1_y",
+    "platform_1_z",
+    "platform_2_x",
+    "platform_2_y",
+    "platform_2_z",
+    "platform_3_x",
+    "platform_3_y",
+    "platform_3_z",
+    "platform_4_x",
+    "platform_4_y",
+    "platform_4_z",
+    "platform_5_x",
+    "platform_5_y",
+    "platform_5_z",
+    "platform_6_x",
+    "platform_6_y",
+    "platform_6_z",
+    "leg_1",
+    "leg_2",
+    "leg_3",
+    "leg_4",
+    "leg_5",
+    "leg_6",
+    "scale_1",
+    "scale_2",
+    "scale_3",
+    "scale_4",
+    "scale_5",
+    "scale_6",
 ];
 
 /// The error parameters of a real Stewart platform. All zero: the nominal machine.
@@ -204,7 +245,12 @@ impl Stewart {
     /// [`KinematicsError::Domain`] when a pose coordinate is not finite.
     pub fn joint_angles_deg(&self, pose: &Pose<6>) -> Result<[[f64; 6]; 2], KinematicsError> {
         let (t, r) = kinematics::frame_of(pose)?;
-        Ok(limits::joint_angles_deg(&self.geometry.base, &self.geometry.platform, &t, &r))
+        Ok(limits::joint_angles_deg(
+            &self.geometry.base,
+            &self.geometry.platform,
+            &t,
+            &r,
+        ))
     }
 
     /// The condition number of the nominal machine's scaled leg Jacobian at a pose
@@ -215,7 +261,13 @@ impl Stewart {
     pub fn condition_number(&self, pose: &Pose<6>) -> Result<f64, KinematicsError> {
         let (t, r) = kinematics::frame_of(pose)?;
         let g = &self.geometry;
-        Ok(limits::condition_number(&g.base, &g.platform, g.platform_radius, &t, &r))
+        Ok(limits::condition_number(
+            &g.base,
+            &g.platform,
+            g.platform_radius,
+            &t,
+            &r,
+        ))
     }
 }
 
