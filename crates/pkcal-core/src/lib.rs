@@ -29,6 +29,7 @@ pub mod registry;
 pub mod scissor;
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;
+pub mod stewart;
 
 pub use compensation::{BicubicField, CompensationError, ErrorField, Outside, ThinPlateField};
 pub use delta::LinearDelta;
@@ -38,3 +39,4 @@ pub use mechanism::{Command, Mechanism, NewtonOptions, Pose, newton_inverse};
 pub use nalgebra;
 pub use registry::{AnyMachine, KINDS, find_kind};
 pub use scissor::{ErrorParams, Geometry, Scissor};
+pub use stewart::{ErrorParams as StewartErrors, Geometry as StewartGeometry, Stewart, pose_error};
