@@ -54,6 +54,59 @@ pub struct Param {
     pub typical: f64,
 }
 
+impl Param {
+    /// A parameter description (for the kinds' tables).
+    #[must_use]
+    pub const fn new(name: &'static str, unit: Unit, typical: f64, description: &'static str) -> Self {
+        Self {
+            name,
+            unit,
+            description,
+            typical,
+        }
+    }
+}
+
+impl Axis {
+    /// An axis description.
+    #[must_use]
+    pub const fn new(name: &'static str, unit: Unit) -> Self {
+        Self { name, unit }
+    }
+}
+
+impl Field {
+    /// A required geometry key.
+    #[must_use]
+    pub const fn required(name: &'static str, shape: Shape, unit: Unit, description: &'static str) -> Self {
+        Self {
+            name,
+            shape,
+            unit,
+            description,
+            default: None,
+        }
+    }
+
+    /// A geometry key with a default value (expanded to the shape's length).
+    #[must_use]
+    pub const fn optional(
+        name: &'static str,
+        shape: Shape,
+        unit: Unit,
+        description: &'static str,
+        default: &'static [f64],
+    ) -> Self {
+        Self {
+            name,
+            shape,
+            unit,
+            description,
+            default: Some(default),
+        }
+    }
+}
+
 /// The shape of a geometry value in a machine file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Shape {

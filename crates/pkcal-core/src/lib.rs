@@ -27,9 +27,9 @@ pub mod kind;
 mod mechanism;
 pub mod registry;
 pub mod scissor;
+pub mod stewart;
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;
-pub mod stewart;
 
 pub use compensation::{BicubicField, CompensationError, ErrorField, Outside, ThinPlateField};
 pub use delta::LinearDelta;

@@ -37,7 +37,9 @@ macro_rules! registry {
     ($d:tt; $($variant:ident => $ty:ty),+ $(,)?) => {
         /// A machine of any registered kind.
         #[derive(Debug, Clone, PartialEq)]
-        #[non_exhaustive]
+        // A machine is built once and borrowed by every computation; boxing the large kinds
+        // would hide the concrete type from the generic code that `with_machine!` calls.
+        #[allow(clippy::large_enum_variant)]
         pub enum AnyMachine {
             $(
                 #[doc = concat!("A [`", stringify!($ty), "`].")]
@@ -102,6 +104,8 @@ macro_rules! registry {
 // The registered kinds: one line each.
 registry! { $;
     Scissor => crate::scissor::Scissor,
+    LinearDelta => crate::delta::LinearDelta,
+    Stewart => crate::stewart::Stewart,
 }
 
 impl AnyMachine {
@@ -148,7 +152,7 @@ mod tests {
     #[test]
     fn kinds_are_found_by_name_and_alias() {
         assert_eq!(find_kind("scissor").expect("alias").name, "scissor-2015");
-        let e = find_kind("hexapod").expect_err("unknown");
+        let e = find_kind("octopod").expect_err("unknown");
         assert!(e.to_string().contains("scissor-2015"), "{e}");
     }
 

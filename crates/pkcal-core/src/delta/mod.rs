@@ -21,6 +21,7 @@
 
 mod errors;
 mod geometry;
+pub mod kind;
 mod rail;
 mod trilateration;
 

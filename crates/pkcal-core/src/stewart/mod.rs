@@ -36,6 +36,7 @@
 
 pub mod gauge;
 mod geometry;
+pub mod kind;
 mod kinematics;
 pub mod limits;
 pub mod rotation;
