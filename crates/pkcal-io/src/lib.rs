@@ -11,6 +11,7 @@ pub mod machine;
 pub mod machine_file;
 pub mod map;
 pub mod points;
+pub mod samples;
 pub mod scenario;
 mod spans;
 pub mod table;
