@@ -164,6 +164,10 @@ fn group_readings<const N: usize, const M: usize>(
     Ok(MeasurementSet { measured_axes, rows })
 }
 
+/// One reading to write: the command, the measured pose, the target if known.
+pub type ReadingRow<const N: usize, const M: usize> =
+    (SVector<f64, N>, SVector<f64, M>, Option<SVector<f64, M>>);
+
 /// Writes one row per reading with the kind's headers: the command, the measured
 /// coordinates (those of `measured_axes`) and, when every reading has one, the target.
 ///
@@ -172,7 +176,7 @@ fn group_readings<const N: usize, const M: usize>(
 pub fn write_readings<const N: usize, const M: usize>(
     info: &KindInfo,
     measured_axes: [bool; M],
-    readings: &[(SVector<f64, N>, SVector<f64, M>, Option<SVector<f64, M>>)],
+    readings: &[ReadingRow<N, M>],
 ) -> Result<String, NonFinite> {
     let targets = !readings.is_empty() && readings.iter().all(|r| r.2.is_some());
     let poses: Vec<&str> = info.pose_names().collect();
