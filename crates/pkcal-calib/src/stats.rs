@@ -27,14 +27,18 @@ impl ComponentStats {
         if abs.is_empty() {
             return Self::default();
         }
-        abs.sort_by(f64::total_cmp);
         let n = abs.len() as f64;
+        let (max, min) = abs
+            .iter()
+            .fold((f64::NEG_INFINITY, f64::INFINITY), |(hi, lo), v| {
+                (hi.max(*v), lo.min(*v))
+            });
         Self {
-            max: abs[abs.len() - 1],
-            min: abs[0],
+            max,
+            min,
             mean: abs.iter().sum::<f64>() / n,
             rms: (abs.iter().map(|v| v * v).sum::<f64>() / n).sqrt(),
-            p95: percentile_sorted(&abs, 0.95),
+            p95: percentile(&mut abs, 0.95),
         }
     }
 
@@ -51,12 +55,19 @@ impl ComponentStats {
     }
 }
 
-/// The q-quantile (0 ≤ q ≤ 1) of sorted values, interpolated linearly.
-fn percentile_sorted(sorted: &[f64], q: f64) -> f64 {
-    let pos = q * (sorted.len() - 1) as f64;
+/// The q-quantile (0 ≤ q ≤ 1) of non-empty `values`, interpolated linearly between order
+/// statistics; found by selection (O(n)), which reorders `values`.
+fn percentile(values: &mut [f64], q: f64) -> f64 {
+    let pos = q * (values.len() - 1) as f64;
     let lo = pos.floor() as usize;
-    let hi = pos.ceil() as usize;
-    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+    let (_, at_lo, above) = values.select_nth_unstable_by(lo, f64::total_cmp);
+    let at_lo = *at_lo;
+    let next = above.iter().copied().fold(f64::INFINITY, f64::min);
+    if pos == lo as f64 {
+        at_lo
+    } else {
+        at_lo + (next - at_lo) * (pos - lo as f64)
+    }
 }
 
 /// Statistics of planar position errors: each component and the Euclidean norm.
@@ -106,6 +117,27 @@ mod tests {
         // Sorted |v|: 0 1 2 3 4; position 0.95·4 = 3.8 → 3.8.
         assert!((s.p95 - 3.8).abs() < 1e-12);
         assert_eq!(ComponentStats::of(std::iter::empty()), ComponentStats::default());
+    }
+
+    #[test]
+    fn percentiles_by_selection_equal_those_of_the_sorted_values() {
+        let mut state = 7u64;
+        for n in [1usize, 2, 3, 20, 21, 999, 1000] {
+            let values: Vec<f64> = (0..n)
+                .map(|_| {
+                    state = state
+                        .wrapping_mul(6_364_136_223_846_793_005)
+                        .wrapping_add(1_442_695_040_888_963_407);
+                    (state >> 11) as f64 / (1u64 << 53) as f64
+                })
+                .collect();
+            let mut sorted = values.clone();
+            sorted.sort_by(f64::total_cmp);
+            let pos = 0.95 * (n - 1) as f64;
+            let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+            let expected = sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64);
+            assert_eq!(ComponentStats::of(values).p95, expected, "n = {n}");
+        }
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! A simulation scenario (a real machine, an instrument, target paths) and its run: the
 //! paper's simulation (section 3.4 and Table 1; spec section 5).
 
-use pkcal_calib::{ErrorStats, IterationOptions, iterate};
+use pkcal_calib::{ErrorStats, correct};
 use pkcal_core::{Command, KinematicsError, Mechanism, Pose, Scissor};
 
 use crate::instrument::{Instrument, VirtualInstrument};
@@ -219,89 +219,171 @@ pub struct SimulationResult {
 /// (`iterations` steps, re-measuring after each), and record the true error before and
 /// after. Errors are the real machine's true errors (not the instrument's readings).
 ///
+/// Targets are independent of each other, so long paths run in parallel in fixed chunks of
+/// [`CHUNK`] points, each with its own instrument stream (seeded from the scenario's seed,
+/// the path and the chunk): the result does not depend on the number of threads. A machine
+/// with backlash remembers its last move, so its paths run in order on one stream.
+///
 /// # Errors
 /// [`SimulationError::OutsideWorkspace`] for the first path point outside the workspace
-/// (checked before anything runs), or a kinematics failure naming the point.
+/// (checked before anything runs), or a kinematics failure naming the first point.
 pub fn simulate(scenario: &Scenario, iterations: usize) -> Result<SimulationResult, SimulationError> {
-    let real = &scenario.machine;
-    let nominal = real.to_nominal();
-    let mut physical = PhysicalMachine::new(*real, scenario.unmodelled);
     let path_targets: Vec<Vec<Pose<2>>> = scenario.paths.iter().map(PathSpec::targets).collect();
+    let nominal = scenario.machine.to_nominal();
     for (spec, targets) in scenario.paths.iter().zip(&path_targets) {
-        for (index, p) in targets.iter().enumerate() {
-            nominal
-                .check_pose(p)
-                .map_err(|source| SimulationError::OutsideWorkspace {
-                    path: spec.name.clone(),
-                    index,
-                    x: p.x,
-                    y: p.y,
-                    source,
-                })?;
-        }
+        check_targets(&nominal, spec, targets)?;
     }
-    let mut instrument = VirtualInstrument::new(scenario.instrument, scenario.seed);
-    let options = IterationOptions {
-        steps: iterations,
-        tolerance: None,
-    };
-    let mut paths = Vec::with_capacity(scenario.paths.len());
-    for (spec, targets) in scenario.paths.iter().zip(path_targets) {
-        let mut result = PathResult {
-            name: spec.name.clone(),
-            axis: spec.axis,
-            targets: Vec::with_capacity(targets.len()),
-            commands: Vec::with_capacity(targets.len()),
-            before: Vec::with_capacity(targets.len()),
-            after: Vec::with_capacity(targets.len()),
-            before_um: ErrorStats::default(),
-            after_um: ErrorStats::default(),
-        };
-        for (index, target) in targets.into_iter().enumerate() {
-            let fail = |source| SimulationError::Kinematics {
-                path: spec.name.clone(),
-                index,
-                x: target.x,
-                y: target.y,
-                source,
-            };
-            // The true pose at the ideal command: the first move of the iteration.
-            let mut before = None;
-            let history = iterate(
-                &nominal,
-                &target,
-                |q: &Command<2>| -> Result<Pose<2>, KinematicsError> {
-                    real.check_command(q)?;
-                    let truth = physical.move_to(q)?;
-                    before.get_or_insert(truth);
-                    Ok(instrument.measure(&truth))
-                },
-                options,
-            )
-            .map_err(fail)?;
-            let command = history.command();
-            real.check_command(&command).map_err(fail)?;
-            let before = match before {
-                Some(p) => p,
-                None => physical.move_to(&history.commands[0]).map_err(fail)?,
-            };
-            result.before.push(before - target);
-            result
-                .after
-                .push(physical.move_to(&command).map_err(fail)? - target);
-            result.commands.push(command);
-            result.targets.push(target);
-        }
-        result.before_um = ErrorStats::of(&result.before).scaled(1e3);
-        result.after_um = ErrorStats::of(&result.after).scaled(1e3);
-        paths.push(result);
-    }
+    let paths = scenario
+        .paths
+        .iter()
+        .zip(path_targets)
+        .enumerate()
+        .map(|(k, (spec, targets))| simulate_path(scenario, k, spec, targets, iterations))
+        .collect::<Result<_, _>>()?;
     Ok(SimulationResult {
         scenario: scenario.name.clone(),
         iterations,
         instrument: scenario.instrument,
         paths,
     })
+}
+
+/// Points per chunk of a parallel path run.
+pub const CHUNK: usize = 4096;
+
+fn check_targets(nominal: &Scissor, spec: &PathSpec, targets: &[Pose<2>]) -> Result<(), SimulationError> {
+    for (index, p) in targets.iter().enumerate() {
+        nominal
+            .check_pose(p)
+            .map_err(|source| SimulationError::OutsideWorkspace {
+                path: spec.name.clone(),
+                index,
+                x: p.x,
+                y: p.y,
+                source,
+            })?;
+    }
+    Ok(())
+}
+
+/// The instrument stream of chunk `chunk` of path `path` (SplitMix64 finaliser of the three).
+fn chunk_seed(seed: u64, path: usize, chunk: usize) -> u64 {
+    let mut z = seed
+        ^ (path as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (chunk as u64).wrapping_mul(0xD1B5_4A32_D192_ED03);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Commands and true errors (before, after) of a run of consecutive targets.
+type Run = (Vec<Command<2>>, Vec<Pose<2>>, Vec<Pose<2>>);
+
+fn simulate_path(
+    scenario: &Scenario,
+    path: usize,
+    spec: &PathSpec,
+    targets: Vec<Pose<2>>,
+    iterations: usize,
+) -> Result<PathResult, SimulationError> {
+    let run_chunk = |chunk: usize, points: &[Pose<2>]| {
+        let instrument = VirtualInstrument::new(scenario.instrument, chunk_seed(scenario.seed, path, chunk));
+        run_points(scenario, instrument, points, iterations).map_err(|(offset, source)| {
+            let index = chunk * CHUNK + offset;
+            let p = points[offset];
+            SimulationError::Kinematics {
+                path: spec.name.clone(),
+                index,
+                x: p.x,
+                y: p.y,
+                source,
+            }
+        })
+    };
+    let stateful = scenario.unmodelled.backlash_mm.iter().any(|b| *b != 0.0);
+    let runs: Vec<Run> = if stateful || targets.len() <= CHUNK {
+        vec![run_chunk(0, &targets)?]
+    } else {
+        use rayon::prelude::*;
+        targets
+            .par_chunks(CHUNK)
+            .enumerate()
+            .map(|(c, points)| run_chunk(c, points))
+            .collect::<Result<_, _>>()?
+    };
+    let (mut commands, mut before, mut after) = (
+        Vec::with_capacity(targets.len()),
+        Vec::with_capacity(targets.len()),
+        Vec::with_capacity(targets.len()),
+    );
+    for (c, b, a) in runs {
+        commands.extend(c);
+        before.extend(b);
+        after.extend(a);
+    }
+    Ok(PathResult {
+        name: spec.name.clone(),
+        axis: spec.axis,
+        before_um: ErrorStats::of(&before).scaled(1e3),
+        after_um: ErrorStats::of(&after).scaled(1e3),
+        targets,
+        commands,
+        before,
+        after,
+    })
+}
+
+/// Runs consecutive targets on one physical machine and instrument; a failure gives the
+/// offset of its target.
+fn run_points(
+    scenario: &Scenario,
+    mut instrument: VirtualInstrument,
+    targets: &[Pose<2>],
+    iterations: usize,
+) -> Result<Run, (usize, KinematicsError)> {
+    let real = &scenario.machine;
+    let nominal = real.to_nominal();
+    let mut physical = PhysicalMachine::new(*real, scenario.unmodelled);
+    let mut run: Run = (
+        Vec::with_capacity(targets.len()),
+        Vec::with_capacity(targets.len()),
+        Vec::with_capacity(targets.len()),
+    );
+    for (offset, target) in targets.iter().enumerate() {
+        let (command, before, after) =
+            run_point(&nominal, &mut physical, &mut instrument, target, iterations)
+                .map_err(|e| (offset, e))?;
+        run.0.push(command);
+        run.1.push(before - target);
+        run.2.push(after - target);
+    }
+    Ok(run)
+}
+
+/// One target: the ideal command, `iterations` corrections (each measured first), and the
+/// true poses at the ideal command and at the final one.
+fn run_point(
+    nominal: &Scissor,
+    physical: &mut PhysicalMachine,
+    instrument: &mut VirtualInstrument,
+    target: &Pose<2>,
+    iterations: usize,
+) -> Result<(Command<2>, Pose<2>, Pose<2>), KinematicsError> {
+    let real = *physical.machine();
+    let ideal = nominal.ideal_inverse(target)?;
+    let (mut command, mut before) = (ideal, None);
+    for _ in 0..iterations {
+        real.check_command(&command)?;
+        let truth = physical.move_to(&command)?;
+        before.get_or_insert(truth);
+        command = correct(nominal, &ideal, &command, &instrument.measure(&truth))?;
+    }
+    real.check_command(&command)?;
+    let before = match before {
+        Some(p) => p,
+        None => physical.move_to(&ideal)?,
+    };
+    Ok((command, before, physical.move_to(&command)?))
 }
 
 #[cfg(test)]
