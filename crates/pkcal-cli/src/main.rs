@@ -1,10 +1,13 @@
 //! `pkcal`: kinematic calibration of parallel mechanisms from the command line.
 //!
-//! Exit codes: 0 success, 1 bad input or a refused result, 2 usage error.
+//! Exit codes: 0 success (also when the reader of standard output closes it early, as in
+//! `pkcal workspace --grid 300 | head -1`), 1 bad input, a refused result or a failed write,
+//! 2 usage error.
 
+#[macro_use]
+mod output;
 mod cli;
 mod commands;
-mod output;
 mod progress;
 
 use std::process::ExitCode;
@@ -12,6 +15,7 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
+    output::guard_stdout_panics();
     let args = cli::Cli::parse();
     progress::set_quiet(args.quiet);
     match commands::run(args) {

@@ -9,6 +9,15 @@ use std::process::{Command, Stdio};
 
 use common::{ok, pkcal, refused, write};
 
+/// Every name in the folder, dot-files included.
+fn names(dir: &Path) -> std::collections::BTreeSet<String> {
+    std::fs::read_dir(dir)
+        .expect("dir")
+        .filter_map(Result::ok)
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect()
+}
+
 fn setup(name: &str) -> PathBuf {
     let dir = common::setup("trust", name);
     ok(
@@ -580,7 +589,10 @@ fn killed_while_writing_leaves_no_broken_file() {
             )
         };
         let old = std::fs::read(dir.join(out)).ok();
-        let mut child = Command::new(env!("CARGO_BIN_EXE_pkcal"))
+        let mut expected = names(&dir);
+        expected.insert(out.to_owned());
+        expected.insert("probe.csv".to_owned());
+        let mut child = Command::new(common::binary())
             .current_dir(&dir)
             .args(&args)
             .stdout(Stdio::null())
@@ -588,7 +600,14 @@ fn killed_while_writing_leaves_no_broken_file() {
             .spawn()
             .expect("spawn");
         std::thread::sleep(std::time::Duration::from_millis(next()));
-        let _ = child.kill();
+        // SIGKILL and SIGTERM in turn: neither may leave anything behind.
+        if round % 4 < 2 {
+            let _ = child.kill();
+        } else {
+            let pid = child.id().to_string();
+            let sent = Command::new("kill").args(["-TERM", pid.as_str()]).status();
+            assert!(sent.expect("kill runs").success() || child.try_wait().is_ok_and(|s| s.is_some()));
+        }
         let _ = child.wait();
         match std::fs::read(dir.join(out)) {
             Err(_) => assert!(old.is_none(), "round {round}: {out} vanished"),
@@ -608,10 +627,78 @@ fn killed_while_writing_leaves_no_broken_file() {
                 }
             }
         }
-        // No temporary file is left where the user looks: only dot-files, named after the output.
-        for e in std::fs::read_dir(&dir).expect("dir").filter_map(Result::ok) {
-            let n = e.file_name().to_string_lossy().into_owned();
-            assert!(!n.ends_with(".tmp") || n.starts_with('.'), "{n}");
+        // No temporary file is left, hidden or not: the folder holds what it held and the output.
+        let left = names(&dir);
+        assert!(
+            left.is_subset(&expected),
+            "round {round}: left behind {:?}",
+            left.difference(&expected).collect::<Vec<_>>()
+        );
+    }
+}
+
+#[test]
+fn killed_the_moment_a_file_appears_leaves_no_temporary() {
+    let dir = setup("appear");
+    ok(
+        &dir,
+        &[
+            "calibrate",
+            "--machine",
+            "nominal.toml",
+            "--measurements",
+            "meas.csv",
+            "-o",
+            "map.json",
+        ],
+    );
+    let region = ["--region", "160,540,210,390", "-o", "big.csv"];
+    ok(
+        &dir,
+        &[&["plan", "--random", "200000", "--seed", "3"][..], &region[..]].concat(),
+    );
+    let before = names(&dir);
+    let mut landed = 0;
+    for round in 0..6 {
+        let _ = std::fs::remove_file(dir.join("out.csv"));
+        let mut child = Command::new(common::binary())
+            .current_dir(&dir)
+            .args(["compensate", "--machine", "nominal.toml", "--map", "map.json"])
+            .args(["--targets", "big.csv", "-o", "out.csv", "--quiet"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("spawn");
+        // Watch the folder; the moment any new name shows, kill (SIGTERM, then SIGKILL).
+        while child.try_wait().expect("wait").is_none() {
+            if names(&dir).len() > before.len() {
+                if round % 2 == 0 {
+                    let pid = child.id().to_string();
+                    let _ = Command::new("kill").args(["-TERM", pid.as_str()]).status();
+                } else {
+                    let _ = child.kill();
+                }
+                landed += 1;
+                break;
+            }
+        }
+        let _ = child.wait();
+        let mut expected = before.clone();
+        expected.insert("out.csv".to_owned());
+        let left = names(&dir);
+        assert!(
+            left.is_subset(&expected),
+            "round {round}: left behind {:?}",
+            left.difference(&expected).collect::<Vec<_>>()
+        );
+        if let Ok(text) = std::fs::read_to_string(dir.join("out.csv")) {
+            assert_eq!(
+                text.lines().count(),
+                200_001,
+                "round {round}: a partial command file"
+            );
         }
     }
+    // The watch saw the output appear in most rounds (else the kills tested nothing).
+    assert!(landed >= 3, "only {landed} of 6 kills landed");
 }

@@ -25,7 +25,7 @@ pub fn ik(machine: &Scissor, x: f64, y: f64, real: bool, json: bool) -> Result<(
     if json {
         print_json(&json!({ "d1": d1, "d2": d2 }));
     } else {
-        println!("{d1} {d2}");
+        outln!("{d1} {d2}");
     }
     Ok(())
 }
@@ -39,7 +39,7 @@ pub fn fk(machine: &Scissor, d1: f64, d2: f64, json: bool) -> Result<()> {
     if json {
         print_json(&json!({ "x": x, "y": y }));
     } else {
-        println!("{x} {y}");
+        outln!("{x} {y}");
     }
     Ok(())
 }
@@ -70,7 +70,7 @@ pub fn workspace(
                     path.display()
                 );
             }
-            None => print!("{csv}"),
+            None => out!("{csv}"),
         }
         return Ok(());
     }
@@ -80,9 +80,9 @@ pub fn workspace(
             "x_min": x_min, "x_max": x_max, "y_min": y_min, "y_max": y_max, "area_mm2": area,
         }));
     } else {
-        println!("x range: {x_min} .. {x_max} mm");
-        println!("y range: {y_min} .. {y_max} mm");
-        println!("area:    {area} mm²");
+        outln!("x range: {x_min} .. {x_max} mm");
+        outln!("y range: {y_min} .. {y_max} mm");
+        outln!("area:    {area} mm²");
     }
     Ok(())
 }

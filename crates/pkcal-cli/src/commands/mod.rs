@@ -19,7 +19,7 @@ use crate::cli::{Cli, Command, MachineArg};
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Machine => {
-            print!("{}", pkcal_io::machine_to_toml(&Scissor::paper_2015()));
+            out!("{}", pkcal_io::machine_to_toml(&Scissor::paper_2015()));
             Ok(())
         }
         Command::Ik {
@@ -59,7 +59,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Calibrate(args) => workflow::calibrate(&args),
         Command::Compensate(args) => workflow::compensate_cmd(&args),
         Command::Scenario => {
-            print!(
+            out!(
                 "{}",
                 pkcal_io::scenario_to_toml(&pkcal_sim::Scenario::paper_2015())
             );

@@ -52,7 +52,11 @@ fn meta() -> Vec<(String, String)> {
         ("date".into(), today()),
         (
             "command line".into(),
-            std::env::args().collect::<Vec<_>>().join(" "),
+            // Arguments that are not UTF-8 are shown with U+FFFD, never a panic.
+            std::env::args_os()
+                .map(|a| a.to_string_lossy().into_owned())
+                .collect::<Vec<_>>()
+                .join(" "),
         ),
     ]
 }
@@ -432,6 +436,18 @@ pub fn report(args: &ReportArgs) -> Result<()> {
     Ok(())
 }
 
+/// The figure as PNG bytes: drawn in a private temporary folder (the renderer writes to a
+/// path), read back, and the folder removed.
+fn png_bytes(figure: &Figure, size: (u32, u32)) -> Result<Vec<u8>> {
+    let scratch = tempfile::Builder::new()
+        .prefix("pkcal-plot-")
+        .tempdir()
+        .context("cannot create a temporary folder for the PNG")?;
+    let file = scratch.path().join("figure.png");
+    to_png(figure, size, &file)?;
+    std::fs::read(&file).with_context(|| format!("cannot read back {}", file.display()))
+}
+
 pub fn plot(args: &PlotArgs) -> Result<()> {
     ensure_distinct(&args.output, &inputs_of(&args.inputs))?;
     let (figures, _, _) = gather(&args.inputs)?;
@@ -455,21 +471,7 @@ pub fn plot(args: &PlotArgs) -> Result<()> {
     let size = (1000, 620);
     match ext.as_str() {
         "svg" => write_atomic(&args.output, to_svg(&fig.figure, size)?.as_bytes(), args.force)?,
-        "png" => {
-            if args.output.exists() && !args.force {
-                bail!(
-                    "{} exists already: pass --force to overwrite it",
-                    args.output.display()
-                );
-            }
-            // Rendered next to the target and renamed, like every output.
-            let tmp = args
-                .output
-                .with_extension(format!("tmp-{}.png", std::process::id()));
-            to_png(&fig.figure, size, &tmp)?;
-            std::fs::rename(&tmp, &args.output)
-                .with_context(|| format!("cannot rename {} to {}", tmp.display(), args.output.display()))?;
-        }
+        "png" => write_atomic(&args.output, &png_bytes(&fig.figure, size)?, args.force)?,
         other => bail!(
             "{}: the output must end in .svg or .png, not .{other}",
             args.output.display()

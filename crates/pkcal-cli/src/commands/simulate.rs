@@ -39,7 +39,7 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
     if args.json.json {
         print_json(&to_json(&result)?);
     } else {
-        print!("{}", table(&result));
+        out!("{}", table(&result));
     }
     Ok(())
 }

@@ -6,9 +6,15 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// The binary under test: this build's `pkcal`, or the one `PKCAL_BIN` names (to show
+/// that a test fails on an older build).
+pub fn binary() -> PathBuf {
+    std::env::var_os("PKCAL_BIN").map_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_pkcal")), PathBuf::from)
+}
+
 /// Runs `pkcal` in `dir`.
 pub fn pkcal(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pkcal"))
+    Command::new(binary())
         .current_dir(dir)
         .args(args)
         .output()
