@@ -1,4 +1,8 @@
-//! The command line: raw flags, validated by the commands.
+//! The command line. Counts, sizes and lengths are checked here by the value parsers of
+//! [`parse`] (a bad one is a usage error, exit code 2); what needs a file is checked by the
+//! commands. Flags that would be ignored in a combination are refused with it.
+
+pub mod parse;
 
 use std::path::PathBuf;
 
@@ -68,14 +72,15 @@ pub enum Command {
     },
     /// The workspace: x and y ranges and area, or the admissible points of a grid.
     Workspace {
-        /// Write the admissible points of an N×N grid over the bounding box as CSV `x,y`.
-        #[arg(long, value_name = "N")]
+        /// Write the admissible points of an N×N grid over the bounding box as CSV `x,y`
+        /// (N from 2 to 1000).
+        #[arg(long, value_name = "N", value_parser = parse::grid_side, conflicts_with = "json")]
         grid: Option<usize>,
-        /// Output file for --grid (default: standard output).
+        /// Output file for --grid (default: standard output; `-` is standard output too).
         #[arg(short = 'o', long, value_name = "FILE", requires = "grid")]
         output: Option<PathBuf>,
         /// Overwrite an existing output file.
-        #[arg(long)]
+        #[arg(long, requires = "output")]
         force: bool,
         #[command(flatten)]
         machine: MachineArg,
@@ -116,29 +121,29 @@ pub struct MonteCarloArgs {
     /// Tolerance file (`[tolerances]` with `{ normal = σ }` or `{ uniform = ± }` per parameter).
     #[arg(long, value_name = "FILE")]
     pub tolerances: PathBuf,
-    /// Machines to draw.
-    #[arg(long, value_name = "N")]
+    /// Machines to draw (at most 100000).
+    #[arg(long, value_name = "N", value_parser = parse::machine_count)]
     pub machines: usize,
     /// Measured grid NXxNY over [150, 550] × [200, 400] mm.
-    #[arg(long, default_value = "21x21", value_name = "NXxNY")]
+    #[arg(long, default_value = "21x21", value_name = "NXxNY", value_parser = parse::spline_grid, conflicts_with = "sweep_grid")]
     pub grid: String,
     /// Instrument noise per axis, µm.
-    #[arg(long, default_value_t = 0.0, value_name = "S", allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.0, value_name = "S", allow_negative_numbers = true, value_parser = parse::noise_um)]
     pub noise_um: f64,
     /// Held-out targets per machine.
-    #[arg(long, default_value_t = 200, value_name = "N")]
+    #[arg(long, default_value_t = 200, value_name = "N", value_parser = parse::target_count)]
     pub targets: usize,
     /// Seed of the run.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// The accuracy a machine must reach (its largest error after calibration), µm.
-    #[arg(long, value_name = "UM")]
+    #[arg(long, value_name = "UM", value_parser = parse::positive_um)]
     pub spec_um: Option<f64>,
     /// "How many poses do I need": the after-calibration P95 for each grid size N (N×N).
-    #[arg(long, value_name = "N,N,...")]
+    #[arg(long, value_name = "N,N,...", value_parser = parse::sweep_grid)]
     pub sweep_grid: Option<String>,
-    /// Worker threads (default: all cores).
-    #[arg(long, value_name = "N")]
+    /// Worker threads (default: all cores; at most 1024).
+    #[arg(long, value_name = "N", value_parser = parse::thread_count)]
     pub threads: Option<usize>,
     #[command(flatten)]
     pub json: JsonArg,
@@ -153,10 +158,10 @@ pub struct ReportInputs {
     #[command(flatten)]
     pub sim: SimOverrides,
     /// The nominal machine, for a report of measured data.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", requires = "measurements")]
     pub machine: Option<PathBuf>,
-    /// Measurement file: a report of measured data.
-    #[arg(long, value_name = "FILE")]
+    /// Measurement file: a report of measured data (the simulation's options do not apply).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["iterations", "noise_um", "repeats", "seed"])]
     pub measurements: Option<PathBuf>,
     /// A compensation map built from these measurements.
     #[arg(long, value_name = "FILE", requires = "measurements")]
@@ -218,20 +223,20 @@ pub struct IdentifyArgs {
     #[arg(long, value_name = "LIST")]
     pub fix: Option<String>,
     /// `l2` (least squares) or `huber` (robust to gross errors).
-    #[arg(long, default_value = "l2", value_parser = ["l2", "huber"])]
+    #[arg(long, default_value = "l2", value_parser = ["l2", "huber"], conflicts_with = "analyze")]
     pub loss: String,
     /// Identify the instrument's frame too (tx, ty, rotation); written to FILE.frame.toml.
     #[arg(long)]
     pub frame: bool,
     /// Leave gross errors out of the fit (found by a robust residual test); without it
     /// they are an error (under `--loss huber` they are reported and down-weighted).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "analyze")]
     pub drop_outliers: bool,
     /// The identified machine file to write.
-    #[arg(short = 'o', long, value_name = "FILE")]
+    #[arg(short = 'o', long, value_name = "FILE", conflicts_with = "analyze")]
     pub output: Option<PathBuf>,
     /// Overwrite existing output files.
-    #[arg(long)]
+    #[arg(long, requires = "output")]
     pub force: bool,
     #[command(flatten)]
     pub json: JsonArg,
@@ -245,10 +250,10 @@ pub struct CompareArgs {
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
     /// Measured grid NXxNY over [150, 550] × [200, 400] mm.
-    #[arg(long, default_value = "21x21", value_name = "NXxNY")]
+    #[arg(long, default_value = "21x21", value_name = "NXxNY", value_parser = parse::spline_grid)]
     pub grid: String,
     /// Held-out targets.
-    #[arg(long, default_value_t = 200, value_name = "N")]
+    #[arg(long, default_value_t = 200, value_name = "N", value_parser = parse::target_count)]
     pub targets: usize,
     /// Seed of the instrument's noise (overrides the scenario's).
     #[arg(long)]
@@ -261,13 +266,13 @@ pub struct CompareArgs {
 #[derive(Debug, Args)]
 pub struct SimOverrides {
     /// Correction steps per target (1: the paper's method).
-    #[arg(long, default_value_t = 1, value_name = "N")]
+    #[arg(long, default_value_t = 1, value_name = "N", value_parser = parse::iteration_count)]
     pub iterations: usize,
     /// Instrument noise per axis, µm (overrides the scenario's).
-    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = parse::noise_um)]
     pub noise_um: Option<f64>,
     /// Readings averaged per measurement (overrides the scenario's).
-    #[arg(long, value_name = "R")]
+    #[arg(long, value_name = "R", value_parser = parse::repeat_count)]
     pub repeats: Option<u32>,
     /// Seed of the instrument's noise (overrides the scenario's).
     #[arg(long, value_name = "N")]
@@ -290,32 +295,37 @@ pub struct SimulateArgs {
 #[derive(Debug, Args)]
 #[command(group(clap::ArgGroup::new("layout").required(true).args(["grid", "random", "optimal"])))]
 pub struct PlanArgs {
-    /// A grid of NX × NY target poses, e.g. `21x21`.
-    #[arg(long, value_name = "NXxNY")]
+    /// A grid of NX × NY target poses, e.g. `21x21` (at most 1000 per side, 10⁶ in all).
+    #[arg(long, value_name = "NXxNY", value_parser = parse::plan_grid)]
     pub grid: Option<String>,
-    /// N seeded random target poses.
-    #[arg(long, value_name = "N")]
+    /// N seeded random target poses (at most 10⁶).
+    #[arg(long, value_name = "N", value_parser = parse::pose_count)]
     pub random: Option<usize>,
     /// N poses picked from --from that maximise the D-optimality of the identification.
-    #[arg(long, value_name = "N", requires = "from")]
+    #[arg(long, value_name = "N", requires = "from", value_parser = parse::pose_count)]
     pub optimal: Option<usize>,
     /// Candidate poses (`x,y`) for --optimal.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["grid", "random"])]
     pub from: Option<PathBuf>,
     /// Seed of `--random`.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, conflicts_with_all = ["grid", "optimal"])]
     pub seed: u64,
     /// The region X0,X1,Y0,Y1 (mm); default: the workspace's bounding box.
-    #[arg(long, value_name = "X0,X1,Y0,Y1", allow_hyphen_values = true)]
+    #[arg(
+        long,
+        value_name = "X0,X1,Y0,Y1",
+        allow_hyphen_values = true,
+        conflicts_with = "optimal"
+    )]
     pub region: Option<String>,
     /// Keep poses at least this far (mm) inside the workspace boundary.
-    #[arg(long, value_name = "MM", default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, value_name = "MM", default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse::finite_mm, conflicts_with = "optimal")]
     pub margin: f64,
-    /// Output file (default: standard output).
+    /// Output file (default: standard output; `-` is standard output too).
     #[arg(short = 'o', long, value_name = "FILE")]
     pub output: Option<PathBuf>,
     /// Overwrite an existing output file.
-    #[arg(long)]
+    #[arg(long, requires = "output")]
     pub force: bool,
     #[command(flatten)]
     pub machine: MachineArg,
@@ -344,10 +354,10 @@ pub struct MeasureArgs {
     #[arg(long, value_name = "FILE")]
     pub commands: Option<PathBuf>,
     /// Instrument noise per axis, µm (default 0, or the scenario's).
-    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = parse::noise_um)]
     pub noise_um: Option<f64>,
     /// Readings per pose, each written as its own row (default 1, or the scenario's).
-    #[arg(long, value_name = "R")]
+    #[arg(long, value_name = "R", value_parser = parse::repeat_count)]
     pub repeats: Option<u32>,
     /// Seed of the instrument's noise.
     #[arg(long, default_value_t = 1)]
@@ -356,7 +366,7 @@ pub struct MeasureArgs {
     #[arg(short = 'o', long, value_name = "FILE")]
     pub output: Option<PathBuf>,
     /// Overwrite an existing output file.
-    #[arg(long)]
+    #[arg(long, requires = "output")]
     pub force: bool,
     #[command(flatten)]
     pub json: JsonArg,
@@ -418,7 +428,7 @@ pub struct CompensateArgs {
     #[arg(long, value_name = "FILE")]
     pub path: Option<PathBuf>,
     /// Largest deviation from the straight path, µm.
-    #[arg(long, value_name = "T", default_value_t = 1.0, allow_negative_numbers = true)]
+    #[arg(long, value_name = "T", default_value_t = 1.0, allow_negative_numbers = true, value_parser = parse::positive_um, conflicts_with = "targets")]
     pub tolerance_um: f64,
     /// A target outside the map's region: `refuse`, `clamp` or `extrapolate`.
     #[arg(long, default_value = "refuse", value_parser = ["refuse", "clamp", "extrapolate"])]

@@ -4,8 +4,9 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// This build's `pkcal`, or the one `PKCAL_BIN` names (to show a test fails on another).
 fn pkcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pkcal"))
+    Command::new(std::env::var_os("PKCAL_BIN").unwrap_or_else(|| env!("CARGO_BIN_EXE_pkcal").into()))
         .args(args)
         .output()
         .expect("the binary runs")
@@ -154,9 +155,163 @@ fn usage_errors_exit_with_2() {
         &["frobnicate"],
         &["simulate", "--iterations", "-1"],
         &["workspace", "--grid", "-3"],
+        &["workspace", "--grid", "1"],
+        &["plan", "--grid", "0x5"],
+        &["plan", "--grid", "21"],
+        &["plan", "--random", "1e9"],
+        &[
+            "montecarlo",
+            "--tolerances",
+            "t.toml",
+            "--machines",
+            "2",
+            "--grid",
+            "3x3",
+        ],
     ] {
         let o = pkcal(args);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(o.stdout.is_empty(), "{args:?}");
+    }
+}
+
+#[test]
+fn huge_counts_are_refused_up_front_naming_flag_value_and_limit() {
+    for (args, limit) in [
+        (&["workspace", "--grid", "100000"][..], "1000"),
+        (&["plan", "--grid", "100000x100000"], "1000 per side"),
+        (&["plan", "--grid", "1000x1001"], "1000 per side"),
+        (&["plan", "--random", "1000000000"], "1000000"),
+        (&["plan", "--optimal", "1000000000", "--from", "c.csv"], "1000000"),
+        (
+            &["montecarlo", "--tolerances", "t.toml", "--machines", "1000000000"],
+            "100000",
+        ),
+        (
+            &[
+                "montecarlo",
+                "--tolerances",
+                "t.toml",
+                "--machines",
+                "5",
+                "--threads",
+                "100000",
+            ],
+            "1024",
+        ),
+        (
+            &[
+                "montecarlo",
+                "--tolerances",
+                "t.toml",
+                "--machines",
+                "5",
+                "--targets",
+                "10000000000",
+            ],
+            "1000000",
+        ),
+        (
+            &[
+                "montecarlo",
+                "--tolerances",
+                "t.toml",
+                "--machines",
+                "5",
+                "--sweep-grid",
+                "5,100000",
+            ],
+            "1000",
+        ),
+        (&["compare", "--grid", "5000x5000"], "1000 per side"),
+        (&["simulate", "--iterations", "100000000"], "1000"),
+        (
+            &[
+                "measure",
+                "--machine",
+                "m.toml",
+                "--poses",
+                "p.csv",
+                "--repeats",
+                "4000000000",
+            ],
+            "10000",
+        ),
+    ] {
+        let started = std::time::Instant::now();
+        let o = pkcal(args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        let value = args
+            .iter()
+            .rev()
+            .find(|a| a.starts_with(|c: char| c.is_ascii_digit()))
+            .expect("value");
+        let flag = args
+            .iter()
+            .rposition(|a| a == value)
+            .map(|i| args[i - 1])
+            .expect("flag");
+        for needle in [flag, value, limit] {
+            assert!(err.contains(needle), "{args:?}: {err:?} does not name {needle:?}");
+        }
+        // Refused before any work: no file was needed, nothing was allocated.
+        assert!(started.elapsed() < std::time::Duration::from_secs(20), "{args:?}");
+    }
+}
+
+#[test]
+fn flags_that_would_be_ignored_are_refused() {
+    for args in [
+        &["workspace", "--grid", "5", "--json"][..],
+        &["workspace", "--force"],
+        &["plan", "--grid", "5x5", "--seed", "3"],
+        &["plan", "--grid", "5x5", "--force"],
+        &["plan", "--grid", "5x5", "--from", "c.csv"],
+        &["plan", "--optimal", "5", "--from", "c.csv", "--region", "0,1,0,1"],
+        &[
+            "compensate",
+            "--map",
+            "m.json",
+            "--targets",
+            "t.csv",
+            "--tolerance-um",
+            "3",
+            "-o",
+            "c.csv",
+        ],
+        &[
+            "report",
+            "--measurements",
+            "m.csv",
+            "--iterations",
+            "3",
+            "-o",
+            "r.html",
+        ],
+        &["report", "--machine", "m.toml", "-o", "r.html"],
+        &["identify", "--analyze", "p.csv", "--drop-outliers"],
+        &["identify", "--analyze", "p.csv", "-o", "id.toml"],
+        &[
+            "montecarlo",
+            "--tolerances",
+            "t.toml",
+            "--machines",
+            "2",
+            "--grid",
+            "5x5",
+            "--sweep-grid",
+            "5,7",
+        ],
+        &["measure", "--machine", "m.toml", "--poses", "p.csv", "--force"],
+    ] {
+        let o = pkcal(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("cannot be used with") || stderr(&o).contains("required"),
+            "{}",
+            stderr(&o)
+        );
     }
 }
 
@@ -303,7 +458,18 @@ fn simulate_refuses_a_path_outside_and_bad_options() {
         &["simulate", "--scenario", &file],
         &["path `y`", "point 25", "stroke_max"],
     );
-    refused(&["simulate", "--noise-um", "-1"], &["--noise-um"]);
-    refused(&["simulate", "--noise-um", "NaN"], &["--noise-um"]);
-    refused(&["simulate", "--repeats", "0"], &["--repeats"]);
+    // Bad values of flags are usage errors (exit code 2) naming the flag and the limit.
+    for (args, needle) in [
+        (&["simulate", "--noise-um", "-1"][..], "from 0 to"),
+        (&["simulate", "--noise-um", "NaN"], "finite"),
+        (&["simulate", "--repeats", "0"], "from 1 to"),
+    ] {
+        let o = pkcal(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains(args[1]) && stderr(&o).contains(needle),
+            "{}",
+            stderr(&o)
+        );
+    }
 }

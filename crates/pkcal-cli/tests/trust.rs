@@ -273,11 +273,6 @@ fn bad_toml_and_map_files_and_command_lines_are_refused() {
     // Command lines.
     refused(
         &dir,
-        &["plan", "--grid", "0x5", "-o", "p.csv"],
-        &["--grid", "at least 2"],
-    );
-    refused(
-        &dir,
         &["plan", "--grid", "5x5", "--region", "700,800,0,10", "-o", "p.csv"],
         &["--region", "no pose"],
     );
@@ -331,6 +326,7 @@ fn bad_toml_and_map_files_and_command_lines_are_refused() {
         &["plan", "--grid", "5x5", "--margin"][..],
         &["montecarlo", "--tolerances", "t", "--machines", "-1"],
         &["plan", "--random", "-4"],
+        &["plan", "--grid", "0x5", "-o", "p.csv"],
     ] {
         assert_eq!(
             pkcal(&dir, args).status.code(),

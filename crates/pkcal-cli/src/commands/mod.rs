@@ -114,15 +114,7 @@ pub fn outlier_list(
 }
 
 /// `--grid NXxNY` → (NX, NY), each a whole number of at least `min` (a spline needs 4 nodes
-/// per axis, a plan of poses 2).
+/// per axis, a plan of poses 2) and within the bounds of [`crate::cli::parse::grid_dims`].
 pub fn parse_grid(text: &str, min: usize) -> Result<(usize, usize)> {
-    let parts: Vec<&str> = text.split(['x', 'X', '×']).collect();
-    let parsed: Option<Vec<usize>> =
-        (parts.len() == 2).then(|| parts.iter().filter_map(|p| p.trim().parse().ok()).collect());
-    match parsed.as_deref() {
-        Some(&[nx, ny]) if nx >= min && ny >= min => Ok((nx, ny)),
-        _ => anyhow::bail!(
-            "--grid {text:?}: expected NXxNY with whole numbers of at least {min} each, e.g. 21x21"
-        ),
-    }
+    crate::cli::parse::grid_dims(text, min).map_err(|e| anyhow::anyhow!("--grid {text:?}: {e}"))
 }
