@@ -7,6 +7,7 @@
 
 mod error;
 pub mod frame;
+pub mod limits;
 pub mod machine;
 pub mod map;
 pub mod points;

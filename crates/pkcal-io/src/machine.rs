@@ -20,6 +20,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use crate::FormatError;
+use crate::limits::{Pair, check_geometry, error_limit};
 use crate::spans::{toml_error, value_error};
 
 /// The `[geometry]` table.
@@ -27,7 +28,7 @@ use crate::spans::{toml_error, value_error};
 #[serde(deny_unknown_fields)]
 pub(crate) struct GeometryToml {
     link_length: Spanned<f64>,
-    stroke: Spanned<[f64; 2]>,
+    stroke: Spanned<Pair>,
     min_gap: Spanned<f64>,
     min_link_angle_deg: Spanned<f64>,
 }
@@ -50,22 +51,32 @@ impl GeometryToml {
             "min_gap" => self.min_gap.span(),
             _ => self.min_link_angle_deg.span(),
         };
-        Geometry::new(
-            *self.link_length.get_ref(),
-            *self.stroke.get_ref(),
-            *self.min_gap.get_ref(),
-            self.min_link_angle_deg.get_ref().to_radians(),
-        )
-        .map_err(|e| {
+        let error = |key: &str, value: String, reason: String| {
             value_error(
                 file,
                 text,
-                span_of(e.key),
-                format!("{prefix}geometry.{}", e.key),
-                e.value,
-                e.reason,
+                span_of(key),
+                format!("{prefix}geometry.{key}"),
+                value,
+                reason,
             )
-        })
+        };
+        let (l, stroke, angle) = (
+            *self.link_length.get_ref(),
+            self.stroke.get_ref().0,
+            *self.min_link_angle_deg.get_ref(),
+        );
+        let geometry = Geometry::new(l, stroke, *self.min_gap.get_ref(), angle.to_radians())
+            .map_err(|e| error(e.key, e.value.to_string(), e.reason))?;
+        check_geometry(l, stroke, angle).map_err(|(key, limit)| {
+            let value = match key {
+                "link_length" => l.to_string(),
+                "stroke" => format!("[{}, {}]", stroke[0], stroke[1]),
+                _ => angle.to_string(),
+            };
+            error(key, value, limit)
+        })?;
+        Ok(geometry)
     }
 }
 
@@ -91,6 +102,11 @@ impl MachineToml {
                 ));
             };
             values[index] = *value.get_ref();
+            let (limit, words) = error_limit(key, geometry.link_length());
+            if value.get_ref().abs() > limit {
+                let key = format!("{prefix}errors.{key}");
+                return Err(value_error(file, text, value.span(), key, value.get_ref(), words));
+            }
         }
         Scissor::new(geometry, ErrorParams::from_array(values)).map_err(|e| {
             let span = self.errors.get(e.key).map_or(0..0, Spanned::span);
@@ -241,6 +257,41 @@ mod tests {
         assert!(matches!(&e, FormatError::Syntax { line: 2, .. }), "{e}");
         let e = error_of("[geometry\n");
         assert!(matches!(&e, FormatError::Syntax { line: 1, .. }), "{e}");
+        let e = error_of(&GOOD.replace("link_length = 200.0", "link_length = 1e300"));
+        assert!(
+            matches!(&e, FormatError::Value { key, line: 2, reason, .. } if key == "geometry.link_length" && reason.contains("10000 mm")),
+            "{e}"
+        );
+        let e = error_of(&GOOD.replace("stroke = [0.0, 600.0]", "stroke = [0.0, 600.0, 7.0]"));
+        assert!(
+            matches!(&e, FormatError::Syntax { line: 3, message, .. } if message.contains("exactly 2") && message.contains("found 3")),
+            "{e}"
+        );
+        let e = error_of(&GOOD.replace("stroke = [0.0, 600.0]", "stroke = [-1e200, 1e200]"));
+        assert!(
+            matches!(&e, FormatError::Value { key, line: 3, .. } if key == "geometry.stroke"),
+            "{e}"
+        );
+        let e = error_of(&GOOD.replace("min_link_angle_deg = 5.0", "min_link_angle_deg = 1e-300"));
+        assert!(
+            matches!(&e, FormatError::Value { key, line: 5, reason, .. } if key == "geometry.min_link_angle_deg" && reason.contains("0.1°")),
+            "{e}"
+        );
+        for (entry, limit) in [
+            ("h1 = 1e10", "±20 mm"),
+            ("s1 = 0.9", "±0.01"),
+            ("gamma = 3", "±0.05 rad"),
+            ("e2 = 20.5", "±20 mm"),
+        ] {
+            let e = error_of(&GOOD.replace("h1 = -0.05", entry));
+            let key = format!("errors.{}", &entry[..entry.find(' ').expect("key")]);
+            assert!(
+                matches!(&e, FormatError::Value { key: k, line: 7, reason, .. } if *k == key && reason.contains(limit)),
+                "{entry}: {e}"
+            );
+        }
+        // At the limit itself the value is accepted.
+        parse_machine("edge.toml", &GOOD.replace("e1 = 3.73", "e1 = -20.0")).expect("at the limit");
         let e = error_of(&GOOD.replace("e1 = 3.73", "dl_ac = -250.0"));
         assert!(
             matches!(&e, FormatError::Value { key, line: 8, .. } if key == "errors.dl_ac"),

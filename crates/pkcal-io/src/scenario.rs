@@ -23,6 +23,8 @@ use pkcal_sim::{Axis, Instrument, PathSpec, Scenario, Unmodelled};
 use serde::Deserialize;
 use toml::Spanned;
 
+use crate::limits::Pair;
+
 use crate::FormatError;
 use crate::machine::{MachineToml, write_machine_tables};
 use crate::spans::{toml_error, value_error};
@@ -42,8 +44,8 @@ struct InstrumentToml {
 #[serde(deny_unknown_fields)]
 struct PathToml {
     name: Spanned<String>,
-    from: Spanned<[f64; 2]>,
-    to: Spanned<[f64; 2]>,
+    from: Spanned<Pair>,
+    to: Spanned<Pair>,
     points: Spanned<i64>,
     axis: Spanned<String>,
 }
@@ -52,7 +54,7 @@ struct PathToml {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct UnmodelledToml {
-    backlash_mm: Option<Spanned<[f64; 2]>>,
+    backlash_mm: Option<Spanned<Pair>>,
     sag_mm: Option<Spanned<f64>>,
     thermal_delta_t: Option<Spanned<f64>>,
     thermal_alpha: Option<Spanned<f64>>,
@@ -136,7 +138,7 @@ pub fn parse_scenario(file: &str, text: &str) -> Result<Scenario, FormatError> {
             Ok(x)
         };
         if let Some(b) = &u.backlash_mm {
-            let v = *b.get_ref();
+            let v = b.get_ref().0;
             if v.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
                 return bad(
                     b.span(),
@@ -186,11 +188,11 @@ pub fn parse_scenario(file: &str, text: &str) -> Result<Scenario, FormatError> {
             );
         }
         for (field, point) in [("from", &p.from), ("to", &p.to)] {
-            if point.get_ref().iter().any(|v| !v.is_finite()) {
+            if point.get_ref().0.iter().any(|v| !v.is_finite()) {
                 return bad(
                     point.span(),
                     &key(field),
-                    &format!("{:?}", point.get_ref()),
+                    &format!("{:?}", point.get_ref().0),
                     "coordinates must be finite (mm)",
                 );
             }
@@ -218,8 +220,8 @@ pub fn parse_scenario(file: &str, text: &str) -> Result<Scenario, FormatError> {
                 );
             }
         };
-        let [fx, fy] = *p.from.get_ref();
-        let [tx, ty] = *p.to.get_ref();
+        let [fx, fy] = p.from.get_ref().0;
+        let [tx, ty] = p.to.get_ref().0;
         paths.push(PathSpec {
             name,
             from: Pose::<2>::new(fx, fy),
