@@ -23,7 +23,8 @@ fn main() -> ExitCode {
         Err(err) => {
             // One line: the error and its causes.
             let chain: Vec<String> = err.chain().map(ToString::to_string).collect();
-            eprintln!("error: {}", chain.join(": "));
+            // Values echoed from files and arguments cannot drive the terminal.
+            eprintln!("error: {}", pkcal_io::escape_controls(&chain.join(": ")));
             ExitCode::from(1)
         }
     }

@@ -698,3 +698,105 @@ fn killed_the_moment_a_file_appears_leaves_no_temporary() {
     // The watch saw the output appear in most rounds (else the kills tested nothing).
     assert!(landed >= 3, "only {landed} of 6 kills landed");
 }
+
+#[test]
+fn echoed_values_cannot_drive_the_terminal_and_utf16_is_read() {
+    let dir = setup("messages");
+    let calibrate = |file: &str, out: &str| {
+        pkcal(
+            &dir,
+            &[
+                "calibrate",
+                "--machine",
+                "nominal.toml",
+                "--measurements",
+                file,
+                "-o",
+                out,
+            ],
+        )
+    };
+    let meas = std::fs::read_to_string(dir.join("meas.csv")).expect("meas");
+    // An ANSI escape in a header and in a value: echoed escaped, never raw.
+    write(
+        &dir,
+        "ansi-head.csv",
+        &meas.replacen("x_target", "\u{1b}[2J\u{1b}]0;owned\u{7}", 1),
+    );
+    let row = meas.lines().nth(3).expect("row").to_owned();
+    let bad_row = row.replacen(',', ",\u{1b}[31m1", 1);
+    write(&dir, "ansi-value.csv", &meas.replacen(&row, &bad_row, 1));
+    for (file, line) in [("ansi-head.csv", ":1:"), ("ansi-value.csv", ":4:")] {
+        let o = calibrate(file, "x.json");
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(
+            !err.contains('\u{1b}') && !err.contains('\u{7}'),
+            "raw escape echoed: {err:?}"
+        );
+        assert!(err.contains("\\u{1b}") && err.contains(line), "{err}");
+    }
+    // UTF-16 with a byte-order mark reads as the same file in UTF-8.
+    let mut utf16 = vec![0xFF, 0xFE];
+    utf16.extend(meas.encode_utf16().flat_map(u16::to_le_bytes));
+    std::fs::write(dir.join("meas16.csv"), &utf16).expect("write");
+    assert!(calibrate("meas.csv", "map8.json").status.success());
+    let o = calibrate("meas16.csv", "map16.json");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let strip = |name: &str| {
+        let text = std::fs::read_to_string(dir.join(name)).expect("map");
+        text.replace("meas16.csv", "meas.csv")
+    };
+    assert_eq!(strip("map16.json"), strip("map8.json"));
+    // Without the mark it is named, not called "not UTF-8".
+    std::fs::write(dir.join("bare16.csv"), &utf16[2..]).expect("write");
+    refused(
+        &dir,
+        &[
+            "calibrate",
+            "--machine",
+            "nominal.toml",
+            "--measurements",
+            "bare16.csv",
+            "-o",
+            "y.json",
+        ],
+        &["bare16.csv", "UTF-16", "without a byte-order mark"],
+    );
+}
+
+#[test]
+fn a_blunder_among_repeated_readings_names_every_line_of_the_group() {
+    let dir = setup("repeats");
+    let args = [
+        "--machine",
+        "real.toml",
+        "--poses",
+        "poses.csv",
+        "--repeats",
+        "3",
+        "-o",
+        "rep.csv",
+    ];
+    ok(&dir, &[&["measure", "--noise-um", "2"][..], &args[..]].concat());
+    let text = std::fs::read_to_string(dir.join("rep.csv")).expect("rep");
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    // The 2nd of the 3 readings of the 101st pose (file lines 302..=304) is 1 mm off in x.
+    let mut fields: Vec<String> = lines[302].split(',').map(str::to_owned).collect();
+    fields[2] = format!("{}", fields[2].parse::<f64>().expect("x") + 1.0);
+    lines[302] = fields.join(",");
+    write(&dir, "blunder.csv", &(lines.join("\n") + "\n"));
+    refused(
+        &dir,
+        &[
+            "calibrate",
+            "--machine",
+            "nominal.toml",
+            "--measurements",
+            "blunder.csv",
+            "-o",
+            "m.json",
+        ],
+        &["blunder.csv:302", "3 readings on lines 302 to 304"],
+    );
+}

@@ -16,6 +16,6 @@ mod spans;
 pub mod table;
 pub mod tolerances;
 
-pub use error::FormatError;
+pub use error::{FormatError, escape_controls};
 pub use machine::{machine_to_toml, parse_machine};
 pub use scenario::{parse_scenario, scenario_to_toml};

@@ -103,6 +103,8 @@ pub struct Measurement {
     pub readings: usize,
     /// Line of the first reading, from 1.
     pub line: usize,
+    /// Line of the last reading, from 1 (`line` when there is one reading).
+    pub last_line: usize,
 }
 
 /// Reads a measurement file and averages repeated readings (rows with the same command).
@@ -148,6 +150,7 @@ pub fn parse_measurements(file: &str, text: &str) -> Result<Vec<Measurement>, Fo
                 }
                 m.measured += reading; // summed here, divided below
                 m.readings += 1;
+                m.last_line = r.line;
             }
             None => {
                 if let Some(t) = target {
@@ -169,6 +172,7 @@ pub fn parse_measurements(file: &str, text: &str) -> Result<Vec<Measurement>, Fo
                     target,
                     readings: 1,
                     line: r.line,
+                    last_line: r.line,
                 });
             }
         }

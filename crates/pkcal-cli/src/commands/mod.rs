@@ -68,12 +68,59 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
-/// Reads a text file, naming it when it cannot be read.
+/// Reads a text file, naming it when it cannot be read. UTF-8 (a byte-order mark is
+/// accepted and ignored) and UTF-16 with its byte-order mark (decoded) are read; UTF-16
+/// without one, or any other encoding, is refused by name.
 pub fn read_text(path: &Path) -> Result<String> {
     let bytes = fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let text = String::from_utf8(bytes).with_context(|| format!("{} is not UTF-8 text", path.display()))?;
-    // A byte-order mark is accepted and ignored.
-    Ok(text.strip_prefix('\u{feff}').map(str::to_owned).unwrap_or(text))
+    decode_text(&bytes).with_context(|| format!("{} cannot be read as text", path.display()))
+}
+
+/// The text of a file's bytes (see [`read_text`]).
+fn decode_text(bytes: &[u8]) -> Result<String> {
+    let utf16 = |big_endian: bool| -> Result<String> {
+        let body = &bytes[2..];
+        anyhow::ensure!(
+            body.len() % 2 == 0,
+            "UTF-16 with an odd number of bytes ({})",
+            bytes.len()
+        );
+        let units = body.chunks_exact(2).map(|b| {
+            if big_endian {
+                u16::from_be_bytes([b[0], b[1]])
+            } else {
+                u16::from_le_bytes([b[0], b[1]])
+            }
+        });
+        char::decode_utf16(units)
+            .collect::<Result<String, _>>()
+            .map_err(|e| anyhow::anyhow!("invalid UTF-16: {e}"))
+    };
+    match bytes {
+        [0xFF, 0xFE, ..] => utf16(false),
+        [0xFE, 0xFF, ..] => utf16(true),
+        _ => {
+            refuse_bare_utf16(bytes)?;
+            match std::str::from_utf8(bytes) {
+                Ok(text) => Ok(text.strip_prefix('\u{feff}').unwrap_or(text).to_owned()),
+                Err(e) => anyhow::bail!(
+                    "not UTF-8 text (byte {} is invalid): save it as UTF-8",
+                    e.valid_up_to() + 1
+                ),
+            }
+        }
+    }
+}
+
+/// Refuses UTF-16 without a byte-order mark (every other byte of its start zero), which
+/// would otherwise pass for UTF-8 full of NULs.
+fn refuse_bare_utf16(bytes: &[u8]) -> Result<()> {
+    let zeros = |start: usize| bytes.iter().skip(start).step_by(2).take(64).all(|b| *b == 0);
+    if bytes.len() >= 4 && (zeros(0) || zeros(1)) {
+        let order = if zeros(1) { "little" } else { "big" };
+        anyhow::bail!("it looks like UTF-16 ({order}-endian) without a byte-order mark: save it as UTF-8");
+    }
+    Ok(())
 }
 
 /// The machine of `--machine`, or the built-in paper-2015 geometry with no errors.
@@ -99,11 +146,17 @@ pub fn outlier_list(
     let rows: Vec<String> = outliers
         .iter()
         .map(|o| {
-            format!(
-                "{file}:{} ({:.1} µm off)",
-                measurements[o.index].line,
-                o.residual * 1e3
-            )
+            let m = &measurements[o.index];
+            let off = o.residual * 1e3;
+            if m.readings > 1 {
+                // The test sees the mean: the blunder may be in any of the readings.
+                format!(
+                    "{file}:{} ({off:.1} µm off; the mean of {} readings on lines {} to {})",
+                    m.line, m.readings, m.line, m.last_line
+                )
+            } else {
+                format!("{file}:{} ({off:.1} µm off)", m.line)
+            }
         })
         .collect();
     Some(format!(
@@ -117,4 +170,38 @@ pub fn outlier_list(
 /// per axis, a plan of poses 2) and within the bounds of [`crate::cli::parse::grid_dims`].
 pub fn parse_grid(text: &str, min: usize) -> Result<(usize, usize)> {
     crate::cli::parse::grid_dims(text, min).map_err(|e| anyhow::anyhow!("--grid {text:?}: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::decode_text;
+
+    fn utf16(text: &str, big_endian: bool) -> Vec<u8> {
+        let mut bytes = if big_endian {
+            vec![0xFE, 0xFF]
+        } else {
+            vec![0xFF, 0xFE]
+        };
+        for u in text.encode_utf16() {
+            bytes.extend(if big_endian {
+                u.to_be_bytes()
+            } else {
+                u.to_le_bytes()
+            });
+        }
+        bytes
+    }
+
+    #[test]
+    fn utf16_with_a_mark_is_decoded_and_without_one_named() {
+        let text = "x,y\n300,300 # é\n";
+        assert_eq!(decode_text(&utf16(text, false)).expect("LE"), text);
+        assert_eq!(decode_text(&utf16(text, true)).expect("BE"), text);
+        let bare = &utf16(text, false)[2..];
+        let e = decode_text(bare).expect_err("no mark").to_string();
+        assert!(e.contains("UTF-16") && e.contains("little-endian"), "{e}");
+        let e = decode_text(b"x,y\n3\xff0,1\n").expect_err("latin-1").to_string();
+        assert!(e.contains("byte 6"), "{e}");
+        assert_eq!(decode_text("\u{feff}x,y\n".as_bytes()).expect("BOM"), "x,y\n");
+    }
 }
