@@ -132,6 +132,34 @@ fn ik_real_puts_the_real_machine_on_the_target() {
 }
 
 #[test]
+fn ik_real_reaches_what_the_real_machine_reaches_and_says_which_branch() {
+    let dir = temp_dir("ikreal-limits");
+    let file = write(&dir, "paper.toml", &ok(&["machine"]));
+    // Commands near the top of the stroke: their targets lie above the nominal workspace.
+    for (d1, d2) in [
+        (543.7556341268163, 597.8850681748145),
+        (323.099763482774, 598.9965428583015),
+    ] {
+        let p = json(&[
+            "fk",
+            &d1.to_string(),
+            &d2.to_string(),
+            "--machine",
+            &file,
+            "--json",
+        ]);
+        let (x, y) = (num(&p, "x").to_string(), num(&p, "y").to_string());
+        let q = json(&["ik", &x, &y, "--real", "--machine", &file, "--json"]);
+        assert!(
+            (num(&q, "d1") - d1).abs() < 1e-6 && (num(&q, "d2") - d2).abs() < 1e-6,
+            "{q}"
+        );
+        assert_eq!(q["branch"], "nearest the ideal command", "{q}");
+        assert_eq!(q["solutions"], 1, "{q}");
+    }
+}
+
+#[test]
 fn targets_and_commands_outside_are_refused_by_limit() {
     refused(&["ik", "700", "300"], &["(700, 300)", "reach", "600"]);
     refused(&["ik", "30", "300"], &["(30, 300)", "min_link_angle"]);

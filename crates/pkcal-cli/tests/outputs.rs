@@ -278,3 +278,25 @@ fn a_full_device_is_an_error_not_a_panic() {
         );
     }
 }
+
+#[test]
+fn report_and_plot_take_names_that_are_not_utf8() {
+    use std::ffi::OsStr;
+    use std::os::unix::ffi::OsStrExt;
+    let dir = folder("nonutf8");
+    for (args, name) in [
+        (&["report", "-o"][..], &b"r\xff.html"[..]),
+        (&["plot", "workspace", "-o"], b"p\xfe.svg"),
+        (&["plot", "workspace", "-o"], b"p\xfd.png"),
+    ] {
+        let o = Command::new(binary())
+            .current_dir(&dir)
+            .args(args)
+            .arg(OsStr::from_bytes(name))
+            .output()
+            .expect("run");
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        let written = std::fs::read(dir.join(OsStr::from_bytes(name))).expect("written under its own name");
+        assert!(written.len() > 100, "{args:?}");
+    }
+}

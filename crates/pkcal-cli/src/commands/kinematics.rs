@@ -2,22 +2,24 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use pkcal_core::{Command, Mechanism, Pose, Scissor};
 use serde_json::json;
 
 use crate::output::{finite, print_json, write_atomic};
 
+/// `ik X Y`: the ideal model's command for a target; with `--real`, the real machine's
+/// (checked against the command limits, not the nominal workspace, which the real machine's
+/// differs from). Where several commands reach the target, the one nearest the ideal
+/// command is printed, and the JSON says so and lists the others.
 pub fn ik(machine: &Scissor, x: f64, y: f64, real: bool, json: bool) -> Result<()> {
     let target = Pose::<2>::new(x, y);
     let context = || format!("target (x, y) = ({x}, {y})");
-    machine.check_pose(&target).with_context(context)?;
-    let q = if real {
-        machine.inverse(&target)
-    } else {
-        machine.ideal_inverse(&target)
+    if real {
+        return real_ik(machine, &target, json).with_context(context);
     }
-    .with_context(context)?;
+    machine.check_pose(&target).with_context(context)?;
+    let q = machine.ideal_inverse(&target).with_context(context)?;
     machine
         .check_command(&q)
         .with_context(|| format!("the command (d1, d2) = ({}, {}) for {}", q.x, q.y, context()))?;
@@ -30,6 +32,48 @@ pub fn ik(machine: &Scissor, x: f64, y: f64, real: bool, json: bool) -> Result<(
     Ok(())
 }
 
+/// `ik --real`: every admissible command reaching the target, the nearest to the ideal
+/// command printed.
+fn real_ik(machine: &Scissor, target: &Pose<2>, json: bool) -> Result<()> {
+    let found = machine.real_inverse_solutions(target);
+    let Some(q) = found.commands.first() else {
+        let nominal = machine
+            .check_pose(target)
+            .err()
+            .map_or(String::new(), |e| format!(" (the nominal workspace: {e})"));
+        bail!(
+            "no command within the command limits puts the real machine there{nominal}; searched by damped Newton from the ideal command and from a grid over the admissible commands"
+        );
+    };
+    let (d1, d2) = (finite("d1", q.x)?, finite("d2", q.y)?);
+    let branch = if found.ideal.is_some() {
+        "nearest the ideal command"
+    } else {
+        "best conditioned (the ideal model has no command for this target)"
+    };
+    let others: Vec<[f64; 2]> = found.commands[1..].iter().map(|c| [c.x, c.y]).collect();
+    if json {
+        print_json(&json!({
+            "d1": d1,
+            "d2": d2,
+            "solutions": found.commands.len(),
+            "branch": branch,
+            "ideal": found.ideal.map(|i| [i.x, i.y]),
+            "others": others,
+        }));
+    } else {
+        outln!("{d1} {d2}");
+        if !others.is_empty() {
+            eprintln!(
+                "ik: {} commands reach the target; printed the one {branch}; the others (d1, d2): {others:?}",
+                found.commands.len()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// `fk D1 D2`: the end effector of the machine at a command.
 pub fn fk(machine: &Scissor, d1: f64, d2: f64, json: bool) -> Result<()> {
     let q = Command::<2>::new(d1, d2);
     let context = || format!("command (d1, d2) = ({d1}, {d2})");
@@ -44,6 +88,7 @@ pub fn fk(machine: &Scissor, d1: f64, d2: f64, json: bool) -> Result<()> {
     Ok(())
 }
 
+/// `workspace`: its ranges and area, or the admissible points of a grid.
 pub fn workspace(
     machine: &Scissor,
     grid: Option<usize>,

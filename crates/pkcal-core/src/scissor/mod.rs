@@ -2,10 +2,12 @@
 //! 1–3, after Li, Zhang, Wu and Bao, 2015).
 
 mod geometry;
+mod inverse;
 
 pub use geometry::COMMAND_TOLERANCE;
 
 pub use geometry::Geometry;
+pub use inverse::InverseSolutions;
 
 use nalgebra::{DMatrix, Matrix2, SMatrix, Vector2};
 
