@@ -9,6 +9,15 @@ use std::process::{Command, Stdio};
 
 use common::{ok, pkcal, refused, write};
 
+/// Every name in the folder, dot-files included.
+fn names(dir: &Path) -> std::collections::BTreeSet<String> {
+    std::fs::read_dir(dir)
+        .expect("dir")
+        .filter_map(Result::ok)
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect()
+}
+
 fn setup(name: &str) -> PathBuf {
     let dir = common::setup("trust", name);
     ok(
@@ -264,11 +273,6 @@ fn bad_toml_and_map_files_and_command_lines_are_refused() {
     // Command lines.
     refused(
         &dir,
-        &["plan", "--grid", "0x5", "-o", "p.csv"],
-        &["--grid", "at least 2"],
-    );
-    refused(
-        &dir,
         &["plan", "--grid", "5x5", "--region", "700,800,0,10", "-o", "p.csv"],
         &["--region", "no pose"],
     );
@@ -322,6 +326,7 @@ fn bad_toml_and_map_files_and_command_lines_are_refused() {
         &["plan", "--grid", "5x5", "--margin"][..],
         &["montecarlo", "--tolerances", "t", "--machines", "-1"],
         &["plan", "--random", "-4"],
+        &["plan", "--grid", "0x5", "-o", "p.csv"],
     ] {
         assert_eq!(
             pkcal(&dir, args).status.code(),
@@ -580,7 +585,10 @@ fn killed_while_writing_leaves_no_broken_file() {
             )
         };
         let old = std::fs::read(dir.join(out)).ok();
-        let mut child = Command::new(env!("CARGO_BIN_EXE_pkcal"))
+        let mut expected = names(&dir);
+        expected.insert(out.to_owned());
+        expected.insert("probe.csv".to_owned());
+        let mut child = Command::new(common::binary())
             .current_dir(&dir)
             .args(&args)
             .stdout(Stdio::null())
@@ -588,7 +596,14 @@ fn killed_while_writing_leaves_no_broken_file() {
             .spawn()
             .expect("spawn");
         std::thread::sleep(std::time::Duration::from_millis(next()));
-        let _ = child.kill();
+        // SIGKILL and SIGTERM in turn: neither may leave anything behind.
+        if round % 4 < 2 {
+            let _ = child.kill();
+        } else {
+            let pid = child.id().to_string();
+            let sent = Command::new("kill").args(["-TERM", pid.as_str()]).status();
+            assert!(sent.expect("kill runs").success() || child.try_wait().is_ok_and(|s| s.is_some()));
+        }
         let _ = child.wait();
         match std::fs::read(dir.join(out)) {
             Err(_) => assert!(old.is_none(), "round {round}: {out} vanished"),
@@ -608,10 +623,180 @@ fn killed_while_writing_leaves_no_broken_file() {
                 }
             }
         }
-        // No temporary file is left where the user looks: only dot-files, named after the output.
-        for e in std::fs::read_dir(&dir).expect("dir").filter_map(Result::ok) {
-            let n = e.file_name().to_string_lossy().into_owned();
-            assert!(!n.ends_with(".tmp") || n.starts_with('.'), "{n}");
+        // No temporary file is left, hidden or not: the folder holds what it held and the output.
+        let left = names(&dir);
+        assert!(
+            left.is_subset(&expected),
+            "round {round}: left behind {:?}",
+            left.difference(&expected).collect::<Vec<_>>()
+        );
+    }
+}
+
+#[test]
+fn killed_the_moment_a_file_appears_leaves_no_temporary() {
+    let dir = setup("appear");
+    ok(
+        &dir,
+        &[
+            "calibrate",
+            "--machine",
+            "nominal.toml",
+            "--measurements",
+            "meas.csv",
+            "-o",
+            "map.json",
+        ],
+    );
+    let region = ["--region", "160,540,210,390", "-o", "big.csv"];
+    ok(
+        &dir,
+        &[&["plan", "--random", "200000", "--seed", "3"][..], &region[..]].concat(),
+    );
+    let before = names(&dir);
+    let mut landed = 0;
+    for round in 0..6 {
+        let _ = std::fs::remove_file(dir.join("out.csv"));
+        let mut child = Command::new(common::binary())
+            .current_dir(&dir)
+            .args(["compensate", "--machine", "nominal.toml", "--map", "map.json"])
+            .args(["--targets", "big.csv", "-o", "out.csv", "--quiet"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("spawn");
+        // Watch the folder; the moment any new name shows, kill (SIGTERM, then SIGKILL).
+        while child.try_wait().expect("wait").is_none() {
+            if names(&dir).len() > before.len() {
+                if round % 2 == 0 {
+                    let pid = child.id().to_string();
+                    let _ = Command::new("kill").args(["-TERM", pid.as_str()]).status();
+                } else {
+                    let _ = child.kill();
+                }
+                landed += 1;
+                break;
+            }
+        }
+        let _ = child.wait();
+        let mut expected = before.clone();
+        expected.insert("out.csv".to_owned());
+        let left = names(&dir);
+        assert!(
+            left.is_subset(&expected),
+            "round {round}: left behind {:?}",
+            left.difference(&expected).collect::<Vec<_>>()
+        );
+        if let Ok(text) = std::fs::read_to_string(dir.join("out.csv")) {
+            assert_eq!(
+                text.lines().count(),
+                200_001,
+                "round {round}: a partial command file"
+            );
         }
     }
+    // The watch saw the output appear in most rounds (else the kills tested nothing).
+    assert!(landed >= 3, "only {landed} of 6 kills landed");
+}
+
+#[test]
+fn echoed_values_cannot_drive_the_terminal_and_utf16_is_read() {
+    let dir = setup("messages");
+    let calibrate = |file: &str, out: &str| {
+        pkcal(
+            &dir,
+            &[
+                "calibrate",
+                "--machine",
+                "nominal.toml",
+                "--measurements",
+                file,
+                "-o",
+                out,
+            ],
+        )
+    };
+    let meas = std::fs::read_to_string(dir.join("meas.csv")).expect("meas");
+    // An ANSI escape in a header and in a value: echoed escaped, never raw.
+    write(
+        &dir,
+        "ansi-head.csv",
+        &meas.replacen("x_target", "\u{1b}[2J\u{1b}]0;owned\u{7}", 1),
+    );
+    let row = meas.lines().nth(3).expect("row").to_owned();
+    let bad_row = row.replacen(',', ",\u{1b}[31m1", 1);
+    write(&dir, "ansi-value.csv", &meas.replacen(&row, &bad_row, 1));
+    for (file, line) in [("ansi-head.csv", ":1:"), ("ansi-value.csv", ":4:")] {
+        let o = calibrate(file, "x.json");
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(
+            !err.contains('\u{1b}') && !err.contains('\u{7}'),
+            "raw escape echoed: {err:?}"
+        );
+        assert!(err.contains("\\u{1b}") && err.contains(line), "{err}");
+    }
+    // UTF-16 with a byte-order mark reads as the same file in UTF-8.
+    let mut utf16 = vec![0xFF, 0xFE];
+    utf16.extend(meas.encode_utf16().flat_map(u16::to_le_bytes));
+    std::fs::write(dir.join("meas16.csv"), &utf16).expect("write");
+    assert!(calibrate("meas.csv", "map8.json").status.success());
+    let o = calibrate("meas16.csv", "map16.json");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let strip = |name: &str| {
+        let text = std::fs::read_to_string(dir.join(name)).expect("map");
+        text.replace("meas16.csv", "meas.csv")
+    };
+    assert_eq!(strip("map16.json"), strip("map8.json"));
+    // Without the mark it is named, not called "not UTF-8".
+    std::fs::write(dir.join("bare16.csv"), &utf16[2..]).expect("write");
+    refused(
+        &dir,
+        &[
+            "calibrate",
+            "--machine",
+            "nominal.toml",
+            "--measurements",
+            "bare16.csv",
+            "-o",
+            "y.json",
+        ],
+        &["bare16.csv", "UTF-16", "without a byte-order mark"],
+    );
+}
+
+#[test]
+fn a_blunder_among_repeated_readings_names_every_line_of_the_group() {
+    let dir = setup("repeats");
+    let args = [
+        "--machine",
+        "real.toml",
+        "--poses",
+        "poses.csv",
+        "--repeats",
+        "3",
+        "-o",
+        "rep.csv",
+    ];
+    ok(&dir, &[&["measure", "--noise-um", "2"][..], &args[..]].concat());
+    let text = std::fs::read_to_string(dir.join("rep.csv")).expect("rep");
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    // The 2nd of the 3 readings of the 101st pose (file lines 302..=304) is 1 mm off in x.
+    let mut fields: Vec<String> = lines[302].split(',').map(str::to_owned).collect();
+    fields[2] = format!("{}", fields[2].parse::<f64>().expect("x") + 1.0);
+    lines[302] = fields.join(",");
+    write(&dir, "blunder.csv", &(lines.join("\n") + "\n"));
+    refused(
+        &dir,
+        &[
+            "calibrate",
+            "--machine",
+            "nominal.toml",
+            "--measurements",
+            "blunder.csv",
+            "-o",
+            "m.json",
+        ],
+        &["blunder.csv:302", "3 readings on lines 302 to 304"],
+    );
 }

@@ -7,6 +7,7 @@
 
 mod error;
 pub mod frame;
+pub mod limits;
 pub mod machine;
 pub mod machine_file;
 pub mod map;
@@ -17,6 +18,6 @@ mod spans;
 pub mod table;
 pub mod tolerances;
 
-pub use error::FormatError;
+pub use error::{FormatError, escape_controls};
 pub use machine::{machine_to_toml, parse_machine};
 pub use scenario::{parse_scenario, scenario_to_toml};

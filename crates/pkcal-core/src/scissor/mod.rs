@@ -3,10 +3,12 @@
 
 mod geometry;
 pub mod kind;
+mod inverse;
 
 pub use geometry::COMMAND_TOLERANCE;
 
 pub use geometry::Geometry;
+pub use inverse::InverseSolutions;
 
 use nalgebra::{DMatrix, Matrix2, SMatrix, Vector2};
 
