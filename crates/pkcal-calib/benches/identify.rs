@@ -77,10 +77,8 @@ fn compensation(c: &mut Criterion) {
                 &nominal,
                 &field,
                 Outside::Refuse,
-                black_box(&xs),
-                black_box(&ys),
-                &mut d1,
-                &mut d2,
+                [black_box(&xs), black_box(&ys)],
+                [&mut d1, &mut d2],
             )
         });
     });

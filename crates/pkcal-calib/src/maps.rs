@@ -13,7 +13,7 @@
 //! well-kept crate offers smoothing tensor splines or regularised thin-plate splines with
 //! GCV on nalgebra.
 
-use pkcal_core::compensation::thin_plate_kernel;
+use pkcal_core::compensation::{PoseJacobian, thin_plate_kernel};
 use pkcal_core::nalgebra::{DMatrix, DVector};
 use pkcal_core::{BicubicField, Command, ErrorField, KinematicsError, Mechanism, Pose, ThinPlateField};
 
@@ -164,11 +164,17 @@ fn noise_estimate(rss_mm2: f64, n: usize, trace: f64) -> Option<f64> {
     (dof > 0.5 && trace < n as f64 - 0.5).then(|| (rss_mm2 / (2.0 * dof)).sqrt() * 1e3)
 }
 
-impl ErrorField for FittedField {
+impl ErrorField<2> for FittedField {
     fn error(&self, u: &Pose<2>) -> Pose<2> {
         match self {
             FittedField::Bicubic(f) => f.error(u),
             FittedField::ThinPlate(f) => f.error(u),
+        }
+    }
+    fn error_and_jacobian(&self, u: &Pose<2>) -> (Pose<2>, PoseJacobian<2>) {
+        match self {
+            FittedField::Bicubic(f) => f.error_and_jacobian(u),
+            FittedField::ThinPlate(f) => f.error_and_jacobian(u),
         }
     }
     fn contains(&self, u: &Pose<2>) -> bool {
@@ -181,6 +187,12 @@ impl ErrorField for FittedField {
         match self {
             FittedField::Bicubic(f) => f.clamp(u),
             FittedField::ThinPlate(f) => f.clamp(u),
+        }
+    }
+    fn clamp_and_jacobian(&self, u: &Pose<2>) -> (Pose<2>, PoseJacobian<2>) {
+        match self {
+            FittedField::Bicubic(f) => f.clamp_and_jacobian(u),
+            FittedField::ThinPlate(f) => f.clamp_and_jacobian(u),
         }
     }
 }

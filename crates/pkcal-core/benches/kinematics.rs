@@ -81,10 +81,10 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("batch");
     g.throughput(Throughput::Elements(xs.len() as u64));
     g.bench_function("ideal_inverse", |b| {
-        b.iter(|| pkcal_core::batch::ideal_inverse(&m, black_box(&xs), black_box(&ys), &mut d1, &mut d2));
+        b.iter(|| pkcal_core::batch::ideal_inverse(&m, [black_box(&xs), black_box(&ys)], [&mut d1, &mut d2]));
     });
     g.bench_function("forward_real", |b| {
-        b.iter(|| pkcal_core::batch::forward(&m, black_box(&d1), black_box(&d2), &mut fx, &mut fy));
+        b.iter(|| pkcal_core::batch::forward(&m, [black_box(&d1), black_box(&d2)], [&mut fx, &mut fy]));
     });
     g.finish();
 }

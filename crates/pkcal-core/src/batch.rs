@@ -3,7 +3,7 @@
 //! Every batch result is bit-identical to the scalar calls, pose by pose.
 
 use crate::compensation::{CompensationError, ErrorField, Outside, compensate as compensate_one};
-use crate::{Command, KinematicsError, Mechanism, Pose};
+use crate::{KinematicsError, Mechanism};
 
 /// A failure of one pose of a batch.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -16,10 +16,17 @@ pub struct BatchError<E: std::error::Error + 'static> {
     pub source: E,
 }
 
-fn check_lengths(a: usize, b: usize, c: usize, d: usize) {
+/// Panics unless every slice has the length of the first input.
+fn check_lengths<const A: usize, const B: usize>(inputs: &[&[f64]; A], outputs: &[&mut [f64]; B]) {
+    let n = inputs.first().map_or(0, |s| s.len());
+    let lengths: Vec<usize> = inputs
+        .iter()
+        .map(|s| s.len())
+        .chain(outputs.iter().map(|s| s.len()))
+        .collect();
     assert!(
-        a == b && b == c && c == d,
-        "batch slices must have one length, got {a}, {b}, {c}, {d}"
+        lengths.iter().all(|l| *l == n),
+        "batch slices must have one length, got {lengths:?}"
     );
 }
 
@@ -27,109 +34,150 @@ fn check_lengths(a: usize, b: usize, c: usize, d: usize) {
 /// balance two cores.
 pub const CHUNK: usize = 4096;
 
-macro_rules! kernel {
-    ($name:ident, $par:ident, $doc:literal, $err:ty, |$m:ident, $a:ident, $b:ident| $body:expr) => {
-        #[doc = $doc]
-        ///
-        /// # Errors
-        /// The first failing pose, by index.
-        ///
-        /// # Panics
-        /// When the slices differ in length (a programming error).
-        pub fn $name<Mech: Mechanism<2, 2>>(
-            $m: &Mech,
-            in_a: &[f64],
-            in_b: &[f64],
-            out_a: &mut [f64],
-            out_b: &mut [f64],
-        ) -> Result<(), BatchError<$err>> {
-            check_lengths(in_a.len(), in_b.len(), out_a.len(), out_b.len());
-            for index in 0..in_a.len() {
-                let ($a, $b) = (in_a[index], in_b[index]);
-                let r: Result<(f64, f64), $err> = $body;
-                let (u, v) = r.map_err(|source| BatchError { index, source })?;
-                out_a[index] = u;
-                out_b[index] = v;
-            }
-            Ok(())
+/// Runs `one` on element `index` of every input slice, writing element `index` of every
+/// output slice, for every index in order; stops at the first failure.
+#[inline]
+fn each<const A: usize, const B: usize, E: std::error::Error + 'static>(
+    inputs: &[&[f64]; A],
+    outputs: &mut [&mut [f64]; B],
+    mut one: impl FnMut(nalgebra::SVector<f64, A>) -> Result<nalgebra::SVector<f64, B>, E>,
+) -> Result<(), BatchError<E>> {
+    check_lengths(inputs, outputs);
+    for index in 0..inputs.first().map_or(0, |s| s.len()) {
+        let v = nalgebra::SVector::<f64, A>::from_fn(|k, _| inputs[k][index]);
+        let w = one(v).map_err(|source| BatchError { index, source })?;
+        for (out, value) in outputs.iter_mut().zip(w.iter()) {
+            out[index] = *value;
         }
-
-        #[cfg(feature = "parallel")]
-        #[doc = concat!("[`", stringify!($name), "`] over rayon's threads, in chunks of [`CHUNK`] poses.")]
-        ///
-        /// # Errors
-        /// The failing pose of lowest index.
-        ///
-        /// # Panics
-        /// When the slices differ in length (a programming error).
-        pub fn $par<Mech: Mechanism<2, 2>>(
-            $m: &Mech,
-            in_a: &[f64],
-            in_b: &[f64],
-            out_a: &mut [f64],
-            out_b: &mut [f64],
-        ) -> Result<(), BatchError<$err>> {
-            use rayon::prelude::*;
-            check_lengths(in_a.len(), in_b.len(), out_a.len(), out_b.len());
-            let results: Vec<Result<(), BatchError<$err>>> = out_a
-                .par_chunks_mut(CHUNK)
-                .zip(out_b.par_chunks_mut(CHUNK))
-                .enumerate()
-                .map(|(c, (oa, ob))| {
-                    let start = c * CHUNK;
-                    let end = start + oa.len();
-                    $name($m, &in_a[start..end], &in_b[start..end], oa, ob).map_err(|e| BatchError {
-                        index: start + e.index,
-                        source: e.source,
-                    })
-                })
-                .collect();
-            results.into_iter().collect()
-        }
-    };
+    }
+    Ok(())
 }
 
-kernel!(
-    ideal_inverse,
-    par_ideal_inverse,
-    "Ideal inverse kinematics of poses (x, y) into commands (d1, d2).",
-    KinematicsError,
-    |m, x, y| m.ideal_inverse(&Pose::<2>::new(x, y)).map(|q| (q.x, q.y))
-);
+/// Splits the slices into chunks of [`CHUNK`] elements and runs `chunk` on them over
+/// rayon's threads; the failure of lowest index, with its index in the whole batch.
+#[cfg(feature = "parallel")]
+fn par_each<const A: usize, const B: usize, E: std::error::Error + Send + 'static>(
+    inputs: &[&[f64]; A],
+    outputs: [&mut [f64]; B],
+    chunk: impl Fn(&[&[f64]; A], &mut [&mut [f64]; B]) -> Result<(), BatchError<E>> + Sync,
+) -> Result<(), BatchError<E>> {
+    use rayon::prelude::*;
+    check_lengths(inputs, &outputs);
+    let n = inputs.first().map_or(0, |s| s.len());
+    // Per chunk: its start and its output slices.
+    let mut tasks: Vec<(usize, Vec<&mut [f64]>)> = (0..n.div_ceil(CHUNK))
+        .map(|c| (c * CHUNK, Vec::with_capacity(B)))
+        .collect();
+    for out in outputs {
+        for ((_, slices), piece) in tasks.iter_mut().zip(out.chunks_mut(CHUNK)) {
+            slices.push(piece);
+        }
+    }
+    let results: Vec<Result<(), BatchError<E>>> = tasks
+        .into_par_iter()
+        .map(|(start, slices)| {
+            let end = (start + CHUNK).min(n);
+            let ins: [&[f64]; A] = std::array::from_fn(|k| &inputs[k][start..end]);
+            let mut outs: [&mut [f64]; B] = slices
+                .try_into()
+                .unwrap_or_else(|_| unreachable!("one slice per output"));
+            chunk(&ins, &mut outs).map_err(|e| BatchError {
+                index: start + e.index,
+                source: e.source,
+            })
+        })
+        .collect();
+    results.into_iter().collect()
+}
 
-kernel!(
-    forward,
-    par_forward,
-    "Real forward kinematics of commands (d1, d2) into poses (x, y).",
-    KinematicsError,
-    |m, d1, d2| m.forward(&Command::<2>::new(d1, d2)).map(|p| (p.x, p.y))
-);
+/// Ideal inverse kinematics of poses (M coordinate slices) into commands (N actuator
+/// slices).
+///
+/// # Errors
+/// The first failing pose, by index.
+///
+/// # Panics
+/// When the slices differ in length (a programming error).
+pub fn ideal_inverse<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mechanism: &Mech,
+    poses: [&[f64]; M],
+    mut commands: [&mut [f64]; N],
+) -> Result<(), BatchError<KinematicsError>> {
+    each(&poses, &mut commands, |p| mechanism.ideal_inverse(&p))
+}
 
-/// Compensation of targets (x, y) into commands (d1, d2) with a map (see
-/// [`crate::compensation::compensate`]).
+/// [`ideal_inverse`] over rayon's threads, in chunks of [`CHUNK`] poses.
+///
+/// # Errors
+/// The failing pose of lowest index.
+///
+/// # Panics
+/// When the slices differ in length (a programming error).
+#[cfg(feature = "parallel")]
+pub fn par_ideal_inverse<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mechanism: &Mech,
+    poses: [&[f64]; M],
+    commands: [&mut [f64]; N],
+) -> Result<(), BatchError<KinematicsError>> {
+    par_each(&poses, commands, |i, o| {
+        each(i, o, |p| mechanism.ideal_inverse(&p))
+    })
+}
+
+/// Real forward kinematics of commands (N actuator slices) into poses (M coordinate
+/// slices).
+///
+/// # Errors
+/// The first failing command, by index.
+///
+/// # Panics
+/// When the slices differ in length (a programming error).
+pub fn forward<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mechanism: &Mech,
+    commands: [&[f64]; N],
+    mut poses: [&mut [f64]; M],
+) -> Result<(), BatchError<KinematicsError>> {
+    each(&commands, &mut poses, |q| mechanism.forward(&q))
+}
+
+/// [`forward`] over rayon's threads, in chunks of [`CHUNK`] commands.
+///
+/// # Errors
+/// The failing command of lowest index.
+///
+/// # Panics
+/// When the slices differ in length (a programming error).
+#[cfg(feature = "parallel")]
+pub fn par_forward<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mechanism: &Mech,
+    commands: [&[f64]; N],
+    poses: [&mut [f64]; M],
+) -> Result<(), BatchError<KinematicsError>> {
+    par_each(&commands, poses, |i, o| each(i, o, |q| mechanism.forward(&q)))
+}
+
+/// Compensation of targets (M coordinate slices) into commands (N actuator slices) with a
+/// map (see [`crate::compensation::compensate`]).
 ///
 /// # Errors
 /// The first failing target, by index.
 ///
 /// # Panics
 /// When the slices differ in length (a programming error).
-pub fn compensate<Mech: Mechanism<2, 2>, F: ErrorField + ?Sized>(
+pub fn compensate<Mech, F, const N: usize, const M: usize>(
     model: &Mech,
     field: &F,
     outside: Outside,
-    x: &[f64],
-    y: &[f64],
-    d1: &mut [f64],
-    d2: &mut [f64],
-) -> Result<(), BatchError<CompensationError>> {
-    check_lengths(x.len(), y.len(), d1.len(), d2.len());
-    for index in 0..x.len() {
-        let q = compensate_one(model, field, &Pose::<2>::new(x[index], y[index]), outside)
-            .map_err(|source| BatchError { index, source })?;
-        d1[index] = q.x;
-        d2[index] = q.y;
-    }
-    Ok(())
+    targets: [&[f64]; M],
+    mut commands: [&mut [f64]; N],
+) -> Result<(), BatchError<CompensationError>>
+where
+    Mech: Mechanism<N, M>,
+    F: ErrorField<M> + ?Sized,
+{
+    each(&targets, &mut commands, |p| {
+        compensate_one(model, field, &p, outside)
+    })
 }
 
 /// [`compensate`] over rayon's threads, in chunks of [`CHUNK`] targets.
@@ -140,37 +188,26 @@ pub fn compensate<Mech: Mechanism<2, 2>, F: ErrorField + ?Sized>(
 /// # Panics
 /// When the slices differ in length (a programming error).
 #[cfg(feature = "parallel")]
-pub fn par_compensate<Mech: Mechanism<2, 2>, F: ErrorField + ?Sized>(
+pub fn par_compensate<Mech, F, const N: usize, const M: usize>(
     model: &Mech,
     field: &F,
     outside: Outside,
-    x: &[f64],
-    y: &[f64],
-    d1: &mut [f64],
-    d2: &mut [f64],
-) -> Result<(), BatchError<CompensationError>> {
-    use rayon::prelude::*;
-    check_lengths(x.len(), y.len(), d1.len(), d2.len());
-    let results: Vec<Result<(), BatchError<CompensationError>>> = d1
-        .par_chunks_mut(CHUNK)
-        .zip(d2.par_chunks_mut(CHUNK))
-        .enumerate()
-        .map(|(c, (a, b))| {
-            let start = c * CHUNK;
-            let end = start + a.len();
-            compensate(model, field, outside, &x[start..end], &y[start..end], a, b).map_err(|e| BatchError {
-                index: start + e.index,
-                source: e.source,
-            })
-        })
-        .collect();
-    results.into_iter().collect()
+    targets: [&[f64]; M],
+    commands: [&mut [f64]; N],
+) -> Result<(), BatchError<CompensationError>>
+where
+    Mech: Mechanism<N, M>,
+    F: ErrorField<M> + ?Sized,
+{
+    par_each(&targets, commands, |i, o| {
+        each(i, o, |p| compensate_one(model, field, &p, outside))
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{BicubicField, Scissor};
+    use crate::{BicubicField, Pose, Scissor};
 
     fn poses(n: usize) -> (Vec<f64>, Vec<f64>) {
         // A deterministic spread over [150, 550] × [200, 400] (a Weyl sequence).
@@ -203,12 +240,12 @@ mod tests {
         let m = Scissor::paper_2015();
         let (x, y) = poses(10_000);
         let (mut d1, mut d2) = (vec![0.0; x.len()], vec![0.0; x.len()]);
-        ideal_inverse(&m, &x, &y, &mut d1, &mut d2).expect("inside");
+        ideal_inverse(&m, [&x, &y], [&mut d1, &mut d2]).expect("inside");
         let (mut fx, mut fy) = (vec![0.0; x.len()], vec![0.0; x.len()]);
-        forward(&m, &d1, &d2, &mut fx, &mut fy).expect("assembles");
+        forward(&m, [&d1, &d2], [&mut fx, &mut fy]).expect("assembles");
         let f = field();
         let (mut c1, mut c2) = (vec![0.0; x.len()], vec![0.0; x.len()]);
-        compensate(&m.to_nominal(), &f, Outside::Refuse, &x, &y, &mut c1, &mut c2).expect("inside");
+        compensate(&m.to_nominal(), &f, Outside::Refuse, [&x, &y], [&mut c1, &mut c2]).expect("inside");
         for k in 0..x.len() {
             let p = Pose::<2>::new(x[k], y[k]);
             let q = m.ideal_inverse(&p).expect("inside");
@@ -221,12 +258,13 @@ mod tests {
         #[cfg(feature = "parallel")]
         {
             let (mut p1, mut p2) = (vec![0.0; x.len()], vec![0.0; x.len()]);
-            par_ideal_inverse(&m, &x, &y, &mut p1, &mut p2).expect("inside");
+            par_ideal_inverse(&m, [&x, &y], [&mut p1, &mut p2]).expect("inside");
             assert_eq!(p1, d1);
             assert_eq!(p2, d2);
-            par_forward(&m, &d1, &d2, &mut p1, &mut p2).expect("fk");
+            par_forward(&m, [&d1, &d2], [&mut p1, &mut p2]).expect("fk");
             assert_eq!((&p1, &p2), (&fx, &fy));
-            par_compensate(&m.to_nominal(), &f, Outside::Refuse, &x, &y, &mut p1, &mut p2).expect("inside");
+            par_compensate(&m.to_nominal(), &f, Outside::Refuse, [&x, &y], [&mut p1, &mut p2])
+                .expect("inside");
             assert_eq!((&p1, &p2), (&c1, &c2));
         }
     }
@@ -241,11 +279,11 @@ mod tests {
         let mut xx = x.clone();
         xx[9000] = 700.0;
         xx[5000] = 650.0;
-        let e = ideal_inverse(&m, &xx, &y, &mut a, &mut b).expect_err("out of reach");
+        let e = ideal_inverse(&m, [&xx, &y], [&mut a, &mut b]).expect_err("out of reach");
         assert_eq!(e.index, 5000);
         #[cfg(feature = "parallel")]
         assert_eq!(
-            par_ideal_inverse(&m, &xx, &y, &mut a, &mut b)
+            par_ideal_inverse(&m, [&xx, &y], [&mut a, &mut b])
                 .expect_err("out")
                 .index,
             5000

@@ -53,7 +53,10 @@ fn held_out(real: &Scissor, targets: &[Pose<2>]) -> HeldOut {
                 let q = compensate(&model, &field, p, Outside::Extrapolate)
                     .unwrap_or_else(|e| panic!("{p}: extrapolated solve fails: {e}"));
                 let nu = model.ideal_forward(&q).expect("fk");
-                assert!(!field.contains(&nu), "{p}: refused, but its solution {nu} is inside");
+                assert!(
+                    !field.contains(&nu),
+                    "{p}: refused, but its solution {nu} is inside"
+                );
             }
             Err(e) => out.failures.push(format!("({}, {}): {e}", p.x, p.y)),
         }
@@ -77,7 +80,12 @@ fn opposite_slider_offsets_of_one_millimetre_compensate_every_target() {
     let targets = readme_targets(&real.to_nominal());
     assert_eq!(targets.len(), 200);
     let r = held_out(&real, &targets);
-    assert!(r.failures.is_empty(), "{} failures: {:?}", r.failures.len(), r.failures);
+    assert!(
+        r.failures.is_empty(),
+        "{} failures: {:?}",
+        r.failures.len(),
+        r.failures
+    );
     assert_eq!(r.errors_um.len(), 200);
     let max = r.errors_um.iter().copied().fold(0.0, f64::max);
     assert!(max < 0.5, "largest held-out error {max} µm");
@@ -89,7 +97,13 @@ fn readme_machine(seed: u64, index: u64) -> Scissor {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(index);
     let mut normal = |s: f64| Normal::new(0.0, s).expect("σ > 0").sample(&mut rng);
-    let (h1, h2, s1, s2, gamma) = (normal(0.05), normal(0.05), normal(1e-4), normal(1e-4), normal(2e-4));
+    let (h1, h2, s1, s2, gamma) = (
+        normal(0.05),
+        normal(0.05),
+        normal(1e-4),
+        normal(1e-4),
+        normal(2e-4),
+    );
     let dl: Vec<f64> = (0..6).map(|_| normal(0.05)).collect();
     let mut uniform = || 2.0 * (2.0 * rng.random::<f64>() - 1.0);
     let (e1, e2) = (uniform(), uniform());
@@ -122,7 +136,11 @@ fn batch(machines: u64, seed: u64) -> (Vec<String>, f64, f64) {
         sum += r.errors_um.iter().sum::<f64>();
         n += r.errors_um.len();
         max = r.errors_um.iter().copied().fold(max, f64::max);
-        assert!(r.errors_um.len() >= 150, "machine {index}: only {} targets inside", r.errors_um.len());
+        assert!(
+            r.errors_um.len() >= 150,
+            "machine {index}: only {} targets inside",
+            r.errors_um.len()
+        );
     }
     (failures, sum / n as f64, max)
 }
@@ -130,7 +148,10 @@ fn batch(machines: u64, seed: u64) -> (Vec<String>, f64, f64) {
 #[test]
 fn twenty_machines_from_the_readme_tolerances_compensate_every_target() {
     let (failures, mean, max) = batch(20, 11);
-    eprintln!("20 machines: {} failures, held-out mean {mean} µm, max {max} µm", failures.len());
+    eprintln!(
+        "20 machines: {} failures, held-out mean {mean} µm, max {max} µm",
+        failures.len()
+    );
     assert!(failures.is_empty(), "{} failures: {:?}", failures.len(), failures);
     assert!(mean <= 0.05, "held-out mean {mean} µm");
 }
@@ -141,7 +162,15 @@ fn twenty_machines_from_the_readme_tolerances_compensate_every_target() {
 #[ignore = "1,000 machines: a release run of about a minute"]
 fn a_thousand_machines_from_the_readme_tolerances_compensate_every_target() {
     let (failures, mean, max) = batch(1000, 12);
-    eprintln!("1000 machines: {} failures, held-out mean {mean} µm, max {max} µm", failures.len());
-    assert!(failures.is_empty(), "{} failures: {:?}", failures.len(), &failures[..failures.len().min(20)]);
+    eprintln!(
+        "1000 machines: {} failures, held-out mean {mean} µm, max {max} µm",
+        failures.len()
+    );
+    assert!(
+        failures.is_empty(),
+        "{} failures: {:?}",
+        failures.len(),
+        &failures[..failures.len().min(20)]
+    );
     assert!(mean <= 0.05, "held-out mean {mean} µm");
 }

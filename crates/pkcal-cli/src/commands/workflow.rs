@@ -490,7 +490,7 @@ pub fn compensate_cmd(args: &CompensateArgs) -> Result<()> {
     let xs: Vec<f64> = points.iter().map(|p| p.value.x).collect();
     let ys: Vec<f64> = points.iter().map(|p| p.value.y).collect();
     let (mut d1, mut d2) = (vec![0.0; xs.len()], vec![0.0; xs.len()]);
-    if let Err(e) = pkcal_core::batch::par_compensate(model, field, outside, &xs, &ys, &mut d1, &mut d2) {
+    if let Err(e) = pkcal_core::batch::par_compensate(model, field, outside, [&xs, &ys], [&mut d1, &mut d2]) {
         let pt = &points[e.index];
         return Err(anyhow::Error::new(e.source).context(format!(
             "{file}:{}: target (x, y) = ({}, {})",
@@ -559,7 +559,7 @@ pub fn compensate_cmd(args: &CompensateArgs) -> Result<()> {
 #[allow(clippy::too_many_arguments)]
 fn split_segment(
     model: &Scissor,
-    field: &dyn ErrorField,
+    field: &dyn ErrorField<2>,
     a: (Pose<2>, Command<2>),
     b: (Pose<2>, Command<2>),
     tol: f64,

@@ -1,0 +1,181 @@
+//! The bicubic field of a grid map: tensor-product Hermite patches.
+
+use nalgebra::Vector2;
+
+use super::{ErrorField, PoseJacobian};
+use crate::Pose;
+
+/// A tensor-product bicubic field on a rectilinear grid: per node the value and the
+/// derivatives ∂/∂x, ∂/∂y, ∂²/∂x∂y of each component; between nodes the bicubic Hermite
+/// patch they define (a tensor-product cubic spline when the derivatives come from one).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BicubicField {
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    // For evenly spaced nodes (what a planned grid gives): first node and 1/spacing, so
+    // that the cell is found by one multiplication instead of a binary search.
+    uniform_x: Option<(f64, f64)>,
+    uniform_y: Option<(f64, f64)>,
+    // nodes[j * nx + i] = [component][f, fx, fy, fxy] at (xs[i], ys[j]).
+    nodes: Vec<[[f64; 4]; 2]>,
+}
+
+impl BicubicField {
+    /// A field from node data, x fastest: `nodes[j * xs.len() + i]` holds, for the x and y
+    /// components of the error, [f, ∂f/∂x, ∂f/∂y, ∂²f/∂x∂y] at (xs[i], ys[j]).
+    ///
+    /// Returns `None` unless both axes have at least 2 strictly increasing finite nodes and
+    /// `nodes` has one entry per node.
+    #[must_use]
+    pub fn new(xs: Vec<f64>, ys: Vec<f64>, nodes: Vec<[[f64; 4]; 2]>) -> Option<Self> {
+        let increasing =
+            |v: &[f64]| v.len() >= 2 && v.iter().all(|x| x.is_finite()) && v.windows(2).all(|w| w[0] < w[1]);
+        if !(increasing(&xs) && increasing(&ys) && nodes.len() == xs.len() * ys.len()) {
+            return None;
+        }
+        let uniform = |v: &[f64]| {
+            let h = (v[v.len() - 1] - v[0]) / (v.len() - 1) as f64;
+            v.iter()
+                .enumerate()
+                .all(|(k, x)| (x - (v[0] + h * k as f64)).abs() <= 1e-9 * h)
+                .then_some((v[0], 1.0 / h))
+        };
+        Some(Self {
+            uniform_x: uniform(&xs),
+            uniform_y: uniform(&ys),
+            xs,
+            ys,
+            nodes,
+        })
+    }
+
+    /// The grid's x nodes, mm.
+    #[must_use]
+    pub fn xs(&self) -> &[f64] {
+        &self.xs
+    }
+
+    /// The grid's y nodes, mm.
+    #[must_use]
+    pub fn ys(&self) -> &[f64] {
+        &self.ys
+    }
+}
+
+/// Index of the cell of `v` among `nodes` (clamped to the edge cells) and the local
+/// coordinate t in it (outside [0, 1] beyond the edges).
+#[inline]
+fn cell(nodes: &[f64], uniform: Option<(f64, f64)>, v: f64) -> (usize, f64, f64) {
+    let n = nodes.len();
+    let i = match uniform {
+        // The float-to-int cast saturates (NaN gives 0), so the index stays in range.
+        Some((x0, inv_h)) => (((v - x0) * inv_h).floor().max(0.0) as usize).min(n - 2),
+        None => nodes.partition_point(|x| *x <= v).saturating_sub(1).min(n - 2),
+    };
+    let h = nodes[i + 1] - nodes[i];
+    (i, (v - nodes[i]) / h, h)
+}
+
+/// Cubic Hermite basis at t: (h00, h10, h01, h11).
+#[inline]
+fn hermite(t: f64) -> [f64; 4] {
+    let t2 = t * t;
+    let t3 = t2 * t;
+    [
+        2.0 * t3 - 3.0 * t2 + 1.0,
+        t3 - 2.0 * t2 + t,
+        -2.0 * t3 + 3.0 * t2,
+        t3 - t2,
+    ]
+}
+
+/// Derivative of the cubic Hermite basis at t, d/dt: (h00', h10', h01', h11').
+#[inline]
+fn hermite_slope(t: f64) -> [f64; 4] {
+    let t2 = t * t;
+    [
+        6.0 * t2 - 6.0 * t,
+        3.0 * t2 - 4.0 * t + 1.0,
+        -6.0 * t2 + 6.0 * t,
+        3.0 * t2 - 2.0 * t,
+    ]
+}
+
+impl BicubicField {
+    /// Σ over the cell's four corners of wx ⊗ wy · node data, for the value weights given
+    /// (the basis or its derivative along an axis).
+    #[inline]
+    fn combine(&self, i: usize, j: usize, wx: &[[f64; 2]; 2], wy: &[[f64; 2]; 2]) -> Vector2<f64> {
+        let nx = self.xs.len();
+        let mut out = Vector2::zeros();
+        for (b, wyb) in wy.iter().enumerate() {
+            for (a, wxa) in wx.iter().enumerate() {
+                let node = &self.nodes[(j + b) * nx + i + a];
+                for (k, comp) in node.iter().enumerate() {
+                    out[k] += wxa[0] * wyb[0] * comp[0]
+                        + wxa[1] * wyb[0] * comp[1]
+                        + wxa[0] * wyb[1] * comp[2]
+                        + wxa[1] * wyb[1] * comp[3];
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Value and slope weights of the two corners along one axis, [[h00, h10·h], [h01, h11·h]],
+/// and their derivative along the axis (mm⁻¹ for the values).
+#[inline]
+fn weights(t: f64, h: f64) -> ([[f64; 2]; 2], [[f64; 2]; 2]) {
+    let b = hermite(t);
+    let d = hermite_slope(t);
+    (
+        [[b[0], b[1] * h], [b[2], b[3] * h]],
+        [[d[0] / h, d[1]], [d[2] / h, d[3]]],
+    )
+}
+
+impl ErrorField<2> for BicubicField {
+    #[inline]
+    fn error(&self, u: &Pose<2>) -> Pose<2> {
+        let (i, t, hx) = cell(&self.xs, self.uniform_x, u.x);
+        let (j, s, hy) = cell(&self.ys, self.uniform_y, u.y);
+        let bt = hermite(t);
+        let bs = hermite(s);
+        let wx = [[bt[0], bt[1] * hx], [bt[2], bt[3] * hx]];
+        let wy = [[bs[0], bs[1] * hy], [bs[2], bs[3] * hy]];
+        self.combine(i, j, &wx, &wy)
+    }
+
+    #[inline]
+    fn error_and_jacobian(&self, u: &Pose<2>) -> (Pose<2>, PoseJacobian<2>) {
+        let (i, t, hx) = cell(&self.xs, self.uniform_x, u.x);
+        let (j, s, hy) = cell(&self.ys, self.uniform_y, u.y);
+        let (wx, dwx) = weights(t, hx);
+        let (wy, dwy) = weights(s, hy);
+        let value = self.combine(i, j, &wx, &wy);
+        let ex = self.combine(i, j, &dwx, &wy);
+        let ey = self.combine(i, j, &wx, &dwy);
+        (value, PoseJacobian::<2>::from_columns(&[ex, ey]))
+    }
+
+    fn contains(&self, u: &Pose<2>) -> bool {
+        let (x0, x1) = (self.xs[0], self.xs[self.xs.len() - 1]);
+        let (y0, y1) = (self.ys[0], self.ys[self.ys.len() - 1]);
+        u.x >= x0 && u.x <= x1 && u.y >= y0 && u.y <= y1
+    }
+
+    fn clamp(&self, u: &Pose<2>) -> Pose<2> {
+        self.clamp_and_jacobian(u).0
+    }
+
+    fn clamp_and_jacobian(&self, u: &Pose<2>) -> (Pose<2>, PoseJacobian<2>) {
+        let (x0, x1) = (self.xs[0], self.xs[self.xs.len() - 1]);
+        let (y0, y1) = (self.ys[0], self.ys[self.ys.len() - 1]);
+        let inside = |v: f64, lo: f64, hi: f64| if v > lo && v < hi { 1.0 } else { 0.0 };
+        (
+            Pose::<2>::new(u.x.clamp(x0, x1), u.y.clamp(y0, y1)),
+            PoseJacobian::<2>::new(inside(u.x, x0, x1), 0.0, 0.0, inside(u.y, y0, y1)),
+        )
+    }
+}
