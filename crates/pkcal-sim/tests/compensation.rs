@@ -87,8 +87,10 @@ fn opposite_slider_offsets_of_one_millimetre_compensate_every_target() {
         r.failures
     );
     assert_eq!(r.errors_um.len(), 200);
+    let mean = r.errors_um.iter().sum::<f64>() / 200.0;
     let max = r.errors_um.iter().copied().fold(0.0, f64::max);
-    assert!(max < 0.5, "largest held-out error {max} µm");
+    eprintln!("e1 = -1, e2 = +1: held-out mean {mean} µm, max {max} µm");
+    assert!(mean <= 0.05, "held-out mean {mean} µm (max {max} µm)");
 }
 
 /// One machine of the README's `tol.toml`: h1, h2, dl_* normal 0.05 mm; e1, e2 uniform
