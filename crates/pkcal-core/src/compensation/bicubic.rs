@@ -153,10 +153,27 @@ impl ErrorField<2> for BicubicField {
         let (j, s, hy) = cell(&self.ys, self.uniform_y, u.y);
         let (wx, dwx) = weights(t, hx);
         let (wy, dwy) = weights(s, hy);
-        let value = self.combine(i, j, &wx, &wy);
-        let ex = self.combine(i, j, &dwx, &wy);
-        let ey = self.combine(i, j, &wx, &dwy);
-        (value, PoseJacobian::<2>::from_columns(&[ex, ey]))
+        let nx = self.xs.len();
+        // Value, ∂/∂x and ∂/∂y in one pass over the cell's corners.
+        let mut out = [Vector2::zeros(); 3];
+        for b in 0..2 {
+            for a in 0..2 {
+                let node = &self.nodes[(j + b) * nx + i + a];
+                let tensor =
+                    |x: &[f64; 2], y: &[f64; 2]| [x[0] * y[0], x[1] * y[0], x[0] * y[1], x[1] * y[1]];
+                let w = [
+                    tensor(&wx[a], &wy[b]),
+                    tensor(&dwx[a], &wy[b]),
+                    tensor(&wx[a], &dwy[b]),
+                ];
+                for (k, comp) in node.iter().enumerate() {
+                    for (o, wk) in out.iter_mut().zip(&w) {
+                        o[k] += wk[0] * comp[0] + wk[1] * comp[1] + wk[2] * comp[2] + wk[3] * comp[3];
+                    }
+                }
+            }
+        }
+        (out[0], PoseJacobian::<2>::from_columns(&[out[1], out[2]]))
     }
 
     fn contains(&self, u: &Pose<2>) -> bool {

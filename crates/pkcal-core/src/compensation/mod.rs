@@ -57,10 +57,10 @@ pub enum Outside {
     Extrapolate,
 }
 
-/// Newton iterations at most: a safety net, not the normal exit. A solve stops when its
-/// step is within the tolerance (1e-12 relative), which takes 2–4 steps for any
-/// machine's map; the cap only ends a solve that cannot converge (a field with a slope
-/// near −1 along some direction, where no unique solution exists).
+/// Iterations at most: a safety net, not the normal exit. A solve stops on its tolerance
+/// (1e-12 relative), which takes 2–5 steps for a machine's map; the cap only ends a solve
+/// that cannot converge (a field with a slope of −1 along some direction, where no unique
+/// solution exists).
 pub const MAX_NEWTON_ITERATIONS: usize = 40;
 
 /// Halvings of a Newton step at most when it does not reduce the residual.
@@ -123,6 +123,16 @@ where
     Mech: Mechanism<N, M>,
     F: ErrorField<M> + ?Sized,
 {
+    /// The field's value at `u` as the outside policy applies it.
+    #[inline]
+    fn value_at(&self, u: &Pose<M>) -> Pose<M> {
+        if self.outside == Outside::Clamp && !self.field.contains(u) {
+            self.field.error(&self.field.clamp(u))
+        } else {
+            self.field.error(u)
+        }
+    }
+
     /// The field's value and derivative at `u` as the outside policy applies it.
     #[inline]
     fn field_at(&self, u: &Pose<M>) -> (Pose<M>, PoseJacobian<M>) {
@@ -135,15 +145,22 @@ where
         }
     }
 
-    /// G(u) and ∂G/∂u.
+    /// G(u), and ∂G/∂u when `with_jacobian` (zero otherwise).
     #[inline]
-    fn eval(&self, u: &Pose<M>) -> Result<(Pose<M>, PoseJacobian<M>), KinematicsError> {
-        let (e, je) = self.field_at(u);
+    fn eval(&self, u: &Pose<M>, with_jacobian: bool) -> Result<(Pose<M>, PoseJacobian<M>), KinematicsError> {
+        let (e, je) = if with_jacobian {
+            self.field_at(u)
+        } else {
+            (self.value_at(u), PoseJacobian::<M>::zeros())
+        };
         if self.nominal {
             return Ok((u + e - self.target, PoseJacobian::<M>::identity() + je));
         }
         let q = self.model.ideal_inverse(u)?;
         let fk = self.model.forward(&q)?;
+        if !with_jacobian {
+            return Ok((fk + e - self.target, je));
+        }
         // ∂FK_model(IK_ideal(u))/∂u = J_model · ∂IK_ideal/∂u, the latter the inverse of the
         // ideal Jacobian (its minimum-norm right inverse for a redundant mechanism).
         let j_model = self.model.jacobian(&q)?;
@@ -199,13 +216,22 @@ pub fn solve_small<const M: usize>(
 }
 
 /// The nominal pose ν whose command q = IK_ideal(ν) puts the machine on `target`
-/// according to `model` and the map: FK_model(q) + e(ν) = target, solved by a damped
-/// Newton method (see the module documentation) to 1e-12 mm relative.
+/// according to `model` and the map: FK_model(q) + e(ν) = target, solved to 1e-12 mm
+/// relative.
+///
+/// The iteration starts as the fixed point ν ← ν − G(ν), which contracts by the map's
+/// slope (~1e-3 for most machines, three digits a step). Where it contracts by less than
+/// 100× a step (a steep map) or a step must be shortened, it switches to Newton's method
+/// with the analytic derivative ∂G/∂ν, reused while it contracts well (the chord method)
+/// and re-evaluated when a step contracts by less than 100× again; every step is damped
+/// (halved until |G| decreases). It stops when the error left after a step, bounded by
+/// ρ/(1 − ρ)·|step| with ρ the observed contraction (trusted when ρ ≤ 1/2), or the step
+/// itself is within the tolerance; [`MAX_NEWTON_ITERATIONS`] is only a safety net.
 ///
 /// # Errors
 /// [`CompensationError::OutsideRegion`] under [`Outside::Refuse`] when ν lies outside the
-/// field's region; [`CompensationError::NoConvergence`] if Newton's method does not
-/// settle within [`MAX_NEWTON_ITERATIONS`] (a field with no unique solution there); a
+/// field's region; [`CompensationError::NoConvergence`] if the iteration does not settle
+/// within [`MAX_NEWTON_ITERATIONS`] (a field with no unique solution there); a
 /// kinematics failure of the model.
 #[inline]
 pub fn solve_model_pose<Mech, F, const N: usize, const M: usize>(
@@ -226,54 +252,127 @@ where
         outside,
         nominal: model.is_nominal(),
     };
-    // 1e-12 mm relative: the rounding floor of coordinates of a few hundred mm.
+    // 1e-12 mm relative: the rounding floor of coordinates of a few hundred mm. Compared
+    // squared, so that no square root is taken per step.
     let tolerance = 1e-12 * (1.0 + target.norm());
+    let tolerance_sq = tolerance * tolerance;
     let mut u = *target;
-    let (mut r, mut jac) = g.eval(&u)?;
-    let mut step_norm = f64::INFINITY;
+    let (mut r, _) = g.eval(&u, false)?;
+    // None: the fixed point (the identity in place of the inverse derivative).
+    let mut inverse: Option<PoseJacobian<M>> = None;
+    let (mut step_sq, mut previous_sq) = (f64::INFINITY, f64::INFINITY);
     for _ in 0..MAX_NEWTON_ITERATIONS {
-        // A singular derivative (no unique solution nearby): fall back to the fixed-point
-        // direction −G, which the damping then shortens as needed.
-        let step = solve_small(jac, -r).unwrap_or(-r);
-        step_norm = step.norm();
-        if step_norm <= tolerance {
-            // Quadratic convergence: the error after this step is of order |step|².
+        let step = inverse.map_or(-r, |inv| -(inv * r));
+        step_sq = step.norm_squared();
+        // Unknown (NaN) before two steps of one method.
+        let rho_sq = if previous_sq.is_finite() {
+            step_sq / previous_sq
+        } else {
+            f64::NAN
+        };
+        if step_sq <= tolerance_sq || error_bound_sq(step_sq, rho_sq) <= tolerance_sq {
             u += step;
             if outside == Outside::Refuse && !field.contains(&u) {
                 return Err(CompensationError::outside(&u));
             }
             return Ok(u);
         }
-        (u, r, jac) = damped_step(&g, u, r.norm(), step)?;
+        // Contracting by less than 100× a step: take a (fresh) derivative.
+        let refresh = rho_sq > 1e-4;
+        let next = damped_step(&g, u, r.norm_squared(), step, refresh)?;
+        (u, r, previous_sq) = (next.u, next.r, step_sq);
+        if let Some(jac) = next.jacobian {
+            inverse = Some(newton_inverse(jac));
+            // The next step is of another method: its contraction is not yet known.
+            previous_sq = f64::INFINITY;
+        }
     }
     Err(CompensationError::NoConvergence {
         iterations: MAX_NEWTON_ITERATIONS,
-        step: step_norm,
+        step: step_sq.sqrt(),
         residual: r.norm(),
     })
 }
 
-/// The longest of step, step/2, step/4, … that reduces |G| (Armijo's condition); the
-/// shortest tried when none does, so that the next iteration starts from there.
+/// The squared bound ρ/(1 − ρ)·|step| on the error left after a step of a contraction of
+/// rate ρ (from ρ², the ratio of the last two steps squared); infinite when ρ > 1/2 or not
+/// known, where the step itself must be within the tolerance.
 #[inline]
-#[allow(clippy::type_complexity)]
+fn error_bound_sq(step_sq: f64, rho_sq: f64) -> f64 {
+    if rho_sq <= 0.25 {
+        step_sq * rho_sq / (1.0 - rho_sq.sqrt()).powi(2)
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// The inverse of ∂G/∂ν for the Newton step; the identity (the fixed-point direction −G,
+/// which the damping then shortens as needed) where it is singular, as where no unique
+/// solution exists nearby.
+#[inline]
+fn newton_inverse<const M: usize>(jac: PoseJacobian<M>) -> PoseJacobian<M> {
+    if M == 2 {
+        // The planar case in closed form (the adjugate over the determinant).
+        let (a, b, c, d) = (jac[(0, 0)], jac[(0, 1)], jac[(1, 0)], jac[(1, 1)]);
+        let det = a * d - b * c;
+        let scale = jac.amax();
+        if !(det.abs() > 1e-14 * scale * scale) {
+            return PoseJacobian::<M>::identity();
+        }
+        let mut inv = PoseJacobian::<M>::zeros();
+        (inv[(0, 0)], inv[(0, 1)], inv[(1, 0)], inv[(1, 1)]) = (d / det, -b / det, -c / det, a / det);
+        return inv;
+    }
+    let mut inv = PoseJacobian::<M>::zeros();
+    for c in 0..M {
+        match solve_small(jac, SVector::<f64, M>::from_fn(|r, _| f64::from(r == c))) {
+            Some(col) => inv.set_column(c, &col),
+            None => return PoseJacobian::<M>::identity(),
+        }
+    }
+    inv
+}
+
+/// An accepted iterate: ν, G(ν), and ∂G/∂ν when it was evaluated.
+struct Iterate<const M: usize> {
+    u: Pose<M>,
+    r: Pose<M>,
+    jacobian: Option<PoseJacobian<M>>,
+}
+
+/// The longest of step, step/2, step/4, … that reduces |G| (Armijo's condition); the
+/// shortest tried when none does, so that the next iteration starts from there. The
+/// derivative is evaluated there when `refresh` is asked for or the step was shortened.
+#[inline]
 fn damped_step<Mech, F, const N: usize, const M: usize>(
     g: &Residual<'_, Mech, F, N, M>,
     u: Pose<M>,
-    r_norm: f64,
+    r_sq: f64,
     step: Pose<M>,
-) -> Result<(Pose<M>, Pose<M>, PoseJacobian<M>), KinematicsError>
+    refresh: bool,
+) -> Result<Iterate<M>, KinematicsError>
 where
     Mech: Mechanism<N, M>,
     F: ErrorField<M> + ?Sized,
 {
     let mut t = 1.0;
     let mut last = Err(KinematicsError::Singular { determinant: 0.0 });
-    for _ in 0..=MAX_HALVINGS {
+    for halving in 0..=MAX_HALVINGS {
         let trial = u + step * t;
-        match g.eval(&trial) {
-            Ok((r, jac)) if r.norm() <= (1.0 - 1e-4 * t) * r_norm => return Ok((trial, r, jac)),
-            Ok((r, jac)) => last = Ok((trial, r, jac)),
+        let with_jacobian = refresh || halving > 0;
+        match g.eval(&trial, with_jacobian) {
+            Ok((r, jac)) => {
+                let accepted = r.norm_squared() <= (1.0 - 1e-4 * t).powi(2) * r_sq;
+                let jacobian = with_jacobian.then_some(jac);
+                last = Ok(Iterate {
+                    u: trial,
+                    r,
+                    jacobian,
+                });
+                if accepted {
+                    return last;
+                }
+            }
             // Beyond the model's domain: shorten the step.
             Err(e) => last = Err(e),
         }
