@@ -6,7 +6,7 @@
 //! index), so the result is the same whatever the number of threads.
 
 use pkcal_calib::maps::{GridFitter, GridLambda};
-use pkcal_core::compensation::{Outside, compensate};
+use pkcal_core::compensation::{CompensationError, Outside, compensate};
 use pkcal_core::nalgebra::DMatrix;
 use pkcal_core::{ErrorParams, Geometry, Mechanism, Pose, Scissor};
 use rand::{RngExt, SeedableRng};
@@ -81,9 +81,13 @@ impl Default for MonteCarloOptions {
     }
 }
 
-/// Percentiles of an error distribution, µm.
+/// Percentiles of an error distribution, µm, and how many values they cover.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Percentiles {
+    /// Number of values.
+    pub count: usize,
+    /// Mean.
+    pub mean: f64,
     /// Median.
     pub p50: f64,
     /// 95th percentile.
@@ -95,7 +99,8 @@ pub struct Percentiles {
 }
 
 impl Percentiles {
-    /// Percentiles of `values` (sorted in place), nearest-rank.
+    /// Percentiles of `values` (sorted in place), nearest-rank; all zero with a count of 0
+    /// when there are none.
     #[must_use]
     pub fn of(values: &mut [f64]) -> Self {
         if values.is_empty() {
@@ -104,6 +109,8 @@ impl Percentiles {
         values.sort_unstable_by(f64::total_cmp);
         let at = |q: f64| values[((q * values.len() as f64).ceil() as usize).clamp(1, values.len()) - 1];
         Self {
+            count: values.len(),
+            mean: values.iter().sum::<f64>() / values.len() as f64,
             p50: at(0.50),
             p95: at(0.95),
             p99: at(0.99),
@@ -112,62 +119,152 @@ impl Percentiles {
     }
 }
 
+/// Why a machine could not be calibrated, counted over a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MachineFailures {
+    /// Drawn errors that do not describe a machine (the model refuses them).
+    pub invalid: usize,
+    /// A measured pose the machine cannot reach (its links cannot close there).
+    pub unmeasurable: usize,
+}
+
+impl MachineFailures {
+    /// All of them.
+    #[must_use]
+    pub fn total(&self) -> usize {
+        self.invalid + self.unmeasurable
+    }
+}
+
+/// Why a held-out target has no error after calibration, counted over a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct TargetFailures {
+    /// On a machine that could not be calibrated.
+    pub machine_not_calibrated: usize,
+    /// Its solution lies outside the measured map (refused).
+    pub outside_map: usize,
+    /// The compensation did not converge.
+    pub no_convergence: usize,
+    /// The real machine cannot reach the compensated command, or the target region gave
+    /// no admissible target after 1000 draws per target.
+    pub unreachable: usize,
+}
+
+impl TargetFailures {
+    /// All of them.
+    #[must_use]
+    pub fn total(&self) -> usize {
+        self.machine_not_calibrated + self.outside_map + self.no_convergence + self.unreachable
+    }
+
+    fn add(&mut self, other: &Self) {
+        self.machine_not_calibrated += other.machine_not_calibrated;
+        self.outside_map += other.outside_map;
+        self.no_convergence += other.no_convergence;
+        self.unreachable += other.unreachable;
+    }
+}
+
 /// The result of one machine.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct MachineResult {
-    /// Errors at the held-out targets before calibration, µm.
+    /// Errors at the held-out targets before calibration, µm (every target the real
+    /// machine reaches with the ideal command).
     pub before_um: Vec<f64>,
-    /// After, µm.
+    /// After, µm (every target compensated).
     pub after_um: Vec<f64>,
+    /// The targets without an error after calibration, by cause.
+    pub failures: TargetFailures,
+    /// Why the machine could not be calibrated, if it could not.
+    pub not_calibrated: Option<MachineFailure>,
+}
+
+/// Why one machine could not be calibrated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MachineFailure {
+    /// See [`MachineFailures::invalid`].
+    Invalid,
+    /// See [`MachineFailures::unmeasurable`].
+    Unmeasurable,
 }
 
 /// The result of a run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MonteCarloResult {
-    /// Machines calibrated.
+    /// Machines drawn.
     pub machines: usize,
-    /// Machines whose errors made a measured pose or a target unreachable (left out).
-    pub failed: usize,
-    /// Errors over all machines and targets before calibration.
+    /// Machines calibrated.
+    pub calibrated: usize,
+    /// Machines not calibrated, by cause.
+    pub machine_failures: MachineFailures,
+    /// Held-out targets drawn, over all machines (calibrated or not).
+    pub targets: usize,
+    /// Targets without an error after calibration, by cause.
+    pub target_failures: TargetFailures,
+    /// Errors before calibration over every target drawn that the real machine reaches.
     pub before: Percentiles,
-    /// After.
+    /// Errors after calibration over every target compensated.
     pub after: Percentiles,
-    /// The largest error after calibration of each machine, µm, in machine order.
-    pub machine_max_after_um: Vec<f64>,
+    /// The largest error after calibration of each machine drawn, µm, in machine order;
+    /// `None` for a machine not calibrated or with a target that could not be compensated.
+    pub machine_max_after_um: Vec<Option<f64>>,
 }
 
 impl MonteCarloResult {
-    /// Share of the calibrated machines whose largest error after calibration is within
-    /// `spec_um`.
+    /// Share of all machines drawn whose largest error after calibration is within
+    /// `spec_um`: a machine not calibrated, or with a target it could not compensate, is
+    /// not within spec.
     #[must_use]
     pub fn share_within(&self, spec_um: f64) -> f64 {
         if self.machine_max_after_um.is_empty() {
             return 0.0;
         }
-        self.machine_max_after_um
+        let within = self
+            .machine_max_after_um
             .iter()
-            .filter(|m| **m <= spec_um)
-            .count() as f64
-            / self.machine_max_after_um.len() as f64
+            .filter(|m| m.is_some_and(|m| m <= spec_um))
+            .count();
+        within as f64 / self.machine_max_after_um.len() as f64
     }
 }
 
-/// Draws, measures, calibrates and evaluates machine `index`; `None` when its errors put a
-/// measured pose or a target out of reach.
-fn one_machine(
-    t: &Tolerances,
-    o: &MonteCarloOptions,
-    fitter: &GridFitter,
-    poses: &[Pose<2>],
-    index: usize,
-) -> Option<MachineResult> {
+/// Why a run has no result.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum MonteCarloError {
+    /// No machine could be calibrated: there are no statistics after calibration.
+    #[error(
+        "none of the {machines} machines could be calibrated ({} with errors the model refuses, {} that cannot reach a measured pose): the tolerances are too wide for this geometry",
+        failures.invalid,
+        failures.unmeasurable
+    )]
+    NoMachineCalibrated {
+        /// Machines drawn.
+        machines: usize,
+        /// Why, by cause.
+        failures: MachineFailures,
+    },
+}
+
+/// The drawn machine `index`, from its own stream.
+fn draw_machine(t: &Tolerances, o: &MonteCarloOptions, index: usize) -> (Result<Scissor, MachineFailure>, ChaCha8Rng) {
     let mut rng = ChaCha8Rng::seed_from_u64(o.seed);
     rng.set_stream(index as u64);
     let mut e = [0.0; 13];
     for (k, tol) in t.params.iter().enumerate() {
         e[k] = tol.draw(&mut rng);
     }
-    let real = Scissor::new(t.geometry, ErrorParams::from_array(e)).ok()?;
+    let real = Scissor::new(t.geometry, ErrorParams::from_array(e)).map_err(|_| MachineFailure::Invalid);
+    (real, rng)
+}
+
+/// The measured grid's errors e = p_measured − p (noise included) of `real`.
+fn measure_grid(
+    real: &Scissor,
+    o: &MonteCarloOptions,
+    poses: &[Pose<2>],
+    rng: &mut ChaCha8Rng,
+) -> Option<[DMatrix<f64>; 2]> {
     let nominal = real.to_nominal();
     let noise = (o.noise_um > 0.0)
         .then(|| Normal::new(0.0, o.noise_um * 1e-3).ok())
@@ -178,48 +275,101 @@ fn one_machine(
         let q = nominal.ideal_inverse(p).ok()?;
         let mut m = real.forward(&q).ok()?;
         if let Some(n) = &noise {
-            m.x += n.sample(&mut rng);
-            m.y += n.sample(&mut rng);
+            m.x += n.sample(rng);
+            m.y += n.sample(rng);
         }
         let err = m - p;
         z[0][(k / nx, k % nx)] = err.x;
         z[1][(k / nx, k % nx)] = err.y;
     }
-    let lambda = if noise.is_some() {
-        fitter.choose(&z)
-    } else {
-        GridLambda { x: 0.0, y: 0.0 }
-    };
-    let field = fitter.field(&fitter.smooth(&z, lambda).0);
+    Some(z)
+}
+
+/// The held-out targets of a machine: drawn uniformly in the target region, keeping those
+/// in the nominal workspace (which does not depend on the machine's errors).
+fn draw_targets(o: &MonteCarloOptions, nominal: &Scissor, rng: &mut ChaCha8Rng) -> Vec<Pose<2>> {
     let (tx, ty) = o.target_region;
-    let mut before_um = Vec::with_capacity(o.targets);
-    let mut after_um = Vec::with_capacity(o.targets);
+    let mut out = Vec::with_capacity(o.targets);
     let mut draws = 0;
-    while after_um.len() < o.targets && draws < 100 * o.targets {
+    while out.len() < o.targets && draws < 1000 * o.targets {
         draws += 1;
         let p = Pose::<2>::new(
             tx[0] + (tx[1] - tx[0]) * rng.random::<f64>(),
             ty[0] + (ty[1] - ty[0]) * rng.random::<f64>(),
         );
-        if nominal.check_pose(&p).is_err() {
-            continue;
+        if nominal.check_pose(&p).is_ok() {
+            out.push(p);
         }
-        let Ok(q) = compensate(&nominal, &field, &p, Outside::Refuse) else {
+    }
+    out
+}
+
+/// Draws, measures, calibrates and evaluates machine `index`; every target drawn is
+/// accounted for, in the errors or in the failures.
+fn one_machine(
+    t: &Tolerances,
+    o: &MonteCarloOptions,
+    fitter: &GridFitter,
+    poses: &[Pose<2>],
+    index: usize,
+) -> MachineResult {
+    let (real, mut rng) = draw_machine(t, o, index);
+    let nominal = Scissor::new(t.geometry, ErrorParams::default()).unwrap_or_else(|_| unreachable!("a valid geometry"));
+    let mut result = MachineResult::default();
+    let real = match real {
+        Ok(r) => r,
+        Err(cause) => {
+            result.not_calibrated = Some(cause);
+            result.failures.machine_not_calibrated = o.targets;
+            return result;
+        }
+    };
+    let field = measure_grid(&real, o, poses, &mut rng).map(|z| {
+        let lambda = if o.noise_um > 0.0 {
+            fitter.choose(&z)
+        } else {
+            GridLambda { x: 0.0, y: 0.0 }
+        };
+        fitter.field(&fitter.smooth(&z, lambda).0)
+    });
+    let targets = draw_targets(o, &nominal, &mut rng);
+    result.failures.unreachable += o.targets - targets.len();
+    if field.is_none() {
+        result.not_calibrated = Some(MachineFailure::Unmeasurable);
+    }
+    for p in &targets {
+        let reached = |q: &pkcal_core::Command<2>| real.forward(q).ok().map(|r| (r - p).norm() * 1e3);
+        let before = nominal.ideal_inverse(p).ok().and_then(|q| reached(&q));
+        if let Some(b) = before {
+            result.before_um.push(b);
+        }
+        let Some(field) = &field else {
+            result.failures.machine_not_calibrated += 1;
             continue;
         };
-        let q0 = nominal.ideal_inverse(&p).ok()?;
-        before_um.push((real.forward(&q0).ok()? - p).norm() * 1e3);
-        after_um.push((real.forward(&q).ok()? - p).norm() * 1e3);
+        match compensate(&nominal, field, p, Outside::Refuse) {
+            Ok(q) => match reached(&q) {
+                Some(a) => result.after_um.push(a),
+                None => result.failures.unreachable += 1,
+            },
+            Err(CompensationError::OutsideRegion { .. }) => result.failures.outside_map += 1,
+            Err(CompensationError::NoConvergence { .. }) => result.failures.no_convergence += 1,
+            Err(_) => result.failures.unreachable += 1,
+        }
     }
-    (after_um.len() == o.targets).then_some(MachineResult { before_um, after_um })
+    result
 }
 
 /// Runs the Monte Carlo analysis on the current rayon pool; `tick` is called once per
 /// machine (for a progress bar).
 ///
-/// # Panics
-/// Never on input: a machine whose errors are out of reach is counted as failed.
-pub fn run(t: &Tolerances, o: &MonteCarloOptions, tick: &(dyn Fn() + Sync)) -> MonteCarloResult {
+/// # Errors
+/// [`MonteCarloError::NoMachineCalibrated`] when no machine could be calibrated.
+pub fn run(
+    t: &Tolerances,
+    o: &MonteCarloOptions,
+    tick: &(dyn Fn() + Sync),
+) -> Result<MonteCarloResult, MonteCarloError> {
     let (nx, ny) = o.grid;
     let xs: Vec<f64> = line(&Pose::<1>::new(o.region.0[0]), &Pose::<1>::new(o.region.0[1]), nx)
         .iter()
@@ -231,7 +381,7 @@ pub fn run(t: &Tolerances, o: &MonteCarloOptions, tick: &(dyn Fn() + Sync)) -> M
         .collect();
     let fitter = GridFitter::new(&xs, &ys);
     let poses = grid(o.region.0, o.region.1, nx, ny);
-    let results: Vec<Option<MachineResult>> = (0..o.machines)
+    let results: Vec<MachineResult> = (0..o.machines)
         .into_par_iter()
         .map(|i| {
             let r = one_machine(t, o, &fitter, &poses, i);
@@ -239,23 +389,40 @@ pub fn run(t: &Tolerances, o: &MonteCarloOptions, tick: &(dyn Fn() + Sync)) -> M
             r
         })
         .collect();
+    let summary = summarise(results, o);
+    if summary.calibrated == 0 {
+        return Err(MonteCarloError::NoMachineCalibrated {
+            machines: o.machines,
+            failures: summary.machine_failures,
+        });
+    }
+    Ok(summary)
+}
+
+fn summarise(results: Vec<MachineResult>, o: &MonteCarloOptions) -> MonteCarloResult {
     let mut before = Vec::with_capacity(o.machines * o.targets);
     let mut after = Vec::with_capacity(o.machines * o.targets);
     let mut machine_max_after_um = Vec::with_capacity(o.machines);
-    let mut failed = 0;
-    for r in results {
-        match r {
-            Some(m) => {
-                machine_max_after_um.push(m.after_um.iter().copied().fold(0.0, f64::max));
-                before.extend(m.before_um);
-                after.extend(m.after_um);
-            }
-            None => failed += 1,
+    let mut machine_failures = MachineFailures::default();
+    let mut target_failures = TargetFailures::default();
+    for m in results {
+        match m.not_calibrated {
+            Some(MachineFailure::Invalid) => machine_failures.invalid += 1,
+            Some(MachineFailure::Unmeasurable) => machine_failures.unmeasurable += 1,
+            None => {}
         }
+        let complete = m.not_calibrated.is_none() && m.failures.total() == 0;
+        machine_max_after_um.push(complete.then(|| m.after_um.iter().copied().fold(0.0, f64::max)));
+        target_failures.add(&m.failures);
+        before.extend(m.before_um);
+        after.extend(m.after_um);
     }
     MonteCarloResult {
-        machines: machine_max_after_um.len(),
-        failed,
+        machines: o.machines,
+        calibrated: o.machines - machine_failures.total(),
+        machine_failures,
+        targets: o.machines * o.targets,
+        target_failures,
         before: Percentiles::of(&mut before),
         after: Percentiles::of(&mut after),
         machine_max_after_um,
@@ -297,25 +464,89 @@ mod tests {
             ..MonteCarloOptions::default()
         };
         let t = tolerances();
-        let one = pool(1).install(|| run(&t, &o, &|| {}));
-        let two = pool(2).install(|| run(&t, &o, &|| {}));
+        let one = pool(1).install(|| run(&t, &o, &|| {})).expect("calibrated");
+        let two = pool(2).install(|| run(&t, &o, &|| {})).expect("calibrated");
         assert_eq!(one, two);
-        assert_eq!(one.machines + one.failed, 24);
+        assert_eq!(one.calibrated + one.machine_failures.total(), 24);
     }
 
     #[test]
-    fn calibration_brings_every_machine_within_a_micrometre_noise_free() {
+    fn calibration_brings_the_targets_within_about_a_micrometre_noise_free() {
         let o = MonteCarloOptions {
             machines: 20,
             targets: 50,
             ..MonteCarloOptions::default()
         };
-        let r = run(&tolerances(), &o, &|| {});
-        assert_eq!(r.failed, 0);
+        let r = run(&tolerances(), &o, &|| {}).expect("calibrated");
+        assert_eq!(r.machine_failures.total(), 0);
+        // The only failures: targets whose solution the machine's error (up to ~4 mm)
+        // moves outside the measured map; they are counted, not redrawn.
+        let f = r.target_failures;
+        assert_eq!(f.total(), f.outside_map, "{r:?}");
+        assert!(f.outside_map <= 10, "{r:?}");
+        assert_eq!(r.before.count, 1000);
+        assert_eq!(r.after.count, 1000 - f.outside_map);
         assert!(r.before.p50 > 100.0, "{r:?}");
-        assert!(r.after.max < 1.0, "{r:?}");
-        assert_eq!(r.share_within(1.0), 1.0);
-        assert!(r.before.p50 <= r.before.p95 && r.before.p95 <= r.before.p99 && r.before.p99 <= r.before.max);
+        // Over every target compensated (the hardest ones near the steep low-x edge
+        // included; before issue 11 they were redrawn and the largest read < 1 µm).
+        assert!(r.after.p99 < 1.0 && r.after.max < 1.5, "{r:?}");
+        let complete = r.machine_max_after_um.iter().filter(|m| m.is_some()).count();
+        assert_eq!(r.share_within(1.0), complete as f64 / 20.0);
+    }
+
+    #[test]
+    fn every_target_drawn_is_counted_and_failures_do_not_change_the_before_statistics() {
+        // Targets over the whole measured region: a machine's error moves the solution of
+        // a target near the edge outside the map, where it is refused. Noise-free, the
+        // targets drawn do not depend on the map, so the errors before calibration must be
+        // the same whether the map covers them or not.
+        let t = tolerances();
+        let wide = MonteCarloOptions {
+            machines: 12,
+            targets: 100,
+            region: ([140.0, 560.0], [190.0, 410.0]),
+            target_region: ([150.0, 550.0], [200.0, 400.0]),
+            ..MonteCarloOptions::default()
+        };
+        let tight = MonteCarloOptions {
+            region: ([150.0, 550.0], [200.0, 400.0]),
+            ..wide.clone()
+        };
+        let w = run(&t, &wide, &|| {}).expect("calibrated");
+        let n = run(&t, &tight, &|| {}).expect("calibrated");
+        assert_eq!(w.target_failures.total(), 0, "{w:?}");
+        assert!(n.target_failures.outside_map > 0, "{n:?}");
+        assert_eq!(n.before, w.before);
+        for r in [&w, &n] {
+            assert_eq!(r.targets, 1200);
+            assert_eq!(r.before.count, 1200);
+            assert_eq!(r.after.count + r.target_failures.total(), 1200);
+        }
+        // A machine with a refused target is not within spec, however small its errors.
+        let complete = n.machine_max_after_um.iter().filter(|m| m.is_some()).count();
+        assert!(complete < 12);
+        assert!((n.share_within(1e9) - complete as f64 / 12.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn no_machine_calibrated_is_an_error_not_a_perfect_batch() {
+        let mut t = tolerances();
+        // Pivot A metres off the rail and slider A metres off zero: no machine assembles
+        // over the measured grid.
+        t.params[0] = Tolerance::Uniform(5000.0);
+        t.params[2] = Tolerance::Uniform(5000.0);
+        let o = MonteCarloOptions {
+            machines: 8,
+            targets: 10,
+            ..MonteCarloOptions::default()
+        };
+        match run(&t, &o, &|| {}) {
+            Err(MonteCarloError::NoMachineCalibrated { machines, failures }) => {
+                assert_eq!(machines, 8);
+                assert_eq!(failures.total(), 8);
+            }
+            Ok(r) => panic!("a result from {} calibrated machines: {r:?}", r.calibrated),
+        }
     }
 
     #[test]
@@ -323,5 +554,6 @@ mod tests {
         let mut v: Vec<f64> = (1..=100).map(f64::from).collect();
         let p = Percentiles::of(&mut v);
         assert_eq!((p.p50, p.p95, p.p99, p.max), (50.0, 95.0, 99.0, 100.0));
+        assert_eq!((p.count, p.mean), (100, 50.5));
     }
 }
