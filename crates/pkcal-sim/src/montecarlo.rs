@@ -247,7 +247,11 @@ pub enum MonteCarloError {
 }
 
 /// The drawn machine `index`, from its own stream.
-fn draw_machine(t: &Tolerances, o: &MonteCarloOptions, index: usize) -> (Result<Scissor, MachineFailure>, ChaCha8Rng) {
+fn draw_machine(
+    t: &Tolerances,
+    o: &MonteCarloOptions,
+    index: usize,
+) -> (Result<Scissor, MachineFailure>, ChaCha8Rng) {
     let mut rng = ChaCha8Rng::seed_from_u64(o.seed);
     rng.set_stream(index as u64);
     let mut e = [0.0; 13];
@@ -314,7 +318,8 @@ fn one_machine(
     index: usize,
 ) -> MachineResult {
     let (real, mut rng) = draw_machine(t, o, index);
-    let nominal = Scissor::new(t.geometry, ErrorParams::default()).unwrap_or_else(|_| unreachable!("a valid geometry"));
+    let nominal =
+        Scissor::new(t.geometry, ErrorParams::default()).unwrap_or_else(|_| unreachable!("a valid geometry"));
     let mut result = MachineResult::default();
     let real = match real {
         Ok(r) => r,

@@ -1,7 +1,7 @@
 //! `montecarlo`: tolerance analysis of a batch of machines.
 
 use anyhow::{Context, Result, bail, ensure};
-use pkcal_sim::montecarlo::{MonteCarloOptions, MonteCarloResult, Percentiles, run};
+use pkcal_sim::montecarlo::{MonteCarloOptions, MonteCarloResult, Percentiles, TargetFailures, run};
 use serde_json::{Value, json};
 
 use super::read_text;
@@ -9,7 +9,50 @@ use crate::cli::MonteCarloArgs;
 use crate::output::print_json;
 
 fn pct(p: &Percentiles) -> Value {
-    json!({ "p50": p.p50, "p95": p.p95, "p99": p.p99, "max": p.max })
+    json!({ "count": p.count, "mean": p.mean, "p50": p.p50, "p95": p.p95, "p99": p.p99, "max": p.max })
+}
+
+fn target_failures(f: &TargetFailures) -> Value {
+    json!({
+        "total": f.total(), "machine_not_calibrated": f.machine_not_calibrated,
+        "outside_map": f.outside_map, "no_convergence": f.no_convergence, "unreachable": f.unreachable,
+    })
+}
+
+fn result_json(grid: (usize, usize), r: &MonteCarloResult, spec_um: Option<f64>) -> Value {
+    json!({
+        "grid": format!("{}x{}", grid.0, grid.1), "machines": r.machines, "calibrated": r.calibrated,
+        "failed": r.machine_failures.total(),
+        "machine_failures": { "invalid": r.machine_failures.invalid, "unmeasurable": r.machine_failures.unmeasurable },
+        "targets": r.targets, "target_failures": target_failures(&r.target_failures),
+        "before_um": pct(&r.before), "after_um": pct(&r.after),
+        "share_within_spec": spec_um.map(|s| r.share_within(s)),
+    })
+}
+
+/// One line on what was not counted in the statistics after calibration, by cause.
+fn failure_lines(r: &MonteCarloResult) -> [String; 2] {
+    let m = &r.machine_failures;
+    let f = &r.target_failures;
+    [
+        format!(
+            "{} machines calibrated, {} not ({} with errors the model refuses, {} that cannot reach a measured pose)",
+            r.calibrated,
+            m.total(),
+            m.invalid,
+            m.unmeasurable
+        ),
+        format!(
+            "{} targets drawn, {} compensated, {} not ({} on machines not calibrated, {} outside the map, {} did not converge, {} unreachable)",
+            r.targets,
+            r.after.count,
+            f.total(),
+            f.machine_not_calibrated,
+            f.outside_map,
+            f.no_convergence,
+            f.unreachable
+        ),
+    ]
 }
 
 pub fn montecarlo(args: &MonteCarloArgs) -> Result<()> {
@@ -65,18 +108,13 @@ pub fn montecarlo(args: &MonteCarloArgs) -> Result<()> {
         let bar = crate::progress::bar(args.machines as u64, &format!("{}×{} grid", g.0, g.1));
         let r = pool.install(|| run(&tolerances, &options, &|| bar.inc(1)));
         bar.finish_and_clear();
+        let r = r.with_context(|| format!("{}: {}×{} grid", path.display(), g.0, g.1))?;
         results.push((*g, r));
     }
     if args.json.json {
         let rows: Vec<Value> = results
             .iter()
-            .map(|((nx, ny), r)| {
-                json!({
-                    "grid": format!("{nx}x{ny}"), "machines": r.machines, "failed": r.failed,
-                    "before_um": pct(&r.before), "after_um": pct(&r.after),
-                    "share_within_spec": args.spec_um.map(|s| r.share_within(s)),
-                })
-            })
+            .map(|(g, r)| result_json(*g, r, args.spec_um))
             .collect();
         if args.sweep_grid.is_some() {
             print_json(&json!({ "sweep": rows }));
@@ -95,43 +133,45 @@ pub fn montecarlo(args: &MonteCarloArgs) -> Result<()> {
     );
     if args.sweep_grid.is_some() {
         println!(
-            "  {:<8}{:>10}{:>14}{:>14}{:>12}",
-            "grid", "poses", "after P95", "after max", "within spec"
+            "  {:<8}{:>10}{:>14}{:>14}{:>12}{:>12}{:>12}",
+            "grid", "poses", "after P95", "after max", "within spec", "machines ✗", "targets ✗"
         );
         for ((nx, ny), r) in &results {
             let share = args.spec_um.map_or("—".to_owned(), |s| {
                 format!("{:.1} %", 100.0 * r.share_within(s))
             });
             println!(
-                "  {:<8}{:>10}{:>12.4} µm{:>11.4} µm{:>12}",
+                "  {:<8}{:>10}{:>12.4} µm{:>11.4} µm{:>12}{:>12}{:>12}",
                 format!("{nx}×{ny}"),
                 nx * ny,
                 r.after.p95,
                 r.after.max,
-                share
+                share,
+                r.machine_failures.total(),
+                r.target_failures.total()
             );
         }
         return Ok(());
     }
     let ((nx, ny), r) = &results[0];
-    println!(
-        "  measured on a {nx}×{ny} grid; {} machines calibrated, {} out of reach",
-        r.machines, r.failed
-    );
+    let [machines, targets] = failure_lines(r);
+    println!("  measured on a {nx}×{ny} grid; {machines}");
+    println!("  {targets}");
     println!(
         "  {:<22}{:>12}{:>12}{:>12}{:>12}",
         "error (µm)", "P50", "P95", "P99", "max"
     );
     for (name, p) in [("before calibration", &r.before), ("after calibration", &r.after)] {
         println!(
-            "  {name:<22}{:>12.4}{:>12.4}{:>12.4}{:>12.4}",
-            p.p50, p.p95, p.p99, p.max
+            "  {name:<22}{:>12.4}{:>12.4}{:>12.4}{:>12.4}   over {} targets",
+            p.p50, p.p95, p.p99, p.max, p.count
         );
     }
     if let Some(s) = args.spec_um {
         println!(
-            "  machines within {s} µm after calibration: {:.1} %",
-            100.0 * r.share_within(s)
+            "  machines within {s} µm after calibration: {:.1} % of all {} (a machine not calibrated, or with a target not compensated, is not within spec)",
+            100.0 * r.share_within(s),
+            r.machines
         );
     }
     Ok(())
