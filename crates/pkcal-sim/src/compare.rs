@@ -5,7 +5,7 @@ use pkcal_calib::ComponentStats;
 use pkcal_calib::identify::{IdentifyError, IdentifyOptions, Loss, identify};
 use pkcal_calib::maps::{MapError, Method, Sample, Smoothing, fit_map};
 use pkcal_core::compensation::{CompensationError, Outside, compensate, solve_model_pose};
-use pkcal_core::{Command, KinematicsError, Mechanism, Pose, Scissor};
+use pkcal_core::{Command, KinematicsError, Mechanism, Scissor};
 
 use crate::instrument::VirtualInstrument;
 use crate::paths::{grid, random_targets_where};
@@ -94,14 +94,10 @@ pub fn compare(scenario: &Scenario, options: &CompareOptions) -> Result<Comparis
             continue;
         }
         let command = nominal.ideal_inverse(&p)?;
-        let r = scenario.instrument.repeats.max(1);
-        let mut sum = Pose::<2>::zeros();
-        for _ in 0..r {
-            sum += instrument.measure(&physical.move_to(&command)?);
-        }
+        // One move, one measurement: the instrument itself averages its R readings.
         samples.push(Sample {
             command,
-            measured: sum / f64::from(r),
+            measured: instrument.measure(&physical.move_to(&command)?),
         });
     }
     let id = identify(

@@ -38,3 +38,25 @@ fn with_sag_and_waviness_the_map_beats_parametric_and_the_hybrid_beats_both() {
         assert!(c.hybrid.mean < c.nonparametric.mean, "seed {seed}: {c:?}");
     }
 }
+
+#[test]
+fn repeated_readings_lower_the_noise_by_the_square_root_of_their_number() {
+    // Noise only: what is left after a parametric calibration is the measurement noise
+    // propagated through the fit, proportional to σ/√R. 16 readings per pose must leave
+    // about a quarter of one reading's error (a sixteenth if the instrument's average
+    // were averaged again).
+    let mut ratios = Vec::new();
+    for seed in [1, 2, 3] {
+        let one = compare(&noise_only(seed), &CompareOptions::default()).expect("runs");
+        let mut scenario = noise_only(seed);
+        scenario.instrument.repeats = 16;
+        let sixteen = compare(&scenario, &CompareOptions::default()).expect("runs");
+        ratios.push(one.parametric.mean / sixteen.parametric.mean);
+        ratios.push(one.nonparametric.mean / sixteen.nonparametric.mean);
+    }
+    let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
+    assert!(
+        mean > 3.0 && mean < 5.5,
+        "error ratio 1 vs 16 readings: {ratios:?}"
+    );
+}
