@@ -14,7 +14,7 @@
 //! GCV on nalgebra.
 
 use pkcal_core::compensation::{PoseJacobian, thin_plate_kernel};
-use pkcal_core::nalgebra::{DMatrix, DVector};
+use pkcal_core::nalgebra::{DMatrix, DVector, Matrix2};
 use pkcal_core::{BicubicField, Command, ErrorField, KinematicsError, Mechanism, Pose, ThinPlateField};
 
 /// One measured pose: the command run and the mean of its readings.
@@ -133,6 +133,13 @@ pub enum MapError {
     /// A smoothing parameter that is negative or not finite.
     #[error("smoothing {0} must be a finite number ≥ 0")]
     BadSmoothing(f64),
+    /// A layout of measured poses that spans no area (on a line, at one point) or holds a
+    /// non-finite pose.
+    #[error("{detail}")]
+    Degenerate {
+        /// What is degenerate, with the numbers.
+        detail: String,
+    },
     /// A linear system that cannot be solved (points on a line, for the thin-plate spline).
     #[error("the fit is singular: {0}")]
     Singular(&'static str),
@@ -296,7 +303,11 @@ fn distinct(mut v: Vec<f64>, tol: f64) -> Vec<f64> {
 
 /// The n×n operator that maps values at `nodes` to the slopes of their not-a-knot cubic
 /// spline interpolant (for n = 2 or 3: of the interpolating line or parabola).
-pub fn spline_slope_operator(nodes: &[f64]) -> DMatrix<f64> {
+///
+/// # Errors
+/// [`MapError::Singular`] when the spline's system cannot be solved (nodes not distinct
+/// and finite), instead of slopes that would silently be wrong.
+pub fn spline_slope_operator(nodes: &[f64]) -> Result<DMatrix<f64>, MapError> {
     let n = nodes.len();
     let h: Vec<f64> = nodes.windows(2).map(|w| w[1] - w[0]).collect();
     if n < 4 {
@@ -320,7 +331,7 @@ pub fn spline_slope_operator(nodes: &[f64]) -> DMatrix<f64> {
                 op[(i, k)] = s;
             }
         }
-        return op;
+        return finite_operator(op);
     }
     // Second derivatives M from values y: A M = C y.
     let mut a = DMatrix::zeros(n, n);
@@ -339,7 +350,13 @@ pub fn spline_slope_operator(nodes: &[f64]) -> DMatrix<f64> {
         c[(i, i)] = -6.0 / h[i] - 6.0 / h[i - 1];
         c[(i, i - 1)] = 6.0 / h[i - 1];
     }
-    let m = a.lu().solve(&c).unwrap_or_else(|| DMatrix::zeros(n, n));
+    let m = a
+        .lu()
+        .solve(&c)
+        .filter(|m| m.iter().all(|v| v.is_finite()))
+        .ok_or(MapError::Singular(
+            "the grid's spline slopes cannot be solved (grid lines not distinct and finite)",
+        ))?;
     // Slopes: s_i = (y_{i+1} − y_i)/h_i − h_i (2 M_i + M_{i+1})/6, and at the last node
     // s = (y_n − y_{n−1})/h + h (M_{n−1} + 2 M_n)/6.
     let mut op = DMatrix::zeros(n, n);
@@ -357,7 +374,18 @@ pub fn spline_slope_operator(nodes: &[f64]) -> DMatrix<f64> {
             op[(i, k)] += row[k];
         }
     }
-    op
+    finite_operator(op)
+}
+
+/// `op` when every entry is finite; the slope solve's error otherwise.
+fn finite_operator(op: DMatrix<f64>) -> Result<DMatrix<f64>, MapError> {
+    if op.iter().all(|v| v.is_finite()) {
+        Ok(op)
+    } else {
+        Err(MapError::Singular(
+            "the grid's spline slopes cannot be solved (grid lines not distinct and finite)",
+        ))
+    }
 }
 
 /// Order of the difference penalty of the grid smoother: third differences leave
@@ -430,20 +458,34 @@ pub struct GridFitter {
 
 impl GridFitter {
     /// The fitter of a grid with nodes `xs` (columns) and `ys` (rows), each increasing.
-    #[must_use]
-    pub fn new(xs: &[f64], ys: &[f64]) -> Self {
+    ///
+    /// # Errors
+    /// [`MapError::NotAGrid`] unless each axis has at least 2 finite, strictly increasing
+    /// nodes; [`MapError::Singular`] when the spline slopes cannot be solved.
+    pub fn new(xs: &[f64], ys: &[f64]) -> Result<Self, MapError> {
+        for (axis, v) in [("x", xs), ("y", ys)] {
+            let increasing =
+                v.len() >= 2 && v.iter().all(|x| x.is_finite()) && v.windows(2).all(|w| w[0] < w[1]);
+            if !increasing {
+                return Err(MapError::NotAGrid {
+                    detail: format!(
+                        "the {axis} grid lines {v:?} are not at least 2 finite, increasing positions"
+                    ),
+                });
+            }
+        }
         let (ux, mux) = penalty_eigen(xs.len());
         let (uy, muy) = penalty_eigen(ys.len());
-        Self {
+        Ok(Self {
             xs: xs.to_vec(),
             ys: ys.to_vec(),
             ux,
             mux,
             uy,
             muy,
-            slope_x: spline_slope_operator(xs),
-            slope_y: spline_slope_operator(ys),
-        }
+            slope_x: spline_slope_operator(xs)?,
+            slope_y: spline_slope_operator(ys)?,
+        })
     }
 
     fn weights(mu: &DVector<f64>, lambda: f64) -> DVector<f64> {
@@ -599,7 +641,7 @@ fn fit_bicubic(
             ),
         });
     }
-    let fitter = GridFitter::new(&xs, &ys);
+    let fitter = GridFitter::new(&xs, &ys)?;
     let lambda = match smoothing {
         Smoothing::Off => GridLambda { x: 0.0, y: 0.0 },
         Smoothing::Value(v) => GridLambda { x: v, y: v },
@@ -634,7 +676,7 @@ fn fit_bicubic(
         let sub = GridFitter::new(
             &kx.iter().map(|i| xs[*i]).collect::<Vec<_>>(),
             &ky.iter().map(|j| ys[*j]).collect::<Vec<_>>(),
-        );
+        )?;
         let sub_field = sub.field(&sub.smooth(&zs, lambda).0);
         let left_out = data.iter().enumerate().filter(|(k, _)| {
             let o = owner.iter().position(|o| o == k).unwrap_or(0);
@@ -839,6 +881,7 @@ fn fit_scattered(
             }
         }
     }
+    check_spread(&us)?;
     let (centre, scale) = scaling(&us);
     let xi: Vec<Pose<2>> = us.iter().map(|u| (u - centre) / scale).collect();
     let z = DMatrix::from_fn(data.len(), 2, |i, c| data[i].1[c]);
@@ -906,6 +949,52 @@ fn fit_scattered(
         gaps: scattered_gaps(&us, &field),
     };
     Ok((FittedField::ThinPlate(field), report))
+}
+
+/// Across the principal direction of the poses, a spread below this fraction of the
+/// spread along it is a line: the thin-plate system is then singular or nearly so.
+const MIN_RELATIVE_SPREAD: f64 = 1e-3;
+
+/// Refuses model poses that are not finite or span no area: their RMS spread across their
+/// principal direction must be at least [`MIN_RELATIVE_SPREAD`] of the spread along it.
+fn check_spread(us: &[Pose<2>]) -> Result<(), MapError> {
+    if let Some(k) = us.iter().position(|u| !u.iter().all(|v| v.is_finite())) {
+        return Err(MapError::Degenerate {
+            detail: format!(
+                "measured pose {} (1-based) is not finite: {:?}",
+                k + 1,
+                us[k].as_slice()
+            ),
+        });
+    }
+    let n = us.len() as f64;
+    let c = us.iter().fold(Pose::<2>::zeros(), |a, p| a + p) / n;
+    let second = us
+        .iter()
+        .fold(Matrix2::zeros(), |a, p| a + (p - c) * (p - c).transpose())
+        / n;
+    let eig = second.symmetric_eigen();
+    let (hi, lo) = if eig.eigenvalues[0] >= eig.eigenvalues[1] {
+        (0, 1)
+    } else {
+        (1, 0)
+    };
+    let along = eig.eigenvalues[hi].max(0.0).sqrt();
+    let across = eig.eigenvalues[lo].max(0.0).sqrt();
+    if across >= MIN_RELATIVE_SPREAD * along && along > 0.0 {
+        return Ok(());
+    }
+    let d = eig.eigenvectors.column(hi);
+    Err(MapError::Degenerate {
+        detail: format!(
+            "the {} measured poses lie on a line through ({:.3}, {:.3}) mm in direction ({:.4}, {:.4}): their spread across it is {across:.3e} mm rms against {along:.3e} mm along it (at least {MIN_RELATIVE_SPREAD} of it is needed); a scattered map needs poses that span an area",
+            us.len(),
+            c.x,
+            c.y,
+            d[0],
+            d[1]
+        ),
+    })
 }
 
 /// The largest empty circle inside the hull, sampled on a 40 × 40 lattice: a gap when its

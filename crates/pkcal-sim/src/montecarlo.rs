@@ -5,7 +5,7 @@
 //! Each machine draws its errors from its own random stream (ChaCha8, stream = machine
 //! index), so the result is the same whatever the number of threads.
 
-use pkcal_calib::maps::{GridFitter, GridLambda};
+use pkcal_calib::maps::{GridFitter, GridLambda, MapError};
 use pkcal_core::compensation::{CompensationError, Outside, compensate};
 use pkcal_core::nalgebra::DMatrix;
 use pkcal_core::{ErrorParams, Geometry, Mechanism, Pose, Scissor};
@@ -229,7 +229,7 @@ impl MonteCarloResult {
 }
 
 /// Why a run has no result.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum MonteCarloError {
     /// No machine could be calibrated: there are no statistics after calibration.
@@ -244,6 +244,9 @@ pub enum MonteCarloError {
         /// Why, by cause.
         failures: MachineFailures,
     },
+    /// The measured grid cannot carry a map.
+    #[error("the measured grid: {0}")]
+    Grid(#[from] MapError),
 }
 
 /// The drawn machine `index`, from its own stream.
@@ -384,7 +387,7 @@ pub fn run(
         .iter()
         .map(|p| p.x)
         .collect();
-    let fitter = GridFitter::new(&xs, &ys);
+    let fitter = GridFitter::new(&xs, &ys)?;
     let poses = grid(o.region.0, o.region.1, nx, ny);
     let results: Vec<MachineResult> = (0..o.machines)
         .into_par_iter()
@@ -551,6 +554,7 @@ mod tests {
                 assert_eq!(failures.total(), 8);
             }
             Ok(r) => panic!("a result from {} calibrated machines: {r:?}", r.calibrated),
+            Err(e) => panic!("{e}"),
         }
     }
 

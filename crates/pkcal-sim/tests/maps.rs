@@ -113,3 +113,52 @@ fn scattered_maps_on_random_measurement_poses() {
     eprintln!("scattered 441 sigma 5: {s5:?} {r5:?}");
     assert!(s5.mean <= 2.5, "{s5:?}");
 }
+
+/// Noise-free samples of the paper's real machine at `poses`.
+fn exact(poses: &[Pose<2>]) -> Vec<Sample> {
+    measure(&Scissor::paper_2015(), poses, 0.0, 1)
+}
+
+#[test]
+fn scattered_maps_refuse_poses_on_a_line() {
+    let model = Scissor::paper_2015().to_nominal();
+    let on_x_350: Vec<Pose<2>> = (0..441)
+        .map(|k| Pose::<2>::new(350.0, 200.0 + 200.0 * f64::from(k) / 440.0))
+        .collect();
+    let diagonal: Vec<Pose<2>> = (0..441)
+        .map(|k| {
+            let t = f64::from(k) / 440.0;
+            Pose::<2>::new(150.0 + 400.0 * t, 200.0 + 200.0 * t)
+        })
+        .collect();
+    // Nearly on a line: 0.01 mm of zig-zag across 450 mm.
+    let sliver: Vec<Pose<2>> = diagonal
+        .iter()
+        .enumerate()
+        .map(|(k, p)| p + Pose::<2>::new(-0.005, 0.01) * if k % 2 == 0 { 1.0 } else { -1.0 })
+        .collect();
+    for (name, poses) in [("x = 350", on_x_350), ("diagonal", diagonal), ("sliver", sliver)] {
+        let samples = exact(&poses);
+        for smoothing in [Smoothing::Auto, Smoothing::Off] {
+            let e = fit_map(&model, &samples, Method::Scattered, smoothing)
+                .map(|(_, r)| r)
+                .expect_err(name);
+            assert!(e.to_string().contains("lie on a line"), "{name}: {e}");
+        }
+    }
+    // A thin but genuine strip is still a map: 441 poses over 400 × 20 mm.
+    let strip: Vec<Pose<2>> = grid([150.0, 550.0], [290.0, 310.0], 49, 9);
+    assert!(fit_map(&model, &exact(&strip), Method::Scattered, Smoothing::Auto).is_ok());
+}
+
+#[test]
+fn grid_fitters_refuse_grid_lines_that_are_not_distinct() {
+    use pkcal_calib::maps::{GridFitter, spline_slope_operator};
+    // Two grid lines at one position: the not-a-knot system is singular.
+    let twice = [150.0, 170.0, 170.0, 190.0, 210.0];
+    assert!(spline_slope_operator(&twice).is_err());
+    assert!(spline_slope_operator(&[150.0, f64::NAN, 190.0, 210.0, 230.0]).is_err());
+    let ys = [200.0, 210.0, 220.0, 230.0];
+    assert!(GridFitter::new(&twice, &ys).is_err());
+    assert!(GridFitter::new(&[150.0, 170.0, 190.0, 210.0], &ys).is_ok());
+}

@@ -9,14 +9,14 @@ fn not_a_knot_slopes_are_exact_for_cubics() {
     let nodes = [0.0, 1.0, 2.5, 3.0, 4.5, 6.0];
     let f = |x: f64| 2.0 - x + 0.5 * x * x - 0.1 * x * x * x;
     let df = |x: f64| -1.0 + x - 0.3 * x * x;
-    let op = spline_slope_operator(&nodes);
+    let op = spline_slope_operator(&nodes).expect("distinct nodes");
     let y = DVector::from_iterator(nodes.len(), nodes.iter().map(|x| f(*x)));
     let s = op * y;
     for (k, x) in nodes.iter().enumerate() {
         assert!((s[k] - df(*x)).abs() < 1e-12, "{x}: {} vs {}", s[k], df(*x));
     }
     // Three nodes: the parabola's slopes.
-    let op3 = spline_slope_operator(&[0.0, 1.0, 3.0]);
+    let op3 = spline_slope_operator(&[0.0, 1.0, 3.0]).expect("distinct nodes");
     let g = |x: f64| 1.0 + 2.0 * x - x * x;
     let s3 = op3 * DVector::from_vec(vec![g(0.0), g(1.0), g(3.0)]);
     assert!((s3[2] - (2.0 - 6.0)).abs() < 1e-12);
@@ -178,7 +178,7 @@ fn the_eigenbasis_smoother_is_the_whittaker_smoother() {
         DMatrix::from_fn(ny, nx, |j, i| ((i * 7 + j * 3) % 5) as f64 - 2.0),
         DMatrix::from_fn(ny, nx, |j, i| (i as f64).sin() + j as f64),
     ];
-    let fitter = GridFitter::new(&xs, &ys);
+    let fitter = GridFitter::new(&xs, &ys).expect("a grid");
     let lambda = GridLambda { x: 0.7, y: 3.0 };
     let (smoothed, trace) = fitter.smooth(&z, lambda);
     let (sx, sy) = (direct(nx, 0.7), direct(ny, 3.0));
