@@ -1,0 +1,423 @@
+//! Applying a compensation map: the part of calibration that runs in a controller.
+//!
+//! A map is a forward error field e(ν): where the real machine ends up, minus where the
+//! controller's model puts it, e = p − FK_model(q), as a function of the nominal pose
+//! ν = FK_ideal(q) of the command (the planned grid, whatever the model). To reach a
+//! target p the controller solves G(ν) = ν + d(ν) + e(ν) − p = 0 for ν, with
+//! d(ν) = FK_model(IK_ideal(ν)) − ν the model's own deviation from the ideal one (zero for
+//! the nominal model), and commands q = IK_ideal(ν). The solve is a damped Newton method
+//! on G with the map's analytic derivative ∂e/∂ν and the model's Jacobians: quadratic
+//! convergence wherever the field is steep, not only where it is nearly flat. This removes
+//! the second-order residual that the paper's one-step formula leaves, without any
+//! further measurement.
+//!
+//! Everything here is generic over the mechanism's N actuators and M pose coordinates;
+//! the two fields ([`BicubicField`], [`ThinPlateField`]) are planar (M = 2).
+
+mod bicubic;
+mod thin_plate;
+
+pub use bicubic::BicubicField;
+pub use thin_plate::{ThinPlateField, thin_plate_kernel};
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::{Command, KinematicsError, Mechanism, Pose};
+
+/// The M×M derivative of a field or map at a pose: row k is component k, column l the
+/// derivative along coordinate l (dimensionless, mm/mm).
+pub type PoseJacobian<const M: usize> = SMatrix<f64, M, M>;
+
+/// An error field over a region of the model's poses (M coordinates), mm.
+pub trait ErrorField<const M: usize>: Send + Sync {
+    /// The error at model pose `u`, mm. Outside the region the field extends smoothly
+    /// (the edge polynomial or the spline's own extension).
+    fn error(&self, u: &Pose<M>) -> Pose<M>;
+    /// The error at `u` (mm) and its derivative ∂e/∂u there (an M×M matrix, mm/mm), the
+    /// derivative of the same smooth extension as [`ErrorField::error`].
+    fn error_and_jacobian(&self, u: &Pose<M>) -> (Pose<M>, PoseJacobian<M>);
+    /// Whether `u` lies in the region where the field interpolates measurements.
+    fn contains(&self, u: &Pose<M>) -> bool;
+    /// The point of the region nearest to `u` (itself when inside).
+    fn clamp(&self, u: &Pose<M>) -> Pose<M>;
+    /// [`ErrorField::clamp`] and its derivative ∂clamp/∂u (M×M): the identity inside, the
+    /// projection onto the face or edge that `u` is clamped to, zero at a corner.
+    fn clamp_and_jacobian(&self, u: &Pose<M>) -> (Pose<M>, PoseJacobian<M>);
+}
+
+/// What to do with a target whose solution falls outside the map's region.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Outside {
+    /// Refuse it (the default).
+    #[default]
+    Refuse,
+    /// Use the error at the nearest point of the region.
+    Clamp,
+    /// Use the field's smooth extension.
+    Extrapolate,
+}
+
+/// Iterations at most: a safety net, not the normal exit. A solve stops on its tolerance
+/// (1e-12 relative), which takes 2–5 steps for a machine's map; the cap only ends a solve
+/// that cannot converge (a field with a slope of −1 along some direction, where no unique
+/// solution exists).
+pub const MAX_NEWTON_ITERATIONS: usize = 40;
+
+/// Halvings of a Newton step at most when it does not reduce the residual.
+const MAX_HALVINGS: usize = 30;
+
+/// Why a target could not be compensated.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum CompensationError {
+    /// The target needs the map outside the region it was measured on.
+    #[error("outside the map's region (the model pose ({}) it needs was not measured around)", fmt_pose(.pose))]
+    OutsideRegion {
+        /// The model pose the solution needs, mm, one entry per coordinate.
+        pose: Vec<f64>,
+    },
+    /// The solve did not settle.
+    #[error(
+        "the compensation did not converge in {iterations} iterations (last step {step:.3e} mm, residual {residual:.3e} mm)"
+    )]
+    NoConvergence {
+        /// Iterations done.
+        iterations: usize,
+        /// The last step's length, mm.
+        step: f64,
+        /// |G(ν)| at the last iterate, mm.
+        residual: f64,
+    },
+    /// A kinematics failure.
+    #[error(transparent)]
+    Kinematics(#[from] KinematicsError),
+}
+
+impl CompensationError {
+    /// An [`CompensationError::OutsideRegion`] at model pose `u`.
+    #[must_use]
+    pub fn outside<const M: usize>(u: &Pose<M>) -> Self {
+        CompensationError::OutsideRegion {
+            pose: u.iter().copied().collect(),
+        }
+    }
+}
+
+fn fmt_pose(pose: &[f64]) -> String {
+    let shown: Vec<String> = pose.iter().map(|v| format!("{v:.6}")).collect();
+    shown.join(", ")
+}
+
+/// G(ν) = ν + d(ν) + e(ν) − p and its Jacobian, for one target.
+struct Residual<'a, Mech, F: ?Sized, const N: usize, const M: usize> {
+    model: &'a Mech,
+    commands: std::marker::PhantomData<Command<N>>,
+    field: &'a F,
+    target: Pose<M>,
+    outside: Outside,
+    nominal: bool,
+}
+
+impl<Mech, F, const N: usize, const M: usize> Residual<'_, Mech, F, N, M>
+where
+    Mech: Mechanism<N, M>,
+    F: ErrorField<M> + ?Sized,
+{
+    /// The field's value at `u` as the outside policy applies it.
+    #[inline]
+    fn value_at(&self, u: &Pose<M>) -> Pose<M> {
+        if self.outside == Outside::Clamp && !self.field.contains(u) {
+            self.field.error(&self.field.clamp(u))
+        } else {
+            self.field.error(u)
+        }
+    }
+
+    /// The field's value and derivative at `u` as the outside policy applies it.
+    #[inline]
+    fn field_at(&self, u: &Pose<M>) -> (Pose<M>, PoseJacobian<M>) {
+        if self.outside == Outside::Clamp && !self.field.contains(u) {
+            let (c, jc) = self.field.clamp_and_jacobian(u);
+            let (e, je) = self.field.error_and_jacobian(&c);
+            (e, je * jc)
+        } else {
+            self.field.error_and_jacobian(u)
+        }
+    }
+
+    /// G(u), and ∂G/∂u when `with_jacobian` (zero otherwise).
+    #[inline]
+    fn eval(&self, u: &Pose<M>, with_jacobian: bool) -> Result<(Pose<M>, PoseJacobian<M>), KinematicsError> {
+        let (e, je) = if with_jacobian {
+            self.field_at(u)
+        } else {
+            (self.value_at(u), PoseJacobian::<M>::zeros())
+        };
+        if self.nominal {
+            return Ok((u + e - self.target, PoseJacobian::<M>::identity() + je));
+        }
+        let q = self.model.ideal_inverse(u)?;
+        let fk = self.model.forward(&q)?;
+        if !with_jacobian {
+            return Ok((fk + e - self.target, je));
+        }
+        // ∂FK_model(IK_ideal(u))/∂u = J_model · ∂IK_ideal/∂u, the latter the inverse of the
+        // ideal Jacobian (its minimum-norm right inverse for a redundant mechanism).
+        let j_model = self.model.jacobian(&q)?;
+        let dq_du = right_inverse(&self.model.ideal_jacobian(&q)?)?;
+        Ok((fk + e - self.target, j_model * dq_du + je))
+    }
+}
+
+/// The minimum-norm right inverse Jᵀ(JJᵀ)⁻¹ of an M×N Jacobian (its inverse when N = M).
+fn right_inverse<const N: usize, const M: usize>(
+    j: &SMatrix<f64, M, N>,
+) -> Result<SMatrix<f64, N, M>, KinematicsError> {
+    let jjt = j * j.transpose();
+    let mut inv = SMatrix::<f64, M, M>::zeros();
+    for c in 0..M {
+        let col = solve_small(jjt, SVector::<f64, M>::from_fn(|r, _| f64::from(r == c)))
+            .ok_or(KinematicsError::Singular { determinant: 0.0 })?;
+        inv.set_column(c, &col);
+    }
+    Ok(j.transpose() * inv)
+}
+
+/// Solves the M×M system a·x = b by Gaussian elimination with partial pivoting; `None`
+/// when a pivot vanishes relative to the matrix (singular to working precision) or the
+/// solution is not finite.
+#[inline]
+#[must_use]
+pub fn solve_small<const M: usize>(
+    mut a: SMatrix<f64, M, M>,
+    mut b: SVector<f64, M>,
+) -> Option<SVector<f64, M>> {
+    let scale = a.amax();
+    for k in 0..M {
+        let p = (k..M).max_by(|x, y| a[(*x, k)].abs().total_cmp(&a[(*y, k)].abs()))?;
+        if !(a[(p, k)].abs() > 1e-14 * scale) {
+            return None;
+        }
+        a.swap_rows(k, p);
+        b.swap_rows(k, p);
+        for r in k + 1..M {
+            let f = a[(r, k)] / a[(k, k)];
+            for c in k..M {
+                a[(r, c)] -= f * a[(k, c)];
+            }
+            b[r] -= f * b[k];
+        }
+    }
+    for k in (0..M).rev() {
+        let s: f64 = (k + 1..M).map(|c| a[(k, c)] * b[c]).sum();
+        b[k] = (b[k] - s) / a[(k, k)];
+    }
+    b.iter().all(|v| v.is_finite()).then_some(b)
+}
+
+/// The nominal pose ν whose command q = IK_ideal(ν) puts the machine on `target`
+/// according to `model` and the map: FK_model(q) + e(ν) = target, solved to 1e-12 mm
+/// relative.
+///
+/// The iteration starts as the fixed point ν ← ν − G(ν), which contracts by the map's
+/// slope (~1e-3 for most machines, three digits a step). Where it contracts by less than
+/// 100× a step (a steep map) or a step must be shortened, it switches to Newton's method
+/// with the analytic derivative ∂G/∂ν, reused while it contracts well (the chord method)
+/// and re-evaluated when a step contracts by less than 100× again; every step is damped
+/// (halved until |G| decreases). It stops when the error left after a step, bounded by
+/// ρ/(1 − ρ)·|step| with ρ the observed contraction (trusted when ρ ≤ 1/2), or the step
+/// itself is within the tolerance; [`MAX_NEWTON_ITERATIONS`] is only a safety net.
+///
+/// # Errors
+/// [`CompensationError::OutsideRegion`] under [`Outside::Refuse`] when ν lies outside the
+/// field's region; [`CompensationError::NoConvergence`] if the iteration does not settle
+/// within [`MAX_NEWTON_ITERATIONS`] (a field with no unique solution there); a
+/// kinematics failure of the model.
+#[inline]
+pub fn solve_model_pose<Mech, F, const N: usize, const M: usize>(
+    model: &Mech,
+    field: &F,
+    target: &Pose<M>,
+    outside: Outside,
+) -> Result<Pose<M>, CompensationError>
+where
+    Mech: Mechanism<N, M>,
+    F: ErrorField<M> + ?Sized,
+{
+    let g = Residual {
+        model,
+        commands: std::marker::PhantomData,
+        field,
+        target: *target,
+        outside,
+        nominal: model.is_nominal(),
+    };
+    // 1e-12 mm relative: the rounding floor of coordinates of a few hundred mm. Compared
+    // squared, so that no square root is taken per step.
+    let tolerance = 1e-12 * (1.0 + target.norm());
+    let tolerance_sq = tolerance * tolerance;
+    let mut u = *target;
+    let (mut r, _) = g.eval(&u, false)?;
+    // None: the fixed point (the identity in place of the inverse derivative).
+    let mut inverse: Option<PoseJacobian<M>> = None;
+    let (mut step_sq, mut previous_sq) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..MAX_NEWTON_ITERATIONS {
+        let step = inverse.map_or(-r, |inv| -(inv * r));
+        step_sq = step.norm_squared();
+        // Unknown (NaN) before two steps of one method.
+        let rho_sq = if previous_sq.is_finite() {
+            step_sq / previous_sq
+        } else {
+            f64::NAN
+        };
+        if step_sq <= tolerance_sq || error_bound_sq(step_sq, rho_sq) <= tolerance_sq {
+            u += step;
+            if outside == Outside::Refuse && !field.contains(&u) {
+                return Err(CompensationError::outside(&u));
+            }
+            return Ok(u);
+        }
+        // Contracting by less than 100× a step: take a (fresh) derivative.
+        let refresh = rho_sq > 1e-4;
+        let next = damped_step(&g, u, r.norm_squared(), step, refresh)?;
+        (u, r, previous_sq) = (next.u, next.r, step_sq);
+        if let Some(jac) = next.jacobian {
+            inverse = Some(newton_inverse(jac));
+            // The next step is of another method: its contraction is not yet known.
+            previous_sq = f64::INFINITY;
+        }
+    }
+    Err(CompensationError::NoConvergence {
+        iterations: MAX_NEWTON_ITERATIONS,
+        step: step_sq.sqrt(),
+        residual: r.norm(),
+    })
+}
+
+/// The squared bound ρ/(1 − ρ)·|step| on the error left after a step of a contraction of
+/// rate ρ (from ρ², the ratio of the last two steps squared); infinite when ρ > 1/2 or not
+/// known, where the step itself must be within the tolerance.
+#[inline]
+fn error_bound_sq(step_sq: f64, rho_sq: f64) -> f64 {
+    if rho_sq <= 0.25 {
+        step_sq * rho_sq / (1.0 - rho_sq.sqrt()).powi(2)
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// The inverse of ∂G/∂ν for the Newton step; the identity (the fixed-point direction −G,
+/// which the damping then shortens as needed) where it is singular, as where no unique
+/// solution exists nearby.
+#[inline]
+fn newton_inverse<const M: usize>(jac: PoseJacobian<M>) -> PoseJacobian<M> {
+    if M == 2 {
+        // The planar case in closed form (the adjugate over the determinant).
+        let (a, b, c, d) = (jac[(0, 0)], jac[(0, 1)], jac[(1, 0)], jac[(1, 1)]);
+        let det = a * d - b * c;
+        let scale = jac.amax();
+        if !(det.abs() > 1e-14 * scale * scale) {
+            return PoseJacobian::<M>::identity();
+        }
+        let mut inv = PoseJacobian::<M>::zeros();
+        (inv[(0, 0)], inv[(0, 1)], inv[(1, 0)], inv[(1, 1)]) = (d / det, -b / det, -c / det, a / det);
+        return inv;
+    }
+    let mut inv = PoseJacobian::<M>::zeros();
+    for c in 0..M {
+        match solve_small(jac, SVector::<f64, M>::from_fn(|r, _| f64::from(r == c))) {
+            Some(col) => inv.set_column(c, &col),
+            None => return PoseJacobian::<M>::identity(),
+        }
+    }
+    inv
+}
+
+/// An accepted iterate: ν, G(ν), and ∂G/∂ν when it was evaluated.
+struct Iterate<const M: usize> {
+    u: Pose<M>,
+    r: Pose<M>,
+    jacobian: Option<PoseJacobian<M>>,
+}
+
+/// The longest of step, step/2, step/4, … that reduces |G| (Armijo's condition); the
+/// shortest tried when none does, so that the next iteration starts from there. The
+/// derivative is evaluated there when `refresh` is asked for or the step was shortened.
+#[inline]
+fn damped_step<Mech, F, const N: usize, const M: usize>(
+    g: &Residual<'_, Mech, F, N, M>,
+    u: Pose<M>,
+    r_sq: f64,
+    step: Pose<M>,
+    refresh: bool,
+) -> Result<Iterate<M>, KinematicsError>
+where
+    Mech: Mechanism<N, M>,
+    F: ErrorField<M> + ?Sized,
+{
+    let mut t = 1.0;
+    let mut last = Err(KinematicsError::Singular { determinant: 0.0 });
+    for halving in 0..=MAX_HALVINGS {
+        let trial = u + step * t;
+        let with_jacobian = refresh || halving > 0;
+        match g.eval(&trial, with_jacobian) {
+            Ok((r, jac)) => {
+                let accepted = r.norm_squared() <= (1.0 - 1e-4 * t).powi(2) * r_sq;
+                let jacobian = with_jacobian.then_some(jac);
+                last = Ok(Iterate {
+                    u: trial,
+                    r,
+                    jacobian,
+                });
+                if accepted {
+                    return last;
+                }
+            }
+            // Beyond the model's domain: shorten the step.
+            Err(e) => last = Err(e),
+        }
+        t *= 0.5;
+    }
+    last
+}
+
+/// The command that puts the real machine on `target` according to the map (see the
+/// module documentation). `model` is the controller's model: the nominal machine, or an
+/// identified one in a hybrid calibration.
+///
+/// # Errors
+/// As [`solve_model_pose`].
+#[inline]
+pub fn compensate<Mech, F, const N: usize, const M: usize>(
+    model: &Mech,
+    field: &F,
+    target: &Pose<M>,
+    outside: Outside,
+) -> Result<Command<N>, CompensationError>
+where
+    Mech: Mechanism<N, M>,
+    F: ErrorField<M> + ?Sized,
+{
+    let u = solve_model_pose(model, field, target, outside)?;
+    Ok(model.ideal_inverse(&u)?)
+}
+
+/// Where the real machine is at `command` according to the model and the map:
+/// FK_model(q) + e(FK_ideal(q)).
+///
+/// # Errors
+/// A kinematics failure of the model.
+pub fn predict<Mech, F, const N: usize, const M: usize>(
+    model: &Mech,
+    field: &F,
+    command: &Command<N>,
+) -> Result<Pose<M>, KinematicsError>
+where
+    Mech: Mechanism<N, M>,
+    F: ErrorField<M> + ?Sized,
+{
+    Ok(model.forward(command)? + field.error(&model.ideal_forward(command)?))
+}
+
+#[cfg(test)]
+mod tests;
