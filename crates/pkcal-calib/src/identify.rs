@@ -697,7 +697,7 @@ fn solve<Mech: Mechanism<2, 2>>(
 /// σ per axis from the median Euclidean residual: for 2-D Gaussian noise the median of
 /// |r| is σ·sqrt(2 ln 2).
 fn robust_sigma(r: &DVector<f64>) -> f64 {
-    crate::maps::median_sigma(
+    crate::stats::median_sigma(
         (0..r.len() / 2)
             .map(|i| Vector2::new(r[2 * i], r[2 * i + 1]).norm())
             .collect(),

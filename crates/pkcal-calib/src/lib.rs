@@ -8,6 +8,7 @@
 pub mod identify;
 pub mod maps;
 pub mod nonparametric;
+pub mod outliers;
 pub mod stats;
 
 pub use nonparametric::{Iteration, IterationOptions, Stop, correct, iterate};
