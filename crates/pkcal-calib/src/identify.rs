@@ -11,6 +11,8 @@ use pkcal_core::{Command, KinematicsError, Mechanism, Pose};
 
 use crate::maps::Sample;
 
+mod covariance;
+
 /// A planar rigid transform from the machine's frame to the instrument's:
 /// p_instrument = R(rotation)·p_machine + (tx, ty).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -217,10 +219,17 @@ pub struct Identification<Mech> {
     pub names: Vec<String>,
     /// Their values (mm, rad or 1, as the parameter).
     pub values: Vec<f64>,
-    /// Their standard errors, from σ²(JᵀJ)⁻¹ with σ² = RSS/(m − p).
-    pub std_errors: Vec<f64>,
-    /// Correlation matrix of the identified parameters.
+    /// Their standard errors, from s²(JᵀJ)⁺ (s² = RSS/(m − p), or Huber's robust
+    /// equivalent): `None` for a parameter the data do not determine at the estimate (it
+    /// lies along a direction of [`Identification::undetermined`]).
+    pub std_errors: Vec<Option<f64>>,
+    /// Correlation matrix of the identified parameters (0 off the diagonal for a
+    /// parameter not determined).
     pub correlation: DMatrix<f64>,
+    /// The combinations of the identified parameters that the data do not determine at
+    /// the estimate (JᵀJ singular there), per parameter in its own units, largest
+    /// coefficient ±1; empty when every parameter is determined.
+    pub undetermined: Vec<Vec<(String, f64)>>,
     /// Identifiability of all requested parameters at the identified machine.
     pub analysis: Analysis,
     /// The same at the starting machine (the nominal one, usually), where symmetric
@@ -259,9 +268,9 @@ pub enum IdentifyError {
     #[error("none of the requested parameters is identifiable from these poses")]
     NothingIdentifiable,
     /// The model fails at a measured command.
-    #[error("measured pose {index}: {source}")]
+    #[error("measured pose {} (counting from 1): the model cannot place its command", index + 1)]
     Kinematics {
-        /// Index of the measurement.
+        /// Index of the measurement, from 0.
         index: usize,
         /// The failure.
         source: KinematicsError,
@@ -537,28 +546,17 @@ pub fn identify<Mech: Mechanism<2, 2>>(
     problem.weights = vec![1.0; samples.len()];
     let r = problem.residuals_at(&problem.x)?;
     let rms_after_um = rms_um(&r);
+    let norms: Vec<f64> = (0..samples.len())
+        .map(|i| Vector2::new(r[2 * i], r[2 * i + 1]).norm())
+        .collect();
     let sigma = robust_sigma(&r);
     let outliers: Vec<usize> = (0..samples.len())
-        .filter(|i| Vector2::new(r[2 * i], r[2 * i + 1]).norm() > 5.0 * sigma.max(1e-9))
+        .filter(|i| norms[*i] > 5.0 * sigma.max(1e-9))
         .collect();
     let j = problem.jacobian_at(&problem.x)?;
-    let dof = (r.len() as f64 - p as f64).max(1.0);
-    let s2 = r.norm_squared() / dof;
-    let cov = (j.transpose() * &j)
-        .try_inverse()
-        .unwrap_or_else(|| DMatrix::zeros(p, p))
-        * s2;
-    let std_errors: Vec<f64> = (0..p).map(|k| cov[(k, k)].max(0.0).sqrt()).collect();
-    let correlation = DMatrix::from_fn(p, p, |a, b| {
-        let d = std_errors[a] * std_errors[b];
-        if d > 0.0 {
-            cov[(a, b)] / d
-        } else if a == b {
-            1.0
-        } else {
-            0.0
-        }
-    });
+    let huber = (options.loss == Loss::Huber).then(|| huber_threshold(sigma));
+    let s2 = covariance::residual_variance(&norms, p, huber);
+    let uncertainty = covariance::uncertainty(&j, s2, &names_of(start, &free, frame));
     let identified = names_of(start, &free, frame);
     let fixed_unidentifiable: Vec<String> = names
         .iter()
@@ -577,8 +575,9 @@ pub fn identify<Mech: Mechanism<2, 2>>(
             }
             v
         },
-        std_errors,
-        correlation,
+        std_errors: uncertainty.std_errors,
+        correlation: uncertainty.correlation,
+        undetermined: uncertainty.undetermined,
         analysis,
         start_analysis,
         fixed_unidentifiable,
@@ -659,8 +658,13 @@ fn solve<Mech: Mechanism<2, 2>>(
     loss: Loss,
     n: usize,
 ) -> Result<(Problem<'_, Mech>, usize), IdentifyError> {
-    let passes = if loss == Loss::Huber { 6 } else { 1 };
+    let passes = if loss == Loss::Huber { 8 } else { 1 };
     let mut evaluations = 0;
+    if loss == Loss::Huber {
+        // Weights from the start already: a first unweighted pass would let one reading
+        // off by metres pull the model wherever it likes.
+        problem.weights = huber_weights(&problem.residuals_at(&problem.x)?);
+    }
     for _ in 0..passes {
         let solver = LevenbergMarquardt::new().with_patience(50).with_stepbound(1.0);
         let (solved, report) = solver.minimize(problem);
@@ -675,23 +679,30 @@ fn solve<Mech: Mechanism<2, 2>>(
             });
         }
         if loss == Loss::Huber {
-            // Reweight: w = min(1, k/|r|) with k = 1.345 σ̂, σ̂ from the median residual.
             problem.weights = vec![1.0; n];
             let r = problem.residuals_at(&problem.x)?;
-            let k = 1.345 * robust_sigma(&r);
-            problem.weights = (0..n)
-                .map(|i| {
-                    let norm = Vector2::new(r[2 * i], r[2 * i + 1]).norm();
-                    if norm > k && norm > 0.0 {
-                        (k / norm).sqrt()
-                    } else {
-                        1.0
-                    }
-                })
-                .collect();
+            problem.weights = huber_weights(&r);
         }
     }
     Ok((problem, evaluations))
+}
+
+/// Huber's threshold for residuals of robust σ `sigma` per axis, mm: 1.345 σ (95 %
+/// efficiency under Gaussian noise), floored at 1 nm so that exact data keep weight 1.
+fn huber_threshold(sigma: f64) -> f64 {
+    (1.345 * sigma).max(1e-6)
+}
+
+/// Square-root weights of iteratively reweighted least squares for Huber's loss,
+/// w = sqrt(min(1, k/|r|)), from the unweighted residuals `r`.
+fn huber_weights(r: &DVector<f64>) -> Vec<f64> {
+    let k = huber_threshold(robust_sigma(r));
+    (0..r.len() / 2)
+        .map(|i| {
+            let norm = Vector2::new(r[2 * i], r[2 * i + 1]).norm();
+            if norm > k { (k / norm).sqrt() } else { 1.0 }
+        })
+        .collect()
 }
 
 /// σ per axis from the median Euclidean residual: for 2-D Gaussian noise the median of
@@ -704,5 +715,7 @@ fn robust_sigma(r: &DVector<f64>) -> f64 {
     )
 }
 
+#[cfg(test)]
+mod coverage_tests;
 #[cfg(test)]
 mod tests;

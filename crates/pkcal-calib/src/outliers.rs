@@ -34,7 +34,7 @@ pub struct Outlier {
 #[derive(Debug, thiserror::Error)]
 pub enum OutlierError {
     /// The model cannot place a command.
-    #[error("measurement {} (from 1): {source}", index + 1)]
+    #[error("measurement {} (counting from 1): the model cannot place its command", index + 1)]
     Kinematics {
         /// Index of the measurement, from 0.
         index: usize,
