@@ -457,6 +457,7 @@ pub fn identify<Mech: Mechanism<2, 2>>(
 ) -> Result<Identification<Mech>, IdentifyError> {
     let commands: Vec<Command<2>> = samples.iter().map(|s| s.command).collect();
     let (j0, names) = residual_jacobian(start, &commands, &options.free, options.frame)?;
+    let start_jacobian = j0.clone();
     let start_analysis = analyze(&j0, &names);
     let first = start_analysis.clone();
     if start_analysis.rank == 0 {
@@ -553,11 +554,20 @@ pub fn identify<Mech: Mechanism<2, 2>>(
     let outliers: Vec<usize> = (0..samples.len())
         .filter(|i| norms[*i] > 5.0 * sigma.max(1e-9))
         .collect();
-    let j = problem.jacobian_at(&problem.x)?;
     let huber = (options.loss == Loss::Huber).then(|| huber_threshold(sigma));
     let s2 = covariance::residual_variance(&norms, p, huber);
-    let uncertainty = covariance::uncertainty(&j, s2, &names_of(start, &free, frame));
+    // Over all the requested parameters at the estimate: a reported parameter that trades
+    // against one left at its start value is not determined either.
+    let full = problem_for(&current, &options.free, options.frame, samples, current_frame);
     let identified = names_of(start, &free, frame);
+    let at_estimate = covariance::uncertainty(&full.jacobian_at(&full.x)?, s2, &names);
+    // And at the start: along a combination the start cannot see, what the estimate
+    // shows comes from second-order effects, and its linear standard error covered the
+    // truth in only 81–92 % of seeds (measured) where 95 % is claimed.
+    let at_start = covariance::uncertainty(&start_jacobian, s2, &names);
+    let uncertainty = at_estimate
+        .unless_undetermined_in(at_start)
+        .select(&names, &identified);
     let fixed_unidentifiable: Vec<String> = names
         .iter()
         .filter(|n| !identified.contains(n))

@@ -1,13 +1,18 @@
 //! Standard errors of identified parameters from the SVD of the column-scaled Jacobian:
 //! cov = s² D⁻¹ V Σ⁻² Vᵀ D⁻¹ over the directions the data determine. A parameter with a
-//! component along a direction they do not determine (σ ≤ [`RANK_TOLERANCE`]·σ_max) has no
+//! component along a direction they do not determine (σ ≤ [`DETERMINED_TOLERANCE`]·σ_max) has no
 //! standard error: it is "not determined", and that direction is named. (Inverting JᵀJ
 //! instead squares the condition number and, near singular, gives negative variances
 //! that read as a standard error of 0.)
 
 use pkcal_core::nalgebra::DMatrix;
 
-use super::RANK_TOLERANCE;
+/// Relative singular value (column-scaled Jacobian) at or below which a direction is not
+/// determined: 1e-6. Levenberg–Marquardt stops on relative tolerances near 1e-8 in the
+/// residual, and along a direction with σ/σ_max below ~1e-6 that leaves the estimate short
+/// of the optimum by more than its formal standard error (measured: link-length
+/// combinations at σ ≈ 1e-8·σ_max covered the truth in 80–87 % of seeds, not 95 %).
+pub const DETERMINED_TOLERANCE: f64 = 1e-5;
 
 /// A parameter is determined when its unit vector has less than this share (in norm) along
 /// the undetermined directions.
@@ -24,6 +29,50 @@ pub(super) struct Uncertainty {
     pub undetermined: Vec<Vec<(String, f64)>>,
 }
 
+impl Uncertainty {
+    /// This uncertainty, with every parameter that `other` does not determine marked not
+    /// determined too, and `other`'s combinations named as well.
+    pub fn unless_undetermined_in(mut self, other: Uncertainty) -> Uncertainty {
+        for (mine, theirs) in self.std_errors.iter_mut().zip(&other.std_errors) {
+            if theirs.is_none() {
+                *mine = None;
+            }
+        }
+        for d in other.undetermined {
+            let named_already = self
+                .undetermined
+                .iter()
+                .any(|e| e.iter().map(|x| &x.0).eq(d.iter().map(|x| &x.0)));
+            if !named_already {
+                self.undetermined.push(d);
+            }
+        }
+        for c in (0..self.std_errors.len()).filter(|c| self.std_errors[*c].is_none()) {
+            for r in 0..self.correlation.nrows() {
+                if r != c {
+                    self.correlation[(r, c)] = 0.0;
+                    self.correlation[(c, r)] = 0.0;
+                }
+            }
+        }
+        self
+    }
+
+    /// The uncertainty of the parameters `chosen` among `names` (the combinations kept
+    /// whole).
+    pub fn select(self, names: &[String], chosen: &[String]) -> Uncertainty {
+        let at: Vec<usize> = chosen
+            .iter()
+            .filter_map(|c| names.iter().position(|n| n == c))
+            .collect();
+        Uncertainty {
+            std_errors: at.iter().map(|&k| self.std_errors[k]).collect(),
+            correlation: DMatrix::from_fn(at.len(), at.len(), |a, b| self.correlation[(at[a], at[b])]),
+            undetermined: self.undetermined,
+        }
+    }
+}
+
 /// Covariance s²(JᵀJ)⁺ of the parameters of `j` (columns `names`), over the determined
 /// directions only.
 pub(super) fn uncertainty(j: &DMatrix<f64>, s2: f64, names: &[String]) -> Uncertainty {
@@ -37,7 +86,9 @@ pub(super) fn uncertainty(j: &DMatrix<f64>, s2: f64, names: &[String]) -> Uncert
     };
     let sv = &svd.singular_values;
     let smax = sv.max();
-    let kept: Vec<usize> = (0..sv.len()).filter(|&k| sv[k] > RANK_TOLERANCE * smax).collect();
+    let kept: Vec<usize> = (0..sv.len())
+        .filter(|&k| sv[k] > DETERMINED_TOLERANCE * smax)
+        .collect();
     let null: Vec<usize> = (0..sv.len()).filter(|k| !kept.contains(k)).collect();
     let along_null = |c: usize| null.iter().map(|&k| v_t[(k, c)].powi(2)).sum::<f64>().sqrt();
     let determined: Vec<bool> = (0..p)

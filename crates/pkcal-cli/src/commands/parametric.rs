@@ -3,7 +3,9 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail, ensure};
-use pkcal_calib::identify::{Analysis, IdentifyOptions, Loss, analyze, identify, residual_jacobian};
+use pkcal_calib::identify::{
+    Analysis, Identification, IdentifyError, IdentifyOptions, Loss, analyze, identify, residual_jacobian,
+};
 use pkcal_calib::maps::Sample;
 use pkcal_core::nalgebra::DMatrix;
 use pkcal_core::scissor::PARAM_NAMES;
@@ -159,11 +161,23 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
         .flatten()
         .collect();
     ensure_distinct(output, &inputs)?;
-    if args.frame {
-        ensure_distinct(&frame_path, &inputs)?;
+    let outputs: Vec<&Path> = if args.frame {
+        vec![output.as_path(), frame_path.as_path()]
+    } else {
+        vec![output.as_path()]
+    };
+    // Every output is checked before any is written (and before the work).
+    for out in &outputs {
+        ensure_distinct(out, &inputs)?;
+        ensure!(
+            args.force || !out.exists(),
+            "{} exists already: pass --force to overwrite it; nothing was written",
+            out.display()
+        );
     }
     let file = meas_path.display().to_string();
-    let measurements = parse_measurements(&file, &read_text(meas_path)?)?;
+    let text = read_text(meas_path)?;
+    let measurements = parse_measurements(&file, &text)?;
     let samples: Vec<Sample> = measurements
         .iter()
         .map(|m| Sample {
@@ -179,15 +193,16 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
     // Gross errors first, against the other measurements (not against a model that is
     // still to be identified). The frame case compares in the tracker's frame: a rigid
     // transform does not change which readings disagree with their neighbours.
+    let mut lines: Vec<usize> = measurements.iter().map(|m| m.line).collect();
     let outliers = if args.frame {
         Vec::new()
     } else {
         pkcal_calib::maps::find_outliers(&machine, &samples)
-            .with_context(|| format!("{file}: cannot check the measurements"))?
+            .map_err(|e| super::workflow::outlier_error(&file, &lines, e))?
     };
     let mut samples = samples;
-    let mut lines: Vec<usize> = measurements.iter().map(|m| m.line).collect();
-    if let Some(list) = super::outlier_list(&file, &measurements, &outliers) {
+    let located = super::workflow::at_worst_readings(&file, &text, &measurements, &outliers, |p| p)?;
+    if let Some(list) = super::outlier_list(&file, &located, &outliers) {
         if !args.drop_outliers && loss != Loss::Huber {
             bail!(
                 "{list}; check those readings, pass --drop-outliers to leave them out, or --loss huber to down-weight them"
@@ -218,8 +233,7 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
         loss,
     };
     let spin = crate::progress::spinner("identifying");
-    let id =
-        identify(&machine, &samples, &options).with_context(|| format!("{file}: identification failed"))?;
+    let id = identify(&machine, &samples, &options).map_err(|e| identify_error(&file, &lines, e))?;
     // The guard: identify again without every fifth pose and compare, at those poses, the
     // identified model's prediction with the starting model's. A model that predicts them
     // worse would make the machine worse: refuse it.
@@ -238,8 +252,16 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
         .map(|(_, s)| s)
         .collect();
     if train.len() >= 10 && !held.is_empty() {
-        let check = identify(&machine, &train, &options)
-            .with_context(|| format!("{file}: identification of the held-in poses failed"))?;
+        let train_lines: Vec<usize> = lines
+            .iter()
+            .copied()
+            .enumerate()
+            .filter(|(i, _)| i % 5 != 0)
+            .map(|(_, l)| l)
+            .collect();
+        let check = identify(&machine, &train, &options).map_err(|e| {
+            identify_error(&file, &train_lines, e).context("identification of the held-in poses")
+        })?;
         let rms = |m: &Scissor, f: &pkcal_calib::identify::Frame| -> Result<f64> {
             let mut sq = 0.0;
             for s in &held {
@@ -259,7 +281,7 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
         );
     }
     spin.finish_and_clear();
-    for v in id.values.iter().chain(&id.std_errors) {
+    for v in id.values.iter().chain(id.std_errors.iter().flatten()) {
         finite("an identified value", *v)?;
     }
     write_atomic(
@@ -280,6 +302,7 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
             .names
             .iter()
             .zip(id.values.iter().zip(&id.std_errors))
+            // A parameter the data do not determine has no standard error: null.
             .map(|(n, (v, e))| (n.clone(), json!({ "value": v, "std_error": e })))
             .collect();
         let a = &id.analysis;
@@ -295,6 +318,7 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
             "weakly_identifiable": a.weak.iter().map(|d| d.iter().map(|(n, c)| (n.clone(), json!(c))).collect::<serde_json::Map<_, _>>()).collect::<Vec<_>>(),
             "analysis_at_start": analysis_json(&id.start_analysis),
             "not_identified": id.fixed_unidentifiable,
+            "not_determined": id.undetermined.iter().map(|d| d.iter().map(|(n, c)| (n.clone(), json!(c))).collect::<serde_json::Map<_, _>>()).collect::<Vec<_>>(),
             "correlation": { "parameters": id.names, "matrix": corr },
             "rms_before_um": id.rms_before_um,
             "rms_after_um": id.rms_after_um,
@@ -312,10 +336,7 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
             "  residual rms: {:.4} µm before, {:.6} µm after",
             id.rms_before_um, id.rms_after_um
         );
-        println!("  {:<16}{:>20}{:>16}", "parameter", "value", "std error");
-        for (n, (v, e)) in id.names.iter().zip(id.values.iter().zip(&id.std_errors)) {
-            println!("  {n:<16}{v:>20.10}{e:>16.3e}");
-        }
+        print_parameters(&id);
         if !id.fixed_unidentifiable.is_empty() {
             println!(
                 "  not identified (not separable from the others here; kept at their start values): {}",
@@ -345,6 +366,35 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The identified parameters with their standard errors; "not determined" for those the
+/// data do not determine, and the combinations responsible.
+fn print_parameters(id: &Identification<Scissor>) {
+    println!("  {:<16}{:>20}{:>16}", "parameter", "value", "std error");
+    for (n, (v, e)) in id.names.iter().zip(id.values.iter().zip(&id.std_errors)) {
+        match e {
+            Some(e) => println!("  {n:<16}{v:>20.10}{e:>16.3e}"),
+            None => println!("  {n:<16}{v:>20.10}{:>16}", "not determined"),
+        }
+    }
+    if !id.undetermined.is_empty() {
+        println!("  not determined by the data (JᵀJ singular at the estimate) along:");
+        for d in &id.undetermined {
+            println!("    {}", direction_text(d));
+        }
+    }
+}
+
+/// An identification failure, naming file lines (1-based) instead of indices.
+fn identify_error(file: &str, lines: &[usize], err: IdentifyError) -> anyhow::Error {
+    match err {
+        IdentifyError::Kinematics { index, source } => anyhow::anyhow!(
+            "{file}:{}: the model cannot place this command during identification: {source}",
+            lines.get(index).copied().unwrap_or(0)
+        ),
+        other => anyhow::Error::new(other).context(format!("{file}: identification failed")),
+    }
 }
 
 /// log det(JᵀJ) of the rows of the chosen poses (−∞ when singular).

@@ -4,12 +4,14 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail, ensure};
 use pkcal_calib::ComponentStats;
-use pkcal_calib::maps::{Method, Sample, Smoothing, fit_map};
+use pkcal_calib::maps::{MapError, Method, Sample, Smoothing, fit_map};
+use pkcal_calib::outliers::{Outlier, OutlierError};
 use pkcal_core::compensation::{Outside, compensate, predict};
 use pkcal_core::{Command, ErrorField, Mechanism, Pose, Scissor};
 use pkcal_io::map::{MapFile, load_map};
 use pkcal_io::points::{
-    Reading, parse_commands, parse_measurements, parse_poses, write_commands, write_measurements, write_poses,
+    Measurement, Reading, parse_commands, parse_measurements, parse_poses, write_commands,
+    write_measurements, write_poses,
 };
 use pkcal_sim::paths::{grid, random_targets_where};
 use pkcal_sim::{Instrument, PhysicalMachine, Unmodelled, VirtualInstrument};
@@ -258,6 +260,76 @@ fn parse_smoothing(text: &str) -> Result<Smoothing> {
     })
 }
 
+/// The measurements with each gross error's line moved to its worst reading: a group of
+/// repeated readings (one command) is named by the reading farthest from what the
+/// neighbours predict, not by the group's first line. `to_samples` maps a reading into the
+/// samples' frame.
+pub(super) fn at_worst_readings(
+    file: &str,
+    text: &str,
+    measurements: &[Measurement],
+    outliers: &[Outlier],
+    to_samples: impl Fn(Pose<2>) -> Pose<2>,
+) -> Result<Vec<Measurement>> {
+    let mut out = measurements.to_vec();
+    if outliers.iter().all(|o| measurements[o.index].readings < 2) {
+        return Ok(out);
+    }
+    let rows = pkcal_io::table::read_table(file, text, &["d1", "d2", "x", "y"], &["x_target", "y_target"])?;
+    for o in outliers.iter().filter(|o| measurements[o.index].readings > 1) {
+        let m = &mut out[o.index];
+        let off =
+            |r: &pkcal_io::table::Row| (to_samples(Pose::<2>::new(r.get(2), r.get(3))) - o.predicted).norm();
+        let worst = rows
+            .iter()
+            .filter(|r| r.get(0) == m.command.x && r.get(1) == m.command.y)
+            .max_by(|a, b| off(a).total_cmp(&off(b)));
+        if let Some(r) = worst {
+            m.line = r.line;
+        }
+    }
+    Ok(out)
+}
+
+/// A failure of the gross-error check, naming file lines (1-based) instead of indices.
+pub(super) fn outlier_error(file: &str, lines: &[usize], err: OutlierError) -> anyhow::Error {
+    match err {
+        OutlierError::Kinematics { index, source } => {
+            anyhow::anyhow!(
+                "{file}:{}: the model cannot place this command: {source}",
+                line_of(lines, index)
+            )
+        }
+        OutlierError::NotFinite { index, what } => {
+            anyhow::anyhow!("{file}:{}: {what} is not finite", line_of(lines, index))
+        }
+        other => anyhow::Error::new(other).context(format!("{file}: cannot check the measurements")),
+    }
+}
+
+/// The file line (1-based) of measurement `index` (0-based).
+fn line_of(lines: &[usize], index: usize) -> usize {
+    lines.get(index).copied().unwrap_or(0)
+}
+
+/// A failure of the map fit, naming file lines (1-based) instead of indices.
+fn map_error(file: &str, lines: &[usize], method: Method, err: MapError) -> anyhow::Error {
+    match err {
+        MapError::Duplicate { first, second } => anyhow::anyhow!(
+            "{file}:{}: this measured pose and that of line {} are one pose of the map (their commands differ by less than 1 nm): measure each pose once",
+            line_of(lines, second),
+            line_of(lines, first)
+        ),
+        MapError::Kinematics { index, source } => {
+            anyhow::anyhow!(
+                "{file}:{}: the model cannot place this command: {source}",
+                line_of(lines, index)
+            )
+        }
+        other => anyhow::Error::new(other).context(format!("{file}: cannot build a {} map", method.name())),
+    }
+}
+
 pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
     let nominal = load_machine(&MachineArg {
         machine: args.machine.clone(),
@@ -298,7 +370,8 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
     };
     let smoothing = parse_smoothing(&args.smoothing)?;
     let file = name(&args.measurements);
-    let measurements = parse_measurements(&file, &read_text(&args.measurements)?)?;
+    let text = read_text(&args.measurements)?;
+    let measurements = parse_measurements(&file, &text)?;
     for m in &measurements {
         machine.check_command(&m.command).with_context(|| {
             format!(
@@ -315,11 +388,15 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
         })
         .collect();
     let spin = crate::progress::spinner("checking for gross errors");
-    let outliers = pkcal_calib::maps::find_outliers(&machine, &samples)
-        .with_context(|| format!("{file}: cannot check the measurements"))?;
+    let lines: Vec<usize> = measurements.iter().map(|m| m.line).collect();
+    let outliers =
+        pkcal_calib::maps::find_outliers(&machine, &samples).map_err(|e| outlier_error(&file, &lines, e))?;
     spin.finish_and_clear();
     let mut dropped = Vec::new();
-    if let Some(list) = super::outlier_list(&file, &measurements, &outliers) {
+    let located = at_worst_readings(&file, &text, &measurements, &outliers, |p| {
+        frame.map_or(p, |f| f.to_machine(&p))
+    })?;
+    if let Some(list) = super::outlier_list(&file, &located, &outliers) {
         if !args.drop_outliers {
             bail!("{list}; check those readings, or pass --drop-outliers to leave them out");
         }
@@ -352,9 +429,15 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
         .filter(|(_, k)| **k)
         .map(|(m, _)| m.readings)
         .collect();
+    let fit_lines: Vec<usize> = lines
+        .iter()
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|(l, _)| *l)
+        .collect();
     let spin = crate::progress::spinner("fitting the map");
     let (field, report) = fit_map(&machine, &fit_samples, method, smoothing)
-        .with_context(|| format!("{file}: cannot build a {} map", method.name()))?;
+        .map_err(|e| map_error(&file, &fit_lines, method, e))?;
     spin.finish_and_clear();
     // The guard: a map that predicts the held-out poses worse than no map at all would make
     // the machine worse there. Refuse it.
