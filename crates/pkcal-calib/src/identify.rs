@@ -457,7 +457,6 @@ pub fn identify<Mech: Mechanism<2, 2>>(
 ) -> Result<Identification<Mech>, IdentifyError> {
     let commands: Vec<Command<2>> = samples.iter().map(|s| s.command).collect();
     let (j0, names) = residual_jacobian(start, &commands, &options.free, options.frame)?;
-    let start_jacobian = j0.clone();
     let start_analysis = analyze(&j0, &names);
     let first = start_analysis.clone();
     if start_analysis.rank == 0 {
@@ -560,14 +559,15 @@ pub fn identify<Mech: Mechanism<2, 2>>(
     // against one left at its start value is not determined either.
     let full = problem_for(&current, &options.free, options.frame, samples, current_frame);
     let identified = names_of(start, &free, frame);
-    let at_estimate = covariance::uncertainty(&full.jacobian_at(&full.x)?, s2, &names);
-    // And at the start: along a combination the start cannot see, what the estimate
-    // shows comes from second-order effects, and its linear standard error covered the
-    // truth in only 81–92 % of seeds (measured) where 95 % is claimed.
-    let at_start = covariance::uncertainty(&start_jacobian, s2, &names);
-    let uncertainty = at_estimate
-        .unless_undetermined_in(at_start)
-        .select(&names, &identified);
+    let mut full = full;
+    if options.loss == Loss::Huber {
+        full.weights = huber_weights(&full.residuals_at(&full.x)?);
+    }
+    let rss = |x: &DVector<f64>| full.residuals_at(x).ok().map(|r| r.norm_squared());
+    let at = rss(&full.x).unwrap_or(f64::NAN);
+    let rise = |d: &[f64]| rss(&(&full.x + DVector::from_column_slice(d))).map(|r| r - at);
+    let uncertainty =
+        covariance::uncertainty(&full.jacobian_at(&full.x)?, s2, &names, rise).select(&names, &identified);
     let fixed_unidentifiable: Vec<String> = names
         .iter()
         .filter(|n| !identified.contains(n))

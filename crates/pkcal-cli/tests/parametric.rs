@@ -449,3 +449,151 @@ fn compare_shows_the_ordering() {
     let text = ok(&dir, &["compare"]);
     assert!(text.contains("hybrid (map on the identified model)"), "{text}");
 }
+
+/// The paper's real machine measured on an 11×11 grid at σ = 5 µm, in a fresh folder.
+fn noisy_11x11(name: &str) -> PathBuf {
+    let dir = common::setup("par", name);
+    ok(
+        &dir,
+        &[
+            "plan",
+            "--grid",
+            "11x11",
+            "--region",
+            "150,550,200,400",
+            "-o",
+            "poses.csv",
+        ],
+    );
+    ok(
+        &dir,
+        &[
+            "measure",
+            "--machine",
+            "real.toml",
+            "--poses",
+            "poses.csv",
+            "--noise-um",
+            "5",
+            "-o",
+            "meas.csv",
+        ],
+    );
+    dir
+}
+
+#[test]
+fn a_parameter_the_data_do_not_determine_is_said_so_not_given_an_error_of_zero() {
+    let dir = noisy_11x11("undetermined");
+    let args = [
+        "identify",
+        "--machine",
+        "nominal.toml",
+        "--measurements",
+        "meas.csv",
+        "-o",
+        "id.toml",
+    ];
+    let v = json(&dir, &[&args[..], &["--json"]].concat());
+    let params = v["parameters"].as_object().expect("parameters");
+    let mut undetermined = Vec::new();
+    for (name, p) in params {
+        match p["std_error"].as_f64() {
+            Some(se) => assert!(se > 0.0, "{name}: a standard error of {se}"),
+            None => {
+                assert!(p["std_error"].is_null(), "{name}: {p}");
+                undetermined.push(name.clone());
+            }
+        }
+    }
+    assert!(
+        !undetermined.is_empty(),
+        "the 11×11 grid does not determine the links: {v}"
+    );
+    // Each one is named in a combination.
+    let combos = v["not_determined"].as_array().expect("combinations");
+    for name in &undetermined {
+        assert!(
+            combos.iter().any(|c| c.get(name).is_some()),
+            "{name} in no combination: {combos:?}"
+        );
+    }
+    let text = ok(&dir, &[&args[..], &["--force"]].concat());
+    assert!(text.contains("not determined"), "{text}");
+    for name in &undetermined {
+        let row = text
+            .lines()
+            .find(|l| l.trim_start().starts_with(&format!("{name} ")))
+            .expect("a row");
+        assert!(row.contains("not determined"), "{row}");
+    }
+}
+
+#[test]
+fn identify_frame_checks_every_output_before_writing_any() {
+    let dir = noisy_11x11("outputs");
+    std::fs::write(dir.join("id.frame.toml"), "old").expect("write");
+    common::refused(
+        &dir,
+        &[
+            "identify",
+            "--machine",
+            "nominal.toml",
+            "--measurements",
+            "meas.csv",
+            "--frame",
+            "-o",
+            "id.toml",
+        ],
+        &["id.frame.toml", "exists", "--force", "nothing was written"],
+    );
+    assert!(!dir.join("id.toml").exists());
+}
+
+/// Adds `delta` to the x of the reading on 1-based file `line`.
+fn spoil_line(path: &Path, line: usize, delta: f64) {
+    let text = std::fs::read_to_string(path).expect("read");
+    let out: Vec<String> = text
+        .lines()
+        .enumerate()
+        .map(|(k, l)| {
+            if k + 1 != line {
+                return l.to_owned();
+            }
+            let mut f: Vec<String> = l.split(',').map(str::to_owned).collect();
+            f[2] = (f[2].parse::<f64>().expect("x") + delta).to_string();
+            f.join(",")
+        })
+        .collect();
+    std::fs::write(path, out.join("\n") + "\n").expect("write");
+}
+
+#[test]
+fn huber_survives_a_reading_off_by_a_hundred_metres_and_names_its_line() {
+    let dir = noisy_11x11("huber");
+    spoil_line(&dir.join("meas.csv"), 42, 1e5);
+    let args = [
+        "identify",
+        "--machine",
+        "nominal.toml",
+        "--measurements",
+        "meas.csv",
+        "-o",
+        "id.toml",
+    ];
+    let o = common::pkcal(&dir, &[&args[..], &["--loss", "huber", "--json"]].concat());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("meas.csv:42 "), "the warning names line 42: {err}");
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["outlier_lines"], serde_json::json!([42]), "{v}");
+    assert!(
+        v["rms_after_um"].as_f64().expect("rms") > 1e6,
+        "the blunder is in the rms: {v}"
+    );
+    // Without Huber, a refusal that names the line, once.
+    let o = common::pkcal(&dir, &[&args[..], &["--force"]].concat());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(err.matches("meas.csv:42").count(), 1, "{err}");
+}

@@ -589,3 +589,130 @@ fn paths_are_split_to_the_tolerance() {
     // The map's own error (< 0.1 µm here) adds to the split's tolerance.
     assert!(worst <= 1.1, "worst deviation {worst} µm");
 }
+
+/// Adds `delta` to the x of the reading on 1-based file `line`.
+fn spoil_line(path: &Path, line: usize, delta: f64) {
+    let text = std::fs::read_to_string(path).expect("read");
+    let out: Vec<String> = text
+        .lines()
+        .enumerate()
+        .map(|(k, l)| {
+            if k + 1 != line {
+                return l.to_owned();
+            }
+            let mut f: Vec<String> = l.split(',').map(str::to_owned).collect();
+            f[2] = (f[2].parse::<f64>().expect("x") + delta).to_string();
+            f.join(",")
+        })
+        .collect();
+    std::fs::write(path, out.join("\n") + "\n").expect("write");
+}
+
+#[test]
+fn a_blunder_in_the_second_of_three_readings_is_named_at_its_own_line() {
+    let dir = setup("repeats");
+    ok(
+        &dir,
+        &[
+            "plan",
+            "--grid",
+            "11x11",
+            "--region",
+            "150,550,200,400",
+            "-o",
+            "poses.csv",
+        ],
+    );
+    ok(
+        &dir,
+        &[
+            "measure",
+            "--machine",
+            "real.toml",
+            "--poses",
+            "poses.csv",
+            "--noise-um",
+            "2",
+            "--repeats",
+            "3",
+            "-o",
+            "meas.csv",
+        ],
+    );
+    // Pose 20 (from 0): its readings are on lines 2 + 3·20 … 2 + 3·20 + 2 = 62, 63, 64.
+    spoil_line(&dir.join("meas.csv"), 63, 3.0);
+    let args = [
+        "calibrate",
+        "--machine",
+        "nominal.toml",
+        "--measurements",
+        "meas.csv",
+        "-o",
+        "map.json",
+    ];
+    refused(&dir, &args, &["meas.csv:63 ", "gross error"]);
+    let o = common::pkcal(&dir, &args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("meas.csv:62 "), "{err}");
+}
+
+#[test]
+fn two_measurements_at_one_map_pose_are_named_by_their_file_lines() {
+    let dir = setup("duplicate");
+    ok(
+        &dir,
+        &[
+            "plan",
+            "--grid",
+            "7x7",
+            "--region",
+            "150,550,200,400",
+            "-o",
+            "poses.csv",
+        ],
+    );
+    ok(
+        &dir,
+        &[
+            "measure",
+            "--machine",
+            "real.toml",
+            "--poses",
+            "poses.csv",
+            "-o",
+            "meas.csv",
+        ],
+    );
+    // Line 45 (pose 43 from 0) repeats the command of line 5 but for 1e-12 mm.
+    let text = std::fs::read_to_string(dir.join("meas.csv")).expect("read");
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let mut f: Vec<String> = lines[4].split(',').map(str::to_owned).collect();
+    let d1: f64 = f[0].parse().expect("d1");
+    f[0] = format!("{:.17}", d1 + 1e-12);
+    f.truncate(4);
+    let header = lines[0].clone();
+    lines = std::iter::once(header.split(',').take(4).collect::<Vec<_>>().join(","))
+        .chain(
+            lines[1..]
+                .iter()
+                .map(|l| l.split(',').take(4).collect::<Vec<_>>().join(",")),
+        )
+        .collect();
+    lines[44] = f.join(",");
+    std::fs::write(dir.join("meas.csv"), lines.join("\n") + "\n").expect("write");
+    refused(
+        &dir,
+        &[
+            "calibrate",
+            "--machine",
+            "nominal.toml",
+            "--measurements",
+            "meas.csv",
+            "--method",
+            "scattered",
+            "-o",
+            "map.json",
+        ],
+        &["meas.csv:45", "line 5"],
+    );
+}

@@ -1,22 +1,27 @@
 //! Standard errors of identified parameters from the SVD of the column-scaled Jacobian:
 //! cov = s² D⁻¹ V Σ⁻² Vᵀ D⁻¹ over the directions the data determine. A parameter with a
-//! component along a direction they do not determine (σ ≤ [`DETERMINED_TOLERANCE`]·σ_max) has no
-//! standard error: it is "not determined", and that direction is named. (Inverting JᵀJ
+//! component along a direction they do not determine has no
+//! standard error: it is "not determined", and that direction is named. A direction is
+//! not determined when its singular value is below [`RANK_TOLERANCE`]·σ_max, or when the
+//! objective along it is not the quadratic the standard error assumes: a step of
+//! [`PROBE_STEPS`] standard errors each way must raise the residual sum of squares by
+//! (PROBE_STEPS·s)² within a factor 2 (measured at σ = 5 µm: link combinations with
+//! σ ≈ 1e-8 σ_max, where the estimate stops short of the optimum, covered the truth in
+//! 80–87 % of seeds instead of 95 %). (Inverting JᵀJ
 //! instead squares the condition number and, near singular, gives negative variances
 //! that read as a standard error of 0.)
 
 use pkcal_core::nalgebra::DMatrix;
 
-/// Relative singular value (column-scaled Jacobian) at or below which a direction is not
-/// determined: 1e-6. Levenberg–Marquardt stops on relative tolerances near 1e-8 in the
-/// residual, and along a direction with σ/σ_max below ~1e-6 that leaves the estimate short
-/// of the optimum by more than its formal standard error (measured: link-length
-/// combinations at σ ≈ 1e-8·σ_max covered the truth in 80–87 % of seeds, not 95 %).
-pub const DETERMINED_TOLERANCE: f64 = 1e-5;
+use super::RANK_TOLERANCE;
+
+/// How far, in standard errors, each direction is probed for linearity.
+pub const PROBE_STEPS: f64 = 2.0;
 
 /// A parameter is determined when its unit vector has less than this share (in norm) along
-/// the undetermined directions.
-const DETERMINED: f64 = 1e-6;
+/// the undetermined directions (1e-4: the numerical null vectors of an exactly invisible
+/// combination carry components of ~1e-6 on parameters that are not in it).
+const DETERMINED: f64 = 1e-4;
 
 /// The uncertainty of a least-squares estimate.
 pub(super) struct Uncertainty {
@@ -30,34 +35,6 @@ pub(super) struct Uncertainty {
 }
 
 impl Uncertainty {
-    /// This uncertainty, with every parameter that `other` does not determine marked not
-    /// determined too, and `other`'s combinations named as well.
-    pub fn unless_undetermined_in(mut self, other: Uncertainty) -> Uncertainty {
-        for (mine, theirs) in self.std_errors.iter_mut().zip(&other.std_errors) {
-            if theirs.is_none() {
-                *mine = None;
-            }
-        }
-        for d in other.undetermined {
-            let named_already = self
-                .undetermined
-                .iter()
-                .any(|e| e.iter().map(|x| &x.0).eq(d.iter().map(|x| &x.0)));
-            if !named_already {
-                self.undetermined.push(d);
-            }
-        }
-        for c in (0..self.std_errors.len()).filter(|c| self.std_errors[*c].is_none()) {
-            for r in 0..self.correlation.nrows() {
-                if r != c {
-                    self.correlation[(r, c)] = 0.0;
-                    self.correlation[(c, r)] = 0.0;
-                }
-            }
-        }
-        self
-    }
-
     /// The uncertainty of the parameters `chosen` among `names` (the combinations kept
     /// whole).
     pub fn select(self, names: &[String], chosen: &[String]) -> Uncertainty {
@@ -75,7 +52,14 @@ impl Uncertainty {
 
 /// Covariance s²(JᵀJ)⁺ of the parameters of `j` (columns `names`), over the determined
 /// directions only.
-pub(super) fn uncertainty(j: &DMatrix<f64>, s2: f64, names: &[String]) -> Uncertainty {
+/// `rise(d)`: the increase of the residual sum of squares for the parameter step `d` (in
+/// the parameters' units), `None` where the model fails.
+pub(super) fn uncertainty(
+    j: &DMatrix<f64>,
+    s2: f64,
+    names: &[String],
+    rise: impl Fn(&[f64]) -> Option<f64>,
+) -> Uncertainty {
     let p = j.ncols();
     let norms: Vec<f64> = (0..p).map(|k| j.column(k).norm()).collect();
     let unit = |c: usize| if norms[c] > 0.0 { norms[c] } else { 1.0 };
@@ -86,8 +70,16 @@ pub(super) fn uncertainty(j: &DMatrix<f64>, s2: f64, names: &[String]) -> Uncert
     };
     let sv = &svd.singular_values;
     let smax = sv.max();
+    let quadratic = |k: usize| {
+        let delta = PROBE_STEPS * s2.sqrt() / sv[k];
+        let expected = (PROBE_STEPS * PROBE_STEPS * s2).max(f64::MIN_POSITIVE);
+        [1.0, -1.0].iter().all(|sign| {
+            let d: Vec<f64> = (0..p).map(|c| sign * delta * v_t[(k, c)] / unit(c)).collect();
+            rise(&d).is_some_and(|r| r > 0.5 * expected && r < 2.0 * expected)
+        })
+    };
     let kept: Vec<usize> = (0..sv.len())
-        .filter(|&k| sv[k] > DETERMINED_TOLERANCE * smax)
+        .filter(|&k| sv[k] > RANK_TOLERANCE * smax && (s2 == 0.0 || quadratic(k)))
         .collect();
     let null: Vec<usize> = (0..sv.len()).filter(|k| !kept.contains(k)).collect();
     let along_null = |c: usize| null.iter().map(|&k| v_t[(k, c)].powi(2)).sum::<f64>().sqrt();

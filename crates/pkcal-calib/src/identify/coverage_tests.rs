@@ -166,7 +166,10 @@ fn a_parameter_the_data_do_not_determine_has_no_standard_error() {
         _ => ((r * r) % 5) as f64,
     });
     let names: Vec<String> = ["a", "b", "c"].iter().map(|s| (*s).to_owned()).collect();
-    let u = covariance::uncertainty(&j, 1.0, &names);
+    let u = covariance::uncertainty(&j, 1.0, &names, |d| {
+        // The exact rise of this linear model: |J d|².
+        Some((&j * DVector::from_column_slice(d)).norm_squared())
+    });
     assert_eq!(u.std_errors[0], None);
     assert_eq!(u.std_errors[1], None);
     // c: the pseudo-inverse restricted to the determined directions is (JᵀJ)⁻¹ of the
