@@ -79,7 +79,20 @@ fn identify_predicts_held_out_poses_and_names_what_it_cannot_separate() {
         assert!(v.get(key).is_some(), "{key} in {v}");
     }
     assert_eq!(v["parameters"].as_object().expect("map").len(), 13);
-    assert!(v["parameters"]["e1"]["std_error"].is_f64());
+    // A standard error where the data determine the parameter, null (with the parameter
+    // named in a combination) where they do not: never a made-up number.
+    assert!(v["parameters"]["s1"]["std_error"].is_f64(), "{v}");
+    for (name, p) in v["parameters"].as_object().expect("map") {
+        let named = v["not_determined"]
+            .as_array()
+            .expect("list")
+            .iter()
+            .any(|c| c.get(name).is_some());
+        assert!(
+            p["std_error"].is_f64() || (p["std_error"].is_null() && named),
+            "{name}: {v}"
+        );
+    }
     assert!(v["rms_after_um"].as_f64().expect("rms") < 1e-3);
     // At the nominal start two link combinations are exactly invisible.
     assert_eq!(

@@ -18,6 +18,9 @@ use super::RANK_TOLERANCE;
 /// How far, in standard errors, each direction is probed for linearity.
 pub const PROBE_STEPS: f64 = 2.0;
 
+/// The smallest residual scale s the probe uses, mm (1 nm).
+pub const PROBE_FLOOR: f64 = 1e-6;
+
 /// A parameter is determined when its unit vector has less than this share (in norm) along
 /// the undetermined directions (1e-4: the numerical null vectors of an exactly invisible
 /// combination carry components of ~1e-6 on parameters that are not in it).
@@ -70,16 +73,18 @@ pub(super) fn uncertainty(
     };
     let sv = &svd.singular_values;
     let smax = sv.max();
+    // Probed with s of 1 nm at least: below that, rounding dominates the residual sum.
+    let s_probe = s2.sqrt().max(PROBE_FLOOR);
     let quadratic = |k: usize| {
-        let delta = PROBE_STEPS * s2.sqrt() / sv[k];
-        let expected = (PROBE_STEPS * PROBE_STEPS * s2).max(f64::MIN_POSITIVE);
+        let delta = PROBE_STEPS * s_probe / sv[k];
+        let expected = (PROBE_STEPS * s_probe).powi(2);
         [1.0, -1.0].iter().all(|sign| {
             let d: Vec<f64> = (0..p).map(|c| sign * delta * v_t[(k, c)] / unit(c)).collect();
             rise(&d).is_some_and(|r| r > 0.5 * expected && r < 2.0 * expected)
         })
     };
     let kept: Vec<usize> = (0..sv.len())
-        .filter(|&k| sv[k] > RANK_TOLERANCE * smax && (s2 == 0.0 || quadratic(k)))
+        .filter(|&k| sv[k] > RANK_TOLERANCE * smax && quadratic(k))
         .collect();
     let null: Vec<usize> = (0..sv.len()).filter(|k| !kept.contains(k)).collect();
     let along_null = |c: usize| null.iter().map(|&k| v_t[(k, c)].powi(2)).sum::<f64>().sqrt();

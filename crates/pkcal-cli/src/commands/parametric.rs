@@ -379,7 +379,9 @@ fn print_parameters(id: &Identification<Scissor>) {
         }
     }
     if !id.undetermined.is_empty() {
-        println!("  not determined by the data (JᵀJ singular at the estimate or at the start) along:");
+        println!(
+            "  not determined by the data (JᵀJ singular, or the fit not quadratic, along these combinations):"
+        );
         for d in &id.undetermined {
             println!("    {}", direction_text(d));
         }
