@@ -1,5 +1,6 @@
 //! Identification of the 13 error parameters from 441 noise-free poses of the paper's
-//! real machine, and the fit of a 21×21 bicubic map with GCV.
+//! real machine, the fit of a 21×21 bicubic map with GCV, compensation, and the
+//! gross-error check on up to 10⁴ poses.
 
 use std::hint::black_box;
 
@@ -87,5 +88,34 @@ fn compensation(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench, compensation);
+/// The gross-error check on an n×n grid of the paper's machine (issue 11: 10⁴ poses must
+/// take seconds, not minutes).
+fn outliers(c: &mut Criterion) {
+    use pkcal_calib::outliers::find_outliers;
+    let real = Scissor::paper_2015();
+    let nominal = real.to_nominal();
+    let mut g = c.benchmark_group("find_outliers");
+    g.sample_size(10);
+    for n in [21usize, 71, 100] {
+        let data: Vec<Sample> = (0..n * n)
+            .map(|k| {
+                let p = Pose::<2>::new(
+                    150.0 + 400.0 * (k % n) as f64 / (n - 1) as f64,
+                    200.0 + 200.0 * (k / n) as f64 / (n - 1) as f64,
+                );
+                let command = real.ideal_inverse(&p).expect("inside");
+                Sample {
+                    command,
+                    measured: real.forward(&command).expect("fk"),
+                }
+            })
+            .collect();
+        g.bench_function(format!("{} poses", n * n), |b| {
+            b.iter(|| find_outliers(black_box(&nominal), black_box(&data)))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench, compensation, outliers);
 criterion_main!(benches);

@@ -92,6 +92,16 @@ impl ErrorStats {
     }
 }
 
+/// σ per axis from the median Euclidean residual (2-D Gaussian: median |r| = σ·sqrt(2 ln 2));
+/// 0 for no residuals.
+pub(crate) fn median_sigma(mut norms: Vec<f64>) -> f64 {
+    if norms.is_empty() {
+        return 0.0;
+    }
+    norms.sort_by(f64::total_cmp);
+    norms[norms.len() / 2] / (2.0 * 2f64.ln()).sqrt()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -115,14 +125,4 @@ mod tests {
         assert_eq!(s.y.max, 4.0);
         assert_eq!(s.scaled(1000.0).norm.min, 1000.0);
     }
-}
-
-/// σ per axis from the median Euclidean residual (2-D Gaussian: median |r| = σ·sqrt(2 ln 2));
-/// 0 for no residuals.
-pub(crate) fn median_sigma(mut norms: Vec<f64>) -> f64 {
-    if norms.is_empty() {
-        return 0.0;
-    }
-    norms.sort_by(f64::total_cmp);
-    norms[norms.len() / 2] / (2.0 * 2f64.ln()).sqrt()
 }
