@@ -22,6 +22,7 @@ pub mod batch;
 pub mod circle;
 pub mod compensation;
 mod error;
+pub mod field;
 pub mod kind;
 mod mechanism;
 pub mod registry;
