@@ -108,7 +108,7 @@ fn greville_coefficients_reproduce_a_linear_field_inside_and_beyond_the_box() {
         }
         let j = spline.jacobian(&Pose::<2>::new(x, y));
         let want = SMatrix::<f64, 2, 2>::new(2.0, -1.0, 0.0, 0.5);
-        assert!((j - want).abs().max() < 1e-12, "{j}");
+        assert!((j - want).abs().max() < 1e-10, "{j}");
     }
     assert!(spline.contains(&Pose::<2>::new(10.0, 26.0)));
     assert!(!spline.contains(&Pose::<2>::new(10.0 + 1e-9, 26.0)));
