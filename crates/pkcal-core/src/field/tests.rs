@@ -103,8 +103,10 @@ fn greville_coefficients_reproduce_a_linear_field_inside_and_beyond_the_box() {
     for (x, y) in [(0.0, 20.0), (3.3, 22.5), (10.0, 26.0), (-3.0, 19.0), (14.0, 30.0)] {
         let e = spline.error(&Pose::<2>::new(x, y));
         let want = [2.0 * x - y + 1.0, 0.5 * y];
+        // Beyond the box the edge cubics amplify rounding by (distance/span)³.
+        let tol = if spline.contains(&Pose::<2>::new(x, y)) { 1e-13 } else { 1e-10 };
         for c in 0..2 {
-            assert!((e[c] - want[c]).abs() < 1e-13 * (1.0 + want[c].abs()), "{x},{y}: {e}");
+            assert!((e[c] - want[c]).abs() < tol * (1.0 + want[c].abs()), "{x},{y}: {e}");
         }
         let j = spline.jacobian(&Pose::<2>::new(x, y));
         let want = SMatrix::<f64, 2, 2>::new(2.0, -1.0, 0.0, 0.5);
