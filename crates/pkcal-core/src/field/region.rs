@@ -71,7 +71,8 @@ fn nearest_on_hull(hull: &[[f64; 2]], u: [f64; 2]) -> [f64; 2] {
     best.1
 }
 
-/// An error unless `vertices` is a strictly convex counter-clockwise polygon.
+/// An error unless `vertices` is a convex counter-clockwise polygon of positive area
+/// (collinear vertices allowed: every vertex is left of or on every edge).
 fn validate_hull(vertices: &[[f64; 2]]) -> Result<(), FieldError> {
     if vertices.len() < 3 {
         return Err(FieldError::Invalid(format!(
@@ -81,11 +82,18 @@ fn validate_hull(vertices: &[[f64; 2]]) -> Result<(), FieldError> {
     }
     check_finite("hull", vertices.iter().flatten().copied())?;
     let n = vertices.len();
+    let area: f64 = (1..n - 1).map(|k| cross(&vertices[0], &vertices[k], &vertices[k + 1])).sum();
+    if !(area > 0.0) {
+        return Err(FieldError::Invalid(format!(
+            "the hull is not a convex counter-clockwise polygon: its signed area is {}",
+            0.5 * area
+        )));
+    }
     for k in 0..n {
         let (a, b) = (&vertices[k], &vertices[(k + 1) % n]);
-        if let Some(j) = (0..n).find(|j| *j != k && *j != (k + 1) % n && !(cross(a, b, &vertices[*j]) > 0.0)) {
+        if let Some(j) = (0..n).find(|j| cross(a, b, &vertices[*j]) < 0.0) {
             return Err(FieldError::Invalid(format!(
-                "the hull is not a strictly convex counter-clockwise polygon: vertex {j} (from 0) is not left of edge {k}"
+                "the hull is not a convex counter-clockwise polygon: vertex {j} (from 0) is right of edge {k}"
             )));
         }
     }
@@ -97,8 +105,8 @@ impl<const M: usize> Region<M> {
     ///
     /// # Errors
     /// [`FieldError`] when a box's corners have the wrong length, are not finite or are not
-    /// ordered, or a hull is given for M ≠ 2 or is not a strictly convex counter-clockwise
-    /// polygon.
+    /// ordered, or a hull is given for M ≠ 2 or is not a convex counter-clockwise polygon
+    /// of positive area.
     pub fn new(data: RegionData) -> Result<Self, FieldError> {
         match data {
             RegionData::Box { lower, upper } => {

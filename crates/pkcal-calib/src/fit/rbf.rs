@@ -1,0 +1,256 @@
+//! The polyharmonic RBF with a linear tail on any layout, in 1 to 3 dimensions.
+//!
+//! In scaled coordinates ξ = (u − centre)/scale (centre the mean pose, scale the largest
+//! distance from it) the smoothing fit of component c solves
+//! [K + nλ_c I, P; Pᵀ, 0] [w; a] = [z_c; 0], K_ij = φ(|ξᵢ − ξⱼ|), P = [1, ξ]. With Q₂ an
+//! orthonormal basis of the complement of P's columns and Q₂ᵀKQ₂ = V diag(Λ) Vᵀ (Λ > 0,
+//! both kernels being conditionally positive definite of order 2), w = Q₂ V (Λ + nλ)⁻¹ ĉ
+//! with ĉ = VᵀQ₂ᵀz, and with f = nλ/(Λ + nλ) the GCV score is
+//! (Σ f² ĉ²/n) / (Σ f/n)². One decomposition serves every λ and every component.
+
+use pkcal_core::Pose;
+use pkcal_core::field::{Kernel, Polyharmonic, PolyharmonicData, RegionData};
+use pkcal_core::nalgebra::{DMatrix, DVector};
+
+use super::{ErrorSample, FitError, Smoothing, check_inputs, find_duplicate, residual_rms};
+
+/// The candidates of the GCV search, as nλ/Λ_max: 10^(−15 … 1) in tenths of a decade.
+fn relative_candidates() -> impl Iterator<Item = f64> {
+    (0..=160).map(|k| 10f64.powf(-15.0 + 0.1 * f64::from(k)))
+}
+
+/// Relative size below which a singular value or eigenvalue counts as zero.
+const RANK_TOLERANCE: f64 = 1e-10;
+
+/// What a fit on one layout needs that does not depend on the data, computed once.
+#[derive(Debug, Clone)]
+pub struct RbfFitter<const M: usize> {
+    kernel: Kernel,
+    centre: Pose<M>,
+    scale: f64,
+    points: Vec<Pose<M>>,
+    kernel_matrix: DMatrix<f64>,
+    tail: DMatrix<f64>,
+    /// Q₂ V: the eigenvectors of the penalty in sample space.
+    basis: DMatrix<f64>,
+    /// Λ, ascending.
+    eigenvalues: DVector<f64>,
+    region: RegionData,
+}
+
+/// A fitted polyharmonic field and how it was fitted.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RbfFit<const M: usize> {
+    /// The field.
+    pub field: Polyharmonic<M>,
+    /// λ per error component (0: interpolation).
+    pub lambda: [f64; M],
+    /// RMS of |field − sample| at the samples, mm.
+    pub residual_rms: f64,
+}
+
+/// The dimension of the affine hull of `points` (rank of [1, ξ] minus one).
+fn affine_span<const M: usize>(points: &[Pose<M>]) -> usize {
+    let mean = points.iter().fold(Pose::<M>::zeros(), |a, p| a + p) / points.len() as f64;
+    let centred = DMatrix::from_fn(points.len(), M, |i, d| points[i][d] - mean[d]);
+    let sv = centred.singular_values();
+    let top = sv.max();
+    sv.iter().filter(|s| **s > RANK_TOLERANCE * top).count()
+}
+
+/// Convex hull, counter-clockwise, without collinear vertices (Andrew's monotone chain).
+#[must_use]
+pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut pts = points.to_vec();
+    pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    pts.dedup();
+    let cross = |o: &[f64; 2], a: &[f64; 2], b: &[f64; 2]| (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
+    let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * pts.len());
+    for pass in 0..2 {
+        let start = hull.len();
+        for k in 0..pts.len() {
+            let p = if pass == 0 { pts[k] } else { pts[pts.len() - 1 - k] };
+            while hull.len() >= start + 2 && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], &p) <= 0.0 {
+                hull.pop();
+            }
+            hull.push(p);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+/// The region of a layout: the convex hull in 2-D, the bounding box otherwise.
+fn region_of<const M: usize>(poses: &[Pose<M>]) -> RegionData {
+    if M == 2 {
+        return RegionData::Hull {
+            vertices: convex_hull(&poses.iter().map(|p| [p[0], p[1]]).collect::<Vec<_>>()),
+        };
+    }
+    let lower = (0..M).map(|d| poses.iter().map(|p| p[d]).fold(f64::INFINITY, f64::min)).collect();
+    let upper = (0..M).map(|d| poses.iter().map(|p| p[d]).fold(f64::NEG_INFINITY, f64::max)).collect();
+    RegionData::Box { lower, upper }
+}
+
+/// An orthonormal basis of the complement of the columns of `tail` (n × (M + 1)).
+fn complement(tail: &DMatrix<f64>) -> DMatrix<f64> {
+    let (n, k) = tail.shape();
+    let mut aug = DMatrix::zeros(n, n + k);
+    aug.view_mut((0, 0), (n, k)).copy_from(tail);
+    aug.view_mut((0, k), (n, n)).copy_from(&DMatrix::identity(n, n));
+    aug.qr().q().columns(k, n - k).into_owned()
+}
+
+impl<const M: usize> RbfFitter<M> {
+    /// The fitter of the sample poses `poses` with `kernel`.
+    ///
+    /// # Errors
+    /// [`FitError::TooFew`] with fewer than M + 2 poses, [`FitError::Degenerate`] when they
+    /// span fewer than M dimensions, [`FitError::Duplicate`] for two poses within 1 nm,
+    /// [`FitError::Singular`] when the kernel matrix is numerically singular, and
+    /// [`FitError::Field`] when M is not 1, 2 or 3.
+    pub fn new(poses: &[Pose<M>], kernel: Kernel) -> Result<Self, FitError> {
+        if !(1..=pkcal_core::field::MAX_DIMENSION).contains(&M) {
+            return Err(pkcal_core::field::FieldError::Dimension(M).into());
+        }
+        if poses.len() < M + 2 {
+            return Err(FitError::TooFew {
+                method: "a polyharmonic field",
+                dimension: M,
+                needed: M + 2,
+                got: poses.len(),
+                why: "the linear tail takes M + 1 and the kernel at least one more",
+            });
+        }
+        let span = affine_span(poses);
+        if span < M {
+            let shape = ["all at one pose", "on a line", "in a plane"][span.min(2)];
+            return Err(FitError::Degenerate { span, dimension: M, shape });
+        }
+        let samples: Vec<ErrorSample<M>> = poses.iter().map(|p| ErrorSample { nominal: *p, error: *p }).collect();
+        if let Some((first, second)) = find_duplicate(&samples, 1e-6) {
+            return Err(FitError::Duplicate { first, second });
+        }
+        let n = poses.len();
+        let centre = poses.iter().fold(Pose::<M>::zeros(), |a, p| a + p) / n as f64;
+        let scale = poses.iter().map(|p| (p - centre).norm()).fold(0.0, f64::max);
+        let points: Vec<Pose<M>> = poses.iter().map(|p| (p - centre) / scale).collect();
+        let kernel_matrix = DMatrix::from_fn(n, n, |i, j| kernel.value((points[i] - points[j]).norm_squared()));
+        let tail = DMatrix::from_fn(n, M + 1, |i, c| if c == 0 { 1.0 } else { points[i][c - 1] });
+        let q2 = complement(&tail);
+        let eig = (q2.transpose() * &kernel_matrix * &q2).symmetric_eigen();
+        let top = eig.eigenvalues.max();
+        if !(eig.eigenvalues.min() > RANK_TOLERANCE * 1e-4 * top) {
+            return Err(FitError::Singular(format!(
+                "the kernel matrix on the tail's complement has eigenvalues from {:.3e} to {top:.3e}: poses nearly coincide",
+                eig.eigenvalues.min()
+            )));
+        }
+        Ok(Self {
+            kernel,
+            centre,
+            scale,
+            region: region_of(poses),
+            points,
+            kernel_matrix,
+            tail,
+            basis: q2 * eig.eigenvectors,
+            eigenvalues: eig.eigenvalues,
+        })
+    }
+
+    /// The GCV score of λ for the data `z` (one error component at the poses).
+    #[must_use]
+    pub fn gcv(&self, z: &DVector<f64>, lambda: f64) -> f64 {
+        Self::score(&(self.basis.transpose() * z), &self.eigenvalues, self.points.len(), lambda)
+    }
+
+    fn score(projected: &DVector<f64>, eigenvalues: &DVector<f64>, n: usize, lambda: f64) -> f64 {
+        let nl = n as f64 * lambda;
+        let (mut rss, mut tr) = (0.0, 0.0);
+        for (c, l) in projected.iter().zip(eigenvalues.iter()) {
+            let f = nl / (l + nl);
+            tr += f;
+            rss += f * f * c * c;
+        }
+        (rss / n as f64) / (tr / n as f64).powi(2)
+    }
+
+    /// λ per error component minimising its GCV score over nλ/Λ_max = 10^(−15 … 1).
+    #[must_use]
+    pub fn choose(&self, errors: &[Pose<M>]) -> [f64; M] {
+        let n = self.points.len();
+        let top = self.eigenvalues.max();
+        std::array::from_fn(|c| {
+            let z = DVector::from_fn(n, |i, _| errors[i][c]);
+            let projected = self.basis.transpose() * z;
+            relative_candidates()
+                .map(|r| r * top / n as f64)
+                .map(|lambda| (Self::score(&projected, &self.eigenvalues, n, lambda), lambda))
+                .fold((f64::INFINITY, 0.0), |best, s| if s.0 < best.0 { s } else { best })
+                .1
+        })
+    }
+
+    /// The field fitted to `errors` (one per pose) with λ per component.
+    ///
+    /// # Errors
+    /// [`FitError::Field`] if the parts do not make a field.
+    pub fn solve(&self, errors: &[Pose<M>], lambda: [f64; M]) -> Result<Polyharmonic<M>, FitError> {
+        let n = self.points.len();
+        let tail_svd = self.tail.clone().svd(true, true);
+        let mut weights = vec![vec![0.0; M]; n];
+        let mut tail = Vec::with_capacity(M);
+        for c in 0..M {
+            let z = DVector::from_fn(n, |i, _| errors[i][c]);
+            let nl = n as f64 * lambda[c];
+            let projected = self.basis.transpose() * &z;
+            let scaled = DVector::from_fn(projected.len(), |k, _| projected[k] / (self.eigenvalues[k] + nl));
+            let w = &self.basis * scaled;
+            // P a = z − (K + nλ I) w, which lies in P's range: least squares is exact.
+            let rest = &z - &self.kernel_matrix * &w - &w * nl;
+            let a = tail_svd
+                .solve(&rest, 0.0)
+                .map_err(|e| FitError::Singular(format!("the linear tail: {e}")))?;
+            for (i, wi) in w.iter().enumerate() {
+                weights[i][c] = *wi;
+            }
+            tail.push(a.iter().copied().collect());
+        }
+        let data = PolyharmonicData {
+            kernel: self.kernel,
+            centre: self.centre.iter().copied().collect(),
+            scale: self.scale,
+            points: self.points.iter().map(|p| p.iter().copied().collect()).collect(),
+            weights,
+            tail,
+            region: self.region.clone(),
+        };
+        Ok(Polyharmonic::new(data)?)
+    }
+}
+
+/// Fits a polyharmonic field with `kernel` to samples on any layout
+/// ([`Kernel::default_for`] gives r² ln r in 2-D and r³ otherwise).
+///
+/// # Errors
+/// [`FitError`] naming what is wrong: too few or degenerate poses, a duplicate, a value
+/// or λ out of range.
+pub fn fit_polyharmonic<const M: usize>(
+    samples: &[ErrorSample<M>],
+    kernel: Kernel,
+    smoothing: Smoothing<M>,
+) -> Result<RbfFit<M>, FitError> {
+    check_inputs(samples, smoothing)?;
+    let poses: Vec<Pose<M>> = samples.iter().map(|s| s.nominal).collect();
+    let errors: Vec<Pose<M>> = samples.iter().map(|s| s.error).collect();
+    let fitter = RbfFitter::new(&poses, kernel)?;
+    let lambda = match smoothing {
+        Smoothing::Off => [0.0; M],
+        Smoothing::Given(l) => l,
+        Smoothing::Auto => fitter.choose(&errors),
+    };
+    let field = fitter.solve(&errors, lambda)?;
+    let residual_rms = residual_rms(samples, |u| field.error(u));
+    Ok(RbfFit { field, lambda, residual_rms })
+}
