@@ -55,11 +55,19 @@ fn difference_matrix(n: usize) -> DMatrix<f64> {
     })
 }
 
-/// Eigen-decomposition DᵀD = U diag(μ) Uᵀ of the penalty on n > 3 nodes.
+/// Eigen-decomposition DᵀD = U diag(μ) Uᵀ of the penalty on n > 3 nodes. Its null space
+/// (the polynomials of degree < 3) has dimension 3 exactly: those eigenvalues, computed as
+/// rounding noise of ~1e-15, are set to 0, so that even a large λ leaves quadratics alone.
 fn penalty_eigen(n: usize) -> (DMatrix<f64>, DVector<f64>) {
     let d = difference_matrix(n);
     let eig = (d.transpose() * d).symmetric_eigen();
-    (eig.eigenvectors, eig.eigenvalues.map(|m| m.max(0.0)))
+    let mut mu = eig.eigenvalues.map(|m| m.max(0.0));
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|a, b| mu[*a].total_cmp(&mu[*b]));
+    for k in &order[..PENALTY_ORDER] {
+        mu[*k] = 0.0;
+    }
+    (eig.eigenvectors, mu)
 }
 
 /// The inverse of the collocation matrix B[i][j] = N_j(x_i) of the not-a-knot basis.
