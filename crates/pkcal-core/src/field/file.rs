@@ -152,7 +152,8 @@ struct Header {
 fn syntax(e: &serde_json::Error) -> MapFormatError {
     MapFormatError::Syntax {
         line: e.line(),
-        column: e.column(),
+        // serde_json counts columns from 1 but reports 0 for an end of input after a newline.
+        column: e.column().max(1),
         message: e.to_string(),
     }
 }
