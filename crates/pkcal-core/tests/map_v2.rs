@@ -13,7 +13,11 @@ const SCISSOR: &str = include_str!("fixtures/scissor_grid_v2.json");
 const RBF_3D: &str = include_str!("fixtures/rbf_3d_v2.json");
 
 fn floats(v: &serde_json::Value) -> Vec<f64> {
-    v.as_array().expect("array").iter().map(|x| x.as_f64().expect("number")).collect()
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
 }
 
 /// Every stored check: the loaded field gives the very bits the fitted one gave.
@@ -26,15 +30,28 @@ fn assert_checks_bit_exact<const M: usize>(file: &MapFile, field: &Field<M>) {
         let j = field.jacobian(&u);
         let want_e = floats(&check["error"]);
         let want_j = floats(&check["jacobian_column_major"]);
-        assert!(e.iter().zip(&want_e).all(|(a, b)| a.to_bits() == b.to_bits()), "{u}: {e} vs {want_e:?}");
-        assert!(j.iter().zip(&want_j).all(|(a, b)| a.to_bits() == b.to_bits()), "{u}: {j} vs {want_j:?}");
+        assert!(
+            e.iter().zip(&want_e).all(|(a, b)| a.to_bits() == b.to_bits()),
+            "{u}: {e} vs {want_e:?}"
+        );
+        assert!(
+            j.iter().zip(&want_j).all(|(a, b)| a.to_bits() == b.to_bits()),
+            "{u}: {j} vs {want_j:?}"
+        );
     }
 }
 
 #[test]
 fn the_scissor_grid_map_loads_bit_exactly_and_predicts_the_machines_error() {
     let (file, field) = from_json::<2>(SCISSOR).expect("loads");
-    assert_eq!((file.kind.as_str(), file.pose_axes.join(","), file.command_axes.join(",")), ("scissor-2015", "x,y".into(), "d1,d2".into()));
+    assert_eq!(
+        (
+            file.kind.as_str(),
+            file.pose_axes.join(","),
+            file.command_axes.join(",")
+        ),
+        ("scissor-2015", "x,y".into(), "d1,d2".into())
+    );
     assert!(matches!(field, Field::TensorSpline(_)));
     assert_checks_bit_exact(&file, &field);
     // Independently: the map is the real machine's FK error, e = FK_real(q) − FK_nominal(q)
@@ -43,12 +60,18 @@ fn the_scissor_grid_map_loads_bit_exactly_and_predicts_the_machines_error() {
     let nominal = real.to_nominal();
     let mut worst: f64 = 0.0;
     for k in 0..100 {
-        let nu = Pose::<2>::new(150.0 + 4.0 * f64::from(k) + 0.5, 200.0 + 2.0 * f64::from((k * 37) % 100) + 0.25);
+        let nu = Pose::<2>::new(
+            150.0 + 4.0 * f64::from(k) + 0.5,
+            200.0 + 2.0 * f64::from((k * 37) % 100) + 0.25,
+        );
         let q = nominal.ideal_inverse(&nu).expect("inside");
         let truth = real.forward(&q).expect("fk") - nominal.forward(&q).expect("fk");
         worst = worst.max((field.error(&nu) - truth).norm());
     }
-    eprintln!("6×5 grid map against the machine: worst {:.3} µm over 100 poses", worst * 1e3);
+    eprintln!(
+        "6×5 grid map against the machine: worst {:.3} µm over 100 poses",
+        worst * 1e3
+    );
     assert!(worst < 10e-3, "{worst}");
     // At the grid nodes it interpolates the stored measurements: e = p − FK_nominal(q).
     for m in file.audit["measurements"].as_array().expect("measurements") {
@@ -62,7 +85,9 @@ fn the_scissor_grid_map_loads_bit_exactly_and_predicts_the_machines_error() {
 #[test]
 fn the_3d_polyharmonic_map_loads_bit_exactly_and_interpolates_its_samples() {
     let (file, field) = from_json::<3>(RBF_3D).expect("loads");
-    let Field::Polyharmonic(rbf) = &field else { panic!("polyharmonic") };
+    let Field::Polyharmonic(rbf) = &field else {
+        panic!("polyharmonic")
+    };
     assert_eq!((rbf.kernel(), rbf.centres()), (Kernel::Cubic, 10));
     assert_checks_bit_exact(&file, &field);
     for m in file.audit["measurements"].as_array().expect("measurements") {
@@ -101,20 +126,43 @@ fn bad_files_are_refused_with_what_is_wrong() {
     let v1 = r#"{"format": "pkcal-map", "format_version": 1, "machine": {}, "method": "bicubic"}"#;
     assert_eq!(err(v1), MapFormatError::Version1);
     assert!(err(v1).to_string().contains("pkcal calibrate"));
-    assert!(matches!(err(&SCISSOR.replace("\"version\": 2", "\"version\": 3")), MapFormatError::Version { found: 3 }));
-    assert!(matches!(err(&SCISSOR.replace("pkcal-map", "other")), MapFormatError::Format { .. }));
+    assert!(matches!(
+        err(&SCISSOR.replace("\"version\": 2", "\"version\": 3")),
+        MapFormatError::Version { found: 3 }
+    ));
+    assert!(matches!(
+        err(&SCISSOR.replace("pkcal-map", "other")),
+        MapFormatError::Format { .. }
+    ));
     // Syntax: line and column of a truncation.
     let cut = &SCISSOR[..SCISSOR.len() / 2];
-    let MapFormatError::Syntax { line, column, .. } = err(cut) else { panic!("syntax") };
+    let MapFormatError::Syntax { line, column, .. } = err(cut) else {
+        panic!("syntax")
+    };
     assert!(line > 10 && column >= 1, "{line}:{column}");
     // An unknown field is refused.
     let extra = SCISSOR.replacen("\"kind\"", "\"colour\": 1, \"kind\"", 1);
     assert!(err(&extra).to_string().contains("unknown field `colour`"));
     // A knot out of order, a missing coefficient, a repeated axis name.
     let knots = SCISSOR.replacen("310.0", "410.0", 1);
-    assert!(err(&knots).to_string().contains("knots of axis 0"), "{}", err(&knots));
+    assert!(
+        err(&knots).to_string().contains("knots of axis 0"),
+        "{}",
+        err(&knots)
+    );
     let axes = SCISSOR.replacen("\"y\"\n", "\"x\"\n", 1);
-    assert!(err(&axes).to_string().contains("names \"x\" twice"), "{}", err(&axes));
+    assert!(
+        err(&axes).to_string().contains("names \"x\" twice"),
+        "{}",
+        err(&axes)
+    );
     // The caller's dimension must be the map's.
-    assert!(matches!(from_json::<3>(SCISSOR), Err(MapFormatError::Dimension { found: 2, expected: 3, .. })));
+    assert!(matches!(
+        from_json::<3>(SCISSOR),
+        Err(MapFormatError::Dimension {
+            found: 2,
+            expected: 3,
+            ..
+        })
+    ));
 }

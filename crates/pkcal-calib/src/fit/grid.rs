@@ -51,7 +51,11 @@ fn difference_matrix(n: usize) -> DMatrix<f64> {
         coeffs = next;
     }
     DMatrix::from_fn(n - PENALTY_ORDER, n, |i, j| {
-        if j >= i && j - i < coeffs.len() { coeffs[j - i] } else { 0.0 }
+        if j >= i && j - i < coeffs.len() {
+            coeffs[j - i]
+        } else {
+            0.0
+        }
     })
 }
 
@@ -152,7 +156,10 @@ impl<const M: usize> TensorFitter<M> {
             }
         }
         let eig: Vec<_> = nodes.iter().map(|v| penalty_eigen(v.len())).collect();
-        let collocation = nodes.iter().map(|v| collocation_inverse(v)).collect::<Result<Vec<_>, _>>()?;
+        let collocation = nodes
+            .iter()
+            .map(|v| collocation_inverse(v))
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {
             eigenvectors: std::array::from_fn(|d| eig[d].0.clone()),
             eigenvalues: std::array::from_fn(|d| eig[d].1.clone()),
@@ -228,7 +235,11 @@ impl<const M: usize> TensorFitter<M> {
         let shape = self.shape();
         let coefficients = g
             .iter()
-            .map(|gc| (0..M).fold(gc.clone(), |t, d| apply_along(&t, &shape, d, &self.collocation_inverse[d])))
+            .map(|gc| {
+                (0..M).fold(gc.clone(), |t, d| {
+                    apply_along(&t, &shape, d, &self.collocation_inverse[d])
+                })
+            })
             .collect();
         let knots = self.nodes.iter().map(|v| not_a_knot_knots(v)).collect();
         Ok(TensorSpline::new(knots, coefficients)?)
@@ -285,9 +296,13 @@ fn distinct(mut v: Vec<f64>) -> Vec<f64> {
     out
 }
 
+/// One list per axis (nodes) or per error component (grid values).
+type PerAxis<const M: usize> = [Vec<f64>; M];
+
 /// The grid nodes of the samples and the values per component at the nodes.
-fn grid_values<const M: usize>(samples: &[ErrorSample<M>]) -> Result<([Vec<f64>; M], [Vec<f64>; M]), FitError> {
-    let nodes: [Vec<f64>; M] = std::array::from_fn(|d| distinct(samples.iter().map(|s| s.nominal[d]).collect()));
+fn grid_values<const M: usize>(samples: &[ErrorSample<M>]) -> Result<(PerAxis<M>, PerAxis<M>), FitError> {
+    let nodes: [Vec<f64>; M] =
+        std::array::from_fn(|d| distinct(samples.iter().map(|s| s.nominal[d]).collect()));
     let shape: Vec<usize> = nodes.iter().map(Vec::len).collect();
     let count: usize = shape.iter().product();
     if count != samples.len() {
@@ -306,7 +321,10 @@ fn grid_values<const M: usize>(samples: &[ErrorSample<M>]) -> Result<([Vec<f64>;
             flat = flat * shape[d] + nodes[d].partition_point(|x| *x < s.nominal[d] - NODE_TOLERANCE);
         }
         if owner[flat] != usize::MAX {
-            return Err(FitError::Duplicate { first: owner[flat], second: index });
+            return Err(FitError::Duplicate {
+                first: owner[flat],
+                second: index,
+            });
         }
         owner[flat] = index;
         for (c, v) in values.iter_mut().enumerate() {
@@ -336,5 +354,10 @@ pub fn fit_tensor_spline<const M: usize>(
     let (smoothed, trace) = fitter.smooth(&values, lambda);
     let spline = fitter.interpolate(&smoothed)?;
     let residual_rms = residual_rms(samples, |u| spline.error(u));
-    Ok(GridFit { spline, lambda, trace, residual_rms })
+    Ok(GridFit {
+        spline,
+        lambda,
+        trace,
+        residual_rms,
+    })
 }

@@ -82,7 +82,9 @@ pub enum FitError {
         second: usize,
     },
     /// Samples that span fewer dimensions than the field.
-    #[error("the sample poses span only {span} of the {dimension} dimensions ({shape}); a linear tail cannot be fitted")]
+    #[error(
+        "the sample poses span only {span} of the {dimension} dimensions ({shape}); a linear tail cannot be fitted"
+    )]
     Degenerate {
         /// The dimension of their affine hull.
         span: usize,
@@ -136,6 +138,9 @@ fn find_duplicate<const M: usize>(samples: &[ErrorSample<M>], tol: f64) -> Optio
 
 /// RMS of the Euclidean difference between a field and the samples, mm.
 fn residual_rms<const M: usize>(samples: &[ErrorSample<M>], field: impl Fn(&Pose<M>) -> Pose<M>) -> f64 {
-    let sum: f64 = samples.iter().map(|s| (field(&s.nominal) - s.error).norm_squared()).sum();
+    let sum: f64 = samples
+        .iter()
+        .map(|s| (field(&s.nominal) - s.error).norm_squared())
+        .sum();
     (sum / samples.len().max(1) as f64).sqrt()
 }

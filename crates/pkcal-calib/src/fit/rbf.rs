@@ -64,7 +64,9 @@ pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
     let mut pts = points.to_vec();
     pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
     pts.dedup();
-    let cross = |o: &[f64; 2], a: &[f64; 2], b: &[f64; 2]| (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
+    let cross = |o: &[f64; 2], a: &[f64; 2], b: &[f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
     let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * pts.len());
     for pass in 0..2 {
         let start = hull.len();
@@ -87,8 +89,12 @@ fn region_of<const M: usize>(poses: &[Pose<M>]) -> RegionData {
             vertices: convex_hull(&poses.iter().map(|p| [p[0], p[1]]).collect::<Vec<_>>()),
         };
     }
-    let lower = (0..M).map(|d| poses.iter().map(|p| p[d]).fold(f64::INFINITY, f64::min)).collect();
-    let upper = (0..M).map(|d| poses.iter().map(|p| p[d]).fold(f64::NEG_INFINITY, f64::max)).collect();
+    let lower = (0..M)
+        .map(|d| poses.iter().map(|p| p[d]).fold(f64::INFINITY, f64::min))
+        .collect();
+    let upper = (0..M)
+        .map(|d| poses.iter().map(|p| p[d]).fold(f64::NEG_INFINITY, f64::max))
+        .collect();
     RegionData::Box { lower, upper }
 }
 
@@ -125,9 +131,19 @@ impl<const M: usize> RbfFitter<M> {
         let span = affine_span(poses);
         if span < M {
             let shape = ["all at one pose", "on a line", "in a plane"][span.min(2)];
-            return Err(FitError::Degenerate { span, dimension: M, shape });
+            return Err(FitError::Degenerate {
+                span,
+                dimension: M,
+                shape,
+            });
         }
-        let samples: Vec<ErrorSample<M>> = poses.iter().map(|p| ErrorSample { nominal: *p, error: *p }).collect();
+        let samples: Vec<ErrorSample<M>> = poses
+            .iter()
+            .map(|p| ErrorSample {
+                nominal: *p,
+                error: *p,
+            })
+            .collect();
         if let Some((first, second)) = find_duplicate(&samples, 1e-6) {
             return Err(FitError::Duplicate { first, second });
         }
@@ -135,7 +151,8 @@ impl<const M: usize> RbfFitter<M> {
         let centre = poses.iter().fold(Pose::<M>::zeros(), |a, p| a + p) / n as f64;
         let scale = poses.iter().map(|p| (p - centre).norm()).fold(0.0, f64::max);
         let points: Vec<Pose<M>> = poses.iter().map(|p| (p - centre) / scale).collect();
-        let kernel_matrix = DMatrix::from_fn(n, n, |i, j| kernel.value((points[i] - points[j]).norm_squared()));
+        let kernel_matrix =
+            DMatrix::from_fn(n, n, |i, j| kernel.value((points[i] - points[j]).norm_squared()));
         let tail = DMatrix::from_fn(n, M + 1, |i, c| if c == 0 { 1.0 } else { points[i][c - 1] });
         let q2 = complement(&tail);
         let eig = (q2.transpose() * &kernel_matrix * &q2).symmetric_eigen();
@@ -162,7 +179,12 @@ impl<const M: usize> RbfFitter<M> {
     /// The GCV score of λ for the data `z` (one error component at the poses).
     #[must_use]
     pub fn gcv(&self, z: &DVector<f64>, lambda: f64) -> f64 {
-        Self::score(&(self.basis.transpose() * z), &self.eigenvalues, self.points.len(), lambda)
+        Self::score(
+            &(self.basis.transpose() * z),
+            &self.eigenvalues,
+            self.points.len(),
+            lambda,
+        )
     }
 
     fn score(projected: &DVector<f64>, eigenvalues: &DVector<f64>, n: usize, lambda: f64) -> f64 {
@@ -187,7 +209,10 @@ impl<const M: usize> RbfFitter<M> {
             relative_candidates()
                 .map(|r| r * top / n as f64)
                 .map(|lambda| (Self::score(&projected, &self.eigenvalues, n, lambda), lambda))
-                .fold((f64::INFINITY, 0.0), |best, s| if s.0 < best.0 { s } else { best })
+                .fold(
+                    (f64::INFINITY, 0.0),
+                    |best, s| if s.0 < best.0 { s } else { best },
+                )
                 .1
         })
     }
@@ -252,5 +277,9 @@ pub fn fit_polyharmonic<const M: usize>(
     };
     let field = fitter.solve(&errors, lambda)?;
     let residual_rms = residual_rms(samples, |u| field.error(u));
-    Ok(RbfFit { field, lambda, residual_rms })
+    Ok(RbfFit {
+        field,
+        lambda,
+        residual_rms,
+    })
 }

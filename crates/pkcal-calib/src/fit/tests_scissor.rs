@@ -23,7 +23,10 @@ fn random_region_poses(machine: &Scissor, n: usize, seed: u64) -> Vec<Pose<2>> {
     let mut s = Stream(seed);
     let mut out = Vec::with_capacity(n);
     while out.len() < n {
-        let p = Pose::<2>::new(LO[0] + (HI[0] - LO[0]) * s.next(), LO[1] + (HI[1] - LO[1]) * s.next());
+        let p = Pose::<2>::new(
+            LO[0] + (HI[0] - LO[0]) * s.next(),
+            LO[1] + (HI[1] - LO[1]) * s.next(),
+        );
         if machine.check_pose(&p).is_ok() {
             out.push(p);
         }
@@ -36,14 +39,21 @@ fn held_out(field: impl Fn(&Pose<2>) -> Pose<2>, truth: &[(Pose<2>, Pose<2>)]) -
     let d: Vec<f64> = truth.iter().map(|(u, e)| (field(u) - e).norm() * 1e3).collect();
     let n = d.len() as f64;
     let rms = (d.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
-    (rms, d.iter().copied().fold(0.0, f64::max), d.iter().sum::<f64>() / n)
+    (
+        rms,
+        d.iter().copied().fold(0.0, f64::max),
+        d.iter().sum::<f64>() / n,
+    )
 }
 
 #[test]
 fn cubic_kernel_against_thin_plate_on_the_paper_scissor() {
     let real = Scissor::paper_2015();
     let nominal = real.to_nominal();
-    let sample = |u: &Pose<2>| ErrorSample { nominal: *u, error: fk_error(&real, &nominal, u) };
+    let sample = |u: &Pose<2>| ErrorSample {
+        nominal: *u,
+        error: fk_error(&real, &nominal, u),
+    };
     let grid: Vec<Pose<2>> = (0..441)
         .map(|k| Pose::<2>::new(LO[0] + 20.0 * f64::from(k % 21), LO[1] + 10.0 * f64::from(k / 21)))
         .collect();
@@ -77,7 +87,10 @@ fn cubic_kernel_against_thin_plate_on_the_paper_scissor() {
         if layout == "21x21 grid" {
             let spline = fit_tensor_spline(&data, Smoothing::Off).expect("grid");
             let s = held_out(|u| spline.spline.error(u), &targets);
-            eprintln!("{layout}: tensor spline RMS {:.4} mean {:.4} max {:.4} µm", s.0, s.2, s.1);
+            eprintln!(
+                "{layout}: tensor spline RMS {:.4} mean {:.4} max {:.4} µm",
+                s.0, s.2, s.1
+            );
         }
         rows.push((t, c));
     }

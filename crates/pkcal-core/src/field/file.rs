@@ -162,7 +162,11 @@ fn check_header(text: &str) -> Result<(), MapFormatError> {
     let header: Header = serde_json::from_str(text).map_err(|e| syntax(&e))?;
     match header.format.as_deref() {
         Some(FORMAT) => {}
-        Some(other) => return Err(MapFormatError::Format { found: other.to_owned() }),
+        Some(other) => {
+            return Err(MapFormatError::Format {
+                found: other.to_owned(),
+            });
+        }
         None => return Err(MapFormatError::Format { found: String::new() }),
     }
     match (header.version, header.format_version) {

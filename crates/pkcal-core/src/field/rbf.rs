@@ -23,7 +23,11 @@ impl Kernel {
     /// The default kernel in M dimensions: thin-plate in 2-D, cubic otherwise.
     #[must_use]
     pub fn default_for(dimension: usize) -> Self {
-        if dimension == 2 { Kernel::ThinPlate } else { Kernel::Cubic }
+        if dimension == 2 {
+            Kernel::ThinPlate
+        } else {
+            Kernel::Cubic
+        }
     }
 
     /// φ as a function of r² (no square root for the thin-plate kernel).
@@ -121,12 +125,22 @@ impl<const M: usize> Polyharmonic<M> {
             )));
         }
         if data.points.is_empty() {
-            return Err(FieldError::Invalid("a polyharmonic field needs at least one centre".into()));
+            return Err(FieldError::Invalid(
+                "a polyharmonic field needs at least one centre".into(),
+            ));
         }
         check_length("weights", data.points.len(), data.weights.len())?;
         check_length("tail", M, data.tail.len())?;
-        let points = data.points.iter().map(|p| pose("points", p)).collect::<Result<_, _>>()?;
-        let weights = data.weights.iter().map(|w| pose("weights", w)).collect::<Result<_, _>>()?;
+        let points = data
+            .points
+            .iter()
+            .map(|p| pose("points", p))
+            .collect::<Result<_, _>>()?;
+        let weights = data
+            .weights
+            .iter()
+            .map(|w| pose("weights", w))
+            .collect::<Result<_, _>>()?;
         let mut constant = Pose::<M>::zeros();
         let mut linear = SMatrix::<f64, M, M>::zeros();
         for (c, row) in data.tail.iter().enumerate() {
@@ -160,7 +174,11 @@ impl<const M: usize> Polyharmonic<M> {
             points: self.points.iter().map(vec).collect(),
             weights: self.weights.iter().map(vec).collect(),
             tail: (0..M)
-                .map(|c| std::iter::once(self.constant[c]).chain(self.linear.row(c).iter().copied()).collect())
+                .map(|c| {
+                    std::iter::once(self.constant[c])
+                        .chain(self.linear.row(c).iter().copied())
+                        .collect()
+                })
                 .collect(),
             region: self.region.to_data(),
         }

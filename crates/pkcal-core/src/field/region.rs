@@ -24,7 +24,10 @@ pub enum Region<const M: usize> {
 /// The plain (serialised) form of a [`Region`].
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields))]
+#[cfg_attr(
+    feature = "serde",
+    serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)
+)]
 pub enum RegionData {
     /// An axis-aligned box: its lower and upper corners, mm.
     Box {
@@ -61,7 +64,8 @@ fn nearest_on_hull(hull: &[[f64; 2]], u: [f64; 2]) -> [f64; 2] {
     for k in 0..n {
         let (a, b) = (hull[k], hull[(k + 1) % n]);
         let ab = [b[0] - a[0], b[1] - a[1]];
-        let t = (((u[0] - a[0]) * ab[0] + (u[1] - a[1]) * ab[1]) / (ab[0] * ab[0] + ab[1] * ab[1])).clamp(0.0, 1.0);
+        let t = (((u[0] - a[0]) * ab[0] + (u[1] - a[1]) * ab[1]) / (ab[0] * ab[0] + ab[1] * ab[1]))
+            .clamp(0.0, 1.0);
         let p = [a[0] + t * ab[0], a[1] + t * ab[1]];
         let d = (u[0] - p[0]).powi(2) + (u[1] - p[1]).powi(2);
         if d < best.0 {
@@ -82,7 +86,9 @@ fn validate_hull(vertices: &[[f64; 2]]) -> Result<(), FieldError> {
     }
     check_finite("hull", vertices.iter().flatten().copied())?;
     let n = vertices.len();
-    let area: f64 = (1..n - 1).map(|k| cross(&vertices[0], &vertices[k], &vertices[k + 1])).sum();
+    let area: f64 = (1..n - 1)
+        .map(|k| cross(&vertices[0], &vertices[k], &vertices[k + 1]))
+        .sum();
     if !(area > 0.0) {
         return Err(FieldError::Invalid(format!(
             "the hull is not a convex counter-clockwise polygon: its signed area is {}",

@@ -67,14 +67,19 @@ impl Axis {
 fn validate_knots(axis: usize, knots: &[f64]) -> Result<(), FieldError> {
     let bad = |detail: String| FieldError::Knots { axis, detail };
     if knots.len() < 8 {
-        return Err(bad(format!("{} knots; a cubic piece needs at least 8", knots.len())));
+        return Err(bad(format!(
+            "{} knots; a cubic piece needs at least 8",
+            knots.len()
+        )));
     }
     if let Some((i, v)) = super::first_non_finite(knots.iter().copied()) {
         return Err(bad(format!("knot {i} is {v}, not a finite number")));
     }
     let n = knots.len();
     if knots[..4].iter().any(|k| *k != knots[0]) || knots[n - 4..].iter().any(|k| *k != knots[n - 1]) {
-        return Err(bad("the first 4 and the last 4 knots must each be equal (clamped ends)".into()));
+        return Err(bad(
+            "the first 4 and the last 4 knots must each be equal (clamped ends)".into(),
+        ));
     }
     match knots[3..n - 3].windows(2).position(|w| !(w[0] < w[1])) {
         Some(i) => Err(bad(format!(
@@ -91,10 +96,15 @@ fn validate_knots(axis: usize, knots: &[f64]) -> Result<(), FieldError> {
 /// The lookup table of breakpoints that lie on a uniform lattice (its step the shortest
 /// span, at most 4 lattice cells per span on average), or `None`.
 fn uniform_lattice(breaks: &[f64]) -> Option<(f64, f64, Vec<usize>)> {
-    let step = breaks.windows(2).map(|w| w[1] - w[0]).fold(f64::INFINITY, f64::min);
+    let step = breaks
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f64::INFINITY, f64::min);
     let origin = breaks[0];
     let steps: Vec<f64> = breaks.iter().map(|b| (b - origin) / step).collect();
-    let on_lattice = steps.iter().all(|s| (s - s.round()).abs() <= 1e-9 * (1.0 + s.abs()));
+    let on_lattice = steps
+        .iter()
+        .all(|s| (s - s.round()).abs() <= 1e-9 * (1.0 + s.abs()));
     let cells = steps[steps.len() - 1].round() as usize;
     if !on_lattice || cells > 4 * (breaks.len() - 1) {
         return None;
@@ -135,8 +145,16 @@ fn cubic_basis(t: &[f64], mu: usize, u: f64) -> ([f64; 4], [f64; 4]) {
     let mut slope = [0.0; 4];
     for (r, s) in slope.iter_mut().enumerate() {
         let i = mu - 3 + r;
-        let a = if r >= 1 { quadratic[r - 1] / (t[i + 3] - t[i]) } else { 0.0 };
-        let b = if r <= 2 { quadratic[r] / (t[i + 4] - t[i + 1]) } else { 0.0 };
+        let a = if r >= 1 {
+            quadratic[r - 1] / (t[i + 3] - t[i])
+        } else {
+            0.0
+        };
+        let b = if r <= 2 {
+            quadratic[r] / (t[i + 4] - t[i + 1])
+        } else {
+            0.0
+        };
         *s = 3.0 * (a - b);
     }
     (n, slope)
@@ -200,7 +218,11 @@ impl<const M: usize> TensorSpline<M> {
                 flat[i * M + c] = *v;
             }
         }
-        Ok(Self { axes, strides, coefficients: flat })
+        Ok(Self {
+            axes,
+            strides,
+            coefficients: flat,
+        })
     }
 
     /// The knot vector of `axis`, mm.
@@ -248,7 +270,10 @@ impl<const M: usize> TensorSpline<M> {
     /// Whether `u` lies in the knots' box.
     #[must_use]
     pub fn contains(&self, u: &Pose<M>) -> bool {
-        self.axes.iter().zip(u.iter()).all(|(a, v)| *v >= a.lower() && *v <= a.upper())
+        self.axes
+            .iter()
+            .zip(u.iter())
+            .all(|(a, v)| *v >= a.lower() && *v <= a.upper())
     }
 
     /// The point of the knots' box nearest to `u`.
@@ -285,7 +310,11 @@ impl<const M: usize> TensorSpline<M> {
             if with_jacobian {
                 for k in 0..M {
                     let wk = (0..M).fold(1.0, |w, d| {
-                        w * if d == k { slope[d][digit[d]] } else { value[d][digit[d]] }
+                        w * if d == k {
+                            slope[d][digit[d]]
+                        } else {
+                            value[d][digit[d]]
+                        }
                     });
                     for c in 0..M {
                         jac[(c, k)] += wk * coef[c];

@@ -45,7 +45,9 @@ fn cox_de_boor(t: &[f64], i: usize, p: usize, x: f64) -> f64 {
 fn random_spline<const M: usize>(knots: Vec<Vec<f64>>, seed: u64) -> TensorSpline<M> {
     let count: usize = knots.iter().map(|k| k.len() - 4).product();
     let mut s = Stream(seed);
-    let coefficients = (0..M).map(|_| (0..count).map(|_| s.next() - 0.5).collect()).collect();
+    let coefficients = (0..M)
+        .map(|_| (0..count).map(|_| s.next() - 0.5).collect())
+        .collect();
     TensorSpline::new(knots, coefficients).expect("valid")
 }
 
@@ -92,21 +94,37 @@ fn tensor_spline_matches_the_cox_de_boor_sum_in_three_dimensions() {
 #[test]
 fn greville_coefficients_reproduce_a_linear_field_inside_and_beyond_the_box() {
     // Σ ξᵢ Nᵢ(x) = x with ξᵢ the Greville abscissae (tᵢ₊₁ + tᵢ₊₂ + tᵢ₊₃)/3.
-    let knots = vec![clamped(0.0, 10.0, &[1.0, 4.0, 6.5]), clamped(20.0, 26.0, &[21.0, 22.0, 23.0, 24.0, 25.0])];
-    let greville = |t: &[f64]| -> Vec<f64> { (0..t.len() - 4).map(|i| (t[i + 1] + t[i + 2] + t[i + 3]) / 3.0).collect() };
+    let knots = vec![
+        clamped(0.0, 10.0, &[1.0, 4.0, 6.5]),
+        clamped(20.0, 26.0, &[21.0, 22.0, 23.0, 24.0, 25.0]),
+    ];
+    let greville = |t: &[f64]| -> Vec<f64> {
+        (0..t.len() - 4)
+            .map(|i| (t[i + 1] + t[i + 2] + t[i + 3]) / 3.0)
+            .collect()
+    };
     let (gx, gy) = (greville(&knots[0]), greville(&knots[1]));
     let (nx, ny) = (gx.len(), gy.len());
     // e = (2x − y + 1, 0.5 y).
-    let c0 = (0..nx * ny).map(|k| 2.0 * gx[k % nx] - gy[k / nx] + 1.0).collect();
+    let c0 = (0..nx * ny)
+        .map(|k| 2.0 * gx[k % nx] - gy[k / nx] + 1.0)
+        .collect();
     let c1 = (0..nx * ny).map(|k| 0.5 * gy[k / nx]).collect();
     let spline = TensorSpline::<2>::new(knots, vec![c0, c1]).expect("valid");
     for (x, y) in [(0.0, 20.0), (3.3, 22.5), (10.0, 26.0), (-3.0, 19.0), (14.0, 30.0)] {
         let e = spline.error(&Pose::<2>::new(x, y));
         let want = [2.0 * x - y + 1.0, 0.5 * y];
         // Beyond the box the edge cubics amplify rounding by (distance/span)³.
-        let tol = if spline.contains(&Pose::<2>::new(x, y)) { 1e-13 } else { 1e-10 };
+        let tol = if spline.contains(&Pose::<2>::new(x, y)) {
+            1e-13
+        } else {
+            1e-10
+        };
         for c in 0..2 {
-            assert!((e[c] - want[c]).abs() < tol * (1.0 + want[c].abs()), "{x},{y}: {e}");
+            assert!(
+                (e[c] - want[c]).abs() < tol * (1.0 + want[c].abs()),
+                "{x},{y}: {e}"
+            );
         }
         let j = spline.jacobian(&Pose::<2>::new(x, y));
         let want = SMatrix::<f64, 2, 2>::new(2.0, -1.0, 0.0, 0.5);
@@ -114,11 +132,18 @@ fn greville_coefficients_reproduce_a_linear_field_inside_and_beyond_the_box() {
     }
     assert!(spline.contains(&Pose::<2>::new(10.0, 26.0)));
     assert!(!spline.contains(&Pose::<2>::new(10.0 + 1e-9, 26.0)));
-    assert_eq!(spline.clamp(&Pose::<2>::new(-1.0, 30.0)), Pose::<2>::new(0.0, 26.0));
+    assert_eq!(
+        spline.clamp(&Pose::<2>::new(-1.0, 30.0)),
+        Pose::<2>::new(0.0, 26.0)
+    );
 }
 
 /// Central differences of the error, step h along each coordinate.
-fn numeric_jacobian<const M: usize>(f: impl Fn(&Pose<M>) -> Pose<M>, u: &Pose<M>, h: f64) -> SMatrix<f64, M, M> {
+fn numeric_jacobian<const M: usize>(
+    f: impl Fn(&Pose<M>) -> Pose<M>,
+    u: &Pose<M>,
+    h: f64,
+) -> SMatrix<f64, M, M> {
     let mut j = SMatrix::<f64, M, M>::zeros();
     for k in 0..M {
         let mut step = Pose::<M>::zeros();
@@ -143,7 +168,10 @@ fn tensor_spline_jacobians_match_central_differences_in_one_to_three_dimensions(
         let d1 = s1.jacobian(&u1) - numeric_jacobian(|v| s1.error(v), &u1, 1e-5);
         let d2 = s2.jacobian(&u2) - numeric_jacobian(|v| s2.error(v), &u2, 1e-5);
         let d3 = s3.jacobian(&u) - numeric_jacobian(|v| s3.error(v), &u, 1e-5);
-        assert!(d1.abs().max() < 1e-7 && d2.abs().max() < 1e-7 && d3.abs().max() < 1e-7, "{u}: {d1} {d2} {d3}");
+        assert!(
+            d1.abs().max() < 1e-7 && d2.abs().max() < 1e-7 && d3.abs().max() < 1e-7,
+            "{u}: {d1} {d2} {d3}"
+        );
         let (e, j) = s3.error_and_jacobian(&u);
         assert_eq!((e, j), (s3.error(&u), s3.jacobian(&u)));
     }
@@ -174,7 +202,8 @@ fn uniform_lattice_lookup_agrees_with_the_binary_search() {
 fn tensor_spline_refuses_bad_parts_with_what_is_wrong() {
     let ok = || clamped(0.0, 1.0, &[0.5]);
     let coef = |n: usize| vec![vec![0.0; n]; 2];
-    let err = |k: Vec<Vec<f64>>, c: Vec<Vec<f64>>| TensorSpline::<2>::new(k, c).expect_err("refused").to_string();
+    let err =
+        |k: Vec<Vec<f64>>, c: Vec<Vec<f64>>| TensorSpline::<2>::new(k, c).expect_err("refused").to_string();
     assert!(err(vec![ok()], coef(25)).contains("`knots` has 1 entries where 2"));
     assert!(err(vec![ok(), clamped(0.0, 1.0, &[0.6, 0.4])], coef(30)).contains("not strictly increasing"));
     assert!(err(vec![ok(), vec![0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0]], coef(20)).contains("clamped"));
@@ -187,7 +216,10 @@ fn tensor_spline_refuses_bad_parts_with_what_is_wrong() {
         TensorSpline::<4>::new(vec![ok(); 4], vec![vec![0.0; 625]; 4]).expect_err("4-D"),
         FieldError::Dimension(4)
     );
-    assert_eq!(TensorSpline::<0>::new(vec![], vec![]).expect_err("0-D"), FieldError::Dimension(0));
+    assert_eq!(
+        TensorSpline::<0>::new(vec![], vec![]).expect_err("0-D"),
+        FieldError::Dimension(0)
+    );
 }
 
 /// e(u) of a polyharmonic field computed from its plain form, independently: r from
@@ -198,15 +230,20 @@ fn direct_rbf(data: &PolyharmonicData, u: &[f64]) -> Vec<f64> {
     (0..m)
         .map(|c| {
             let tail = data.tail[c][0] + (0..m).map(|d| data.tail[c][d + 1] * xi[d]).sum::<f64>();
-            let kernel: f64 = data.points.iter().zip(&data.weights).map(|(p, w)| {
-                let r = (0..m).map(|d| (xi[d] - p[d]).powi(2)).sum::<f64>().sqrt();
-                let phi = match data.kernel {
-                    Kernel::ThinPlate if r > 0.0 => r * r * r.ln(),
-                    Kernel::ThinPlate => 0.0,
-                    Kernel::Cubic => r.powi(3),
-                };
-                w[c] * phi
-            }).sum();
+            let kernel: f64 = data
+                .points
+                .iter()
+                .zip(&data.weights)
+                .map(|(p, w)| {
+                    let r = (0..m).map(|d| (xi[d] - p[d]).powi(2)).sum::<f64>().sqrt();
+                    let phi = match data.kernel {
+                        Kernel::ThinPlate if r > 0.0 => r * r * r.ln(),
+                        Kernel::ThinPlate => 0.0,
+                        Kernel::Cubic => r.powi(3),
+                    };
+                    w[c] * phi
+                })
+                .sum();
             tail + kernel
         })
         .collect()
@@ -222,7 +259,10 @@ fn random_rbf<const M: usize>(kernel: Kernel, n: usize, seed: u64) -> Polyharmon
         points: (0..n).map(|_| r(M)).collect(),
         weights: (0..n).map(|_| r(M)).collect(),
         tail: (0..M).map(|_| r(M + 1)).collect(),
-        region: RegionData::Box { lower: vec![-60.0; M], upper: vec![60.0; M] },
+        region: RegionData::Box {
+            lower: vec![-60.0; M],
+            upper: vec![60.0; M],
+        },
     }
 }
 
@@ -236,12 +276,18 @@ fn check_rbf<const M: usize>(kernel: Kernel, seed: u64) {
         let e = field.error(&u);
         let want = direct_rbf(&data, u.as_slice());
         for c in 0..M {
-            assert!((e[c] - want[c]).abs() < 1e-12 * (1.0 + want[c].abs()), "{kernel:?} {u}: {e} vs {want:?}");
+            assert!(
+                (e[c] - want[c]).abs() < 1e-12 * (1.0 + want[c].abs()),
+                "{kernel:?} {u}: {e} vs {want:?}"
+            );
         }
         let (e2, j) = field.error_and_jacobian(&u);
         assert_eq!(e2, e);
         let d = j - numeric_jacobian(|v| field.error(v), &u, 1e-4);
-        assert!(d.abs().max() < 1e-7 * (1.0 + j.abs().max()), "{kernel:?} {u}: {d}");
+        assert!(
+            d.abs().max() < 1e-7 * (1.0 + j.abs().max()),
+            "{kernel:?} {u}: {d}"
+        );
     }
     // At a centre the kernel term has a zero gradient and the derivative stays finite.
     let at = Pose::<M>::from_fn(|d, _| data.centre[d] + data.scale * data.points[0][d]);
@@ -260,7 +306,9 @@ fn polyharmonic_matches_the_direct_sum_and_central_differences() {
 #[test]
 fn hull_region_contains_clamps_and_refuses_non_convex_polygons() {
     let mut data = random_rbf::<2>(Kernel::ThinPlate, 3, 4);
-    data.region = RegionData::Hull { vertices: vec![[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]] };
+    data.region = RegionData::Hull {
+        vertices: vec![[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]],
+    };
     let f = Polyharmonic::<2>::new(data.clone()).expect("valid");
     assert!(f.contains(&Pose::<2>::new(10.0, 5.0)));
     assert!(!f.contains(&Pose::<2>::new(10.1, 5.0)));
@@ -273,11 +321,23 @@ fn hull_region_contains_clamps_and_refuses_non_convex_polygons() {
         vec![[0.0, 0.0], [10.0, 0.0], [5.0, 2.0], [10.0, 10.0], [0.0, 10.0]],
     ] {
         data.region = RegionData::Hull { vertices };
-        assert!(Polyharmonic::<2>::new(data.clone()).expect_err("refused").to_string().contains("convex"));
+        assert!(
+            Polyharmonic::<2>::new(data.clone())
+                .expect_err("refused")
+                .to_string()
+                .contains("convex")
+        );
     }
     let mut d3 = random_rbf::<3>(Kernel::Cubic, 3, 4);
-    d3.region = RegionData::Hull { vertices: vec![[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]] };
-    assert!(Polyharmonic::<3>::new(d3).expect_err("refused").to_string().contains("2-D"));
+    d3.region = RegionData::Hull {
+        vertices: vec![[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]],
+    };
+    assert!(
+        Polyharmonic::<3>::new(d3)
+            .expect_err("refused")
+            .to_string()
+            .contains("2-D")
+    );
 }
 
 #[test]
@@ -292,11 +352,22 @@ fn polyharmonic_refuses_bad_parts() {
     assert!(refuse(&|d| d.weights.pop().map(drop).unwrap_or(())).contains("`weights` has 4 entries where 5"));
     assert!(refuse(&|d| d.points[2][1] = f64::NAN).contains("not a finite number"));
     assert!(refuse(&|d| d.tail[0].pop().map(drop).unwrap_or(())).contains("tail"));
-    assert!(refuse(&|d| d.region = RegionData::Box { lower: vec![1.0; 3], upper: vec![0.0; 3] }).contains("lower corner"));
-    assert!(refuse(&|d| {
-        d.points.clear();
-        d.weights.clear();
-    })
-    .contains("at least one centre"));
-    assert_eq!(Polyharmonic::<4>::new(random_rbf::<4>(Kernel::Cubic, 2, 1)).expect_err("4-D"), FieldError::Dimension(4));
+    assert!(
+        refuse(&|d| d.region = RegionData::Box {
+            lower: vec![1.0; 3],
+            upper: vec![0.0; 3]
+        })
+        .contains("lower corner")
+    );
+    assert!(
+        refuse(&|d| {
+            d.points.clear();
+            d.weights.clear();
+        })
+        .contains("at least one centre")
+    );
+    assert_eq!(
+        Polyharmonic::<4>::new(random_rbf::<4>(Kernel::Cubic, 2, 1)).expect_err("4-D"),
+        FieldError::Dimension(4)
+    );
 }
