@@ -5,7 +5,7 @@
 //! for bit.
 
 use pkcal_core::field::file::{MapFile, MapFormatError, from_json};
-use pkcal_core::field::{Field, Kernel};
+use pkcal_core::field::{Field, Kernel, Polyharmonic, TensorSpline};
 use pkcal_core::nalgebra::SMatrix;
 use pkcal_core::{Mechanism, Pose, Scissor};
 
@@ -165,4 +165,35 @@ fn bad_files_are_refused_with_what_is_wrong() {
             ..
         })
     ));
+}
+
+#[test]
+fn fields_deserialise_through_their_validating_constructors() {
+    let (_, field) = from_json::<2>(SCISSOR).expect("loads");
+    let Field::TensorSpline(spline) = field else {
+        panic!("tensor spline")
+    };
+    let text = serde_json::to_string(&spline).expect("serialises");
+    let back: TensorSpline<2> = serde_json::from_str(&text).expect("deserialises");
+    assert_eq!(back, spline);
+    let bad = text.replacen("310.0", "600.0", 1);
+    let err = serde_json::from_str::<TensorSpline<2>>(&bad)
+        .expect_err("refused")
+        .to_string();
+    assert!(err.contains("knots of axis 0"), "{err}");
+    assert!(serde_json::from_str::<TensorSpline<3>>(&text).is_err());
+    let (_, field3) = from_json::<3>(RBF_3D).expect("loads");
+    let Field::Polyharmonic(rbf) = field3 else {
+        panic!("polyharmonic")
+    };
+    let text = serde_json::to_string(&rbf).expect("serialises");
+    assert_eq!(
+        serde_json::from_str::<Polyharmonic<3>>(&text).expect("deserialises"),
+        rbf
+    );
+    let bad = text.replacen("\"scale\":", "\"scale\":-", 1);
+    let err = serde_json::from_str::<Polyharmonic<3>>(&bad)
+        .expect_err("refused")
+        .to_string();
+    assert!(err.contains("not a positive finite length"), "{err}");
 }

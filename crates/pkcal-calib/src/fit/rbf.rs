@@ -10,7 +10,7 @@
 
 use pkcal_core::Pose;
 use pkcal_core::field::{Kernel, Polyharmonic, PolyharmonicData, RegionData};
-use pkcal_core::nalgebra::{DMatrix, DVector};
+use pkcal_core::nalgebra::{DMatrix, DVector, Dyn, SVD};
 
 use super::{ErrorSample, FitError, Smoothing, check_inputs, find_duplicate, residual_rms};
 
@@ -107,6 +107,42 @@ fn complement(tail: &DMatrix<f64>) -> DMatrix<f64> {
     aug.qr().q().columns(k, n - k).into_owned()
 }
 
+/// An error unless the layout can carry a polyharmonic field with a linear tail.
+fn check_layout<const M: usize>(poses: &[Pose<M>]) -> Result<(), FitError> {
+    if !(1..=pkcal_core::field::MAX_DIMENSION).contains(&M) {
+        return Err(pkcal_core::field::FieldError::Dimension(M).into());
+    }
+    if poses.len() < M + 2 {
+        return Err(FitError::TooFew {
+            method: "a polyharmonic field",
+            dimension: M,
+            needed: M + 2,
+            got: poses.len(),
+            why: "the linear tail takes M + 1 and the kernel at least one more",
+        });
+    }
+    let span = affine_span(poses);
+    if span < M {
+        let shape = ["all at one pose", "on a line", "in a plane"][span.min(2)];
+        return Err(FitError::Degenerate {
+            span,
+            dimension: M,
+            shape,
+        });
+    }
+    let samples: Vec<ErrorSample<M>> = poses
+        .iter()
+        .map(|p| ErrorSample {
+            nominal: *p,
+            error: *p,
+        })
+        .collect();
+    match find_duplicate(&samples, 1e-6) {
+        Some((first, second)) => Err(FitError::Duplicate { first, second }),
+        None => Ok(()),
+    }
+}
+
 impl<const M: usize> RbfFitter<M> {
     /// The fitter of the sample poses `poses` with `kernel`.
     ///
@@ -116,37 +152,7 @@ impl<const M: usize> RbfFitter<M> {
     /// [`FitError::Singular`] when the kernel matrix is numerically singular, and
     /// [`FitError::Field`] when M is not 1, 2 or 3.
     pub fn new(poses: &[Pose<M>], kernel: Kernel) -> Result<Self, FitError> {
-        if !(1..=pkcal_core::field::MAX_DIMENSION).contains(&M) {
-            return Err(pkcal_core::field::FieldError::Dimension(M).into());
-        }
-        if poses.len() < M + 2 {
-            return Err(FitError::TooFew {
-                method: "a polyharmonic field",
-                dimension: M,
-                needed: M + 2,
-                got: poses.len(),
-                why: "the linear tail takes M + 1 and the kernel at least one more",
-            });
-        }
-        let span = affine_span(poses);
-        if span < M {
-            let shape = ["all at one pose", "on a line", "in a plane"][span.min(2)];
-            return Err(FitError::Degenerate {
-                span,
-                dimension: M,
-                shape,
-            });
-        }
-        let samples: Vec<ErrorSample<M>> = poses
-            .iter()
-            .map(|p| ErrorSample {
-                nominal: *p,
-                error: *p,
-            })
-            .collect();
-        if let Some((first, second)) = find_duplicate(&samples, 1e-6) {
-            return Err(FitError::Duplicate { first, second });
-        }
+        check_layout(poses)?;
         let n = poses.len();
         let centre = poses.iter().fold(Pose::<M>::zeros(), |a, p| a + p) / n as f64;
         let scale = poses.iter().map(|p| (p - centre).norm()).fold(0.0, f64::max);
@@ -217,6 +223,25 @@ impl<const M: usize> RbfFitter<M> {
         })
     }
 
+    /// Kernel weights w and tail a of one component's data `z` with λ.
+    fn solve_component(
+        &self,
+        tail_svd: &SVD<f64, Dyn, Dyn>,
+        z: &DVector<f64>,
+        lambda: f64,
+    ) -> Result<(DVector<f64>, DVector<f64>), FitError> {
+        let nl = self.points.len() as f64 * lambda;
+        let projected = self.basis.transpose() * z;
+        let scaled = DVector::from_fn(projected.len(), |k, _| projected[k] / (self.eigenvalues[k] + nl));
+        let w = &self.basis * scaled;
+        // P a = z − (K + nλ I) w, which lies in P's range: least squares is exact.
+        let rest = z - &self.kernel_matrix * &w - &w * nl;
+        let a = tail_svd
+            .solve(&rest, 0.0)
+            .map_err(|e| FitError::Singular(format!("the linear tail: {e}")))?;
+        Ok((w, a))
+    }
+
     /// The field fitted to `errors` (one per pose) with λ per component.
     ///
     /// # Errors
@@ -228,15 +253,7 @@ impl<const M: usize> RbfFitter<M> {
         let mut tail = Vec::with_capacity(M);
         for c in 0..M {
             let z = DVector::from_fn(n, |i, _| errors[i][c]);
-            let nl = n as f64 * lambda[c];
-            let projected = self.basis.transpose() * &z;
-            let scaled = DVector::from_fn(projected.len(), |k, _| projected[k] / (self.eigenvalues[k] + nl));
-            let w = &self.basis * scaled;
-            // P a = z − (K + nλ I) w, which lies in P's range: least squares is exact.
-            let rest = &z - &self.kernel_matrix * &w - &w * nl;
-            let a = tail_svd
-                .solve(&rest, 0.0)
-                .map_err(|e| FitError::Singular(format!("the linear tail: {e}")))?;
+            let (w, a) = self.solve_component(&tail_svd, &z, lambda[c])?;
             for (i, wi) in w.iter().enumerate() {
                 weights[i][c] = *wi;
             }

@@ -18,13 +18,23 @@ pub(super) struct Axis {
     /// For breakpoints on a uniform lattice: (first breakpoint, 1/lattice step, span of
     /// each lattice cell), so that the span is found by one multiplication.
     pub(super) lattice: Option<(f64, f64, Vec<usize>)>,
+    /// Per span the 4 nonzero basis functions as cubics in x = u − (the span's left
+    /// breakpoint): pieces[span][r] = [c₀, c₁, c₂, c₃], derived from the knots.
+    pieces: Vec<[[f64; 4]; 4]>,
 }
 
 impl Axis {
     fn new(axis: usize, knots: Vec<f64>) -> Result<Self, FieldError> {
         validate_knots(axis, &knots)?;
         let lattice = uniform_lattice(&knots[3..knots.len() - 3]);
-        Ok(Self { knots, lattice })
+        let pieces = (0..knots.len() - 7)
+            .map(|span| basis_polynomials(&knots, span + 3))
+            .collect();
+        Ok(Self {
+            knots,
+            lattice,
+            pieces,
+        })
     }
 
     /// Number of knot spans (polynomial pieces).
@@ -117,47 +127,48 @@ fn uniform_lattice(breaks: &[f64]) -> Option<(f64, f64, Vec<usize>)> {
     Some((origin, 1.0 / step, table))
 }
 
-/// Values and first derivatives at `u` of the 4 cubic B-splines that are nonzero on the
-/// span starting at knot `mu` (basis functions mu − 3 … mu). The recurrence is a
-/// polynomial identity on the span, so outside it gives the span's own polynomial.
-#[inline]
-fn cubic_basis(t: &[f64], mu: usize, u: f64) -> ([f64; 4], [f64; 4]) {
-    let mut left = [0.0; 4];
-    let mut right = [0.0; 4];
-    let mut n = [1.0, 0.0, 0.0, 0.0];
-    let mut quadratic = [0.0; 3];
+/// `poly` (coefficients of x⁰ … x³) times (a + b x), truncated to degree 3.
+fn times_linear(poly: [f64; 4], a: f64, b: f64) -> [f64; 4] {
+    let mut out = [0.0; 4];
+    for p in 0..4 {
+        out[p] = a * poly[p] + if p > 0 { b * poly[p - 1] } else { 0.0 };
+    }
+    out
+}
+
+/// The 4 cubic B-splines nonzero on the span starting at knot `mu` (basis functions
+/// mu − 3 … mu) as cubics in x = u − t_mu: the Cox–de Boor recurrence run on
+/// polynomials. Its denominators are lengths of knot intervals that hold the span: > 0.
+fn basis_polynomials(t: &[f64], mu: usize) -> [[f64; 4]; 4] {
+    let origin = t[mu];
+    let mut n = [[1.0, 0.0, 0.0, 0.0], [0.0; 4], [0.0; 4], [0.0; 4]];
     for j in 1..=3 {
-        left[j] = u - t[mu + 1 - j];
-        right[j] = t[mu + j] - u;
-        let mut saved = 0.0;
+        let mut saved = [0.0; 4];
         for r in 0..j {
-            // The denominator is the length of a knot interval that holds the span: > 0.
-            let temp = n[r] / (right[r + 1] + left[j - r]);
-            n[r] = saved + right[r + 1] * temp;
-            saved = left[j - r] * temp;
+            let denominator = t[mu + r + 1] - t[mu + 1 + r - j];
+            let temp = n[r].map(|c| c / denominator);
+            // right = t[mu + r + 1] − u = (t[mu + r + 1] − origin) − x,
+            // left = u − t[mu + 1 + r − j] = (origin − t[mu + 1 + r − j]) + x.
+            let right = times_linear(temp, t[mu + r + 1] - origin, -1.0);
+            n[r] = std::array::from_fn(|p| saved[p] + right[p]);
+            saved = times_linear(temp, origin - t[mu + 1 + r - j], 1.0);
         }
         n[j] = saved;
-        if j == 2 {
-            quadratic = [n[0], n[1], n[2]];
-        }
     }
-    // N′_{i,3} = 3 (N_{i,2}/(t_{i+3} − t_i) − N_{i+1,2}/(t_{i+4} − t_{i+1})), i = mu − 3 + r.
+    n
+}
+
+/// Values and first derivatives at x (from the span's left breakpoint) of the span's
+/// 4 basis cubics. Beyond the ends the edge spans' cubics continue.
+#[inline]
+fn cubic_basis(pieces: &[[f64; 4]; 4], x: f64) -> ([f64; 4], [f64; 4]) {
+    let mut value = [0.0; 4];
     let mut slope = [0.0; 4];
-    for (r, s) in slope.iter_mut().enumerate() {
-        let i = mu - 3 + r;
-        let a = if r >= 1 {
-            quadratic[r - 1] / (t[i + 3] - t[i])
-        } else {
-            0.0
-        };
-        let b = if r <= 2 {
-            quadratic[r] / (t[i + 4] - t[i + 1])
-        } else {
-            0.0
-        };
-        *s = 3.0 * (a - b);
+    for (r, c) in pieces.iter().enumerate() {
+        value[r] = ((c[3] * x + c[2]) * x + c[1]) * x + c[0];
+        slope[r] = (3.0 * c[3] * x + 2.0 * c[2]) * x + c[1];
     }
-    (n, slope)
+    (value, slope)
 }
 
 /// A tensor-product cubic spline field in M = 1, 2 or 3 dimensions: per axis a clamped
@@ -282,48 +293,76 @@ impl<const M: usize> TensorSpline<M> {
         Pose::<M>::from_fn(|d, _| u[d].clamp(self.axes[d].lower(), self.axes[d].upper()))
     }
 
+    /// Per axis the first basis function that is nonzero at `u` and the values and
+    /// slopes of the 4 nonzero ones.
     #[inline]
-    fn evaluate(&self, u: &Pose<M>, with_jacobian: bool) -> (Pose<M>, SMatrix<f64, M, M>) {
-        let mut first = [0usize; M];
-        let mut value = [[0.0; 4]; M];
-        let mut slope = [[0.0; 4]; M];
+    fn bases(&self, u: &Pose<M>) -> Bases<M> {
+        let mut bases = Bases {
+            first: [0; M],
+            value: [[0.0; 4]; M],
+            slope: [[0.0; 4]; M],
+        };
         for d in 0..M {
             let axis = &self.axes[d];
             let span = axis.span(u[d]);
-            (value[d], slope[d]) = cubic_basis(&axis.knots, span + 3, u[d]);
-            first[d] = span;
+            (bases.value[d], bases.slope[d]) = cubic_basis(&axis.pieces[span], u[d] - axis.knots[span + 3]);
+            bases.first[d] = span;
         }
+        bases
+    }
+
+    /// e(u) and, when asked, ∂e/∂u, by sum factorisation: along axis 0 the 4 nonzero
+    /// coefficients are contiguous, contracted first; axes beyond M count as one basis
+    /// function of value 1 and slope 0.
+    #[inline]
+    fn evaluate(&self, u: &Pose<M>, with_jacobian: bool) -> (Pose<M>, SMatrix<f64, M, M>) {
+        let b = self.bases(u);
+        let (value, slope) = (&b.value, &b.slope);
+        let count = |d: usize| if d < M { 4 } else { 1 };
+        let weight = |d: usize, i: usize| if d < M { value[d][i] } else { 1.0 };
+        let weight_slope = |d: usize, i: usize| if d < M { slope[d][i] } else { 0.0 };
+        let offset = |d: usize, i: usize| {
+            if d < M {
+                (b.first[d] + i) * self.strides[d]
+            } else {
+                0
+            }
+        };
         let mut e = Pose::<M>::zeros();
         let mut jac = SMatrix::<f64, M, M>::zeros();
-        for combo in 0..(1usize << (2 * M)) {
-            let mut digit = [0usize; M];
-            let mut index = 0;
-            for d in 0..M {
-                digit[d] = (combo >> (2 * d)) & 3;
-                index += (first[d] + digit[d]) * self.strides[d];
-            }
-            let coef = &self.coefficients[index * M..index * M + M];
-            let weight = (0..M).fold(1.0, |w, d| w * value[d][digit[d]]);
-            for c in 0..M {
-                e[c] += weight * coef[c];
-            }
-            if with_jacobian {
-                for k in 0..M {
-                    let wk = (0..M).fold(1.0, |w, d| {
-                        w * if d == k {
-                            slope[d][digit[d]]
-                        } else {
-                            value[d][digit[d]]
-                        }
-                    });
+        for k in 0..count(2) {
+            for j in 0..count(1) {
+                let start = (b.first[0] + offset(1, j) + offset(2, k)) * M;
+                let row = &self.coefficients[start..start + 4 * M];
+                let (mut along, mut along_slope) = (Pose::<M>::zeros(), Pose::<M>::zeros());
+                for i in 0..4 {
                     for c in 0..M {
-                        jac[(c, k)] += wk * coef[c];
+                        along[c] += value[0][i] * row[i * M + c];
+                        along_slope[c] += slope[0][i] * row[i * M + c];
+                    }
+                }
+                let (wj, wk) = (weight(1, j), weight(2, k));
+                e += along * (wj * wk);
+                if with_jacobian {
+                    jac.set_column(0, &(jac.column(0) + along_slope * (wj * wk)));
+                    if M > 1 {
+                        jac.set_column(1, &(jac.column(1) + along * (weight_slope(1, j) * wk)));
+                    }
+                    if M > 2 {
+                        jac.set_column(2, &(jac.column(2) + along * (wj * weight_slope(2, k))));
                     }
                 }
             }
         }
         (e, jac)
     }
+}
+
+/// The nonzero basis functions along each axis at a pose.
+struct Bases<const M: usize> {
+    first: [usize; M],
+    value: [[f64; 4]; M],
+    slope: [[f64; 4]; M],
 }
 
 /// An array from a fallible function of the index.
