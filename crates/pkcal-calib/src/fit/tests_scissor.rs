@@ -84,6 +84,14 @@ fn cubic_kernel_against_thin_plate_on_the_paper_scissor() {
             t.2 / c.2,
             t.1 / c.1
         );
+        for kernel in [Kernel::ThinPlate, Kernel::Cubic] {
+            let auto = fit_polyharmonic(&data, kernel, Smoothing::Auto).expect("fits");
+            let a = held_out(|u| auto.field.error(u), &targets);
+            eprintln!(
+                "{layout}: {kernel:?} with GCV λ = {:?}: RMS {:.4} mean {:.4} max {:.4} µm",
+                auto.lambda, a.0, a.2, a.1
+            );
+        }
         if layout == "21x21 grid" {
             let spline = fit_tensor_spline(&data, Smoothing::Off).expect("grid");
             let s = held_out(|u| spline.spline.error(u), &targets);

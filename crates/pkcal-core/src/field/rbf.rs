@@ -232,7 +232,13 @@ impl<const M: usize> Polyharmonic<M> {
             let diff = xi - p;
             let r_sq = diff.norm_squared();
             e += w * self.kernel.value(r_sq);
-            jac += (w * self.kernel.slope_over_r(r_sq)) * diff.transpose();
+            let slope = self.kernel.slope_over_r(r_sq);
+            for c in 0..M {
+                let ws = w[c] * slope;
+                for d in 0..M {
+                    jac[(c, d)] += ws * diff[d];
+                }
+            }
         }
         (e, jac / self.scale)
     }
