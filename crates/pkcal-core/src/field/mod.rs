@@ -9,7 +9,7 @@
 //!
 //! With the `serde` feature both (de)serialise through their plain data forms
 //! ([`TensorSplineData`], [`PolyharmonicData`]), validated on the way in, and
-//! [`file::MapFile`] is the self-describing map file (format version 2) that stores the
+//! `file::MapFile` (feature `serde`) is the self-describing map file (format version 2) that stores the
 //! fitted coefficients, so that loading one needs no fit and evaluates bit for bit as at
 //! fit time.
 
@@ -28,7 +28,7 @@ use nalgebra::SMatrix;
 use crate::Pose;
 
 pub use rbf::{Kernel, Polyharmonic, PolyharmonicData};
-pub use region::{Region, RegionData};
+pub use region::{HULL_TOLERANCE, Region, RegionData};
 pub use spline::{TensorSpline, TensorSplineData};
 
 /// The largest dimension of a field: poses of up to 3 coordinates.

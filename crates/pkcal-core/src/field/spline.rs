@@ -199,7 +199,7 @@ pub struct TensorSplineData {
     /// knots.
     pub knots: Vec<Vec<f64>>,
     /// Per error component the B-spline coefficients, mm, axis 0 fastest: coefficient
-    /// (i₀, i₁, …) at i₀ + n₀ (i₁ + n₁ (i₂ …)) with nₐ = knots[a].len() − 4.
+    /// (i₀, i₁, …) at i₀ + n₀ (i₁ + n₁ (i₂ …)) with nₐ = `knots[a].len() − 4`.
     pub coefficients: Vec<Vec<f64>>,
 }
 
@@ -236,13 +236,10 @@ impl<const M: usize> TensorSpline<M> {
         })
     }
 
-    /// The knot vector of `axis`, mm.
-    ///
-    /// # Panics
-    /// When `axis` ≥ M.
+    /// The knot vector of `axis` (from 0), mm; `None` beyond the last axis.
     #[must_use]
-    pub fn knots(&self, axis: usize) -> &[f64] {
-        &self.axes[axis].knots
+    pub fn knots(&self, axis: usize) -> Option<&[f64]> {
+        self.axes.get(axis).map(|a| a.knots.as_slice())
     }
 
     /// The plain form (knots and coefficients per component).
