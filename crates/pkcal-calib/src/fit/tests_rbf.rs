@@ -253,3 +253,33 @@ fn the_2d_region_is_the_convex_hull_of_the_poses() {
     let c = fit.field.clamp(&corner);
     assert!(fit.field.contains(&c) && c.x >= 0.0 && c.y >= 0.0, "{c}");
 }
+
+#[test]
+fn each_error_component_gets_its_own_smoothing_in_2d() {
+    // x measured with 3 µm noise, y noise-free: GCV smooths x, leaves y nearly alone.
+    let truth =
+        |u: &Pose<2>| Pose::<2>::new(0.02 * (u.x / 90.0).sin(), 0.01 * (u.y / 60.0).cos() + 1e-4 * u.x);
+    let poses = random_poses::<2>(300, [150.0, 200.0], [550.0, 400.0], 31);
+    let mut s = Stream(32);
+    let data = samples(&poses, |u| truth(u) + Pose::<2>::new(3e-3 * s.normal(), 0.0));
+    let fit = fit_polyharmonic(&data, Kernel::ThinPlate, Smoothing::Auto).expect("fits");
+    eprintln!("2-D thin-plate, noise on x only: λ = {:?}", fit.lambda);
+    assert!(fit.lambda[0] > 1e4 * fit.lambda[1], "{:?}", fit.lambda);
+    let inside = random_poses::<2>(2000, [150.0, 200.0], [550.0, 400.0], 33);
+    let targets: Vec<Pose<2>> = inside
+        .into_iter()
+        .filter(|u| fit.field.contains(u))
+        .take(300)
+        .collect();
+    let rms = |c: usize| {
+        (targets
+            .iter()
+            .map(|u| (fit.field.error(u)[c] - truth(u)[c]).powi(2))
+            .sum::<f64>()
+            / 300.0)
+            .sqrt()
+    };
+    eprintln!("held-out RMS x {:.3} µm, y {:.4} µm", rms(0) * 1e3, rms(1) * 1e3);
+    assert!(rms(0) < 0.5 * 3e-3, "{}", rms(0));
+    assert!(rms(1) < 0.05e-3, "{}", rms(1));
+}
