@@ -23,6 +23,7 @@ pub mod circle;
 pub mod compensation;
 pub mod delta;
 mod error;
+pub mod field;
 pub mod kind;
 mod mechanism;
 pub mod registry;
