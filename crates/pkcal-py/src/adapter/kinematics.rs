@@ -1,0 +1,340 @@
+//! Vectorised kinematics over rows of an (n, width) array: the batch kernels of
+//! `pkcal_core::batch` where the mechanism has them, otherwise the scalar trait methods row
+//! by row, over rayon's threads in fixed chunks. Either way every row equals the scalar
+//! call bit for bit, and a failure names the lowest failing row.
+
+use numpy::ndarray::ArrayView2;
+use pkcal_core::batch::{BatchError, CHUNK};
+use pkcal_core::nalgebra::SVector;
+use pkcal_core::{KinematicsError, Mechanism, Scissor};
+use rayon::prelude::*;
+
+use super::{Failure, Machine, with_mechanism};
+
+/// The computation to run on every row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Op {
+    /// Poses (n, M) → commands (n, N), nominal model.
+    IdealInverse,
+    /// Poses (n, M) → commands (n, N), real machine (Newton).
+    Inverse,
+    /// Commands (n, N) → poses (n, M), nominal model.
+    IdealForward,
+    /// Commands (n, N) → poses (n, M), real machine.
+    Forward,
+    /// Commands (n, N) → ∂pose/∂command (n, M, N), nominal model.
+    IdealJacobian,
+    /// Commands (n, N) → ∂pose/∂command (n, M, N), real machine.
+    Jacobian,
+    /// Commands (n, N) → ∂pose/∂params (n, M, P), real machine.
+    ParamJacobian,
+}
+
+impl Op {
+    /// Whether the rows are poses (otherwise commands).
+    #[must_use]
+    pub fn takes_poses(self) -> bool {
+        matches!(self, Op::IdealInverse | Op::Inverse)
+    }
+}
+
+/// The options of a batch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Options {
+    /// Check every input (and every inverse's command) against the workspace, as the CLI
+    /// does.
+    pub check: bool,
+    /// Give failing rows NaN values (and `ok = false`) instead of failing.
+    pub nan: bool,
+}
+
+/// The values of a batch, row-major, with `ok` per row under [`Options::nan`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Output {
+    /// Values, `width` per row, row-major.
+    pub values: Vec<f64>,
+    /// Whether each row succeeded (`None` when failures raise).
+    pub ok: Option<Vec<bool>>,
+}
+
+/// The number of values per output row of `op`: N, M, M·N or M·P.
+#[must_use]
+pub fn output_width(machine: &Machine, op: Op) -> (usize, Vec<usize>) {
+    let n = machine.command_axes().len();
+    let m = machine.pose_axes().len();
+    let p = machine.param_names().len();
+    let shape = match op {
+        Op::IdealInverse | Op::Inverse => vec![n],
+        Op::IdealForward | Op::Forward => vec![m],
+        Op::IdealJacobian | Op::Jacobian => vec![m, n],
+        Op::ParamJacobian => vec![m, p],
+    };
+    (shape.iter().product(), shape)
+}
+
+/// Runs `op` on every row of `input`, whose width the caller has checked.
+///
+/// # Errors
+/// [`Failure::Kinematics`] naming the lowest failing row (unless `options.nan`).
+pub fn run(machine: &Machine, op: Op, input: ArrayView2<'_, f64>, options: Options) -> Result<Output, Failure> {
+    with_mechanism!(machine, m => run_on(m, machine, op, input, options))
+}
+
+fn run_on<Mech: Kernels<N, M>, const N: usize, const M: usize>(
+    mech: &Mech,
+    machine: &Machine,
+    op: Op,
+    input: ArrayView2<'_, f64>,
+    options: Options,
+) -> Result<Output, Failure> {
+    let names = Names {
+        pose: machine.pose_axes(),
+        command: machine.command_axes(),
+    };
+    let (width, _) = output_width(machine, op);
+    if !options.nan
+        && let Some(values) = kernel_path(mech, op, input, options.check)
+    {
+        return Ok(Output { values, ok: None });
+    }
+    let row = |k: usize, out: &mut [f64]| one_row(mech, &names, op, options.check, input, k, out);
+    rows(input.nrows(), width, options.nan, row)
+}
+
+/// The batch kernels a mechanism offers: `None` where it has none (the rows are then
+/// computed one by one, which gives the same values).
+pub trait Kernels<const N: usize, const M: usize>: Mechanism<N, M> {
+    /// Real forward kinematics of commands in columns, into pose columns.
+    fn forward_columns(&self, _input: &[Vec<f64>], _output: &mut [Vec<f64>]) -> Option<Result<(), BatchError<KinematicsError>>> {
+        None
+    }
+    /// Ideal inverse kinematics of poses in columns, into command columns.
+    fn ideal_inverse_columns(
+        &self,
+        _input: &[Vec<f64>],
+        _output: &mut [Vec<f64>],
+    ) -> Option<Result<(), BatchError<KinematicsError>>> {
+        None
+    }
+}
+
+impl Kernels<2, 2> for Scissor {
+    fn forward_columns(&self, i: &[Vec<f64>], o: &mut [Vec<f64>]) -> Option<Result<(), BatchError<KinematicsError>>> {
+        let [a, b] = o else { return None };
+        Some(pkcal_core::batch::par_forward(self, &i[0], &i[1], a, b))
+    }
+    fn ideal_inverse_columns(
+        &self,
+        i: &[Vec<f64>],
+        o: &mut [Vec<f64>],
+    ) -> Option<Result<(), BatchError<KinematicsError>>> {
+        let [a, b] = o else { return None };
+        Some(pkcal_core::batch::par_ideal_inverse(self, &i[0], &i[1], a, b))
+    }
+}
+
+/// Axis names, for messages.
+struct Names {
+    pose: &'static [&'static str],
+    command: &'static [&'static str],
+}
+
+impl Names {
+    fn describe(&self, poses: bool, values: &[f64]) -> String {
+        let (what, axes) = if poses {
+            ("target", self.pose)
+        } else {
+            ("command", self.command)
+        };
+        let numbers: Vec<String> = values.iter().map(ToString::to_string).collect();
+        format!("{what} ({}) = ({})", axes.join(", "), numbers.join(", "))
+    }
+}
+
+fn row_vector<const K: usize>(input: &ArrayView2<'_, f64>, k: usize) -> SVector<f64, K> {
+    SVector::<f64, K>::from_fn(|j, _| input[[k, j]])
+}
+
+fn fail(row: usize, message: String) -> Failure {
+    Failure::Kinematics {
+        row: Some(row),
+        message: format!("row {row}: {message}"),
+    }
+}
+
+/// The batch-kernel path: checks, kernel, checks of the results. `None` when the
+/// mechanism has no kernel for `op`, and when any row fails: the row path then finds the
+/// first failure in row order (check, compute, check of the result) and words it.
+fn kernel_path<Mech: Kernels<N, M>, const N: usize, const M: usize>(
+    mech: &Mech,
+    op: Op,
+    input: ArrayView2<'_, f64>,
+    check: bool,
+) -> Option<Vec<f64>> {
+    if !matches!(op, Op::Forward | Op::IdealInverse) || (check && !inputs_pass(mech, op, &input)) {
+        return None;
+    }
+    let columns: Vec<Vec<f64>> = input.columns().into_iter().map(|c| c.to_vec()).collect();
+    let n = input.nrows();
+    let mut out = vec![vec![0.0; n]; if op.takes_poses() { N } else { M }];
+    let result = match op {
+        Op::Forward => mech.forward_columns(&columns, &mut out)?,
+        _ => mech.ideal_inverse_columns(&columns, &mut out)?,
+    };
+    result.ok()?;
+    let values = interleave(&out, n);
+    if check && op.takes_poses() && !commands_pass(mech, &values) {
+        return None;
+    }
+    Some(values)
+}
+
+fn interleave(columns: &[Vec<f64>], n: usize) -> Vec<f64> {
+    let width = columns.len();
+    let mut values = vec![0.0; n * width];
+    values
+        .par_chunks_mut(width * CHUNK)
+        .enumerate()
+        .for_each(|(c, chunk)| {
+            for (i, row) in chunk.chunks_mut(width).enumerate() {
+                for (j, v) in row.iter_mut().enumerate() {
+                    *v = columns[j][c * CHUNK + i];
+                }
+            }
+        });
+    values
+}
+
+/// Whether every input row lies in the workspace (checked in parallel).
+fn inputs_pass<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mech: &Mech,
+    op: Op,
+    input: &ArrayView2<'_, f64>,
+) -> bool {
+    let poses = op.takes_poses();
+    (0..input.nrows()).into_par_iter().with_min_len(CHUNK).all(|k| {
+        if poses {
+            mech.check_pose(&row_vector::<M>(input, k)).is_ok()
+        } else {
+            mech.check_command(&row_vector::<N>(input, k)).is_ok()
+        }
+    })
+}
+
+/// Whether every command an inverse kinematics produced is admissible, as `pkcal ik`
+/// requires.
+fn commands_pass<Mech: Mechanism<N, M>, const N: usize, const M: usize>(mech: &Mech, values: &[f64]) -> bool {
+    values
+        .par_chunks(N * CHUNK)
+        .all(|chunk| chunk.chunks(N).all(|q| mech.check_command(&SVector::<f64, N>::from_column_slice(q)).is_ok()))
+}
+
+/// Computes one row into `out` (width values), with the CLI's checks when `check`.
+fn one_row<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mech: &Mech,
+    names: &Names,
+    op: Op,
+    check: bool,
+    input: ArrayView2<'_, f64>,
+    k: usize,
+    out: &mut [f64],
+) -> Result<(), Failure> {
+    let poses = op.takes_poses();
+    let context = || names.describe(poses, &input.row(k).to_vec());
+    let at = |e: KinematicsError| fail(k, format!("{}: {e}", context()));
+    if poses {
+        let p = row_vector::<M>(&input, k);
+        if check {
+            mech.check_pose(&p).map_err(at)?;
+        }
+        let q = if op == Op::Inverse {
+            mech.inverse(&p)
+        } else {
+            mech.ideal_inverse(&p)
+        }
+        .map_err(at)?;
+        if check {
+            mech.check_command(&q).map_err(|e| {
+                fail(k, format!("the {} for {}: {e}", names.describe(false, q.as_slice()), context()))
+            })?;
+        }
+        out.copy_from_slice(q.as_slice());
+        return Ok(());
+    }
+    let q = row_vector::<N>(&input, k);
+    if check {
+        mech.check_command(&q).map_err(at)?;
+    }
+    command_row(mech, op, &q, out).map_err(at)
+}
+
+/// Writes the result of a command-input `op` at `q` into `out`, row-major.
+fn command_row<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mech: &Mech,
+    op: Op,
+    q: &SVector<f64, N>,
+    out: &mut [f64],
+) -> Result<(), KinematicsError> {
+    match op {
+        Op::IdealForward => out.copy_from_slice(mech.ideal_forward(q)?.as_slice()),
+        Op::Forward => out.copy_from_slice(mech.forward(q)?.as_slice()),
+        Op::IdealJacobian => row_major(&mech.ideal_jacobian(q)?, out),
+        Op::Jacobian => row_major(&mech.jacobian(q)?, out),
+        Op::ParamJacobian => row_major(&mech.param_jacobian(q)?, out),
+        Op::IdealInverse | Op::Inverse => unreachable!("pose inputs are handled by one_row"),
+    }
+    Ok(())
+}
+
+fn row_major<R: pkcal_core::nalgebra::Dim, C: pkcal_core::nalgebra::Dim, S>(
+    j: &pkcal_core::nalgebra::Matrix<f64, R, C, S>,
+    out: &mut [f64],
+) where
+    S: pkcal_core::nalgebra::RawStorage<f64, R, C>,
+{
+    let cols = j.ncols();
+    for (r, row) in out.chunks_mut(cols).enumerate() {
+        for (c, v) in row.iter_mut().enumerate() {
+            *v = j[(r, c)];
+        }
+    }
+}
+
+/// Computes every row with `f` (over rayon's threads in chunks of [`CHUNK`] rows): the
+/// lowest failing row, or with `nan` NaN rows and a mask.
+fn rows(
+    n: usize,
+    width: usize,
+    nan: bool,
+    f: impl Fn(usize, &mut [f64]) -> Result<(), Failure> + Sync,
+) -> Result<Output, Failure> {
+    let mut values = vec![0.0; n * width];
+    let step = CHUNK * width.max(1);
+    if !nan {
+        let results: Vec<Result<(), Failure>> = values
+            .par_chunks_mut(step)
+            .enumerate()
+            .map(|(c, chunk)| {
+                chunk
+                    .chunks_mut(width)
+                    .enumerate()
+                    .try_for_each(|(i, out)| f(c * CHUNK + i, out))
+            })
+            .collect();
+        return results.into_iter().collect::<Result<(), _>>().map(|()| Output { values, ok: None });
+    }
+    let mut ok = vec![true; n];
+    values
+        .par_chunks_mut(step)
+        .zip(ok.par_chunks_mut(CHUNK))
+        .enumerate()
+        .for_each(|(c, (chunk, flags))| {
+            for (i, (out, flag)) in chunk.chunks_mut(width).zip(flags.iter_mut()).enumerate() {
+                if f(c * CHUNK + i, out).is_err() {
+                    out.fill(f64::NAN);
+                    *flag = false;
+                }
+            }
+        });
+    Ok(Output { values, ok: Some(ok) })
+}

@@ -1,0 +1,552 @@
+//! `pkcal.fit_map`, `pkcal.Map`, `pkcal.identify`, `pkcal.analyze` and their result types.
+
+use std::ffi::CString;
+
+use numpy::PyArray1;
+use numpy::PyArray2;
+use numpy::ndarray::Array2;
+use pyo3::exceptions::{PyTypeError, PyUserWarning};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::adapter::calib::{
+    self as adapter, AnalysisOut, IdentifyArgs, Identified, free_params, parse_loss, parse_method, parse_outside,
+    parse_smoothing,
+};
+use crate::adapter::{read_text, write_atomic};
+use crate::arrays;
+use crate::errors::IntoPyResult;
+use crate::machine::PyMachine;
+
+fn warn_all(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
+    for w in warnings {
+        let text = CString::new(w.replace('\0', " ")).unwrap_or_default();
+        PyErr::warn(py, &py.get_type::<PyUserWarning>(), &text, 2)?;
+    }
+    Ok(())
+}
+
+fn json_loads<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
+    py.import("json")?.call_method1("loads", (text,))
+}
+
+fn smoothing_text(smoothing: &Bound<'_, PyAny>) -> PyResult<String> {
+    if let Ok(s) = smoothing.extract::<String>() {
+        return Ok(s);
+    }
+    smoothing
+        .extract::<f64>()
+        .map(|v| format!("{v:?}"))
+        .map_err(|_| PyTypeError::new_err("smoothing: expected \"auto\", \"off\" or a number ≥ 0"))
+}
+
+/// A compensation map: the forward error field e = p_measured − FK_model(q) over the
+/// workspace (mm), with its fit report. `save` writes the JSON file that `pkcal
+/// compensate --map` reads; `Map.load` reads the files `pkcal calibrate` writes.
+#[pyclass(name = "Map", module = "pkcal", frozen)]
+pub struct PyMap {
+    inner: adapter::Map,
+}
+
+#[pymethods]
+impl PyMap {
+    /// Reads a map file (JSON) as `pkcal compensate` does: format, digest and, when
+    /// `machine` is given, that the map belongs to it. Raises MapFileError saying what is
+    /// wrong, OSError for a file that cannot be read.
+    #[staticmethod]
+    #[pyo3(signature = (path, machine = None))]
+    fn load(py: Python<'_>, path: &str, machine: Option<&PyMachine>) -> PyResult<Self> {
+        let text = read_text(path).py_err(py)?;
+        let inner = adapter::load_map(path, &text, machine.map(|m| &m.inner)).py_err(py)?;
+        Ok(Self { inner })
+    }
+
+    /// Writes the map file (JSON, as `pkcal calibrate -o`), atomically. An existing file
+    /// is replaced only with overwrite=True (OSError otherwise).
+    #[pyo3(signature = (path, *, overwrite = false))]
+    fn save(&self, py: Python<'_>, path: &str, overwrite: bool) -> PyResult<()> {
+        write_atomic(path, self.inner.to_json().as_bytes(), overwrite).py_err(py)
+    }
+
+    /// The map file's text (JSON), byte for byte what `save` writes.
+    fn to_json(&self) -> String {
+        self.inner.to_json()
+    }
+
+    /// Commands (n, 2) in mm that put the machine on targets (n, 2) in mm, as `pkcal
+    /// compensate --targets`: every target is checked against the workspace, the
+    /// fixed-point compensation runs without the GIL in parallel, every command is checked.
+    ///
+    /// `machine` must be the machine the map belongs to (MapFileError otherwise).
+    /// `outside`: "refuse" (CompensationError), "clamp" (the error at the region's nearest
+    /// point) or "extrapolate". errors="nan" returns (commands, ok) instead of raising.
+    #[pyo3(signature = (machine, targets, outside = "refuse", *, errors = "raise"))]
+    fn compensate<'py>(
+        &self,
+        py: Python<'py>,
+        machine: &PyMachine,
+        targets: &Bound<'py, PyAny>,
+        outside: &str,
+        errors: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let outside = parse_outside(outside).py_err(py)?;
+        let nan = match errors {
+            "raise" => false,
+            "nan" => true,
+            other => {
+                return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                    "errors={other:?}: expected \"raise\" or \"nan\""
+                )));
+            }
+        };
+        let rows = arrays::rows(targets, "targets", machine.inner.pose_axes())?;
+        let view = rows.view();
+        let map = &self.inner;
+        let out = py
+            .detach(|| adapter::compensate(map, &machine.inner, view, outside, nan))
+            .py_err(py)?;
+        let values = arrays::output(py, out.values, view.nrows(), &[2], rows.single())?;
+        match out.ok {
+            None => Ok(values),
+            Some(ok) => Ok(pyo3::types::PyTuple::new(py, [values, arrays::mask(py, ok, rows.single())?])?.into_any()),
+        }
+    }
+
+    /// The machine the map belongs to (the controller's model).
+    #[getter]
+    fn machine(&self) -> PyMachine {
+        PyMachine {
+            inner: self.inner.machine(),
+        }
+    }
+
+    /// "bicubic" or "scattered" (the thin-plate spline, method="rbf").
+    #[getter]
+    fn method(&self) -> String {
+        self.inner.file.method.clone()
+    }
+
+    /// The smoothing parameters λ along x and y (0: interpolation).
+    #[getter]
+    fn lambda_(&self) -> (f64, f64) {
+        (self.inner.file.lambda[0], self.inner.file.lambda[1])
+    }
+
+    /// How the smoothing was chosen: "auto", "off" or "value".
+    #[getter]
+    fn smoothing(&self) -> String {
+        self.inner.file.smoothing.clone()
+    }
+
+    /// Number of measured poses in the fit.
+    #[getter]
+    fn samples(&self) -> usize {
+        self.inner.file.fit.samples
+    }
+
+    /// RMS of the Euclidean difference between the map and the measurements, µm.
+    #[getter]
+    fn residual_rms_um(&self) -> f64 {
+        self.inner.file.fit.residual_rms_um
+    }
+
+    /// RMS error at poses left out of a refit, µm (None when no leave-out was possible).
+    #[getter]
+    fn leave_out_rms_um(&self) -> Option<f64> {
+        self.inner.file.fit.leave_out_rms_um
+    }
+
+    /// How the leave-out check was made.
+    #[getter]
+    fn leave_out(&self) -> String {
+        self.inner.file.fit.leave_out.clone()
+    }
+
+    /// Measurement noise estimated from the residuals, µm per axis (None for an
+    /// interpolating fit or a loaded map).
+    #[getter]
+    fn noise_um(&self) -> Option<f64> {
+        self.inner.noise_um()
+    }
+
+    /// Expected error between measured poses, µm rms: the leave-out error less the noise
+    /// (None when unknown, e.g. for a loaded map).
+    #[getter]
+    fn expected_accuracy_um(&self) -> Option<f64> {
+        self.inner.expected_accuracy_um()
+    }
+
+    /// Places the measurements leave uncovered: dicts with x, y, radius_mm, typical_mm.
+    #[getter]
+    fn gaps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let list = PyList::empty(py);
+        for [x, y, r, t] in self.inner.gaps() {
+            let d = PyDict::new(py);
+            d.set_item("x", x)?;
+            d.set_item("y", y)?;
+            d.set_item("radius_mm", r)?;
+            d.set_item("typical_mm", t)?;
+            list.append(d)?;
+        }
+        Ok(list)
+    }
+
+    /// The region where the map interpolates, a dict: {"kind": "rectangle", "x": [x0, x1],
+    /// "y": [y0, y1]} or {"kind": "hull", "vertices": [[x, y], ...]} (mm).
+    #[getter]
+    fn region<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        json_loads(py, &self.inner.region_json())
+    }
+
+    /// The measurements the map was fitted to, (n, 4): d1, d2, x, y (mm).
+    #[getter]
+    fn measurements<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let m = &self.inner.file.measurements;
+        let values: Vec<f64> = m.iter().flat_map(|r| [r.d1, r.d2, r.x, r.y]).collect();
+        let array = Array2::from_shape_vec((m.len(), 4), values)
+            .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
+        Ok(PyArray2::from_owned_array(py, array))
+    }
+
+    /// SHA-256 of the map's content (hex).
+    #[getter]
+    fn content_sha256(&self) -> String {
+        self.inner.file.content_sha256.clone()
+    }
+
+    /// Warnings of the fit (gaps, dropped gross errors), also issued as UserWarning.
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.inner.warnings.clone()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "pkcal.Map({}, {} poses, residual {:.4} µm rms)",
+            self.inner.file.method, self.inner.file.fit.samples, self.inner.file.fit.residual_rms_um
+        )
+    }
+}
+
+/// Fits a compensation map to measurements, as `pkcal calibrate`.
+///
+/// machine: the controller's model (nominal, or an identified machine for a hybrid map).
+/// commands: (n, 2) commanded slider inputs d1, d2, mm. measured: (n, 2) measured x, y, mm
+/// (one row per measured pose; average repeated readings first).
+/// method: "bicubic" (measurements on a grid of poses) or "rbf" (a thin-plate spline on
+/// any layout). smoothing: "auto" (generalised cross-validation), "off" or λ ≥ 0.
+/// drop_outliers: leave gross errors out instead of raising CalibrationError.
+///
+/// Raises KinematicsError for an inadmissible command (naming the row), CalibrationError
+/// for a fit that fails or that would make the machine worse at held-out poses.
+#[pyfunction]
+#[pyo3(signature = (machine, commands, measured, method = "bicubic", smoothing = None, *, drop_outliers = false))]
+pub fn fit_map(
+    py: Python<'_>,
+    machine: &PyMachine,
+    commands: &Bound<'_, PyAny>,
+    measured: &Bound<'_, PyAny>,
+    method: &str,
+    smoothing: Option<&Bound<'_, PyAny>>,
+    drop_outliers: bool,
+) -> PyResult<PyMap> {
+    let method = parse_method(method).py_err(py)?;
+    let smoothing = match smoothing {
+        None => "auto".to_owned(),
+        Some(s) => smoothing_text(s)?,
+    };
+    let smoothing = parse_smoothing(&smoothing).py_err(py)?;
+    let q = arrays::rows(commands, "commands", machine.inner.command_axes())?;
+    let p = arrays::rows(measured, "measured", machine.inner.pose_axes())?;
+    let (qv, pv) = (q.view(), p.view());
+    arrays::same_rows(&qv, "commands", &pv, "measured")?;
+    let m = &machine.inner;
+    let inner = py
+        .detach(|| adapter::fit_map(m, qv, pv, method, smoothing, drop_outliers))
+        .py_err(py)?;
+    warn_all(py, &inner.warnings)?;
+    Ok(PyMap { inner })
+}
+
+/// The identifiability of a set of error parameters from a set of poses.
+#[pyclass(name = "Analysis", module = "pkcal", frozen)]
+pub struct PyAnalysis {
+    inner: AnalysisOut,
+}
+
+fn directions<'py>(py: Python<'py>, ds: &[Vec<(String, f64)>]) -> PyResult<Bound<'py, PyList>> {
+    let list = PyList::empty(py);
+    for d in ds {
+        let dict = PyDict::new(py);
+        for (n, c) in d {
+            dict.set_item(n, c)?;
+        }
+        list.append(dict)?;
+    }
+    Ok(list)
+}
+
+#[pymethods]
+impl PyAnalysis {
+    /// The parameters analysed, in column order.
+    #[getter]
+    fn names(&self) -> Vec<String> {
+        self.inner.names.clone()
+    }
+    /// Singular values of the Jacobian with unit-norm columns, largest first (dimensionless).
+    #[getter]
+    fn singular_values<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.inner.singular_values.clone())
+    }
+    /// σ_max/σ_min (inf when rank-deficient).
+    #[getter]
+    fn condition_number(&self) -> f64 {
+        self.inner.condition_number
+    }
+    /// The numerical rank.
+    #[getter]
+    fn rank(&self) -> usize {
+        self.inner.rank
+    }
+    /// Directions the poses cannot separate: dicts parameter → coefficient (largest ±1).
+    #[getter]
+    fn unidentifiable<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        directions(py, &self.inner.unidentifiable)
+    }
+    /// Directions identifiable only weakly (σ < 1e-4 σ_max), as `unidentifiable`.
+    #[getter]
+    fn weakly_identifiable<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        directions(py, &self.inner.weak)
+    }
+    /// A base (identifiable) set chosen by QR with column pivoting.
+    #[getter]
+    fn base(&self) -> Vec<String> {
+        self.inner.base.clone()
+    }
+    /// Observability indices {"o1": Π σ, "o2": σ_min/σ_max, "o3": σ_min}.
+    #[getter]
+    fn observability<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (k, v) in ["o1", "o2", "o3"].iter().zip(self.inner.observability) {
+            d.set_item(*k, v)?;
+        }
+        Ok(d)
+    }
+    /// The object `pkcal identify --analyze --json` prints.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        json_loads(py, &self.inner.json.to_string())
+    }
+    fn __repr__(&self) -> String {
+        format!("pkcal.Analysis(rank {} of {})", self.inner.rank, self.inner.names.len())
+    }
+}
+
+fn names_list(py: Python<'_>, machine: &PyMachine, params: Option<&Bound<'_, PyAny>>, fix: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<usize>> {
+    let list = |o: Option<&Bound<'_, PyAny>>, what: &str| -> PyResult<Option<Vec<String>>> {
+        match o {
+            None => Ok(None),
+            Some(o) if o.extract::<String>().is_ok_and(|s| s == "all") => Ok(None),
+            Some(o) => o
+                .extract::<Vec<String>>()
+                .map(Some)
+                .map_err(|_| PyTypeError::new_err(format!("{what}: expected a list of parameter names"))),
+        }
+    };
+    let params = list(params, "params")?;
+    let fix = list(fix, "fix")?.unwrap_or_default();
+    free_params(&machine.inner, params.as_deref(), &fix).py_err(py)
+}
+
+/// The identifiability of error parameters from planned poses, as `pkcal identify
+/// --analyze`, before anything is measured.
+///
+/// poses: (n, 2) planned targets x, y, mm (each checked against the workspace).
+/// params: parameter names (None: all); fix: names to leave out; frame: include the
+/// instrument's frame (tx, ty, rotation).
+#[pyfunction]
+#[pyo3(signature = (machine, poses, params = None, *, fix = None, frame = false))]
+pub fn analyze(
+    py: Python<'_>,
+    machine: &PyMachine,
+    poses: &Bound<'_, PyAny>,
+    params: Option<&Bound<'_, PyAny>>,
+    fix: Option<&Bound<'_, PyAny>>,
+    frame: bool,
+) -> PyResult<PyAnalysis> {
+    let free = names_list(py, machine, params, fix)?;
+    let rows = arrays::rows(poses, "poses", machine.inner.pose_axes())?;
+    let view = rows.view();
+    let m = &machine.inner;
+    let inner = py.detach(|| adapter::analyze(m, view, &free, frame)).py_err(py)?;
+    Ok(PyAnalysis { inner })
+}
+
+/// The result of `pkcal.identify`.
+#[pyclass(name = "Identification", module = "pkcal", frozen)]
+pub struct PyIdentification {
+    inner: Identified,
+}
+
+fn named<'py>(py: Python<'py>, names: &[String], values: &[f64]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (n, v) in names.iter().zip(values) {
+        d.set_item(n, v)?;
+    }
+    Ok(d)
+}
+
+#[pymethods]
+impl PyIdentification {
+    /// The identified machine.
+    #[getter]
+    fn machine(&self) -> PyMachine {
+        PyMachine {
+            inner: self.inner.machine.clone(),
+        }
+    }
+    /// Names of the identified parameters (a base set, and the frame's when asked for).
+    #[getter]
+    fn names(&self) -> Vec<String> {
+        self.inner.names.clone()
+    }
+    /// Identified values, name → value (mm, rad or dimensionless).
+    #[getter]
+    fn values<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        named(py, &self.inner.names, &self.inner.values)
+    }
+    /// Standard errors, name → σ (units of the parameter), from σ²(JᵀJ)⁻¹.
+    #[getter]
+    fn std_errors<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        named(py, &self.inner.names, &self.inner.std_errors)
+    }
+    /// Correlation matrix of the identified parameters, (p, p), rows and columns in `names`
+    /// order.
+    #[getter]
+    fn correlation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let p = self.inner.names.len();
+        let array = Array2::from_shape_vec((p, p), self.inner.correlation.clone())
+            .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
+        Ok(PyArray2::from_owned_array(py, array))
+    }
+    /// Singular values of the column-scaled Jacobian at the identified machine.
+    #[getter]
+    fn singular_values<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.inner.analysis.singular_values.clone())
+    }
+    /// Numerical rank at the identified machine.
+    #[getter]
+    fn rank(&self) -> usize {
+        self.inner.analysis.rank
+    }
+    /// Directions the poses cannot separate (dicts parameter → coefficient).
+    #[getter]
+    fn unidentifiable<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        directions(py, &self.inner.analysis.unidentifiable)
+    }
+    /// The identifiability at the identified machine.
+    #[getter]
+    fn analysis(&self) -> PyAnalysis {
+        PyAnalysis {
+            inner: self.inner.analysis.clone(),
+        }
+    }
+    /// The identifiability at the starting machine.
+    #[getter]
+    fn analysis_at_start(&self) -> PyAnalysis {
+        PyAnalysis {
+            inner: self.inner.start_analysis.clone(),
+        }
+    }
+    /// Requested parameters kept at their start values (not separable here).
+    #[getter]
+    fn not_identified(&self) -> Vec<String> {
+        self.inner.not_identified.clone()
+    }
+    /// RMS of the Euclidean residual before the identification, µm.
+    #[getter]
+    fn rms_before_um(&self) -> f64 {
+        self.inner.rms_um[0]
+    }
+    /// RMS of the Euclidean residual after, µm.
+    #[getter]
+    fn rms_after_um(&self) -> f64 {
+        self.inner.rms_um[1]
+    }
+    /// Rows (0-based, of the given arrays) whose residual is a gross error.
+    #[getter]
+    fn outlier_rows(&self) -> Vec<usize> {
+        self.inner.outlier_rows.clone()
+    }
+    /// Function evaluations of the solver.
+    #[getter]
+    fn evaluations(&self) -> usize {
+        self.inner.evaluations
+    }
+    /// The instrument's frame {"tx": mm, "ty": mm, "rotation": rad}, or None.
+    #[getter]
+    fn frame<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some([tx, ty, r]) = self.inner.frame else { return Ok(None) };
+        let d = PyDict::new(py);
+        d.set_item("tx", tx)?;
+        d.set_item("ty", ty)?;
+        d.set_item("rotation", r)?;
+        Ok(Some(d))
+    }
+    /// Warnings (gross errors dropped or down-weighted), also issued as UserWarning.
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.inner.warnings.clone()
+    }
+    /// The object `pkcal identify --json` prints (with `outlier_rows`, 0-based rows, in
+    /// place of `outlier_lines`).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        json_loads(py, &self.inner.json.to_string())
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "pkcal.Identification({} parameters, residual {:.4} → {:.6} µm rms)",
+            self.inner.names.len(),
+            self.inner.rms_um[0],
+            self.inner.rms_um[1]
+        )
+    }
+}
+
+/// Identifies the error parameters of a machine from measurements, as `pkcal identify`.
+///
+/// machine: the starting machine (its errors are the start values). commands: (n, 2)
+/// slider inputs, mm; measured: (n, 2) measured poses, mm. params: names to identify
+/// (None: all); fix: names kept at their start values; loss: "l2" or "huber";
+/// frame: identify the instrument's frame too; drop_outliers: leave gross errors out.
+///
+/// Raises CalibrationError for gross errors (unless dropped or loss="huber"), a failed
+/// solve, or a model that predicts held-out poses worse than the start.
+#[pyfunction]
+#[pyo3(signature = (machine, commands, measured, params = None, loss = "l2", *, fix = None, frame = false, drop_outliers = false))]
+#[allow(clippy::too_many_arguments)]
+pub fn identify(
+    py: Python<'_>,
+    machine: &PyMachine,
+    commands: &Bound<'_, PyAny>,
+    measured: &Bound<'_, PyAny>,
+    params: Option<&Bound<'_, PyAny>>,
+    loss: &str,
+    fix: Option<&Bound<'_, PyAny>>,
+    frame: bool,
+    drop_outliers: bool,
+) -> PyResult<PyIdentification> {
+    let args = IdentifyArgs {
+        free: names_list(py, machine, params, fix)?,
+        loss: parse_loss(loss).py_err(py)?,
+        frame,
+        drop_outliers,
+    };
+    let q = arrays::rows(commands, "commands", machine.inner.command_axes())?;
+    let p = arrays::rows(measured, "measured", machine.inner.pose_axes())?;
+    let (qv, pv) = (q.view(), p.view());
+    arrays::same_rows(&qv, "commands", &pv, "measured")?;
+    let m = &machine.inner;
+    let inner = py.detach(|| adapter::identify(m, qv, pv, &args)).py_err(py)?;
+    warn_all(py, &inner.warnings)?;
+    Ok(PyIdentification { inner })
+}
