@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use serde_json::{Value, json};
 
 use super::kinematics::Output;
-use super::{Failure, Machine, finite};
+use super::{Failure, Machine, chain, finite};
 
 /// A compensation map: its file content, the machine it belongs to and its field.
 #[derive(Debug, Clone)]
@@ -100,8 +100,10 @@ fn check_commands(machine: &Scissor, samples: &[Sample]) -> Result<(), Failure> 
         machine.check_command(&s.command).map_err(|e| Failure::Kinematics {
             row: Some(k),
             message: format!(
-                "row {k}: command (d1, d2) = ({}, {}): {e}",
-                s.command.x, s.command.y
+                "row {k}: command (d1, d2) = ({}, {}): {}",
+                s.command.x,
+                s.command.y,
+                chain(&e)
             ),
         })?;
     }
@@ -126,7 +128,7 @@ pub fn fit_map(
     let machine = two_d(machine);
     let mut samples = samples_of(&commands, &measured);
     check_commands(machine, &samples)?;
-    let calibration = |what: &str, e: &dyn std::fmt::Display| Failure::Calibration(format!("{what}: {e}"));
+    let calibration = |what: &str, e: &dyn std::error::Error| Failure::Calibration(format!("{what}: {}", chain(e)));
     let outliers = find_outliers(machine, &samples).map_err(|e| calibration("cannot check the measurements", &e))?;
     let rows: Vec<usize> = (0..samples.len()).collect();
     let mut warnings = Vec::new();
@@ -191,7 +193,7 @@ fn guard_against_worse(machine: &Scissor, samples: &[Sample], report: &FitReport
     for (k, s) in samples.iter().enumerate() {
         let p = machine.forward(&s.command).map_err(|e| Failure::Kinematics {
             row: Some(k),
-            message: format!("row {k}: {e}"),
+            message: format!("row {k}: {}", chain(&e)),
         })?;
         sq += (s.measured - p).norm_squared();
     }
@@ -257,7 +259,7 @@ pub fn load_map(file: &str, text: &str, given: Option<&Machine>) -> Result<Map, 
         Some(m) => *two_d(m),
         None => own_machine(file, text)?,
     };
-    let loaded = pkcal_io::map::load_map(file, text, &given).map_err(|e| Failure::MapFile(e.to_string()))?;
+    let loaded = pkcal_io::map::load_map(file, text, &given).map_err(|e| Failure::MapFile(chain(&e)))?;
     Ok(Map {
         file: loaded.file,
         machine: loaded.machine,
@@ -281,7 +283,7 @@ fn own_machine(file: &str, text: &str) -> Result<Scissor, Failure> {
         .pointer("/machine/toml")
         .and_then(Value::as_str)
         .ok_or_else(|| Failure::MapFile(format!("{file}: not a valid map file: no `machine.toml`")))?;
-    pkcal_io::parse_machine(&format!("{file} (machine)"), toml).map_err(|e| Failure::MapFile(e.to_string()))
+    pkcal_io::parse_machine(&format!("{file} (machine)"), toml).map_err(|e| Failure::MapFile(chain(&e)))
 }
 
 /// `outside=` → what to do outside the map's region.
@@ -360,20 +362,23 @@ fn compensate_one(map: &Map, targets: &ArrayView2<'_, f64>, k: usize, outside: O
     let p = Pose::<2>::new(targets[[k, 0]], targets[[k, 1]]);
     let at = format!("row {k}: target (x, y) = ({}, {})", p.x, p.y);
     let model = &map.machine;
-    let kin = |e: &dyn std::fmt::Display| Failure::Kinematics {
+    let kin = |e: &dyn std::error::Error| Failure::Kinematics {
         row: Some(k),
-        message: format!("{at}: {e}"),
+        message: format!("{at}: {}", chain(e)),
     };
     model.check_pose(&p).map_err(|e| kin(&e))?;
     let q = pkcal_core::compensation::compensate(model, &map.field, &p, outside).map_err(|e| {
         Failure::Compensation {
             row: Some(k),
-            message: format!("{at}: {e}"),
+            message: format!("{at}: {}", chain(&e)),
         }
     })?;
     model.check_command(&q).map_err(|e| kin(&e))?;
     if !(q.x.is_finite() && q.y.is_finite()) {
-        return Err(kin(&"internal error: the command is not finite; nothing was written"));
+        return Err(Failure::Kinematics {
+            row: Some(k),
+            message: format!("{at}: internal error: the command is not finite; nothing was written"),
+        });
     }
     Ok(q)
 }
@@ -492,14 +497,14 @@ pub fn analyze(machine: &Machine, poses: ArrayView2<'_, f64>, free: &[usize], fr
             let p = Pose::<2>::new(poses[[k, 0]], poses[[k, 1]]);
             let at = |e: pkcal_core::KinematicsError| Failure::Kinematics {
                 row: Some(k),
-                message: format!("row {k}: target (x, y) = ({}, {}): {e}", p.x, p.y),
+                message: format!("row {k}: target (x, y) = ({}, {}): {}", p.x, p.y, chain(&e)),
             };
             m.check_pose(&p).map_err(at)?;
             m.ideal_inverse(&p).map_err(at)
         })
         .collect::<Result<_, _>>()?;
     let (j, names) = pkcal_calib::identify::residual_jacobian(m, &commands, free, frame)
-        .map_err(|e| Failure::Calibration(e.to_string()))?;
+        .map_err(|e| Failure::Calibration(chain(&e)))?;
     Ok(analysis_out(&analyse(&j, &names)))
 }
 
@@ -567,7 +572,7 @@ pub fn identify(
         Vec::new()
     } else {
         find_outliers(start, &samples)
-            .map_err(|e| Failure::Calibration(format!("cannot check the measurements: {e}")))?
+            .map_err(|e| Failure::Calibration(format!("cannot check the measurements: {}", chain(&e))))?
     };
     let mut warnings = Vec::new();
     if let Some(list) = outlier_list(&rows, &outliers) {
@@ -591,7 +596,7 @@ pub fn identify(
         loss: args.loss,
     };
     let id = run_identify(start, &samples, &options)
-        .map_err(|e| Failure::Calibration(format!("identification failed: {e}")))?;
+        .map_err(|e| Failure::Calibration(format!("identification failed: {}", chain(&e))))?;
     guard_held_out(start, &samples, &options)?;
     for v in id.values.iter().chain(&id.std_errors) {
         finite("an identified value", *v)?;
@@ -664,11 +669,11 @@ fn guard_held_out(start: &Scissor, samples: &[Sample], options: &IdentifyOptions
         return Ok(());
     }
     let check = run_identify(start, &train, options)
-        .map_err(|e| Failure::Calibration(format!("identification of the held-in poses failed: {e}")))?;
+        .map_err(|e| Failure::Calibration(format!("identification of the held-in poses failed: {}", chain(&e))))?;
     let rms = |m: &Scissor, f: &pkcal_calib::identify::Frame| -> Result<f64, Failure> {
         let mut sq = 0.0;
         for s in &held {
-            let p = m.forward(&s.command).map_err(|e| Failure::Calibration(e.to_string()))?;
+            let p = m.forward(&s.command).map_err(|e| Failure::Calibration(chain(&e)))?;
             sq += (f.to_instrument(&p) - s.measured).norm_squared();
         }
         Ok((sq / held.len() as f64).sqrt() * 1e3)

@@ -9,7 +9,7 @@ use pkcal_core::nalgebra::SVector;
 use pkcal_core::{KinematicsError, Mechanism, Scissor};
 use rayon::prelude::*;
 
-use super::{Failure, Machine, with_mechanism};
+use super::{Failure, Machine, chain, with_mechanism};
 
 /// The computation to run on every row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -241,7 +241,7 @@ fn one_row<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
 ) -> Result<(), Failure> {
     let poses = op.takes_poses();
     let context = || names.describe(poses, &input.row(k).to_vec());
-    let at = |e: KinematicsError| fail(k, format!("{}: {e}", context()));
+    let at = |e: KinematicsError| fail(k, format!("{}: {}", context(), chain(&e)));
     if poses {
         let p = row_vector::<M>(&input, k);
         if check {
@@ -255,7 +255,10 @@ fn one_row<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
         .map_err(at)?;
         if check {
             mech.check_command(&q).map_err(|e| {
-                fail(k, format!("the {} for {}: {e}", names.describe(false, q.as_slice()), context()))
+                fail(
+                    k,
+                    format!("the {} for {}: {}", names.describe(false, q.as_slice()), context(), chain(&e)),
+                )
             })?;
         }
         out.copy_from_slice(q.as_slice());

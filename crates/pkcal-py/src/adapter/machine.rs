@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use pkcal_core::{ErrorParams, Geometry, Mechanism, Scissor};
 use pkcal_io::FormatError;
 
-use super::{Failure, Machine, with_mechanism};
+use super::{Failure, Machine, chain, with_mechanism};
 
 /// A geometry value given as a keyword argument: a number or a list of numbers.
 #[derive(Debug, Clone, PartialEq)]
@@ -92,7 +92,7 @@ impl Machine {
                 array.copy_from_slice(values);
                 Scissor::new(*m.geometry(), ErrorParams::from_array(array))
                     .map(Machine::Scissor)
-                    .map_err(|e| Failure::InvalidModel(e.to_string()))
+                    .map_err(|e| Failure::InvalidModel(chain(&e)))
             }
         }
     }
@@ -133,7 +133,7 @@ pub fn default_machine(kind: &str) -> Result<Machine, Failure> {
 pub fn from_toml(file: &str, text: &str) -> Result<Machine, Failure> {
     pkcal_io::parse_machine(file, text)
         .map(Machine::Scissor)
-        .map_err(|e| Failure::Format(e.to_string()))
+        .map_err(|e| Failure::Format(chain(&e)))
 }
 
 /// A machine of `kind` from keyword arguments: geometry keys (missing ones take the

@@ -128,6 +128,19 @@ pub fn write_atomic(path: &str, contents: &[u8], overwrite: bool) -> Result<(), 
     result
 }
 
+/// An error with its causes, one line, as the CLI prints it (`error: a: b: c`).
+#[must_use]
+pub fn chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        text.push_str(": ");
+        text.push_str(&c.to_string());
+        cause = c.source();
+    }
+    text
+}
+
 /// Refuses a number that is not finite at an output boundary, as the CLI does.
 ///
 /// # Errors

@@ -4,7 +4,7 @@ use pkcal_calib::{ComponentStats, ErrorStats};
 use pkcal_sim::{Scenario, SimulationResult};
 use serde_json::{Value, json};
 
-use super::{Failure, finite};
+use super::{Failure, chain, finite};
 
 /// What a simulation overrides in its scenario (the CLI's `--noise-um`, `--repeats`,
 /// `--seed`); `None` keeps the scenario's value.
@@ -25,7 +25,7 @@ pub struct Overrides {
 pub fn load_scenario(source: Option<(&str, &str)>, o: &Overrides) -> Result<Scenario, Failure> {
     let mut scenario = match source {
         None => Scenario::paper_2015(),
-        Some((file, text)) => pkcal_io::parse_scenario(file, text).map_err(|e| Failure::Format(e.to_string()))?,
+        Some((file, text)) => pkcal_io::parse_scenario(file, text).map_err(|e| Failure::Format(chain(&e)))?,
     };
     if let Some(noise) = o.noise_um {
         if !(noise.is_finite() && noise >= 0.0) {
@@ -55,7 +55,7 @@ pub fn load_scenario(source: Option<(&str, &str)>, o: &Overrides) -> Result<Scen
 /// [`Failure::Simulation`] naming the scenario and the failing point.
 pub fn simulate(scenario: &Scenario, iterations: usize) -> Result<Value, Failure> {
     let result = pkcal_sim::simulate(scenario, iterations)
-        .map_err(|e| Failure::Simulation(format!("scenario `{}`: {e}", scenario.name)))?;
+        .map_err(|e| Failure::Simulation(format!("scenario `{}`: {}", scenario.name, chain(&e))))?;
     to_json(&result)
 }
 
