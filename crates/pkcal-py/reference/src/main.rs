@@ -60,7 +60,51 @@ fn width_of(op: &str) -> Option<usize> {
     }
 }
 
+/// `bench-forward MACHINE.toml IN REPEATS`: the median wall time of the batch kernels
+/// `par_forward` and `forward` over the commands of IN, printed as JSON (seconds).
+fn bench_forward(args: &[String]) -> Result<(), String> {
+    let [machine, input, repeats] = args else {
+        return Err("usage: pkcal-py-reference bench-forward MACHINE.toml IN REPEATS".into());
+    };
+    let text = std::fs::read_to_string(machine).map_err(|e| format!("cannot read {machine}: {e}"))?;
+    let m = pkcal_io::parse_machine(machine, &text).map_err(|e| e.to_string())?;
+    let repeats: usize = repeats.parse().map_err(|_| format!("REPEATS {repeats:?}: a whole number"))?;
+    let values = read_f64s(input)?;
+    let d1: Vec<f64> = values.iter().step_by(2).copied().collect();
+    let d2: Vec<f64> = values.iter().skip(1).step_by(2).copied().collect();
+    let (mut x, mut y) = (vec![0.0; d1.len()], vec![0.0; d1.len()]);
+    let mut median = |parallel: bool| -> Result<f64, String> {
+        let mut times = Vec::with_capacity(repeats);
+        for _ in 0..repeats + 1 {
+            let start = std::time::Instant::now();
+            let r = if parallel {
+                pkcal_core::batch::par_forward(&m, &d1, &d2, &mut x, &mut y)
+            } else {
+                pkcal_core::batch::forward(&m, &d1, &d2, &mut x, &mut y)
+            };
+            times.push(start.elapsed().as_secs_f64());
+            r.map_err(|e| e.to_string())?;
+        }
+        times.remove(0); // the warm-up run
+        times.sort_by(f64::total_cmp);
+        Ok(times[times.len() / 2])
+    };
+    let par = median(true)?;
+    let seq = median(false)?;
+    println!(
+        "{{\"poses\": {}, \"par_forward_s\": {par}, \"forward_s\": {seq}, \"threads\": {}}}",
+        d1.len(),
+        rayon::current_num_threads()
+    );
+    Ok(())
+}
+
 fn run(args: &[String]) -> Result<(), String> {
+    if let [first, rest @ ..] = args
+        && first == "bench-forward"
+    {
+        return bench_forward(rest);
+    }
     let [op, machine, input, output, rest @ ..] = args else {
         return Err("usage: pkcal-py-reference OP MACHINE.toml IN OUT [--check]".into());
     };

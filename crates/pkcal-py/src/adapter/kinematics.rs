@@ -101,8 +101,8 @@ fn run_on<Mech: Kernels<N, M>, const N: usize, const M: usize>(
     rows(input.nrows(), width, options.nan, row)
 }
 
-/// The batch kernels a mechanism offers: `None` where it has none (the rows are then
-/// computed one by one, which gives the same values).
+/// The batch kernels a mechanism offers (`pkcal_core::batch`, over columns): `None` where
+/// it has none (the rows are then computed one by one, which gives the same values).
 pub trait Kernels<const N: usize, const M: usize>: Mechanism<N, M> {
     /// Real forward kinematics of commands in columns, into pose columns.
     fn forward_columns(&self, _input: &[Vec<f64>], _output: &mut [Vec<f64>]) -> Option<Result<(), BatchError<KinematicsError>>> {
@@ -121,7 +121,7 @@ pub trait Kernels<const N: usize, const M: usize>: Mechanism<N, M> {
 impl Kernels<2, 2> for Scissor {
     fn forward_columns(&self, i: &[Vec<f64>], o: &mut [Vec<f64>]) -> Option<Result<(), BatchError<KinematicsError>>> {
         let [a, b] = o else { return None };
-        Some(pkcal_core::batch::par_forward(self, &i[0], &i[1], a, b))
+        Some(pkcal_core::batch::forward(self, &i[0], &i[1], a, b))
     }
     fn ideal_inverse_columns(
         &self,
@@ -129,7 +129,7 @@ impl Kernels<2, 2> for Scissor {
         o: &mut [Vec<f64>],
     ) -> Option<Result<(), BatchError<KinematicsError>>> {
         let [a, b] = o else { return None };
-        Some(pkcal_core::batch::par_ideal_inverse(self, &i[0], &i[1], a, b))
+        Some(pkcal_core::batch::ideal_inverse(self, &i[0], &i[1], a, b))
     }
 }
 
@@ -162,7 +162,9 @@ fn fail(row: usize, message: String) -> Failure {
     }
 }
 
-/// The batch-kernel path: checks, kernel, checks of the results. `None` when the
+/// The batch-kernel path: the kernel over chunks of [`CHUNK`] rows on rayon's threads (as
+/// the kernels' `par_` variants split them), each chunk gathered into columns that stay in
+/// cache and scattered into the output, with the checks before and after. `None` when the
 /// mechanism has no kernel for `op`, and when any row fails: the row path then finds the
 /// first failure in row order (check, compute, check of the result) and words it.
 fn kernel_path<Mech: Kernels<N, M>, const N: usize, const M: usize>(
@@ -174,35 +176,36 @@ fn kernel_path<Mech: Kernels<N, M>, const N: usize, const M: usize>(
     if !matches!(op, Op::Forward | Op::IdealInverse) || (check && !inputs_pass(mech, op, &input)) {
         return None;
     }
-    let columns: Vec<Vec<f64>> = input.columns().into_iter().map(|c| c.to_vec()).collect();
-    let n = input.nrows();
-    let mut out = vec![vec![0.0; n]; if op.takes_poses() { N } else { M }];
-    let result = match op {
-        Op::Forward => mech.forward_columns(&columns, &mut out)?,
-        _ => mech.ideal_inverse_columns(&columns, &mut out)?,
+    let (width_in, width_out) = if op.takes_poses() { (M, N) } else { (N, M) };
+    let kernel = |columns: &[Vec<f64>], result: &mut [Vec<f64>]| match op {
+        Op::Forward => mech.forward_columns(columns, result),
+        _ => mech.ideal_inverse_columns(columns, result),
     };
-    result.ok()?;
-    let values = interleave(&out, n);
-    if check && op.takes_poses() && !commands_pass(mech, &values) {
+    // Whether the mechanism has this kernel at all: a probe on no rows.
+    kernel(&vec![Vec::new(); width_in], &mut vec![Vec::new(); width_out])?.ok()?;
+    let mut values = vec![0.0; input.nrows() * width_out];
+    let all_ok = values
+        .par_chunks_mut(CHUNK * width_out)
+        .enumerate()
+        .map(|(c, out)| {
+            let rows = c * CHUNK..c * CHUNK + out.len() / width_out;
+            let columns: Vec<Vec<f64>> = (0..width_in)
+                .map(|j| rows.clone().map(|k| input[[k, j]]).collect())
+                .collect();
+            let mut result = vec![vec![0.0; rows.len()]; width_out];
+            let done = kernel(&columns, &mut result);
+            for (i, row) in out.chunks_mut(width_out).enumerate() {
+                for (j, v) in row.iter_mut().enumerate() {
+                    *v = result[j][i];
+                }
+            }
+            done.is_some_and(|r| r.is_ok())
+        })
+        .reduce(|| true, |a, b| a && b);
+    if !all_ok || (check && op.takes_poses() && !commands_pass(mech, &values)) {
         return None;
     }
     Some(values)
-}
-
-fn interleave(columns: &[Vec<f64>], n: usize) -> Vec<f64> {
-    let width = columns.len();
-    let mut values = vec![0.0; n * width];
-    values
-        .par_chunks_mut(width * CHUNK)
-        .enumerate()
-        .for_each(|(c, chunk)| {
-            for (i, row) in chunk.chunks_mut(width).enumerate() {
-                for (j, v) in row.iter_mut().enumerate() {
-                    *v = columns[j][c * CHUNK + i];
-                }
-            }
-        });
-    values
 }
 
 /// Whether every input row lies in the workspace (checked in parallel).

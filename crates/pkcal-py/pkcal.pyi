@@ -1,0 +1,285 @@
+"""Kinematic calibration of parallel mechanisms (pkcal), from Python with NumPy arrays.
+
+Units: mm and radians (degrees where a key ends in `_deg`); errors in µm where a name ends
+in `_um`. Arrays are float64 of shape (n, N) for commands and (n, M) for poses (any
+strides); a 1-D array is one row.
+"""
+
+import os
+from typing import Any, Literal, Mapping, Sequence, overload
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+Array = npt.NDArray[np.float64]
+Mask = npt.NDArray[np.bool_]
+ArrayLike = npt.NDArray[np.float64] | Sequence[float] | Sequence[Sequence[float]]
+Source = str | os.PathLike[str]
+
+class PkcalError(Exception):
+    """Base class of every error pkcal raises (besides ValueError/TypeError for bad
+    arguments and OSError for unreadable files)."""
+
+class FormatError(PkcalError):
+    """A machine, scenario or map text that cannot be parsed: file, line, column, key, value."""
+
+class MapFileError(FormatError):
+    """A map file that cannot be used: another version, edited or damaged, another machine."""
+
+class InvalidModelError(PkcalError):
+    """Geometry or error parameters that do not describe a physical machine."""
+
+class KinematicsError(PkcalError):
+    """A row that fails (outside the workspace, cannot assemble, singular)."""
+
+    row: int | None
+    """The first failing row, 0-based (None for a computation without rows)."""
+
+class CompensationError(KinematicsError):
+    """A target a map cannot compensate (outside its region under outside="refuse")."""
+
+class CalibrationError(PkcalError):
+    """A fit or identification that fails or is refused."""
+
+class SimulationError(PkcalError):
+    """A simulation that cannot run; names the path and the point."""
+
+def kinds() -> list[str]:
+    """The mechanism kinds this build knows (canonical names)."""
+
+class Machine:
+    """A mechanism of a registered kind: its nominal geometry and its error parameters.
+
+    Machine(kind, *, errors=None, **geometry). Kind "scissor-2015" (alias "scissor"):
+    geometry keys link_length (mm), stroke ([min, max], mm), min_gap (mm),
+    min_link_angle_deg (degrees), missing ones from the built-in paper-2015 geometry;
+    errors maps parameter names to values (mm, rad or dimensionless), missing ones 0.
+    """
+
+    def __init__(self, kind: str, *, errors: Mapping[str, float] | None = None, **geometry: float | Sequence[float]) -> None: ...
+    @staticmethod
+    def from_toml(path_or_text: Source) -> Machine:
+        """A machine from a machine file's path or its TOML text. Raises FormatError, OSError."""
+    def to_toml(self) -> str:
+        """The machine file (TOML); from_toml reads it back."""
+    @property
+    def kind(self) -> str:
+        """The canonical kind name."""
+    @property
+    def command_axes(self) -> list[str]:
+        """Names of the actuator inputs (columns of a command array), mm."""
+    @property
+    def pose_axes(self) -> list[str]:
+        """Names of the pose coordinates (columns of a pose array), mm."""
+    @property
+    def param_names(self) -> list[str]:
+        """Names of the error parameters, in order."""
+    @property
+    def params(self) -> dict[str, float]:
+        """Error parameters, name → value (mm, rad or dimensionless)."""
+    @property
+    def geometry(self) -> dict[str, float | list[float]]:
+        """The nominal geometry by machine-file key (mm; degrees for *_deg)."""
+    def with_params(self, params: Mapping[str, float] | Sequence[float] | None = None, **kwargs: float) -> Machine:
+        """The same nominal machine with other error parameters. Raises InvalidModelError."""
+    def nominal(self) -> Machine:
+        """The same machine without errors (the controller's model)."""
+    @overload
+    def ideal_inverse(self, poses: ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise") -> Array: ...
+    @overload
+    def ideal_inverse(self, poses: ArrayLike, *, check: bool = True, errors: Literal["nan"]) -> tuple[Array, Mask]: ...
+    def ideal_inverse(self, poses: ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
+        """Nominal inverse kinematics: poses (n, M) mm → commands (n, N) mm."""
+    @overload
+    def inverse(self, poses: ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise") -> Array: ...
+    @overload
+    def inverse(self, poses: ArrayLike, *, check: bool = True, errors: Literal["nan"]) -> tuple[Array, Mask]: ...
+    def inverse(self, poses: ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
+        """Real inverse kinematics (Newton): poses (n, M) mm → commands (n, N) mm."""
+    @overload
+    def ideal_forward(self, commands: ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise") -> Array: ...
+    @overload
+    def ideal_forward(self, commands: ArrayLike, *, check: bool = True, errors: Literal["nan"]) -> tuple[Array, Mask]: ...
+    def ideal_forward(self, commands: ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
+        """Nominal forward kinematics: commands (n, N) mm → poses (n, M) mm."""
+    @overload
+    def forward(self, commands: ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise") -> Array: ...
+    @overload
+    def forward(self, commands: ArrayLike, *, check: bool = True, errors: Literal["nan"]) -> tuple[Array, Mask]: ...
+    def forward(self, commands: ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
+        """Real forward kinematics: commands (n, N) mm → poses (n, M) mm."""
+    def ideal_jacobian(self, commands: ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
+        """∂pose/∂command of the nominal model: (n, M, N), mm/mm."""
+    def jacobian(self, commands: ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
+        """∂pose/∂command of the real machine: (n, M, N), mm/mm."""
+    def param_jacobian(self, commands: ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
+        """∂pose/∂params of the real machine: (n, M, P), columns in param_names order."""
+    def __eq__(self, other: object) -> bool: ...
+
+class Map:
+    """A compensation map (forward error field over the workspace, mm) and its fit report."""
+
+    @staticmethod
+    def load(path: str, machine: Machine | None = None) -> Map:
+        """Reads a map file as `pkcal compensate`. Raises MapFileError, OSError."""
+    def save(self, path: str, *, overwrite: bool = False) -> None:
+        """Writes the map file (JSON) atomically. Raises OSError if it exists (unless overwrite)."""
+    def to_json(self) -> str:
+        """The map file's text."""
+    @overload
+    def compensate(self, machine: Machine, targets: ArrayLike, outside: Literal["refuse", "clamp", "extrapolate"] = "refuse", *, errors: Literal["raise"] = "raise") -> Array: ...
+    @overload
+    def compensate(self, machine: Machine, targets: ArrayLike, outside: Literal["refuse", "clamp", "extrapolate"] = "refuse", *, errors: Literal["nan"]) -> tuple[Array, Mask]: ...
+    def compensate(self, machine: Machine, targets: ArrayLike, outside: str = "refuse", *, errors: str = "raise") -> Any:
+        """Commands (n, 2) mm that reach targets (n, 2) mm. Raises CompensationError, KinematicsError, MapFileError."""
+    @property
+    def machine(self) -> Machine: ...
+    @property
+    def method(self) -> str:
+        """"bicubic" or "scattered" (method="rbf")."""
+    @property
+    def lambda_(self) -> tuple[float, float]:
+        """Smoothing λ along x and y."""
+    @property
+    def smoothing(self) -> str: ...
+    @property
+    def samples(self) -> int: ...
+    @property
+    def residual_rms_um(self) -> float:
+        """Map vs measurements, µm rms."""
+    @property
+    def leave_out_rms_um(self) -> float | None:
+        """Error at poses left out of a refit, µm rms."""
+    @property
+    def leave_out(self) -> str: ...
+    @property
+    def noise_um(self) -> float | None:
+        """Noise estimated from the residuals, µm per axis (None for a loaded map)."""
+    @property
+    def expected_accuracy_um(self) -> float | None:
+        """Expected error between measured poses, µm rms (None for a loaded map)."""
+    @property
+    def gaps(self) -> list[dict[str, float]]:
+        """Uncovered places: x, y, radius_mm, typical_mm."""
+    @property
+    def region(self) -> dict[str, Any]:
+        """{"kind": "rectangle", "x", "y"} or {"kind": "hull", "vertices"}, mm."""
+    @property
+    def measurements(self) -> Array:
+        """(n, 4): d1, d2, x, y (mm)."""
+    @property
+    def content_sha256(self) -> str: ...
+    @property
+    def warnings(self) -> list[str]: ...
+
+def fit_map(
+    machine: Machine,
+    commands: ArrayLike,
+    measured: ArrayLike,
+    method: Literal["bicubic", "rbf", "scattered"] = "bicubic",
+    smoothing: Literal["auto", "off"] | float | None = None,
+    *,
+    drop_outliers: bool = False,
+) -> Map:
+    """Fits a compensation map to commands (n, 2) mm and measured poses (n, 2) mm, as
+    `pkcal calibrate`. Raises KinematicsError, CalibrationError."""
+
+class Analysis:
+    """The identifiability of error parameters from a set of poses."""
+
+    @property
+    def names(self) -> list[str]: ...
+    @property
+    def singular_values(self) -> Array: ...
+    @property
+    def condition_number(self) -> float: ...
+    @property
+    def rank(self) -> int: ...
+    @property
+    def unidentifiable(self) -> list[dict[str, float]]: ...
+    @property
+    def weakly_identifiable(self) -> list[dict[str, float]]: ...
+    @property
+    def base(self) -> list[str]: ...
+    @property
+    def observability(self) -> dict[str, float]: ...
+    def to_dict(self) -> dict[str, Any]:
+        """The object `pkcal identify --analyze --json` prints."""
+
+def analyze(
+    machine: Machine,
+    poses: ArrayLike,
+    params: Sequence[str] | None = None,
+    *,
+    fix: Sequence[str] | None = None,
+    frame: bool = False,
+) -> Analysis:
+    """Identifiability of planned poses (n, 2) mm, as `pkcal identify --analyze`."""
+
+class Identification:
+    """The result of identify."""
+
+    @property
+    def machine(self) -> Machine: ...
+    @property
+    def names(self) -> list[str]: ...
+    @property
+    def values(self) -> dict[str, float]: ...
+    @property
+    def std_errors(self) -> dict[str, float]: ...
+    @property
+    def correlation(self) -> Array: ...
+    @property
+    def singular_values(self) -> Array: ...
+    @property
+    def rank(self) -> int: ...
+    @property
+    def unidentifiable(self) -> list[dict[str, float]]: ...
+    @property
+    def analysis(self) -> Analysis: ...
+    @property
+    def analysis_at_start(self) -> Analysis: ...
+    @property
+    def not_identified(self) -> list[str]: ...
+    @property
+    def rms_before_um(self) -> float: ...
+    @property
+    def rms_after_um(self) -> float: ...
+    @property
+    def outlier_rows(self) -> list[int]: ...
+    @property
+    def evaluations(self) -> int: ...
+    @property
+    def frame(self) -> dict[str, float] | None: ...
+    @property
+    def warnings(self) -> list[str]: ...
+    def to_dict(self) -> dict[str, Any]:
+        """The object `pkcal identify --json` prints (outlier_rows for outlier_lines)."""
+
+def identify(
+    machine: Machine,
+    commands: ArrayLike,
+    measured: ArrayLike,
+    params: Sequence[str] | None = None,
+    loss: Literal["l2", "huber"] = "l2",
+    *,
+    fix: Sequence[str] | None = None,
+    frame: bool = False,
+    drop_outliers: bool = False,
+) -> Identification:
+    """Identifies error parameters from commands (n, 2) mm and measured poses (n, 2) mm,
+    as `pkcal identify`. Raises CalibrationError."""
+
+def simulate(
+    scenario: Source | None = None,
+    iterations: int = 1,
+    noise_um: float | None = None,
+    repeats: int | None = None,
+    seed: int | None = None,
+) -> dict[str, Any]:
+    """The paper's simulation, as `pkcal simulate --json` (errors in µm)."""
+
+def builtin_scenario() -> str:
+    """The built-in paper-2015 scenario file (TOML)."""
