@@ -1,8 +1,10 @@
 //! NumPy arrays in and out: shape and dtype checks with clear messages, any strides.
 
 use numpy::ndarray::{Array, ArrayView2, Axis, IxDyn};
-use numpy::{PyArray1, PyArray2, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArray,
-    PyUntypedArrayMethods};
+use numpy::{
+    PyArray1, PyArray2, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyUntypedArray, PyUntypedArrayMethods,
+};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyList, PyTuple};
@@ -58,7 +60,9 @@ pub fn rows<'py>(obj: &Bound<'py, PyAny>, what: &str, axes: &[&str]) -> PyResult
     } else if obj.cast::<PyList>().is_ok() || obj.cast::<PyTuple>().is_ok() {
         let np = py.import("numpy")?;
         np.call_method1("asarray", (obj, np.getattr("float64")?))
-            .map_err(|e| PyValueError::new_err(format!("{what}: cannot be read as numbers of {expected}: {e}")))?
+            .map_err(|e| {
+                PyValueError::new_err(format!("{what}: cannot be read as numbers of {expected}: {e}"))
+            })?
     } else {
         return Err(PyTypeError::new_err(format!(
             "{what} must be a NumPy float64 array of {expected}, got {}",
@@ -85,7 +89,13 @@ pub fn rows<'py>(obj: &Bound<'py, PyAny>, what: &str, axes: &[&str]) -> PyResult
 
 /// An output array of shape (n, *row_shape) from row-major values, or `row_shape` alone
 /// for a single input.
-pub fn output<'py>(py: Python<'py>, values: Vec<f64>, n: usize, row_shape: &[usize], single: bool) -> PyResult<Bound<'py, PyAny>> {
+pub fn output<'py>(
+    py: Python<'py>,
+    values: Vec<f64>,
+    n: usize,
+    row_shape: &[usize],
+    single: bool,
+) -> PyResult<Bound<'py, PyAny>> {
     let mut shape: Vec<usize> = if single { Vec::new() } else { vec![n] };
     shape.extend_from_slice(row_shape);
     let array = Array::from_shape_vec(IxDyn(&shape), values)
@@ -96,7 +106,9 @@ pub fn output<'py>(py: Python<'py>, values: Vec<f64>, n: usize, row_shape: &[usi
 /// The mask of rows that succeeded: a bool array (n,), or a bool for a single input.
 pub fn mask<'py>(py: Python<'py>, ok: Vec<bool>, single: bool) -> PyResult<Bound<'py, PyAny>> {
     if single {
-        return Ok(pyo3::types::PyBool::new(py, ok.first().copied().unwrap_or(false)).to_owned().into_any());
+        return Ok(pyo3::types::PyBool::new(py, ok.first().copied().unwrap_or(false))
+            .to_owned()
+            .into_any());
     }
     Ok(PyArray1::from_vec(py, ok).into_any())
 }
@@ -105,7 +117,12 @@ pub fn mask<'py>(py: Python<'py>, ok: Vec<bool>, single: bool) -> PyResult<Bound
 ///
 /// # Errors
 /// `ValueError` naming both.
-pub fn same_rows(a: &ArrayView2<'_, f64>, a_name: &str, b: &ArrayView2<'_, f64>, b_name: &str) -> PyResult<()> {
+pub fn same_rows(
+    a: &ArrayView2<'_, f64>,
+    a_name: &str,
+    b: &ArrayView2<'_, f64>,
+    b_name: &str,
+) -> PyResult<()> {
     if a.nrows() == b.nrows() {
         return Ok(());
     }

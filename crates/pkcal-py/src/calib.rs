@@ -10,8 +10,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use crate::adapter::calib::{
-    self as adapter, AnalysisOut, IdentifyArgs, Identified, free_params, parse_loss, parse_method, parse_outside,
-    parse_smoothing,
+    self as adapter, AnalysisOut, Identified, IdentifyArgs, free_params, parse_loss, parse_method,
+    parse_outside, parse_smoothing,
 };
 use crate::adapter::{read_text, write_atomic};
 use crate::arrays;
@@ -108,7 +108,9 @@ impl PyMap {
         let values = arrays::output(py, out.values, view.nrows(), &[2], rows.single())?;
         match out.ok {
             None => Ok(values),
-            Some(ok) => Ok(pyo3::types::PyTuple::new(py, [values, arrays::mask(py, ok, rows.single())?])?.into_any()),
+            Some(ok) => {
+                Ok(pyo3::types::PyTuple::new(py, [values, arrays::mask(py, ok, rows.single())?])?.into_any())
+            }
         }
     }
 
@@ -337,11 +339,20 @@ impl PyAnalysis {
         json_loads(py, &self.inner.json.to_string())
     }
     fn __repr__(&self) -> String {
-        format!("pkcal.Analysis(rank {} of {})", self.inner.rank, self.inner.names.len())
+        format!(
+            "pkcal.Analysis(rank {} of {})",
+            self.inner.rank,
+            self.inner.names.len()
+        )
     }
 }
 
-fn names_list(py: Python<'_>, machine: &PyMachine, params: Option<&Bound<'_, PyAny>>, fix: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<usize>> {
+fn names_list(
+    py: Python<'_>,
+    machine: &PyMachine,
+    params: Option<&Bound<'_, PyAny>>,
+    fix: Option<&Bound<'_, PyAny>>,
+) -> PyResult<Vec<usize>> {
     let list = |o: Option<&Bound<'_, PyAny>>, what: &str| -> PyResult<Option<Vec<String>>> {
         match o {
             None => Ok(None),
@@ -485,7 +496,9 @@ impl PyIdentification {
     /// The instrument's frame {"tx": mm, "ty": mm, "rotation": rad}, or None.
     #[getter]
     fn frame<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let Some([tx, ty, r]) = self.inner.frame else { return Ok(None) };
+        let Some([tx, ty, r]) = self.inner.frame else {
+            return Ok(None);
+        };
         let d = PyDict::new(py);
         d.set_item("tx", tx)?;
         d.set_item("ty", ty)?;

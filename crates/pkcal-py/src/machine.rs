@@ -57,12 +57,16 @@ fn geometry_value(key: &str, value: &Bound<'_, PyAny>) -> PyResult<Value> {
         return Ok(Value::Number(v));
     }
     value.extract::<Vec<f64>>().map(Value::List).map_err(|_| {
-        PyTypeError::new_err(format!("geometry key `{key}`: expected a number or a list of numbers (mm)"))
+        PyTypeError::new_err(format!(
+            "geometry key `{key}`: expected a number or a list of numbers (mm)"
+        ))
     })
 }
 
 fn errors_of(errors: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<(String, f64)>> {
-    let Some(errors) = errors else { return Ok(Vec::new()) };
+    let Some(errors) = errors else {
+        return Ok(Vec::new());
+    };
     errors
         .iter()
         .map(|(k, v)| {
@@ -97,7 +101,14 @@ fn parse_errors_mode(errors: &str) -> PyResult<bool> {
 }
 
 impl PyMachine {
-    fn kinematics<'py>(&self, py: Python<'py>, op: Op, input: &Bound<'py, PyAny>, check: bool, errors: &str) -> PyResult<Bound<'py, PyAny>> {
+    fn kinematics<'py>(
+        &self,
+        py: Python<'py>,
+        op: Op,
+        input: &Bound<'py, PyAny>,
+        check: bool,
+        errors: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let nan = parse_errors_mode(errors)?;
         let (what, axes) = if op.takes_poses() {
             ("poses", self.inner.pose_axes())
@@ -107,7 +118,9 @@ impl PyMachine {
         let rows = arrays::rows(input, what, axes)?;
         let view = rows.view();
         let machine = &self.inner;
-        let out = py.detach(|| run(machine, op, view, Options { check, nan })).py_err(py)?;
+        let out = py
+            .detach(|| run(machine, op, view, Options { check, nan }))
+            .py_err(py)?;
         let (_, row_shape) = output_width(machine, op);
         let values = arrays::output(py, out.values, view.nrows(), &row_shape, rows.single())?;
         match out.ok {
@@ -121,7 +134,12 @@ impl PyMachine {
 impl PyMachine {
     #[new]
     #[pyo3(signature = (kind, *, errors = None, **geometry))]
-    fn new(py: Python<'_>, kind: &str, errors: Option<&Bound<'_, PyDict>>, geometry: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+    fn new(
+        py: Python<'_>,
+        kind: &str,
+        errors: Option<&Bound<'_, PyDict>>,
+        geometry: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
         if errors.is_none() && geometry.is_none() {
             return Ok(Self {
                 inner: default_machine(kind).py_err(py)?,
@@ -266,7 +284,13 @@ impl PyMachine {
     /// errors="nan" returns (commands, ok) with NaN rows where ok is False. Runs without
     /// the GIL, in parallel for large n.
     #[pyo3(signature = (poses, *, check = true, errors = "raise"))]
-    fn ideal_inverse<'py>(&self, py: Python<'py>, poses: &Bound<'py, PyAny>, check: bool, errors: &str) -> PyResult<Bound<'py, PyAny>> {
+    fn ideal_inverse<'py>(
+        &self,
+        py: Python<'py>,
+        poses: &Bound<'py, PyAny>,
+        check: bool,
+        errors: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
         self.kinematics(py, Op::IdealInverse, poses, check, errors)
     }
 
@@ -274,7 +298,13 @@ impl PyMachine {
     /// in mm → commands (n, N) in mm. Checks and errors as `ideal_inverse` (`pkcal ik
     /// --real`).
     #[pyo3(signature = (poses, *, check = true, errors = "raise"))]
-    fn inverse<'py>(&self, py: Python<'py>, poses: &Bound<'py, PyAny>, check: bool, errors: &str) -> PyResult<Bound<'py, PyAny>> {
+    fn inverse<'py>(
+        &self,
+        py: Python<'py>,
+        poses: &Bound<'py, PyAny>,
+        check: bool,
+        errors: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
         self.kinematics(py, Op::Inverse, poses, check, errors)
     }
 
@@ -282,7 +312,13 @@ impl PyMachine {
     /// (n, M) or (M,) in mm. With check=True every command is checked against the strokes
     /// and the gap limits; errors as `ideal_inverse`.
     #[pyo3(signature = (commands, *, check = true, errors = "raise"))]
-    fn ideal_forward<'py>(&self, py: Python<'py>, commands: &Bound<'py, PyAny>, check: bool, errors: &str) -> PyResult<Bound<'py, PyAny>> {
+    fn ideal_forward<'py>(
+        &self,
+        py: Python<'py>,
+        commands: &Bound<'py, PyAny>,
+        check: bool,
+        errors: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
         self.kinematics(py, Op::IdealForward, commands, check, errors)
     }
 
@@ -290,21 +326,39 @@ impl PyMachine {
     /// mm → poses (n, M) in mm, as `pkcal fk`. The batch kernel, without the GIL, in
     /// parallel. Checks and errors as `ideal_forward`.
     #[pyo3(signature = (commands, *, check = true, errors = "raise"))]
-    fn forward<'py>(&self, py: Python<'py>, commands: &Bound<'py, PyAny>, check: bool, errors: &str) -> PyResult<Bound<'py, PyAny>> {
+    fn forward<'py>(
+        &self,
+        py: Python<'py>,
+        commands: &Bound<'py, PyAny>,
+        check: bool,
+        errors: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
         self.kinematics(py, Op::Forward, commands, check, errors)
     }
 
     /// ∂pose/∂command of the ideal model at commands (n, N) in mm: (n, M, N),
     /// dimensionless (mm/mm). Checks and errors as `ideal_forward`.
     #[pyo3(signature = (commands, *, check = true, errors = "raise"))]
-    fn ideal_jacobian<'py>(&self, py: Python<'py>, commands: &Bound<'py, PyAny>, check: bool, errors: &str) -> PyResult<Bound<'py, PyAny>> {
+    fn ideal_jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        commands: &Bound<'py, PyAny>,
+        check: bool,
+        errors: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
         self.kinematics(py, Op::IdealJacobian, commands, check, errors)
     }
 
     /// ∂pose/∂command of the real machine at commands (n, N) in mm: (n, M, N),
     /// dimensionless (mm/mm). Checks and errors as `ideal_forward`.
     #[pyo3(signature = (commands, *, check = true, errors = "raise"))]
-    fn jacobian<'py>(&self, py: Python<'py>, commands: &Bound<'py, PyAny>, check: bool, errors: &str) -> PyResult<Bound<'py, PyAny>> {
+    fn jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        commands: &Bound<'py, PyAny>,
+        check: bool,
+        errors: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
         self.kinematics(py, Op::Jacobian, commands, check, errors)
     }
 
@@ -312,7 +366,13 @@ impl PyMachine {
     /// columns in `param_names` order (mm per the parameter's unit: mm/mm, mm/rad, mm).
     /// Checks and errors as `ideal_forward`.
     #[pyo3(signature = (commands, *, check = true, errors = "raise"))]
-    fn param_jacobian<'py>(&self, py: Python<'py>, commands: &Bound<'py, PyAny>, check: bool, errors: &str) -> PyResult<Bound<'py, PyAny>> {
+    fn param_jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        commands: &Bound<'py, PyAny>,
+        check: bool,
+        errors: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
         self.kinematics(py, Op::ParamJacobian, commands, check, errors)
     }
 

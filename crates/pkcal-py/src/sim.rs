@@ -33,7 +33,8 @@ pub fn simulate<'py>(
         repeats,
         seed,
     };
-    let scenario = load_scenario(source.as_ref().map(|(f, t)| (f.as_str(), t.as_str())), &overrides).py_err(py)?;
+    let scenario =
+        load_scenario(source.as_ref().map(|(f, t)| (f.as_str(), t.as_str())), &overrides).py_err(py)?;
     let value = py.detach(|| run(&scenario, iterations)).py_err(py)?;
     py.import("json")?.call_method1("loads", (value.to_string(),))
 }

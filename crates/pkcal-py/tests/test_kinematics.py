@@ -204,3 +204,53 @@ def test_nan_inputs_fail_as_rows_not_as_nan_outputs(real):
     values, ok = real.forward(q, errors="nan")
     assert list(ok) == [True, False, True]
     assert np.isfinite(values[[0, 2]]).all()
+
+
+def test_the_gil_is_released_during_a_batch(real):
+    """With a switch interval of 100 s the main thread only runs when the worker gives up
+    the GIL: it sees the batch unfinished only if the batch runs without the GIL."""
+    import sys
+    import threading
+
+    commands = real.nominal().ideal_inverse(inside(real, 20_000, 8))
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(100.0)
+    try:
+        state = {"done": False}
+        started = threading.Event()
+
+        def work():
+            started.set()
+            real.forward(commands)
+            state["done"] = True
+
+        worker = threading.Thread(target=work)
+        worker.start()
+        started.wait()
+        seen_unfinished = not state["done"]
+        worker.join()
+    finally:
+        sys.setswitchinterval(old)
+    assert state["done"] and seen_unfinished
+
+
+def test_results_do_not_depend_on_the_thread_count(real, tmp_path):
+    import subprocess
+    import sys
+
+    rows = random_commands(real, np.random.default_rng(21), 50_000)
+    np.save(tmp_path / "rows.npy", rows)
+    (tmp_path / "m.toml").write_text(real.to_toml())
+    script = (
+        "import numpy as np, pkcal, sys; m = pkcal.Machine.from_toml(sys.argv[1]); r = np.load(sys.argv[2]); "
+        "v, ok = m.forward(r, errors='nan'); w, _ = m.inverse(m.forward(r[ok]), errors='nan'); "
+        "np.save(sys.argv[3], np.concatenate([v.ravel(), w.ravel()]))"
+    )
+    outputs = []
+    for threads in ["1", "2", "5"]:
+        out = tmp_path / f"out{threads}.npy"
+        env = dict(__import__("os").environ, RAYON_NUM_THREADS=threads)
+        subprocess.run([sys.executable, "-c", script, str(tmp_path / "m.toml"), str(tmp_path / "rows.npy"), str(out)],
+                       check=True, env=env)
+        outputs.append(np.load(out))
+    assert all(np.array_equal(bits(o), bits(outputs[0])) for o in outputs)

@@ -25,7 +25,11 @@ fn inverse_row(m: &Scissor, real: bool, check: bool, x: f64, y: f64) -> Result<V
     if check {
         m.check_pose(&p)?;
     }
-    let q = if real { m.inverse(&p)? } else { m.ideal_inverse(&p)? };
+    let q = if real {
+        m.inverse(&p)?
+    } else {
+        m.ideal_inverse(&p)?
+    };
     if check {
         m.check_command(&q)?;
     }
@@ -33,7 +37,10 @@ fn inverse_row(m: &Scissor, real: bool, check: bool, x: f64, y: f64) -> Result<V
 }
 
 fn row_major(j: &DMatrix<f64>) -> Vec<f64> {
-    (0..j.nrows()).flat_map(|r| (0..j.ncols()).map(move |c| (r, c))).map(|rc| j[rc]).collect()
+    (0..j.nrows())
+        .flat_map(|r| (0..j.ncols()).map(move |c| (r, c)))
+        .map(|rc| j[rc])
+        .collect()
 }
 
 fn command_row(m: &Scissor, op: &str, check: bool, d1: f64, d2: f64) -> Result<Vec<f64>, KinematicsError> {
@@ -68,7 +75,9 @@ fn bench_forward(args: &[String]) -> Result<(), String> {
     };
     let text = std::fs::read_to_string(machine).map_err(|e| format!("cannot read {machine}: {e}"))?;
     let m = pkcal_io::parse_machine(machine, &text).map_err(|e| e.to_string())?;
-    let repeats: usize = repeats.parse().map_err(|_| format!("REPEATS {repeats:?}: a whole number"))?;
+    let repeats: usize = repeats
+        .parse()
+        .map_err(|_| format!("REPEATS {repeats:?}: a whole number"))?;
     let values = read_f64s(input)?;
     let d1: Vec<f64> = values.iter().step_by(2).copied().collect();
     let d2: Vec<f64> = values.iter().skip(1).step_by(2).copied().collect();

@@ -97,15 +97,17 @@ fn outlier_list(rows: &[usize], outliers: &[Outlier]) -> Option<String> {
 
 fn check_commands(machine: &Scissor, samples: &[Sample]) -> Result<(), Failure> {
     for (k, s) in samples.iter().enumerate() {
-        machine.check_command(&s.command).map_err(|e| Failure::Kinematics {
-            row: Some(k),
-            message: format!(
-                "row {k}: command (d1, d2) = ({}, {}): {}",
-                s.command.x,
-                s.command.y,
-                chain(&e)
-            ),
-        })?;
+        machine
+            .check_command(&s.command)
+            .map_err(|e| Failure::Kinematics {
+                row: Some(k),
+                message: format!(
+                    "row {k}: command (d1, d2) = ({}, {}): {}",
+                    s.command.x,
+                    s.command.y,
+                    chain(&e)
+                ),
+            })?;
     }
     Ok(())
 }
@@ -128,8 +130,10 @@ pub fn fit_map(
     let machine = two_d(machine);
     let mut samples = samples_of(&commands, &measured);
     check_commands(machine, &samples)?;
-    let calibration = |what: &str, e: &dyn std::error::Error| Failure::Calibration(format!("{what}: {}", chain(e)));
-    let outliers = find_outliers(machine, &samples).map_err(|e| calibration("cannot check the measurements", &e))?;
+    let calibration =
+        |what: &str, e: &dyn std::error::Error| Failure::Calibration(format!("{what}: {}", chain(e)));
+    let outliers =
+        find_outliers(machine, &samples).map_err(|e| calibration("cannot check the measurements", &e))?;
     let rows: Vec<usize> = (0..samples.len()).collect();
     let mut warnings = Vec::new();
     let mut dropped = Vec::new();
@@ -218,7 +222,10 @@ impl Map {
     #[must_use]
     pub fn expected_accuracy_um(&self) -> Option<f64> {
         let report = self.report.as_ref()?;
-        report.leave_out_rms_um.is_finite().then(|| report.expected_accuracy_um())
+        report
+            .leave_out_rms_um
+            .is_finite()
+            .then(|| report.expected_accuracy_um())
     }
 
     /// The noise estimated by the fit, µm per axis.
@@ -232,7 +239,12 @@ impl Map {
     pub fn gaps(&self) -> Vec<[f64; 4]> {
         self.report
             .as_ref()
-            .map(|r| r.gaps.iter().map(|g| [g.at.x, g.at.y, g.radius, g.typical]).collect())
+            .map(|r| {
+                r.gaps
+                    .iter()
+                    .map(|g| [g.at.x, g.at.y, g.radius, g.typical])
+                    .collect()
+            })
             .unwrap_or_default()
     }
 
@@ -330,18 +342,20 @@ pub fn compensate(
         .par_chunks_mut(2)
         .zip(ok.par_iter_mut())
         .enumerate()
-        .try_for_each(|(k, (out, flag))| match compensate_one(map, &targets, k, outside) {
-            Ok(q) => {
-                out.copy_from_slice(q.as_slice());
-                Ok(())
-            }
-            Err(_) if nan => {
-                out.fill(f64::NAN);
-                *flag = false;
-                Ok(())
-            }
-            Err(e) => Err((k, e)),
-        })
+        .try_for_each(
+            |(k, (out, flag))| match compensate_one(map, &targets, k, outside) {
+                Ok(q) => {
+                    out.copy_from_slice(q.as_slice());
+                    Ok(())
+                }
+                Err(_) if nan => {
+                    out.fill(f64::NAN);
+                    *flag = false;
+                    Ok(())
+                }
+                Err(e) => Err((k, e)),
+            },
+        )
         .or_else(|_| lowest_failure(map, &targets, outside, n))?;
     Ok(Output {
         values,
@@ -351,14 +365,24 @@ pub fn compensate(
 
 /// Re-runs the targets in order to name the lowest failing one (the parallel pass stops
 /// at any failure).
-fn lowest_failure(map: &Map, targets: &ArrayView2<'_, f64>, outside: Outside, n: usize) -> Result<(), Failure> {
+fn lowest_failure(
+    map: &Map,
+    targets: &ArrayView2<'_, f64>,
+    outside: Outside,
+    n: usize,
+) -> Result<(), Failure> {
     for k in 0..n {
         compensate_one(map, targets, k, outside)?;
     }
     Ok(())
 }
 
-fn compensate_one(map: &Map, targets: &ArrayView2<'_, f64>, k: usize, outside: Outside) -> Result<Command<2>, Failure> {
+fn compensate_one(
+    map: &Map,
+    targets: &ArrayView2<'_, f64>,
+    k: usize,
+    outside: Outside,
+) -> Result<Command<2>, Failure> {
     let p = Pose::<2>::new(targets[[k, 0]], targets[[k, 1]]);
     let at = format!("row {k}: target (x, y) = ({}, {})", p.x, p.y);
     let model = &map.machine;
@@ -388,7 +412,11 @@ fn compensate_one(map: &Map, targets: &ArrayView2<'_, f64>, k: usize, outside: O
 ///
 /// # Errors
 /// [`Failure::Argument`] for an unknown name or an empty set.
-pub fn free_params(machine: &Machine, params: Option<&[String]>, fix: &[String]) -> Result<Vec<usize>, Failure> {
+pub fn free_params(
+    machine: &Machine,
+    params: Option<&[String]>,
+    fix: &[String],
+) -> Result<Vec<usize>, Failure> {
     let names = machine.param_names();
     let index = |name: &str, what: &str| {
         names.iter().position(|n| *n == name).ok_or_else(|| {
@@ -400,7 +428,10 @@ pub fn free_params(machine: &Machine, params: Option<&[String]>, fix: &[String])
     };
     let mut free: Vec<usize> = match params {
         None => (0..names.len()).collect(),
-        Some(list) => list.iter().map(|n| index(n.trim(), "params")).collect::<Result<_, _>>()?,
+        Some(list) => list
+            .iter()
+            .map(|n| index(n.trim(), "params"))
+            .collect::<Result<_, _>>()?,
     };
     for n in fix {
         let k = index(n.trim(), "fix")?;
@@ -409,7 +440,9 @@ pub fn free_params(machine: &Machine, params: Option<&[String]>, fix: &[String])
     free.sort_unstable();
     free.dedup();
     if free.is_empty() {
-        return Err(Failure::Argument("params/fix leave no parameter to identify".into()));
+        return Err(Failure::Argument(
+            "params/fix leave no parameter to identify".into(),
+        ));
     }
     Ok(free)
 }
@@ -490,7 +523,12 @@ fn analysis_out(a: &Analysis) -> AnalysisOut {
 ///
 /// # Errors
 /// [`Failure::Kinematics`] for a pose outside the workspace.
-pub fn analyze(machine: &Machine, poses: ArrayView2<'_, f64>, free: &[usize], frame: bool) -> Result<AnalysisOut, Failure> {
+pub fn analyze(
+    machine: &Machine,
+    poses: ArrayView2<'_, f64>,
+    free: &[usize],
+    frame: bool,
+) -> Result<AnalysisOut, Failure> {
     let m = two_d(machine);
     let commands: Vec<Command<2>> = (0..poses.nrows())
         .map(|k| {
@@ -584,7 +622,12 @@ pub fn identify(
         if args.drop_outliers {
             warnings.push(format!("left out: {list}"));
             let keep = |i: &usize| !outliers.iter().any(|o| o.index == *i);
-            samples = samples.iter().enumerate().filter(|(i, _)| keep(i)).map(|(_, s)| *s).collect();
+            samples = samples
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| keep(i))
+                .map(|(_, s)| *s)
+                .collect();
             rows.retain(keep);
         } else {
             warnings.push(format!("down-weighted by the Huber loss: {list}"));
@@ -630,7 +673,10 @@ fn identified(
         o.insert("parameters".into(), Value::Object(params));
         o.insert("analysis_at_start".into(), start_analysis.json.clone());
         o.insert("not_identified".into(), json!(id.fixed_unidentifiable));
-        o.insert("correlation".into(), json!({ "parameters": id.names, "matrix": matrix }));
+        o.insert(
+            "correlation".into(),
+            json!({ "parameters": id.names, "matrix": matrix }),
+        );
         o.insert("rms_before_um".into(), json!(id.rms_before_um));
         o.insert("rms_after_um".into(), json!(id.rms_after_um));
         o.insert("outlier_rows".into(), json!(outlier_rows));
@@ -668,12 +714,18 @@ fn guard_held_out(start: &Scissor, samples: &[Sample], options: &IdentifyOptions
     if train.len() < 10 || held.is_empty() {
         return Ok(());
     }
-    let check = run_identify(start, &train, options)
-        .map_err(|e| Failure::Calibration(format!("identification of the held-in poses failed: {}", chain(&e))))?;
+    let check = run_identify(start, &train, options).map_err(|e| {
+        Failure::Calibration(format!(
+            "identification of the held-in poses failed: {}",
+            chain(&e)
+        ))
+    })?;
     let rms = |m: &Scissor, f: &pkcal_calib::identify::Frame| -> Result<f64, Failure> {
         let mut sq = 0.0;
         for s in &held {
-            let p = m.forward(&s.command).map_err(|e| Failure::Calibration(chain(&e)))?;
+            let p = m
+                .forward(&s.command)
+                .map_err(|e| Failure::Calibration(chain(&e)))?;
             sq += (f.to_instrument(&p) - s.measured).norm_squared();
         }
         Ok((sq / held.len() as f64).sqrt() * 1e3)

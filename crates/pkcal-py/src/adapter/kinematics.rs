@@ -76,7 +76,12 @@ pub fn output_width(machine: &Machine, op: Op) -> (usize, Vec<usize>) {
 ///
 /// # Errors
 /// [`Failure::Kinematics`] naming the lowest failing row (unless `options.nan`).
-pub fn run(machine: &Machine, op: Op, input: ArrayView2<'_, f64>, options: Options) -> Result<Output, Failure> {
+pub fn run(
+    machine: &Machine,
+    op: Op,
+    input: ArrayView2<'_, f64>,
+    options: Options,
+) -> Result<Output, Failure> {
     with_mechanism!(machine, m => run_on(m, machine, op, input, options))
 }
 
@@ -105,7 +110,11 @@ fn run_on<Mech: Kernels<N, M>, const N: usize, const M: usize>(
 /// it has none (the rows are then computed one by one, which gives the same values).
 pub trait Kernels<const N: usize, const M: usize>: Mechanism<N, M> {
     /// Real forward kinematics of commands in columns, into pose columns.
-    fn forward_columns(&self, _input: &[Vec<f64>], _output: &mut [Vec<f64>]) -> Option<Result<(), BatchError<KinematicsError>>> {
+    fn forward_columns(
+        &self,
+        _input: &[Vec<f64>],
+        _output: &mut [Vec<f64>],
+    ) -> Option<Result<(), BatchError<KinematicsError>>> {
         None
     }
     /// Ideal inverse kinematics of poses in columns, into command columns.
@@ -119,7 +128,11 @@ pub trait Kernels<const N: usize, const M: usize>: Mechanism<N, M> {
 }
 
 impl Kernels<2, 2> for Scissor {
-    fn forward_columns(&self, i: &[Vec<f64>], o: &mut [Vec<f64>]) -> Option<Result<(), BatchError<KinematicsError>>> {
+    fn forward_columns(
+        &self,
+        i: &[Vec<f64>],
+        o: &mut [Vec<f64>],
+    ) -> Option<Result<(), BatchError<KinematicsError>>> {
         let [a, b] = o else { return None };
         Some(pkcal_core::batch::forward(self, &i[0], &i[1], a, b))
     }
@@ -227,9 +240,12 @@ fn inputs_pass<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
 /// Whether every command an inverse kinematics produced is admissible, as `pkcal ik`
 /// requires.
 fn commands_pass<Mech: Mechanism<N, M>, const N: usize, const M: usize>(mech: &Mech, values: &[f64]) -> bool {
-    values
-        .par_chunks(N * CHUNK)
-        .all(|chunk| chunk.chunks(N).all(|q| mech.check_command(&SVector::<f64, N>::from_column_slice(q)).is_ok()))
+    values.par_chunks(N * CHUNK).all(|chunk| {
+        chunk.chunks(N).all(|q| {
+            mech.check_command(&SVector::<f64, N>::from_column_slice(q))
+                .is_ok()
+        })
+    })
 }
 
 /// Computes one row into `out` (width values), with the CLI's checks when `check`.
@@ -260,7 +276,12 @@ fn one_row<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
             mech.check_command(&q).map_err(|e| {
                 fail(
                     k,
-                    format!("the {} for {}: {}", names.describe(false, q.as_slice()), context(), chain(&e)),
+                    format!(
+                        "the {} for {}: {}",
+                        names.describe(false, q.as_slice()),
+                        context(),
+                        chain(&e)
+                    ),
                 )
             })?;
         }
@@ -327,7 +348,10 @@ fn rows(
                     .try_for_each(|(i, out)| f(c * CHUNK + i, out))
             })
             .collect();
-        return results.into_iter().collect::<Result<(), _>>().map(|()| Output { values, ok: None });
+        return results
+            .into_iter()
+            .collect::<Result<(), _>>()
+            .map(|()| Output { values, ok: None });
     }
     let mut ok = vec![true; n];
     values

@@ -111,7 +111,10 @@ fn scissor_geometry(g: &Geometry) -> Vec<(&'static str, Value)> {
         ("link_length", Value::Number(g.link_length())),
         ("stroke", Value::List(g.stroke().to_vec())),
         ("min_gap", Value::Number(g.min_gap())),
-        ("min_link_angle_deg", Value::Number(g.min_link_angle().to_degrees())),
+        (
+            "min_link_angle_deg",
+            Value::Number(g.min_link_angle().to_degrees()),
+        ),
     ]
 }
 
@@ -122,7 +125,9 @@ fn scissor_geometry(g: &Geometry) -> Vec<(&'static str, Value)> {
 pub fn default_machine(kind: &str) -> Result<Machine, Failure> {
     match super::canonical_kind(kind)? {
         "scissor-2015" => Ok(Machine::Scissor(Scissor::nominal(Geometry::paper_2015()))),
-        other => Err(Failure::Argument(format!("no default machine for kind {other:?}"))),
+        other => Err(Failure::Argument(format!(
+            "no default machine for kind {other:?}"
+        ))),
     }
 }
 
@@ -172,7 +177,9 @@ pub fn from_keywords(
 /// The message of a format error without its place (the text was generated here).
 fn without_place(e: &FormatError) -> String {
     match e {
-        FormatError::Value { key, value, reason, .. } => format!("`{key}` = {value}: {reason}"),
+        FormatError::Value {
+            key, value, reason, ..
+        } => format!("`{key}` = {value}: {reason}"),
         FormatError::Syntax { message, .. } => message.clone(),
         other => other.to_string(),
     }

@@ -112,7 +112,10 @@ pub fn write_atomic(path: &str, contents: &[u8], overwrite: bool) -> Result<(), 
     }
     let io = |what: &str, e: std::io::Error| Failure::Io(format!("cannot {what} {path}: {e}"));
     let dir = target.parent().filter(|p| !p.as_os_str().is_empty());
-    let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = target
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = dir
         .unwrap_or(std::path::Path::new("."))
         .join(format!(".{name}.tmp-{}", std::process::id()));
