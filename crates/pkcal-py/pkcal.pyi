@@ -283,3 +283,25 @@ def simulate(
 
 def builtin_scenario() -> str:
     """The built-in paper-2015 scenario file (TOML)."""
+
+def plan(
+    machine: Machine,
+    *,
+    grid: tuple[int, int] | None = None,
+    random: int | None = None,
+    region: tuple[float, float, float, float] | None = None,
+    margin: float = 0.0,
+    seed: int = 1,
+) -> Array:
+    """Measurement poses (n, 2) mm inside the workspace, as `pkcal plan --grid | --random`."""
+
+def measure(
+    machine: Machine,
+    commands: ArrayLike,
+    *,
+    noise_um: float = 0.0,
+    repeats: int = 1,
+    seed: int = 1,
+) -> Array:
+    """The virtual instrument, as `pkcal measure`: readings (n·repeats, 2) mm of the real
+    machine at commands (n, 2) mm, Gaussian noise of noise_um µm per axis."""

@@ -36,6 +36,8 @@ fn pkcal(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(calib::analyze, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sim::builtin_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::plan, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::measure, m)?)?;
     m.add_function(wrap_pyfunction!(kinds, m)?)?;
     errors::register(m)?;
     Ok(())

@@ -264,3 +264,55 @@ def test_analyze_equals_identify_analyze(workflow, nominal, cli):
     with pytest.raises(pkcal.KinematicsError) as e:
         pkcal.analyze(nominal, np.vstack([poses[:5], [[900.0, 0.0]]]))
     assert e.value.row == 5
+
+
+def test_plan_and_measure_equal_the_cli(workflow, nominal, real, cli, tmp_path):
+    poses = pkcal.plan(nominal, grid=(21, 21), region=(150, 550, 200, 400))
+    assert np.array_equal(poses, columns(read_csv(workflow / "poses.csv"), "x", "y"))
+    targets = pkcal.plan(nominal, random=200, seed=7, region=(160, 540, 210, 390))
+    assert np.array_equal(targets, columns(read_csv(workflow / "targets.csv"), "x", "y"))
+    by_cli = read_csv(workflow / "meas.csv")
+    commands = nominal.ideal_inverse(poses)
+    assert np.array_equal(commands, columns(by_cli, "d1", "d2"))
+    assert np.array_equal(pkcal.measure(real, commands, noise_um=5.0, seed=3), columns(by_cli, "x", "y"))
+    cli("plan", "--grid", "6x5", "--margin", "20", "-o", tmp_path / "margin.csv")
+    cli("measure", "--machine", workflow / "real.toml", "--poses", tmp_path / "margin.csv", "--noise-um", "3",
+        "--repeats", "3", "--seed", "11", "-o", tmp_path / "m3.csv")
+    planned = pkcal.plan(nominal, grid=(6, 5), margin=20.0)
+    assert np.array_equal(planned, columns(read_csv(tmp_path / "margin.csv"), "x", "y"))
+    readings = pkcal.measure(real, nominal.ideal_inverse(planned), noise_um=3.0, repeats=3, seed=11)
+    assert np.array_equal(readings, columns(read_csv(tmp_path / "m3.csv"), "x", "y"))
+
+
+def test_plan_and_measure_errors(nominal, real):
+    with pytest.raises(ValueError, match="grid=\\(1, 5\\): expected whole numbers of at least 2"):
+        pkcal.plan(nominal, grid=(1, 5))
+    with pytest.raises(ValueError, match="give one layout"):
+        pkcal.plan(nominal)
+    with pytest.raises(ValueError, match="region=\\(5, 1, 0, 1\\)"):
+        pkcal.plan(nominal, grid=(3, 3), region=(5, 1, 0, 1))
+    with pytest.raises(ValueError, match="no pose of the plan lies inside the workspace"):
+        pkcal.plan(nominal, grid=(3, 3), region=(1000, 1100, 0, 10))
+    with pytest.raises(ValueError, match="margin=-1"):
+        pkcal.plan(nominal, grid=(3, 3), margin=-1.0)
+    with pytest.raises(ValueError, match="noise_um=-1"):
+        pkcal.measure(real, np.array([[100.0, 300.0]]), noise_um=-1.0)
+    with pytest.raises(pkcal.KinematicsError) as e:
+        pkcal.measure(real, np.array([[100.0, 300.0], [-100.0, 300.0]]))
+    assert e.value.row == 1 and "outside the workspace" in str(e.value)
+
+
+def test_the_example_reproduces_the_cli_workflow(workflow, nominal, real, cli, tmp_path):
+    import pathlib
+    import subprocess
+    import sys
+
+    example = pathlib.Path(__file__).resolve().parents[3] / "examples" / "python" / "workflow.py"
+    r = subprocess.run([sys.executable, str(example), "--out", str(tmp_path)], capture_output=True, text=True,
+                       check=True)
+    assert (tmp_path / "map.json").read_text() == (workflow / "map.json").read_text()
+    cli("compensate", "--machine", workflow / "nominal.toml", "--map", workflow / "map.json", "--targets",
+        workflow / "targets.csv", "-o", tmp_path / "commands.csv")
+    verify = cli("measure", "--machine", workflow / "real.toml", "--commands", tmp_path / "commands.csv").stdout
+    figures = verify.splitlines()[1].split()
+    assert "  after:  " + "  ".join(f"{figures[i]} {figures[i + 1]}" for i in range(0, 8, 2)) in r.stdout

@@ -89,3 +89,143 @@ fn to_json(r: &SimulationResult) -> Result<Value, Failure> {
         .collect::<Result<Vec<_>, Failure>>()?;
     Ok(json!({ "scenario": r.scenario, "iterations": r.iterations, "paths": paths }))
 }
+
+/// The layout of a plan of measurement poses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Layout {
+    /// An nx × ny grid over the region, row by row (x fastest).
+    Grid(usize, usize),
+    /// n seeded random poses in the region.
+    Random(usize, u64),
+}
+
+/// Measurement poses inside the workspace (at least `margin` mm inside), as `pkcal plan
+/// --grid | --random`: row-major (n, 2) x, y in mm.
+///
+/// # Errors
+/// [`Failure::Argument`] for a bad layout, region or margin, or a region without poses.
+pub fn plan(
+    machine: &super::Machine,
+    layout: Layout,
+    region: Option<([f64; 2], [f64; 2])>,
+    margin: f64,
+) -> Result<Vec<f64>, Failure> {
+    use pkcal_core::{Mechanism, Pose};
+    let super::Machine::Scissor(m) = machine;
+    let g = m.geometry();
+    let (rx, ry) = region.unwrap_or((g.x_range(), g.y_range()));
+    if !(rx.iter().chain(&ry).all(|v| v.is_finite()) && rx[0] < rx[1] && ry[0] < ry[1]) {
+        return Err(Failure::Argument(format!(
+            "region=({}, {}, {}, {}): expected four finite numbers X0 < X1, Y0 < Y1 (mm)",
+            rx[0], rx[1], ry[0], ry[1]
+        )));
+    }
+    if !(margin.is_finite() && margin >= 0.0) {
+        return Err(Failure::Argument(format!(
+            "margin={margin}: must be a finite number ≥ 0 (mm)"
+        )));
+    }
+    let admissible = |p: &Pose<2>| {
+        [
+            (0.0, 0.0),
+            (margin, 0.0),
+            (-margin, 0.0),
+            (0.0, margin),
+            (0.0, -margin),
+        ]
+        .iter()
+        .all(|(dx, dy)| m.check_pose(&Pose::<2>::new(p.x + dx, p.y + dy)).is_ok())
+    };
+    let poses: Vec<Pose<2>> = match layout {
+        Layout::Grid(nx, ny) if nx >= 2 && ny >= 2 => pkcal_sim::paths::grid(rx, ry, nx, ny)
+            .into_iter()
+            .filter(|p| admissible(p))
+            .collect(),
+        Layout::Grid(nx, ny) => {
+            return Err(Failure::Argument(format!(
+                "grid=({nx}, {ny}): expected whole numbers of at least 2 each, e.g. (21, 21)"
+            )));
+        }
+        Layout::Random(n, seed) => {
+            if n < 1 {
+                return Err(Failure::Argument(format!(
+                    "random={n}: at least one pose is needed"
+                )));
+            }
+            let poses = pkcal_sim::paths::random_targets_where(rx, ry, n, seed, admissible);
+            if poses.len() != n {
+                return Err(Failure::Argument(format!(
+                    "region: only {} of {n} random poses fall inside the workspace (margin {margin} mm) after {} draws",
+                    poses.len(),
+                    n * 1000
+                )));
+            }
+            poses
+        }
+    };
+    if poses.is_empty() {
+        return Err(Failure::Argument(format!(
+            "region: no pose of the plan lies inside the workspace (margin {margin} mm)"
+        )));
+    }
+    Ok(poses.iter().flat_map(|p| [p.x, p.y]).collect())
+}
+
+/// The virtual instrument, as `pkcal measure --commands`: each command checked, run on the
+/// real machine (without unmodelled errors) and read `repeats` times with Gaussian noise of
+/// `noise_um` µm per axis, seeded by `seed`. Row-major (n·repeats, 2) readings, mm, the
+/// readings of one command together.
+///
+/// # Errors
+/// [`Failure::Argument`] for a bad noise or repeat count, [`Failure::Kinematics`] naming the
+/// first command that is inadmissible or cannot be run.
+pub fn measure(
+    machine: &super::Machine,
+    commands: numpy::ndarray::ArrayView2<'_, f64>,
+    noise_um: f64,
+    repeats: u32,
+    seed: u64,
+) -> Result<Vec<f64>, Failure> {
+    use pkcal_core::{Command, Mechanism};
+    use pkcal_sim::{Instrument, PhysicalMachine, Unmodelled, VirtualInstrument};
+    if !(noise_um.is_finite() && noise_um >= 0.0) {
+        return Err(Failure::Argument(format!(
+            "noise_um={noise_um}: must be a finite number ≥ 0 (µm)"
+        )));
+    }
+    if repeats < 1 {
+        return Err(Failure::Argument(format!(
+            "repeats={repeats}: at least one reading is needed"
+        )));
+    }
+    let super::Machine::Scissor(real) = machine;
+    let fail = |k: usize, q: &Command<2>, e: &dyn std::error::Error| Failure::Kinematics {
+        row: Some(k),
+        message: format!(
+            "row {k}: command (d1, d2) = ({}, {}): {}",
+            q.x,
+            q.y,
+            super::chain(e)
+        ),
+    };
+    let jobs: Vec<Command<2>> = (0..commands.nrows())
+        .map(|k| Command::<2>::new(commands[[k, 0]], commands[[k, 1]]))
+        .collect();
+    for (k, q) in jobs.iter().enumerate() {
+        real.check_command(q).map_err(|e| fail(k, q, &e))?;
+    }
+    let mut instrument = VirtualInstrument::new(Instrument { noise_um, repeats: 1 }, seed);
+    let mut physical = PhysicalMachine::new(*real, Unmodelled::default());
+    let mut readings = Vec::with_capacity(2 * jobs.len() * repeats as usize);
+    for (k, q) in jobs.iter().enumerate() {
+        let truth = physical.move_to(q).map_err(|e| fail(k, q, &e))?;
+        for _ in 0..repeats {
+            let measured = instrument.measure(&truth);
+            readings.extend_from_slice(&[
+                finite("a measured coordinate", measured.x)?,
+                finite("a measured coordinate", measured.y)?,
+            ]);
+        }
+    }
+    Ok(readings)
+}
