@@ -4,15 +4,16 @@
 //! (degrees where a key says `_deg`), errors in µm where a name says `_um`.
 //!
 //! Layout: [`adapter`] is the only module that calls pkcal's Rust APIs; [`machine`],
-//! [`calib`] and [`sim`] are the Python classes and functions; [`arrays`] checks and
+//! [`maps`], [`identify`] and [`sim`] are the Python classes and functions; [`arrays`] checks and
 //! converts NumPy arrays; [`errors`] holds the exceptions.
 #![deny(missing_docs)]
 
 pub mod adapter;
 pub mod arrays;
-pub mod calib;
 pub mod errors;
+pub mod identify;
 pub mod machine;
+pub mod maps;
 pub mod sim;
 
 use pyo3::prelude::*;
@@ -28,12 +29,12 @@ fn kinds() -> Vec<&'static str> {
 fn pkcal(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<machine::PyMachine>()?;
-    m.add_class::<calib::PyMap>()?;
-    m.add_class::<calib::PyAnalysis>()?;
-    m.add_class::<calib::PyIdentification>()?;
-    m.add_function(wrap_pyfunction!(calib::fit_map, m)?)?;
-    m.add_function(wrap_pyfunction!(calib::identify, m)?)?;
-    m.add_function(wrap_pyfunction!(calib::analyze, m)?)?;
+    m.add_class::<maps::PyMap>()?;
+    m.add_class::<identify::PyAnalysis>()?;
+    m.add_class::<identify::PyIdentification>()?;
+    m.add_function(wrap_pyfunction!(maps::fit_map, m)?)?;
+    m.add_function(wrap_pyfunction!(identify::identify, m)?)?;
+    m.add_function(wrap_pyfunction!(identify::analyze, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sim::builtin_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(sim::plan, m)?)?;

@@ -6,9 +6,10 @@
 //! is one line in [`KINDS`], one arm in [`Machine`] and one in [`with_mechanism!`], plus
 //! its file format and defaults in [`machine`].
 
-pub mod calib;
+pub mod identify;
 pub mod kinematics;
 pub mod machine;
+pub mod maps;
 pub mod sim;
 
 use pkcal_core::Scissor;
