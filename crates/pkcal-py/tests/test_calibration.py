@@ -316,3 +316,25 @@ def test_the_example_reproduces_the_cli_workflow(workflow, nominal, real, cli, t
     verify = cli("measure", "--machine", workflow / "real.toml", "--commands", tmp_path / "commands.csv").stdout
     figures = verify.splitlines()[1].split()
     assert "  after:  " + "  ".join(f"{figures[i]} {figures[i + 1]}" for i in range(0, 8, 2)) in r.stdout
+
+
+def test_identify_refuses_or_drops_gross_errors_as_the_cli(workflow, nominal, cli, tmp_path):
+    q, p = measurements(workflow / "meas.csv")
+    p = p.copy()
+    p[100, 0] += 1.0
+    with pytest.raises(pkcal.CalibrationError) as e:
+        pkcal.identify(nominal, q, p)
+    assert "row 100 (" in str(e.value) and 'loss="huber"' in str(e.value)
+    lines = (workflow / "meas.csv").read_text().splitlines()
+    fields = lines[101].split(",")
+    fields[2] = repr(float(p[100, 0]))
+    lines[101] = ",".join(fields)
+    (tmp_path / "gross.csv").write_text("\n".join(lines) + "\n")
+    r = cli("identify", "--machine", workflow / "nominal.toml", "--measurements", tmp_path / "gross.csv",
+            "--drop-outliers", "-o", tmp_path / "id.toml", "--json")
+    with pytest.warns(UserWarning, match="left out: 1 gross error"):
+        result = pkcal.identify(nominal, q, p, drop_outliers=True)
+    mine, by_cli = result.to_dict(), json.loads(r.stdout)
+    mine.pop("outlier_rows"), by_cli.pop("outlier_lines")
+    assert mine == by_cli
+    assert result.machine.to_toml() == (tmp_path / "id.toml").read_text()

@@ -207,35 +207,7 @@ pub fn identify(
     args: &IdentifyArgs,
 ) -> Result<Identified, Failure> {
     let start = two_d(machine);
-    let mut samples = samples_of(&commands, &measured);
-    let mut rows: Vec<usize> = (0..samples.len()).collect();
-    let outliers = if args.frame {
-        Vec::new()
-    } else {
-        find_outliers(start, &samples)
-            .map_err(|e| Failure::Calibration(format!("cannot check the measurements: {}", chain(&e))))?
-    };
-    let mut warnings = Vec::new();
-    if let Some(list) = outlier_list(&rows, &outliers) {
-        if !args.drop_outliers && args.loss != Loss::Huber {
-            return Err(Failure::Calibration(format!(
-                "{list}; check those readings, pass drop_outliers=True to leave them out, or loss=\"huber\" to down-weight them"
-            )));
-        }
-        if args.drop_outliers {
-            warnings.push(format!("left out: {list}"));
-            let keep = |i: &usize| !outliers.iter().any(|o| o.index == *i);
-            samples = samples
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| keep(i))
-                .map(|(_, s)| *s)
-                .collect();
-            rows.retain(keep);
-        } else {
-            warnings.push(format!("down-weighted by the Huber loss: {list}"));
-        }
-    }
+    let (samples, rows, warnings) = screen(start, samples_of(&commands, &measured), args)?;
     let options = IdentifyOptions {
         free: args.free.clone(),
         frame: args.frame,
@@ -249,6 +221,40 @@ pub fn identify(
     }
     let outlier_rows: Vec<usize> = id.outliers.iter().map(|k| rows[*k]).collect();
     Ok(identified(&id, outlier_rows, args.frame, warnings))
+}
+
+/// The samples kept, their rows in the given arrays, and the warnings.
+type Screened = (Vec<Sample>, Vec<usize>, Vec<String>);
+
+/// The CLI's screen for gross errors: refused, dropped (`drop_outliers`) or left to the
+/// Huber loss. The samples kept, their rows in the given arrays, and the warnings.
+fn screen(start: &Scissor, samples: Vec<Sample>, args: &IdentifyArgs) -> Result<Screened, Failure> {
+    let rows: Vec<usize> = (0..samples.len()).collect();
+    let outliers = if args.frame {
+        Vec::new()
+    } else {
+        find_outliers(start, &samples)
+            .map_err(|e| Failure::Calibration(format!("cannot check the measurements: {}", chain(&e))))?
+    };
+    let Some(list) = outlier_list(&rows, &outliers) else {
+        return Ok((samples, rows, Vec::new()));
+    };
+    if !args.drop_outliers && args.loss != Loss::Huber {
+        return Err(Failure::Calibration(format!(
+            "{list}; check those readings, pass drop_outliers=True to leave them out, or loss=\"huber\" to down-weight them"
+        )));
+    }
+    if !args.drop_outliers {
+        return Ok((
+            samples,
+            rows,
+            vec![format!("down-weighted by the Huber loss: {list}")],
+        ));
+    }
+    let keep = |i: &usize| !outliers.iter().any(|o| o.index == *i);
+    let kept = rows.iter().filter(|i| keep(i)).map(|i| samples[*i]).collect();
+    let rows = rows.into_iter().filter(keep).collect();
+    Ok((kept, rows, vec![format!("left out: {list}")]))
 }
 
 fn identified(

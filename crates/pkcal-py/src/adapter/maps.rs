@@ -132,29 +132,7 @@ pub fn fit_map(
         |what: &str, e: &dyn std::error::Error| Failure::Calibration(format!("{what}: {}", chain(e)));
     let outliers =
         find_outliers(machine, &samples).map_err(|e| calibration("cannot check the measurements", &e))?;
-    let rows: Vec<usize> = (0..samples.len()).collect();
-    let mut warnings = Vec::new();
-    let mut dropped = Vec::new();
-    if let Some(list) = outlier_list(&rows, &outliers) {
-        if !drop_outliers {
-            return Err(Failure::Calibration(format!(
-                "{list}; check those readings, or pass drop_outliers=True to leave them out"
-            )));
-        }
-        warnings.push(format!("left out: {list}"));
-        for o in &outliers {
-            let s = &mut samples[o.index];
-            dropped.push(MapMeasurement {
-                d1: s.command.x,
-                d2: s.command.y,
-                x: s.measured.x,
-                y: s.measured.y,
-                readings: 1,
-            });
-            // A grid needs every node: there the prediction of the others stands in.
-            s.measured = o.predicted;
-        }
-    }
+    let (dropped, mut warnings) = set_outliers_aside(&mut samples, &outliers, drop_outliers)?;
     let fit_samples: Vec<Sample> = samples
         .iter()
         .enumerate()
@@ -173,12 +151,7 @@ pub fn fit_map(
     for v in [report.residual_rms_um, report.lambda[0], report.lambda[1]] {
         finite("a fit statistic", v)?;
     }
-    warnings.extend(report.gaps.iter().map(|gap| {
-        format!(
-            "the measurements leave a gap around (x, y) = ({:.1}, {:.1}) mm: {:.1} mm to the nearest measured pose (typical spacing {:.1} mm); the map is less accurate there",
-            gap.at.x, gap.at.y, gap.radius, gap.typical
-        )
-    }));
+    warnings.extend(gap_warnings(&report));
     Ok(Map {
         file,
         machine: *machine,
@@ -187,6 +160,51 @@ pub fn fit_map(
         source: "fit_map".into(),
         warnings,
     })
+}
+
+/// Refuses gross errors, or with `drop` records them (as read) and puts the prediction of
+/// the other measurements in their place (a grid needs every node), as `--drop-outliers`.
+fn set_outliers_aside(
+    samples: &mut [Sample],
+    outliers: &[Outlier],
+    drop: bool,
+) -> Result<(Vec<MapMeasurement>, Vec<String>), Failure> {
+    let rows: Vec<usize> = (0..samples.len()).collect();
+    let Some(list) = outlier_list(&rows, outliers) else {
+        return Ok((Vec::new(), Vec::new()));
+    };
+    if !drop {
+        return Err(Failure::Calibration(format!(
+            "{list}; check those readings, or pass drop_outliers=True to leave them out"
+        )));
+    }
+    let mut dropped = Vec::new();
+    for o in outliers {
+        let s = &mut samples[o.index];
+        dropped.push(MapMeasurement {
+            d1: s.command.x,
+            d2: s.command.y,
+            x: s.measured.x,
+            y: s.measured.y,
+            readings: 1,
+        });
+        s.measured = o.predicted;
+    }
+    Ok((dropped, vec![format!("left out: {list}")]))
+}
+
+/// The CLI's warnings about places the measurements leave uncovered.
+fn gap_warnings(report: &FitReport) -> Vec<String> {
+    report
+        .gaps
+        .iter()
+        .map(|gap| {
+            format!(
+                "the measurements leave a gap around (x, y) = ({:.1}, {:.1}) mm: {:.1} mm to the nearest measured pose (typical spacing {:.1} mm); the map is less accurate there",
+                gap.at.x, gap.at.y, gap.radius, gap.typical
+            )
+        })
+        .collect()
 }
 
 /// The CLI's guard: a map that predicts held-out poses worse than no map is refused.
