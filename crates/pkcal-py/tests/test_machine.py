@@ -134,8 +134,16 @@ def test_unreadable_files_raise_oserror(cli, tmp_path):
         pkcal.Machine.from_toml(42)
 
 
-def test_docstrings_state_units():
+def test_every_public_item_has_a_docstring_and_array_functions_state_units():
+    missing = []
+    for name in [n for n in dir(pkcal) if not n.startswith("_")]:
+        obj = getattr(pkcal, name)
+        if not getattr(obj, "__doc__", None):
+            missing.append(name)
+        if isinstance(obj, type) and not issubclass(obj, BaseException):
+            missing += [f"{name}.{a}" for a in dir(obj) if not a.startswith("_") and not getattr(obj, a).__doc__]
+    assert missing == []
     for f in [pkcal.Machine.forward, pkcal.Machine.inverse, pkcal.Machine.jacobian, pkcal.Machine.param_jacobian,
-              pkcal.Machine.ideal_forward, pkcal.Machine.ideal_inverse, pkcal.fit_map, pkcal.identify,
-              pkcal.analyze, pkcal.simulate, pkcal.Map.compensate]:
-        assert f.__doc__ and "mm" in f.__doc__ or "µm" in f.__doc__, f.__name__
+              pkcal.Machine.ideal_forward, pkcal.Machine.ideal_inverse, pkcal.Machine.ideal_jacobian, pkcal.fit_map,
+              pkcal.identify, pkcal.analyze, pkcal.simulate, pkcal.plan, pkcal.measure, pkcal.Map.compensate]:
+        assert "mm" in f.__doc__ or "µm" in f.__doc__, f.__name__
