@@ -122,9 +122,9 @@ class Map:
     """A compensation map (forward error field over the workspace, mm) and its fit report."""
 
     @staticmethod
-    def load(path: str, machine: Machine | None = None) -> Map:
+    def load(path: Source, machine: Machine | None = None) -> Map:
         """Reads a map file as `pkcal compensate`. Raises MapFileError, OSError."""
-    def save(self, path: str, *, overwrite: bool = False) -> None:
+    def save(self, path: Source, *, overwrite: bool = False) -> None:
         """Writes the map file (JSON) atomically. Raises OSError if it exists (unless overwrite)."""
     def to_json(self) -> str:
         """The map file's text."""

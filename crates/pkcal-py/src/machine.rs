@@ -35,6 +35,18 @@ fn is_text(s: &str) -> bool {
     s.contains('\n') || s.trim_start().starts_with('[')
 }
 
+/// A path given as str or os.PathLike.
+///
+/// # Errors
+/// `TypeError` for anything else.
+pub fn fspath(obj: &Bound<'_, PyAny>) -> PyResult<String> {
+    obj.py()
+        .import("os")?
+        .call_method1("fspath", (obj,))
+        .and_then(|p| p.extract())
+        .map_err(|_| PyTypeError::new_err("expected a path (str or os.PathLike)"))
+}
+
 /// A path or a text: (name for messages, text). os.PathLike objects are paths.
 pub fn source_text(obj: &Bound<'_, PyAny>) -> PyResult<(String, String)> {
     let py = obj.py();

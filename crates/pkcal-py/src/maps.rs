@@ -12,7 +12,7 @@ use crate::adapter::maps::{self as adapter, parse_method, parse_outside, parse_s
 use crate::adapter::{read_text, write_atomic};
 use crate::arrays;
 use crate::errors::IntoPyResult;
-use crate::machine::PyMachine;
+use crate::machine::{PyMachine, fspath};
 
 pub(crate) fn warn_all(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
     for w in warnings {
@@ -51,17 +51,18 @@ impl PyMap {
     /// wrong, OSError for a file that cannot be read.
     #[staticmethod]
     #[pyo3(signature = (path, machine = None))]
-    fn load(py: Python<'_>, path: &str, machine: Option<&PyMachine>) -> PyResult<Self> {
-        let text = read_text(path).py_err(py)?;
-        let inner = adapter::load_map(path, &text, machine.map(|m| &m.inner)).py_err(py)?;
+    fn load(py: Python<'_>, path: &Bound<'_, PyAny>, machine: Option<&PyMachine>) -> PyResult<Self> {
+        let path = fspath(path)?;
+        let text = read_text(&path).py_err(py)?;
+        let inner = adapter::load_map(&path, &text, machine.map(|m| &m.inner)).py_err(py)?;
         Ok(Self { inner })
     }
 
     /// Writes the map file (JSON, as `pkcal calibrate -o`), atomically. An existing file
     /// is replaced only with overwrite=True (OSError otherwise).
     #[pyo3(signature = (path, *, overwrite = false))]
-    fn save(&self, py: Python<'_>, path: &str, overwrite: bool) -> PyResult<()> {
-        write_atomic(path, self.inner.to_json().as_bytes(), overwrite).py_err(py)
+    fn save(&self, py: Python<'_>, path: &Bound<'_, PyAny>, overwrite: bool) -> PyResult<()> {
+        write_atomic(&fspath(path)?, self.inner.to_json().as_bytes(), overwrite).py_err(py)
     }
 
     /// The map file's text (JSON), byte for byte what `save` writes.

@@ -169,8 +169,11 @@ def test_save_refuses_to_replace_a_file_unless_asked(workflow, tmp_path):
     with pytest.raises(OSError, match="exists already"):
         m.save(str(path))
     assert path.read_text() == "keep me"
-    m.save(str(path), overwrite=True)
+    m.save(path, overwrite=True)
     assert path.read_text() == m.to_json()
+    assert pkcal.Map.load(path).to_json() == m.to_json()
+    with pytest.raises(TypeError, match="expected a path"):
+        m.save(3)
 
 
 def test_fit_map_errors(workflow, nominal, cli, tmp_path):
