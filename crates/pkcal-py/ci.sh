@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # CI of the Python binding, from a fresh machine (Rust and CPython ≥ 3.9 installed):
 # a virtual environment with numpy, pytest and maturin; fmt and clippy of the binding's own
-# workspace (the root workspace excludes it); the wheel built by maturin and installed; the
-# `pkcal` CLI and the reference binary the tests compare with; then pytest.
+# workspace (the root workspace excludes it); the wheel built by maturin and installed; its
+# type stubs checked against it (mypy stubtest); the `pkcal` CLI and the reference binary
+# the tests compare with; then pytest.
 #
 #   crates/pkcal-py/ci.sh            # from anywhere
 #
@@ -23,7 +24,7 @@ step() { printf '\n== %s\n' "$*"; }
 step "virtual environment $VENV"
 "$PYTHON" -m venv "$VENV"
 "$VENV/bin/python" -m pip install --quiet --upgrade pip
-"$VENV/bin/python" -m pip install --quiet numpy pytest "maturin>=1.9,<2"
+"$VENV/bin/python" -m pip install --quiet numpy pytest mypy "maturin>=1.9,<2"
 export PYO3_PYTHON="$VENV/bin/python"
 
 step "fmt and clippy of crates/pkcal-py (its own workspace)"
@@ -43,6 +44,11 @@ missing = {"__init__.pyi", "py.typed"} - files
 assert not missing, f"the wheel lacks {missing}"
 print("installed pkcal", pkcal.__version__, "with", sorted(files))
 PY
+
+step "type stubs against the module (mypy stubtest) and the example and benchmark against them"
+(cd "$PY_TARGET" && "$VENV/bin/python" -m mypy.stubtest pkcal --allowlist "$CRATE/stubtest-allowlist.txt")
+"$VENV/bin/python" -m mypy --ignore-missing-imports --cache-dir "$PY_TARGET/mypy-cache" \
+    "$ROOT/examples/python/workflow.py" "$CRATE/bench.py"
 
 step "the pkcal CLI and the reference binary the tests compare with"
 (cd "$ROOT" && CARGO_TARGET_DIR="$ROOT_TARGET" cargo build --release -p pkcal-cli)

@@ -6,17 +6,41 @@ strides); a 1-D array is one row.
 """
 
 import os
-from typing import Any, Literal, Mapping, Sequence, overload
+from typing import Any, Literal, Mapping, Sequence, final, overload
 
 import numpy as np
 import numpy.typing as npt
 
+__all__ = [
+    "__version__",
+    "PkcalError",
+    "FormatError",
+    "MapFileError",
+    "InvalidModelError",
+    "KinematicsError",
+    "CompensationError",
+    "CalibrationError",
+    "SimulationError",
+    "kinds",
+    "Machine",
+    "Map",
+    "fit_map",
+    "Analysis",
+    "analyze",
+    "Identification",
+    "identify",
+    "simulate",
+    "builtin_scenario",
+    "plan",
+    "measure",
+]
+
 __version__: str
 
-Array = npt.NDArray[np.float64]
-Mask = npt.NDArray[np.bool_]
-ArrayLike = npt.NDArray[np.float64] | Sequence[float] | Sequence[Sequence[float]]
-Source = str | os.PathLike[str]
+_Array = npt.NDArray[np.float64]
+_Mask = npt.NDArray[np.bool_]
+_ArrayLike = npt.NDArray[np.float64] | Sequence[float] | Sequence[Sequence[float]]
+_Source = str | os.PathLike[str]
 
 class PkcalError(Exception):
     """Base class of every error pkcal raises (besides ValueError/TypeError for bad
@@ -49,6 +73,7 @@ class SimulationError(PkcalError):
 def kinds() -> list[str]:
     """The mechanism kinds this build knows (canonical names)."""
 
+@final
 class Machine:
     """A mechanism of a registered kind: its nominal geometry and its error parameters.
 
@@ -58,9 +83,9 @@ class Machine:
     errors maps parameter names to values (mm, rad or dimensionless), missing ones 0.
     """
 
-    def __init__(self, kind: str, *, errors: Mapping[str, float] | None = None, **geometry: float | Sequence[float]) -> None: ...
+    def __new__(cls, kind: str, *, errors: Mapping[str, float] | None = None, **geometry: float | Sequence[float]) -> Machine: ...
     @staticmethod
-    def from_toml(path_or_text: Source) -> Machine:
+    def from_toml(path_or_text: _Source) -> Machine:
         """A machine from a machine file's path or its TOML text. Raises FormatError, OSError."""
     def to_toml(self) -> str:
         """The machine file (TOML); from_toml reads it back."""
@@ -87,53 +112,49 @@ class Machine:
     def nominal(self) -> Machine:
         """The same machine without errors (the controller's model)."""
     @overload
-    def ideal_inverse(self, poses: ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise") -> Array: ...
-    @overload
-    def ideal_inverse(self, poses: ArrayLike, *, check: bool = True, errors: Literal["nan"]) -> tuple[Array, Mask]: ...
-    def ideal_inverse(self, poses: ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
+    def ideal_inverse(self, poses: _ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise") -> _Array:
         """Nominal inverse kinematics: poses (n, M) mm → commands (n, N) mm."""
     @overload
-    def inverse(self, poses: ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise") -> Array: ...
+    def ideal_inverse(self, poses: _ArrayLike, *, check: bool = True, errors: Literal["nan"]) -> tuple[_Array, _Mask]: ...
     @overload
-    def inverse(self, poses: ArrayLike, *, check: bool = True, errors: Literal["nan"]) -> tuple[Array, Mask]: ...
-    def inverse(self, poses: ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
+    def inverse(self, poses: _ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise") -> _Array:
         """Real inverse kinematics (Newton): poses (n, M) mm → commands (n, N) mm."""
     @overload
-    def ideal_forward(self, commands: ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise") -> Array: ...
+    def inverse(self, poses: _ArrayLike, *, check: bool = True, errors: Literal["nan"]) -> tuple[_Array, _Mask]: ...
     @overload
-    def ideal_forward(self, commands: ArrayLike, *, check: bool = True, errors: Literal["nan"]) -> tuple[Array, Mask]: ...
-    def ideal_forward(self, commands: ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
+    def ideal_forward(self, commands: _ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise") -> _Array:
         """Nominal forward kinematics: commands (n, N) mm → poses (n, M) mm."""
     @overload
-    def forward(self, commands: ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise") -> Array: ...
+    def ideal_forward(self, commands: _ArrayLike, *, check: bool = True, errors: Literal["nan"]) -> tuple[_Array, _Mask]: ...
     @overload
-    def forward(self, commands: ArrayLike, *, check: bool = True, errors: Literal["nan"]) -> tuple[Array, Mask]: ...
-    def forward(self, commands: ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
+    def forward(self, commands: _ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise") -> _Array:
         """Real forward kinematics: commands (n, N) mm → poses (n, M) mm."""
-    def ideal_jacobian(self, commands: ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
+    @overload
+    def forward(self, commands: _ArrayLike, *, check: bool = True, errors: Literal["nan"]) -> tuple[_Array, _Mask]: ...
+    def ideal_jacobian(self, commands: _ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
         """∂pose/∂command of the nominal model: (n, M, N), mm/mm."""
-    def jacobian(self, commands: ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
+    def jacobian(self, commands: _ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
         """∂pose/∂command of the real machine: (n, M, N), mm/mm."""
-    def param_jacobian(self, commands: ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
+    def param_jacobian(self, commands: _ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
         """∂pose/∂params of the real machine: (n, M, P), columns in param_names order."""
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
 
+@final
 class Map:
     """A compensation map (forward error field over the workspace, mm) and its fit report."""
 
     @staticmethod
-    def load(path: Source, machine: Machine | None = None) -> Map:
+    def load(path: _Source, machine: Machine | None = None) -> Map:
         """Reads a map file as `pkcal compensate`. Raises MapFileError, OSError."""
-    def save(self, path: Source, *, overwrite: bool = False) -> None:
+    def save(self, path: _Source, *, overwrite: bool = False) -> None:
         """Writes the map file (JSON) atomically. Raises OSError if it exists (unless overwrite)."""
     def to_json(self) -> str:
         """The map file's text."""
     @overload
-    def compensate(self, machine: Machine, targets: ArrayLike, outside: Literal["refuse", "clamp", "extrapolate"] = "refuse", *, errors: Literal["raise"] = "raise") -> Array: ...
-    @overload
-    def compensate(self, machine: Machine, targets: ArrayLike, outside: Literal["refuse", "clamp", "extrapolate"] = "refuse", *, errors: Literal["nan"]) -> tuple[Array, Mask]: ...
-    def compensate(self, machine: Machine, targets: ArrayLike, outside: str = "refuse", *, errors: str = "raise") -> Any:
+    def compensate(self, machine: Machine, targets: _ArrayLike, outside: Literal["refuse", "clamp", "extrapolate"] = "refuse", *, errors: Literal["raise"] = "raise") -> _Array:
         """Commands (n, 2) mm that reach targets (n, 2) mm. Raises CompensationError, KinematicsError, MapFileError."""
+    @overload
+    def compensate(self, machine: Machine, targets: _ArrayLike, outside: Literal["refuse", "clamp", "extrapolate"] = "refuse", *, errors: Literal["nan"]) -> tuple[_Array, _Mask]: ...
     @property
     def machine(self) -> Machine: ...
     @property
@@ -167,7 +188,7 @@ class Map:
     def region(self) -> dict[str, Any]:
         """{"kind": "rectangle", "x", "y"} or {"kind": "hull", "vertices"}, mm."""
     @property
-    def measurements(self) -> Array:
+    def measurements(self) -> _Array:
         """(n, 4): d1, d2, x, y (mm)."""
     @property
     def content_sha256(self) -> str: ...
@@ -176,8 +197,8 @@ class Map:
 
 def fit_map(
     machine: Machine,
-    commands: ArrayLike,
-    measured: ArrayLike,
+    commands: _ArrayLike,
+    measured: _ArrayLike,
     method: Literal["bicubic", "rbf", "scattered"] = "bicubic",
     smoothing: Literal["auto", "off"] | float | None = None,
     *,
@@ -186,13 +207,14 @@ def fit_map(
     """Fits a compensation map to commands (n, 2) mm and measured poses (n, 2) mm, as
     `pkcal calibrate`. Raises KinematicsError, CalibrationError."""
 
+@final
 class Analysis:
     """The identifiability of error parameters from a set of poses."""
 
     @property
     def names(self) -> list[str]: ...
     @property
-    def singular_values(self) -> Array: ...
+    def singular_values(self) -> _Array: ...
     @property
     def condition_number(self) -> float: ...
     @property
@@ -210,7 +232,7 @@ class Analysis:
 
 def analyze(
     machine: Machine,
-    poses: ArrayLike,
+    poses: _ArrayLike,
     params: Sequence[str] | None = None,
     *,
     fix: Sequence[str] | None = None,
@@ -218,6 +240,7 @@ def analyze(
 ) -> Analysis:
     """Identifiability of planned poses (n, 2) mm, as `pkcal identify --analyze`."""
 
+@final
 class Identification:
     """The result of identify."""
 
@@ -230,9 +253,9 @@ class Identification:
     @property
     def std_errors(self) -> dict[str, float]: ...
     @property
-    def correlation(self) -> Array: ...
+    def correlation(self) -> _Array: ...
     @property
-    def singular_values(self) -> Array: ...
+    def singular_values(self) -> _Array: ...
     @property
     def rank(self) -> int: ...
     @property
@@ -260,8 +283,8 @@ class Identification:
 
 def identify(
     machine: Machine,
-    commands: ArrayLike,
-    measured: ArrayLike,
+    commands: _ArrayLike,
+    measured: _ArrayLike,
     params: Sequence[str] | None = None,
     loss: Literal["l2", "huber"] = "l2",
     *,
@@ -273,7 +296,7 @@ def identify(
     as `pkcal identify`. Raises CalibrationError."""
 
 def simulate(
-    scenario: Source | None = None,
+    scenario: _Source | None = None,
     iterations: int = 1,
     noise_um: float | None = None,
     repeats: int | None = None,
@@ -292,16 +315,16 @@ def plan(
     region: tuple[float, float, float, float] | None = None,
     margin: float = 0.0,
     seed: int = 1,
-) -> Array:
+) -> _Array:
     """Measurement poses (n, 2) mm inside the workspace, as `pkcal plan --grid | --random`."""
 
 def measure(
     machine: Machine,
-    commands: ArrayLike,
+    commands: _ArrayLike,
     *,
     noise_um: float = 0.0,
     repeats: int = 1,
     seed: int = 1,
-) -> Array:
+) -> _Array:
     """The virtual instrument, as `pkcal measure`: readings (n·repeats, 2) mm of the real
     machine at commands (n, 2) mm, Gaussian noise of noise_um µm per axis."""
