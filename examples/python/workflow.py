@@ -87,10 +87,11 @@ def figure(path, targets, before_um, after_um):
         print("matplotlib is not installed: no figure (pip install matplotlib for workflow.png)")
         return
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
-    for ax, errors, title in [(axes[0], before_um, "before (ideal inverse kinematics)"),
-                              (axes[1], after_um, "after (compensation map)")]:
+    fig.suptitle("position error at the targets, µm (measured − target, Euclidean)")
+    for ax, errors, title in [(axes[0], before_um, "before: ideal inverse kinematics"),
+                              (axes[1], after_um, "after: compensation map")]:
         s = ax.scatter(targets[:, 0], targets[:, 1], c=errors, cmap="viridis", s=18)
-        ax.set_title(f"error at the targets, {title}")
+        ax.set_title(title)
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("y (mm)")
         ax.set_aspect("equal")
