@@ -82,9 +82,9 @@ fn solve_forward(
     let (mut t, mut r) = frame_of(guess)?;
     let longest = lengths.iter().fold(0.0, |m: f64, l| m.max(*l));
     let mut iterations = 0;
+    let mut system = [[0.0; 7]; 6];
     let residual = loop {
-        let (f, a) = residuals_and_rows(base, platform, lengths, &t, &r)?;
-        let residual = f.amax();
+        let residual = newton_system(base, platform, lengths, &t, &r, &mut system)?;
         if residual <= options.tolerance {
             return Ok(pose_from(&t, &r));
         }
@@ -92,12 +92,7 @@ fn solve_forward(
         if iterations == options.max_iterations || !(residual < 10.0 * longest) {
             break residual;
         }
-        let lu = a.lu();
-        let Some(step) = lu.solve(&(-f)) else {
-            return Err(KinematicsError::Singular {
-                determinant: lu.determinant(),
-            });
-        };
+        let step = solve_augmented(&mut system)?;
         let (dt, dw) = clamp_step(step, longest);
         t += dt;
         r = exp_rotation(&dw) * r;
@@ -118,10 +113,81 @@ fn solve_forward(
 fn clamp_step(step: Vector6<f64>, longest: f64) -> (Vector3<f64>, Vector3<f64>) {
     let dt = step.fixed_rows::<3>(0).into_owned();
     let dw = step.fixed_rows::<3>(3).into_owned();
-    let shrink = (MAX_ROTATION_STEP / dw.norm())
-        .min(MAX_TRANSLATION_STEP * longest / dt.norm())
+    let (turn_sq, move_sq) = (dw.norm_squared(), dt.norm_squared());
+    let max_move = MAX_TRANSLATION_STEP * longest;
+    if turn_sq <= MAX_ROTATION_STEP * MAX_ROTATION_STEP && move_sq <= max_move * max_move {
+        return (dt, dw);
+    }
+    let shrink = (MAX_ROTATION_STEP / turn_sq.sqrt())
+        .min(max_move / move_sq.sqrt())
         .min(1.0);
     (dt * shrink, dw * shrink)
+}
+
+/// The Newton system of the forward kinematics, one row per leg, row-major:
+/// [uᵢ, (R·Pᵢ) × uᵢ, −(Lᵢ(t, R) − lengthᵢ)].
+type Augmented = [[f64; 7]; 6];
+
+/// Fills the Newton system at (t, R); returns its largest leg residual, mm.
+#[inline]
+pub(super) fn newton_system(
+    base: &[Vector3<f64>; 6],
+    platform: &[Vector3<f64>; 6],
+    lengths: &[f64; 6],
+    t: &Vector3<f64>,
+    r: &Matrix3<f64>,
+    system: &mut Augmented,
+) -> Result<f64, KinematicsError> {
+    let mut largest: f64 = 0.0;
+    for (i, row) in system.iter_mut().enumerate() {
+        let arm = r * platform[i];
+        let leg = t + arm - base[i];
+        let length = leg.norm();
+        if !(length > 0.0) {
+            return Err(KinematicsError::Domain {
+                what: "a leg of zero length (its direction)",
+                value: length,
+            });
+        }
+        let u = leg * (1.0 / length);
+        let moment = arm.cross(&u);
+        let residual = length - lengths[i];
+        largest = largest.max(residual.abs());
+        *row = [u.x, u.y, u.z, moment.x, moment.y, moment.z, -residual];
+    }
+    Ok(largest)
+}
+
+/// Solves the augmented 6×6 system by Gauss–Jordan elimination with partial pivoting
+/// (fixed-length row operations, which the compiler vectorises).
+///
+/// # Errors
+/// [`KinematicsError::Singular`] (determinant 0) when a pivot is exactly zero.
+#[inline]
+pub(super) fn solve_augmented(m: &mut Augmented) -> Result<Vector6<f64>, KinematicsError> {
+    for k in 0..6 {
+        let mut pivot = k;
+        for i in k + 1..6 {
+            if m[i][k].abs() > m[pivot][k].abs() {
+                pivot = i;
+            }
+        }
+        if !(m[pivot][k] != 0.0) {
+            return Err(KinematicsError::Singular { determinant: 0.0 });
+        }
+        m.swap(k, pivot);
+        let row = m[k];
+        let inverse = 1.0 / row[k];
+        for (i, other) in m.iter_mut().enumerate() {
+            if i != k {
+                let factor = other[k] * inverse;
+                for (x, y) in other.iter_mut().zip(&row) {
+                    *x -= factor * y;
+                }
+            }
+        }
+    }
+    Ok(Vector6::from_fn(|i, _| m[i][6] / m[i][i]))
 }
 
 fn invert(m: &Matrix6<f64>) -> Result<Matrix6<f64>, KinematicsError> {

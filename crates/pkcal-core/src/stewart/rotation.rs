@@ -42,7 +42,7 @@ pub fn rpy_matrix(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {
 /// where only a ± c is defined) the roll is set to 0.
 #[must_use]
 pub fn rpy_of(r: &Matrix3<f64>) -> [f64; 3] {
-    let cos_pitch = r[(0, 0)].hypot(r[(1, 0)]);
+    let cos_pitch = (r[(0, 0)] * r[(0, 0)] + r[(1, 0)] * r[(1, 0)]).sqrt();
     let pitch = (-r[(2, 0)]).atan2(cos_pitch);
     if cos_pitch < 1e-12 {
         // R = [[0, ∓sin(c ∓ a), ...], [0, cos(c ∓ a), ...], ...]: with a = 0, c from row 0/1.
@@ -82,8 +82,22 @@ pub fn exp_rotation(v: &Vector3<f64>) -> Matrix3<f64> {
         let theta = theta_sq.sqrt();
         (theta.sin() / theta, (1.0 - theta.cos()) / theta_sq)
     };
-    let k = skew(v);
-    Matrix3::identity() + k * sinc + k * k * cosc
+    // I + sinc·[v]× + cosc·[v]×², with [v]×² = v·vᵀ − θ²·I.
+    let d = 1.0 - cosc * theta_sq;
+    let (x, y, z) = (v.x, v.y, v.z);
+    let (sx, sy, sz) = (sinc * x, sinc * y, sinc * z);
+    let (cxy, cxz, cyz) = (cosc * x * y, cosc * x * z, cosc * y * z);
+    Matrix3::new(
+        d + cosc * x * x,
+        cxy - sz,
+        cxz + sy,
+        cxy + sz,
+        d + cosc * y * y,
+        cyz - sx,
+        cxz - sy,
+        cyz + sx,
+        d + cosc * z * z,
+    )
 }
 
 /// The rotation vector of a rotation matrix (inverse of [`exp_rotation`]), radians, angle in
