@@ -8,9 +8,10 @@ use nalgebra::{Matrix3, Rotation3, Unit, Vector6};
 use proptest::prelude::*;
 
 mod gauge_and_limits;
+mod workspace;
 
 /// R = Rz(c)·Ry(b)·Rx(a) built from nalgebra's axis-angle rotations (degrees in).
-fn rz_ry_rx(a: f64, b: f64, c: f64) -> Matrix3<f64> {
+pub(super) fn rz_ry_rx(a: f64, b: f64, c: f64) -> Matrix3<f64> {
     let about = |axis: Vector3<f64>, deg: f64| {
         Rotation3::from_axis_angle(&Unit::new_normalize(axis), deg.to_radians()).into_inner()
     };
@@ -19,7 +20,7 @@ fn rz_ry_rx(a: f64, b: f64, c: f64) -> Matrix3<f64> {
 
 /// The commands of a real machine written out from the definitions, component by
 /// component, with nalgebra's rotations: independent of the module's code paths.
-fn rederived_commands(m: &Stewart, pose: &Pose<6>) -> [f64; 6] {
+pub(super) fn rederived_commands(m: &Stewart, pose: &Pose<6>) -> [f64; 6] {
     let r = rz_ry_rx(pose[3], pose[4], pose[5]);
     let b = m.real_base_joints();
     let p = m.real_platform_joints();
@@ -78,6 +79,20 @@ pub(super) fn both() -> [(Stewart, f64); 2] {
 fn distance(a: &Pose<6>, b: &Pose<6>) -> (f64, f64) {
     let e = pose_error(a, b);
     (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm())
+}
+
+#[test]
+fn the_example_machine_file_is_genhexkins_with_every_parameter() {
+    let file = include_str!("../../../../examples/stewart-genhexkins.toml");
+    assert!(file.contains("kind = \"stewart\""));
+    for name in PARAM_NAMES {
+        assert!(file.contains(&format!("\n{name} = 0.0\n")), "{name}");
+    }
+    let g = Geometry::genhexkins();
+    for [x, y, z] in g.base_joints().into_iter().chain(g.platform_joints()) {
+        assert!(file.contains(&format!("[{x:?}, {y:?}, {z:?}]")), "{x} {y} {z}");
+    }
+    assert!(file.contains("R = Rz(c)·Ry(b)·Rx(a)") && file.contains("DEGREES"));
 }
 
 #[test]
