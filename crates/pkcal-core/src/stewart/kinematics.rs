@@ -92,7 +92,10 @@ fn solve_forward(
         if iterations == options.max_iterations || !(residual < 10.0 * longest) {
             break residual;
         }
-        let step = solve_augmented(&mut system)?;
+        let step = match solve_by_blocks(&system) {
+            Some(step) => step,
+            None => solve_augmented(&mut system)?,
+        };
         let (dt, dw) = clamp_step(step, longest);
         t += dt;
         r = exp_rotation(&dw) * r;
@@ -130,7 +133,7 @@ type Augmented = [[f64; 7]; 6];
 
 /// Fills the Newton system at (t, R); returns its largest leg residual, mm.
 #[inline]
-pub(super) fn newton_system(
+fn newton_system(
     base: &[Vector3<f64>; 6],
     platform: &[Vector3<f64>; 6],
     lengths: &[f64; 6],
@@ -156,6 +159,41 @@ pub(super) fn newton_system(
         *row = [u.x, u.y, u.z, moment.x, moment.y, moment.z, -residual];
     }
     Ok(largest)
+}
+
+/// Solves the augmented 6×6 system by its 3×3 blocks [[A, B], [C, D]] (A: the
+/// translation columns of legs 1–3): x₂ = S⁻¹(b₂ − C·A⁻¹·b₁) with the Schur complement
+/// S = D − C·A⁻¹·B, x₁ = A⁻¹(b₁ − B·x₂), the 3×3 inverses by cofactors. Short dependency
+/// chains, so about twice as fast as pivoted elimination; `None` when A or S is nearly
+/// singular (|det| below 1e-6 of the product of its rows' norms), for the caller to pivot.
+/// Only a Newton step: the caller verifies the residual it leads to.
+#[inline]
+pub(super) fn solve_by_blocks(m: &Augmented) -> Option<Vector6<f64>> {
+    let block = |row: usize, col: usize| Matrix3::from_fn(|i, j| m[row + i][col + j]);
+    let (a, b, c, d) = (block(0, 0), block(0, 3), block(3, 0), block(3, 3));
+    let b1 = Vector3::new(m[0][6], m[1][6], m[2][6]);
+    let b2 = Vector3::new(m[3][6], m[4][6], m[5][6]);
+    let a_inv = well_conditioned_inverse(&a)?;
+    let c_a_inv = c * a_inv;
+    let s_inv = well_conditioned_inverse(&(d - c_a_inv * b))?;
+    let x2 = s_inv * (b2 - c_a_inv * b1);
+    let x1 = a_inv * (b1 - b * x2);
+    Some(Vector6::new(x1.x, x1.y, x1.z, x2.x, x2.y, x2.z))
+}
+
+/// The inverse of a 3×3 matrix by cofactors, `None` unless |det| ≥ 1e-6 × the product of
+/// its rows' norms (the volume of its rows against that of a cube of the same edges).
+#[inline]
+fn well_conditioned_inverse(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let (r0, r1, r2) = (m.row(0).transpose(), m.row(1).transpose(), m.row(2).transpose());
+    let (c01, c12, c20) = (r0.cross(&r1), r1.cross(&r2), r2.cross(&r0));
+    let det = r0.dot(&c12);
+    let scale = (r0.norm_squared() * r1.norm_squared() * r2.norm_squared()).sqrt();
+    if !(det.abs() >= 1e-6 * scale) {
+        return None;
+    }
+    // The columns of the inverse are the cross products of pairs of rows over det.
+    Some(Matrix3::from_columns(&[c12, c20, c01]) / det)
 }
 
 /// Solves the augmented 6×6 system by Gauss–Jordan elimination with partial pivoting
@@ -230,7 +268,8 @@ impl Stewart {
 
     /// The real machine's forward kinematics from a guess of the pose (for instance the
     /// last pose of a trajectory): Newton's method on the six leg-length equations, each
-    /// step solved exactly (6×6 LU) and applied as a translation plus a rotation
+    /// step solved exactly (by 3×3 blocks, or by pivoted elimination when a block is nearly
+    /// singular) and applied as a translation plus a rotation
     /// R ← exp(ω)·R (never added to the angles), shortened to at most 0.3 rad and 0.3 × the
     /// longest leg. It converges quadratically to the assembly mode in whose basin the
     /// guess lies: the nearest one for a guess near a solution. Angles come back on the

@@ -21,9 +21,11 @@ pub fn rotation_of(pose: &Pose<6>) -> Matrix3<f64> {
 #[inline]
 #[must_use]
 pub fn rpy_matrix(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {
-    let (sr, cr) = roll.sin_cos();
-    let (sp, cp) = pitch.sin_cos();
-    let (sy, cy) = yaw.sin_cos();
+    rpy_from_sin_cos(roll.sin_cos(), pitch.sin_cos(), yaw.sin_cos())
+}
+
+#[inline]
+fn rpy_from_sin_cos((sr, cr): (f64, f64), (sp, cp): (f64, f64), (sy, cy): (f64, f64)) -> Matrix3<f64> {
     Matrix3::new(
         cy * cp,
         cy * sp * sr - sy * cr,

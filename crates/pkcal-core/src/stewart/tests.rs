@@ -4,7 +4,7 @@
 
 use super::rotation::{exp_rotation, log_rotation, pose_from, rotation_of, rpy_of};
 use super::*;
-use nalgebra::{Matrix3, Rotation3, Unit, Vector6};
+use nalgebra::{Matrix3, Matrix6, Rotation3, Unit, Vector6};
 use proptest::prelude::*;
 
 mod gauge_and_limits;
@@ -156,6 +156,38 @@ fn pose_error_ignores_angle_branches_and_measures_true_rotations() {
     let p = Pose::<6>::new(0.0, 0.0, 0.0, 20.0, -10.0, 33.0);
     let q = Pose::<6>::new(0.0, 0.0, 0.0, 20.0, -10.0, 30.0);
     assert!((pose_error(&p, &q) - Pose::<6>::new(0.0, 0.0, 0.0, 0.0, 0.0, 3.0)).norm() < 1e-12);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(500))]
+
+    #[test]
+    fn both_newton_solvers_solve_the_system(v in proptest::collection::vec(-1.0f64..1.0, 42), zero_block in proptest::bool::ANY) {
+        let mut m = [[0.0; 7]; 6];
+        for (k, x) in v.iter().enumerate() {
+            m[k / 7][k % 7] = *x;
+        }
+        if zero_block {
+            // A singular top-left block: the block solver must decline, elimination pivots.
+            for row in m.iter_mut().take(3) {
+                row[..3].fill(0.0);
+                row[0] = 1.0;
+            }
+        }
+        let a = Matrix6::from_fn(|i, j| m[i][j]);
+        let b = Vector6::from_fn(|i, _| m[i][6]);
+        prop_assume!(a.determinant().abs() > 1e-3);
+        let expected = a.lu().solve(&b).expect("regular");
+        let blocks = kinematics::solve_by_blocks(&m);
+        if zero_block {
+            prop_assert!(blocks.is_none());
+        }
+        if let Some(x) = blocks {
+            prop_assert!((a * x - b).norm() < 1e-9 * (1.0 + expected.norm()), "blocks: {x} vs {expected}");
+        }
+        let x = kinematics::solve_augmented(&mut m).expect("regular");
+        prop_assert!((x - expected).norm() < 1e-9 * (1.0 + expected.norm()), "elimination: {x} vs {expected}");
+    }
 }
 
 proptest! {
@@ -355,96 +387,4 @@ fn a_command_that_cannot_close_reports_no_convergence_with_its_residual() {
         m.inverse(&Pose::<6>::new(0.0, f64::NAN, 20.0, 0.0, 0.0, 0.0)),
         Err(KinematicsError::Domain { .. })
     ));
-}
-
-#[test]
-fn zz_iterations() {
-    let m = Stewart::real_sized();
-    let home = m.geometry().home();
-    let p = home + Pose::<6>::new(1.0, 2.0, 3.0, 1.0, 2.0, 3.0);
-    let q = m.legs(&p).unwrap();
-    let g = p + Pose::<6>::new(1.0, -1.0, 1.0, -1.0, 1.0, 1.0);
-    let n = 1_000_000;
-    let t0 = std::time::Instant::now();
-    let mut acc = 0.0;
-    match std::env::var("WHAT").as_deref() {
-        Ok("fk") => {
-            for _ in 0..n {
-                acc += m
-                    .forward_from(&std::hint::black_box(q), &std::hint::black_box(g))
-                    .unwrap()[0];
-            }
-        }
-        Ok("ik") => {
-            for _ in 0..n {
-                acc += m.legs(&std::hint::black_box(p)).unwrap()[0];
-            }
-        }
-        Ok("jac") => {
-            for _ in 0..n {
-                acc += m.jacobian_at(&std::hint::black_box(p)).unwrap()[0];
-            }
-        }
-        Ok("sys") => {
-            let (t, r) = (Vector3::new(p[0], p[1], p[2]), rotation_of(&p));
-            let lengths: [f64; 6] = q.into();
-            let mut sys = [[0.0; 7]; 6];
-            for _ in 0..n {
-                acc += kinematics::newton_system(
-                    &m.base,
-                    &m.platform,
-                    &lengths,
-                    &std::hint::black_box(t),
-                    &std::hint::black_box(r),
-                    &mut sys,
-                )
-                .unwrap();
-            }
-        }
-        Ok("solve") => {
-            let (t, r) = (Vector3::new(g[0], g[1], g[2]), rotation_of(&g));
-            let lengths: [f64; 6] = q.into();
-            let mut sys0 = [[0.0; 7]; 6];
-            kinematics::newton_system(&m.base, &m.platform, &lengths, &t, &r, &mut sys0).unwrap();
-            for _ in 0..n {
-                let mut sys = std::hint::black_box(sys0);
-                acc += kinematics::solve_augmented(&mut sys).unwrap()[0];
-            }
-        }
-        Ok("exp") => {
-            let r = rotation_of(&g);
-            for _ in 0..n {
-                acc += (exp_rotation(&std::hint::black_box(Vector3::new(0.01, 0.02, 0.03))) * r)[0];
-            }
-        }
-        Ok("rot") => {
-            for _ in 0..n {
-                acc += rotation_of(&std::hint::black_box(g))[0];
-            }
-        }
-        Ok("posefrom") => {
-            let (t, r) = (Vector3::new(g[0], g[1], g[2]), rotation_of(&g));
-            for _ in 0..n {
-                acc += pose_from(&std::hint::black_box(t), &std::hint::black_box(r))[3];
-            }
-        }
-        Ok("scissor") => {
-            let sc = crate::Scissor::paper_2015();
-            for _ in 0..n {
-                acc += sc
-                    .inverse(&std::hint::black_box(Pose::<2>::new(350.0, 300.0)))
-                    .unwrap()[0];
-            }
-        }
-        Ok("scissor_fk") => {
-            let sc = crate::Scissor::paper_2015();
-            for _ in 0..n {
-                acc += sc
-                    .forward(&std::hint::black_box(Command::<2>::new(150.0, 420.0)))
-                    .unwrap()[0];
-            }
-        }
-        _ => {}
-    }
-    println!("{:?} wall per call {acc}", t0.elapsed() / n);
 }
