@@ -64,7 +64,7 @@ pub fn rpy_rate_matrix(pitch: f64, yaw: f64) -> Matrix3<f64> {
     Matrix3::new(cb * cc, -sc, 0.0, cb * sc, cc, 0.0, -sb, 0.0, 1.0)
 }
 
-/// The skew-symmetric matrix [v]× with [v]×·w = v × w.
+/// The skew-symmetric matrix `[v]×` with `[v]×·w = v × w`.
 #[inline]
 #[must_use]
 pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
