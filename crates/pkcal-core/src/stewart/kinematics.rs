@@ -258,7 +258,9 @@ impl Stewart {
     pub fn ideal_legs(&self, pose: &Pose<6>) -> Result<Command<6>, KinematicsError> {
         let (t, r) = frame_of(pose)?;
         let g = &self.geometry;
-        Ok(Command::<6>::from_fn(|i, _| (t + r * g.platform[i] - g.base[i]).norm()))
+        Ok(Command::<6>::from_fn(|i, _| {
+            (t + r * g.platform[i] - g.base[i]).norm()
+        }))
     }
 
     /// The physical leg lengths (1 + scale_i)·lᵢ + leg_i of commands, mm.
