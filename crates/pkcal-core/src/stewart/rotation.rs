@@ -21,9 +21,11 @@ pub fn rotation_of(pose: &Pose<6>) -> Matrix3<f64> {
 #[inline]
 #[must_use]
 pub fn rpy_matrix(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {
-    let (sr, cr) = roll.sin_cos();
-    let (sp, cp) = pitch.sin_cos();
-    let (sy, cy) = yaw.sin_cos();
+    rpy_from_sin_cos(roll.sin_cos(), pitch.sin_cos(), yaw.sin_cos())
+}
+
+#[inline]
+fn rpy_from_sin_cos((sr, cr): (f64, f64), (sp, cp): (f64, f64), (sy, cy): (f64, f64)) -> Matrix3<f64> {
     Matrix3::new(
         cy * cp,
         cy * sp * sr - sy * cr,
@@ -42,7 +44,7 @@ pub fn rpy_matrix(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {
 /// where only a ± c is defined) the roll is set to 0.
 #[must_use]
 pub fn rpy_of(r: &Matrix3<f64>) -> [f64; 3] {
-    let cos_pitch = r[(0, 0)].hypot(r[(1, 0)]);
+    let cos_pitch = (r[(0, 0)] * r[(0, 0)] + r[(1, 0)] * r[(1, 0)]).sqrt();
     let pitch = (-r[(2, 0)]).atan2(cos_pitch);
     if cos_pitch < 1e-12 {
         // R = [[0, ∓sin(c ∓ a), ...], [0, cos(c ∓ a), ...], ...]: with a = 0, c from row 0/1.
@@ -62,7 +64,7 @@ pub fn rpy_rate_matrix(pitch: f64, yaw: f64) -> Matrix3<f64> {
     Matrix3::new(cb * cc, -sc, 0.0, cb * sc, cc, 0.0, -sb, 0.0, 1.0)
 }
 
-/// The skew-symmetric matrix [v]× with [v]×·w = v × w.
+/// The skew-symmetric matrix `[v]×` with `[v]×·w = v × w`.
 #[inline]
 #[must_use]
 pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
@@ -82,8 +84,22 @@ pub fn exp_rotation(v: &Vector3<f64>) -> Matrix3<f64> {
         let theta = theta_sq.sqrt();
         (theta.sin() / theta, (1.0 - theta.cos()) / theta_sq)
     };
-    let k = skew(v);
-    Matrix3::identity() + k * sinc + k * k * cosc
+    // I + sinc·[v]× + cosc·[v]×², with [v]×² = v·vᵀ − θ²·I.
+    let d = 1.0 - cosc * theta_sq;
+    let (x, y, z) = (v.x, v.y, v.z);
+    let (sx, sy, sz) = (sinc * x, sinc * y, sinc * z);
+    let (cxy, cxz, cyz) = (cosc * x * y, cosc * x * z, cosc * y * z);
+    Matrix3::new(
+        d + cosc * x * x,
+        cxy - sz,
+        cxz + sy,
+        cxy + sz,
+        d + cosc * y * y,
+        cyz - sx,
+        cxz - sy,
+        cyz + sx,
+        d + cosc * z * z,
+    )
 }
 
 /// The rotation vector of a rotation matrix (inverse of [`exp_rotation`]), radians, angle in

@@ -4,13 +4,14 @@
 
 use super::rotation::{exp_rotation, log_rotation, pose_from, rotation_of, rpy_of};
 use super::*;
-use nalgebra::{Matrix3, Rotation3, Unit, Vector6};
+use nalgebra::{Matrix3, Matrix6, Rotation3, Unit, Vector6};
 use proptest::prelude::*;
 
 mod gauge_and_limits;
+mod workspace;
 
 /// R = Rz(c)·Ry(b)·Rx(a) built from nalgebra's axis-angle rotations (degrees in).
-fn rz_ry_rx(a: f64, b: f64, c: f64) -> Matrix3<f64> {
+pub(super) fn rz_ry_rx(a: f64, b: f64, c: f64) -> Matrix3<f64> {
     let about = |axis: Vector3<f64>, deg: f64| {
         Rotation3::from_axis_angle(&Unit::new_normalize(axis), deg.to_radians()).into_inner()
     };
@@ -19,7 +20,7 @@ fn rz_ry_rx(a: f64, b: f64, c: f64) -> Matrix3<f64> {
 
 /// The commands of a real machine written out from the definitions, component by
 /// component, with nalgebra's rotations: independent of the module's code paths.
-fn rederived_commands(m: &Stewart, pose: &Pose<6>) -> [f64; 6] {
+pub(super) fn rederived_commands(m: &Stewart, pose: &Pose<6>) -> [f64; 6] {
     let r = rz_ry_rx(pose[3], pose[4], pose[5]);
     let b = m.real_base_joints();
     let p = m.real_platform_joints();
@@ -78,6 +79,20 @@ pub(super) fn both() -> [(Stewart, f64); 2] {
 fn distance(a: &Pose<6>, b: &Pose<6>) -> (f64, f64) {
     let e = pose_error(a, b);
     (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm())
+}
+
+#[test]
+fn the_example_machine_file_is_genhexkins_with_every_parameter() {
+    let file = include_str!("../../../../examples/stewart-genhexkins.toml");
+    assert!(file.contains("kind = \"stewart\""));
+    for name in PARAM_NAMES {
+        assert!(file.contains(&format!("\n{name} = 0.0\n")), "{name}");
+    }
+    let g = Geometry::genhexkins();
+    for [x, y, z] in g.base_joints().into_iter().chain(g.platform_joints()) {
+        assert!(file.contains(&format!("[{x:?}, {y:?}, {z:?}]")), "{x} {y} {z}");
+    }
+    assert!(file.contains("R = Rz(c)·Ry(b)·Rx(a)") && file.contains("DEGREES"));
 }
 
 #[test]
@@ -141,6 +156,38 @@ fn pose_error_ignores_angle_branches_and_measures_true_rotations() {
     let p = Pose::<6>::new(0.0, 0.0, 0.0, 20.0, -10.0, 33.0);
     let q = Pose::<6>::new(0.0, 0.0, 0.0, 20.0, -10.0, 30.0);
     assert!((pose_error(&p, &q) - Pose::<6>::new(0.0, 0.0, 0.0, 0.0, 0.0, 3.0)).norm() < 1e-12);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(500))]
+
+    #[test]
+    fn both_newton_solvers_solve_the_system(v in proptest::collection::vec(-1.0f64..1.0, 42), zero_block in proptest::bool::ANY) {
+        let mut m = [[0.0; 7]; 6];
+        for (k, x) in v.iter().enumerate() {
+            m[k / 7][k % 7] = *x;
+        }
+        if zero_block {
+            // A singular top-left block: the block solver must decline, elimination pivots.
+            for row in m.iter_mut().take(3) {
+                row[..3].fill(0.0);
+                row[0] = 1.0;
+            }
+        }
+        let a = Matrix6::from_fn(|i, j| m[i][j]);
+        let b = Vector6::from_fn(|i, _| m[i][6]);
+        prop_assume!(a.determinant().abs() > 1e-3);
+        let expected = a.lu().solve(&b).expect("regular");
+        let blocks = kinematics::solve_by_blocks(&m);
+        if zero_block {
+            prop_assert!(blocks.is_none());
+        }
+        if let Some(x) = blocks {
+            prop_assert!((a * x - b).norm() < 1e-9 * (1.0 + expected.norm()), "blocks: {x} vs {expected}");
+        }
+        let x = kinematics::solve_augmented(&mut m).expect("regular");
+        prop_assert!((x - expected).norm() < 1e-9 * (1.0 + expected.norm()), "elimination: {x} vs {expected}");
+    }
 }
 
 proptest! {
