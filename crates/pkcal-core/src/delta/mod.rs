@@ -301,6 +301,13 @@ impl Mechanism<3, 3> for LinearDelta {
                     joint: CARRIAGES[i],
                     gap: e.gap,
                 })?;
+            // Unvalidated errors (with_params) can make a scale of −1: no finite command.
+            if !d[i].is_finite() {
+                return Err(KinematicsError::Domain {
+                    what: "a carriage command (is 1 + scale zero?)",
+                    value: d[i],
+                });
+            }
         }
         Ok(d)
     }
