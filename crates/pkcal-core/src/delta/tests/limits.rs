@@ -226,3 +226,31 @@ fn an_unvalidated_zero_gain_is_an_error_not_an_infinity() {
         .expect_err("no finite command");
     assert!(matches!(err, KinematicsError::Domain { .. }), "{err}");
 }
+
+#[test]
+fn near_the_assembly_limit_the_jacobian_is_refused_or_huge() {
+    // Lower carriage c until the arm spheres stop meeting: just before, the effector lies
+    // almost in the carriages' plane and ∂pose/∂command blows up.
+    let m = only(|e| e.tilt_radial = [1e-3, 0.0, -1e-3]);
+    let (mut ok, mut bad) = (0.0, 600.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (ok + bad);
+        if m.forward(&Command::<3>::new(0.0, 0.0, mid)).is_ok() {
+            ok = mid
+        } else {
+            bad = mid
+        }
+    }
+    assert!(bad - ok < 1e-9 && ok > 100.0, "{ok}");
+    match m.jacobian(&Command::<3>::new(0.0, 0.0, ok)) {
+        Err(KinematicsError::Singular { .. }) => {}
+        Ok(j) => assert!(j.norm() > 1e3, "{j}"),
+        Err(other) => panic!("{other}"),
+    }
+    assert!(
+        m.jacobian(&Command::<3>::new(0.0, 0.0, 0.5 * ok))
+            .expect("regular")
+            .norm()
+            < 10.0
+    );
+}
