@@ -7,7 +7,7 @@ use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use pkcal_core::delta::{ErrorParams, Geometry};
-use pkcal_core::{Command, LinearDelta, Mechanism, Pose};
+use pkcal_core::{Command, KinematicsError, LinearDelta, Mechanism, Pose};
 use pkcal_firmware::{Home, Options, precompensate};
 
 fn program() -> (String, usize) {
@@ -45,35 +45,46 @@ fn bench(c: &mut Criterion) {
     let (text, moves) = program();
     let real = real_printer();
     let zero = Command::<3>::zeros();
+    let at_switches = |p: Result<Pose<3>, _>| {
+        p.map(Into::into)
+            .unwrap_or_else(|e: KinematicsError| panic!("{e}"))
+    };
     let home = Home {
-        intended: real
-            .forward(&zero)
-            .map(Into::into)
-            .unwrap_or_else(|e| panic!("{e}")),
-        told: real
-            .ideal_forward(&zero)
-            .map(Into::into)
-            .unwrap_or_else(|e| panic!("{e}")),
+        intended: at_switches(real.forward(&zero)),
+        told: at_switches(real.ideal_forward(&zero)),
     };
     let options = Options {
         tolerance: 1e-3,
         home: Some(home),
         ..Options::default()
     };
+    // The identity map needs a home that is the same point in both frames.
+    let plain = Options {
+        home: Some(Home {
+            intended: home.told,
+            told: home.told,
+        }),
+        ..options
+    };
+    let delta_map = |p: [f64; 3]| {
+        let q = real.inverse(&Pose::<3>::from(p))?;
+        real.ideal_forward(&q).map(Into::into)
+    };
+    // Measure the work, not an early refusal.
+    let identity = precompensate(&text, &plain, Ok::<_, String>).unwrap_or_else(|e| panic!("{e}"));
+    let compensated = precompensate(&text, &options, delta_map).unwrap_or_else(|e| panic!("{e}"));
+    eprintln!(
+        "{moves} moves: identity {} pieces; delta at 1 µm {} pieces (at most {} per move)",
+        identity.pieces, compensated.pieces, compensated.most_pieces
+    );
     let mut g = c.benchmark_group("gcode");
     g.throughput(Throughput::Elements(moves as u64));
     g.sample_size(20);
     g.bench_function("identity", |b| {
-        b.iter(|| precompensate(black_box(&text), &options, Ok::<_, String>).map(|r| r.pieces));
+        b.iter(|| precompensate(black_box(&text), &plain, Ok::<_, String>).map(|r| r.pieces));
     });
     g.bench_function("delta_precompensation", |b| {
-        b.iter(|| {
-            precompensate(black_box(&text), &options, |p| {
-                let q = real.inverse(&Pose::<3>::from(p))?;
-                real.ideal_forward(&q).map(Into::into)
-            })
-            .map(|r| r.pieces)
-        });
+        b.iter(|| precompensate(black_box(&text), &options, delta_map).map(|r| r.pieces));
     });
     g.finish();
 }

@@ -130,6 +130,7 @@ where
     E: Display,
 {
     let mut state = State::new();
+    let mut scan = Scan::default();
     let mut out = Rewrite {
         text: String::with_capacity(input.len() + input.len() / 4),
         ..Rewrite::default()
@@ -139,7 +140,7 @@ where
             line: index + 1,
             kind,
         };
-        let line = parse_line(raw).map_err(fail)?;
+        let line = parse_line(raw, &mut scan).map_err(fail)?;
         match line.code {
             Some(('G', 0 | 1)) if line.words.iter().any(|w| matches!(w.letter, 'X' | 'Y' | 'Z')) => {
                 if line.compound {
@@ -162,46 +163,34 @@ where
     Ok(out)
 }
 
-/// A line's single code and words, through the `gcode` crate; numbers are re-read as f64
-/// from the source text (the crate stores f32). A line the crate does not accept is a
-/// pass-through unless it starts like a move.
-fn parse_line(raw: &str) -> Result<Line<'_>, GcodeErrorKind> {
-    let none = Line {
+/// A line's first code and words, through the `gcode` crate's core parser; numbers are
+/// re-read as f64 from the source text (the crate stores f32). A line the parser reports
+/// on is a pass-through (a Klipper extended command, say) unless it starts like a move.
+fn parse_line<'a>(raw: &'a str, scan: &mut Scan) -> Result<Line<'a>, GcodeErrorKind> {
+    scan.line(raw);
+    let comment = scan.comment_start.map_or("", |start| &raw[start..]);
+    let mut line = Line {
         code: None,
         words: Vec::new(),
-        comment: "",
-        compound: false,
+        comment,
+        compound: scan.codes > 1 || scan.extra_words,
     };
-    let Ok(program) = gcode::parse(raw) else {
+    if scan.trouble {
         return if starts_like_move(raw) {
             Err(GcodeErrorKind::Malformed(raw.trim().to_string()))
         } else {
-            Ok(none)
+            Ok(line)
         };
-    };
-    let Some(block) = program.blocks.first() else {
-        return Ok(none);
-    };
-    let comment = block.comments.first().map_or("", |c| &raw[c.span.start..]);
-    let compound = block.codes.len() > 1 || block.line_number.is_some() || !block.word_addresses.is_empty();
-    let (code, args) = match block.codes.first() {
-        Some(gcode::Code::General(g)) => (('G', g.number.major()), &g.args),
-        Some(gcode::Code::Miscellaneous(m)) => (('M', m.number.major()), &m.args),
-        _ => {
-            return Ok(Line {
-                comment,
-                compound,
-                ..none
-            });
-        }
-    };
-    let words = args.iter().map(|a| word(raw, a)).collect::<Result<Vec<_>, _>>()?;
-    Ok(Line {
-        code: Some(code),
-        words,
-        comment,
-        compound,
-    })
+    }
+    line.code = scan.first.filter(|(letter, _)| *letter != 'T');
+    if line.code.is_some() {
+        line.words = scan
+            .args
+            .iter()
+            .map(|(letter, span)| word(raw, *letter, *span))
+            .collect::<Result<_, _>>()?;
+    }
+    Ok(line)
 }
 
 fn starts_like_move(raw: &str) -> bool {
@@ -212,12 +201,12 @@ fn starts_like_move(raw: &str) -> bool {
         && t.get(2).is_none_or(|c| !c.is_ascii_digit())
 }
 
-fn word<'a>(raw: &'a str, arg: &gcode::Argument) -> Result<Word<'a>, GcodeErrorKind> {
-    let text = raw[arg.span.start..arg.span.end()].trim();
+fn word(raw: &str, letter: char, span: gcode::core::Span) -> Result<Word<'_>, GcodeErrorKind> {
+    let text = raw[span.start..span.end()].trim();
     let number = text.get(1..).unwrap_or("").trim();
     match number.parse::<f64>() {
         Ok(value) if value.is_finite() => Ok(Word {
-            letter: arg.letter.to_ascii_uppercase(),
+            letter: letter.to_ascii_uppercase(),
             value,
             text,
         }),
@@ -420,5 +409,7 @@ fn known(p: [Option<f64>; 3]) -> Option<[f64; 3]> {
     Some([p[0]?, p[1]?, p[2]?])
 }
 
+mod scan;
 mod write;
+use scan::Scan;
 use write::write_pieces;

@@ -39,13 +39,11 @@ pub(super) fn write_pieces(
             let before = firmware_coordinate(told[k - 1], state);
             core::array::from_fn(|i| at[i] - before[i])
         };
-        let _ = write!(
-            out,
-            "{code} X{} Y{} Z{}",
-            number(xyz[0], XYZ_DECIMALS),
-            number(xyz[1], XYZ_DECIMALS),
-            number(xyz[2], XYZ_DECIMALS)
-        );
+        out.push_str(code);
+        for (letter, value) in [" X", " Y", " Z"].into_iter().zip(xyz) {
+            out.push_str(letter);
+            push_number(out, value, XYZ_DECIMALS);
+        }
         if let Some(de) = e_delta {
             out.push_str(" E");
             write_e(out, line, state, de, k, n);
@@ -88,15 +86,19 @@ fn write_e(out: &mut String, line: &Line<'_>, state: &State, de: f64, k: usize, 
     } else {
         state.e + share(k)
     };
-    out.push_str(&number(value, E_DECIMALS));
+    push_number(out, value, E_DECIMALS);
 }
 
-/// A number with at most `decimals` decimals, trailing zeros dropped, never `-0`.
-fn number(x: f64, decimals: usize) -> String {
-    let mut s = format!("{:.*}", decimals, x);
-    if s.contains('.') {
-        let trimmed = s.trim_end_matches('0').trim_end_matches('.').len();
-        s.truncate(trimmed);
+/// Writes a number with at most `decimals` decimals, trailing zeros dropped, never `-0`.
+fn push_number(out: &mut String, x: f64, decimals: usize) {
+    let start = out.len();
+    let _ = write!(out, "{x:.decimals$}");
+    if out[start..].contains('.') {
+        let kept = out[start..].trim_end_matches('0').trim_end_matches('.').len();
+        out.truncate(start + kept);
     }
-    if s == "-0" { "0".to_string() } else { s }
+    if &out[start..] == "-0" {
+        out.truncate(start);
+        out.push('0');
+    }
 }
