@@ -148,7 +148,8 @@ impl LinearDelta {
         let offsets: [Vector3<f64>; 3] = core::array::from_fn(|i| effector - rails[i].carriage(command[i]));
         let m = Matrix3::from_rows(&offsets.map(|o| o.transpose()));
         let det = m.determinant();
-        let scale: f64 = offsets.iter().map(|o| o.norm()).product();
+        // |det M| against the product of its row lengths: the sine-like volume of the arms.
+        let scale = offsets.iter().map(|o| o.norm_squared()).product::<f64>().sqrt();
         match m.try_inverse() {
             Some(inverse) if det.abs() > 1e-10 * scale => Ok(Closure { inverse, offsets }),
             _ => Err(KinematicsError::Singular { determinant: det }),

@@ -33,10 +33,12 @@ pub(crate) fn lower_intersection(c: &[Vector3<f64>; 3], r2: [f64; 3]) -> Result<
     let ex = s21 / d;
     let i = ex.dot(&s31);
     let towards_third = s31 - ex * i;
-    let j = towards_third.norm();
-    if !(j > 1e-9 * s31.norm()) {
+    let j2 = towards_third.norm_squared();
+    // Collinear centres: the third is (almost) on the line of the first two.
+    if !(j2 > 1e-18 * s31.norm_squared()) {
         return Err(Miss::Degenerate);
     }
+    let j = j2.sqrt();
     let ey = towards_third / j;
     let ez = ex.cross(&ey);
     let u = (r2[0] - r2[1] + d * d) / (2.0 * d);
