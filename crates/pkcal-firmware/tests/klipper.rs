@@ -191,3 +191,25 @@ fn a_distance_between_identical_positions_is_refused() {
         other => panic!("{other:?}"),
     }
 }
+
+#[test]
+fn manual_heights_are_read_and_a_gap_ends_the_records() {
+    // As Klipper reads them: index 0, 1, ... up to the first missing one (2 here).
+    let text = format!(
+        "{KOSSEL}#*# manual_height0 = 0.125\n#*# manual_height0_pos = 100,200,300\n\
+         #*# manual_height1 = -0.05\n#*# manual_height1_pos = 23000.5, 23001.5 ,23002.5\n\
+         #*# manual_height3 = 9\n#*# manual_height3_pos = 1,2,3\n"
+    );
+    let p = parse_klipper_delta(&text).expect("valid");
+    assert_eq!(p.manual_heights.len(), 2);
+    assert_eq!(
+        (p.manual_heights[0].height, p.manual_heights[0].command),
+        (0.125, [1.25, 2.5, 3.75])
+    );
+    assert_eq!(p.manual_heights[1].steps, [23000.5, 23001.5, 23002.5]);
+    let missing_pos = format!("{KOSSEL}#*# manual_height0 = 0.125\n");
+    assert!(matches!(
+        parse_klipper_delta(&missing_pos),
+        Err(ConfigError::Missing { ref key, .. }) if key == "manual_height0_pos"
+    ));
+}
