@@ -274,7 +274,7 @@ fn the_2d_fit_is_the_bicubic_map_of_the_2d_grid_fitter() {
         f(u) + Pose::<2>::new(1e-3 * s.normal(), 1e-3 * s.normal())
     });
     let fit = fit_tensor_spline(&samples, Smoothing::Auto).expect("fits");
-    let old = crate::maps::GridFitter::new(&xs, &ys);
+    let old = crate::maps::GridFitter::new(&xs, &ys).expect("a valid grid");
     let z = [
         DMatrix::from_fn(ys.len(), xs.len(), |j, i| samples[j * xs.len() + i].error.x),
         DMatrix::from_fn(ys.len(), xs.len(), |j, i| samples[j * xs.len() + i].error.y),
