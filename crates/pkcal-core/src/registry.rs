@@ -36,8 +36,11 @@ pub fn find_kind(name: &str) -> Result<&'static KindInfo, UnknownKind> {
 macro_rules! registry {
     ($d:tt; $($variant:ident => $ty:ty),+ $(,)?) => {
         /// A machine of any registered kind.
+        ///
+        /// Exhaustive on purpose: [`with_machine!`](crate::with_machine) is a `match` with
+        /// one arm per kind, which other crates could not expand if the enum were
+        /// `#[non_exhaustive]`.
         #[derive(Debug, Clone, PartialEq)]
-        #[non_exhaustive]
         pub enum AnyMachine {
             $(
                 #[doc = concat!("A [`", stringify!($ty), "`].")]

@@ -1,0 +1,322 @@
+//! The one place that calls pkcal's Rust APIs: parsing, loading, the kinematics and the
+//! compensation, on slices, with lengths and finiteness checked and every Rust error turned
+//! into a [`PkcalStatus`]. When those APIs change, this file changes; the C functions in
+//! [`crate::ffi`] do not.
+//!
+//! Every machine kind goes through [`AnyMachine`] and [`with_machine!`], so a kind added to
+//! the registry needs no change here. The map is today's map file (format 1, read by
+//! `pkcal-io`, which refits the field from the stored measurements, for the scissor only).
+
+use core::fmt;
+
+use pkcal_core::compensation::{Outside, compensate as compensate_pose};
+use pkcal_core::nalgebra::SVector;
+use pkcal_core::{AnyMachine, KINDS, KinematicsError, Mechanism, with_machine};
+use pkcal_io::FormatError;
+use pkcal_io::machine_file::parse_any_machine;
+use pkcal_io::map::{LoadedMap, MapFileError, load_map};
+
+use crate::status::{PkcalError, PkcalStatus};
+
+/// The name under which a machine text appears in messages.
+pub const MACHINE_TEXT: &str = "(machine text)";
+/// The name under which a map text appears in messages.
+pub const MAP_TEXT: &str = "(map text)";
+
+/// A loaded machine of any registered kind.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Machine {
+    machine: AnyMachine,
+    kind_index: usize,
+}
+
+/// A loaded compensation map, with the machine it was loaded for.
+#[derive(Debug, Clone)]
+pub struct Map {
+    loaded: LoadedMap,
+    machine: AnyMachine,
+}
+
+/// The names of a registered kind and of its axes.
+#[derive(Debug, Clone)]
+pub struct KindNames {
+    /// The kind's name (`scissor-2015`).
+    pub kind: &'static str,
+    /// The command axes, in command order.
+    pub commands: Vec<&'static str>,
+    /// The pose axes, in pose order.
+    pub poses: Vec<&'static str>,
+}
+
+/// The names of every registered kind, in registry order (the order of
+/// [`Machine::kind_index`]).
+#[must_use]
+pub fn kind_names() -> Vec<KindNames> {
+    KINDS
+        .iter()
+        .map(|k| KindNames {
+            kind: k.name,
+            commands: k.command_names().collect(),
+            poses: k.pose_names().collect(),
+        })
+        .collect()
+}
+
+fn error(code: PkcalStatus, line: usize, column: usize, message: impl fmt::Display) -> PkcalError {
+    PkcalError::new(code, line, column, format_args!("{message}"))
+}
+
+fn format_error(e: &FormatError) -> PkcalError {
+    let (line, column) = match e {
+        FormatError::Syntax { line, column, .. } | FormatError::Value { line, column, .. } => (*line, *column),
+        _ => (e.line(), 0),
+    };
+    error(PkcalStatus::Parse, line, column, e)
+}
+
+fn map_error(e: &MapFileError) -> PkcalError {
+    match e {
+        MapFileError::Syntax { line, column, .. } => error(PkcalStatus::Parse, *line, *column, e),
+        MapFileError::Machine { .. } => error(PkcalStatus::MapMismatch, 0, 0, e),
+        _ => error(PkcalStatus::InvalidMap, 0, 0, e),
+    }
+}
+
+/// Text from bytes, or a `Parse` error naming the first byte that is not UTF-8.
+///
+/// # Errors
+/// `BadArgument` with the byte offset (from 0) of the first invalid sequence.
+pub fn utf8<'a>(file: &str, bytes: &'a [u8]) -> Result<&'a str, PkcalError> {
+    core::str::from_utf8(bytes).map_err(|e| {
+        error(
+            PkcalStatus::BadArgument,
+            0,
+            0,
+            format_args!("{file}: not UTF-8 text (byte {} is invalid)", e.valid_up_to()),
+        )
+    })
+}
+
+impl Machine {
+    /// Parses a machine file of any registered kind.
+    ///
+    /// # Errors
+    /// `Parse` with the line, column, key and value of the first problem.
+    pub fn from_toml(text: &str) -> Result<Self, PkcalError> {
+        let machine = parse_any_machine(MACHINE_TEXT, text).map_err(|e| format_error(&e))?;
+        let name = machine.info().name;
+        let kind_index = KINDS.iter().position(|k| k.name == name).unwrap_or(0);
+        Ok(Self { machine, kind_index })
+    }
+
+    /// The index of the machine's kind in [`kind_names`].
+    #[must_use]
+    pub fn kind_index(&self) -> usize {
+        self.kind_index
+    }
+
+    /// (command length N, pose length M).
+    #[must_use]
+    pub fn dims(&self) -> (usize, usize) {
+        with_machine!(&self.machine, m => dims_of(m))
+    }
+
+    /// Ideal inverse kinematics of one pose.
+    ///
+    /// # Errors
+    /// `BadLength`, `NotFinite`, or the kinematics failure.
+    pub fn ideal_inverse(&self, pose: &[f64], command: &mut [f64]) -> Result<(), PkcalStatus> {
+        with_machine!(&self.machine, m => map_one(pose, command, |p| m.ideal_inverse(p).map_err(kinematics)))
+    }
+
+    /// Real forward kinematics of one command.
+    ///
+    /// # Errors
+    /// As [`Machine::ideal_inverse`].
+    pub fn forward(&self, command: &[f64], pose: &mut [f64]) -> Result<(), PkcalStatus> {
+        with_machine!(&self.machine, m => map_one(command, pose, |q| m.forward(q).map_err(kinematics)))
+    }
+
+    /// Real inverse kinematics (Newton) of one pose.
+    ///
+    /// # Errors
+    /// As [`Machine::ideal_inverse`].
+    pub fn inverse(&self, pose: &[f64], command: &mut [f64]) -> Result<(), PkcalStatus> {
+        with_machine!(&self.machine, m => map_one(pose, command, |p| m.inverse(p).map_err(kinematics)))
+    }
+
+    /// Whether a pose lies in the nominal workspace.
+    ///
+    /// # Errors
+    /// `BadLength`, `NotFinite`, `OutsideWorkspace`.
+    pub fn check_pose(&self, pose: &[f64]) -> Result<(), PkcalStatus> {
+        with_machine!(&self.machine, m => check_one(pose, |p| m.check_pose(p).map_err(kinematics)))
+    }
+
+    /// Whether a command is admissible.
+    ///
+    /// # Errors
+    /// `BadLength`, `NotFinite`, `OutsideWorkspace`.
+    pub fn check_command(&self, command: &[f64]) -> Result<(), PkcalStatus> {
+        with_machine!(&self.machine, m => check_one(command, |q| m.check_command(q).map_err(kinematics)))
+    }
+}
+
+fn dims_of<Mech: Mechanism<N, M>, const N: usize, const M: usize>(_: &Mech) -> (usize, usize) {
+    (N, M)
+}
+
+/// The status of a kinematics failure.
+fn kinematics(e: KinematicsError) -> PkcalStatus {
+    match e {
+        KinematicsError::OutsideWorkspace(_) => PkcalStatus::OutsideWorkspace,
+        KinematicsError::CannotAssemble { .. } => PkcalStatus::CannotAssemble,
+        KinematicsError::Domain { .. } => PkcalStatus::Domain,
+        KinematicsError::NoConvergence { .. } => PkcalStatus::NoConvergence,
+        KinematicsError::Singular { .. } => PkcalStatus::Singular,
+        _ => PkcalStatus::Kinematics,
+    }
+}
+
+fn finite(values: &[f64]) -> Result<(), PkcalStatus> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(PkcalStatus::NotFinite)
+    }
+}
+
+/// Checks one input vector of length A and passes it to `check`.
+fn check_one<const A: usize>(
+    input: &[f64],
+    check: impl FnOnce(&SVector<f64, A>) -> Result<(), PkcalStatus>,
+) -> Result<(), PkcalStatus> {
+    if input.len() != A {
+        return Err(PkcalStatus::BadLength);
+    }
+    finite(input)?;
+    check(&SVector::<f64, A>::from_column_slice(input))
+}
+
+/// Maps one input vector of length A to one output of length B; the output is written
+/// only on success.
+fn map_one<const A: usize, const B: usize>(
+    input: &[f64],
+    output: &mut [f64],
+    f: impl FnOnce(&SVector<f64, A>) -> Result<SVector<f64, B>, PkcalStatus>,
+) -> Result<(), PkcalStatus> {
+    if input.len() != A || output.len() != B {
+        return Err(PkcalStatus::BadLength);
+    }
+    finite(input)?;
+    let y = f(&SVector::<f64, A>::from_column_slice(input))?;
+    finite(y.as_slice())?;
+    output.copy_from_slice(y.as_slice());
+    Ok(())
+}
+
+/// A batch failure: the status and the index of the failing item (from 0).
+pub type BatchFailure = (PkcalStatus, usize);
+
+/// Applies `one` to `n` items of `input` (`a` values each) into `output` (`b` values each),
+/// row after row; stops at the first failure, with the rows before it written.
+///
+/// # Errors
+/// `BadLength` (index 0) when `n` rows do not fit in a buffer; else the first failure.
+pub fn batch(
+    n: usize,
+    (input, a): (&[f64], usize),
+    (output, b): (&mut [f64], usize),
+    mut one: impl FnMut(&[f64], &mut [f64]) -> Result<(), PkcalStatus>,
+) -> Result<(), BatchFailure> {
+    let fits = |len: usize, width: usize| n.checked_mul(width).is_some_and(|need| need <= len);
+    if !(fits(input.len(), a) && fits(output.len(), b)) {
+        return Err((PkcalStatus::BadLength, 0));
+    }
+    let rows = input.chunks_exact(a.max(1)).zip(output.chunks_exact_mut(b.max(1)));
+    for (index, (x, y)) in rows.take(n).enumerate() {
+        one(x, y).map_err(|status| (status, index))?;
+    }
+    Ok(())
+}
+
+/// What to do with a target whose solution needs the map outside its region: 0 refuse,
+/// 1 clamp, 2 extrapolate.
+#[must_use]
+pub fn outside_policy(code: i32) -> Option<Outside> {
+    match code {
+        0 => Some(Outside::Refuse),
+        1 => Some(Outside::Clamp),
+        2 => Some(Outside::Extrapolate),
+        _ => None,
+    }
+}
+
+impl Map {
+    /// Loads a map file (JSON) written by `pkcal calibrate` for `machine`.
+    ///
+    /// # Errors
+    /// `Parse` (syntax, with line and column), `InvalidMap` (format, version, digest,
+    /// content), `MapMismatch` (another machine), `Unsupported` (a kind without maps).
+    pub fn from_json(text: &str, machine: &Machine) -> Result<Self, PkcalError> {
+        let scissor = match &machine.machine {
+            AnyMachine::Scissor(s) => s,
+            #[allow(unreachable_patterns)]
+            _ => {
+                let kind = machine.machine.info().name;
+                return Err(error(
+                    PkcalStatus::Unsupported,
+                    0,
+                    0,
+                    format_args!("{MAP_TEXT}: maps of format 1 exist for the scissor only, not for a {kind} machine"),
+                ));
+            }
+        };
+        let loaded = load_map(MAP_TEXT, text, scissor).map_err(|e| map_error(&e))?;
+        Ok(Self {
+            loaded,
+            machine: machine.machine.clone(),
+        })
+    }
+
+    /// (command length N, pose length M) of the map's machine.
+    #[must_use]
+    pub fn dims(&self) -> (usize, usize) {
+        dims_of(&self.loaded.machine)
+    }
+
+    /// The command that puts the machine on `target`, as `pkcal compensate` computes it:
+    /// the target checked against the workspace, the map's fixed point, the command checked.
+    ///
+    /// # Errors
+    /// `MapMismatch` when `machine` is not the map's; `BadLength`, `NotFinite`,
+    /// `OutsideWorkspace`, `OutsideMap`, `NoConvergence` or a kinematics failure.
+    pub fn compensate(
+        &self,
+        machine: &Machine,
+        target: &[f64],
+        command: &mut [f64],
+        outside: Outside,
+    ) -> Result<(), PkcalStatus> {
+        if machine.machine != self.machine {
+            return Err(PkcalStatus::MapMismatch);
+        }
+        let (model, field) = (&self.loaded.machine, &self.loaded.field);
+        map_one(target, command, |p| {
+            model.check_pose(p).map_err(kinematics)?;
+            let q = compensate_pose(model, field, p, outside).map_err(compensation)?;
+            model.check_command(&q).map_err(kinematics)?;
+            Ok(q)
+        })
+    }
+}
+
+fn compensation(e: pkcal_core::CompensationError) -> PkcalStatus {
+    use pkcal_core::CompensationError as E;
+    match e {
+        E::OutsideRegion { .. } => PkcalStatus::OutsideMap,
+        E::NoConvergence { .. } => PkcalStatus::NoConvergence,
+        E::Kinematics(k) => kinematics(k),
+        _ => PkcalStatus::Kinematics,
+    }
+}
