@@ -5,7 +5,7 @@
 use core::ffi::{CStr, c_char, c_int};
 use core::fmt::{self, Write as _};
 
-/// Bytes in [`PkcalError::message`], the terminating NUL included.
+/// Bytes in the message buffer of `pkcal_error`, the terminating NUL included.
 pub const PKCAL_ERROR_MESSAGE_CAPACITY: usize = 512;
 
 /// What a call of the C interface returns. `PKCAL_STATUS_OK` (0) is success; every other
@@ -56,7 +56,7 @@ pub enum PkcalStatus {
 
 impl PkcalStatus {
     /// Every status, in code order.
-    pub const ALL: [PkcalStatus; 17] = [
+    pub(crate) const ALL: [PkcalStatus; 17] = [
         Self::Ok,
         Self::NullPointer,
         Self::BadLength,
