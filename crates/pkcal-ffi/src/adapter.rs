@@ -68,7 +68,9 @@ fn error(code: PkcalStatus, line: usize, column: usize, message: impl fmt::Displ
 
 fn format_error(e: &FormatError) -> PkcalError {
     let (line, column) = match e {
-        FormatError::Syntax { line, column, .. } | FormatError::Value { line, column, .. } => (*line, *column),
+        FormatError::Syntax { line, column, .. } | FormatError::Value { line, column, .. } => {
+            (*line, *column)
+        }
         _ => (e.line(), 0),
     };
     error(PkcalStatus::Parse, line, column, e)
@@ -233,7 +235,9 @@ pub fn batch(
     if !(fits(input.len(), a) && fits(output.len(), b)) {
         return Err((PkcalStatus::BadLength, 0));
     }
-    let rows = input.chunks_exact(a.max(1)).zip(output.chunks_exact_mut(b.max(1)));
+    let rows = input
+        .chunks_exact(a.max(1))
+        .zip(output.chunks_exact_mut(b.max(1)));
     for (index, (x, y)) in rows.take(n).enumerate() {
         one(x, y).map_err(|status| (status, index))?;
     }
@@ -268,7 +272,9 @@ impl Map {
                     PkcalStatus::Unsupported,
                     0,
                     0,
-                    format_args!("{MAP_TEXT}: maps of format 1 exist for the scissor only, not for a {kind} machine"),
+                    format_args!(
+                        "{MAP_TEXT}: maps of format 1 exist for the scissor only, not for a {kind} machine"
+                    ),
                 ));
             }
         };

@@ -239,7 +239,12 @@ pub unsafe extern "C" fn pkcal_map_from_json(
     load(err, || {
         // SAFETY: forwarded from this function's contract.
         let machine = unsafe { handle(machine) }.map_err(|s| {
-            PkcalError::new(s, 0, 0, format_args!("{}: the machine handle is NULL or misaligned", adapter::MAP_TEXT))
+            PkcalError::new(
+                s,
+                0,
+                0,
+                format_args!("{}: the machine handle is NULL or misaligned", adapter::MAP_TEXT),
+            )
         })?;
         // SAFETY: forwarded from this function's contract.
         let text = unsafe { self::text(adapter::MAP_TEXT, text, len) }?;
@@ -282,7 +287,10 @@ pub unsafe extern "C" fn pkcal_machine_kind(machine: *const PkcalMachine) -> *co
 /// # Safety
 /// `machine` is NULL or a live machine handle.
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn pkcal_machine_command_axis(machine: *const PkcalMachine, index: usize) -> *const c_char {
+pub unsafe extern "C" fn pkcal_machine_command_axis(
+    machine: *const PkcalMachine,
+    index: usize,
+) -> *const c_char {
     // SAFETY: forwarded from this function's contract.
     let Ok(m) = (unsafe { handle(machine) }) else {
         return ptr::null();
@@ -296,7 +304,10 @@ pub unsafe extern "C" fn pkcal_machine_command_axis(machine: *const PkcalMachine
 /// # Safety
 /// `machine` is NULL or a live machine handle.
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn pkcal_machine_pose_axis(machine: *const PkcalMachine, index: usize) -> *const c_char {
+pub unsafe extern "C" fn pkcal_machine_pose_axis(
+    machine: *const PkcalMachine,
+    index: usize,
+) -> *const c_char {
     // SAFETY: forwarded from this function's contract.
     let Ok(m) = (unsafe { handle(machine) }) else {
         return ptr::null();
@@ -381,7 +392,11 @@ unsafe fn many(
         // SAFETY: forwarded from this function's contract.
         let (x, y) = unsafe { buffers(x, x_len, y, y_len) }.map_err(|s| (s, 0))?;
         let (commands, poses) = m.0.dims();
-        let (a, b) = if input_is_pose { (poses, commands) } else { (commands, poses) };
+        let (a, b) = if input_is_pose {
+            (poses, commands)
+        } else {
+            (commands, poses)
+        };
         adapter::batch(n, (x, a), (y, b), |row, out| f(&m.0, row, out))
     })
 }
@@ -406,7 +421,16 @@ pub unsafe extern "C" fn pkcal_ideal_inverse(
     command_len: usize,
 ) -> PkcalStatus {
     // SAFETY: forwarded from this function's contract.
-    unsafe { single(machine, pose, pose_len, command, command_len, Machine::ideal_inverse) }
+    unsafe {
+        single(
+            machine,
+            pose,
+            pose_len,
+            command,
+            command_len,
+            Machine::ideal_inverse,
+        )
+    }
 }
 
 /// Forward kinematics of the real machine (with its error parameters): the pose
@@ -523,7 +547,11 @@ pub unsafe extern "C" fn pkcal_inverse_batch(
 /// # Safety
 /// `machine` NULL or a live handle; `pose` NULL or valid for `pose_len` reads.
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn pkcal_check_pose(machine: *const PkcalMachine, pose: *const f64, pose_len: usize) -> PkcalStatus {
+pub unsafe extern "C" fn pkcal_check_pose(
+    machine: *const PkcalMachine,
+    pose: *const f64,
+    pose_len: usize,
+) -> PkcalStatus {
     guard(|| {
         // SAFETY: forwarded from this function's contract.
         let (m, pose) = unsafe { (handle(machine)?, input(pose, pose_len)?) };
@@ -614,7 +642,9 @@ pub unsafe extern "C" fn pkcal_compensate_batch(
         let (x, y) = unsafe { buffers(targets, targets_len, commands, commands_len) }.map_err(at_start)?;
         let outside = adapter::outside_policy(outside_policy).ok_or((PkcalStatus::BadArgument, 0))?;
         let (b, a) = map.0.dims();
-        adapter::batch(n, (x, a), (y, b), |row, out| map.0.compensate(&machine.0, row, out, outside))
+        adapter::batch(n, (x, a), (y, b), |row, out| {
+            map.0.compensate(&machine.0, row, out, outside)
+        })
     })
 }
 

@@ -43,8 +43,14 @@ mod tests {
     #[test]
     fn the_outside_codes_are_the_adapters() {
         use pkcal_core::compensation::Outside;
-        assert_eq!(adapter::outside_policy(PkcalOutside::Refuse as i32), Some(Outside::Refuse));
-        assert_eq!(adapter::outside_policy(PkcalOutside::Clamp as i32), Some(Outside::Clamp));
+        assert_eq!(
+            adapter::outside_policy(PkcalOutside::Refuse as i32),
+            Some(Outside::Refuse)
+        );
+        assert_eq!(
+            adapter::outside_policy(PkcalOutside::Clamp as i32),
+            Some(Outside::Clamp)
+        );
         assert_eq!(
             adapter::outside_policy(PkcalOutside::Extrapolate as i32),
             Some(Outside::Extrapolate)

@@ -88,7 +88,9 @@ impl PkcalStatus {
         match self {
             Self::Ok => c"ok",
             Self::NullPointer => c"a required pointer is NULL",
-            Self::BadLength => c"a buffer length does not match the machine's dimensions or the count of poses",
+            Self::BadLength => {
+                c"a buffer length does not match the machine's dimensions or the count of poses"
+            }
             Self::NotFinite => c"a value is NaN or infinite",
             Self::OutsideWorkspace => c"outside the machine's workspace",
             Self::CannotAssemble => c"the links cannot be assembled at this command",
@@ -201,7 +203,10 @@ mod tests {
             assert!(!s.describe().to_bytes().is_empty());
         }
         assert_eq!(describe_code(-1), c"unknown status code");
-        assert_eq!(describe_code(PkcalStatus::ALL.len() as c_int), c"unknown status code");
+        assert_eq!(
+            describe_code(PkcalStatus::ALL.len() as c_int),
+            c"unknown status code"
+        );
     }
 
     #[test]

@@ -51,7 +51,10 @@ fn random_machines_give_the_rust_results_bit_for_bit() {
         let handle = load_machine(&machine_text(&machine)).expect("loads");
         let mut dims = (0usize, 0usize);
         // SAFETY: live handle, two writable size_t.
-        assert_eq!(unsafe { pkcal_machine_dims(handle, &mut dims.0, &mut dims.1) }, PkcalStatus::Ok);
+        assert_eq!(
+            unsafe { pkcal_machine_dims(handle, &mut dims.0, &mut dims.1) },
+            PkcalStatus::Ok
+        );
         assert_eq!(dims, (2, 2));
         for p in workspace_poses(&machine, &mut rng, 50) {
             let want = machine.ideal_inverse(&p).expect("inside");
@@ -87,40 +90,96 @@ fn batches_equal_single_calls_and_report_the_first_failure() {
     let mut done = usize::MAX;
     // SAFETY: live handle; buffers valid for the lengths passed; done writable.
     let s = unsafe {
-        pkcal_ideal_inverse_batch(handle, n, poses.as_ptr(), poses.len(), commands.as_mut_ptr(), commands.len(), &mut done)
+        pkcal_ideal_inverse_batch(
+            handle,
+            n,
+            poses.as_ptr(),
+            poses.len(),
+            commands.as_mut_ptr(),
+            commands.len(),
+            &mut done,
+        )
     };
     assert_eq!((s, done), (PkcalStatus::Ok, n));
     let mut back = vec![0.0; 2 * n];
     // SAFETY: as above.
-    let s = unsafe { pkcal_forward_batch(handle, n, commands.as_ptr(), commands.len(), back.as_mut_ptr(), back.len(), &mut done) };
+    let s = unsafe {
+        pkcal_forward_batch(
+            handle,
+            n,
+            commands.as_ptr(),
+            commands.len(),
+            back.as_mut_ptr(),
+            back.len(),
+            &mut done,
+        )
+    };
     assert_eq!((s, done), (PkcalStatus::Ok, n));
     let mut real = vec![0.0; 2 * n];
     // SAFETY: as above; done may be NULL.
-    let s = unsafe { pkcal_inverse_batch(handle, n, poses.as_ptr(), poses.len(), real.as_mut_ptr(), real.len(), core::ptr::null_mut()) };
+    let s = unsafe {
+        pkcal_inverse_batch(
+            handle,
+            n,
+            poses.as_ptr(),
+            poses.len(),
+            real.as_mut_ptr(),
+            real.len(),
+            core::ptr::null_mut(),
+        )
+    };
     assert_eq!(s, PkcalStatus::Ok);
     for k in 0..n {
         let row = &poses[2 * k..2 * k + 2];
-        assert_eq!(bits(&commands[2 * k..2 * k + 2]), bits(&ideal_inverse(handle, row).1));
-        assert_eq!(bits(&back[2 * k..2 * k + 2]), bits(&forward(handle, &commands[2 * k..2 * k + 2]).1));
+        assert_eq!(
+            bits(&commands[2 * k..2 * k + 2]),
+            bits(&ideal_inverse(handle, row).1)
+        );
+        assert_eq!(
+            bits(&back[2 * k..2 * k + 2]),
+            bits(&forward(handle, &commands[2 * k..2 * k + 2]).1)
+        );
         assert_eq!(bits(&real[2 * k..2 * k + 2]), bits(&inverse(handle, row).1));
     }
     // A NaN at row 123: rows before it written, it and the rest untouched.
     poses[2 * 123 + 1] = f64::NAN;
     let mut out = vec![-1.0; 2 * n];
     // SAFETY: as above.
-    let s = unsafe { pkcal_ideal_inverse_batch(handle, n, poses.as_ptr(), poses.len(), out.as_mut_ptr(), out.len(), &mut done) };
+    let s = unsafe {
+        pkcal_ideal_inverse_batch(
+            handle,
+            n,
+            poses.as_ptr(),
+            poses.len(),
+            out.as_mut_ptr(),
+            out.len(),
+            &mut done,
+        )
+    };
     assert_eq!((s, done), (PkcalStatus::NotFinite, 123));
     assert_eq!(bits(&out[..246]), bits(&commands[..246]));
     assert!(out[246..].iter().all(|v| *v == -1.0));
     // n larger than either buffer.
     for (pl, cl) in [(2 * n - 1, 2 * n), (2 * n, 2 * n - 1)] {
         // SAFETY: the lengths passed are within the buffers.
-        let s = unsafe { pkcal_ideal_inverse_batch(handle, n, poses.as_ptr(), pl, out.as_mut_ptr(), cl, &mut done) };
+        let s = unsafe {
+            pkcal_ideal_inverse_batch(handle, n, poses.as_ptr(), pl, out.as_mut_ptr(), cl, &mut done)
+        };
         assert_eq!((s, done), (PkcalStatus::BadLength, 0));
     }
     // n · N overflowing size_t.
     // SAFETY: as above; the library refuses before reading.
-    let s = unsafe { pkcal_forward_batch(handle, usize::MAX / 2 + 1, poses.as_ptr(), poses.len(), out.as_mut_ptr(), out.len(), &mut done) };
+    let s = unsafe {
+        pkcal_forward_batch(
+            handle,
+            usize::MAX / 2 + 1,
+            poses.as_ptr(),
+            poses.len(),
+            out.as_mut_ptr(),
+            out.len(),
+            &mut done,
+        )
+    };
     assert_eq!(s, PkcalStatus::BadLength);
     // n = 0 does nothing and succeeds.
     // SAFETY: as above.
@@ -139,20 +198,47 @@ fn bad_pointers_lengths_and_values_are_error_codes() {
     // SAFETY (every call below): buffers valid for the lengths passed or NULL, which the
     // library must refuse before reading.
     unsafe {
-        assert_eq!(pkcal_ideal_inverse(core::ptr::null(), p.as_ptr(), 2, q.as_mut_ptr(), 2), PkcalStatus::NullPointer);
-        assert_eq!(pkcal_ideal_inverse(handle, null, 2, q.as_mut_ptr(), 2), PkcalStatus::NullPointer);
-        assert_eq!(pkcal_ideal_inverse(handle, p.as_ptr(), 2, core::ptr::null_mut(), 2), PkcalStatus::NullPointer);
-        assert_eq!(pkcal_ideal_inverse(handle, p.as_ptr(), 1, q.as_mut_ptr(), 2), PkcalStatus::BadLength);
-        assert_eq!(pkcal_ideal_inverse(handle, p.as_ptr(), 2, q.as_mut_ptr(), 3), PkcalStatus::BadLength);
-        assert_eq!(pkcal_forward(handle, p.as_ptr(), 2, q.as_mut_ptr(), 1), PkcalStatus::BadLength);
+        assert_eq!(
+            pkcal_ideal_inverse(core::ptr::null(), p.as_ptr(), 2, q.as_mut_ptr(), 2),
+            PkcalStatus::NullPointer
+        );
+        assert_eq!(
+            pkcal_ideal_inverse(handle, null, 2, q.as_mut_ptr(), 2),
+            PkcalStatus::NullPointer
+        );
+        assert_eq!(
+            pkcal_ideal_inverse(handle, p.as_ptr(), 2, core::ptr::null_mut(), 2),
+            PkcalStatus::NullPointer
+        );
+        assert_eq!(
+            pkcal_ideal_inverse(handle, p.as_ptr(), 1, q.as_mut_ptr(), 2),
+            PkcalStatus::BadLength
+        );
+        assert_eq!(
+            pkcal_ideal_inverse(handle, p.as_ptr(), 2, q.as_mut_ptr(), 3),
+            PkcalStatus::BadLength
+        );
+        assert_eq!(
+            pkcal_forward(handle, p.as_ptr(), 2, q.as_mut_ptr(), 1),
+            PkcalStatus::BadLength
+        );
         // Misaligned and overlapping buffers.
         let raw = [0u8; 40];
         let odd = raw.as_ptr().wrapping_add(1).cast::<f64>();
-        assert_eq!(pkcal_forward(handle, odd, 2, q.as_mut_ptr(), 2), PkcalStatus::BadArgument);
+        assert_eq!(
+            pkcal_forward(handle, odd, 2, q.as_mut_ptr(), 2),
+            PkcalStatus::BadArgument
+        );
         let mut inplace = [100.0, 300.0, 0.0];
         let ptr = inplace.as_mut_ptr();
-        assert_eq!(pkcal_forward(handle, ptr, 2, ptr.add(1), 2), PkcalStatus::BadArgument);
-        assert_eq!(pkcal_machine_dims(handle, core::ptr::null_mut(), &mut 0), PkcalStatus::NullPointer);
+        assert_eq!(
+            pkcal_forward(handle, ptr, 2, ptr.add(1), 2),
+            PkcalStatus::BadArgument
+        );
+        assert_eq!(
+            pkcal_machine_dims(handle, core::ptr::null_mut(), &mut 0),
+            PkcalStatus::NullPointer
+        );
         assert!(pkcal_machine_kind(core::ptr::null()).is_null());
         assert!(pkcal_machine_pose_axis(handle, 2).is_null());
         assert_eq!(pkcal_check_pose(handle, null, 2), PkcalStatus::NullPointer);
@@ -168,10 +254,19 @@ fn bad_pointers_lengths_and_values_are_error_codes() {
     assert_eq!(ideal_inverse(handle, &[700.0, 300.0]).0, PkcalStatus::Domain);
     // SAFETY: buffers valid for their lengths.
     unsafe {
-        assert_eq!(pkcal_check_pose(handle, [700.0, 300.0].as_ptr(), 2), PkcalStatus::OutsideWorkspace);
+        assert_eq!(
+            pkcal_check_pose(handle, [700.0, 300.0].as_ptr(), 2),
+            PkcalStatus::OutsideWorkspace
+        );
         assert_eq!(pkcal_check_pose(handle, p.as_ptr(), 2), PkcalStatus::Ok);
-        assert_eq!(pkcal_check_command(handle, [300.0, 250.0].as_ptr(), 2), PkcalStatus::OutsideWorkspace);
-        assert_eq!(pkcal_check_command(handle, [100.0, 300.0].as_ptr(), 2), PkcalStatus::Ok);
+        assert_eq!(
+            pkcal_check_command(handle, [300.0, 250.0].as_ptr(), 2),
+            PkcalStatus::OutsideWorkspace
+        );
+        assert_eq!(
+            pkcal_check_command(handle, [100.0, 300.0].as_ptr(), 2),
+            PkcalStatus::Ok
+        );
     }
     // SAFETY: not used after.
     unsafe { pkcal_machine_free(handle) };
@@ -190,7 +285,10 @@ fn names_and_status_strings_are_static_c_strings() {
         pkcal_machine_free(handle);
     }
     assert_eq!(c_str(pkcal_status_str(0)), "ok");
-    assert_eq!(c_str(pkcal_status_str(PkcalStatus::MapMismatch as i32)), "the map belongs to another machine");
+    assert_eq!(
+        c_str(pkcal_status_str(PkcalStatus::MapMismatch as i32)),
+        "the map belongs to another machine"
+    );
     assert_eq!(c_str(pkcal_status_str(999)), "unknown status code");
     // SAFETY: NULL is ignored.
     unsafe {
@@ -204,11 +302,18 @@ fn machine_files_are_refused_with_line_column_and_key() {
     let text = machine_text(&Scissor::paper_2015()).replace("link_length = 200.0", "link_length = -3.0");
     let e = load_machine(&text).expect_err("negative link");
     assert_eq!(e.code, PkcalStatus::Parse);
-    let line = text.lines().position(|l| l.starts_with("link_length")).expect("key") + 1;
+    let line = text
+        .lines()
+        .position(|l| l.starts_with("link_length"))
+        .expect("key")
+        + 1;
     assert_eq!(e.line, line, "{}", e.message_text());
     assert_eq!(e.column, 15, "{}", e.message_text());
     let msg = e.message_text();
-    assert!(msg.contains("(machine text)") && msg.contains("geometry.link_length") && msg.contains("-3"), "{msg}");
+    assert!(
+        msg.contains("(machine text)") && msg.contains("geometry.link_length") && msg.contains("-3"),
+        "{msg}"
+    );
     let e = load_machine("[geometry\nlink_length = 1").expect_err("syntax");
     assert_eq!((e.code, e.line), (PkcalStatus::Parse, 1), "{}", e.message_text());
     let e = load_machine("kind = \"hexapod\"\n[geometry]\n").expect_err("kind");
@@ -225,7 +330,12 @@ fn machine_files_are_refused_with_line_column_and_key() {
     assert!(unsafe { pkcal_machine_from_toml(core::ptr::null(), 4, core::ptr::null_mut()) }.is_null());
 }
 
-fn compensate_ffi(map: *const PkcalMap, m: *const PkcalMachine, p: &[f64], policy: i32) -> (PkcalStatus, [f64; 2]) {
+fn compensate_ffi(
+    map: *const PkcalMap,
+    m: *const PkcalMachine,
+    p: &[f64],
+    policy: i32,
+) -> (PkcalStatus, [f64; 2]) {
     let mut q = [f64::NAN; 2];
     // SAFETY: live handles, buffers valid for their lengths.
     let s = unsafe { pkcal_compensate(map, m, p.as_ptr(), p.len(), q.as_mut_ptr(), 2, policy) };
@@ -233,7 +343,12 @@ fn compensate_ffi(map: *const PkcalMap, m: *const PkcalMachine, p: &[f64], polic
 }
 
 /// What `pkcal compensate` does for one target (crates/pkcal-cli, compensate_cmd).
-fn compensate_rust(model: &Scissor, field: &dyn pkcal_core::ErrorField, p: &Pose<2>, outside: Outside) -> Option<Command<2>> {
+fn compensate_rust(
+    model: &Scissor,
+    field: &dyn pkcal_core::ErrorField,
+    p: &Pose<2>,
+    outside: Outside,
+) -> Option<Command<2>> {
     model.check_pose(p).ok()?;
     let q = compensate(model, field, p, outside).ok()?;
     model.check_command(&q).ok()?;
@@ -255,7 +370,11 @@ fn compensation_equals_the_rust_call_for_both_methods_and_hybrid_models() {
         let machine = load_machine(&machine_text(&model)).expect("loads");
         let map = load_map(&text, machine).expect("map loads");
         let loaded = pkcal_io::map::load_map("m", &text, &model).expect("loads in Rust");
-        for (policy, outside) in [(0, Outside::Refuse), (1, Outside::Clamp), (2, Outside::Extrapolate)] {
+        for (policy, outside) in [
+            (0, Outside::Refuse),
+            (1, Outside::Clamp),
+            (2, Outside::Extrapolate),
+        ] {
             let mut compensated = 0;
             for p in workspace_poses(&model, &mut rng, 200) {
                 let (s, q) = compensate_ffi(map, machine, p.as_slice(), policy);
@@ -272,12 +391,24 @@ fn compensation_equals_the_rust_call_for_both_methods_and_hybrid_models() {
             assert!(compensated >= 40, "{compensated}");
         }
         // A batch equals the single calls.
-        let targets: Vec<f64> = (0..50).flat_map(|k| [200.0 + 6.0 * f64::from(k), 300.0]).collect();
+        let targets: Vec<f64> = (0..50)
+            .flat_map(|k| [200.0 + 6.0 * f64::from(k), 300.0])
+            .collect();
         let mut out = vec![0.0; 100];
         let mut done = 0;
         // SAFETY: live handles, buffers valid for their lengths.
         let s = unsafe {
-            pkcal_compensate_batch(map, machine, 50, targets.as_ptr(), targets.len(), out.as_mut_ptr(), out.len(), 0, &mut done)
+            pkcal_compensate_batch(
+                map,
+                machine,
+                50,
+                targets.as_ptr(),
+                targets.len(),
+                out.as_mut_ptr(),
+                out.len(),
+                0,
+                &mut done,
+            )
         };
         assert_eq!((s, done), (PkcalStatus::Ok, 50));
         for k in 0..50 {
@@ -302,27 +433,56 @@ fn bad_maps_and_bad_targets_are_error_codes() {
     let e = load_map(cut, machine).expect_err("truncated");
     assert_eq!(e.code, PkcalStatus::Parse);
     assert_eq!(e.line, cut.lines().count(), "{}", e.message_text());
-    assert!(e.message_text().contains("(map text)") && e.message_text().contains("EOF"), "{}", e.message_text());
+    assert!(
+        e.message_text().contains("(map text)") && e.message_text().contains("EOF"),
+        "{}",
+        e.message_text()
+    );
     // An edited file, another machine, no machine.
     let edited = text.replacen("\"readings\": 1", "\"readings\": 2", 1);
-    assert_eq!(load_map(&edited, machine).expect_err("digest").code, PkcalStatus::InvalidMap);
+    assert_eq!(
+        load_map(&edited, machine).expect_err("digest").code,
+        PkcalStatus::InvalidMap
+    );
     let other = load_machine(&machine_text(&Scissor::paper_2015())).expect("loads");
     let e = load_map(&text, other).expect_err("other machine");
     assert_eq!(e.code, PkcalStatus::MapMismatch);
-    assert!(e.message_text().contains("another machine"), "{}", e.message_text());
-    assert_eq!(load_map(&text, core::ptr::null()).expect_err("null").code, PkcalStatus::NullPointer);
+    assert!(
+        e.message_text().contains("another machine"),
+        "{}",
+        e.message_text()
+    );
+    assert_eq!(
+        load_map(&text, core::ptr::null()).expect_err("null").code,
+        PkcalStatus::NullPointer
+    );
     let map = load_map(&text, machine).expect("loads");
     let p = [350.0, 300.0];
     assert_eq!(compensate_ffi(map, machine, &p, 0).0, PkcalStatus::Ok);
     // The map with another machine than its own.
     assert_eq!(compensate_ffi(map, other, &p, 0).0, PkcalStatus::MapMismatch);
     assert_eq!(compensate_ffi(map, machine, &p, 3).0, PkcalStatus::BadArgument);
-    assert_eq!(compensate_ffi(map, machine, &[f64::NAN, 300.0], 0).0, PkcalStatus::NotFinite);
-    assert_eq!(compensate_ffi(map, machine, &[350.0], 0).0, PkcalStatus::BadLength);
-    assert_eq!(compensate_ffi(core::ptr::null(), machine, &p, 0).0, PkcalStatus::NullPointer);
-    assert_eq!(compensate_ffi(map, core::ptr::null(), &p, 0).0, PkcalStatus::NullPointer);
+    assert_eq!(
+        compensate_ffi(map, machine, &[f64::NAN, 300.0], 0).0,
+        PkcalStatus::NotFinite
+    );
+    assert_eq!(
+        compensate_ffi(map, machine, &[350.0], 0).0,
+        PkcalStatus::BadLength
+    );
+    assert_eq!(
+        compensate_ffi(core::ptr::null(), machine, &p, 0).0,
+        PkcalStatus::NullPointer
+    );
+    assert_eq!(
+        compensate_ffi(map, core::ptr::null(), &p, 0).0,
+        PkcalStatus::NullPointer
+    );
     // Outside the workspace, and inside it but outside the map's region.
-    assert_eq!(compensate_ffi(map, machine, &[700.0, 300.0], 0).0, PkcalStatus::OutsideWorkspace);
+    assert_eq!(
+        compensate_ffi(map, machine, &[700.0, 300.0], 0).0,
+        PkcalStatus::OutsideWorkspace
+    );
     let edge = [120.0, 300.0];
     assert!(nominal.check_pose(&Pose::<2>::from_column_slice(&edge)).is_ok());
     assert_eq!(compensate_ffi(map, machine, &edge, 0).0, PkcalStatus::OutsideMap);
@@ -345,7 +505,9 @@ fn handles_are_shared_between_threads_with_equal_results() {
     let text = map_json(&nominal, &Scissor::paper_2015(), Method::Bicubic, 9, 7);
     let machine = load_machine(&machine_text(&nominal)).expect("loads");
     let map = load_map(&text, machine).expect("loads");
-    let targets: Vec<[f64; 2]> = (0..400).map(|k| [200.0 + f64::from(k), 250.0 + 0.1 * f64::from(k)]).collect();
+    let targets: Vec<[f64; 2]> = (0..400)
+        .map(|k| [200.0 + f64::from(k), 250.0 + 0.1 * f64::from(k)])
+        .collect();
     let one = |t: &[f64; 2]| bits(&compensate_ffi(map, machine, t, 1).1);
     let want: Vec<Vec<u64>> = targets.iter().map(one).collect();
     // Raw pointers are not Send: pass the addresses (the handles are Sync).
@@ -354,7 +516,10 @@ fn handles_are_shared_between_threads_with_equal_results() {
         for _ in 0..4 {
             s.spawn(|| {
                 let (map, machine) = (map_addr as *const PkcalMap, machine_addr as *const PkcalMachine);
-                let got: Vec<Vec<u64>> = targets.iter().map(|t| bits(&compensate_ffi(map, machine, t, 1).1)).collect();
+                let got: Vec<Vec<u64>> = targets
+                    .iter()
+                    .map(|t| bits(&compensate_ffi(map, machine, t, 1).1))
+                    .collect();
                 assert_eq!(got, want);
             });
         }

@@ -1,0 +1,284 @@
+//! The C examples, compiled with `gcc -Wall -Wextra -Werror -std=c11` against the static
+//! library and run: `examples/c/compensate.c` prints, for maps written by `pkcal
+//! calibrate`, the very doubles that `pkcal compensate` writes (compared bit for bit after
+//! parsing both), and `examples/c/bad_input.c` passes its checks of bad input.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use common::{Rng, random_errors};
+use pkcal_core::{Geometry, Mechanism, Scissor};
+
+/// The cargo profile folder of this test binary (target/debug or target/release).
+fn profile_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("the test binary's path");
+    exe.parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>/deps/<test>")
+        .to_owned()
+}
+
+fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// Builds the `pkcal` binary in this profile (cargo releases its lock while tests run).
+fn pkcal_binary() -> PathBuf {
+    let dir = profile_dir();
+    let mut cargo = Command::new(env!("CARGO"));
+    cargo.args(["build", "--quiet", "-p", "pkcal-cli", "--bin", "pkcal"]);
+    if dir.file_name().is_some_and(|n| n == "release") {
+        cargo.arg("--release");
+    }
+    let status = cargo.current_dir(repo_root()).status().expect("cargo runs");
+    assert!(status.success(), "cargo build -p pkcal-cli failed");
+    dir.join("pkcal")
+}
+
+/// Compiles a C example against the static library of this profile.
+fn compile(source: &str, out: &Path) {
+    let lib = profile_dir().join("libpkcal_ffi.a");
+    assert!(lib.exists(), "{} is missing", lib.display());
+    let o = Command::new("gcc")
+        .args(["-Wall", "-Wextra", "-Werror", "-std=c11", "-O2", "-I"])
+        .arg(repo_root().join("include"))
+        .arg(repo_root().join("examples/c").join(source))
+        .arg(&lib)
+        .args(["-lpthread", "-ldl", "-lm", "-o"])
+        .arg(out)
+        .output()
+        .expect("gcc runs");
+    assert!(
+        o.status.success(),
+        "gcc {source}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+fn run(program: &Path, dir: &Path, args: &[&str], stdin: Option<&Path>) -> String {
+    let mut c = Command::new(program);
+    c.current_dir(dir).args(args);
+    if let Some(path) = stdin {
+        c.stdin(Stdio::from(
+            std::fs::File::open(dir.join(path)).expect("stdin file"),
+        ));
+    }
+    let o = c.output().expect("runs");
+    assert!(
+        o.status.success(),
+        "{} {args:?}: {}",
+        program.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout).expect("utf-8")
+}
+
+/// A CSV table: its header and rows of doubles.
+fn table(text: &str) -> (String, Vec<Vec<f64>>) {
+    let mut lines = text.lines();
+    let header = lines.next().expect("a header").to_owned();
+    let rows = lines
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse::<f64>().expect("a number"))
+                .collect()
+        })
+        .collect();
+    (header, rows)
+}
+
+fn fresh_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pkcal-ffi-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+struct Case {
+    name: &'static str,
+    real: Scissor,
+    method: &'static str,
+    outside: &'static str,
+    targets_region: &'static str,
+}
+
+/// plan → measure → calibrate → compensate with the CLI, then the C example on the same
+/// files; both outputs compared double by double.
+fn compare(pkcal: &Path, c_program: &Path, case: &Case) -> usize {
+    let dir = fresh_dir(case.name);
+    let nominal = case.real.to_nominal();
+    std::fs::write(dir.join("real.toml"), pkcal_io::machine_to_toml(&case.real)).expect("write");
+    std::fs::write(dir.join("nominal.toml"), pkcal_io::machine_to_toml(&nominal)).expect("write");
+    let cli = |args: &[&str]| run(pkcal, &dir, args, None);
+    cli(&[
+        "plan",
+        "--grid",
+        "11x11",
+        "--region",
+        "150,550,200,400",
+        "-o",
+        "poses.csv",
+    ]);
+    cli(&[
+        "measure",
+        "--machine",
+        "real.toml",
+        "--poses",
+        "poses.csv",
+        "-o",
+        "meas.csv",
+    ]);
+    // --drop-outliers: today's gross-error test flags noise-free nodes of machines far from
+    // the paper's (reported to the lead); the comparison needs a map, whatever it holds.
+    cli(&[
+        "calibrate",
+        "--machine",
+        "nominal.toml",
+        "--measurements",
+        "meas.csv",
+        "--method",
+        case.method,
+        "--drop-outliers",
+        "-o",
+        "map.json",
+    ]);
+    cli(&[
+        "plan",
+        "--random",
+        "300",
+        "--seed",
+        "9",
+        "--region",
+        case.targets_region,
+        "-o",
+        "targets.csv",
+    ]);
+    cli(&[
+        "compensate",
+        "--machine",
+        "nominal.toml",
+        "--map",
+        "map.json",
+        "--targets",
+        "targets.csv",
+        "--outside",
+        case.outside,
+        "-o",
+        "cmds.csv",
+    ]);
+    let from_cli = std::fs::read_to_string(dir.join("cmds.csv")).expect("written");
+    let from_c = run(
+        c_program,
+        &dir,
+        &["nominal.toml", "map.json", case.outside],
+        Some(Path::new("targets.csv")),
+    );
+    let (cli_header, cli_rows) = table(&from_cli);
+    let (c_header, c_rows) = table(&from_c);
+    assert_eq!(c_header, cli_header, "{}", case.name);
+    assert_eq!(c_rows.len(), cli_rows.len(), "{}", case.name);
+    for (k, (a, b)) in c_rows.iter().zip(&cli_rows).enumerate() {
+        let bits = |r: &[f64]| r.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(a), bits(b), "{}: row {k}: C {a:?}, CLI {b:?}", case.name);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    c_rows.len()
+}
+
+#[test]
+fn c_examples_build_and_agree_with_the_cli_bit_for_bit() {
+    let pkcal = pkcal_binary();
+    let build = fresh_dir("build");
+    let compensate = build.join("compensate");
+    let bad_input = build.join("bad_input");
+    compile("compensate.c", &compensate);
+    compile("bad_input.c", &bad_input);
+
+    let mut rng = Rng(29);
+    let paper = Scissor::paper_2015();
+    let random = paper.to_nominal().with_params(&random_errors(&mut rng, 1.0));
+    let wide = Scissor::new(
+        Geometry::new(260.0, [-120.0, 800.0], 30.0, 8f64.to_radians()).expect("geometry"),
+        pkcal_core::ErrorParams::from_array(random_errors(&mut rng, 1.0).try_into().expect("13")),
+    )
+    .expect("machine");
+    let cases = [
+        Case {
+            name: "paper-bicubic",
+            real: paper,
+            method: "bicubic",
+            outside: "refuse",
+            targets_region: "160,540,210,390",
+        },
+        Case {
+            name: "paper-scattered",
+            real: paper,
+            method: "scattered",
+            outside: "refuse",
+            targets_region: "160,540,210,390",
+        },
+        Case {
+            name: "random-clamp",
+            real: random,
+            method: "bicubic",
+            outside: "clamp",
+            targets_region: "130,570,190,410",
+        },
+        Case {
+            name: "wide-extrapolate",
+            real: wide,
+            method: "scattered",
+            outside: "extrapolate",
+            targets_region: "140,560,195,405",
+        },
+    ];
+    for case in &cases {
+        assert_eq!(compare(&pkcal, &compensate, case), 300, "{}", case.name);
+    }
+
+    // Bad input, checked from C: the map for `nominal`, `other` another machine.
+    let dir = fresh_dir("bad");
+    std::fs::write(dir.join("real.toml"), pkcal_io::machine_to_toml(&paper)).expect("write");
+    std::fs::write(
+        dir.join("nominal.toml"),
+        pkcal_io::machine_to_toml(&paper.to_nominal()),
+    )
+    .expect("write");
+    let cli = |args: &[&str]| run(&pkcal, &dir, args, None);
+    cli(&[
+        "plan",
+        "--grid",
+        "9x7",
+        "--region",
+        "150,550,200,400",
+        "-o",
+        "poses.csv",
+    ]);
+    cli(&[
+        "measure",
+        "--machine",
+        "real.toml",
+        "--poses",
+        "poses.csv",
+        "-o",
+        "meas.csv",
+    ]);
+    cli(&[
+        "calibrate",
+        "--machine",
+        "nominal.toml",
+        "--measurements",
+        "meas.csv",
+        "-o",
+        "map.json",
+    ]);
+    let out = run(&bad_input, &dir, &["nominal.toml", "map.json", "real.toml"], None);
+    assert!(
+        out.starts_with("bad_input: ") && out.contains("checks passed"),
+        "{out}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&build);
+}
