@@ -16,7 +16,7 @@ use pkcal_io::FormatError;
 use pkcal_io::machine_file::parse_any_machine;
 use pkcal_io::map::{LoadedMap, MapFileError, load_map};
 
-use crate::status::{PkcalError, PkcalStatus};
+use crate::status::{LoadError, PkcalStatus};
 
 /// The name under which a machine text appears in messages.
 pub const MACHINE_TEXT: &str = "(machine text)";
@@ -62,11 +62,11 @@ pub fn kind_names() -> Vec<KindNames> {
         .collect()
 }
 
-fn error(code: PkcalStatus, line: usize, column: usize, message: impl fmt::Display) -> PkcalError {
-    PkcalError::new(code, line, column, format_args!("{message}"))
+fn error(code: PkcalStatus, line: usize, column: usize, message: impl fmt::Display) -> LoadError {
+    LoadError::new(code, line, column, message)
 }
 
-fn format_error(e: &FormatError) -> PkcalError {
+fn format_error(e: &FormatError) -> LoadError {
     let (line, column) = match e {
         FormatError::Syntax { line, column, .. } | FormatError::Value { line, column, .. } => {
             (*line, *column)
@@ -76,7 +76,7 @@ fn format_error(e: &FormatError) -> PkcalError {
     error(PkcalStatus::Parse, line, column, e)
 }
 
-fn map_error(e: &MapFileError) -> PkcalError {
+fn map_error(e: &MapFileError) -> LoadError {
     match e {
         MapFileError::Syntax { line, column, .. } => error(PkcalStatus::Parse, *line, *column, e),
         MapFileError::Machine { .. } => error(PkcalStatus::MapMismatch, 0, 0, e),
@@ -88,7 +88,7 @@ fn map_error(e: &MapFileError) -> PkcalError {
 ///
 /// # Errors
 /// `BadArgument` with the byte offset (from 0) of the first invalid sequence.
-pub fn utf8<'a>(file: &str, bytes: &'a [u8]) -> Result<&'a str, PkcalError> {
+pub fn utf8<'a>(file: &str, bytes: &'a [u8]) -> Result<&'a str, LoadError> {
     core::str::from_utf8(bytes).map_err(|e| {
         error(
             PkcalStatus::BadArgument,
@@ -104,7 +104,7 @@ impl Machine {
     ///
     /// # Errors
     /// `Parse` with the line, column, key and value of the first problem.
-    pub fn from_toml(text: &str) -> Result<Self, PkcalError> {
+    pub fn from_toml(text: &str) -> Result<Self, LoadError> {
         let machine = parse_any_machine(MACHINE_TEXT, text).map_err(|e| format_error(&e))?;
         let name = machine.info().name;
         let kind_index = KINDS.iter().position(|k| k.name == name).unwrap_or(0);
@@ -262,7 +262,7 @@ impl Map {
     /// # Errors
     /// `Parse` (syntax, with line and column), `InvalidMap` (format, version, digest,
     /// content), `MapMismatch` (another machine), `Unsupported` (a kind without maps).
-    pub fn from_json(text: &str, machine: &Machine) -> Result<Self, PkcalError> {
+    pub fn from_json(text: &str, machine: &Machine) -> Result<Self, LoadError> {
         let scissor = match &machine.machine {
             AnyMachine::Scissor(s) => s,
             #[allow(unreachable_patterns)]

@@ -13,7 +13,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use crate::adapter::{self, BatchFailure, Machine, Map};
 use crate::names;
-use crate::status::{PkcalError, PkcalStatus, describe_code};
+use crate::status::{LoadError, PkcalError, PkcalStatus, describe_code};
 
 /// A machine of any registered kind, loaded from its machine file. Immutable: it may be
 /// shared between threads and used by several at once.
@@ -52,18 +52,19 @@ fn guard_batch(n: usize, done: *mut usize, f: impl FnOnce() -> Result<(), BatchF
 
 /// Runs a loading `f`; on success boxes the value and returns it, on failure NULL; fills
 /// `err` (when not NULL) either way.
-fn load<T>(err: *mut PkcalError, f: impl FnOnce() -> Result<T, PkcalError>) -> *mut T {
-    let result = catch_unwind(AssertUnwindSafe(f)).unwrap_or_else(|_| {
-        Err(PkcalError::new(
-            PkcalStatus::Panic,
-            0,
-            0,
-            format_args!("internal error: a panic was caught at the boundary"),
-        ))
-    });
-    let (handle, record) = match result {
-        Ok(value) => (Box::into_raw(Box::new(value)), PkcalError::ok()),
-        Err(e) => (ptr::null_mut(), e),
+fn load<T>(err: *mut PkcalError, f: impl FnOnce() -> Result<T, LoadError>) -> *mut T {
+    let (handle, record) = match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(Ok(value)) => (Box::into_raw(Box::new(value)), PkcalError::ok()),
+        Ok(Err(e)) => (ptr::null_mut(), e.record()),
+        Err(_) => (
+            ptr::null_mut(),
+            PkcalError::new(
+                PkcalStatus::Panic,
+                0,
+                0,
+                format_args!("internal error: a panic was caught at the boundary"),
+            ),
+        ),
     };
     if !err.is_null() && err.is_aligned() {
         // SAFETY: `err` is not NULL and aligned; the caller promises it points to a
@@ -151,9 +152,9 @@ unsafe fn input<'a>(input: *const f64, len: usize) -> Result<&'a [f64], PkcalSta
 ///
 /// # Safety
 /// When not NULL, `text` is valid for `len` reads for the duration of the call.
-unsafe fn text<'a>(file: &str, text: *const c_char, len: usize) -> Result<&'a str, PkcalError> {
+unsafe fn text<'a>(file: &str, text: *const c_char, len: usize) -> Result<&'a str, LoadError> {
     if text.is_null() {
-        return Err(PkcalError::new(
+        return Err(LoadError::new(
             PkcalStatus::NullPointer,
             0,
             0,
@@ -161,7 +162,7 @@ unsafe fn text<'a>(file: &str, text: *const c_char, len: usize) -> Result<&'a st
         ));
     }
     if len > isize::MAX as usize {
-        return Err(PkcalError::new(
+        return Err(LoadError::new(
             PkcalStatus::BadLength,
             0,
             0,
@@ -239,7 +240,7 @@ pub unsafe extern "C" fn pkcal_map_from_json(
     load(err, || {
         // SAFETY: forwarded from this function's contract.
         let machine = unsafe { handle(machine) }.map_err(|s| {
-            PkcalError::new(
+            LoadError::new(
                 s,
                 0,
                 0,
@@ -666,7 +667,7 @@ mod tests {
         assert_eq!(guard_batch(3, &mut done, || panic!("boom")), PkcalStatus::Panic);
         assert_eq!(done, 0);
         let mut err = PkcalError::ok();
-        let p: *mut u8 = load(&mut err, || -> Result<u8, PkcalError> { panic!("boom") });
+        let p: *mut u8 = load(&mut err, || -> Result<u8, LoadError> { panic!("boom") });
         assert!(p.is_null());
         assert_eq!(err.code, PkcalStatus::Panic);
         assert!(err.message_text().contains("panic"), "{}", err.message_text());

@@ -169,6 +169,39 @@ impl PkcalError {
     }
 }
 
+/// A failure to load a machine or a map, on the Rust side (converted to a [`PkcalError`]
+/// record at the boundary).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LoadError {
+    /// The status.
+    pub code: PkcalStatus,
+    /// The line of the text at fault, from 1; 0 when not from parsing.
+    pub line: usize,
+    /// The column of the text at fault, from 1; 0 when not from parsing.
+    pub column: usize,
+    /// What went wrong and where.
+    pub message: String,
+}
+
+impl LoadError {
+    /// A failure of `code` at (`line`, `column`).
+    #[must_use]
+    pub fn new(code: PkcalStatus, line: usize, column: usize, message: impl fmt::Display) -> Self {
+        Self {
+            code,
+            line,
+            column,
+            message: message.to_string(),
+        }
+    }
+
+    /// The C record of this failure.
+    #[must_use]
+    pub fn record(&self) -> PkcalError {
+        PkcalError::new(self.code, self.line, self.column, format_args!("{}", self.message))
+    }
+}
+
 /// A `fmt::Write` into a fixed C buffer that keeps room for the NUL and cuts on a
 /// character boundary.
 struct Truncating<'a> {

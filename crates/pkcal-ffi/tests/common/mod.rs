@@ -86,21 +86,21 @@ pub fn machine_text(machine: &Scissor) -> String {
 }
 
 /// Loads a machine through the C ABI.
-pub fn load_machine(text: &str) -> Result<*mut PkcalMachine, PkcalError> {
+pub fn load_machine(text: &str) -> Result<*mut PkcalMachine, Box<PkcalError>> {
     let mut err = PkcalError::ok();
     // SAFETY: the text is valid for its length; err is a live record.
     let m = unsafe { pkcal_ffi::pkcal_machine_from_toml(text.as_ptr().cast(), text.len(), &mut err) };
-    if m.is_null() { Err(err) } else { Ok(m) }
+    if m.is_null() { Err(Box::new(err)) } else { Ok(m) }
 }
 
 /// Loads a map through the C ABI.
-pub fn load_map(text: &str, machine: *const PkcalMachine) -> Result<*mut PkcalMap, PkcalError> {
+pub fn load_map(text: &str, machine: *const PkcalMachine) -> Result<*mut PkcalMap, Box<PkcalError>> {
     let mut err = PkcalError::ok();
     // SAFETY: the text is valid for its length; machine is NULL or live; err is live.
     let m = unsafe { pkcal_ffi::pkcal_map_from_json(text.as_ptr().cast(), text.len(), machine, &mut err) };
     if m.is_null() {
         assert_ne!(err.code, PkcalStatus::Ok);
-        Err(err)
+        Err(Box::new(err))
     } else {
         assert_eq!(err.code, PkcalStatus::Ok);
         Ok(m)
