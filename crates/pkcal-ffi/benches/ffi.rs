@@ -57,7 +57,8 @@ fn bench_compensate(c: &mut Criterion) {
         b.iter(|| {
             for t in &targets {
                 // SAFETY: live handles; buffers valid for their lengths.
-                let s = unsafe { pkcal_compensate(map, machine, black_box(t).as_ptr(), 2, q.as_mut_ptr(), 2, 0) };
+                let s =
+                    unsafe { pkcal_compensate(map, machine, black_box(t).as_ptr(), 2, q.as_mut_ptr(), 2, 0) };
                 black_box((s, q));
             }
         });
@@ -88,7 +89,15 @@ fn bench_forward_batch(c: &mut Criterion) {
         b.iter(|| {
             // SAFETY: live handle; buffers valid for their lengths.
             let s = unsafe {
-                pkcal_forward_batch(machine, n, black_box(flat.as_ptr()), flat.len(), poses.as_mut_ptr(), poses.len(), &mut done)
+                pkcal_forward_batch(
+                    machine,
+                    n,
+                    black_box(flat.as_ptr()),
+                    flat.len(),
+                    poses.as_mut_ptr(),
+                    poses.len(),
+                    &mut done,
+                )
             };
             black_box(s)
         });

@@ -198,7 +198,12 @@ impl LoadError {
     /// The C record of this failure.
     #[must_use]
     pub fn record(&self) -> PkcalError {
-        PkcalError::new(self.code, self.line, self.column, format_args!("{}", self.message))
+        PkcalError::new(
+            self.code,
+            self.line,
+            self.column,
+            format_args!("{}", self.message),
+        )
     }
 }
 

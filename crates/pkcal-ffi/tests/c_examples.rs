@@ -1,7 +1,9 @@
 //! The C examples, compiled with `gcc -Wall -Wextra -Werror -std=c11` against the static
-//! library and run: `examples/c/compensate.c` prints, for maps written by `pkcal
-//! calibrate`, the very doubles that `pkcal compensate` writes (compared bit for bit after
-//! parsing both), and `examples/c/bad_input.c` passes its checks of bad input.
+//! library and run: `examples/c/compensate.c` (and its C++ twin `examples/cpp/`, built with
+//! `g++ -std=c++17 -Werror`) prints, for maps written by `pkcal calibrate`, the very doubles
+//! that `pkcal compensate` writes (compared bit for bit after parsing both), and
+//! `examples/c/bad_input.c` passes its checks of bad input. `examples/c/bench.c` is
+//! compiled (not timed: speed is measured by examples/c/bench.sh and criterion).
 
 mod common;
 
@@ -37,22 +39,25 @@ fn pkcal_binary() -> PathBuf {
     dir.join("pkcal")
 }
 
-/// Compiles a C example against the static library of this profile.
-fn compile(source: &str, out: &Path) {
+/// Compiles an example (`examples/<source>`) with `compiler` against the static library of
+/// this profile.
+fn compile(compiler: &str, standard: &str, source: &str, out: &Path) {
     let lib = profile_dir().join("libpkcal_ffi.a");
     assert!(lib.exists(), "{} is missing", lib.display());
-    let o = Command::new("gcc")
-        .args(["-Wall", "-Wextra", "-Werror", "-std=c11", "-O2", "-I"])
+    let o = Command::new(compiler)
+        .args(["-Wall", "-Wextra", "-Werror", standard, "-O2", "-I"])
         .arg(repo_root().join("include"))
-        .arg(repo_root().join("examples/c").join(source))
+        .arg("-I")
+        .arg(repo_root().join("examples/cpp"))
+        .arg(repo_root().join("examples").join(source))
         .arg(&lib)
         .args(["-lpthread", "-ldl", "-lm", "-o"])
         .arg(out)
         .output()
-        .expect("gcc runs");
+        .unwrap_or_else(|e| panic!("{compiler} runs: {e}"));
     assert!(
         o.status.success(),
-        "gcc {source}: {}",
+        "{compiler} {source}: {}",
         String::from_utf8_lossy(&o.stderr)
     );
 }
@@ -104,9 +109,9 @@ struct Case {
     targets_region: &'static str,
 }
 
-/// plan → measure → calibrate → compensate with the CLI, then the C example on the same
-/// files; both outputs compared double by double.
-fn compare(pkcal: &Path, c_program: &Path, case: &Case) -> usize {
+/// plan → measure → calibrate → compensate with the CLI, then each example program on the
+/// same files; every output compared with the CLI's double by double.
+fn compare(pkcal: &Path, programs: &[&Path], case: &Case) -> usize {
     let dir = fresh_dir(case.name);
     let nominal = case.real.to_nominal();
     std::fs::write(dir.join("real.toml"), pkcal_io::machine_to_toml(&case.real)).expect("write");
@@ -169,22 +174,21 @@ fn compare(pkcal: &Path, c_program: &Path, case: &Case) -> usize {
         "cmds.csv",
     ]);
     let from_cli = std::fs::read_to_string(dir.join("cmds.csv")).expect("written");
-    let from_c = run(
-        c_program,
-        &dir,
-        &["nominal.toml", "map.json", case.outside],
-        Some(Path::new("targets.csv")),
-    );
     let (cli_header, cli_rows) = table(&from_cli);
-    let (c_header, c_rows) = table(&from_c);
-    assert_eq!(c_header, cli_header, "{}", case.name);
-    assert_eq!(c_rows.len(), cli_rows.len(), "{}", case.name);
-    for (k, (a, b)) in c_rows.iter().zip(&cli_rows).enumerate() {
-        let bits = |r: &[f64]| r.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(a), bits(b), "{}: row {k}: C {a:?}, CLI {b:?}", case.name);
+    for program in programs {
+        let args = ["nominal.toml", "map.json", case.outside];
+        let out = run(program, &dir, &args, Some(Path::new("targets.csv")));
+        let (header, rows) = table(&out);
+        let name = format!("{} with {}", case.name, program.display());
+        assert_eq!(header, cli_header, "{name}");
+        assert_eq!(rows.len(), cli_rows.len(), "{name}");
+        for (k, (a, b)) in rows.iter().zip(&cli_rows).enumerate() {
+            let bits = |r: &[f64]| r.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(a), bits(b), "{name}: row {k}: example {a:?}, CLI {b:?}");
+        }
     }
     let _ = std::fs::remove_dir_all(&dir);
-    c_rows.len()
+    cli_rows.len()
 }
 
 #[test]
@@ -192,9 +196,12 @@ fn c_examples_build_and_agree_with_the_cli_bit_for_bit() {
     let pkcal = pkcal_binary();
     let build = fresh_dir("build");
     let compensate = build.join("compensate");
+    let compensate_cpp = build.join("compensate_cpp");
     let bad_input = build.join("bad_input");
-    compile("compensate.c", &compensate);
-    compile("bad_input.c", &bad_input);
+    compile("gcc", "-std=c11", "c/compensate.c", &compensate);
+    compile("g++", "-std=c++17", "cpp/compensate.cpp", &compensate_cpp);
+    compile("gcc", "-std=c11", "c/bad_input.c", &bad_input);
+    compile("gcc", "-std=c11", "c/bench.c", &build.join("bench"));
 
     let mut rng = Rng(29);
     let paper = Scissor::paper_2015();
@@ -235,7 +242,12 @@ fn c_examples_build_and_agree_with_the_cli_bit_for_bit() {
         },
     ];
     for case in &cases {
-        assert_eq!(compare(&pkcal, &compensate, case), 300, "{}", case.name);
+        assert_eq!(
+            compare(&pkcal, &[&compensate, &compensate_cpp], case),
+            300,
+            "{}",
+            case.name
+        );
     }
 
     // Bad input, checked from C: the map for `nominal`, `other` another machine.
