@@ -206,6 +206,10 @@ const char *pkcal_machine_pose_axis(const pkcal_machine *machine, size_t index);
 // writable `size_t`s.
 pkcal_status pkcal_machine_dims(const pkcal_machine *machine, size_t *n_commands, size_t *n_pose);
 
+// A one-line description of a status code (any value; unknown codes are described as
+// such), a static NUL-terminated string.
+const char *pkcal_status_str(int code);
+
 // Ideal inverse kinematics: the command (`command_len` = N values, mm) that puts the
 // nominal machine at `pose` (`pose_len` = M values). Checks the formula's domain, not the
 // workspace (see `pkcal_check_pose`).
@@ -354,10 +358,6 @@ pkcal_status pkcal_compensate_batch(const pkcal_map *map,
                                     size_t commands_len,
                                     int outside_policy,
                                     size_t *done);
-
-// A one-line description of a status code (any value; unknown codes are described as
-// such), a static NUL-terminated string.
-const char *pkcal_status_str(int code);
 
 #ifdef __cplusplus
 }  // extern "C"
