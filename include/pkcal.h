@@ -118,7 +118,8 @@ typedef struct {
   pkcal_status code;
   // The line of the text at fault, from 1; 0 when not from parsing.
   size_t line;
-  // The column of the text at fault, from 1; 0 when not from parsing.
+  // The column of the text at fault, from 1; 0 when not from parsing (and, for JSON
+  // that ends right after a newline, 0 at that line's start).
   size_t column;
   // What went wrong and where (file, line, column, key, value), NUL-terminated,
   // truncated on a character boundary when longer than the buffer.

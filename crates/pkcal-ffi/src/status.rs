@@ -124,7 +124,8 @@ pub struct PkcalError {
     pub code: PkcalStatus,
     /// The line of the text at fault, from 1; 0 when not from parsing.
     pub line: usize,
-    /// The column of the text at fault, from 1; 0 when not from parsing.
+    /// The column of the text at fault, from 1; 0 when not from parsing (and, for JSON
+    /// that ends right after a newline, 0 at that line's start).
     pub column: usize,
     /// What went wrong and where (file, line, column, key, value), NUL-terminated,
     /// truncated on a character boundary when longer than the buffer.
