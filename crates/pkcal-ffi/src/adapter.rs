@@ -235,6 +235,8 @@ pub fn batch(
     if !(fits(input.len(), a) && fits(output.len(), b)) {
         return Err((PkcalStatus::BadLength, 0));
     }
+    // Every kind has at least one command and one pose value; `max(1)` only keeps
+    // `chunks_exact` total should a width of 0 ever be passed.
     let rows = input
         .chunks_exact(a.max(1))
         .zip(output.chunks_exact_mut(b.max(1)));
