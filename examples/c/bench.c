@@ -9,9 +9,9 @@
  * REAL machine's measurements, for NOMINAL.toml; examples/c/bench.sh makes the files,
  * builds this program against the release library and runs it. Targets: 1000 points of a
  * Weyl sequence over [160, 540] x [210, 390] mm; the forward batch runs on the ideal
- * commands of 10 000 such targets. Each figure is the median over 31 samples of the time
- * per call (a sample repeats the whole set until it lasts at least 20 ms), clock_gettime
- * (CLOCK_MONOTONIC).
+ * commands of 10 000 such targets. Each figure is the median (and the fastest) over 31
+ * samples of the time per call (a sample repeats the whole set until it lasts at least
+ * 20 ms), clock_gettime (CLOCK_MONOTONIC).
  */
 #define _POSIX_C_SOURCE 199309L
 #include <math.h>
@@ -70,9 +70,10 @@ static int compare(const void *a, const void *b) {
 
 typedef void (*workload)(void *context);
 
-/* Median time per item, ns: SAMPLES samples, each repeating `run` (which does `items`)
- * until it lasts 20 ms. */
-static double median_ns(workload run, void *context, size_t items) {
+/* Time per item, ns, over SAMPLES samples, each repeating `run` (which does `items`)
+ * until it lasts 20 ms: the median, and in *fastest the fastest sample (less disturbed by
+ * other processes on a busy machine). */
+static double median_ns(workload run, void *context, size_t items, double *fastest) {
     size_t reps = 1;
     for (;;) { /* calibrate the repetitions of one sample */
         double t0 = now_ns();
@@ -87,6 +88,7 @@ static double median_ns(workload run, void *context, size_t items) {
         per_item[s] = (now_ns() - t0) / (double)(reps * items);
     }
     qsort(per_item, SAMPLES, sizeof per_item[0], compare);
+    *fastest = per_item[0];
     return per_item[SAMPLES / 2];
 }
 
@@ -142,8 +144,10 @@ int main(int argc, char **argv) {
         target(k, p);
         if (pkcal_ideal_inverse(real, p, 2, f.commands + 2 * k, 2) != PKCAL_STATUS_OK) return 1;
     }
-    printf("compensate (per target, %d targets): %.1f ns\n", TARGETS, median_ns(run_compensate, &c, TARGETS));
-    printf("forward_batch (per pose, %d poses): %.2f ns\n", POSES, median_ns(run_forward, &f, POSES));
+    double fastest = 0.0, median = median_ns(run_compensate, &c, TARGETS, &fastest);
+    printf("compensate (per target, %d targets): median %.1f ns, fastest sample %.1f ns\n", TARGETS, median, fastest);
+    median = median_ns(run_forward, &f, POSES, &fastest);
+    printf("forward_batch (per pose, %d poses): median %.2f ns, fastest sample %.2f ns\n", POSES, median, fastest);
     free(f.commands);
     free(f.poses);
     pkcal_map_free(map);

@@ -8,6 +8,7 @@
 //! `pkcal-io`, which refits the field from the stored measurements, for the scissor only).
 
 use core::fmt;
+use core::sync::atomic::{AtomicU64, Ordering};
 
 use pkcal_core::compensation::{Outside, compensate as compensate_pose};
 use pkcal_core::nalgebra::SVector;
@@ -24,17 +25,24 @@ pub const MACHINE_TEXT: &str = "(machine text)";
 pub const MAP_TEXT: &str = "(map text)";
 
 /// A loaded machine of any registered kind.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct Machine {
     machine: AnyMachine,
     kind_index: usize,
+    // Unique per loading (never reused), so that a map recognises the machine it was loaded
+    // with in one comparison; any other machine is compared by value.
+    serial: u64,
 }
+
+/// The serial number of the next machine loaded.
+static NEXT_SERIAL: AtomicU64 = AtomicU64::new(0);
 
 /// A loaded compensation map, with the machine it was loaded for.
 #[derive(Debug, Clone)]
 pub struct Map {
     loaded: LoadedMap,
     machine: AnyMachine,
+    machine_serial: u64,
 }
 
 /// The names of a registered kind and of its axes.
@@ -108,7 +116,12 @@ impl Machine {
         let machine = parse_any_machine(MACHINE_TEXT, text).map_err(|e| format_error(&e))?;
         let name = machine.info().name;
         let kind_index = KINDS.iter().position(|k| k.name == name).unwrap_or(0);
-        Ok(Self { machine, kind_index })
+        let serial = NEXT_SERIAL.fetch_add(1, Ordering::Relaxed);
+        Ok(Self {
+            machine,
+            kind_index,
+            serial,
+        })
     }
 
     /// The index of the machine's kind in [`kind_names`].
@@ -284,6 +297,7 @@ impl Map {
         Ok(Self {
             loaded,
             machine: machine.machine.clone(),
+            machine_serial: machine.serial,
         })
     }
 
@@ -306,7 +320,7 @@ impl Map {
         command: &mut [f64],
         outside: Outside,
     ) -> Result<(), PkcalStatus> {
-        if machine.machine != self.machine {
+        if machine.serial != self.machine_serial && machine.machine != self.machine {
             return Err(PkcalStatus::MapMismatch);
         }
         let (model, field) = (&self.loaded.machine, &self.loaded.field);

@@ -459,8 +459,13 @@ fn bad_maps_and_bad_targets_are_error_codes() {
     let map = load_map(&text, machine).expect("loads");
     let p = [350.0, 300.0];
     assert_eq!(compensate_ffi(map, machine, &p, 0).0, PkcalStatus::Ok);
-    // The map with another machine than its own.
+    // The map with another machine than its own, and with another handle of its own.
     assert_eq!(compensate_ffi(map, other, &p, 0).0, PkcalStatus::MapMismatch);
+    let twin = load_machine(&machine_text(&nominal)).expect("loads");
+    let (a, b) = (compensate_ffi(map, twin, &p, 0), compensate_ffi(map, machine, &p, 0));
+    assert_eq!((a.0, bits(&a.1)), (b.0, bits(&b.1)));
+    // SAFETY: not used after.
+    unsafe { pkcal_machine_free(twin) };
     assert_eq!(compensate_ffi(map, machine, &p, 3).0, PkcalStatus::BadArgument);
     assert_eq!(
         compensate_ffi(map, machine, &[f64::NAN, 300.0], 0).0,
