@@ -160,6 +160,35 @@ impl Machine {
         with_machine!(&self.machine, m => map_one(pose, command, |p| m.inverse(p).map_err(kinematics)))
     }
 
+    /// [`Machine::ideal_inverse`] of `n` rows (the dispatch on the kind done once).
+    ///
+    /// # Errors
+    /// As [`batch`].
+    pub fn ideal_inverse_batch(
+        &self,
+        n: usize,
+        poses: &[f64],
+        commands: &mut [f64],
+    ) -> Result<(), BatchFailure> {
+        with_machine!(&self.machine, m => rows(n, poses, commands, |p| m.ideal_inverse(p).map_err(kinematics)))
+    }
+
+    /// [`Machine::forward`] of `n` rows.
+    ///
+    /// # Errors
+    /// As [`batch`].
+    pub fn forward_batch(&self, n: usize, commands: &[f64], poses: &mut [f64]) -> Result<(), BatchFailure> {
+        with_machine!(&self.machine, m => rows(n, commands, poses, |q| m.forward(q).map_err(kinematics)))
+    }
+
+    /// [`Machine::inverse`] of `n` rows.
+    ///
+    /// # Errors
+    /// As [`batch`].
+    pub fn inverse_batch(&self, n: usize, poses: &[f64], commands: &mut [f64]) -> Result<(), BatchFailure> {
+        with_machine!(&self.machine, m => rows(n, poses, commands, |p| m.inverse(p).map_err(kinematics)))
+    }
+
     /// Whether a pose lies in the nominal workspace.
     ///
     /// # Errors
@@ -257,6 +286,16 @@ pub fn batch(
         one(x, y).map_err(|status| (status, index))?;
     }
     Ok(())
+}
+
+/// `f` on `n` rows of A values into rows of B values (see [`batch`]).
+fn rows<const A: usize, const B: usize>(
+    n: usize,
+    input: &[f64],
+    output: &mut [f64],
+    f: impl Fn(&SVector<f64, A>) -> Result<SVector<f64, B>, PkcalStatus>,
+) -> Result<(), BatchFailure> {
+    batch(n, (input, A), (output, B), |x, y| map_one(x, y, &f))
 }
 
 /// What to do with a target whose solution needs the map outside its region: 0 refuse,

@@ -462,7 +462,10 @@ fn bad_maps_and_bad_targets_are_error_codes() {
     // The map with another machine than its own, and with another handle of its own.
     assert_eq!(compensate_ffi(map, other, &p, 0).0, PkcalStatus::MapMismatch);
     let twin = load_machine(&machine_text(&nominal)).expect("loads");
-    let (a, b) = (compensate_ffi(map, twin, &p, 0), compensate_ffi(map, machine, &p, 0));
+    let (a, b) = (
+        compensate_ffi(map, twin, &p, 0),
+        compensate_ffi(map, machine, &p, 0),
+    );
     assert_eq!((a.0, bits(&a.1)), (b.0, bits(&b.1)));
     // SAFETY: not used after.
     unsafe { pkcal_machine_free(twin) };

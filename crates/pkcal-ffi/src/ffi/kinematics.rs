@@ -30,32 +30,27 @@ unsafe fn single(
     })
 }
 
-/// `n` rows through `f`, every pointer checked; rows of the machine's widths.
+/// A machine method on `n` rows of input into `n` rows of output.
+type BatchFn = fn(&Machine, usize, &[f64], &mut [f64]) -> Result<(), adapter::BatchFailure>;
+
+/// `n` rows through `f`, every pointer checked.
 ///
 /// # Safety
 /// As [`single`], and `done` NULL or a writable `size_t`.
-#[allow(clippy::too_many_arguments)]
 unsafe fn many(
     machine: *const PkcalMachine,
     n: usize,
     (x, x_len): (*const f64, usize),
     (y, y_len): (*mut f64, usize),
     done: *mut usize,
-    f: RowFn,
-    input_is_pose: bool,
+    f: BatchFn,
 ) -> PkcalStatus {
     guard_batch(n, done, || {
         // SAFETY: forwarded from this function's contract.
         let m = unsafe { handle(machine) }.map_err(|s| (s, 0))?;
         // SAFETY: forwarded from this function's contract.
         let (x, y) = unsafe { buffers(x, x_len, y, y_len) }.map_err(|s| (s, 0))?;
-        let (commands, poses) = m.0.dims();
-        let (a, b) = if input_is_pose {
-            (poses, commands)
-        } else {
-            (commands, poses)
-        };
-        adapter::batch(n, (x, a), (y, b), |row, out| f(&m.0, row, out))
+        f(&m.0, n, x, y)
     })
 }
 
@@ -152,7 +147,7 @@ pub unsafe extern "C" fn pkcal_ideal_inverse_batch(
 ) -> PkcalStatus {
     let (x, y) = ((poses, poses_len), (commands, commands_len));
     // SAFETY: forwarded from this function's contract.
-    unsafe { many(machine, n, x, y, done, Machine::ideal_inverse, true) }
+    unsafe { many(machine, n, x, y, done, Machine::ideal_inverse_batch) }
 }
 
 /// `pkcal_forward` of `n` commands, row after row (`commands`: `n * N` values at least,
@@ -174,7 +169,7 @@ pub unsafe extern "C" fn pkcal_forward_batch(
 ) -> PkcalStatus {
     let (x, y) = ((commands, commands_len), (poses, poses_len));
     // SAFETY: forwarded from this function's contract.
-    unsafe { many(machine, n, x, y, done, Machine::forward, false) }
+    unsafe { many(machine, n, x, y, done, Machine::forward_batch) }
 }
 
 /// `pkcal_inverse` of `n` poses, row after row; buffers, failures and `done` as
@@ -196,7 +191,7 @@ pub unsafe extern "C" fn pkcal_inverse_batch(
 ) -> PkcalStatus {
     let (x, y) = ((poses, poses_len), (commands, commands_len));
     // SAFETY: forwarded from this function's contract.
-    unsafe { many(machine, n, x, y, done, Machine::inverse, true) }
+    unsafe { many(machine, n, x, y, done, Machine::inverse_batch) }
 }
 
 /// Whether `pose` (M values) lies in the machine's nominal workspace:
