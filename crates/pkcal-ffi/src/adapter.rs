@@ -262,26 +262,27 @@ fn map_one<const A: usize, const B: usize>(
 /// A batch failure: the status and the index of the failing item (from 0).
 pub type BatchFailure = (PkcalStatus, usize);
 
-/// Applies `one` to `n` items of `input` (`a` values each) into `output` (`b` values each),
-/// row after row; stops at the first failure, with the rows before it written.
+/// Applies `one` to `n` rows of `input` (A values each) into `output` (B values each),
+/// row after row; stops at the first failure, with the rows before it written. The widths
+/// are constants, so that the row loop compiles to fixed-size rows.
 ///
 /// # Errors
 /// `BadLength` (index 0) when `n` rows do not fit in a buffer; else the first failure.
-pub fn batch(
+fn batch<const A: usize, const B: usize>(
     n: usize,
-    (input, a): (&[f64], usize),
-    (output, b): (&mut [f64], usize),
+    input: &[f64],
+    output: &mut [f64],
     mut one: impl FnMut(&[f64], &mut [f64]) -> Result<(), PkcalStatus>,
 ) -> Result<(), BatchFailure> {
     let fits = |len: usize, width: usize| n.checked_mul(width).is_some_and(|need| need <= len);
-    if !(fits(input.len(), a) && fits(output.len(), b)) {
+    if !(fits(input.len(), A) && fits(output.len(), B)) {
         return Err((PkcalStatus::BadLength, 0));
     }
     // Every kind has at least one command and one pose value; `max(1)` only keeps
     // `chunks_exact` total should a width of 0 ever be passed.
     let rows = input
-        .chunks_exact(a.max(1))
-        .zip(output.chunks_exact_mut(b.max(1)));
+        .chunks_exact(A.max(1))
+        .zip(output.chunks_exact_mut(B.max(1)));
     for (index, (x, y)) in rows.take(n).enumerate() {
         one(x, y).map_err(|status| (status, index))?;
     }
@@ -295,7 +296,7 @@ fn rows<const A: usize, const B: usize>(
     output: &mut [f64],
     f: impl Fn(&SVector<f64, A>) -> Result<SVector<f64, B>, PkcalStatus>,
 ) -> Result<(), BatchFailure> {
-    batch(n, (input, A), (output, B), |x, y| map_one(x, y, &f))
+    batch::<A, B>(n, input, output, |x, y| map_one(x, y, &f))
 }
 
 /// What to do with a target whose solution needs the map outside its region: 0 refuse,
@@ -340,10 +341,21 @@ impl Map {
         })
     }
 
-    /// (command length N, pose length M) of the map's machine.
-    #[must_use]
-    pub fn dims(&self) -> (usize, usize) {
-        dims_of(&self.loaded.machine)
+    /// [`Map::compensate`] of `n` targets, row after row.
+    ///
+    /// # Errors
+    /// `BadLength` (index 0) when `n` rows do not fit; else the first failure.
+    pub fn compensate_batch(
+        &self,
+        machine: &Machine,
+        n: usize,
+        targets: &[f64],
+        commands: &mut [f64],
+        outside: Outside,
+    ) -> Result<(), BatchFailure> {
+        model_batch(&self.loaded.machine, n, targets, commands, |x, y| {
+            self.compensate(machine, x, y, outside)
+        })
     }
 
     /// The command that puts the machine on `target`, as `pkcal compensate` computes it:
@@ -370,6 +382,17 @@ impl Map {
             Ok(q)
         })
     }
+}
+
+/// [`batch`] with the widths of `model` (targets of M values into commands of N).
+fn model_batch<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    _: &Mech,
+    n: usize,
+    targets: &[f64],
+    commands: &mut [f64],
+    one: impl FnMut(&[f64], &mut [f64]) -> Result<(), PkcalStatus>,
+) -> Result<(), BatchFailure> {
+    batch::<M, N>(n, targets, commands, one)
 }
 
 fn compensation(e: pkcal_core::CompensationError) -> PkcalStatus {

@@ -71,9 +71,6 @@ pub unsafe extern "C" fn pkcal_compensate_batch(
         // SAFETY: forwarded from this function's contract.
         let (x, y) = unsafe { buffers(targets, targets_len, commands, commands_len) }.map_err(at_start)?;
         let outside = adapter::outside_policy(outside_policy).ok_or((PkcalStatus::BadArgument, 0))?;
-        let (b, a) = map.0.dims();
-        adapter::batch(n, (x, a), (y, b), |row, out| {
-            map.0.compensate(&machine.0, row, out, outside)
-        })
+        map.0.compensate_batch(&machine.0, n, x, y, outside)
     })
 }
