@@ -36,6 +36,10 @@ pub fn find_kind(name: &str) -> Result<&'static KindInfo, UnknownKind> {
 macro_rules! registry {
     ($d:tt; $($variant:ident => $ty:ty),+ $(,)?) => {
         /// A machine of any registered kind.
+        ///
+        /// Exhaustive on purpose: [`with_machine!`](crate::with_machine) is a `match` with
+        /// one arm per kind, which other crates could not expand if the enum were
+        /// `#[non_exhaustive]`.
         #[derive(Debug, Clone, PartialEq)]
         // A machine is built once and borrowed by every computation; boxing the large kinds
         // would hide the concrete type from the generic code that `with_machine!` calls.
