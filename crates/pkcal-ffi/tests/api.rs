@@ -345,7 +345,7 @@ fn compensate_ffi(
 /// What `pkcal compensate` does for one target (crates/pkcal-cli, compensate_cmd).
 fn compensate_rust(
     model: &Scissor,
-    field: &dyn pkcal_core::ErrorField,
+    field: &dyn pkcal_core::ErrorField<2>,
     p: &Pose<2>,
     outside: Outside,
 ) -> Option<Command<2>> {
