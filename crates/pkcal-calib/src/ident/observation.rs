@@ -1,0 +1,218 @@
+//! Observations and their weighted residuals and Jacobian rows.
+
+use nalgebra::{DMatrix, DVector, SMatrix, Vector3};
+use pkcal_core::{Command, Kind, Pose};
+
+use super::IdentError;
+
+/// One measurement, with its own standard deviations.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Observation<const N: usize, const M: usize> {
+    /// A pose measured at a command: only the coordinates with `mask[k]` true count (a bed
+    /// probe measures `z` alone; one tracker reflector `x,y,z` of a 6-D pose). The residual
+    /// is the kind's `pose_error(predicted, measured)`, divided by `sigma[k]` (in the pose
+    /// axes' units; ignored where the mask is false).
+    Pose {
+        /// The command, in the kind's command units.
+        command: Command<N>,
+        /// The measured pose (any value in unmeasured coordinates).
+        measured: Pose<M>,
+        /// Which coordinates are measured.
+        mask: [bool; M],
+        /// σ of each measured coordinate (> 0).
+        sigma: Pose<M>,
+    },
+    /// The distance between the effector positions (first three pose coordinates, mm)
+    /// reached at two commands: a gauge block, a caliper on a printed object.
+    Distance {
+        /// The first command.
+        from: Command<N>,
+        /// The second command.
+        to: Command<N>,
+        /// The measured distance, mm.
+        distance: f64,
+        /// Its σ, mm (> 0).
+        sigma: f64,
+    },
+}
+
+impl<const N: usize, const M: usize> Observation<N, M> {
+    /// A full pose measured with the same σ on every coordinate.
+    #[must_use]
+    pub fn full_pose(command: Command<N>, measured: Pose<M>, sigma: f64) -> Self {
+        Self::Pose {
+            command,
+            measured,
+            mask: [true; M],
+            sigma: Pose::<M>::repeat(sigma),
+        }
+    }
+
+    /// The coordinates `axes` (indices) of a pose measured with σ `sigma` each.
+    #[must_use]
+    pub fn partial_pose(command: Command<N>, measured: Pose<M>, axes: &[usize], sigma: f64) -> Self {
+        let mask = core::array::from_fn(|k| axes.contains(&k));
+        Self::Pose {
+            command,
+            measured,
+            mask,
+            sigma: Pose::<M>::repeat(sigma),
+        }
+    }
+
+    /// How many residuals this observation contributes.
+    #[must_use]
+    pub fn rows(&self) -> usize {
+        match self {
+            Self::Pose { mask, .. } => mask.iter().filter(|m| **m).count(),
+            Self::Distance { .. } => 1,
+        }
+    }
+
+    /// The commands at which the model is evaluated.
+    #[must_use]
+    pub fn commands(&self) -> Vec<Command<N>> {
+        match self {
+            Self::Pose { command, .. } => vec![*command],
+            Self::Distance { from, to, .. } => vec![*from, *to],
+        }
+    }
+
+    /// Checks σ, the mask and the distance.
+    ///
+    /// # Errors
+    /// [`IdentError::Observation`] naming the index and the value.
+    pub fn validate(&self, index: usize) -> Result<(), IdentError> {
+        let bad = |reason: String| Err(IdentError::Observation { index, reason });
+        match self {
+            Self::Pose { mask, sigma, .. } => {
+                if !mask.contains(&true) {
+                    return bad("no measured coordinate (the mask is all false)".into());
+                }
+                for k in (0..M).filter(|k| mask[*k]) {
+                    if !(sigma[k] > 0.0 && sigma[k].is_finite()) {
+                        return bad(format!("sigma of coordinate {k} is {}; must be > 0", sigma[k]));
+                    }
+                }
+                Ok(())
+            }
+            Self::Distance {
+                from,
+                to,
+                distance,
+                sigma,
+            } => {
+                if from == to {
+                    return bad("a distance between a command and itself".into());
+                }
+                if !(*sigma > 0.0 && sigma.is_finite()) {
+                    return bad(format!("distance sigma is {sigma}; must be > 0"));
+                }
+                if !(*distance >= 0.0 && distance.is_finite()) {
+                    return bad(format!("distance is {distance} mm; must be ≥ 0"));
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+fn position(p: &DVector<f64>) -> Vector3<f64> {
+    Vector3::new(p[0], p[1], p[2])
+}
+
+/// ∂ pose_error(a, b)/∂a at `a`, by central differences of the kind's chart (exact for
+/// kinds whose error is `a − b`; 1e-10-level for rotation charts).
+fn chart_derivative<K: Kind<N, M>, const N: usize, const M: usize>(
+    machine: &K,
+    a: &Pose<M>,
+    b: &Pose<M>,
+) -> SMatrix<f64, M, M> {
+    let h = 1e-6;
+    let mut d = SMatrix::<f64, M, M>::zeros();
+    for k in 0..M {
+        let mut hi = *a;
+        let mut lo = *a;
+        hi[k] += h;
+        lo[k] -= h;
+        let col = (machine.pose_error(&hi, b) - machine.pose_error(&lo, b)) / (2.0 * h);
+        d.set_column(k, &col);
+    }
+    d
+}
+
+/// The weighted residuals of `obs` and their rows of ∂r/∂θ (all parameters of the kind),
+/// appended at row `row` of `r` and `j` (`j` may be `None` to skip the Jacobian).
+pub(super) fn fill<K: Kind<N, M>, const N: usize, const M: usize>(
+    machine: &K,
+    obs: &Observation<N, M>,
+    index: usize,
+    row: usize,
+    r: &mut DVector<f64>,
+    j: Option<&mut DMatrix<f64>>,
+) -> Result<(), IdentError> {
+    let err = |source| IdentError::Kinematics { index, source };
+    match obs {
+        Observation::Pose {
+            command,
+            measured,
+            mask,
+            sigma,
+        } => {
+            let predicted = machine.forward(command).map_err(err)?;
+            let e = machine.pose_error(&predicted, measured);
+            let jd = match j {
+                Some(j) => {
+                    let c = chart_derivative(machine, &predicted, measured);
+                    let jp = machine.param_jacobian(command).map_err(err)?;
+                    Some((j, DMatrix::from_fn(M, M, |a, b| c[(a, b)]) * jp))
+                }
+                None => None,
+            };
+            fill_pose(&e, mask, sigma, row, r, jd);
+        }
+        Observation::Distance {
+            from,
+            to,
+            distance,
+            sigma,
+        } => {
+            let p1 = machine.forward(from).map_err(err)?;
+            let p2 = machine.forward(to).map_err(err)?;
+            let d = Vector3::new(p1[0] - p2[0], p1[1] - p2[1], p1[2] - p2[2]);
+            let norm = d.norm();
+            r[row] = (norm - distance) / sigma;
+            if let Some(j) = j {
+                let j1 = machine.param_jacobian(from).map_err(err)?;
+                let j2 = machine.param_jacobian(to).map_err(err)?;
+                let u = if norm > 0.0 { d / norm } else { Vector3::zeros() };
+                for c in 0..j.ncols() {
+                    let dp = position(&(j1.column(c) - j2.column(c)));
+                    j[(row, c)] = u.dot(&dp) / sigma;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+fn fill_pose<const M: usize>(
+    e: &Pose<M>,
+    mask: &[bool; M],
+    sigma: &Pose<M>,
+    row: usize,
+    r: &mut DVector<f64>,
+    jd: Option<(&mut DMatrix<f64>, DMatrix<f64>)>,
+) {
+    let measured: Vec<usize> = (0..M).filter(|k| mask[*k]).collect();
+    for (i, &k) in measured.iter().enumerate() {
+        r[row + i] = e[k] / sigma[k];
+    }
+    if let Some((j, de)) = jd {
+        for (i, &k) in measured.iter().enumerate() {
+            for c in 0..j.ncols() {
+                j[(row + i, c)] = de[(k, c)] / sigma[k];
+            }
+        }
+    }
+}

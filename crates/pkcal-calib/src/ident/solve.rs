@@ -1,0 +1,201 @@
+//! The identification: analyse at the start, fit the base set, report at the solution.
+
+use levenberg_marquardt::LevenbergMarquardt;
+use levenberg_marquardt::TerminationReason;
+use nalgebra::{DMatrix, DVector};
+use pkcal_core::kind::Unit;
+use pkcal_core::{Command, Kind};
+
+use super::advice::advise;
+use super::analysis::{Identifiability, analyse};
+use super::observation::Observation;
+use super::options::{IdentOptions, Unknowns};
+use super::problem::{Problem, residuals_and_jacobian};
+use super::IdentError;
+
+/// The outcome of [`identify`].
+#[derive(Debug, Clone)]
+pub struct Identified<K> {
+    /// The identified machine.
+    pub machine: K,
+    /// Its error parameters (the kind's order and units).
+    pub params: Vec<f64>,
+    /// What the data determined, at the solution.
+    pub report: Identifiability,
+    /// Σ (r/σ)² over the observations and priors at the solution.
+    pub chi_square: f64,
+    /// How many weighted residuals (observation rows and priors).
+    pub residual_count: usize,
+    /// Residual evaluations used by Levenberg–Marquardt.
+    pub evaluations: usize,
+    /// Why the solver stopped.
+    pub termination: String,
+}
+
+/// The column-scaled weighted Jacobian of `observations` at `machine` over the unknowns of
+/// `options` (column j: the change of r/σ for one `typical` of unknown j), with the
+/// unknowns' names and typical errors.
+///
+/// # Errors
+/// As [`identify`].
+pub fn weighted_jacobian<K: Kind<N, M>, const N: usize, const M: usize>(
+    machine: &K,
+    observations: &[Observation<N, M>],
+    options: &IdentOptions,
+) -> Result<(DMatrix<f64>, Vec<String>, Vec<f64>), IdentError> {
+    let theta0 = machine.params();
+    let unknowns = options.resolve(K::INFO, &theta0)?;
+    let j = scaled_jacobian(machine, observations, &unknowns, &theta0)?;
+    Ok((j, unknowns.names, unknowns.typical))
+}
+
+fn scaled_jacobian<K: Kind<N, M>, const N: usize, const M: usize>(
+    machine: &K,
+    observations: &[Observation<N, M>],
+    unknowns: &Unknowns,
+    theta0: &[f64],
+) -> Result<DMatrix<f64>, IdentError> {
+    let (_, jt) = residuals_and_jacobian(machine, observations, &unknowns.priors, theta0, true)?;
+    Ok(jt.unwrap_or_else(|| DMatrix::zeros(0, theta0.len())) * &unknowns.map)
+}
+
+/// How many leading pose axes are positions (mm), at most three.
+fn position_axes<K: Kind<N, M>, const N: usize, const M: usize>() -> usize {
+    K::INFO
+        .pose_axes
+        .iter()
+        .take(3)
+        .take_while(|a| a.unit == Unit::Millimetre)
+        .count()
+}
+
+/// The unweighted position rows (mm per unit unknown) at every observation's commands.
+fn position_jacobian<K: Kind<N, M>, const N: usize, const M: usize>(
+    machine: &K,
+    observations: &[Observation<N, M>],
+    unknowns: &Unknowns,
+) -> Result<Option<DMatrix<f64>>, IdentError> {
+    let axes = position_axes::<K, N, M>();
+    if axes == 0 {
+        return Ok(None);
+    }
+    let commands: Vec<(usize, Command<N>)> = observations
+        .iter()
+        .enumerate()
+        .flat_map(|(i, o)| o.commands().into_iter().map(move |c| (i, c)))
+        .collect();
+    let mut p = DMatrix::zeros(3 * commands.len(), unknowns.names.len());
+    for (row, (index, command)) in commands.iter().enumerate() {
+        let jp = machine
+            .param_jacobian(command)
+            .map_err(|source| IdentError::Kinematics { index: *index, source })?;
+        let block = jp.rows(0, axes) * &unknowns.map;
+        p.view_mut((3 * row, 0), (axes, block.ncols())).copy_from(&block);
+    }
+    Ok(Some(p))
+}
+
+/// The identifiability report of `observations` at `machine` (no fit): for planning.
+///
+/// # Errors
+/// As [`identify`].
+pub fn assess<K: Kind<N, M>, const N: usize, const M: usize>(
+    machine: &K,
+    observations: &[Observation<N, M>],
+    options: &IdentOptions,
+) -> Result<Identifiability, IdentError> {
+    let theta0 = machine.params();
+    let unknowns = options.resolve(K::INFO, &theta0)?;
+    report(machine, observations, &unknowns, &theta0, options.rank_tolerance)
+}
+
+fn report<K: Kind<N, M>, const N: usize, const M: usize>(
+    machine: &K,
+    observations: &[Observation<N, M>],
+    unknowns: &Unknowns,
+    theta0: &[f64],
+    rank_tolerance: f64,
+) -> Result<Identifiability, IdentError> {
+    let j = scaled_jacobian(machine, observations, unknowns, theta0)?;
+    let positions = position_jacobian(machine, observations, unknowns)?;
+    let mut r = analyse(&j, &unknowns.names, &unknowns.typical, positions.as_ref(), rank_tolerance);
+    r.advice = advise(K::INFO.name, &r.unseen);
+    Ok(r)
+}
+
+/// Identifies the error parameters of a machine from `observations`, starting from (and
+/// with priors centred on) `start`'s parameters. The base set is chosen at the start; the
+/// unknowns outside it are not moved (they stay at their prior value) and are reported
+/// `None` ("not determined").
+///
+/// # Errors
+/// [`IdentError`]: an unusable observation or option, a model that cannot be evaluated at
+/// an observation's command, or a solver that did not converge.
+pub fn identify<K: Kind<N, M>, const N: usize, const M: usize>(
+    start: &K,
+    observations: &[Observation<N, M>],
+    options: &IdentOptions,
+) -> Result<Identified<K>, IdentError> {
+    for (i, o) in observations.iter().enumerate() {
+        o.validate(i)?;
+    }
+    let theta0 = start.params();
+    let unknowns = options.resolve(K::INFO, &theta0)?;
+    let initial = report(start, observations, &unknowns, &theta0, options.rank_tolerance)?;
+    let active: Vec<usize> = (0..unknowns.names.len()).filter(|&j| initial.in_base[j]).collect();
+    let mut problem = Problem {
+        start,
+        observations,
+        unknowns: &unknowns,
+        x: DVector::zeros(active.len()),
+        active,
+        theta0: theta0.clone(),
+    };
+    for k in 0..problem.active.len() {
+        problem.x[k] = problem.variable(problem.active[k], 0.0);
+    }
+    let (problem, evaluations, termination) = minimise(problem, options.patience)?;
+    let machine = problem.machine(&problem.x)?;
+    let (r, _) = residuals_and_jacobian(&machine, observations, &unknowns.priors, &theta0, false)?;
+    let mut final_report = report(&machine, observations, &unknowns, &theta0, options.rank_tolerance)?;
+    hold_undetermined(&mut final_report, &initial);
+    Ok(Identified {
+        params: machine.params(),
+        machine,
+        chi_square: r.norm_squared(),
+        residual_count: r.len(),
+        report: final_report,
+        evaluations,
+        termination,
+    })
+}
+
+/// Unknowns left out of the fit keep `None` even if the solution's Jacobian differs.
+fn hold_undetermined(report: &mut Identifiability, initial: &Identifiability) {
+    for (j, in_base) in initial.in_base.iter().enumerate() {
+        if !in_base {
+            report.standard_errors[j] = None;
+        }
+    }
+}
+
+fn minimise<K: Kind<N, M>, const N: usize, const M: usize>(
+    problem: Problem<'_, K, N, M>,
+    patience: usize,
+) -> Result<(Problem<'_, K, N, M>, usize, String), IdentError> {
+    if problem.active.is_empty() {
+        return Ok((problem, 0, "nothing to fit".to_owned()));
+    }
+    let solver = LevenbergMarquardt::new().with_patience(patience);
+    let (problem, report) = solver.minimize(problem);
+    let reason = format!("{:?}", report.termination);
+    let acceptable = report.termination.was_successful()
+        || matches!(report.termination, TerminationReason::NoImprovementPossible(_));
+    if !acceptable {
+        return Err(IdentError::NoConvergence {
+            reason,
+            evaluations: report.number_of_evaluations,
+        });
+    }
+    Ok((problem, report.number_of_evaluations, reason))
+}
