@@ -47,13 +47,17 @@ pub(super) struct Problem<'a, K, const N: usize, const M: usize> {
     pub theta0: Vec<f64>,
     /// The solver's variables, one per active unknown.
     pub x: DVector<f64>,
+    /// Added to the variables of unbounded unknowns: each restart of the solver moves the
+    /// origin to the current point, so that its steps are measured from there.
+    pub offset: DVector<f64>,
 }
 
 impl<K: Kind<N, M>, const N: usize, const M: usize> Problem<'_, K, N, M> {
     /// Unknown j's value u (dimensionless) and du/dx at solver variable `x`.
-    fn unknown(&self, j: usize, x: f64) -> (f64, f64) {
+    fn unknown(&self, k: usize, x: f64) -> (f64, f64) {
+        let j = self.active[k];
         match self.unknowns.bounds[j] {
-            None => (x, 1.0),
+            None => (self.offset[k] + x, 1.0),
             Some((lo, hi)) => {
                 let i = self.bounded_param(j);
                 let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
@@ -68,10 +72,12 @@ impl<K: Kind<N, M>, const N: usize, const M: usize> Problem<'_, K, N, M> {
         col.iter().position(|v| *v != 0.0).unwrap_or(0)
     }
 
-    /// The solver variable that gives unknown j the value `u` (clamped into its bounds).
-    pub fn variable(&self, j: usize, u: f64) -> f64 {
+    /// The solver variable that gives the k-th active unknown the value `u` (clamped into
+    /// its bounds).
+    pub fn variable(&self, k: usize, u: f64) -> f64 {
+        let j = self.active[k];
         match self.unknowns.bounds[j] {
-            None => u,
+            None => u - self.offset[k],
             Some((lo, hi)) => {
                 let i = self.bounded_param(j);
                 let value = self.theta0[i] + u * self.unknowns.typical[j];
@@ -85,9 +91,19 @@ impl<K: Kind<N, M>, const N: usize, const M: usize> Problem<'_, K, N, M> {
     pub fn values(&self, x: &DVector<f64>) -> DVector<f64> {
         let mut u = DVector::zeros(self.unknowns.names.len());
         for (k, &j) in self.active.iter().enumerate() {
-            u[j] = self.unknown(j, x[k]).0;
+            u[j] = self.unknown(k, x[k]).0;
         }
         u
+    }
+
+    /// Moves the origin of the unbounded unknowns to the current point (x becomes 0 there).
+    pub fn recentre(&mut self) {
+        for k in 0..self.active.len() {
+            if self.unknowns.bounds[self.active[k]].is_none() {
+                self.offset[k] += self.x[k];
+                self.x[k] = 0.0;
+            }
+        }
     }
 
     /// The machine at solver variables `x`.
@@ -102,7 +118,7 @@ impl<K: Kind<N, M>, const N: usize, const M: usize> Problem<'_, K, N, M> {
         let jx = jt.map(|jt| {
             let mut jx = DMatrix::zeros(r.len(), self.active.len());
             for (k, &j) in self.active.iter().enumerate() {
-                let scale = self.unknown(j, self.x[k]).1;
+                let scale = self.unknown(k, self.x[k]).1;
                 jx.set_column(k, &(&jt * self.unknowns.map.column(j) * scale));
             }
             jx

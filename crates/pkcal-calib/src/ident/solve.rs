@@ -141,51 +141,113 @@ pub fn identify<K: Kind<N, M>, const N: usize, const M: usize>(
     }
     let theta0 = start.params();
     let unknowns = options.resolve(K::INFO, &theta0)?;
-    let initial = report(start, observations, &unknowns, &theta0, options.rank_tolerance)?;
-    let active: Vec<usize> = (0..unknowns.names.len()).filter(|&j| initial.in_base[j]).collect();
-    let mut problem = Problem {
-        start,
-        observations,
-        unknowns: &unknowns,
-        x: DVector::zeros(active.len()),
-        active,
-        theta0: theta0.clone(),
-    };
-    for k in 0..problem.active.len() {
-        problem.x[k] = problem.variable(problem.active[k], 0.0);
+    let tol = options.rank_tolerance;
+    let mut in_base = report(start, observations, &unknowns, &theta0, tol)?.in_base;
+    let mut offset = DVector::zeros(unknowns.names.len());
+    let mut evaluations = 0;
+    for _ in 0..BASE_ROUNDS {
+        let fitted = fit_base(start, observations, &unknowns, &theta0, &in_base, &offset, options.patience)?;
+        evaluations += fitted.1;
+        offset = fitted.0.values(&fitted.0.x);
+        let machine = fitted.0.machine(&fitted.0.x)?;
+        let mut final_report = report(&machine, observations, &unknowns, &theta0, tol)?;
+        let grown = final_report.in_base.iter().zip(&in_base).any(|(now, before)| *now && !before);
+        if !grown {
+            let (r, _) = residuals_and_jacobian(&machine, observations, &unknowns.priors, &theta0, false)?;
+            hold_undetermined(&mut final_report, &in_base);
+            return Ok(Identified {
+                params: machine.params(),
+                machine,
+                chi_square: r.norm_squared(),
+                residual_count: r.len(),
+                report: final_report,
+                evaluations,
+                termination: fitted.2,
+            });
+        }
+        in_base = in_base.iter().zip(&final_report.in_base).map(|(a, b)| *a || *b).collect();
     }
-    let (problem, evaluations, termination) = minimise(problem, options.patience)?;
-    let machine = problem.machine(&problem.x)?;
-    let (r, _) = residuals_and_jacobian(&machine, observations, &unknowns.priors, &theta0, false)?;
-    let mut final_report = report(&machine, observations, &unknowns, &theta0, options.rank_tolerance)?;
-    hold_undetermined(&mut final_report, &initial);
-    Ok(Identified {
-        params: machine.params(),
-        machine,
-        chi_square: r.norm_squared(),
-        residual_count: r.len(),
-        report: final_report,
+    Err(IdentError::NoConvergence {
+        reason: format!("the base set still grew after {BASE_ROUNDS} rounds"),
         evaluations,
-        termination,
     })
 }
 
+/// Rounds of (choose the base set at the current point, fit it): the base set at the
+/// start can be smaller than at the solution (a nominal machine's symmetries hide
+/// parameters that the real one shows).
+const BASE_ROUNDS: usize = 4;
+
+/// Fits the unknowns marked `active` from values `start_values` (dimensionless).
+fn fit_base<'a, K: Kind<N, M>, const N: usize, const M: usize>(
+    start: &'a K,
+    observations: &'a [Observation<N, M>],
+    unknowns: &'a Unknowns,
+    theta0: &[f64],
+    active: &[bool],
+    start_values: &DVector<f64>,
+    patience: usize,
+) -> Result<(Problem<'a, K, N, M>, usize, String), IdentError> {
+    let active: Vec<usize> = (0..active.len()).filter(|&j| active[j]).collect();
+    let mut problem = Problem {
+        start,
+        observations,
+        unknowns,
+        x: DVector::zeros(active.len()),
+        offset: DVector::zeros(active.len()),
+        active,
+        theta0: theta0.to_vec(),
+    };
+    for k in 0..problem.active.len() {
+        problem.x[k] = problem.variable(k, start_values[problem.active[k]]);
+    }
+    minimise(problem, patience)
+}
+
 /// Unknowns left out of the fit keep `None` even if the solution's Jacobian differs.
-fn hold_undetermined(report: &mut Identifiability, initial: &Identifiability) {
-    for (j, in_base) in initial.in_base.iter().enumerate() {
+fn hold_undetermined(report: &mut Identifiability, fitted: &[bool]) {
+    for (j, in_base) in fitted.iter().enumerate() {
         if !in_base {
             report.standard_errors[j] = None;
         }
     }
 }
 
+/// Levenberg–Marquardt, restarted (at most [`PASSES`] times) while a pass still lowers
+/// χ² by more than a relative 1e-9: MINPACK's step bound can stall far from the minimum
+/// of a poorly conditioned problem (seen on the scissor: χ² 1e-3 after one pass, 4e-20
+/// after two).
 fn minimise<K: Kind<N, M>, const N: usize, const M: usize>(
-    problem: Problem<'_, K, N, M>,
+    mut problem: Problem<'_, K, N, M>,
     patience: usize,
 ) -> Result<(Problem<'_, K, N, M>, usize, String), IdentError> {
     if problem.active.is_empty() {
         return Ok((problem, 0, "nothing to fit".to_owned()));
     }
+    let mut evaluations = 0;
+    let mut reason = String::new();
+    let mut previous = f64::INFINITY;
+    for _ in 0..PASSES {
+        problem.recentre();
+        let (solved, chi2, used, why) = one_pass(problem, patience)?;
+        problem = solved;
+        evaluations += used;
+        reason = why;
+        if !(chi2 < previous * (1.0 - 1e-9)) {
+            break;
+        }
+        previous = chi2;
+    }
+    Ok((problem, evaluations, reason))
+}
+
+/// At most this many Levenberg–Marquardt passes.
+const PASSES: usize = 5;
+
+fn one_pass<K: Kind<N, M>, const N: usize, const M: usize>(
+    problem: Problem<'_, K, N, M>,
+    patience: usize,
+) -> Result<(Problem<'_, K, N, M>, f64, usize, String), IdentError> {
     let solver = LevenbergMarquardt::new().with_patience(patience);
     let (problem, report) = solver.minimize(problem);
     let reason = format!("{:?}", report.termination);
@@ -197,5 +259,6 @@ fn minimise<K: Kind<N, M>, const N: usize, const M: usize>(
             evaluations: report.number_of_evaluations,
         });
     }
-    Ok((problem, report.number_of_evaluations, reason))
+    let chi2 = 2.0 * report.objective_function;
+    Ok((problem, chi2, report.number_of_evaluations, reason))
 }
