@@ -2,38 +2,42 @@
 
 use super::analysis::Combination;
 
-/// A term counts in a combination when its coefficient is at least this (unit vectors).
+/// A parameter counts as unseen when at least this fraction (in norm) of its unit
+/// vector lies in the unseen space.
 const SIGNIFICANT: f64 = 0.2;
 
-fn involves(unseen: &[Combination], prefixes: &[&str]) -> Vec<String> {
-    let mut names: Vec<String> = unseen
-        .iter()
-        .flat_map(|c| c.terms.iter())
-        .filter(|(n, c)| c.abs() >= SIGNIFICANT && prefixes.iter().any(|p| n.starts_with(p)))
-        .map(|(n, _)| n.clone())
-        .collect();
-    names.sort();
-    names.dedup();
+/// The unseen parameters whose names start with one of `prefixes`: those with a large
+/// projection on the span of the unseen combinations (independent of the basis chosen).
+fn involves(names: &[String], unseen: &[Combination], prefixes: &[&str]) -> Vec<String> {
     names
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| prefixes.iter().any(|p| n.starts_with(p)))
+        .filter(|(j, _)| {
+            let share: f64 = unseen.iter().map(|c| c.direction[*j].powi(2)).sum();
+            share.sqrt() >= SIGNIFICANT
+        })
+        .map(|(_, n)| n.clone())
+        .collect()
 }
 
 /// The advice for kind `kind` (its [`pkcal_core::KindInfo::name`]) given the unseen
-/// combinations.
+/// combinations (`names`: the unknowns, in the order of the combinations' entries).
 #[must_use]
-pub fn advise(kind: &str, unseen: &[Combination]) -> Vec<String> {
+pub fn advise(kind: &str, names: &[String], unseen: &[Combination]) -> Vec<String> {
     if unseen.is_empty() {
         return vec!["every free parameter is determined by the data".to_owned()];
     }
-    let mut advice = if kind == "linear-delta" { delta(unseen) } else { Vec::new() };
+    let mut advice = if kind == "linear-delta" { delta(names, unseen) } else { Vec::new() };
     if advice.is_empty() {
         advice = generic(unseen);
     }
     advice
 }
 
-fn delta(unseen: &[Combination]) -> Vec<String> {
+fn delta(names: &[String], unseen: &[Combination]) -> Vec<String> {
     let mut advice = Vec::new();
-    let arms = involves(unseen, &["arm_", "scale_"]);
+    let arms = involves(names, unseen, &["arm_", "scale_"]);
     if !arms.is_empty() {
         advice.push(format!(
             "add distance measurements (a gauge block, a printed object measured with calipers): \
@@ -41,7 +45,7 @@ fn delta(unseen: &[Combination]) -> Vec<String> {
             arms.join(", ")
         ));
     }
-    let heights = involves(unseen, &["tilt_", "scale_"]);
+    let heights = involves(names, unseen, &["tilt_", "scale_"]);
     if !heights.is_empty() {
         advice.push(format!(
             "probe at a second height (or measure distances at several heights): rail tilts and \
@@ -49,7 +53,7 @@ fn delta(unseen: &[Combination]) -> Vec<String> {
             heights.join(", ")
         ));
     }
-    let xy = involves(unseen, &["radius_", "angle_"]);
+    let xy = involves(names, unseen, &["radius_", "angle_"]);
     if !xy.is_empty() {
         let n = unseen.len().max(3);
         advice.push(format!(

@@ -9,6 +9,9 @@ pub struct Combination {
     /// (name, coefficient) in units of each parameter's `typical` error, largest first; the
     /// vector has unit norm, coefficients below 0.05 are left out.
     pub terms: Vec<(String, f64)>,
+    /// The whole unit vector, one entry per unknown (in `typical` units), sign chosen so
+    /// that the largest entry is positive.
+    pub direction: DVector<f64>,
     /// Its singular value (weighted residual change per unit step, dimensionless).
     pub singular_value: f64,
     /// The largest effector position change (µm) at the observations' commands that a
@@ -113,6 +116,7 @@ fn combination(v: &DVector<f64>, singular_value: f64, names: &[String], position
         .join(" ");
     let hidden_position_um = positions.map(|p| hidden_um(p, v));
     Combination {
+        direction: v * sign,
         terms,
         singular_value,
         hidden_position_um,

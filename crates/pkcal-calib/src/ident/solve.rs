@@ -119,7 +119,7 @@ fn report<K: Kind<N, M>, const N: usize, const M: usize>(
     let j = scaled_jacobian(machine, observations, unknowns, theta0)?;
     let positions = position_jacobian(machine, observations, unknowns)?;
     let mut r = analyse(&j, &unknowns.names, &unknowns.typical, positions.as_ref(), rank_tolerance);
-    r.advice = advise(K::INFO.name, &r.unseen);
+    r.advice = advise(K::INFO.name, &r.names, &r.unseen);
     Ok(r)
 }
 
