@@ -18,10 +18,14 @@ fn trigger(truth: &LinearDelta, x: f64, y: f64) -> Command<3> {
     let nominal = truth.to_nominal();
     let mut z = 0.0;
     for _ in 0..8 {
-        let q = nominal.ideal_inverse(&Pose::<3>::new(x, y, z)).expect("probe point");
+        let q = nominal
+            .ideal_inverse(&Pose::<3>::new(x, y, z))
+            .expect("probe point");
         z -= truth.forward(&q).expect("truth")[2];
     }
-    nominal.ideal_inverse(&Pose::<3>::new(x, y, z)).expect("probe point")
+    nominal
+        .ideal_inverse(&Pose::<3>::new(x, y, z))
+        .expect("probe point")
 }
 
 fn delta_data(truth: &LinearDelta, rng: &mut SplitMix) -> Vec<Observation<3, 3>> {
@@ -31,18 +35,34 @@ fn delta_data(truth: &LinearDelta, rng: &mut SplitMix) -> Vec<Observation<3, 3>>
     for &x in &g {
         for &y in &g {
             let measured = Pose::<3>::new(0.0, 0.0, 0.01 * normal(rng));
-            data.push(Observation::partial_pose(trigger(truth, x, y), measured, &[2], 0.01));
+            data.push(Observation::partial_pose(
+                trigger(truth, x, y),
+                measured,
+                &[2],
+                0.01,
+            ));
         }
     }
     let nominal = truth.to_nominal();
     let at = |k: usize, r: f64| {
         let a = (90.0 + 60.0 * k as f64).to_radians();
-        nominal.ideal_inverse(&Pose::<3>::new(r * a.cos(), r * a.sin(), 0.0)).expect("point")
+        nominal
+            .ideal_inverse(&Pose::<3>::new(r * a.cos(), r * a.sin(), 0.0))
+            .expect("point")
     };
     for k in 0..12 {
-        let (from, to) = if k < 6 { (at(0, 0.0), at(k, 50.0)) } else { (at(k, 50.0), at(k + 1, 50.0)) };
+        let (from, to) = if k < 6 {
+            (at(0, 0.0), at(k, 50.0))
+        } else {
+            (at(k, 50.0), at(k + 1, 50.0))
+        };
         let d = (truth.forward(&from).expect("t") - truth.forward(&to).expect("t")).norm();
-        data.push(Observation::Distance { from, to, distance: d + 0.02 * normal(rng), sigma: 0.02 });
+        data.push(Observation::Distance {
+            from,
+            to,
+            distance: d + 0.02 * normal(rng),
+            sigma: 0.02,
+        });
     }
     data
 }
@@ -58,7 +78,10 @@ fn delta_options() -> IdentOptions {
         priors: LinearDelta::INFO
             .params
             .iter()
-            .map(|p| Prior { name: p.name.to_owned(), sigma: sigma(p.name) })
+            .map(|p| Prior {
+                name: p.name.to_owned(),
+                sigma: sigma(p.name),
+            })
             .collect(),
         ..IdentOptions::default()
     }

@@ -61,7 +61,10 @@ fn rms_position_error(model: &Stewart, truth: &Stewart, poses: &[Pose<6>]) -> f6
 fn check(seeds: u64) {
     let (covered, total, worst_rms) = coverage(0..seeds);
     let fraction = covered as f64 / total as f64;
-    eprintln!("{seeds} seeds: {covered}/{total} = {fraction:.4} of 95 % intervals cover; worst rms held-out position error {:.2} µm", worst_rms * 1000.0);
+    eprintln!(
+        "{seeds} seeds: {covered}/{total} = {fraction:.4} of 95 % intervals cover; worst rms held-out position error {:.2} µm",
+        worst_rms * 1000.0
+    );
     assert!((0.90..=0.99).contains(&fraction), "coverage {fraction}");
     assert!(worst_rms <= 2.0 * SIGMA[0], "held-out rms {worst_rms} mm > 2σ");
 }

@@ -36,7 +36,9 @@ fn draw(rng: &mut SplitMix) -> LinearDelta {
             _ => 2e-3 * normal(rng),
         })
         .collect();
-    LinearDelta::default_machine().try_with_params(&p).expect("drawn printer")
+    LinearDelta::default_machine()
+        .try_with_params(&p)
+        .expect("drawn printer")
 }
 
 fn prior_sigma(name: &str) -> f64 {
@@ -53,14 +55,26 @@ fn pkcal_options() -> IdentOptions {
         priors: LinearDelta::INFO
             .params
             .iter()
-            .map(|p| Prior { name: p.name.to_owned(), sigma: prior_sigma(p.name) })
+            .map(|p| Prior {
+                name: p.name.to_owned(),
+                sigma: prior_sigma(p.name),
+            })
             .collect(),
         ..IdentOptions::default()
     }
 }
 
 fn klipper_options(arms: bool) -> IdentOptions {
-    let mut free = vec!["radius_a", "radius_b", "radius_c", "angle_a", "angle_b", "endstop_a", "endstop_b", "endstop_c"];
+    let mut free = vec![
+        "radius_a",
+        "radius_b",
+        "radius_c",
+        "angle_a",
+        "angle_b",
+        "endstop_a",
+        "endstop_b",
+        "endstop_c",
+    ];
     if arms {
         free.extend(["arm_a", "arm_b", "arm_c"]);
     }
@@ -76,10 +90,14 @@ fn trigger(truth: &LinearDelta, x: f64, y: f64) -> Command<3> {
     let nominal = truth.to_nominal();
     let mut z = 0.0;
     for _ in 0..8 {
-        let q = nominal.ideal_inverse(&Pose::<3>::new(x, y, z)).expect("probe point");
+        let q = nominal
+            .ideal_inverse(&Pose::<3>::new(x, y, z))
+            .expect("probe point");
         z -= truth.forward(&q).expect("truth")[2];
     }
-    nominal.ideal_inverse(&Pose::<3>::new(x, y, z)).expect("probe point")
+    nominal
+        .ideal_inverse(&Pose::<3>::new(x, y, z))
+        .expect("probe point")
 }
 
 fn probes(truth: &LinearDelta, points: &[(f64, f64)], rng: &mut SplitMix) -> Vec<Observation<3, 3>> {
@@ -104,7 +122,9 @@ fn klipper_points() -> Vec<(f64, f64)> {
 }
 
 fn grid(n: usize, half: f64) -> Vec<f64> {
-    (0..n).map(|i| -half + 2.0 * half * i as f64 / (n - 1) as f64).collect()
+    (0..n)
+        .map(|i| -half + 2.0 * half * i as f64 / (n - 1) as f64)
+        .collect()
 }
 
 fn square_grid(n: usize) -> Vec<(f64, f64)> {
@@ -114,7 +134,11 @@ fn square_grid(n: usize) -> Vec<(f64, f64)> {
 
 fn distances(truth: &LinearDelta, rng: &mut SplitMix) -> Vec<Observation<3, 3>> {
     let nominal = truth.to_nominal();
-    let at = |a: f64, r: f64| nominal.ideal_inverse(&Pose::<3>::new(r * a.cos(), r * a.sin(), 0.0)).expect("point");
+    let at = |a: f64, r: f64| {
+        nominal
+            .ideal_inverse(&Pose::<3>::new(r * a.cos(), r * a.sin(), 0.0))
+            .expect("point")
+    };
     let pillar = |k: usize| at((90.0 + 60.0 * k as f64).to_radians(), 50.0);
     let mut pairs: Vec<(Command<3>, Command<3>)> = (0..6).map(|k| (at(0.0, 0.0), pillar(k))).collect();
     pairs.extend((0..6).map(|k| (pillar(k), pillar((k + 1) % 6))));
@@ -122,7 +146,12 @@ fn distances(truth: &LinearDelta, rng: &mut SplitMix) -> Vec<Observation<3, 3>> 
         .into_iter()
         .map(|(from, to)| {
             let d = (truth.forward(&from).expect("t") - truth.forward(&to).expect("t")).norm();
-            Observation::Distance { from, to, distance: d + DISTANCE_SIGMA * normal(rng), sigma: DISTANCE_SIGMA }
+            Observation::Distance {
+                from,
+                to,
+                distance: d + DISTANCE_SIGMA * normal(rng),
+                sigma: DISTANCE_SIGMA,
+            }
         })
         .collect()
 }
@@ -136,7 +165,11 @@ fn xyz_grid(truth: &LinearDelta, rng: &mut SplitMix) -> Vec<Observation<3, 3>> {
             for &y in &g {
                 let q = nominal.ideal_inverse(&Pose::<3>::new(x, y, z)).expect("grid");
                 let noise = Pose::<3>::from_fn(|_, _| XYZ_SIGMA * normal(rng));
-                out.push(Observation::full_pose(q, truth.forward(&q).expect("t") + noise, XYZ_SIGMA));
+                out.push(Observation::full_pose(
+                    q,
+                    truth.forward(&q).expect("t") + noise,
+                    XYZ_SIGMA,
+                ));
             }
         }
     }
@@ -167,7 +200,12 @@ fn held_out(model: &LinearDelta, truth: &LinearDelta) -> [f64; 4] {
             }
         }
     }
-    let stats = |v: &[f64]| (v.iter().fold(0.0_f64, |a, b| a.max(*b)), (v.iter().map(|e| e * e).sum::<f64>() / v.len() as f64).sqrt());
+    let stats = |v: &[f64]| {
+        (
+            v.iter().fold(0.0_f64, |a, b| a.max(*b)),
+            (v.iter().map(|e| e * e).sum::<f64>() / v.len() as f64).sqrt(),
+        )
+    };
     let (bm, br) = stats(&bed);
     let (vm, vr) = stats(&volume);
     [bm * 1e3, br * 1e3, vm * 1e3, vr * 1e3]
@@ -176,12 +214,19 @@ fn held_out(model: &LinearDelta, truth: &LinearDelta) -> [f64; 4] {
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// Medians of [bed max, bed rms, XYZ max, XYZ rms] for (Klipper, pkcal) on data `make`,
 /// and the number of printers on which pkcal's XYZ rms is worse than Klipper's.
-fn study(make: impl Fn(&LinearDelta, &mut SplitMix) -> Vec<Observation<3, 3>>, arms: bool) -> ([f64; 4], [f64; 4], usize) {
+fn study(
+    make: impl Fn(&LinearDelta, &mut SplitMix) -> Vec<Observation<3, 3>>,
+    arms: bool,
+) -> ([f64; 4], [f64; 4], usize) {
     let (mut klipper, mut pkcal) = (vec![Vec::new(); 4], vec![Vec::new(); 4]);
     let mut worse = 0;
     let nominal = LinearDelta::default_machine();
@@ -214,15 +259,26 @@ fn print(name: &str, (k, p, worse): ([f64; 4], [f64; 4], usize)) -> ([f64; 4], [
 /// The "no worse than Klipper's own fit within 5 %" on bed and XYZ medians.
 fn no_worse_than_klipper(name: &str, (k, p): ([f64; 4], [f64; 4])) {
     for (i, what) in ["bed max", "bed rms", "XYZ max", "XYZ rms"].iter().enumerate() {
-        assert!(p[i] <= 1.05 * k[i], "{name}: pkcal {what} {:.1} µm > 1.05 × Klipper's {:.1}", p[i], k[i]);
+        assert!(
+            p[i] <= 1.05 * k[i],
+            "{name}: pkcal {what} {:.1} µm > 1.05 × Klipper's {:.1}",
+            p[i],
+            k[i]
+        );
     }
 }
 
 #[test]
 fn delta_study_against_klipper() {
-    let seven = print("7 probe points", study(|t, r| probes(t, &klipper_points(), r), false));
+    let seven = print(
+        "7 probe points",
+        study(|t, r| probes(t, &klipper_points(), r), false),
+    );
     no_worse_than_klipper("7 probe points", seven);
-    let grid = print("7x7 probe grid", study(|t, r| probes(t, &square_grid(7), r), false));
+    let grid = print(
+        "7x7 probe grid",
+        study(|t, r| probes(t, &square_grid(7), r), false),
+    );
     no_worse_than_klipper("7x7 probe grid", grid);
     // The targets here (bed ≤ 13 µm max, ≤ 4.5 µm rms) are reported, not asserted:
     // this layout of distances misses them (see the report printed).
@@ -236,5 +292,10 @@ fn delta_study_against_klipper() {
     );
     no_worse_than_klipper("7x7 + 12 distances", print("7x7 + 12 distances", with_distances));
     let (_, xyz) = print("XYZ 5x5x3", study(xyz_grid, true));
-    assert!(xyz[0] <= 10.0 && xyz[3] <= 6.0, "XYZ grid: bed max {:.1} µm, XYZ rms {:.1} µm", xyz[0], xyz[3]);
+    assert!(
+        xyz[0] <= 10.0 && xyz[3] <= 6.0,
+        "XYZ grid: bed max {:.1} µm, XYZ rms {:.1} µm",
+        xyz[0],
+        xyz[3]
+    );
 }

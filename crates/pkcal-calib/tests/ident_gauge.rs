@@ -68,8 +68,19 @@ fn stewart_with_instrument_and_target_frames_has_the_12_gauge_freedoms_of_gauge_
     }
     let names: Vec<String> = (0..EXTENDED_PARAMS).map(|c| format!("p{c}")).collect();
     let report = analyse(&j, &names, &typical, None, 1e-8);
-    assert_eq!(report.unseen.len(), 12, "singular values {:?}", report.singular_values);
-    let basis = unseen_basis(&report.unseen.iter().map(|c| c.direction.clone()).collect::<Vec<_>>());
+    assert_eq!(
+        report.unseen.len(),
+        12,
+        "singular values {:?}",
+        report.singular_values
+    );
+    let basis = unseen_basis(
+        &report
+            .unseen
+            .iter()
+            .map(|c| c.direction.clone())
+            .collect::<Vec<_>>(),
+    );
     for g in gauge_basis(&truth) {
         let scaled = DVector::from_fn(EXTENDED_PARAMS, |c, _| g.direction[c] / typical[c]);
         let off = off_span(&basis, &scaled);
@@ -103,7 +114,13 @@ fn stewart_at_a_single_orientation_leaves_18_combinations_unseen() {
         })
         .collect();
     let report = assess(&truth, &obs, &geometric()).expect("report");
-    assert_eq!(report.unseen.len(), 18, "{} poses; singular values {:?}", poses.len(), report.singular_values);
+    assert_eq!(
+        report.unseen.len(),
+        18,
+        "{} poses; singular values {:?}",
+        poses.len(),
+        report.singular_values
+    );
 }
 
 /// The parameter change (21, in parameter units) of each exact symmetry of the delta model
@@ -152,23 +169,49 @@ fn delta_z_probes_alone_miss_rotation_shift_and_scale_and_say_what_to_measure() 
     let delta = LinearDelta::default_machine();
     let mut rng = SplitMix::new(8);
     let mask = [false, false, true];
-    let obs = partial_poses(&delta, &bed_grid(7, 100.0), &mask, &Pose::<3>::repeat(0.01), &mut rng);
+    let obs = partial_poses(
+        &delta,
+        &bed_grid(7, 100.0),
+        &mask,
+        &Pose::<3>::repeat(0.01),
+        &mut rng,
+    );
     let report = assess(&delta, &obs, &IdentOptions::default()).expect("report");
     assert!(report.unseen.len() >= 4, "unseen {}", report.unseen.len());
-    let basis = unseen_basis(&report.unseen.iter().map(|c| c.direction.clone()).collect::<Vec<_>>());
+    let basis = unseen_basis(
+        &report
+            .unseen
+            .iter()
+            .map(|c| c.direction.clone())
+            .collect::<Vec<_>>(),
+    );
     let typical: Vec<f64> = LinearDelta::INFO.params.iter().map(|p| p.typical).collect();
-    for (name, g) in ["rotation about z", "shift x", "shift y", "common scale"].iter().zip(delta_symmetries(&delta)) {
+    for (name, g) in ["rotation about z", "shift x", "shift y", "common scale"]
+        .iter()
+        .zip(delta_symmetries(&delta))
+    {
         let scaled = DVector::from_fn(21, |c, _| g[c] / typical[c]);
         let off = off_span(&basis, &scaled);
         assert!(off < 1e-6, "{name} is {off:e} off the unseen span");
     }
     let advice = report.advice.join("\n");
-    for phrase in ["add distance measurements", "probe at a second height", "measure XY at"] {
+    for phrase in [
+        "add distance measurements",
+        "probe at a second height",
+        "measure XY at",
+    ] {
         assert!(advice.contains(phrase), "advice lacks `{phrase}`:\n{advice}");
     }
-    assert_eq!(report.standard_errors.iter().filter(|s| s.is_none()).count(), report.unseen.len());
+    assert_eq!(
+        report.standard_errors.iter().filter(|s| s.is_none()).count(),
+        report.unseen.len()
+    );
     eprintln!("z probes on a 7x7 grid: rank {} of 21; unseen:", report.rank);
     for c in &report.unseen {
-        eprintln!("  {} (hides {:.1} µm per typical)", c.text, c.hidden_position_um.unwrap_or(f64::NAN));
+        eprintln!(
+            "  {} (hides {:.1} µm per typical)",
+            c.text,
+            c.hidden_position_um.unwrap_or(f64::NAN)
+        );
     }
 }

@@ -9,7 +9,11 @@ use pkcal_calib::ident::{IdentOptions, Observation, identify};
 use pkcal_core::testing::{SplitMix, admissible_poses, random_machine};
 use pkcal_core::{Kind, LinearDelta, Mechanism, Pose, Scissor, Stewart};
 
-fn fit_full<K: Kind<N, M>, const N: usize, const M: usize>(seed: u64, count: usize, options: &IdentOptions) -> (K, K, Vec<Pose<M>>) {
+fn fit_full<K: Kind<N, M>, const N: usize, const M: usize>(
+    seed: u64,
+    count: usize,
+    options: &IdentOptions,
+) -> (K, K, Vec<Pose<M>>) {
     let mut rng = SplitMix::new(seed);
     let truth: K = random_machine(&mut rng, 1.0);
     let nominal = K::default_machine();
@@ -23,9 +27,14 @@ fn fit_full<K: Kind<N, M>, const N: usize, const M: usize>(seed: u64, count: usi
 }
 
 /// The same observation with the exact pose (σ kept as the weight).
-fn noise_free<K: Kind<N, M>, const N: usize, const M: usize>(truth: &K, o: Observation<N, M>) -> Observation<N, M> {
+fn noise_free<K: Kind<N, M>, const N: usize, const M: usize>(
+    truth: &K,
+    o: Observation<N, M>,
+) -> Observation<N, M> {
     match o {
-        Observation::Pose { command, mask, sigma, .. } => Observation::Pose {
+        Observation::Pose {
+            command, mask, sigma, ..
+        } => Observation::Pose {
             command,
             measured: truth.forward(&command).expect("truth"),
             mask,
@@ -83,11 +92,18 @@ fn stewart_noise_free_full_poses_recover_the_42_parameters_and_predict() {
         let fit = identify(&nominal, &obs, &geometric_only()).expect("identification");
         assert_eq!(fit.report.rank, 42, "seed {seed}: rank");
         for (i, (a, b)) in fit.params.iter().zip(&p).enumerate() {
-            assert!((a - b).abs() <= 1e-7, "seed {seed}: {} = {a}, truth {b}", pkcal_core::stewart::PARAM_NAMES[i]);
+            assert!(
+                (a - b).abs() <= 1e-7,
+                "seed {seed}: {} = {a}, truth {b}",
+                pkcal_core::stewart::PARAM_NAMES[i]
+            );
         }
         let held_out = admissible_poses(&nominal, &mut rng, 40);
         let (pos, ang) = held_out_error(&fit.machine, &truth, &held_out, 3);
-        assert!(pos <= 1e-6 && ang <= 1e-6, "seed {seed}: held-out {pos:e} mm, {ang:e} deg");
+        assert!(
+            pos <= 1e-6 && ang <= 1e-6,
+            "seed {seed}: held-out {pos:e} mm, {ang:e} deg"
+        );
     }
 }
 
@@ -105,5 +121,9 @@ fn stewart_single_reflector_positions_predict_held_out_positions() {
     let fit = identify(&nominal, &obs, &IdentOptions::default()).expect("identification");
     let held_out = admissible_poses(&nominal, &mut rng, 40);
     let (pos, _) = held_out_error(&fit.machine, &truth, &held_out, 3);
-    assert!(pos <= 1e-6, "held-out position error {pos:e} mm (rank {})", fit.report.rank);
+    assert!(
+        pos <= 1e-6,
+        "held-out position error {pos:e} mm (rank {})",
+        fit.report.rank
+    );
 }

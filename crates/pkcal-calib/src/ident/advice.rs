@@ -28,7 +28,11 @@ pub fn advise(kind: &str, names: &[String], unseen: &[Combination]) -> Vec<Strin
     if unseen.is_empty() {
         return vec!["every free parameter is determined by the data".to_owned()];
     }
-    let mut advice = if kind == "linear-delta" { delta(names, unseen) } else { Vec::new() };
+    let mut advice = if kind == "linear-delta" {
+        delta(names, unseen)
+    } else {
+        Vec::new()
+    };
     if advice.is_empty() {
         advice = generic(unseen);
     }

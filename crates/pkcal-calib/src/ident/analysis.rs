@@ -62,7 +62,10 @@ pub fn analyse(
     let svd = padded.svd(false, true);
     let (order, singular_values) = sorted(&svd.singular_values);
     let s_max = singular_values.first().copied().unwrap_or(0.0);
-    let rank = singular_values.iter().filter(|s| **s > rank_tolerance * s_max).count();
+    let rank = singular_values
+        .iter()
+        .filter(|s| **s > rank_tolerance * s_max)
+        .count();
     let v_t = svd.v_t.unwrap_or_else(|| DMatrix::zeros(k, k));
     let unseen = order[rank..]
         .iter()
@@ -99,7 +102,12 @@ fn sorted(s: &DVector<f64>) -> (Vec<usize>, Vec<f64>) {
     (order, values)
 }
 
-fn combination(v: &DVector<f64>, singular_value: f64, names: &[String], positions: Option<&DMatrix<f64>>) -> Combination {
+fn combination(
+    v: &DVector<f64>,
+    singular_value: f64,
+    names: &[String],
+    positions: Option<&DMatrix<f64>>,
+) -> Combination {
     let (imax, _) = v.iamax_full();
     let sign = if v[imax] < 0.0 { -1.0 } else { 1.0 };
     let mut terms: Vec<(String, f64)> = v

@@ -24,7 +24,7 @@ mod solve;
 pub use analysis::{Combination, Identifiability, analyse};
 pub use observation::Observation;
 pub use options::{Bound, IdentOptions, Prior};
-pub use solve::{Identified, assess, identify, weighted_jacobian};
+pub use solve::{Identified, ScaledJacobian, assess, identify, weighted_jacobian};
 
 use pkcal_core::{InvalidModel, KinematicsError};
 

@@ -114,7 +114,12 @@ impl IdentOptions {
         };
         for (j, g) in groups.iter().enumerate() {
             let typical = info.params[g[0]].typical;
-            u.names.push(g.iter().map(|&i| info.params[i].name).collect::<Vec<_>>().join("+"));
+            u.names.push(
+                g.iter()
+                    .map(|&i| info.params[i].name)
+                    .collect::<Vec<_>>()
+                    .join("+"),
+            );
             u.typical.push(typical);
             for &i in g {
                 u.map[(i, j)] = typical;
@@ -130,7 +135,10 @@ impl IdentOptions {
         let mut groups: Vec<Vec<usize>> = Vec::new();
         for names in &self.tie {
             let g = indices(info, "tie", names)?;
-            if let Some(i) = g.iter().find(|i| !free.contains(i) || groups.iter().flatten().any(|k| k == *i)) {
+            if let Some(i) = g
+                .iter()
+                .find(|i| !free.contains(i) || groups.iter().flatten().any(|k| k == *i))
+            {
                 return Err(IdentError::Option {
                     option: "tie",
                     reason: format!("`{}` is not free or is tied twice", info.params[*i].name),
@@ -152,12 +160,17 @@ impl IdentOptions {
     ) -> Result<(), IdentError> {
         for b in &self.bounds {
             let i = index(info, "bounds", &b.name)?;
-            let bad = |reason: String| IdentError::Option { option: "bounds", reason };
-            let j = groups
-                .iter()
-                .position(|g| g == &[i])
-                .ok_or_else(|| bad(format!("`{}` is fixed or tied; only a free parameter is bounded", b.name)))?;
-            if !(b.min < b.max) || !(b.min <= theta0[i] && theta0[i] <= b.max) {
+            let bad = |reason: String| IdentError::Option {
+                option: "bounds",
+                reason,
+            };
+            let j = groups.iter().position(|g| g == &[i]).ok_or_else(|| {
+                bad(format!(
+                    "`{}` is fixed or tied; only a free parameter is bounded",
+                    b.name
+                ))
+            })?;
+            if !(b.min < b.max && b.min <= theta0[i] && theta0[i] <= b.max) {
                 return Err(bad(format!(
                     "`{}`: [{}, {}] must be an interval holding the starting value {}",
                     b.name, b.min, b.max, theta0[i]

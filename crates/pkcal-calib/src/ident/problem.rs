@@ -5,9 +5,9 @@ use levenberg_marquardt::LeastSquaresProblem;
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
 use pkcal_core::Kind;
 
+use super::IdentError;
 use super::observation::{Observation, fill};
 use super::options::Unknowns;
-use super::IdentError;
 
 /// Residuals r (rows: observations, then priors) and, optionally, ∂r/∂θ over all P
 /// parameters, for `machine`.
@@ -114,7 +114,13 @@ impl<K: Kind<N, M>, const N: usize, const M: usize> Problem<'_, K, N, M> {
 
     fn evaluate(&self, with_jacobian: bool) -> Result<(DVector<f64>, Option<DMatrix<f64>>), IdentError> {
         let m = self.machine(&self.x)?;
-        let (r, jt) = residuals_and_jacobian(&m, self.observations, &self.unknowns.priors, &self.theta0, with_jacobian)?;
+        let (r, jt) = residuals_and_jacobian(
+            &m,
+            self.observations,
+            &self.unknowns.priors,
+            &self.theta0,
+            with_jacobian,
+        )?;
         let jx = jt.map(|jt| {
             let mut jx = DMatrix::zeros(r.len(), self.active.len());
             for (k, &j) in self.active.iter().enumerate() {
@@ -127,7 +133,9 @@ impl<K: Kind<N, M>, const N: usize, const M: usize> Problem<'_, K, N, M> {
     }
 }
 
-impl<K: Kind<N, M>, const N: usize, const M: usize> LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_, K, N, M> {
+impl<K: Kind<N, M>, const N: usize, const M: usize> LeastSquaresProblem<f64, Dyn, Dyn>
+    for Problem<'_, K, N, M>
+{
     type ResidualStorage = Owned<f64, Dyn>;
     type JacobianStorage = Owned<f64, Dyn, Dyn>;
     type ParameterStorage = Owned<f64, Dyn>;

@@ -6,12 +6,12 @@ use nalgebra::{DMatrix, DVector};
 use pkcal_core::kind::Unit;
 use pkcal_core::{Command, Kind};
 
+use super::IdentError;
 use super::advice::advise;
 use super::analysis::{Identifiability, analyse};
 use super::observation::Observation;
 use super::options::{IdentOptions, Unknowns};
 use super::problem::{Problem, residuals_and_jacobian};
-use super::IdentError;
 
 /// The outcome of [`identify`].
 #[derive(Debug, Clone)]
@@ -32,9 +32,20 @@ pub struct Identified<K> {
     pub termination: String,
 }
 
+/// A column-scaled weighted Jacobian and what its columns are.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScaledJacobian {
+    /// Rows: the weighted residuals r/σ (observations, then priors); column j: their
+    /// change for one `typical` of unknown j.
+    pub matrix: DMatrix<f64>,
+    /// The unknowns' names (a tied group is `a+b+c`).
+    pub names: Vec<String>,
+    /// Their typical errors, in parameter units.
+    pub typical: Vec<f64>,
+}
+
 /// The column-scaled weighted Jacobian of `observations` at `machine` over the unknowns of
-/// `options` (column j: the change of r/σ for one `typical` of unknown j), with the
-/// unknowns' names and typical errors.
+/// `options`.
 ///
 /// # Errors
 /// As [`identify`].
@@ -42,11 +53,15 @@ pub fn weighted_jacobian<K: Kind<N, M>, const N: usize, const M: usize>(
     machine: &K,
     observations: &[Observation<N, M>],
     options: &IdentOptions,
-) -> Result<(DMatrix<f64>, Vec<String>, Vec<f64>), IdentError> {
+) -> Result<ScaledJacobian, IdentError> {
     let theta0 = machine.params();
     let unknowns = options.resolve(K::INFO, &theta0)?;
     let j = scaled_jacobian(machine, observations, &unknowns, &theta0)?;
-    Ok((j, unknowns.names, unknowns.typical))
+    Ok(ScaledJacobian {
+        matrix: j,
+        names: unknowns.names,
+        typical: unknowns.typical,
+    })
 }
 
 fn scaled_jacobian<K: Kind<N, M>, const N: usize, const M: usize>(
@@ -88,7 +103,10 @@ fn position_jacobian<K: Kind<N, M>, const N: usize, const M: usize>(
     for (row, (index, command)) in commands.iter().enumerate() {
         let jp = machine
             .param_jacobian(command)
-            .map_err(|source| IdentError::Kinematics { index: *index, source })?;
+            .map_err(|source| IdentError::Kinematics {
+                index: *index,
+                source,
+            })?;
         let block = jp.rows(0, axes) * &unknowns.map;
         p.view_mut((3 * row, 0), (axes, block.ncols())).copy_from(&block);
     }
@@ -118,7 +136,13 @@ fn report<K: Kind<N, M>, const N: usize, const M: usize>(
 ) -> Result<Identifiability, IdentError> {
     let j = scaled_jacobian(machine, observations, unknowns, theta0)?;
     let positions = position_jacobian(machine, observations, unknowns)?;
-    let mut r = analyse(&j, &unknowns.names, &unknowns.typical, positions.as_ref(), rank_tolerance);
+    let mut r = analyse(
+        &j,
+        &unknowns.names,
+        &unknowns.typical,
+        positions.as_ref(),
+        rank_tolerance,
+    );
     r.advice = advise(K::INFO.name, &r.names, &r.unseen);
     Ok(r)
 }
@@ -146,30 +170,70 @@ pub fn identify<K: Kind<N, M>, const N: usize, const M: usize>(
     let mut offset = DVector::zeros(unknowns.names.len());
     let mut evaluations = 0;
     for _ in 0..BASE_ROUNDS {
-        let fitted = fit_base(start, observations, &unknowns, &theta0, &in_base, &offset, options.patience)?;
-        evaluations += fitted.1;
-        offset = fitted.0.values(&fitted.0.x);
-        let machine = fitted.0.machine(&fitted.0.x)?;
-        let mut final_report = report(&machine, observations, &unknowns, &theta0, tol)?;
-        let grown = final_report.in_base.iter().zip(&in_base).any(|(now, before)| *now && !before);
+        let (problem, used, termination) = fit_base(
+            start,
+            observations,
+            &unknowns,
+            &theta0,
+            &in_base,
+            &offset,
+            options.patience,
+        )?;
+        evaluations += used;
+        offset = problem.values(&problem.x);
+        let machine = problem.machine(&problem.x)?;
+        let final_report = report(&machine, observations, &unknowns, &theta0, tol)?;
+        let grown = final_report
+            .in_base
+            .iter()
+            .zip(&in_base)
+            .any(|(now, before)| *now && !before);
         if !grown {
-            let (r, _) = residuals_and_jacobian(&machine, observations, &unknowns.priors, &theta0, false)?;
-            hold_undetermined(&mut final_report, &in_base);
-            return Ok(Identified {
-                params: machine.params(),
+            let fit = Fit {
                 machine,
-                chi_square: r.norm_squared(),
-                residual_count: r.len(),
                 report: final_report,
                 evaluations,
-                termination: fitted.2,
-            });
+                termination,
+            };
+            return finish(fit, observations, &unknowns, &theta0, &in_base);
         }
-        in_base = in_base.iter().zip(&final_report.in_base).map(|(a, b)| *a || *b).collect();
+        in_base = in_base
+            .iter()
+            .zip(&final_report.in_base)
+            .map(|(a, b)| *a || *b)
+            .collect();
     }
     Err(IdentError::NoConvergence {
         reason: format!("the base set still grew after {BASE_ROUNDS} rounds"),
         evaluations,
+    })
+}
+
+/// A converged fit before its summary.
+struct Fit<K> {
+    machine: K,
+    report: Identifiability,
+    evaluations: usize,
+    termination: String,
+}
+
+fn finish<K: Kind<N, M>, const N: usize, const M: usize>(
+    mut fit: Fit<K>,
+    observations: &[Observation<N, M>],
+    unknowns: &Unknowns,
+    theta0: &[f64],
+    fitted: &[bool],
+) -> Result<Identified<K>, IdentError> {
+    let (r, _) = residuals_and_jacobian(&fit.machine, observations, &unknowns.priors, theta0, false)?;
+    hold_undetermined(&mut fit.report, fitted);
+    Ok(Identified {
+        params: fit.machine.params(),
+        machine: fit.machine,
+        chi_square: r.norm_squared(),
+        residual_count: r.len(),
+        report: fit.report,
+        evaluations: fit.evaluations,
+        termination: fit.termination,
     })
 }
 

@@ -13,8 +13,13 @@ pub fn normal(rng: &mut SplitMix) -> f64 {
 }
 
 /// The command a controller using the nominal model sends for `target`.
-pub fn command_for<K: Kind<N, M>, const N: usize, const M: usize>(nominal: &K, target: &Pose<M>) -> Command<N> {
-    nominal.ideal_inverse(target).expect("target inside the nominal domain")
+pub fn command_for<K: Kind<N, M>, const N: usize, const M: usize>(
+    nominal: &K,
+    target: &Pose<M>,
+) -> Command<N> {
+    nominal
+        .ideal_inverse(target)
+        .expect("target inside the nominal domain")
 }
 
 /// Full poses of `truth` at the nominal commands for `targets`, with Gaussian noise of σ
@@ -66,9 +71,16 @@ pub fn held_out_error<K: Kind<N, M>, const N: usize, const M: usize>(
     let mut worst = (0.0_f64, 0.0_f64);
     for t in targets {
         let q = command_for(&nominal, t);
-        let e = truth.pose_error(&model.forward(&q).expect("model"), &truth.forward(&q).expect("truth"));
+        let e = truth.pose_error(
+            &model.forward(&q).expect("model"),
+            &truth.forward(&q).expect("truth"),
+        );
         let pos = e.rows(0, axes).norm();
-        let rest = if M > axes { e.rows(axes, M - axes).norm() } else { 0.0 };
+        let rest = if M > axes {
+            e.rows(axes, M - axes).norm()
+        } else {
+            0.0
+        };
         worst = (worst.0.max(pos), worst.1.max(rest));
     }
     worst
