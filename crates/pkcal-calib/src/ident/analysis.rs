@@ -57,6 +57,19 @@ pub fn analyse(
     positions: Option<&DMatrix<f64>>,
     rank_tolerance: f64,
 ) -> Identifiability {
+    analyse_with(jacobian, names, typical, positions, rank_tolerance, &[])
+}
+
+/// As [`analyse`], with the columns `forced` taken first into the base set (as long as
+/// the rank allows): the base set a fit has already used, extended by the pivoting.
+pub(super) fn analyse_with(
+    jacobian: &DMatrix<f64>,
+    names: &[String],
+    typical: &[f64],
+    positions: Option<&DMatrix<f64>>,
+    rank_tolerance: f64,
+    forced: &[usize],
+) -> Identifiability {
     let k = jacobian.ncols();
     let padded = pad_rows(jacobian);
     let svd = padded.svd(false, true);
@@ -71,7 +84,7 @@ pub fn analyse(
         .iter()
         .map(|&i| combination(&v_t.row(i).transpose(), svd.singular_values[i], names, positions))
         .collect();
-    let base = pivoted_columns(jacobian, rank);
+    let base = pivoted_columns(jacobian, rank, forced);
     let (standard_errors, correlation) = covariance(jacobian, &base, typical);
     Identifiability {
         names: names.to_vec(),
@@ -144,14 +157,17 @@ fn hidden_um(positions: &DMatrix<f64>, v: &DVector<f64>) -> f64 {
 }
 
 /// The first `rank` columns chosen by Gram–Schmidt with column pivoting (QR's pivots):
-/// each time the column with the largest norm left after projecting out those chosen.
-fn pivoted_columns(j: &DMatrix<f64>, rank: usize) -> Vec<usize> {
+/// the `forced` columns first, then each time the column with the largest norm left after
+/// projecting out those chosen.
+fn pivoted_columns(j: &DMatrix<f64>, rank: usize, forced: &[usize]) -> Vec<usize> {
     let mut work = j.clone();
     let mut chosen = Vec::with_capacity(rank);
-    for _ in 0..rank {
-        let best = (0..work.ncols())
-            .filter(|c| !chosen.contains(c))
-            .max_by(|a, b| work.column(*a).norm().total_cmp(&work.column(*b).norm()));
+    for step in 0..rank {
+        let best = forced.get(step).copied().or_else(|| {
+            (0..work.ncols())
+                .filter(|c| !chosen.contains(c))
+                .max_by(|a, b| work.column(*a).norm().total_cmp(&work.column(*b).norm()))
+        });
         let Some(best) = best else { break };
         let q = work.column(best).normalize();
         for c in 0..work.ncols() {

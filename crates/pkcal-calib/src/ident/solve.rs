@@ -8,7 +8,7 @@ use pkcal_core::{Command, Kind};
 
 use super::IdentError;
 use super::advice::advise;
-use super::analysis::{Identifiability, analyse};
+use super::analysis::{Identifiability, analyse_with};
 use super::observation::Observation;
 use super::options::{IdentOptions, Unknowns};
 use super::problem::{Problem, residuals_and_jacobian};
@@ -124,7 +124,14 @@ pub fn assess<K: Kind<N, M>, const N: usize, const M: usize>(
 ) -> Result<Identifiability, IdentError> {
     let theta0 = machine.params();
     let unknowns = options.resolve(K::INFO, &theta0)?;
-    report(machine, observations, &unknowns, &theta0, options.rank_tolerance)
+    report(
+        machine,
+        observations,
+        &unknowns,
+        &theta0,
+        options.rank_tolerance,
+        &[],
+    )
 }
 
 fn report<K: Kind<N, M>, const N: usize, const M: usize>(
@@ -133,23 +140,19 @@ fn report<K: Kind<N, M>, const N: usize, const M: usize>(
     unknowns: &Unknowns,
     theta0: &[f64],
     rank_tolerance: f64,
+    forced: &[usize],
 ) -> Result<Identifiability, IdentError> {
     let j = scaled_jacobian(machine, observations, unknowns, theta0)?;
     let positions = position_jacobian(machine, observations, unknowns)?;
-    let mut r = analyse(
-        &j,
-        &unknowns.names,
-        &unknowns.typical,
-        positions.as_ref(),
-        rank_tolerance,
-    );
+    let (names, typical) = (&unknowns.names, &unknowns.typical);
+    let mut r = analyse_with(&j, names, typical, positions.as_ref(), rank_tolerance, forced);
     r.advice = advise(K::INFO.name, &r.names, &r.unseen);
     Ok(r)
 }
 
 /// Identifies the error parameters of a machine from `observations`, starting from (and
-/// with priors centred on) `start`'s parameters. The base set is chosen at the start; the
-/// unknowns outside it are not moved (they stay at their prior value) and are reported
+/// with priors centred on) `start`'s parameters. The base set is chosen at the start (and
+/// extended if the rank grows at the solution); the unknowns outside it are not moved (they stay at their prior value) and are reported
 /// `None` ("not determined").
 ///
 /// # Errors
@@ -166,10 +169,11 @@ pub fn identify<K: Kind<N, M>, const N: usize, const M: usize>(
     let theta0 = start.params();
     let unknowns = options.resolve(K::INFO, &theta0)?;
     let tol = options.rank_tolerance;
-    let mut in_base = report(start, observations, &unknowns, &theta0, tol)?.in_base;
+    let mut base = base_indices(&report(start, observations, &unknowns, &theta0, tol, &[])?);
     let mut offset = DVector::zeros(unknowns.names.len());
     let mut evaluations = 0;
     for _ in 0..BASE_ROUNDS {
+        let in_base: Vec<bool> = (0..unknowns.names.len()).map(|j| base.contains(&j)).collect();
         let (problem, used, termination) = fit_base(
             start,
             observations,
@@ -182,13 +186,8 @@ pub fn identify<K: Kind<N, M>, const N: usize, const M: usize>(
         evaluations += used;
         offset = problem.values(&problem.x);
         let machine = problem.machine(&problem.x)?;
-        let final_report = report(&machine, observations, &unknowns, &theta0, tol)?;
-        let grown = final_report
-            .in_base
-            .iter()
-            .zip(&in_base)
-            .any(|(now, before)| *now && !before);
-        if !grown {
+        let final_report = report(&machine, observations, &unknowns, &theta0, tol, &base)?;
+        if final_report.rank <= base.len() {
             let fit = Fit {
                 machine,
                 report: final_report,
@@ -197,16 +196,23 @@ pub fn identify<K: Kind<N, M>, const N: usize, const M: usize>(
             };
             return finish(fit, observations, &unknowns, &theta0, &in_base);
         }
-        in_base = in_base
-            .iter()
-            .zip(&final_report.in_base)
-            .map(|(a, b)| *a || *b)
-            .collect();
+        // The rank grew away from the start (a nominal machine's symmetries hid some
+        // unknowns): keep the base set fitted so far and add the new pivots.
+        base = base_indices(&final_report);
     }
     Err(IdentError::NoConvergence {
         reason: format!("the base set still grew after {BASE_ROUNDS} rounds"),
         evaluations,
     })
+}
+
+/// The base set's unknown indices, in pivot order.
+fn base_indices(report: &Identifiability) -> Vec<usize> {
+    report
+        .base_set
+        .iter()
+        .filter_map(|n| report.names.iter().position(|m| m == n))
+        .collect()
 }
 
 /// A converged fit before its summary.
