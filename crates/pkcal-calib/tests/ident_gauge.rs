@@ -214,4 +214,20 @@ fn delta_z_probes_alone_miss_rotation_shift_and_scale_and_say_what_to_measure() 
             c.hidden_position_um.unwrap_or(f64::NAN)
         );
     }
+    eprintln!("weak (singular value < 1):");
+    for c in &report.weak {
+        let hidden = c.hidden_position_um.unwrap_or(f64::NAN);
+        eprintln!(
+            "  s = {:.3}: {} (hides {hidden:.1} µm per typical)",
+            c.singular_value, c.text
+        );
+    }
+    eprintln!("advice:\n{advice}");
+    // Data at z = 0 only: the rail tilts are seen worse than their typical error.
+    let tilt = |c: &pkcal_calib::ident::Combination| {
+        c.terms
+            .iter()
+            .any(|(n, v)| n.starts_with("tilt_") && v.abs() >= 0.2)
+    };
+    assert!(report.weak.iter().any(tilt), "no weak combination with a tilt");
 }

@@ -22,19 +22,21 @@ fn involves(names: &[String], unseen: &[Combination], prefixes: &[&str]) -> Vec<
 }
 
 /// The advice for kind `kind` (its [`pkcal_core::KindInfo::name`]) given the unseen
-/// combinations (`names`: the unknowns, in the order of the combinations' entries).
+/// and the weak combinations (`names`: the unknowns, in the order of the combinations'
+/// entries).
 #[must_use]
-pub fn advise(kind: &str, names: &[String], unseen: &[Combination]) -> Vec<String> {
-    if unseen.is_empty() {
+pub fn advise(kind: &str, names: &[String], unseen: &[Combination], weak: &[Combination]) -> Vec<String> {
+    if unseen.is_empty() && weak.is_empty() {
         return vec!["every free parameter is determined by the data".to_owned()];
     }
+    let missing: Vec<Combination> = unseen.iter().chain(weak).cloned().collect();
     let mut advice = if kind == "linear-delta" {
-        delta(names, unseen)
+        delta(names, &missing)
     } else {
         Vec::new()
     };
     if advice.is_empty() {
-        advice = generic(unseen);
+        advice = generic(unseen, weak);
     }
     advice
 }
@@ -45,7 +47,7 @@ fn delta(names: &[String], unseen: &[Combination]) -> Vec<String> {
     if !arms.is_empty() {
         advice.push(format!(
             "add distance measurements (a gauge block, a printed object measured with calipers): \
-             they fix the arm lengths and the common scale ({} unseen)",
+             they fix the arm lengths and the common scale ({} unseen or poorly seen)",
             arms.join(", ")
         ));
     }
@@ -53,7 +55,7 @@ fn delta(names: &[String], unseen: &[Combination]) -> Vec<String> {
     if !heights.is_empty() {
         advice.push(format!(
             "probe at a second height (or measure distances at several heights): rail tilts and \
-             carriage scales need a spread in z ({} unseen)",
+             carriage scales need a spread in z ({} unseen or poorly seen)",
             heights.join(", ")
         ));
     }
@@ -62,21 +64,24 @@ fn delta(names: &[String], unseen: &[Combination]) -> Vec<String> {
         let n = unseen.len().max(3);
         advice.push(format!(
             "measure XY at {n} points or more spread over the bed: z data cannot fix the rotation \
-             about z, the shift in x and y and the tower positions ({} unseen)",
+             about z, the shift in x and y and the tower positions ({} unseen or poorly seen)",
             xy.join(", ")
         ));
     }
     advice
 }
 
-fn generic(unseen: &[Combination]) -> Vec<String> {
-    unseen
-        .iter()
-        .map(|c| {
-            format!(
-                "not determined: {} — fix it, give it a prior σ, or add measurements that move it",
-                c.text
-            )
-        })
-        .collect()
+fn generic(unseen: &[Combination], weak: &[Combination]) -> Vec<String> {
+    let line = |what: &str, c: &Combination| {
+        format!(
+            "{what}: {} — fix it, give it a prior σ, or add measurements that move it",
+            c.text
+        )
+    };
+    let not = unseen.iter().map(|c| line("not determined", c));
+    let poor = weak.iter().map(|c| {
+        let se = 1.0 / c.singular_value.max(f64::MIN_POSITIVE);
+        line(&format!("poorly determined (±{se:.1} typical)"), c)
+    });
+    not.chain(poor).collect()
 }

@@ -37,6 +37,10 @@ pub struct Identifiability {
     pub in_base: Vec<bool>,
     /// The combinations the data cannot see.
     pub unseen: Vec<Combination>,
+    /// The combinations the data see, but worse than the prior knowledge of one `typical`
+    /// error (singular value below 1: a standard error above one typical along it); a fit
+    /// that frees them extrapolates on noise unless they are fixed or given a prior.
+    pub weak: Vec<Combination>,
     /// Standard error of each unknown in its parameter unit, with the others outside the
     /// base set held at their prior value; `None` ("not determined") outside the base set.
     pub standard_errors: Vec<Option<f64>>,
@@ -45,6 +49,10 @@ pub struct Identifiability {
     /// What to measure next, in plain words.
     pub advice: Vec<String>,
 }
+
+/// Below this singular value (of the column-scaled weighted Jacobian) a seen combination
+/// is weak: the data determine it to worse than one typical error.
+pub const WEAK: f64 = 1.0;
 
 /// Analyses a column-scaled weighted Jacobian `jacobian` (rows: residuals/σ; column j: the
 /// change of a step of one `typical[j]` in unknown j). `positions` holds, for each command,
@@ -80,9 +88,12 @@ pub(super) fn analyse_with(
         .filter(|s| **s > rank_tolerance * s_max)
         .count();
     let v_t = svd.v_t.unwrap_or_else(|| DMatrix::zeros(k, k));
-    let unseen = order[rank..]
+    let make = |&i: &usize| combination(&v_t.row(i).transpose(), svd.singular_values[i], names, positions);
+    let unseen = order[rank..].iter().map(make).collect();
+    let weak = order[..rank]
         .iter()
-        .map(|&i| combination(&v_t.row(i).transpose(), svd.singular_values[i], names, positions))
+        .filter(|&&i| svd.singular_values[i] < WEAK)
+        .map(make)
         .collect();
     let base = pivoted_columns(jacobian, rank, forced);
     let (standard_errors, correlation) = covariance(jacobian, &base, typical);
@@ -93,6 +104,7 @@ pub(super) fn analyse_with(
         base_set: base.iter().map(|&j| names[j].clone()).collect(),
         in_base: (0..k).map(|j| base.contains(&j)).collect(),
         unseen,
+        weak,
         standard_errors,
         correlation,
         advice: Vec::new(),

@@ -21,7 +21,7 @@ mod options;
 mod problem;
 mod solve;
 
-pub use analysis::{Combination, Identifiability, analyse};
+pub use analysis::{Combination, Identifiability, WEAK, analyse};
 pub use observation::Observation;
 pub use options::{Bound, IdentOptions, Prior};
 pub use solve::{Identified, ScaledJacobian, assess, identify, weighted_jacobian};

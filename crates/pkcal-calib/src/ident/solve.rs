@@ -146,7 +146,7 @@ fn report<K: Kind<N, M>, const N: usize, const M: usize>(
     let positions = position_jacobian(machine, observations, unknowns)?;
     let (names, typical) = (&unknowns.names, &unknowns.typical);
     let mut r = analyse_with(&j, names, typical, positions.as_ref(), rank_tolerance, forced);
-    r.advice = advise(K::INFO.name, &r.names, &r.unseen);
+    r.advice = advise(K::INFO.name, &r.names, &r.unseen, &r.weak);
     Ok(r)
 }
 
