@@ -8,7 +8,7 @@ mod ident_support;
 use ident_support::{full_poses, partial_poses};
 use pkcal_calib::ident::{Bound, IdentError, IdentOptions, Observation, Prior, identify, weighted_jacobian};
 use pkcal_core::testing::{SplitMix, admissible_poses, random_machine};
-use pkcal_core::{Kind, LinearDelta, Mechanism, Pose, Stewart};
+use pkcal_core::{Kind, LinearDelta, Mechanism, Pose, Scissor, Stewart};
 
 /// r/σ of every observation, written out from the definitions.
 fn residuals<K: Kind<N, M>, const N: usize, const M: usize>(m: &K, obs: &[Observation<N, M>]) -> Vec<f64> {
@@ -31,7 +31,7 @@ fn residuals<K: Kind<N, M>, const N: usize, const M: usize>(m: &K, obs: &[Observ
                 sigma,
             } => {
                 let (a, b) = (m.forward(from).expect("fk"), m.forward(to).expect("fk"));
-                let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+                let d = (0..M.min(3)).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt();
                 r.push((d - distance) / sigma);
             }
         }
@@ -284,4 +284,25 @@ fn bad_options_and_observations_are_refused_naming_what_is_wrong() {
         matches!(e, IdentError::Observation { index: 3, .. }) && e.to_string().contains("-1"),
         "{e}"
     );
+}
+
+#[test]
+fn scissor_distances_use_its_two_position_coordinates() {
+    let mut rng = SplitMix::new(14);
+    let truth: Scissor = random_machine(&mut rng, 1.0);
+    let poses = admissible_poses(&Scissor::default_machine(), &mut rng, 8);
+    let mut obs = full_poses(&truth, &poses[..4], &Pose::<2>::repeat(0.01), &mut rng);
+    let q: Vec<_> = poses[4..]
+        .iter()
+        .map(|p| truth.ideal_inverse(p).expect("ik"))
+        .collect();
+    let d = (truth.forward(&q[0]).expect("fk") - truth.forward(&q[1]).expect("fk")).norm();
+    obs.push(Observation::Distance {
+        from: q[0],
+        to: q[1],
+        distance: d,
+        sigma: 0.02,
+    });
+    let model: Scissor = random_machine(&mut rng, 1.0);
+    check_jacobian(&model, &obs);
 }

@@ -1,7 +1,7 @@
 //! Observations and their weighted residuals and Jacobian rows.
 
-use nalgebra::{DMatrix, DVector, SMatrix, Vector3};
-use pkcal_core::{Command, Kind, Pose};
+use nalgebra::{DMatrix, DVector, SMatrix};
+use pkcal_core::{Command, Kind, KinematicsError, Pose};
 
 use super::IdentError;
 
@@ -22,7 +22,8 @@ pub enum Observation<const N: usize, const M: usize> {
         /// σ of each measured coordinate (> 0).
         sigma: Pose<M>,
     },
-    /// The distance between the effector positions (first three pose coordinates, mm)
+    /// The distance between the effector positions (first three pose coordinates, or all
+    /// of them for a kind with fewer, mm)
     /// reached at two commands: a gauge block, a caliper on a printed object.
     Distance {
         /// The first command.
@@ -117,10 +118,6 @@ impl<const N: usize, const M: usize> Observation<N, M> {
     }
 }
 
-fn position(p: &DVector<f64>) -> Vector3<f64> {
-    Vector3::new(p[0], p[1], p[2])
-}
-
 /// ∂ pose_error(a, b)/∂a at `a`, by central differences of the kind's chart (exact for
 /// kinds whose error is `a − b`; 1e-10-level for rotation charts).
 fn chart_derivative<K: Kind<N, M>, const N: usize, const M: usize>(
@@ -177,21 +174,41 @@ pub(super) fn fill<K: Kind<N, M>, const N: usize, const M: usize>(
             distance,
             sigma,
         } => {
-            let p1 = machine.forward(from).map_err(err)?;
-            let p2 = machine.forward(to).map_err(err)?;
-            let d = Vector3::new(p1[0] - p2[0], p1[1] - p2[1], p1[2] - p2[2]);
-            let norm = d.norm();
-            r[row] = (norm - distance) / sigma;
-            if let Some(j) = j {
-                let j1 = machine.param_jacobian(from).map_err(err)?;
-                let j2 = machine.param_jacobian(to).map_err(err)?;
-                let u = if norm > 0.0 { d / norm } else { Vector3::zeros() };
-                for c in 0..j.ncols() {
-                    let dp = position(&(j1.column(c) - j2.column(c)));
-                    j[(row, c)] = u.dot(&dp) / sigma;
-                }
-            }
+            let ends = [*from, *to];
+            fill_distance(machine, &ends, *distance, *sigma, row, r, j).map_err(err)?;
         }
+    }
+    Ok(())
+}
+
+/// The weighted residual of a distance between the positions (the first min(M, 3) pose
+/// coordinates) reached at `ends`, and its row of ∂r/∂θ.
+fn fill_distance<K: Kind<N, M>, const N: usize, const M: usize>(
+    machine: &K,
+    ends: &[Command<N>; 2],
+    distance: f64,
+    sigma: f64,
+    row: usize,
+    r: &mut DVector<f64>,
+    j: Option<&mut DMatrix<f64>>,
+) -> Result<(), KinematicsError> {
+    let dims = M.min(3);
+    let p1 = machine.forward(&ends[0])?;
+    let p2 = machine.forward(&ends[1])?;
+    let d = DVector::from_fn(dims, |k, _| p1[k] - p2[k]);
+    let norm = d.norm();
+    r[row] = (norm - distance) / sigma;
+    if let Some(j) = j {
+        let j1 = machine.param_jacobian(&ends[0])?;
+        let j2 = machine.param_jacobian(&ends[1])?;
+        let u = if norm > 0.0 {
+            d / norm
+        } else {
+            DVector::zeros(dims)
+        };
+        let dj = (j1 - j2).rows(0, dims).into_owned();
+        let grad = dj.transpose() * u / sigma;
+        j.row_mut(row).copy_from(&grad.transpose());
     }
     Ok(())
 }
