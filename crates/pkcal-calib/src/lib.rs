@@ -6,6 +6,7 @@
 #![deny(missing_docs)]
 
 pub mod fit;
+pub mod ident;
 pub mod identify;
 pub mod maps;
 pub mod nonparametric;
