@@ -82,7 +82,12 @@ fn bench_forward_batch(c: &mut Criterion) {
     let mut g = c.benchmark_group("forward_batch");
     g.throughput(Throughput::Elements(n as u64));
     g.bench_function("rust_kernel", |b| {
-        b.iter(|| black_box(pkcal_core::batch::forward(&real, [black_box(&d1[..]), &d2[..]], [&mut x[..], &mut y[..]]).is_ok()));
+        b.iter(|| {
+            black_box(
+                pkcal_core::batch::forward(&real, [black_box(&d1[..]), &d2[..]], [&mut x[..], &mut y[..]])
+                    .is_ok(),
+            )
+        });
     });
     g.bench_function("c_abi", |b| {
         let mut done = 0;

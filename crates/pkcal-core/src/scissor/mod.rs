@@ -2,8 +2,8 @@
 //! 1–3, after Li, Zhang, Wu and Bao, 2015).
 
 mod geometry;
-pub mod kind;
 mod inverse;
+pub mod kind;
 
 pub use geometry::COMMAND_TOLERANCE;
 
