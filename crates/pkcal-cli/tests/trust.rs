@@ -797,6 +797,6 @@ fn a_blunder_among_repeated_readings_names_every_line_of_the_group() {
             "-o",
             "m.json",
         ],
-        &["blunder.csv:302", "3 readings on lines 302 to 304"],
+        &["blunder.csv:303", "3 readings on lines 302 to 304"],
     );
 }

@@ -134,9 +134,12 @@ pub fn load_machine(arg: &MachineArg) -> Result<Scissor> {
 }
 
 /// Gross errors among measurements, as one line naming each by file and line, or `None`.
+/// `located` holds the line to name for each measurement (a group's worst reading, see
+/// `workflow::at_worst_readings`); `measurements` the groups' own first and last lines.
 pub fn outlier_list(
     file: &str,
     measurements: &[pkcal_io::points::Measurement],
+    located: &[pkcal_io::points::Measurement],
     outliers: &[pkcal_calib::maps::Outlier],
 ) -> Option<String> {
     if outliers.is_empty() {
@@ -145,16 +148,17 @@ pub fn outlier_list(
     let rows: Vec<String> = outliers
         .iter()
         .map(|o| {
-            let m = &measurements[o.index];
+            let (m, named) = (&measurements[o.index], located[o.index].line);
             let off = o.residual * 1e3;
             if m.readings > 1 {
-                // The test sees the mean: the blunder may be in any of the readings.
+                // The test sees the mean; the named line is the reading farthest from the
+                // prediction, the likeliest blunder of the group.
                 format!(
-                    "{file}:{} ({off:.1} µm off; the mean of {} readings on lines {} to {})",
-                    m.line, m.readings, m.line, m.last_line
+                    "{file}:{named} ({off:.1} µm off; the worst of {} readings on lines {} to {})",
+                    m.readings, m.line, m.last_line
                 )
             } else {
-                format!("{file}:{} ({off:.1} µm off)", m.line)
+                format!("{file}:{named} ({off:.1} µm off)")
             }
         })
         .collect();

@@ -202,7 +202,7 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
     };
     let mut samples = samples;
     let located = super::workflow::at_worst_readings(&file, &text, &measurements, &outliers, |p| p)?;
-    if let Some(list) = super::outlier_list(&file, &located, &outliers) {
+    if let Some(list) = super::outlier_list(&file, &measurements, &located, &outliers) {
         if !args.drop_outliers && loss != Loss::Huber {
             bail!(
                 "{list}; check those readings, pass --drop-outliers to leave them out, or --loss huber to down-weight them"

@@ -396,7 +396,7 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
     let located = at_worst_readings(&file, &text, &measurements, &outliers, |p| {
         frame.map_or(p, |f| f.to_machine(&p))
     })?;
-    if let Some(list) = super::outlier_list(&file, &located, &outliers) {
+    if let Some(list) = super::outlier_list(&file, &measurements, &located, &outliers) {
         if !args.drop_outliers {
             bail!("{list}; check those readings, or pass --drop-outliers to leave them out");
         }
