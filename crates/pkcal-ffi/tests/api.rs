@@ -316,7 +316,7 @@ fn machine_files_are_refused_with_line_column_and_key() {
     );
     let e = load_machine("[geometry\nlink_length = 1").expect_err("syntax");
     assert_eq!((e.code, e.line), (PkcalStatus::Parse, 1), "{}", e.message_text());
-    let e = load_machine("kind = \"hexapod\"\n[geometry]\n").expect_err("kind");
+    let e = load_machine("kind = \"octopod\"\n[geometry]\n").expect_err("kind");
     assert!(e.message_text().contains("scissor-2015"), "{}", e.message_text());
     // Not UTF-8, and NULL text.
     let bytes = b"[geometry]\nlink_length = \xff\n";

@@ -474,3 +474,23 @@ mod tests {
         );
     }
 }
+
+#[cfg(test)]
+mod example_files {
+    use super::*;
+
+    #[test]
+    fn the_genhexkins_example_loads_as_a_stewart_platform() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../examples/stewart-genhexkins.toml"
+        );
+        let text = std::fs::read_to_string(path).expect("examples/stewart-genhexkins.toml");
+        let machine = parse_any_machine("stewart-genhexkins.toml", &text).expect("valid");
+        assert_eq!(machine.info().name, "stewart");
+        assert_eq!(
+            machine,
+            AnyMachine::Stewart(pkcal_core::stewart::Stewart::genhexkins())
+        );
+    }
+}

@@ -71,10 +71,13 @@ const MAX_HALVINGS: usize = 30;
 #[non_exhaustive]
 pub enum CompensationError {
     /// The target needs the map outside the region it was measured on.
-    #[error("outside the map's region (the model pose ({}) it needs was not measured around)", fmt_pose(.pose))]
+    #[error("outside the map's region (the model pose ({}) it needs was not measured around)", fmt_pose(&.pose[..*.axes]))]
     OutsideRegion {
-        /// The model pose the solution needs, mm, one entry per coordinate.
-        pose: Vec<f64>,
+        /// The model pose the solution needs, in the pose's units: the first `axes` entries
+        /// (a fixed array, so that a controller's refusal allocates nothing).
+        pose: [f64; MAX_POSE_AXES],
+        /// How many entries of `pose` are coordinates.
+        axes: usize,
     },
     /// The solve did not settle.
     #[error(
@@ -97,11 +100,15 @@ impl CompensationError {
     /// An [`CompensationError::OutsideRegion`] at model pose `u`.
     #[must_use]
     pub fn outside<const M: usize>(u: &Pose<M>) -> Self {
-        CompensationError::OutsideRegion {
-            pose: u.iter().copied().collect(),
-        }
+        let mut pose = [0.0; MAX_POSE_AXES];
+        let axes = M.min(MAX_POSE_AXES);
+        pose[..axes].copy_from_slice(&u.as_slice()[..axes]);
+        CompensationError::OutsideRegion { pose, axes }
     }
 }
+
+/// The most pose coordinates an error reports (a hexapod's six).
+pub const MAX_POSE_AXES: usize = 6;
 
 fn fmt_pose(pose: &[f64]) -> String {
     let shown: Vec<String> = pose.iter().map(|v| format!("{v:.6}")).collect();
