@@ -56,14 +56,13 @@ pub enum Command {
         #[command(flatten)]
         json: JsonArg,
     },
-    /// Slider inputs d1 d2 for a target (ideal model, or the real machine with --real).
+    /// The command for a target pose, one number per pose axis of the machine's kind (`x y`
+    /// for the scissor, `x y z` for the delta, `x y z a b c` for the Stewart platform, angles
+    /// in degrees): the ideal model's, or the real machine's with --real.
     Ik {
-        /// Target x, mm.
-        #[arg(allow_negative_numbers = true)]
-        x: f64,
-        /// Target y, mm.
-        #[arg(allow_negative_numbers = true)]
-        y: f64,
+        /// The target pose, in the kind's pose axes and units (`pkcal kinds` lists them).
+        #[arg(required = true, num_args = 1.., value_name = "POSE", allow_negative_numbers = true)]
+        pose: Vec<f64>,
         /// Solve the real machine's inverse kinematics (errors from the machine file).
         #[arg(long)]
         real: bool,
@@ -72,14 +71,16 @@ pub enum Command {
         #[command(flatten)]
         json: JsonArg,
     },
-    /// End-effector position x y of the machine at slider inputs d1 d2.
+    /// The pose of the machine at a command, one number per command axis of its kind (`d1 d2`
+    /// for the scissor, `a b c` for the delta, `l1 … l6` for the Stewart platform).
     Fk {
-        /// Input of slider A, mm.
-        #[arg(allow_negative_numbers = true)]
-        d1: f64,
-        /// Input of slider B, mm.
-        #[arg(allow_negative_numbers = true)]
-        d2: f64,
+        /// The command, in the kind's command axes and units (`pkcal kinds` lists them).
+        #[arg(required = true, num_args = 1.., value_name = "COMMAND", allow_negative_numbers = true)]
+        command: Vec<f64>,
+        /// The pose the forward solve starts from, for kinds whose forward kinematics is
+        /// iterative (stewart; default: its home pose): X,Y,Z,A,B,C (mm, degrees).
+        #[arg(long, value_name = "X,Y,Z,A,B,C", value_delimiter = ',', allow_hyphen_values = true)]
+        guess: Option<Vec<f64>>,
         #[command(flatten)]
         machine: MachineArg,
         #[command(flatten)]

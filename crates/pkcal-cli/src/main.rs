@@ -9,6 +9,7 @@ mod output;
 mod cli;
 mod commands;
 mod progress;
+mod solve;
 
 use std::process::ExitCode;
 
@@ -25,7 +26,9 @@ fn main() -> ExitCode {
             let chain: Vec<String> = err.chain().map(ToString::to_string).collect();
             // Values echoed from files and arguments cannot drive the terminal.
             eprintln!("error: {}", pkcal_io::escape_controls(&chain.join(": ")));
-            ExitCode::from(1)
+            // A command line that does not fit the machine's kind is a usage error.
+            let usage = err.chain().any(|e| e.is::<solve::UsageError>());
+            ExitCode::from(if usage { 2 } else { 1 })
         }
     }
 }

@@ -3,31 +3,33 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use pkcal_core::{Command, Mechanism, Pose, Scissor};
+use pkcal_core::{AnyMachine, Mechanism, Pose, Scissor};
 use serde_json::json;
 
 use crate::output::{finite, print_json, write_atomic};
+use crate::solve;
 
-/// `ik X Y`: the ideal model's command for a target; with `--real`, the real machine's
+/// `ik POSE…`: the ideal model's command for a target; with `--real`, the real machine's
 /// (checked against the command limits, not the nominal workspace, which the real machine's
-/// differs from). Where several commands reach the target, the one nearest the ideal
-/// command is printed, and the JSON says so and lists the others.
-pub fn ik(machine: &Scissor, x: f64, y: f64, real: bool, json: bool) -> Result<()> {
-    let target = Pose::<2>::new(x, y);
-    let context = || format!("target (x, y) = ({x}, {y})");
-    if real {
-        return real_ik(machine, &target, json).with_context(context);
+/// differs from). For the scissor, where several commands reach the target, the one nearest
+/// the ideal command is printed, and the JSON says so and lists the others.
+pub fn ik(machine: &AnyMachine, pose: &[f64], real: bool, json: bool) -> Result<()> {
+    if let (AnyMachine::Scissor(scissor), true) = (machine, real) {
+        let info = machine.info();
+        solve::check_count("ik", info.name, info.pose_axes, pose.len())?;
+        let target = Pose::<2>::new(pose[0], pose[1]);
+        let context = || format!("target (x, y) = ({}, {})", pose[0], pose[1]);
+        return real_ik(scissor, &target, json).with_context(context);
     }
-    machine.check_pose(&target).with_context(context)?;
-    let q = machine.ideal_inverse(&target).with_context(context)?;
-    machine
-        .check_command(&q)
-        .with_context(|| format!("the command (d1, d2) = ({}, {}) for {}", q.x, q.y, context()))?;
-    let (d1, d2) = (finite("d1", q.x)?, finite("d2", q.y)?);
+    print_coordinates(&solve::inverse(machine, pose, real)?, json)
+}
+
+/// Prints coordinates as one line of numbers or one JSON object keyed by axis names.
+fn print_coordinates(coordinates: &solve::Coordinates, json: bool) -> Result<()> {
     if json {
-        print_json(&json!({ "d1": d1, "d2": d2 }));
+        outln!("{}", serde_json::to_string(coordinates)?);
     } else {
-        outln!("{d1} {d2}");
+        outln!("{}", coordinates.to_line());
     }
     Ok(())
 }
@@ -73,17 +75,29 @@ fn real_ik(machine: &Scissor, target: &Pose<2>, json: bool) -> Result<()> {
     Ok(())
 }
 
-/// `fk D1 D2`: the end effector of the machine at a command.
-pub fn fk(machine: &Scissor, d1: f64, d2: f64, json: bool) -> Result<()> {
-    let q = Command::<2>::new(d1, d2);
-    let context = || format!("command (d1, d2) = ({d1}, {d2})");
-    machine.check_command(&q).with_context(context)?;
-    let p = machine.forward(&q).with_context(context)?;
-    let (x, y) = (finite("x", p.x)?, finite("y", p.y)?);
+/// `fk COMMAND…`: the pose of the machine at a command (from `guess` for the Stewart
+/// platform).
+pub fn fk(machine: &AnyMachine, command: &[f64], guess: Option<&[f64]>, json: bool) -> Result<()> {
+    print_coordinates(&solve::forward(machine, command, guess)?, json)
+}
+
+/// `workspace` of a kind other than the scissor: the bounding box of its nominal
+/// workspace, labelled as such (a grid of admissible points is for the scissor only).
+pub fn bounds(machine: &AnyMachine, grid: Option<usize>, json: bool) -> Result<()> {
+    let kind = machine.info().name;
+    if grid.is_some() {
+        bail!("`pkcal workspace --grid` supports only scissor-2015 machines so far; this machine is {kind}");
+    }
+    let bounds = solve::pose_bounds(machine);
     if json {
-        print_json(&json!({ "x": x, "y": y }));
-    } else {
-        outln!("{x} {y}");
+        let axes: serde_json::Map<String, serde_json::Value> =
+            bounds.iter().map(|(name, b)| ((*name).to_owned(), json!(b))).collect();
+        print_json(&json!({ "kind": kind, "bounding_box": axes }));
+        return Ok(());
+    }
+    outln!("bounding box of the nominal {kind} workspace (every admissible pose lies inside; not every pose inside is admissible):");
+    for ((name, [lo, hi]), axis) in bounds.iter().zip(machine.info().pose_axes) {
+        outln!("{name} range: {lo} .. {hi} {}", axis.unit.symbol());
     }
     Ok(())
 }

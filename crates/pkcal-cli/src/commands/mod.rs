@@ -12,7 +12,7 @@ use std::fs;
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use pkcal_core::{Geometry, Scissor};
+use pkcal_core::{AnyMachine, Geometry, Scissor};
 
 use crate::cli::{Cli, Command, MachineArg};
 
@@ -22,31 +22,29 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Machine { kind } => kinds::machine(kind),
         Command::Kinds { json } => kinds::kinds(json.json),
         Command::Ik {
-            x,
-            y,
+            pose,
             real,
             machine,
             json,
-        } => kinematics::ik(&load_machine(&machine)?, x, y, real, json.json),
+        } => kinematics::ik(&load_any_machine(&machine)?, &pose, real, json.json),
         Command::Fk {
-            d1,
-            d2,
+            command,
+            guess,
             machine,
             json,
-        } => kinematics::fk(&load_machine(&machine)?, d1, d2, json.json),
+        } => kinematics::fk(&load_any_machine(&machine)?, &command, guess.as_deref(), json.json),
         Command::Workspace {
             grid,
             output,
             force,
             machine,
             json,
-        } => kinematics::workspace(
-            &load_machine(&machine)?,
-            grid,
-            output.as_deref(),
-            force,
-            json.json,
-        ),
+        } => match load_any_machine(&machine)? {
+            AnyMachine::Scissor(scissor) => {
+                kinematics::workspace(&scissor, grid, output.as_deref(), force, json.json)
+            }
+            other => kinematics::bounds(&other, grid, json.json),
+        },
         Command::Simulate(args) => simulate::simulate(&args),
         Command::Plan(args) => workflow::plan(&args),
         Command::Identify(args) => parametric::identify_cmd(&args),
@@ -122,13 +120,33 @@ fn refuse_bare_utf16(bytes: &[u8]) -> Result<()> {
     Ok(())
 }
 
-/// The machine of `--machine`, or the built-in paper-2015 geometry with no errors.
-pub fn load_machine(arg: &MachineArg) -> Result<Scissor> {
+/// The machine of `--machine` (any registered kind), or the built-in paper-2015 scissor
+/// with no errors.
+pub fn load_any_machine(arg: &MachineArg) -> Result<AnyMachine> {
     match &arg.machine {
-        None => Ok(Scissor::nominal(Geometry::paper_2015())),
+        None => Ok(AnyMachine::Scissor(Scissor::nominal(Geometry::paper_2015()))),
         Some(path) => {
             let text = read_text(path)?;
-            Ok(pkcal_io::parse_machine(&path.display().to_string(), &text)?)
+            Ok(pkcal_io::machine_file::parse_any_machine(
+                &path.display().to_string(),
+                &text,
+            )?)
+        }
+    }
+}
+
+/// The scissor machine of `--machine` (or the built-in one) for `pkcal {command}`, which
+/// supports no other kind yet: a machine of another kind is refused by name.
+pub fn load_machine(arg: &MachineArg, command: &str) -> Result<Scissor> {
+    match load_any_machine(arg)? {
+        AnyMachine::Scissor(scissor) => Ok(scissor),
+        other => {
+            let file = arg.machine.as_deref().map(Path::display);
+            anyhow::bail!(
+                "`pkcal {command}` supports only scissor-2015 machines so far; this file ({}) is {}",
+                file.map_or_else(String::new, |f| f.to_string()),
+                other.info().name
+            )
         }
     }
 }

@@ -44,7 +44,7 @@ fn parse_region(text: &str) -> Result<([f64; 2], [f64; 2])> {
 }
 
 pub fn plan(args: &PlanArgs) -> Result<()> {
-    let machine = load_machine(&args.machine)?;
+    let machine = load_machine(&args.machine, "plan")?;
     if args.optimal.is_some() {
         return super::parametric::plan_optimal(args, &machine);
     }
@@ -124,7 +124,7 @@ pub fn measure(args: &MeasureArgs) -> Result<()> {
         None => (
             load_machine(&MachineArg {
                 machine: args.machine.clone(),
-            })?,
+            }, "measure")?,
             Unmodelled::default(),
             Instrument::default(),
         ),
@@ -333,14 +333,14 @@ fn map_error(file: &str, lines: &[usize], method: Method, err: MapError) -> anyh
 pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
     let nominal = load_machine(&MachineArg {
         machine: args.machine.clone(),
-    })?;
+    }, "calibrate")?;
     // Hybrid: the identified machine is the model the map corrects, and the one it belongs to.
     let machine = match &args.base {
         None => nominal,
         Some(path) => {
             let base = load_machine(&MachineArg {
                 machine: Some(path.clone()),
-            })?;
+            }, "calibrate")?;
             ensure!(
                 args.machine.is_none() || base.geometry() == nominal.geometry(),
                 "--base {}: its geometry differs from --machine's; a base must be identified from that machine",
@@ -529,7 +529,7 @@ fn distance_to_segment(p: &Pose<2>, a: &Pose<2>, b: &Pose<2>) -> f64 {
 pub fn compensate_cmd(args: &CompensateArgs) -> Result<()> {
     let machine = load_machine(&MachineArg {
         machine: args.machine.clone(),
-    })?;
+    }, "compensate")?;
     let inputs: Vec<&Path> = [
         args.machine.as_deref(),
         Some(args.map.as_path()),
