@@ -79,7 +79,12 @@ pub enum Command {
         command: Vec<f64>,
         /// The pose the forward solve starts from, for kinds whose forward kinematics is
         /// iterative (stewart; default: its home pose): X,Y,Z,A,B,C (mm, degrees).
-        #[arg(long, value_name = "X,Y,Z,A,B,C", value_delimiter = ',', allow_hyphen_values = true)]
+        #[arg(
+            long,
+            value_name = "X,Y,Z,A,B,C",
+            value_delimiter = ',',
+            allow_hyphen_values = true
+        )]
         guess: Option<Vec<f64>>,
         #[command(flatten)]
         machine: MachineArg,

@@ -122,7 +122,11 @@ fn inverse_of<K: Kind<N, M>, const N: usize, const M: usize>(
         machine.ideal_inverse(&target).with_context(context)?
     };
     machine.check_command(&q).with_context(|| {
-        format!("the command {} for {}", describe(info.command_axes, q.as_slice()), context())
+        format!(
+            "the command {} for {}",
+            describe(info.command_axes, q.as_slice()),
+            context()
+        )
     })?;
     Coordinates::new(info.command_axes, q.as_slice())
 }
@@ -165,12 +169,49 @@ fn forward_of<K: Kind<N, M>, const N: usize, const M: usize>(
     Coordinates::new(info.pose_axes, p.as_slice())
 }
 
-/// The bounding box of a machine's nominal workspace, `[min, max]` per pose axis, named.
+/// The range of one pose axis over the nominal workspace's bounding box.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct AxisRange {
+    /// The axis name (`x`, `a`).
+    pub axis: &'static str,
+    /// The smallest value, in the axis' unit.
+    pub min: f64,
+    /// The largest value, in the axis' unit.
+    pub max: f64,
+    /// The unit's symbol (`mm`, `deg`).
+    pub unit: &'static str,
+}
+
+/// The bounding box of a machine's nominal workspace ([`Kind::pose_bounds`]), labelled:
+/// every admissible pose lies inside it, not every pose inside it is admissible.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Bounds {
+    /// The kind's name.
+    pub kind: &'static str,
+    /// One range per pose axis, in axis order.
+    pub bounding_box: Vec<AxisRange>,
+}
+
+/// The bounding box of a machine's nominal workspace, per pose axis in axis order.
 #[must_use]
-pub fn pose_bounds(machine: &AnyMachine) -> Vec<(&'static str, [f64; 2])> {
-    let names = machine.info().pose_names();
+pub fn pose_bounds(machine: &AnyMachine) -> Bounds {
+    let info = machine.info();
     let bounds: Vec<[f64; 2]> = with_machine!(machine, m => Kind::pose_bounds(m).to_vec());
-    names.zip(bounds).collect()
+    let bounding_box = info
+        .pose_axes
+        .iter()
+        .zip(bounds)
+        .map(|(axis, [min, max])| AxisRange {
+            axis: axis.name,
+            min,
+            max,
+            unit: axis.unit.symbol(),
+        })
+        .collect();
+    Bounds {
+        kind: info.name,
+        bounding_box,
+    }
 }
 
 #[cfg(test)]
@@ -188,8 +229,9 @@ mod tests {
     /// A pose inside the bounding box, a fraction of the way from its centre.
     fn inner_pose(machine: &AnyMachine, t: f64) -> Vec<f64> {
         pose_bounds(machine)
+            .bounding_box
             .iter()
-            .map(|(_, [lo, hi])| 0.5 * (lo + hi) + t * 0.1 * (hi - lo))
+            .map(|r| 0.5 * (r.min + r.max) + t * 0.1 * (r.max - r.min))
             .collect()
     }
 

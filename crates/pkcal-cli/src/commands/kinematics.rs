@@ -90,14 +90,14 @@ pub fn bounds(machine: &AnyMachine, grid: Option<usize>, json: bool) -> Result<(
     }
     let bounds = solve::pose_bounds(machine);
     if json {
-        let axes: serde_json::Map<String, serde_json::Value> =
-            bounds.iter().map(|(name, b)| ((*name).to_owned(), json!(b))).collect();
-        print_json(&json!({ "kind": kind, "bounding_box": axes }));
+        outln!("{}", serde_json::to_string(&bounds)?);
         return Ok(());
     }
-    outln!("bounding box of the nominal {kind} workspace (every admissible pose lies inside; not every pose inside is admissible):");
-    for ((name, [lo, hi]), axis) in bounds.iter().zip(machine.info().pose_axes) {
-        outln!("{name} range: {lo} .. {hi} {}", axis.unit.symbol());
+    outln!(
+        "bounding box of the nominal {kind} workspace (every admissible pose lies inside; not every pose inside is admissible):"
+    );
+    for r in &bounds.bounding_box {
+        outln!("{} range: {} .. {} {}", r.axis, r.min, r.max, r.unit);
     }
     Ok(())
 }

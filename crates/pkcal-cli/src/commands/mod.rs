@@ -32,7 +32,12 @@ pub fn run(cli: Cli) -> Result<()> {
             guess,
             machine,
             json,
-        } => kinematics::fk(&load_any_machine(&machine)?, &command, guess.as_deref(), json.json),
+        } => kinematics::fk(
+            &load_any_machine(&machine)?,
+            &command,
+            guess.as_deref(),
+            json.json,
+        ),
         Command::Workspace {
             grid,
             output,

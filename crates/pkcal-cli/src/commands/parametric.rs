@@ -114,9 +114,12 @@ fn print_analysis(a: &Analysis, what: &str) {
 }
 
 pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
-    let machine = load_machine(&MachineArg {
-        machine: args.machine.clone(),
-    }, "identify")?;
+    let machine = load_machine(
+        &MachineArg {
+            machine: args.machine.clone(),
+        },
+        "identify",
+    )?;
     let free = free_params(&args.params, args.fix.as_deref())?;
     if let Some(poses_path) = &args.analyze {
         let file = poses_path.display().to_string();

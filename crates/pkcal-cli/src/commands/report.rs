@@ -235,9 +235,12 @@ fn simulation(inputs: &ReportInputs) -> Result<(Vec<Named>, Vec<Section>, Scenar
 
 /// The figures and sections of a report of measured data.
 fn measured(inputs: &ReportInputs) -> Result<(Vec<Named>, Vec<Section>)> {
-    let machine = load_machine(&MachineArg {
-        machine: inputs.machine.clone(),
-    }, "report")?;
+    let machine = load_machine(
+        &MachineArg {
+            machine: inputs.machine.clone(),
+        },
+        "report",
+    )?;
     let path = inputs.measurements.as_ref().context("--measurements is needed")?;
     let file = path.display().to_string();
     let ms = parse_measurements(&file, &read_text(path)?)?;
@@ -306,9 +309,12 @@ fn measured(inputs: &ReportInputs) -> Result<(Vec<Named>, Vec<Section>)> {
         });
     }
     if let Some(id_path) = &inputs.identified {
-        let id = load_machine(&MachineArg {
-            machine: Some(id_path.clone()),
-        }, "report")?;
+        let id = load_machine(
+            &MachineArg {
+                machine: Some(id_path.clone()),
+            },
+            "report",
+        )?;
         ensure!(
             id.geometry() == machine.geometry(),
             "--identified {}: its geometry differs from the machine's",

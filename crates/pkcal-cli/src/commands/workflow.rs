@@ -122,9 +122,12 @@ pub fn measure(args: &MeasureArgs) -> Result<()> {
             (s.machine, s.unmodelled, s.instrument)
         }
         None => (
-            load_machine(&MachineArg {
-                machine: args.machine.clone(),
-            }, "measure")?,
+            load_machine(
+                &MachineArg {
+                    machine: args.machine.clone(),
+                },
+                "measure",
+            )?,
             Unmodelled::default(),
             Instrument::default(),
         ),
@@ -331,16 +334,22 @@ fn map_error(file: &str, lines: &[usize], method: Method, err: MapError) -> anyh
 }
 
 pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
-    let nominal = load_machine(&MachineArg {
-        machine: args.machine.clone(),
-    }, "calibrate")?;
+    let nominal = load_machine(
+        &MachineArg {
+            machine: args.machine.clone(),
+        },
+        "calibrate",
+    )?;
     // Hybrid: the identified machine is the model the map corrects, and the one it belongs to.
     let machine = match &args.base {
         None => nominal,
         Some(path) => {
-            let base = load_machine(&MachineArg {
-                machine: Some(path.clone()),
-            }, "calibrate")?;
+            let base = load_machine(
+                &MachineArg {
+                    machine: Some(path.clone()),
+                },
+                "calibrate",
+            )?;
             ensure!(
                 args.machine.is_none() || base.geometry() == nominal.geometry(),
                 "--base {}: its geometry differs from --machine's; a base must be identified from that machine",
@@ -527,9 +536,12 @@ fn distance_to_segment(p: &Pose<2>, a: &Pose<2>, b: &Pose<2>) -> f64 {
 }
 
 pub fn compensate_cmd(args: &CompensateArgs) -> Result<()> {
-    let machine = load_machine(&MachineArg {
-        machine: args.machine.clone(),
-    }, "compensate")?;
+    let machine = load_machine(
+        &MachineArg {
+            machine: args.machine.clone(),
+        },
+        "compensate",
+    )?;
     let inputs: Vec<&Path> = [
         args.machine.as_deref(),
         Some(args.map.as_path()),
