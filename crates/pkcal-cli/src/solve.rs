@@ -251,6 +251,35 @@ mod tests {
     }
 
     #[test]
+    fn real_forward_undoes_real_inverse_on_machines_with_errors() {
+        for nominal in defaults() {
+            let info = nominal.info();
+            let errors: Vec<f64> = info
+                .params
+                .iter()
+                .enumerate()
+                .map(|(i, p)| p.typical * if i % 3 == 0 { -0.7 } else { 0.4 })
+                .collect();
+            let machine = nominal.try_with_params(&errors).expect("valid errors");
+            for t in [-0.8, 0.0, 0.6] {
+                let pose = inner_pose(&machine, t);
+                let real = inverse(&machine, &pose, true).expect("real ik");
+                let ideal = inverse(&machine, &pose, false).expect("ideal ik");
+                let moved = real.values.iter().zip(&ideal.values).map(|(a, b)| (a - b).abs());
+                assert!(
+                    moved.fold(0.0, f64::max) > 1e-6,
+                    "{}: the errors move nothing",
+                    info.name
+                );
+                let back = forward(&machine, &real.values, None).expect("fk");
+                for (a, b) in back.values.iter().zip(&pose) {
+                    assert!((a - b).abs() < 1e-9, "{}: {a} vs {b}", info.name);
+                }
+            }
+        }
+    }
+
+    #[test]
     fn wrong_counts_are_usage_errors_naming_the_axes() {
         for machine in defaults() {
             let info = machine.info();
