@@ -158,7 +158,7 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
         .output
         .as_ref()
         .context("-o FILE is needed: where to write the identified machine")?;
-    let frame_path = PathBuf::from(format!("{}.frame.toml", output.with_extension("").display()));
+    let frame_path = frame_file_name(output);
     let inputs: Vec<&Path> = [args.machine.as_deref(), Some(meas_path.as_path())]
         .into_iter()
         .flatten()
@@ -663,4 +663,31 @@ pub fn compare_cmd(args: &CompareArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// `FILE.frame.toml` beside `FILE.toml`, built from the path's bytes (a lossy `display()`
+/// would rename a non-UTF-8 name).
+fn frame_file_name(output: &Path) -> PathBuf {
+    let mut name = output.with_extension("").into_os_string();
+    name.push(".frame.toml");
+    PathBuf::from(name)
+}
+
+#[cfg(test)]
+mod frame_name_tests {
+    use super::*;
+
+    #[test]
+    fn the_frame_file_keeps_the_outputs_bytes() {
+        use std::os::unix::ffi::OsStrExt;
+        let odd = Path::new(std::ffi::OsStr::from_bytes(b"dir/id\xff.toml"));
+        assert_eq!(
+            frame_file_name(odd).as_os_str().as_bytes(),
+            b"dir/id\xff.frame.toml"
+        );
+        assert_eq!(
+            frame_file_name(Path::new("a/id.toml")),
+            PathBuf::from("a/id.frame.toml")
+        );
+    }
 }
