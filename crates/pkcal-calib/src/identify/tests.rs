@@ -54,9 +54,32 @@ fn noise_free_identification_predicts_held_out_poses() {
             (predicted - actual).norm()
         );
     }
-    // With s = γ = 0 the poses see the links only through C and E: some combinations of
-    // the 13 parameters are not separable. The analysis must name them, not hide them.
-    assert_eq!(id.analysis.unidentifiable.len(), 13 - id.analysis.rank);
+    // The analysis must name every combination the poses cannot separate, and only those:
+    // checked against an SVD of the column-normalised Jacobian taken here, at the estimate.
+    let commands: Vec<Command<2>> = samples.iter().map(|s| s.command).collect();
+    let (j, names) = residual_jacobian(&id.machine, &commands, &all(), false).expect("jacobian");
+    let mut scaled = j.clone();
+    let norms: Vec<f64> = (0..j.ncols())
+        .map(|c| j.column(c).norm().max(f64::MIN_POSITIVE))
+        .collect();
+    for (c, n) in norms.iter().enumerate() {
+        scaled.column_mut(c).unscale_mut(*n);
+    }
+    let sv = scaled.clone().svd(false, false).singular_values;
+    let invisible = sv.iter().filter(|s| **s <= 1e-8 * sv.max()).count();
+    assert_eq!(id.analysis.unidentifiable.len(), invisible, "{sv:?}");
+    for dir in &id.analysis.unidentifiable {
+        let mut d = pkcal_core::nalgebra::DVector::zeros(names.len());
+        for (name, c) in dir {
+            let k = names.iter().position(|n| n == name).expect("a named parameter");
+            d[k] = c * norms[k];
+        }
+        let seen = (&scaled * &d).norm() / d.norm();
+        assert!(
+            seen <= 1e-6 * sv.max(),
+            "{dir:?} moves the poses: |J d| / |d| = {seen:e}"
+        );
+    }
 }
 
 #[test]
