@@ -187,11 +187,44 @@ fn the_eigenbasis_smoother_is_the_whittaker_smoother() {
         assert!((&smoothed[c] - want).norm() < 1e-10);
     }
     assert!((trace - sx.trace() * sy.trace()).abs() < 1e-10);
-    // Noisy quadratic data: GCV must choose to smooth, and quadratics pass unchanged.
+    // Quadratics pass a strong smoother unchanged (the penalty is on third differences).
     let quad = [
         DMatrix::from_fn(ny, nx, |j, i| (i * i) as f64 + 0.5 * (j * j) as f64),
         DMatrix::zeros(ny, nx),
     ];
     let (q, _) = fitter.smooth(&quad, GridLambda { x: 1e6, y: 1e6 });
     assert!((&q[0] - &quad[0]).norm() < 1e-6);
+}
+
+#[test]
+fn gcv_chooses_to_smooth_noisy_data_and_the_smoothed_field_is_closer_to_the_truth() {
+    let n = 21;
+    let nodes: Vec<f64> = (0..n).map(|i| 20.0 * i as f64).collect();
+    let fitter = GridFitter::new(&nodes, &nodes).expect("a grid");
+    let truth = |j: usize, i: usize| (0.01 * nodes[i]).sin() * 0.05 + 1e-4 * nodes[j];
+    // A deterministic noise of σ ≈ 5 µm (uniform, half-width 8.66 µm).
+    let mut state = 12_345u64;
+    let mut noise = || {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2.0 * 8.66e-3
+    };
+    let clean = DMatrix::from_fn(n, n, truth);
+    let noisy = [
+        DMatrix::from_fn(n, n, |j, i| truth(j, i) + noise()),
+        DMatrix::from_fn(n, n, |_, _| noise()),
+    ];
+    let lambda = fitter.choose(&noisy);
+    assert!(lambda.x > 0.0 && lambda.y > 0.0, "GCV did not smooth: {lambda:?}");
+    let (smoothed, _) = fitter.smooth(&noisy, lambda);
+    let (before, after) = ((&noisy[0] - &clean).norm(), (&smoothed[0] - &clean).norm());
+    assert!(
+        after < 0.6 * before,
+        "smoothing did not bring the field closer to the truth: {after:e} vs {before:e}"
+    );
+    assert!(
+        smoothed[1].norm() < 0.6 * noisy[1].norm(),
+        "pure noise was not damped"
+    );
 }
