@@ -84,7 +84,10 @@ fn machine_prints_a_file_that_machine_reads_back() {
     );
     let dy = num(&real, "y") - 300.0;
     assert!((dy - 3.77).abs() < 0.05, "{real}");
-    // Printing the file read back gives the same file.
+    // The file read back and printed again is the same file, byte for byte, and holds the
+    // paper's errors.
+    let back = pkcal_io::parse_machine("paper.toml", &text).expect("reads back");
+    assert_eq!(pkcal_io::machine_to_toml(&back), text);
     assert!(
         text.contains("e1 = 3.73") && text.contains("dl_qe = 0.09"),
         "{text}"
