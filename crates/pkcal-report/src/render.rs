@@ -317,9 +317,34 @@ mod tests {
     fn svg_has_one_polyline_per_series_and_the_labels() {
         let svg = to_svg(&sample(), (800, 500)).expect("renders");
         assert!(svg.starts_with("<svg"), "{}", &svg[..80]);
-        // Two data polylines plus the two legend samples.
-        let polylines = svg.matches("<polyline").count();
-        assert!(polylines >= 2, "{polylines} polylines");
+        // Each series is one polyline of its 41 points in its own colour (plus its legend
+        // sample, a short polyline in the same colour); the axes and grid are drawn in other
+        // colours.
+        let figure = sample();
+        let polylines: Vec<&str> = svg.split("<polyline").skip(1).collect();
+        for series in &figure.series {
+            let (r, g, b) = series.color;
+            let colour = format!("#{r:02X}{g:02X}{b:02X}");
+            let mine: Vec<&&str> = polylines.iter().filter(|p| p.contains(&colour)).collect();
+            let points = |p: &str| {
+                p.split("points=\"").nth(1).map_or(0, |v| {
+                    v.split('"').next().unwrap_or("").split_whitespace().count()
+                })
+            };
+            assert!(
+                mine.iter().any(|p| points(p) == series.points.len()),
+                "{}: no polyline of {} points in {colour}",
+                series.name,
+                series.points.len()
+            );
+            assert_eq!(
+                mine.len(),
+                2,
+                "{}: {} polylines in {colour}",
+                series.name,
+                mine.len()
+            );
+        }
         for text in ["Errors", "x (mm)", "error (µm)", "before", "after"] {
             assert!(svg.contains(text), "{text} missing");
         }
