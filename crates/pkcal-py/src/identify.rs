@@ -169,10 +169,21 @@ impl PyIdentification {
     fn values<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         named(py, &self.inner.names, &self.inner.values)
     }
-    /// Standard errors, name → σ (units of the parameter), from σ²(JᵀJ)⁻¹.
+    /// Standard errors, name → σ (units of the parameter), from σ²(JᵀJ)⁺; `None` for a
+    /// parameter the data do not determine (see `not_determined`).
     #[getter]
     fn std_errors<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        named(py, &self.inner.names, &self.inner.std_errors)
+        let d = PyDict::new(py);
+        for (n, e) in self.inner.names.iter().zip(&self.inner.std_errors) {
+            d.set_item(n, *e)?;
+        }
+        Ok(d)
+    }
+    /// The combinations of the identified parameters the data do not determine at the
+    /// estimate (dicts parameter → coefficient, largest ±1); empty when all are determined.
+    #[getter]
+    fn not_determined<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        directions(py, &self.inner.not_determined)
     }
     /// Correlation matrix of the identified parameters, (p, p), rows and columns in `names`
     /// order.

@@ -172,7 +172,10 @@ pub struct Identified {
     /// Their values.
     pub values: Vec<f64>,
     /// Their standard errors.
-    pub std_errors: Vec<f64>,
+    pub std_errors: Vec<Option<f64>>,
+    /// The combinations of the identified parameters the data do not determine (name →
+    /// coefficient, largest ±1); empty when every parameter is determined.
+    pub not_determined: Vec<Vec<(String, f64)>>,
     /// Correlation matrix, row-major, names × names.
     pub correlation: Vec<f64>,
     /// Identifiability at the identified machine.
@@ -216,7 +219,7 @@ pub fn identify(
     let id = run_identify(start, &samples, &options)
         .map_err(|e| Failure::Calibration(format!("identification failed: {}", chain(&e))))?;
     guard_held_out(start, &samples, &options)?;
-    for v in id.values.iter().chain(&id.std_errors) {
+    for v in id.values.iter().chain(id.std_errors.iter().flatten()) {
         finite("an identified value", *v)?;
     }
     let outlier_rows: Vec<usize> = id.outliers.iter().map(|k| rows[*k]).collect();
@@ -271,6 +274,7 @@ fn identified(
         .names
         .iter()
         .zip(id.values.iter().zip(&id.std_errors))
+        // A parameter the data do not determine has no standard error: null, as the CLI.
         .map(|(n, (v, e))| (n.clone(), json!({ "value": v, "std_error": e })))
         .collect();
     let matrix: Vec<Vec<f64>> = correlation.chunks(p.max(1)).map(<[f64]>::to_vec).collect();
@@ -282,6 +286,7 @@ fn identified(
         o.insert("parameters".into(), Value::Object(params));
         o.insert("analysis_at_start".into(), start_analysis.json.clone());
         o.insert("not_identified".into(), json!(id.fixed_unidentifiable));
+        o.insert("not_determined".into(), json!(directions_json(&id.undetermined)));
         o.insert(
             "correlation".into(),
             json!({ "parameters": id.names, "matrix": matrix }),
@@ -296,6 +301,7 @@ fn identified(
         names: id.names.clone(),
         values: id.values.clone(),
         std_errors: id.std_errors.clone(),
+        not_determined: id.undetermined.clone(),
         correlation,
         analysis,
         start_analysis,

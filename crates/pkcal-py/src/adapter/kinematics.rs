@@ -6,7 +6,7 @@
 use numpy::ndarray::ArrayView2;
 use pkcal_core::batch::{BatchError, CHUNK};
 use pkcal_core::nalgebra::SVector;
-use pkcal_core::{KinematicsError, Mechanism, Scissor};
+use pkcal_core::{KinematicsError, Mechanism};
 use rayon::prelude::*;
 
 use super::{Failure, Machine, chain, with_mechanism};
@@ -106,44 +106,43 @@ fn run_on<Mech: Kernels<N, M>, const N: usize, const M: usize>(
     rows(input.nrows(), width, options.nan, row)
 }
 
-/// The batch kernels a mechanism offers (`pkcal_core::batch`, over columns): `None` where
-/// it has none (the rows are then computed one by one, which gives the same values).
+/// The batch kernels of `pkcal_core::batch` (over columns), for every mechanism: `None`
+/// when the column counts do not match the mechanism's (a programming error; the rows are
+/// then computed one by one, which gives the same values).
 pub trait Kernels<const N: usize, const M: usize>: Mechanism<N, M> {
-    /// Real forward kinematics of commands in columns, into pose columns.
+    /// Real forward kinematics of commands in N columns, into M pose columns.
     fn forward_columns(
         &self,
-        _input: &[Vec<f64>],
-        _output: &mut [Vec<f64>],
+        input: &[Vec<f64>],
+        output: &mut [Vec<f64>],
     ) -> Option<Result<(), BatchError<KinematicsError>>> {
-        None
+        let (commands, poses) = column_arrays::<N, M>(input, output)?;
+        Some(pkcal_core::batch::forward(self, commands, poses))
     }
-    /// Ideal inverse kinematics of poses in columns, into command columns.
+    /// Ideal inverse kinematics of poses in M columns, into N command columns.
     fn ideal_inverse_columns(
         &self,
-        _input: &[Vec<f64>],
-        _output: &mut [Vec<f64>],
+        input: &[Vec<f64>],
+        output: &mut [Vec<f64>],
     ) -> Option<Result<(), BatchError<KinematicsError>>> {
-        None
+        let (poses, commands) = column_arrays::<M, N>(input, output)?;
+        Some(pkcal_core::batch::ideal_inverse(self, poses, commands))
     }
 }
 
-impl Kernels<2, 2> for Scissor {
-    fn forward_columns(
-        &self,
-        i: &[Vec<f64>],
-        o: &mut [Vec<f64>],
-    ) -> Option<Result<(), BatchError<KinematicsError>>> {
-        let [a, b] = o else { return None };
-        Some(pkcal_core::batch::forward(self, &i[0], &i[1], a, b))
-    }
-    fn ideal_inverse_columns(
-        &self,
-        i: &[Vec<f64>],
-        o: &mut [Vec<f64>],
-    ) -> Option<Result<(), BatchError<KinematicsError>>> {
-        let [a, b] = o else { return None };
-        Some(pkcal_core::batch::ideal_inverse(self, &i[0], &i[1], a, b))
-    }
+impl<T: Mechanism<N, M>, const N: usize, const M: usize> Kernels<N, M> for T {}
+
+/// The columns as the arrays of slices the batch kernels take; `None` for a wrong count.
+type Columns<'a, const I: usize, const O: usize> = ([&'a [f64]; I], [&'a mut [f64]; O]);
+
+fn column_arrays<'a, const I: usize, const O: usize>(
+    input: &'a [Vec<f64>],
+    output: &'a mut [Vec<f64>],
+) -> Option<Columns<'a, I, O>> {
+    let inputs: [&[f64]; I] = std::array::from_fn(|j| input.get(j).map_or(&[][..], Vec::as_slice));
+    let outputs: Vec<&mut [f64]> = output.iter_mut().map(Vec::as_mut_slice).collect();
+    let outputs: [&mut [f64]; O] = outputs.try_into().ok()?;
+    (input.len() == I).then_some((inputs, outputs))
 }
 
 /// Axis names, for messages.
