@@ -129,7 +129,7 @@ pub fn analyze(
     frame: bool,
 ) -> PyResult<PyAnalysis> {
     let free = names_list(py, machine, params, fix)?;
-    let rows = arrays::rows(poses, "poses", machine.inner.pose_axes())?;
+    let rows = arrays::rows(poses, "poses", &machine.inner.pose_axes())?;
     let view = rows.view();
     let m = &machine.inner;
     let inner = py.detach(|| adapter::analyze(m, view, &free, frame)).py_err(py)?;
@@ -309,8 +309,8 @@ pub fn identify(
         frame,
         drop_outliers,
     };
-    let q = arrays::rows(commands, "commands", machine.inner.command_axes())?;
-    let p = arrays::rows(measured, "measured", machine.inner.pose_axes())?;
+    let q = arrays::rows(commands, "commands", &machine.inner.command_axes())?;
+    let p = arrays::rows(measured, "measured", &machine.inner.pose_axes())?;
     let (qv, pv) = (q.view(), p.view());
     arrays::same_rows(&qv, "commands", &pv, "measured")?;
     let m = &machine.inner;

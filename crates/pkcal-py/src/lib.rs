@@ -21,7 +21,7 @@ use pyo3::prelude::*;
 /// The mechanism kinds this build knows (canonical names).
 #[pyfunction]
 fn kinds() -> Vec<&'static str> {
-    adapter::KINDS.iter().map(|(name, _)| *name).collect()
+    adapter::kind_names()
 }
 
 /// Kinematic calibration of parallel mechanisms, from Python with NumPy arrays.

@@ -127,7 +127,7 @@ impl PyMachine {
         } else {
             ("commands", self.inner.command_axes())
         };
-        let rows = arrays::rows(input, what, axes)?;
+        let rows = arrays::rows(input, what, &axes)?;
         let view = rows.view();
         let machine = &self.inner;
         let out = py
@@ -198,19 +198,19 @@ impl PyMachine {
     /// Names of the actuator inputs, the columns of a command array (mm).
     #[getter]
     fn command_axes(&self) -> Vec<&'static str> {
-        self.inner.command_axes().to_vec()
+        self.inner.command_axes()
     }
 
     /// Names of the pose coordinates, the columns of a pose array (mm).
     #[getter]
     fn pose_axes(&self) -> Vec<&'static str> {
-        self.inner.pose_axes().to_vec()
+        self.inner.pose_axes()
     }
 
     /// Names of the error parameters, in order (the columns of `param_jacobian`).
     #[getter]
     fn param_names(&self) -> Vec<&'static str> {
-        self.inner.param_names().to_vec()
+        self.inner.param_names()
     }
 
     /// The error parameters as a dict name → value (mm, rad or dimensionless), in order.
@@ -252,7 +252,7 @@ impl PyMachine {
         if let Some(p) = params {
             if let Ok(d) = p.cast::<PyDict>() {
                 for (k, v) in d.iter() {
-                    set_param(names, &mut values, k.extract()?, v.extract()?)?;
+                    set_param(&names, &mut values, k.extract()?, v.extract()?)?;
                 }
             } else {
                 let all: Vec<f64> = p.extract().map_err(|_| {
@@ -272,7 +272,7 @@ impl PyMachine {
         }
         if let Some(kw) = kwargs {
             for (k, v) in kw.iter() {
-                set_param(names, &mut values, k.extract()?, v.extract()?)?;
+                set_param(&names, &mut values, k.extract()?, v.extract()?)?;
             }
         }
         Ok(Self {
@@ -281,10 +281,10 @@ impl PyMachine {
     }
 
     /// The same machine without errors: the model its controller computes with.
-    fn nominal(&self) -> Self {
-        Self {
-            inner: self.inner.to_nominal(),
-        }
+    fn nominal(&self, py: Python<'_>) -> PyResult<Self> {
+        Ok(Self {
+            inner: self.inner.to_nominal().py_err(py)?,
+        })
     }
 
     /// Ideal (nominal-model) inverse kinematics: poses (n, M) or (M,) in mm → commands

@@ -96,7 +96,7 @@ impl PyMap {
                 )));
             }
         };
-        let rows = arrays::rows(targets, "targets", machine.inner.pose_axes())?;
+        let rows = arrays::rows(targets, "targets", &machine.inner.pose_axes())?;
         let view = rows.view();
         let map = &self.inner;
         let out = py
@@ -255,8 +255,8 @@ pub fn fit_map(
         Some(s) => smoothing_text(s)?,
     };
     let smoothing = parse_smoothing(&smoothing).py_err(py)?;
-    let q = arrays::rows(commands, "commands", machine.inner.command_axes())?;
-    let p = arrays::rows(measured, "measured", machine.inner.pose_axes())?;
+    let q = arrays::rows(commands, "commands", &machine.inner.command_axes())?;
+    let p = arrays::rows(measured, "measured", &machine.inner.pose_axes())?;
     let (qv, pv) = (q.view(), p.view());
     arrays::same_rows(&qv, "commands", &pv, "measured")?;
     let m = &machine.inner;

@@ -95,7 +95,7 @@ pub fn measure<'py>(
     repeats: u32,
     seed: u64,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let rows = crate::arrays::rows(commands, "commands", machine.inner.command_axes())?;
+    let rows = crate::arrays::rows(commands, "commands", &machine.inner.command_axes())?;
     let view = rows.view();
     let m = &machine.inner;
     let values = py

@@ -1,16 +1,17 @@
 //! Reference outputs for the Python tests, computed with pkcal's scalar Rust APIs one pose
 //! at a time (no code of the binding): `pkcal-py-reference OP MACHINE.toml IN OUT [--check]`.
 //!
-//! IN holds n×width little-endian f64 (poses x, y for `ideal_inverse`/`inverse`, commands
-//! d1, d2 otherwise); OUT receives n rows of the result (2 values, or the 2×2 / 2×13
-//! Jacobian row-major), NaN for a row that fails. With `--check` each row is checked as
+//! MACHINE.toml is a machine file of any registered kind. IN holds n×width little-endian
+//! f64 (poses, M per row, for `ideal_inverse`/`inverse`, commands, N per row, otherwise);
+//! OUT receives n rows of the result (N or M values, or the M×N / M×P Jacobian
+//! row-major), NaN for a row that fails. With `--check` each row is checked as
 //! `pkcal ik`/`pkcal fk` check it (the pose or command against the workspace, and the
 //! command an inverse kinematics gives).
 
 use std::process::ExitCode;
 
-use pkcal_core::nalgebra::DMatrix;
-use pkcal_core::{Command, KinematicsError, Mechanism, Pose, Scissor};
+use pkcal_core::nalgebra::{Dim, Matrix, RawStorage, SVector};
+use pkcal_core::{AnyMachine, KinematicsError, Mechanism, with_machine};
 
 fn read_f64s(path: &str) -> Result<Vec<f64>, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read {path}: {e}"))?;
@@ -20,8 +21,18 @@ fn read_f64s(path: &str) -> Result<Vec<f64>, String> {
         .collect())
 }
 
-fn inverse_row(m: &Scissor, real: bool, check: bool, x: f64, y: f64) -> Result<Vec<f64>, KinematicsError> {
-    let p = Pose::<2>::new(x, y);
+fn read_machine(path: &str) -> Result<AnyMachine, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {path}: {e}"))?;
+    pkcal_io::machine_file::parse_any_machine(path, &text).map_err(|e| e.to_string())
+}
+
+fn inverse_row<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    m: &Mech,
+    real: bool,
+    check: bool,
+    row: &[f64],
+) -> Result<Vec<f64>, KinematicsError> {
+    let p = SVector::<f64, M>::from_column_slice(row);
     if check {
         m.check_pose(&p)?;
     }
@@ -33,38 +44,67 @@ fn inverse_row(m: &Scissor, real: bool, check: bool, x: f64, y: f64) -> Result<V
     if check {
         m.check_command(&q)?;
     }
-    Ok(vec![q.x, q.y])
+    Ok(q.as_slice().to_vec())
 }
 
-fn row_major(j: &DMatrix<f64>) -> Vec<f64> {
+fn row_major<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(j: &Matrix<f64, R, C, S>) -> Vec<f64> {
     (0..j.nrows())
         .flat_map(|r| (0..j.ncols()).map(move |c| (r, c)))
         .map(|rc| j[rc])
         .collect()
 }
 
-fn command_row(m: &Scissor, op: &str, check: bool, d1: f64, d2: f64) -> Result<Vec<f64>, KinematicsError> {
-    let q = Command::<2>::new(d1, d2);
+fn command_row<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    m: &Mech,
+    op: &str,
+    check: bool,
+    row: &[f64],
+) -> Result<Vec<f64>, KinematicsError> {
+    let q = SVector::<f64, N>::from_column_slice(row);
     if check {
         m.check_command(&q)?;
     }
-    let dyn_of = |j: pkcal_core::nalgebra::Matrix2<f64>| DMatrix::from_fn(2, 2, |r, c| j[(r, c)]);
     Ok(match op {
         "ideal_forward" => m.ideal_forward(&q)?.as_slice().to_vec(),
         "forward" => m.forward(&q)?.as_slice().to_vec(),
-        "ideal_jacobian" => row_major(&dyn_of(m.ideal_jacobian(&q)?)),
-        "jacobian" => row_major(&dyn_of(m.jacobian(&q)?)),
+        "ideal_jacobian" => row_major(&m.ideal_jacobian(&q)?),
+        "jacobian" => row_major(&m.jacobian(&q)?),
         _ => row_major(&m.param_jacobian(&q)?),
     })
 }
 
-fn width_of(op: &str) -> Option<usize> {
+/// The input and output widths of `op` for a mechanism of N commands, M pose coordinates
+/// and P error parameters.
+fn widths_of(op: &str, n: usize, m: usize, p: usize) -> Option<(usize, usize)> {
     match op {
-        "ideal_inverse" | "inverse" | "ideal_forward" | "forward" => Some(2),
-        "ideal_jacobian" | "jacobian" => Some(4),
-        "param_jacobian" => Some(26),
+        "ideal_inverse" | "inverse" => Some((m, n)),
+        "ideal_forward" | "forward" => Some((n, m)),
+        "ideal_jacobian" | "jacobian" => Some((n, m * n)),
+        "param_jacobian" => Some((n, m * p)),
         _ => None,
     }
+}
+
+/// Every row of `values` through `op`, little-endian f64, NaN rows for failures.
+fn rows_of<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    m: &Mech,
+    op: &str,
+    check: bool,
+    values: &[f64],
+) -> Result<Vec<u8>, String> {
+    let (width_in, width) =
+        widths_of(op, N, M, m.params().len()).ok_or_else(|| format!("unknown op {op}"))?;
+    let mut out: Vec<u8> = Vec::with_capacity(values.len() / width_in * width * 8);
+    for row in values.chunks_exact(width_in) {
+        let result = match op {
+            "ideal_inverse" | "inverse" => inverse_row(m, op == "inverse", check, row),
+            _ => command_row(m, op, check, row),
+        };
+        for v in result.unwrap_or_else(|_| vec![f64::NAN; width]) {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    Ok(out)
 }
 
 /// `bench-forward MACHINE.toml IN REPEATS`: the median wall time of the batch kernels
@@ -73,11 +113,13 @@ fn bench_forward(args: &[String]) -> Result<(), String> {
     let [machine, input, repeats] = args else {
         return Err("usage: pkcal-py-reference bench-forward MACHINE.toml IN REPEATS".into());
     };
-    let text = std::fs::read_to_string(machine).map_err(|e| format!("cannot read {machine}: {e}"))?;
-    let m = pkcal_io::parse_machine(machine, &text).map_err(|e| e.to_string())?;
+    let m = read_machine(machine)?;
     let repeats: usize = repeats
         .parse()
         .map_err(|_| format!("REPEATS {repeats:?}: a whole number"))?;
+    let AnyMachine::Scissor(m) = m else {
+        return Err("bench-forward times the scissor-2015 kind only".into());
+    };
     let values = read_f64s(input)?;
     let d1: Vec<f64> = values.iter().step_by(2).copied().collect();
     let d2: Vec<f64> = values.iter().skip(1).step_by(2).copied().collect();
@@ -87,9 +129,9 @@ fn bench_forward(args: &[String]) -> Result<(), String> {
         for _ in 0..repeats + 1 {
             let start = std::time::Instant::now();
             let r = if parallel {
-                pkcal_core::batch::par_forward(&m, &d1, &d2, &mut x, &mut y)
+                pkcal_core::batch::par_forward(&m, [&d1, &d2], [&mut x, &mut y])
             } else {
-                pkcal_core::batch::forward(&m, &d1, &d2, &mut x, &mut y)
+                pkcal_core::batch::forward(&m, [&d1, &d2], [&mut x, &mut y])
             };
             times.push(start.elapsed().as_secs_f64());
             r.map_err(|e| e.to_string())?;
@@ -118,21 +160,9 @@ fn run(args: &[String]) -> Result<(), String> {
         return Err("usage: pkcal-py-reference OP MACHINE.toml IN OUT [--check]".into());
     };
     let check = rest.iter().any(|a| a == "--check");
-    let width = width_of(op).ok_or_else(|| format!("unknown op {op}"))?;
-    let text = std::fs::read_to_string(machine).map_err(|e| format!("cannot read {machine}: {e}"))?;
-    let m = pkcal_io::parse_machine(machine, &text).map_err(|e| e.to_string())?;
+    let m = read_machine(machine)?;
     let values = read_f64s(input)?;
-    let mut out: Vec<u8> = Vec::with_capacity(values.len() / 2 * width * 8);
-    for row in values.chunks_exact(2) {
-        let result = match op.as_str() {
-            "ideal_inverse" | "inverse" => inverse_row(&m, op == "inverse", check, row[0], row[1]),
-            _ => command_row(&m, op, check, row[0], row[1]),
-        };
-        let row_out = result.unwrap_or_else(|_| vec![f64::NAN; width]);
-        for v in row_out {
-            out.extend_from_slice(&v.to_le_bytes());
-        }
-    }
+    let out = with_machine!(&m, m => rows_of(m, op, check, &values))?;
     std::fs::write(output, out).map_err(|e| format!("cannot write {output}: {e}"))
 }
 

@@ -132,7 +132,7 @@ pub fn analyze(
     free: &[usize],
     frame: bool,
 ) -> Result<AnalysisOut, Failure> {
-    let m = two_d(machine);
+    let m = two_d(machine)?;
     let commands: Vec<Command<2>> = (0..poses.nrows())
         .map(|k| {
             let p = Pose::<2>::new(poses[[k, 0]], poses[[k, 1]]);
@@ -209,7 +209,7 @@ pub fn identify(
     measured: ArrayView2<'_, f64>,
     args: &IdentifyArgs,
 ) -> Result<Identified, Failure> {
-    let start = two_d(machine);
+    let start = two_d(machine)?;
     let (samples, rows, warnings) = screen(start, samples_of(&commands, &measured), args)?;
     let options = IdentifyOptions {
         free: args.free.clone(),

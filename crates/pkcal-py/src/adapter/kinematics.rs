@@ -147,16 +147,16 @@ fn column_arrays<'a, const I: usize, const O: usize>(
 
 /// Axis names, for messages.
 struct Names {
-    pose: &'static [&'static str],
-    command: &'static [&'static str],
+    pose: Vec<&'static str>,
+    command: Vec<&'static str>,
 }
 
 impl Names {
     fn describe(&self, poses: bool, values: &[f64]) -> String {
         let (what, axes) = if poses {
-            ("target", self.pose)
+            ("target", &self.pose)
         } else {
-            ("command", self.command)
+            ("command", &self.command)
         };
         let numbers: Vec<String> = values.iter().map(ToString::to_string).collect();
         format!("{what} ({}) = ({})", axes.join(", "), numbers.join(", "))

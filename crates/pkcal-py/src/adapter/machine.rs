@@ -3,8 +3,10 @@
 
 use std::fmt::Write as _;
 
-use pkcal_core::{ErrorParams, Geometry, Mechanism, Scissor};
+use pkcal_core::kind::{Kind, KindInfo, Shape};
+use pkcal_core::{AnyMachine, ErrorParams, Geometry, Mechanism, Scissor};
 use pkcal_io::FormatError;
+use pkcal_io::machine_file::{any_machine_to_toml, parse_any_machine};
 
 use super::{Failure, Machine, chain, with_mechanism};
 
@@ -18,34 +20,34 @@ pub enum Value {
 }
 
 impl Machine {
+    /// The kind's description in pkcal's registry.
+    #[must_use]
+    pub fn info(&self) -> &'static KindInfo {
+        with_mechanism!(self, m => info_of(m))
+    }
+
     /// The canonical kind name.
     #[must_use]
     pub fn kind(&self) -> &'static str {
-        match self {
-            Machine::Scissor(_) => "scissor-2015",
-        }
+        self.info().name
     }
 
     /// Names of the actuator inputs (the columns of a command array).
     #[must_use]
-    pub fn command_axes(&self) -> &'static [&'static str] {
-        match self {
-            Machine::Scissor(_) => &["d1", "d2"],
-        }
+    pub fn command_axes(&self) -> Vec<&'static str> {
+        self.info().command_names().collect()
     }
 
     /// Names of the pose coordinates (the columns of a pose array).
     #[must_use]
-    pub fn pose_axes(&self) -> &'static [&'static str] {
-        match self {
-            Machine::Scissor(_) => &["x", "y"],
-        }
+    pub fn pose_axes(&self) -> Vec<&'static str> {
+        self.info().pose_names().collect()
     }
 
     /// Names of the error parameters, in order.
     #[must_use]
-    pub fn param_names(&self) -> &'static [&'static str] {
-        with_mechanism!(self, m => m.param_names())
+    pub fn param_names(&self) -> Vec<&'static str> {
+        self.info().params.iter().map(|p| p.name).collect()
     }
 
     /// Values of the error parameters, in the order of [`Machine::param_names`].
@@ -59,15 +61,16 @@ impl Machine {
     pub fn geometry(&self) -> Vec<(&'static str, Value)> {
         match self {
             Machine::Scissor(m) => scissor_geometry(m.geometry()),
+            other => schema_geometry(other.info(), &other.to_any().geometry_values()),
         }
     }
 
     /// The same machine without errors: what its controller computes with.
-    #[must_use]
-    pub fn to_nominal(&self) -> Machine {
-        match self {
-            Machine::Scissor(m) => Machine::Scissor(m.to_nominal()),
-        }
+    ///
+    /// # Errors
+    /// [`Failure::InvalidModel`] if the nominal model is refused (never for a valid machine).
+    pub fn to_nominal(&self) -> Result<Machine, Failure> {
+        self.with_params(&vec![0.0; self.param_names().len()])
     }
 
     /// The same nominal machine with other error parameters, validated.
@@ -86,24 +89,44 @@ impl Machine {
                 values.len()
             )));
         }
-        match self {
-            Machine::Scissor(m) => {
-                let mut array = [0.0; 13];
-                array.copy_from_slice(values);
-                Scissor::new(*m.geometry(), ErrorParams::from_array(array))
-                    .map(Machine::Scissor)
-                    .map_err(|e| Failure::InvalidModel(chain(&e)))
-            }
+        if let Machine::Scissor(m) = self {
+            let mut array = [0.0; 13];
+            array.copy_from_slice(values);
+            return Scissor::new(*m.geometry(), ErrorParams::from_array(array))
+                .map(Machine::Scissor)
+                .map_err(|e| Failure::InvalidModel(chain(&e)));
         }
+        self.to_any()
+            .try_with_params(values)
+            .map(Machine::from_any)
+            .map_err(|e| Failure::InvalidModel(chain(&e)))
     }
 
-    /// The machine file (TOML) that [`from_toml`] reads back exactly.
+    /// The machine file (TOML) that [`from_toml`] reads back exactly: the CLI's file of the
+    /// kind (`pkcal machine` for the scissor, `pkcal kinds --example` for the others).
     #[must_use]
     pub fn to_toml(&self) -> String {
         match self {
             Machine::Scissor(m) => pkcal_io::machine_to_toml(m),
+            other => any_machine_to_toml(&other.to_any()),
         }
     }
+}
+
+fn info_of<K: Kind<N, M>, const N: usize, const M: usize>(_: &K) -> &'static KindInfo {
+    K::INFO
+}
+
+/// Geometry values by the kind's schema: a number for a scalar field, a list otherwise.
+fn schema_geometry(info: &KindInfo, values: &[Vec<f64>]) -> Vec<(&'static str, Value)> {
+    info.geometry
+        .iter()
+        .zip(values)
+        .map(|(field, v)| match (field.shape, v.as_slice()) {
+            (Shape::Scalar, [x]) => (field.name, Value::Number(*x)),
+            _ => (field.name, Value::List(v.clone())),
+        })
+        .collect()
 }
 
 fn scissor_geometry(g: &Geometry) -> Vec<(&'static str, Value)> {
@@ -118,27 +141,42 @@ fn scissor_geometry(g: &Geometry) -> Vec<(&'static str, Value)> {
     ]
 }
 
-/// The nominal machine of a kind with the built-in geometry (paper-2015 for the scissor).
+/// The nominal machine of a kind with its documented default geometry (paper-2015 for
+/// the scissor).
 ///
 /// # Errors
 /// [`Failure::Argument`] for an unknown kind.
 pub fn default_machine(kind: &str) -> Result<Machine, Failure> {
-    match super::canonical_kind(kind)? {
-        "scissor-2015" => Ok(Machine::Scissor(Scissor::nominal(Geometry::paper_2015()))),
-        other => Err(Failure::Argument(format!(
-            "no default machine for kind {other:?}"
-        ))),
-    }
+    let info = pkcal_core::find_kind(kind).map_err(|e| Failure::Argument(e.to_string()))?;
+    AnyMachine::default_of(info)
+        .map(Machine::from_any)
+        .ok_or_else(|| Failure::Argument(format!("no default machine for kind {:?}", info.name)))
 }
 
-/// A machine from its file's text; `file` names it in messages.
+/// A machine from its file's text; `file` names it in messages. A file of the scissor (no
+/// `kind`, or a scissor name) is read as `pkcal` reads it, any other kind by pkcal-io's
+/// reader of every registered kind.
 ///
 /// # Errors
 /// [`Failure::Format`] naming the line, column, key and value (pkcal-io's message).
 pub fn from_toml(file: &str, text: &str) -> Result<Machine, Failure> {
-    pkcal_io::parse_machine(file, text)
-        .map(Machine::Scissor)
-        .map_err(|e| Failure::Format(chain(&e)))
+    let parsed = match parse_any_machine(file, text) {
+        Ok(AnyMachine::Scissor(_)) => pkcal_io::parse_machine(file, text).map(Machine::Scissor),
+        Ok(other) => Ok(Machine::from_any(other)),
+        Err(e) if declares_other_kind(text) => Err(e),
+        Err(_) => pkcal_io::parse_machine(file, text).map(Machine::Scissor),
+    };
+    parsed.map_err(|e| Failure::Format(chain(&e)))
+}
+
+/// Whether the text declares a `kind` that is not the scissor's (so its errors are the
+/// generic reader's).
+fn declares_other_kind(text: &str) -> bool {
+    let kind = text.lines().find_map(|line| {
+        let (key, value) = line.split_once('=')?;
+        (key.trim() == "kind").then(|| value.trim().trim_matches('"').to_owned())
+    });
+    kind.is_some_and(|k| !Scissor::INFO.is_named(&k))
 }
 
 /// A machine of `kind` from keyword arguments: geometry keys (missing ones take the
@@ -169,9 +207,11 @@ pub fn from_keywords(
     }
     let text = keywords_toml(&values, errors);
     let label = format!("pkcal.Machine({:?}, ...)", base.kind());
-    pkcal_io::parse_machine(&label, &text)
-        .map(Machine::Scissor)
-        .map_err(|e| Failure::InvalidModel(format!("{label}: {}", without_place(&e))))
+    let parsed = match base {
+        Machine::Scissor(_) => pkcal_io::parse_machine(&label, &text).map(Machine::Scissor),
+        _ => parse_any_machine(&label, &format!("kind = {:?}\n{text}", base.kind())).map(Machine::from_any),
+    };
+    parsed.map_err(|e| Failure::InvalidModel(format!("{label}: {}", without_place(&e))))
 }
 
 /// The message of a format error without its place (the text was generated here).

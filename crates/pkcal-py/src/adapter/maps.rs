@@ -29,9 +29,18 @@ pub struct Map {
     pub warnings: Vec<String>,
 }
 
-pub(super) fn two_d(machine: &Machine) -> &Scissor {
+/// The scissor inside `machine`: maps, identification and simulation are the scissor's
+/// only, so far.
+///
+/// # Errors
+/// [`Failure::Argument`] naming the kind for any other machine.
+pub(super) fn two_d(machine: &Machine) -> Result<&Scissor, Failure> {
     match machine {
-        Machine::Scissor(m) => m,
+        Machine::Scissor(m) => Ok(m),
+        other => Err(Failure::Argument(format!(
+            "this function supports the scissor-2015 kind only so far, not {}",
+            other.kind()
+        ))),
     }
 }
 
@@ -125,7 +134,7 @@ pub fn fit_map(
     smoothing: Smoothing,
     drop_outliers: bool,
 ) -> Result<Map, Failure> {
-    let machine = two_d(machine);
+    let machine = two_d(machine)?;
     let mut samples = samples_of(&commands, &measured);
     check_commands(machine, &samples)?;
     let calibration =
@@ -284,7 +293,7 @@ impl Map {
 /// [`Failure::MapFile`] saying what is wrong with the file.
 pub fn load_map(file: &str, text: &str, given: Option<&Machine>) -> Result<Map, Failure> {
     let given = match given {
-        Some(m) => *two_d(m),
+        Some(m) => *two_d(m)?,
         None => own_machine(file, text)?,
     };
     let loaded = pkcal_io::map::load_map(file, text, &given).map_err(|e| Failure::MapFile(chain(&e)))?;
@@ -344,7 +353,7 @@ pub fn compensate(
     outside: Outside,
     nan: bool,
 ) -> Result<Output, Failure> {
-    let given = pkcal_io::map::machine_digest(two_d(machine));
+    let given = pkcal_io::map::machine_digest(two_d(machine)?);
     if given != map.file.machine.sha256 {
         return Err(Failure::MapFile(format!(
             "{}: the map belongs to another machine (its machine file has SHA-256 {}, the given machine {given}); use the machine it was built for",

@@ -2,9 +2,10 @@
 //! Rust (`Vec<f64>`, strings, [`Failure`]) and Python; when a pkcal API changes, only this
 //! module follows.
 //!
-//! A machine of any kind is a [`Machine`]: one enum arm per mechanism kind. Adding a kind
-//! is one line in [`KINDS`], one arm in [`Machine`] and one in [`with_mechanism!`], plus
-//! its file format and defaults in [`machine`].
+//! A machine of any kind is a [`Machine`]: one enum arm per kind of pkcal's registry
+//! (`pkcal_core::KINDS`). Adding a kind is one arm in [`Machine`], in its conversions and in
+//! [`with_mechanism!`]; its axes, parameters, file format and default come from the
+//! registry. Maps, identification and simulation are the scissor's only, so far.
 
 pub mod identify;
 pub mod kinematics;
@@ -12,16 +13,43 @@ pub mod machine;
 pub mod maps;
 pub mod sim;
 
-use pkcal_core::Scissor;
+use pkcal_core::{AnyMachine, LinearDelta, Scissor, Stewart};
 
-/// The mechanism kinds this build knows: the canonical name and its aliases.
-pub const KINDS: &[(&str, &[&str])] = &[("scissor-2015", &["scissor"])];
-
-/// A machine of one of the registered kinds, with its error parameters.
+/// A machine of one of the registered kinds (`pkcal_core::KINDS`), with its error
+/// parameters.
 #[derive(Debug, Clone, PartialEq)]
+// As pkcal's `AnyMachine`: a machine is built once and borrowed; boxing the large kinds would
+// hide the concrete type from the generic code `with_mechanism!` calls.
+#[allow(clippy::large_enum_variant)]
 pub enum Machine {
     /// The scissor mechanism of Li et al. (2015): 2 sliders, planar pose.
     Scissor(Scissor),
+    /// A linear delta: 3 carriages, pose (x, y, z).
+    LinearDelta(LinearDelta),
+    /// A Stewart platform: 6 legs, pose (x, y, z and three angles).
+    Stewart(Stewart),
+}
+
+impl Machine {
+    /// The machine as pkcal's registry holds it.
+    #[must_use]
+    pub fn to_any(&self) -> AnyMachine {
+        match self {
+            Machine::Scissor(m) => AnyMachine::Scissor(*m),
+            Machine::LinearDelta(m) => AnyMachine::LinearDelta(*m),
+            Machine::Stewart(m) => AnyMachine::Stewart(*m),
+        }
+    }
+
+    /// A machine from pkcal's registry.
+    #[must_use]
+    pub fn from_any(machine: AnyMachine) -> Machine {
+        match machine {
+            AnyMachine::Scissor(m) => Machine::Scissor(m),
+            AnyMachine::LinearDelta(m) => Machine::LinearDelta(m),
+            AnyMachine::Stewart(m) => Machine::Stewart(m),
+        }
+    }
 }
 
 /// Runs `$body` with `$m` bound to the concrete mechanism of a [`Machine`].
@@ -29,6 +57,8 @@ macro_rules! with_mechanism {
     ($machine:expr, $m:ident => $body:expr) => {
         match $machine {
             $crate::adapter::Machine::Scissor($m) => $body,
+            $crate::adapter::Machine::LinearDelta($m) => $body,
+            $crate::adapter::Machine::Stewart($m) => $body,
         }
     };
 }
@@ -67,25 +97,20 @@ pub enum Failure {
     Argument(String),
 }
 
+/// The registered kinds' canonical names, in registry order.
+#[must_use]
+pub fn kind_names() -> Vec<&'static str> {
+    pkcal_core::KINDS.iter().map(|k| k.name).collect()
+}
+
 /// Resolves a kind name or alias to its canonical name.
 ///
 /// # Errors
-/// [`Failure::Argument`] listing the known kinds.
+/// [`Failure::Argument`] listing the known kinds (pkcal's message).
 pub fn canonical_kind(kind: &str) -> Result<&'static str, Failure> {
-    KINDS
-        .iter()
-        .find(|(name, aliases)| *name == kind || aliases.contains(&kind))
-        .map(|(name, _)| *name)
-        .ok_or_else(|| {
-            let known: Vec<String> = KINDS
-                .iter()
-                .map(|(n, a)| format!("{n} (alias {})", a.join(", ")))
-                .collect();
-            Failure::Argument(format!(
-                "unknown mechanism kind {kind:?}; the known kinds are {}",
-                known.join(", ")
-            ))
-        })
+    pkcal_core::find_kind(kind)
+        .map(|info| info.name)
+        .map_err(|e| Failure::Argument(e.to_string()))
 }
 
 /// Reads a text file as the CLI does (UTF-8, a byte-order mark ignored).

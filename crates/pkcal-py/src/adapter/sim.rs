@@ -111,7 +111,7 @@ pub fn plan(
     margin: f64,
 ) -> Result<Vec<f64>, Failure> {
     use pkcal_core::{Mechanism, Pose};
-    let super::Machine::Scissor(m) = machine;
+    let m = super::maps::two_d(machine)?;
     let g = m.geometry();
     let (rx, ry) = region.unwrap_or((g.x_range(), g.y_range()));
     if !(rx.iter().chain(&ry).all(|v| v.is_finite()) && rx[0] < rx[1] && ry[0] < ry[1]) {
@@ -198,7 +198,7 @@ pub fn measure(
             "repeats={repeats}: at least one reading is needed"
         )));
     }
-    let super::Machine::Scissor(real) = machine;
+    let real = super::maps::two_d(machine)?;
     let fail = |k: usize, q: &Command<2>, e: &dyn std::error::Error| Failure::Kinematics {
         row: Some(k),
         message: format!(
