@@ -6,7 +6,8 @@
 //! OUT receives n rows of the result (N or M values, or the M×N / M×P Jacobian
 //! row-major), NaN for a row that fails. With `--check` each row is checked as
 //! `pkcal ik`/`pkcal fk` check it (the pose or command against the workspace, and the
-//! command an inverse kinematics gives).
+//! command an inverse kinematics gives; `inverse --check` of a scissor is `pkcal ik
+//! --real`: the first of its real inverse solutions within the command limits).
 
 use std::process::ExitCode;
 
@@ -71,6 +72,20 @@ fn command_row<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
         "jacobian" => row_major(&m.jacobian(&q)?),
         _ => row_major(&m.param_jacobian(&q)?),
     })
+}
+
+/// `pkcal ik --real` of the scissor on every pose row: the first of its real inverse
+/// solutions (within the command limits), NaN where there is none.
+fn scissor_real_rows(m: &pkcal_core::Scissor, values: &[f64]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(values.len() * 8);
+    for row in values.chunks_exact(2) {
+        let found = m.real_inverse_solutions(&SVector::<f64, 2>::from_column_slice(row));
+        let q = found.commands.first().map_or([f64::NAN; 2], |q| [q.x, q.y]);
+        for v in q {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    out
 }
 
 /// The input and output widths of `op` for a mechanism of N commands, M pose coordinates
@@ -162,7 +177,10 @@ fn run(args: &[String]) -> Result<(), String> {
     let check = rest.iter().any(|a| a == "--check");
     let m = read_machine(machine)?;
     let values = read_f64s(input)?;
-    let out = with_machine!(&m, m => rows_of(m, op, check, &values))?;
+    let out = match (&m, op.as_str(), check) {
+        (AnyMachine::Scissor(s), "inverse", true) => scissor_real_rows(s, &values),
+        _ => with_machine!(&m, m => rows_of(m, op, check, &values))?,
+    };
     std::fs::write(output, out).map_err(|e| format!("cannot write {output}: {e}"))
 }
 

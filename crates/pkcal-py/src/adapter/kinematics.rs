@@ -85,7 +85,7 @@ pub fn run(
     with_mechanism!(machine, m => run_on(m, machine, op, input, options))
 }
 
-fn run_on<Mech: Kernels<N, M>, const N: usize, const M: usize>(
+fn run_on<Mech: Kernels<N, M> + RealInverse<N, M>, const N: usize, const M: usize>(
     mech: &Mech,
     machine: &Machine,
     op: Op,
@@ -144,6 +144,37 @@ fn column_arrays<'a, const I: usize, const O: usize>(
     let outputs: [&mut [f64]; O] = outputs.try_into().ok()?;
     (input.len() == I).then_some((inputs, outputs))
 }
+
+/// The real inverse kinematics of `pkcal ik --real`, where a kind has its own.
+pub trait RealInverse<const N: usize, const M: usize>: Mechanism<N, M> {
+    /// `None` where the kind has none (the binding then checks the pose against the nominal
+    /// workspace, runs [`Mechanism::inverse`] and checks its command); otherwise the
+    /// command, or the CLI's message why there is none.
+    fn cli_real_inverse(&self, _pose: &SVector<f64, M>) -> Option<Result<SVector<f64, N>, String>> {
+        None
+    }
+}
+
+impl RealInverse<2, 2> for pkcal_core::Scissor {
+    /// As `pkcal ik --real`: every admissible command (within the command limits, not the
+    /// nominal workspace) that reaches the target, the nearest to the ideal command first.
+    fn cli_real_inverse(&self, pose: &SVector<f64, 2>) -> Option<Result<SVector<f64, 2>, String>> {
+        let found = self.real_inverse_solutions(pose);
+        Some(found.commands.first().copied().ok_or_else(|| {
+            let nominal = self
+                .check_pose(pose)
+                .err()
+                .map_or(String::new(), |e| format!(" (the nominal workspace: {e})"));
+            format!(
+                "no command within the command limits puts the real machine there{nominal}; searched by damped Newton from the ideal command and from a grid over the admissible commands"
+            )
+        }))
+    }
+}
+
+impl RealInverse<3, 3> for pkcal_core::LinearDelta {}
+
+impl RealInverse<6, 6> for pkcal_core::Stewart {}
 
 /// Axis names, for messages.
 struct Names {
@@ -248,7 +279,7 @@ fn commands_pass<Mech: Mechanism<N, M>, const N: usize, const M: usize>(mech: &M
 }
 
 /// Computes one row into `out` (width values), with the CLI's checks when `check`.
-fn one_row<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+fn one_row<Mech: RealInverse<N, M>, const N: usize, const M: usize>(
     mech: &Mech,
     names: &Names,
     op: Op,
@@ -262,6 +293,14 @@ fn one_row<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
     let at = |e: KinematicsError| fail(k, format!("{}: {}", context(), chain(&e)));
     if poses {
         let p = row_vector::<M>(&input, k);
+        if check
+            && op == Op::Inverse
+            && let Some(found) = mech.cli_real_inverse(&p)
+        {
+            let q = found.map_err(|m| fail(k, format!("{}: {m}", context())))?;
+            out.copy_from_slice(q.as_slice());
+            return Ok(());
+        }
         if check {
             mech.check_pose(&p).map_err(at)?;
         }
