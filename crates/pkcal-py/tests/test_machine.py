@@ -7,15 +7,40 @@ import pkcal
 from conftest import PAPER_ERRORS, random_machine
 
 
-def test_kinds_and_aliases():
-    assert pkcal.kinds() == ["scissor-2015"]
+def cli_kinds(cli):
+    """`pkcal kinds`: name → (aliases, command axes, pose axes, parameter names)."""
+    kinds, name = {}, None
+    for line in cli("kinds").stdout.splitlines():
+        if not line.startswith(" "):
+            name, rest = line.split(" (also: ", 1)
+            kinds[name] = {"aliases": rest.split(")")[0].split(", ")}
+        else:
+            key, _, values = line.strip().partition(": ")
+            names = [v.split(" (")[0] for v in values.split(", ")]
+            kinds[name][key.split(" (")[0]] = names
+    return kinds
+
+
+def test_kinds_are_the_cli_registry(cli):
+    by_cli = cli_kinds(cli)
+    assert pkcal.kinds() == list(by_cli)
+    for name, k in by_cli.items():
+        for alias in [name] + k["aliases"]:
+            m = pkcal.Machine(alias)
+            assert m.kind == name and m == pkcal.Machine(name)
+            assert m.command_axes == k["commands"] and m.pose_axes == k["pose"]
+            assert m.param_names == k["error parameters"]
+
+
+def test_kinds_and_aliases(cli):
+    known = ", ".join(pkcal.kinds())
     a, b = pkcal.Machine("scissor-2015"), pkcal.Machine("scissor")
     assert a == b and a.kind == "scissor-2015"
     assert a.command_axes == ["d1", "d2"] and a.pose_axes == ["x", "y"]
     assert a.param_names == ["h1", "h2", "e1", "e2", "s1", "s2", "gamma", "dl_ac", "dl_cp", "dl_bc",
                              "dl_cq", "dl_pe", "dl_qe"]
-    with pytest.raises(ValueError, match='unknown mechanism kind "delta"; the known kinds are scissor-2015'):
-        pkcal.Machine("delta")
+    with pytest.raises(ValueError, match=f'unknown mechanism kind "octopod"; the known kinds are {known}'):
+        pkcal.Machine("octopod")
 
 
 def test_the_default_machine_is_the_cli_default(cli):
@@ -83,7 +108,7 @@ def test_with_params_returns_a_new_machine():
         ({"min_gap": 500.0}, "`geometry.min_gap` = 500: must be smaller than 2 l = 400 mm"),
         ({"min_link_angle_deg": 95.0}, "`geometry.min_link_angle_deg` = 95: must lie in (0°, 90°)"),
         ({"link_length": float("inf")}, "`geometry.link_length` = inf: must be a finite number"),
-        ({"errors": {"dl_pe": -250.0}}, "`errors.dl_pe` = -250: makes the link length"),
+        ({"errors": {"dl_pe": -250.0}}, "`errors.dl_pe` = -250: must be within ±20 mm (10 % of the link length 200 mm)"),
         ({"errors": {"zz": 1.0}}, "`errors.zz` = 1: unknown error parameter; the known ones are h1"),
     ],
 )
