@@ -66,6 +66,7 @@ def reference():
         width = {"jacobian": (2, 2), "ideal_jacobian": (2, 2), "param_jacobian": (2, 13)}.get(op, (2,))
         return np.fromfile(out, dtype="<f8").reshape((len(rows),) + width)
 
+    run.exe = exe
     return run
 
 
