@@ -129,7 +129,7 @@ pub fn analyze(
     frame: bool,
 ) -> PyResult<PyAnalysis> {
     let free = names_list(py, machine, params, fix)?;
-    let rows = arrays::rows(poses, "poses", machine.inner.pose_axes())?;
+    let rows = arrays::rows(poses, "poses", &machine.inner.pose_axes())?;
     let view = rows.view();
     let m = &machine.inner;
     let inner = py.detach(|| adapter::analyze(m, view, &free, frame)).py_err(py)?;
@@ -169,10 +169,21 @@ impl PyIdentification {
     fn values<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         named(py, &self.inner.names, &self.inner.values)
     }
-    /// Standard errors, name → σ (units of the parameter), from σ²(JᵀJ)⁻¹.
+    /// Standard errors, name → σ (units of the parameter), from σ²(JᵀJ)⁺; `None` for a
+    /// parameter the data do not determine (see `not_determined`).
     #[getter]
     fn std_errors<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        named(py, &self.inner.names, &self.inner.std_errors)
+        let d = PyDict::new(py);
+        for (n, e) in self.inner.names.iter().zip(&self.inner.std_errors) {
+            d.set_item(n, *e)?;
+        }
+        Ok(d)
+    }
+    /// The combinations of the identified parameters the data do not determine at the
+    /// estimate (dicts parameter → coefficient, largest ±1); empty when all are determined.
+    #[getter]
+    fn not_determined<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        directions(py, &self.inner.not_determined)
     }
     /// Correlation matrix of the identified parameters, (p, p), rows and columns in `names`
     /// order.
@@ -298,8 +309,8 @@ pub fn identify(
         frame,
         drop_outliers,
     };
-    let q = arrays::rows(commands, "commands", machine.inner.command_axes())?;
-    let p = arrays::rows(measured, "measured", machine.inner.pose_axes())?;
+    let q = arrays::rows(commands, "commands", &machine.inner.command_axes())?;
+    let p = arrays::rows(measured, "measured", &machine.inner.pose_axes())?;
     let (qv, pv) = (q.view(), p.view());
     arrays::same_rows(&qv, "commands", &pv, "measured")?;
     let m = &machine.inner;

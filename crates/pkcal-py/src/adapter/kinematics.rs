@@ -6,7 +6,7 @@
 use numpy::ndarray::ArrayView2;
 use pkcal_core::batch::{BatchError, CHUNK};
 use pkcal_core::nalgebra::SVector;
-use pkcal_core::{KinematicsError, Mechanism, Scissor};
+use pkcal_core::{KinematicsError, Mechanism};
 use rayon::prelude::*;
 
 use super::{Failure, Machine, chain, with_mechanism};
@@ -85,7 +85,7 @@ pub fn run(
     with_mechanism!(machine, m => run_on(m, machine, op, input, options))
 }
 
-fn run_on<Mech: Kernels<N, M>, const N: usize, const M: usize>(
+fn run_on<Mech: Kernels<N, M> + RealInverse<N, M>, const N: usize, const M: usize>(
     mech: &Mech,
     machine: &Machine,
     op: Op,
@@ -106,58 +106,88 @@ fn run_on<Mech: Kernels<N, M>, const N: usize, const M: usize>(
     rows(input.nrows(), width, options.nan, row)
 }
 
-/// The batch kernels a mechanism offers (`pkcal_core::batch`, over columns): `None` where
-/// it has none (the rows are then computed one by one, which gives the same values).
+/// The batch kernels of `pkcal_core::batch` (over columns), for every mechanism: `None`
+/// when the column counts do not match the mechanism's (a programming error; the rows are
+/// then computed one by one, which gives the same values).
 pub trait Kernels<const N: usize, const M: usize>: Mechanism<N, M> {
-    /// Real forward kinematics of commands in columns, into pose columns.
+    /// Real forward kinematics of commands in N columns, into M pose columns.
     fn forward_columns(
         &self,
-        _input: &[Vec<f64>],
-        _output: &mut [Vec<f64>],
+        input: &[Vec<f64>],
+        output: &mut [Vec<f64>],
     ) -> Option<Result<(), BatchError<KinematicsError>>> {
-        None
+        let (commands, poses) = column_arrays::<N, M>(input, output)?;
+        Some(pkcal_core::batch::forward(self, commands, poses))
     }
-    /// Ideal inverse kinematics of poses in columns, into command columns.
+    /// Ideal inverse kinematics of poses in M columns, into N command columns.
     fn ideal_inverse_columns(
         &self,
-        _input: &[Vec<f64>],
-        _output: &mut [Vec<f64>],
+        input: &[Vec<f64>],
+        output: &mut [Vec<f64>],
     ) -> Option<Result<(), BatchError<KinematicsError>>> {
+        let (poses, commands) = column_arrays::<M, N>(input, output)?;
+        Some(pkcal_core::batch::ideal_inverse(self, poses, commands))
+    }
+}
+
+impl<T: Mechanism<N, M>, const N: usize, const M: usize> Kernels<N, M> for T {}
+
+/// The columns as the arrays of slices the batch kernels take; `None` for a wrong count.
+type Columns<'a, const I: usize, const O: usize> = ([&'a [f64]; I], [&'a mut [f64]; O]);
+
+fn column_arrays<'a, const I: usize, const O: usize>(
+    input: &'a [Vec<f64>],
+    output: &'a mut [Vec<f64>],
+) -> Option<Columns<'a, I, O>> {
+    let inputs: [&[f64]; I] = std::array::from_fn(|j| input.get(j).map_or(&[][..], Vec::as_slice));
+    let outputs: Vec<&mut [f64]> = output.iter_mut().map(Vec::as_mut_slice).collect();
+    let outputs: [&mut [f64]; O] = outputs.try_into().ok()?;
+    (input.len() == I).then_some((inputs, outputs))
+}
+
+/// The real inverse kinematics of `pkcal ik --real`, where a kind has its own.
+pub trait RealInverse<const N: usize, const M: usize>: Mechanism<N, M> {
+    /// `None` where the kind has none (the binding then checks the pose against the nominal
+    /// workspace, runs [`Mechanism::inverse`] and checks its command); otherwise the
+    /// command, or the CLI's message why there is none.
+    fn cli_real_inverse(&self, _pose: &SVector<f64, M>) -> Option<Result<SVector<f64, N>, String>> {
         None
     }
 }
 
-impl Kernels<2, 2> for Scissor {
-    fn forward_columns(
-        &self,
-        i: &[Vec<f64>],
-        o: &mut [Vec<f64>],
-    ) -> Option<Result<(), BatchError<KinematicsError>>> {
-        let [a, b] = o else { return None };
-        Some(pkcal_core::batch::forward(self, &i[0], &i[1], a, b))
-    }
-    fn ideal_inverse_columns(
-        &self,
-        i: &[Vec<f64>],
-        o: &mut [Vec<f64>],
-    ) -> Option<Result<(), BatchError<KinematicsError>>> {
-        let [a, b] = o else { return None };
-        Some(pkcal_core::batch::ideal_inverse(self, &i[0], &i[1], a, b))
+impl RealInverse<2, 2> for pkcal_core::Scissor {
+    /// As `pkcal ik --real`: every admissible command (within the command limits, not the
+    /// nominal workspace) that reaches the target, the nearest to the ideal command first.
+    fn cli_real_inverse(&self, pose: &SVector<f64, 2>) -> Option<Result<SVector<f64, 2>, String>> {
+        let found = self.real_inverse_solutions(pose);
+        Some(found.commands.first().copied().ok_or_else(|| {
+            let nominal = self
+                .check_pose(pose)
+                .err()
+                .map_or(String::new(), |e| format!(" (the nominal workspace: {e})"));
+            format!(
+                "no command within the command limits puts the real machine there{nominal}; searched by damped Newton from the ideal command and from a grid over the admissible commands"
+            )
+        }))
     }
 }
+
+impl RealInverse<3, 3> for pkcal_core::LinearDelta {}
+
+impl RealInverse<6, 6> for pkcal_core::Stewart {}
 
 /// Axis names, for messages.
 struct Names {
-    pose: &'static [&'static str],
-    command: &'static [&'static str],
+    pose: Vec<&'static str>,
+    command: Vec<&'static str>,
 }
 
 impl Names {
     fn describe(&self, poses: bool, values: &[f64]) -> String {
         let (what, axes) = if poses {
-            ("target", self.pose)
+            ("target", &self.pose)
         } else {
-            ("command", self.command)
+            ("command", &self.command)
         };
         let numbers: Vec<String> = values.iter().map(ToString::to_string).collect();
         format!("{what} ({}) = ({})", axes.join(", "), numbers.join(", "))
@@ -249,7 +279,7 @@ fn commands_pass<Mech: Mechanism<N, M>, const N: usize, const M: usize>(mech: &M
 }
 
 /// Computes one row into `out` (width values), with the CLI's checks when `check`.
-fn one_row<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+fn one_row<Mech: RealInverse<N, M>, const N: usize, const M: usize>(
     mech: &Mech,
     names: &Names,
     op: Op,
@@ -263,6 +293,14 @@ fn one_row<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
     let at = |e: KinematicsError| fail(k, format!("{}: {}", context(), chain(&e)));
     if poses {
         let p = row_vector::<M>(&input, k);
+        if check
+            && op == Op::Inverse
+            && let Some(found) = mech.cli_real_inverse(&p)
+        {
+            let q = found.map_err(|m| fail(k, format!("{}: {m}", context())))?;
+            out.copy_from_slice(q.as_slice());
+            return Ok(());
+        }
         if check {
             mech.check_pose(&p).map_err(at)?;
         }
