@@ -165,7 +165,8 @@ fn newton_system(
 /// translation columns of legs 1–3): x₂ = S⁻¹(b₂ − C·A⁻¹·b₁) with the Schur complement
 /// S = D − C·A⁻¹·B, x₁ = A⁻¹(b₁ − B·x₂), the 3×3 inverses by cofactors. Short dependency
 /// chains, so about twice as fast as pivoted elimination; `None` when A or S is nearly
-/// singular (|det| below 1e-6 of the product of its rows' norms), for the caller to pivot.
+/// singular (|det| below 1e-3 of the product of its rows' norms: a 1e-6 threshold let
+/// ill-conditioned blocks lose eight digits), for the caller to pivot.
 /// Only a Newton step: the caller verifies the residual it leads to.
 #[inline]
 pub(super) fn solve_by_blocks(m: &Augmented) -> Option<Vector6<f64>> {
@@ -181,7 +182,7 @@ pub(super) fn solve_by_blocks(m: &Augmented) -> Option<Vector6<f64>> {
     Some(Vector6::new(x1.x, x1.y, x1.z, x2.x, x2.y, x2.z))
 }
 
-/// The inverse of a 3×3 matrix by cofactors, `None` unless |det| ≥ 1e-6 × the product of
+/// The inverse of a 3×3 matrix by cofactors, `None` unless |det| ≥ 1e-3 × the product of
 /// its rows' norms (the volume of its rows against that of a cube of the same edges).
 #[inline]
 fn well_conditioned_inverse(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
@@ -189,7 +190,7 @@ fn well_conditioned_inverse(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     let (c01, c12, c20) = (r0.cross(&r1), r1.cross(&r2), r2.cross(&r0));
     let det = r0.dot(&c12);
     let scale = (r0.norm_squared() * r1.norm_squared() * r2.norm_squared()).sqrt();
-    if !(det.abs() >= 1e-6 * scale) {
+    if !(det.abs() >= 1e-3 * scale) {
         return None;
     }
     // The columns of the inverse are the cross products of pairs of rows over det.
