@@ -58,28 +58,18 @@ fn affine_span<const M: usize>(points: &[Pose<M>]) -> usize {
     sv.iter().filter(|s| **s > RANK_TOLERANCE * top).count()
 }
 
-/// Convex hull, counter-clockwise, without collinear vertices (Andrew's monotone chain).
+/// Convex hull, counter-clockwise, without collinear vertices: the maps' own
+/// [`crate::maps::convex_hull`], on plain coordinate pairs.
 #[must_use]
 pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
-    let mut pts = points.to_vec();
-    pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
-    pts.dedup();
-    let cross = |o: &[f64; 2], a: &[f64; 2], b: &[f64; 2]| {
-        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-    };
-    let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * pts.len());
-    for pass in 0..2 {
-        let start = hull.len();
-        for k in 0..pts.len() {
-            let p = if pass == 0 { pts[k] } else { pts[pts.len() - 1 - k] };
-            while hull.len() >= start + 2 && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], &p) <= 0.0 {
-                hull.pop();
-            }
-            hull.push(p);
-        }
-        hull.pop();
-    }
-    hull
+    let poses: Vec<pkcal_core::Pose<2>> = points
+        .iter()
+        .map(|p| pkcal_core::Pose::<2>::new(p[0], p[1]))
+        .collect();
+    crate::maps::convex_hull(&poses)
+        .iter()
+        .map(|p| [p.x, p.y])
+        .collect()
 }
 
 /// The region of a layout: the convex hull in 2-D, the bounding box otherwise.
