@@ -39,11 +39,30 @@ fn pkcal_binary() -> PathBuf {
     dir.join("pkcal")
 }
 
+/// The static library of this profile, built here: `cargo test` builds the crate's rlib
+/// for its tests, not the `staticlib` a C program links.
+fn static_library() -> PathBuf {
+    let dir = profile_dir();
+    let mut cargo = Command::new(env!("CARGO"));
+    cargo.args(["build", "--quiet", "-p", "pkcal-ffi", "--lib"]);
+    if dir.file_name().is_some_and(|n| n == "release") {
+        cargo.arg("--release");
+    }
+    let status = cargo.current_dir(repo_root()).status().expect("cargo runs");
+    assert!(status.success(), "cargo build -p pkcal-ffi failed");
+    let lib = dir.join("libpkcal_ffi.a");
+    assert!(
+        lib.exists(),
+        "{} is missing after cargo build -p pkcal-ffi",
+        lib.display()
+    );
+    lib
+}
+
 /// Compiles an example (`examples/<source>`) with `compiler` against the static library of
 /// this profile.
 fn compile(compiler: &str, standard: &str, source: &str, out: &Path) {
-    let lib = profile_dir().join("libpkcal_ffi.a");
-    assert!(lib.exists(), "{} is missing", lib.display());
+    let lib = static_library();
     let o = Command::new(compiler)
         .args(["-Wall", "-Wextra", "-Werror", standard, "-O2", "-I"])
         .arg(repo_root().join("include"))
