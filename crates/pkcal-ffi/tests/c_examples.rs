@@ -26,37 +26,35 @@ fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// Builds the `pkcal` binary in this profile (cargo releases its lock while tests run).
-fn pkcal_binary() -> PathBuf {
+/// Runs `cargo build --quiet ARGS` in this test's profile (cargo releases its lock while
+/// tests run) and returns `file` in the profile's folder, which must then exist.
+fn cargo_build(args: &[&str], file: &str) -> PathBuf {
     let dir = profile_dir();
     let mut cargo = Command::new(env!("CARGO"));
-    cargo.args(["build", "--quiet", "-p", "pkcal-cli", "--bin", "pkcal"]);
+    cargo.args(["build", "--quiet"]).args(args);
     if dir.file_name().is_some_and(|n| n == "release") {
         cargo.arg("--release");
     }
     let status = cargo.current_dir(repo_root()).status().expect("cargo runs");
-    assert!(status.success(), "cargo build -p pkcal-cli failed");
-    dir.join("pkcal")
+    assert!(status.success(), "cargo build {args:?} failed");
+    let path = dir.join(file);
+    assert!(
+        path.exists(),
+        "{} is missing after cargo build {args:?}",
+        path.display()
+    );
+    path
 }
 
-/// The static library of this profile, built here: `cargo test` builds the crate's rlib
-/// for its tests, not the `staticlib` a C program links.
+/// The `pkcal` binary of this profile.
+fn pkcal_binary() -> PathBuf {
+    cargo_build(&["-p", "pkcal-cli", "--bin", "pkcal"], "pkcal")
+}
+
+/// The static library of this profile: `cargo test` builds the crate's rlib for its tests,
+/// not the `staticlib` a C program links.
 fn static_library() -> PathBuf {
-    let dir = profile_dir();
-    let mut cargo = Command::new(env!("CARGO"));
-    cargo.args(["build", "--quiet", "-p", "pkcal-ffi", "--lib"]);
-    if dir.file_name().is_some_and(|n| n == "release") {
-        cargo.arg("--release");
-    }
-    let status = cargo.current_dir(repo_root()).status().expect("cargo runs");
-    assert!(status.success(), "cargo build -p pkcal-ffi failed");
-    let lib = dir.join("libpkcal_ffi.a");
-    assert!(
-        lib.exists(),
-        "{} is missing after cargo build -p pkcal-ffi",
-        lib.display()
-    );
-    lib
+    cargo_build(&["-p", "pkcal-ffi", "--lib"], "libpkcal_ffi.a")
 }
 
 /// Compiles an example (`examples/<source>`) with `compiler` against the static library of
