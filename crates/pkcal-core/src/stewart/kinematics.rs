@@ -65,7 +65,11 @@ fn residuals_and_rows(
     Ok((f, a))
 }
 
-/// Newton's method on Lᵢ(t, R) = lengthsᵢ from `guess`, updating R ← exp(ω)·R.
+/// Newton's method on Lᵢ(t, R) = lengthsᵢ from `guess`, updating R ← exp(ω)·R. The
+/// tolerance is checked once more on the returned pose (its roll-pitch-yaw angles turned
+/// back into a rotation), so that the conversion cannot push a leg over it; within about
+/// 0.1° of gimbal lock the angles may not resolve the rotation that finely, which is then
+/// reported as no convergence with its residual.
 fn solve_forward(
     base: &[Vector3<f64>; 6],
     platform: &[Vector3<f64>; 6],
@@ -83,10 +87,19 @@ fn solve_forward(
     let longest = lengths.iter().fold(0.0, |m: f64, l| m.max(*l));
     let mut iterations = 0;
     let mut system = [[0.0; 7]; 6];
+    // The pose as it will be returned (angles in degrees) once (t, r) was rebuilt from it:
+    // the tolerance holds for what the caller gets, not only for the internal rotation.
+    let mut returned: Option<Pose<6>> = None;
     let residual = loop {
         let residual = newton_system(base, platform, lengths, &t, &r, &mut system)?;
         if residual <= options.tolerance {
-            return Ok(pose_from(&t, &r));
+            if let Some(pose) = returned {
+                return Ok(pose);
+            }
+            let pose = pose_from(&t, &r);
+            (t, r) = frame_of(&pose)?;
+            returned = Some(pose);
+            continue;
         }
         // Beyond ten leg lengths the platform has flown off: no solution near the guess.
         if iterations == options.max_iterations || !(residual < 10.0 * longest) {
@@ -99,6 +112,7 @@ fn solve_forward(
         let (dt, dw) = clamp_step(step, longest);
         t += dt;
         r = exp_rotation(&dw) * r;
+        returned = None;
         iterations += 1;
     };
     Err(KinematicsError::NoConvergence {

@@ -258,7 +258,7 @@ proptest! {
         match m.ideal_forward_from(&command, &guess) {
             Ok(found) => {
                 let legs = m.ideal_inverse(&found).expect("finite");
-                prop_assert!((legs - command).amax() <= FORWARD_OPTIONS.tolerance, "not a solution: {legs} vs {command}");
+                prop_assert!((legs - command).amax() <= FORWARD_OPTIONS.tolerance, "not a solution: {found} {legs} vs {command}");
             }
             Err(KinematicsError::NoConvergence { iterations, residual, tolerance, .. }) => {
                 prop_assert!(residual > tolerance && iterations <= FORWARD_OPTIONS.max_iterations);
