@@ -1,6 +1,6 @@
 //! The generic identification (`pkcal_calib::ident`): 21 linear-delta parameters from 49
 //! probes and 12 distances (aim ≤ 20 ms), and 42 Stewart-platform parameters from 100
-//! full poses (aim ≤ 50 ms). Noisy data (probe σ 10 µm, distance σ 20 µm, tracker 10 µm
+//! full poses (aim ≤ 50 ms), also compared in leg space (IK residuals). Noisy data (probe σ 10 µm, distance σ 20 µm, tracker 10 µm
 //! and 0.002°), random machines, from the nominal start.
 
 use std::hint::black_box;
@@ -107,6 +107,19 @@ fn bench(c: &mut Criterion) {
         ..IdentOptions::default()
     };
     c.bench_function("ident stewart 42 params, 100 full poses", |b| {
+        b.iter(|| identify(black_box(&nominal), black_box(&data), &options).expect("fit"));
+    });
+    // The same poses as IK residuals (leg σ 10 µm): no forward kinematics in the residuals.
+    let data: Vec<Observation<6, 6>> = data
+        .iter()
+        .map(|o| match o {
+            Observation::Pose {
+                command, measured, ..
+            } => Observation::inverse_residual(*command, *measured, 0.01),
+            other => other.clone(),
+        })
+        .collect();
+    c.bench_function("ident stewart 42 params, 100 poses as IK residuals", |b| {
         b.iter(|| identify(black_box(&nominal), black_box(&data), &options).expect("fit"));
     });
 }

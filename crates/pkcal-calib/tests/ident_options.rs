@@ -34,6 +34,14 @@ fn residuals<K: Kind<N, M>, const N: usize, const M: usize>(m: &K, obs: &[Observ
                 let d = (0..M.min(3)).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt();
                 r.push((d - distance) / sigma);
             }
+            Observation::Inverse {
+                command,
+                measured,
+                sigma,
+            } => {
+                let needed = m.inverse(measured).expect("ik");
+                r.extend((0..N).map(|k| (needed[k] - command[k]) / sigma[k]));
+            }
         }
     }
     r

@@ -3,8 +3,10 @@
 //! each weighted by its own σ, and what the data could not determine.
 //!
 //! * [`Observation`]: a pose measured at a command (all or some coordinates, σ per
-//!   coordinate, residuals in the kind's [`pkcal_core::Kind::pose_error`] chart) or a
-//!   distance between two effector positions (the first three pose coordinates, mm).
+//!   coordinate, residuals in the kind's [`pkcal_core::Kind::pose_error`] chart), the
+//!   same pose compared in command space (IK residuals: the command the model needs for
+//!   the measured pose against the one given), or a distance between two effector
+//!   positions (the first three pose coordinates, mm).
 //! * [`identify`]: Levenberg–Marquardt on the weighted residuals (r/σ) with the analytic
 //!   parameter Jacobian ([`pkcal_core::Mechanism::param_jacobian`]), over the free
 //!   parameters of [`IdentOptions`] (free, fixed, tied, bounded, with a prior σ each).

@@ -22,6 +22,20 @@ pub enum Observation<const N: usize, const M: usize> {
         /// σ of each measured coordinate (> 0).
         sigma: Pose<M>,
     },
+    /// A full pose measured at a command, compared in command space (IK residuals, Zhuang,
+    /// Yan & Masory 1998): the residual of each actuator is the command the model needs to
+    /// reach the measured pose minus the command given, divided by `sigma` (command units).
+    /// Needs the real inverse kinematics only (closed form for the Stewart platform), and is
+    /// linear in actuator offsets. For kinds with as many commands as pose coordinates.
+    Inverse {
+        /// The command given, in the kind's command units.
+        command: Command<N>,
+        /// The pose measured there (every coordinate).
+        measured: Pose<M>,
+        /// σ of each actuator's residual, command units (> 0): the instrument's pose σ
+        /// carried through the inverse Jacobian, or the actuators' own repeatability.
+        sigma: Command<N>,
+    },
     /// The distance between the effector positions (first three pose coordinates, or all
     /// of them for a kind with fewer, mm)
     /// reached at two commands: a gauge block, a caliper on a printed object.
@@ -61,11 +75,23 @@ impl<const N: usize, const M: usize> Observation<N, M> {
         }
     }
 
+    /// A pose measured at a command, compared in command space with σ `sigma` per actuator
+    /// (see [`Observation::Inverse`]).
+    #[must_use]
+    pub fn inverse_residual(command: Command<N>, measured: Pose<M>, sigma: f64) -> Self {
+        Self::Inverse {
+            command,
+            measured,
+            sigma: Command::<N>::repeat(sigma),
+        }
+    }
+
     /// How many residuals this observation contributes.
     #[must_use]
     pub fn rows(&self) -> usize {
         match self {
             Self::Pose { mask, .. } => mask.iter().filter(|m| **m).count(),
+            Self::Inverse { .. } => N,
             Self::Distance { .. } => 1,
         }
     }
@@ -74,7 +100,7 @@ impl<const N: usize, const M: usize> Observation<N, M> {
     #[must_use]
     pub fn commands(&self) -> Vec<Command<N>> {
         match self {
-            Self::Pose { command, .. } => vec![*command],
+            Self::Pose { command, .. } | Self::Inverse { command, .. } => vec![*command],
             Self::Distance { from, to, .. } => vec![*from, *to],
         }
     }
@@ -96,6 +122,21 @@ impl<const N: usize, const M: usize> Observation<N, M> {
                     }
                 }
                 Ok(())
+            }
+            Self::Inverse { sigma, .. } => {
+                if N != M {
+                    return bad(format!(
+                        "IK residuals need as many commands as pose coordinates ({N} ≠ {M})"
+                    ));
+                }
+                match sigma
+                    .iter()
+                    .enumerate()
+                    .find(|(_, s)| !(**s > 0.0 && s.is_finite()))
+                {
+                    Some((k, s)) => bad(format!("sigma of command {k} is {s}; must be > 0")),
+                    None => Ok(()),
+                }
             }
             Self::Distance {
                 from,
@@ -168,6 +209,11 @@ pub(super) fn fill<K: Kind<N, M>, const N: usize, const M: usize>(
             };
             fill_pose(&e, mask, sigma, row, r, jd);
         }
+        Observation::Inverse {
+            command,
+            measured,
+            sigma,
+        } => fill_inverse(machine, command, measured, sigma, row, r, j).map_err(err)?,
         Observation::Distance {
             from,
             to,
@@ -176,6 +222,39 @@ pub(super) fn fill<K: Kind<N, M>, const N: usize, const M: usize>(
         } => {
             let ends = [*from, *to];
             fill_distance(machine, &ends, *distance, *sigma, row, r, j).map_err(err)?;
+        }
+    }
+    Ok(())
+}
+
+/// The weighted IK residuals (inverse(measured) − command)/σ and their rows of ∂r/∂θ:
+/// at a fixed pose, pose = FK(q, θ) gives ∂q/∂θ = −J⁻¹·∂pose/∂θ, both at the model's
+/// command q for the measured pose (J = ∂pose/∂q, square).
+fn fill_inverse<K: Kind<N, M>, const N: usize, const M: usize>(
+    machine: &K,
+    command: &Command<N>,
+    measured: &Pose<M>,
+    sigma: &Command<N>,
+    row: usize,
+    r: &mut DVector<f64>,
+    j: Option<&mut DMatrix<f64>>,
+) -> Result<(), KinematicsError> {
+    let needed = machine.inverse(measured)?;
+    for k in 0..N {
+        r[row + k] = (needed[k] - command[k]) / sigma[k];
+    }
+    let Some(j) = j else { return Ok(()) };
+    let jq = machine.jacobian(&needed)?;
+    let jp = machine.param_jacobian(&needed)?;
+    let square = DMatrix::from_fn(M, N, |a, b| jq[(a, b)]);
+    let determinant = square.determinant();
+    let dq = square
+        .lu()
+        .solve(&jp)
+        .ok_or(KinematicsError::Singular { determinant })?;
+    for k in 0..N {
+        for c in 0..j.ncols() {
+            j[(row + k, c)] = -dq[(k, c)] / sigma[k];
         }
     }
     Ok(())
