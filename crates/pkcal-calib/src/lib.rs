@@ -5,6 +5,7 @@
 //! statistics of position errors ([`stats`]). No I/O.
 #![deny(missing_docs)]
 
+pub mod design;
 pub mod fit;
 pub mod ident;
 pub mod identify;
