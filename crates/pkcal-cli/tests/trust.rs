@@ -654,8 +654,14 @@ fn killed_the_moment_a_file_appears_leaves_no_temporary() {
         &[&["plan", "--random", "200000", "--seed", "3"][..], &region[..]].concat(),
     );
     let before = names(&dir);
-    let mut landed = 0;
-    for round in 0..6 {
+    // Rounds until three kills landed while the run was still going (under load the run
+    // often ends before the watch sees the file): at most 40.
+    let (mut landed, mut rounds) = (0, 0);
+    for round in 0..40 {
+        if landed == 3 {
+            break;
+        }
+        rounds += 1;
         let _ = std::fs::remove_file(dir.join("out.csv"));
         let mut child = Command::new(common::binary())
             .current_dir(&dir)
@@ -695,8 +701,8 @@ fn killed_the_moment_a_file_appears_leaves_no_temporary() {
             );
         }
     }
-    // The watch saw the output appear in most rounds (else the kills tested nothing).
-    assert!(landed >= 3, "only {landed} of 6 kills landed");
+    // The watch saw the output appear while the run went on (else the kills tested nothing).
+    assert!(landed >= 3, "only {landed} of {rounds} kills landed");
 }
 
 #[test]
