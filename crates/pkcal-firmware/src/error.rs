@@ -155,4 +155,10 @@ pub enum ExportError {
         /// Its trim from the default, degrees.
         trim_deg: f64,
     },
+    /// The firmware model could not be fitted to the real machine.
+    #[error("cannot fit the firmware model: {reason}")]
+    Fit {
+        /// Why.
+        reason: String,
+    },
 }

@@ -109,3 +109,91 @@ pub fn reprap_firmware(geometry: &Geometry) -> Result<String, ExportError> {
         spec.delta_radius, spec.print_radius
     ))
 }
+
+/// A firmware that drives linear deltas.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Firmware {
+    /// Klipper: the SAVE_CONFIG block.
+    Klipper,
+    /// Marlin: `M665`/`M666`.
+    Marlin,
+    /// RepRapFirmware: `M665`/`M666`.
+    RepRapFirmware,
+}
+
+impl Firmware {
+    /// The firmware's comment prefix.
+    #[must_use]
+    pub fn comment(self) -> &'static str {
+        match self {
+            Self::Klipper => "#",
+            Self::Marlin | Self::RepRapFirmware => ";",
+        }
+    }
+
+    /// The firmware's name.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Klipper => "Klipper",
+            Self::Marlin => "Marlin",
+            Self::RepRapFirmware => "RepRapFirmware",
+        }
+    }
+
+    /// The firmware's settings for a nominal geometry.
+    ///
+    /// # Errors
+    /// [`ExportError::TowerOrder`] (Marlin, RepRapFirmware) as [`marlin`] and
+    /// [`reprap_firmware`].
+    pub fn settings(self, geometry: &Geometry) -> Result<String, ExportError> {
+        match self {
+            Self::Klipper => Ok(klipper_save_config(geometry)),
+            Self::Marlin => marlin(geometry, None),
+            Self::RepRapFirmware => reprap_firmware(geometry),
+        }
+    }
+}
+
+/// What to put in the firmware for a real machine. A machine with no errors is written as
+/// its geometry; otherwise the firmware model's least-squares fit over the print volume
+/// ([`crate::fit_firmware`]) is written, preceded by comments that give the error it
+/// leaves (max and RMS over the sample poses, µm) and the nominal geometry's for
+/// comparison.
+///
+/// # Errors
+/// [`ExportError`] when the fit fails or the firmware cannot take the fitted towers.
+pub fn export_machine(
+    real: &pkcal_core::LinearDelta,
+    firmware: Firmware,
+    options: &crate::FitOptions,
+) -> Result<String, ExportError> {
+    use pkcal_core::Mechanism;
+    let c = firmware.comment();
+    if real.is_nominal() {
+        let mut out = format!("{c} pkcal: the machine has no errors beyond the firmware's model (exact)\n");
+        out.push_str(&firmware.settings(real.geometry())?);
+        return Ok(out);
+    }
+    let fit = crate::fit_firmware(real, options)?;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{c} pkcal: {}'s model fitted by least squares to the real machine (21 error parameters)\n\
+         {c} pkcal: minimising position differences over {} poses of the print volume (r <= {:.3} mm, z {:.3}..{:.3} mm)\n\
+         {c} pkcal: residual position error: max {:.3} um, rms {:.3} um (the unfitted nominal geometry: max {:.3} um)",
+        firmware.name(),
+        fit.samples,
+        real.geometry().max_xy(),
+        real.geometry().min_z(),
+        options
+            .z_max
+            .unwrap_or_else(|| real.geometry().limit_z())
+            .min(real.geometry().max_z()),
+        fit.max_error_um,
+        fit.rms_error_um,
+        fit.nominal_max_error_um,
+    );
+    out.push_str(&firmware.settings(&fit.geometry)?);
+    Ok(out)
+}

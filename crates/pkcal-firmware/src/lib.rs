@@ -19,9 +19,12 @@
 pub mod config;
 mod error;
 pub mod export;
+pub mod fit;
 pub mod klipper;
 pub mod precompensate;
 
 pub use error::{ConfigError, ExportError, GcodeError, GcodeErrorKind};
+pub use export::{Firmware, export_machine};
+pub use fit::{FirmwareFit, FitOptions, fit_firmware};
 pub use klipper::{DistanceRecord, KlipperDelta, ProbeRecord, parse_klipper_delta};
 pub use precompensate::{Home, Options, Rewrite, precompensate};
