@@ -134,6 +134,14 @@ pub enum Command {
     /// Monte Carlo tolerance analysis: a batch of machines built to tolerances, before and
     /// after calibration.
     Montecarlo(MonteCarloArgs),
+    /// Read a firmware's configuration (`import klipper printer.cfg`) as a machine file and
+    /// its stored probe and distance records as CSV.
+    Import(crate::commands::firmware::ImportArgs),
+    /// Print a delta firmware's settings (`klipper`, `marlin`, `rrf`) for a machine; with
+    /// errors, the firmware model's least-squares fit and the error it leaves.
+    Export(crate::commands::firmware::ExportArgs),
+    /// Pre-compensate G-code for a delta whose firmware computes with a nominal model.
+    Gcode(crate::commands::firmware::GcodeArgs),
 }
 
 /// Options of `montecarlo`.

@@ -1,5 +1,6 @@
 //! One module per command; `run` dispatches.
 
+pub mod firmware;
 mod kinds;
 mod kinematics;
 mod montecarlo;
@@ -60,6 +61,9 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Measure(args) => workflow::measure(&args),
         Command::Calibrate(args) => workflow::calibrate(&args),
         Command::Compensate(args) => workflow::compensate_cmd(&args),
+        Command::Import(args) => firmware::import(&args),
+        Command::Export(args) => firmware::export(&args),
+        Command::Gcode(args) => firmware::gcode(&args),
         Command::Scenario => {
             out!(
                 "{}",

@@ -1,0 +1,264 @@
+//! Delta printer firmware: `pkcal import klipper`, `pkcal export klipper|marlin|rrf` and
+//! `pkcal gcode` (pre-compensation by the real machine's model).
+//!
+//! `import klipper printer.cfg -o M.toml` writes the linear-delta machine file `M.toml`
+//! and, beside it, the SAVE_CONFIG records that are present: `M.probes.csv` (`a,b,c,z`,
+//! DELTA_CALIBRATE's `heightN`/`heightN_pos`), `M.manual-probes.csv` (`a,b,c,z`,
+//! `manual_heightN`) and `M.distances.csv` (`a1,b1,c1,a2,b2,c2,distance`, DELTA_ANALYZE's
+//! `distanceN`). Commands are carriage distances below each switch, mm: Klipper's stable
+//! positions (steps) times the stepper's step distance.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use pkcal_core::delta::Geometry;
+use pkcal_core::{AnyMachine, Command, LinearDelta, Mechanism, Pose};
+use pkcal_firmware::{
+    DistanceRecord, Firmware, FitOptions, Home, KlipperDelta, Options, ProbeRecord, export_machine,
+    parse_klipper_delta, precompensate,
+};
+
+use super::read_text;
+use crate::cli::parse;
+use crate::output::{ensure_distinct, write_atomic};
+
+/// Options of `import`.
+#[derive(Debug, Args)]
+pub struct ImportArgs {
+    /// The firmware whose configuration is read.
+    #[arg(value_parser = ["klipper"])]
+    pub firmware: String,
+    /// Klipper's `printer.cfg` (`kinematics: delta`, SAVE_CONFIG block included).
+    #[arg(value_name = "PRINTER_CFG")]
+    pub config: PathBuf,
+    /// The machine file to write (default: standard output); the stored probe and distance
+    /// records go beside it as STEM.probes.csv, STEM.manual-probes.csv, STEM.distances.csv.
+    #[arg(short = 'o', long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+    /// Overwrite existing output files.
+    #[arg(long, requires = "output")]
+    pub force: bool,
+}
+
+/// Options of `export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// The firmware: `klipper` (SAVE_CONFIG block), `marlin` or `rrf` (M665/M666).
+    #[arg(value_parser = ["klipper", "marlin", "rrf"])]
+    pub firmware: String,
+    /// The linear-delta machine file (its errors: the real machine; with errors the
+    /// firmware's model is fitted to it by least squares over the print volume).
+    #[arg(long, value_name = "FILE")]
+    pub machine: PathBuf,
+}
+
+/// Options of `gcode`.
+#[derive(Debug, Args)]
+pub struct GcodeArgs {
+    /// The G-code to rewrite.
+    #[arg(value_name = "IN_GCODE")]
+    pub input: PathBuf,
+    /// The real machine: a linear-delta machine file with its (identified) errors.
+    #[arg(long, value_name = "FILE")]
+    pub machine: PathBuf,
+    /// The geometry the firmware computes with (a linear-delta machine file without
+    /// errors); default: the machine file's nominal geometry.
+    #[arg(long, value_name = "FILE")]
+    pub firmware: Option<PathBuf>,
+    /// Largest deviation of the machine from each intended straight move, µm.
+    #[arg(long, value_name = "UM", default_value_t = 1.0, allow_negative_numbers = true, value_parser = parse::positive_um)]
+    pub tolerance_um: f64,
+    /// The G-code file to write.
+    #[arg(short = 'o', long, value_name = "FILE")]
+    pub output: PathBuf,
+    /// Overwrite an existing output file.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// `pkcal import klipper`.
+pub fn import(args: &ImportArgs) -> Result<()> {
+    let shown = args.config.display().to_string();
+    let text = read_text(&args.config)?;
+    let printer = parse_klipper_delta(&text).map_err(|e| anyhow::anyhow!("{shown}: {e}"))?;
+    let geometry = Geometry::new(&printer.geometry).with_context(|| format!("{shown}: invalid geometry"))?;
+    let toml = machine_text(&printer, geometry, &shown);
+    let records = record_files(&printer);
+    let Some(output) = &args.output else {
+        out!("{toml}");
+        if !records.is_empty() {
+            eprintln!(
+                "note: {} SAVE_CONFIG record file(s) not written: give -o FILE to write them beside it",
+                records.len()
+            );
+        }
+        return Ok(());
+    };
+    let mut outputs = vec![(output.clone(), toml)];
+    outputs.extend(
+        records
+            .into_iter()
+            .map(|(suffix, csv)| (beside(output, suffix), csv)),
+    );
+    for (path, _) in &outputs {
+        ensure_distinct(path, &[&args.config])?;
+        if !args.force && std::fs::symlink_metadata(path).is_ok() {
+            bail!(
+                "{} exists: give --force to overwrite it (nothing was written)",
+                path.display()
+            );
+        }
+    }
+    for (path, contents) in &outputs {
+        write_atomic(path, contents.as_bytes(), args.force)?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// `M.toml` + `.probes.csv` → `M.probes.csv`.
+fn beside(output: &Path, suffix: &str) -> PathBuf {
+    let stem = output
+        .file_stem()
+        .map_or_else(|| "machine".into(), |s| s.to_string_lossy().into_owned());
+    output.with_file_name(format!("{stem}{suffix}"))
+}
+
+fn machine_text(printer: &KlipperDelta, geometry: Geometry, shown: &str) -> String {
+    let [sa, sb, sc] = printer.step_distance;
+    let mut out = format!(
+        "# imported from {shown} by `pkcal import klipper`\n\
+         # step distances a, b, c: {sa}, {sb}, {sc} mm per step (commands are mm below each switch)\n"
+    );
+    if let Some(r) = printer.probe_radius {
+        let _ = writeln!(out, "# [delta_calibrate] radius: {r} mm");
+    }
+    out.push_str(&pkcal_io::machine_file::any_machine_to_toml(
+        &AnyMachine::LinearDelta(LinearDelta::nominal(geometry)),
+    ));
+    out
+}
+
+/// The record files present, as (suffix, CSV text).
+fn record_files(printer: &KlipperDelta) -> Vec<(&'static str, String)> {
+    let mut out = Vec::new();
+    if !printer.probes.is_empty() {
+        out.push((".probes.csv", probes_csv(&printer.probes)));
+    }
+    if !printer.manual_heights.is_empty() {
+        out.push((".manual-probes.csv", probes_csv(&printer.manual_heights)));
+    }
+    if !printer.distances.is_empty() {
+        out.push((".distances.csv", distances_csv(&printer.distances)));
+    }
+    out
+}
+
+fn probes_csv(records: &[ProbeRecord]) -> String {
+    let mut out = String::from("a,b,c,z\n");
+    for r in records {
+        let [a, b, c] = r.command;
+        let _ = writeln!(out, "{a},{b},{c},{}", r.height);
+    }
+    out
+}
+
+fn distances_csv(records: &[DistanceRecord]) -> String {
+    let mut out = String::from("a1,b1,c1,a2,b2,c2,distance\n");
+    for r in records {
+        let [[a1, b1, c1], [a2, b2, c2]] = r.command;
+        let _ = writeln!(out, "{a1},{b1},{c1},{a2},{b2},{c2},{}", r.distance);
+    }
+    out
+}
+
+/// A linear-delta machine file.
+fn load_delta(path: &Path, role: &str) -> Result<LinearDelta> {
+    let text = read_text(path)?;
+    match pkcal_io::machine_file::parse_any_machine(&path.display().to_string(), &text)? {
+        AnyMachine::LinearDelta(delta) => Ok(delta),
+        other => bail!(
+            "{} is a {} machine: {role} needs a linear-delta machine file",
+            path.display(),
+            other.info().name
+        ),
+    }
+}
+
+/// `pkcal export klipper|marlin|rrf`.
+pub fn export(args: &ExportArgs) -> Result<()> {
+    let real = load_delta(&args.machine, "`pkcal export`")?;
+    let firmware = match args.firmware.as_str() {
+        "klipper" => Firmware::Klipper,
+        "marlin" => Firmware::Marlin,
+        _ => Firmware::RepRapFirmware,
+    };
+    let text = export_machine(&real, firmware, &FitOptions::default()).with_context(|| {
+        format!(
+            "{}: cannot export for {}",
+            args.machine.display(),
+            firmware.name()
+        )
+    })?;
+    out!("{text}");
+    Ok(())
+}
+
+/// `pkcal gcode`: every move rewritten so that the real machine, driven by the firmware's
+/// kinematics, follows the intended path; G28 homes both to their switches.
+pub fn gcode(args: &GcodeArgs) -> Result<()> {
+    let mut inputs: Vec<&Path> = vec![&args.input, &args.machine];
+    inputs.extend(args.firmware.as_deref());
+    ensure_distinct(&args.output, &inputs)?;
+    let real = load_delta(&args.machine, "`pkcal gcode --machine`")?;
+    let firmware = match &args.firmware {
+        None => real.to_nominal(),
+        Some(path) => {
+            let fw = load_delta(path, "`pkcal gcode --firmware`")?;
+            if !fw.is_nominal() {
+                bail!(
+                    "{}: the firmware's geometry has [errors]: the firmware computes with a nominal model; give its geometry without errors",
+                    path.display()
+                );
+            }
+            fw
+        }
+    };
+    let text = read_text(&args.input)?;
+    let zero = Command::<3>::zeros();
+    let home = Home {
+        intended: real
+            .forward(&zero)
+            .context("the real machine at its switches")?
+            .into(),
+        told: firmware
+            .ideal_forward(&zero)
+            .context("the firmware at its switches")?
+            .into(),
+    };
+    let options = Options {
+        tolerance: args.tolerance_um * 1e-3,
+        home: Some(home),
+        ..Options::default()
+    };
+    let geometry = *real.geometry();
+    let map = |p: [f64; 3]| -> Result<[f64; 3], pkcal_core::KinematicsError> {
+        let pose = Pose::<3>::from(p);
+        geometry.check_position(&pose, 1e-9)?;
+        let q = real.inverse(&pose)?;
+        firmware.ideal_forward(&q).map(Into::into)
+    };
+    let rewrite =
+        precompensate(&text, &options, map).map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?;
+    write_atomic(&args.output, rewrite.text.as_bytes(), args.force)?;
+    eprintln!(
+        "rewrote {} moves as {} (at most {} pieces per move) to {}",
+        rewrite.moves,
+        rewrite.pieces,
+        rewrite.most_pieces,
+        args.output.display()
+    );
+    Ok(())
+}
