@@ -131,47 +131,86 @@ where
 {
     let mut state = State::new();
     let mut scan = Scan::default();
-    let mut out = Rewrite {
-        text: String::with_capacity(input.len() + input.len() / 4),
-        ..Rewrite::default()
+    let mut out = Rewrite::default();
+    let mut bufs = Buffers {
+        text: Vec::with_capacity(input.len() + input.len() / 4),
+        ..Buffers::default()
     };
+    let mut spare_words = Vec::new();
     for (index, raw) in input.lines().enumerate() {
         let fail = |kind| GcodeError {
             line: index + 1,
             kind,
         };
-        let line = parse_line(raw, &mut scan).map_err(fail)?;
-        match line.code {
-            Some(('G', 0 | 1)) if line.words.iter().any(|w| matches!(w.letter, 'X' | 'Y' | 'Z')) => {
-                if line.compound {
-                    return Err(fail(GcodeErrorKind::Compound(raw.trim().to_string())));
-                }
-                let pieces =
-                    rewrite_move(&line, &mut state, options, &mut map, &mut out.text).map_err(fail)?;
-                out.moves += 1;
-                out.pieces += pieces;
-                out.most_pieces = out.most_pieces.max(pieces);
-                continue;
-            }
-            Some(('G', n @ (2 | 3))) => return Err(fail(GcodeErrorKind::Arc(n))),
-            Some(code) => apply_modal(code, &line, &mut state, options).map_err(fail)?,
-            None => {}
+        let line = parse_line(raw, &mut scan, core::mem::take(&mut spare_words)).map_err(fail)?;
+        let moved =
+            handle_line(&line, raw, &mut state, options, &mut map, &mut bufs, &mut out).map_err(fail)?;
+        if !moved {
+            bufs.text.extend_from_slice(raw.as_bytes());
+            bufs.text.push(b'\n');
         }
-        out.text.push_str(raw);
-        out.text.push('\n');
+        spare_words = line.words;
+        spare_words.clear();
     }
+    out.text =
+        String::from_utf8(bufs.text).unwrap_or_else(|e| String::from_utf8_lossy(e.as_bytes()).into_owned());
     Ok(out)
+}
+
+/// Rewrites a move (true) or applies a line's modal effect (false: the line passes
+/// through).
+fn handle_line<'a, F, E>(
+    line: &Line<'a>,
+    raw: &str,
+    state: &mut State,
+    options: &Options,
+    map: &mut F,
+    bufs: &mut Buffers,
+    out: &mut Rewrite,
+) -> Result<bool, GcodeErrorKind>
+where
+    F: FnMut([f64; 3]) -> Result<[f64; 3], E>,
+    E: Display,
+{
+    match line.code {
+        Some(('G', 0 | 1)) if line.words.iter().any(|w| matches!(w.letter, 'X' | 'Y' | 'Z')) => {
+            if line.compound {
+                return Err(GcodeErrorKind::Compound(raw.trim().to_string()));
+            }
+            let pieces = rewrite_move(line, state, options, map, bufs)?;
+            out.moves += 1;
+            out.pieces += pieces;
+            out.most_pieces = out.most_pieces.max(pieces);
+            return Ok(true);
+        }
+        Some(('G', n @ (2 | 3))) => return Err(GcodeErrorKind::Arc(n)),
+        Some(code) => apply_modal(code, line, state, options)?,
+        None => {}
+    }
+    Ok(false)
+}
+
+/// Buffers reused from move to move: the told points of the pieces, the images of their
+/// intended midpoints, the next level's told points; and the output, as bytes turned into
+/// the String once at the end (the input is UTF-8 and every byte written is ASCII or
+/// copied from the input).
+#[derive(Default)]
+struct Buffers {
+    text: Vec<u8>,
+    told: Vec<[f64; 3]>,
+    mids: Vec<[f64; 3]>,
+    next: Vec<[f64; 3]>,
 }
 
 /// A line's first code and words, through the `gcode` crate's core parser; numbers are
 /// re-read as f64 from the source text (the crate stores f32). A line the parser reports
 /// on is a pass-through (a Klipper extended command, say) unless it starts like a move.
-fn parse_line<'a>(raw: &'a str, scan: &mut Scan) -> Result<Line<'a>, GcodeErrorKind> {
+fn parse_line<'a>(raw: &'a str, scan: &mut Scan, words: Vec<Word<'a>>) -> Result<Line<'a>, GcodeErrorKind> {
     scan.line(raw);
     let comment = scan.comment_start.map_or("", |start| &raw[start..]);
     let mut line = Line {
         code: None,
-        words: Vec::new(),
+        words,
         comment,
         compound: scan.codes > 1 || scan.extra_words,
     };
@@ -184,11 +223,9 @@ fn parse_line<'a>(raw: &'a str, scan: &mut Scan) -> Result<Line<'a>, GcodeErrorK
     }
     line.code = scan.first.filter(|(letter, _)| *letter != 'T');
     if line.code.is_some() {
-        line.words = scan
-            .args
-            .iter()
-            .map(|(letter, span)| word(raw, *letter, *span))
-            .collect::<Result<_, _>>()?;
+        for (letter, span) in &scan.args {
+            line.words.push(word(raw, *letter, *span)?);
+        }
     }
     Ok(line)
 }
@@ -332,29 +369,34 @@ fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
 }
 
 /// The told points of 2ᵏ equal pieces from `start` to `end` (intended), with k the
-/// smallest that meets the tolerance; `told[0]` is the told start.
+/// smallest that meets the tolerance, left in `bufs.told`; `told[0]` is the told start.
 fn split<F, E>(
     start: [f64; 3],
     end: [f64; 3],
     told_start: [f64; 3],
     options: &Options,
     map: &mut F,
-) -> Result<Vec<[f64; 3]>, GcodeErrorKind>
+    bufs: &mut Buffers,
+) -> Result<(), GcodeErrorKind>
 where
     F: FnMut([f64; 3]) -> Result<[f64; 3], E>,
     E: Display,
 {
-    let mut told = vec![told_start, mapped(map, end)?];
+    let Buffers { told, mids, next, .. } = bufs;
+    told.clear();
+    told.push(told_start);
+    told.push(mapped(map, end)?);
     loop {
         let n = told.len() - 1;
-        let mids = (0..n)
-            .map(|k| mapped(map, lerp(start, end, (k as f64 + 0.5) / n as f64)))
-            .collect::<Result<Vec<_>, _>>()?;
-        let worst = (0..n)
-            .map(|k| distance(mids[k], lerp(told[k], told[k + 1], 0.5)))
-            .fold(0.0, f64::max);
+        mids.clear();
+        let mut worst = 0.0f64;
+        for k in 0..n {
+            let mid = mapped(map, lerp(start, end, (k as f64 + 0.5) / n as f64))?;
+            worst = worst.max(distance(mid, lerp(told[k], told[k + 1], 0.5)));
+            mids.push(mid);
+        }
         if worst <= options.tolerance {
-            return Ok(told);
+            return Ok(());
         }
         if 2 * n > options.max_pieces {
             let deviation_um = (worst - options.tolerance) * 1e3;
@@ -363,12 +405,13 @@ where
                 deviation_um,
             });
         }
-        told = told
-            .iter()
-            .zip(mids.iter())
-            .flat_map(|(t, m)| [*t, *m])
-            .chain(told.last().copied())
-            .collect();
+        next.clear();
+        for k in 0..n {
+            next.push(told[k]);
+            next.push(mids[k]);
+        }
+        next.push(told[n]);
+        core::mem::swap(told, next);
     }
 }
 
@@ -377,18 +420,24 @@ fn rewrite_move<F, E>(
     state: &mut State,
     options: &Options,
     map: &mut F,
-    out: &mut String,
+    bufs: &mut Buffers,
 ) -> Result<usize, GcodeErrorKind>
 where
     F: FnMut([f64; 3]) -> Result<[f64; 3], E>,
     E: Display,
 {
     let end = target(line, state)?;
-    let told = match (known(state.intended), state.told) {
-        (Some(start), Some(told_start)) => split(start, end, told_start, options, map)?,
+    match (known(state.intended), state.told) {
+        (Some(start), Some(told_start)) => split(start, end, told_start, options, map, bufs)?,
         // Start unknown (no home given): the end point alone, as one piece.
-        _ => vec![mapped(map, end)?, mapped(map, end)?],
-    };
+        _ => {
+            let told_end = mapped(map, end)?;
+            bufs.told.clear();
+            bufs.told.extend([told_end, told_end]);
+        }
+    }
+    let told = &bufs.told;
+    let out = &mut bufs.text;
     let e_delta = line.words.iter().find(|w| w.letter == 'E').map(|w| {
         if state.e_relative() {
             w.value
@@ -396,7 +445,7 @@ where
             w.value - state.e
         }
     });
-    write_pieces(line, state, &told, e_delta, out);
+    write_pieces(line, state, told, e_delta, out);
     if let Some(de) = e_delta {
         state.e += de;
     }

@@ -1,16 +1,18 @@
 //! Writing the pieces of a rewritten move: coordinates in the firmware's frame and the
 //! file's units, extrusion shared over the pieces, the original comment on the last.
 
-use core::fmt::Write;
-
 use super::{Line, State};
 
 /// Decimals written: 6 for XYZ (1 nm), 5 for E.
 const XYZ_DECIMALS: usize = 6;
 const E_DECIMALS: usize = 5;
 
+/// 10^k for the decimals written.
+const POW10: [f64; 7] = [1.0, 10.0, 100.0, 1e3, 1e4, 1e5, 1e6];
+const POW10_INT: [u64; 7] = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000];
+
 fn round_to(x: f64, decimals: usize) -> f64 {
-    let scale = 10f64.powi(decimals as i32);
+    let scale = POW10[decimals];
     (x * scale).round() / scale
 }
 
@@ -24,7 +26,7 @@ pub(super) fn write_pieces(
     state: &State,
     told: &[[f64; 3]],
     e_delta: Option<f64>,
-    out: &mut String,
+    out: &mut Vec<u8>,
 ) {
     let n = told.len() - 1;
     let code = match line.code {
@@ -39,13 +41,13 @@ pub(super) fn write_pieces(
             let before = firmware_coordinate(told[k - 1], state);
             core::array::from_fn(|i| at[i] - before[i])
         };
-        out.push_str(code);
+        out.extend_from_slice(code.as_bytes());
         for (letter, value) in [" X", " Y", " Z"].into_iter().zip(xyz) {
-            out.push_str(letter);
+            out.extend_from_slice(letter.as_bytes());
             push_number(out, value, XYZ_DECIMALS);
         }
         if let Some(de) = e_delta {
-            out.push_str(" E");
+            out.extend_from_slice(b" E");
             write_e(out, line, state, de, k, n);
         }
         for w in line
@@ -55,29 +57,29 @@ pub(super) fn write_pieces(
         {
             // F is modal: written once; other words on every piece.
             if w.letter != 'F' || k == 1 {
-                out.push(' ');
-                out.push_str(w.text);
+                out.push(b' ');
+                out.extend_from_slice(w.text.as_bytes());
             }
         }
         if k == n && !line.comment.is_empty() {
-            out.push(' ');
-            out.push_str(line.comment.trim_end());
+            out.push(b' ');
+            out.extend_from_slice(line.comment.trim_end().as_bytes());
         }
-        out.push('\n');
+        out.push(b'\n');
     }
 }
 
 /// E of piece k of n: the original word on a single piece and on the last piece in
 /// absolute mode; otherwise the share k/n of the move's extrusion, rounded so that the
 /// written relative pieces add up to the whole rounded to 5 decimals.
-fn write_e(out: &mut String, line: &Line<'_>, state: &State, de: f64, k: usize, n: usize) {
+fn write_e(out: &mut Vec<u8>, line: &Line<'_>, state: &State, de: f64, k: usize, n: usize) {
     if n == 1 || (k == n && !state.e_relative()) {
         let original = line
             .words
             .iter()
             .find(|w| w.letter == 'E')
             .map_or("", |w| &w.text[1..]);
-        out.push_str(original);
+        out.extend_from_slice(original.as_bytes());
         return;
     }
     let share = |j: usize| round_to(de * j as f64 / n as f64, E_DECIMALS);
@@ -89,16 +91,129 @@ fn write_e(out: &mut String, line: &Line<'_>, state: &State, de: f64, k: usize, 
     push_number(out, value, E_DECIMALS);
 }
 
-/// Writes a number with at most `decimals` decimals, trailing zeros dropped, never `-0`.
-fn push_number(out: &mut String, x: f64, decimals: usize) {
-    let start = out.len();
-    let _ = write!(out, "{x:.decimals$}");
-    if out[start..].contains('.') {
-        let kept = out[start..].trim_end_matches('0').trim_end_matches('.').len();
-        out.truncate(start + kept);
+/// Writes a number with at most `decimals` decimals, trailing zeros dropped, never `-0`:
+/// the integer round(x·10^decimals) (half away from zero) written with a decimal point, no
+/// float formatting (the values written are already rounded to these decimals, so this is
+/// the shortest decimal of the rounded value). Numbers too large for that go through
+/// `{:.decimals$}`.
+fn push_number(out: &mut Vec<u8>, x: f64, decimals: usize) {
+    let scaled = (x * POW10[decimals]).round();
+    if !(scaled.abs() < 1e15) {
+        return push_number_slow(out, x, decimals);
     }
-    if &out[start..] == "-0" {
-        out.truncate(start);
-        out.push('0');
+    // |scaled| < 1e15 < 2^63: the cast is exact.
+    let k = scaled as i64;
+    let n = k.unsigned_abs();
+    let unit = POW10_INT[decimals];
+    let (mut int, mut fraction) = (n / unit, n % unit);
+    let mut fraction_digits = decimals;
+    while fraction != 0 && fraction % 10 == 0 {
+        fraction /= 10;
+        fraction_digits -= 1;
+    }
+    // Written right to left into a stack buffer: fraction, point, integer part, sign.
+    let mut buf = [0u8; 24];
+    let mut pos = buf.len();
+    if fraction != 0 {
+        pos = write_digits(&mut buf, pos, fraction, fraction_digits);
+        pos -= 1;
+        buf[pos] = b'.';
+    }
+    loop {
+        pos -= 1;
+        buf[pos] = b'0' + (int % 10) as u8;
+        int /= 10;
+        if int == 0 {
+            break;
+        }
+    }
+    if k < 0 {
+        pos -= 1;
+        buf[pos] = b'-';
+    }
+    out.extend_from_slice(&buf[pos..]);
+}
+
+/// Two decimal digits of 0..=99.
+const PAIRS: &[u8; 200] = b"0001020304050607080910111213141516171819\
+2021222324252627282930313233343536373839\
+4041424344454647484950515253545556575859\
+6061626364656667686970717273747576777879\
+8081828384858687888990919293949596979899";
+
+/// Writes exactly `digits` digits of `value` (leading zeros kept) ending before `pos`,
+/// two at a time; returns the new start.
+fn write_digits(buf: &mut [u8; 24], mut pos: usize, mut value: u64, mut digits: usize) -> usize {
+    while digits >= 2 {
+        let pair = (value % 100) as usize * 2;
+        value /= 100;
+        pos -= 2;
+        buf[pos..pos + 2].copy_from_slice(&PAIRS[pair..pair + 2]);
+        digits -= 2;
+    }
+    if digits == 1 {
+        pos -= 1;
+        buf[pos] = b'0' + (value % 10) as u8;
+    }
+    pos
+}
+
+fn push_number_slow(out: &mut Vec<u8>, x: f64, decimals: usize) {
+    let text = format!("{x:.decimals$}");
+    let kept = if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.')
+    } else {
+        &text
+    };
+    out.extend_from_slice(if kept == "-0" { b"0" } else { kept.as_bytes() });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{push_number, push_number_slow};
+
+    /// The formatting before this module wrote digits itself: `{:.d$}`, zeros trimmed.
+    fn format_reference(x: f64, decimals: usize) -> String {
+        let text = format!("{x:.decimals$}");
+        let t = if text.contains('.') {
+            text.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            text
+        };
+        if t == "-0" { "0".into() } else { t }
+    }
+
+    #[test]
+    fn integer_formatting_matches_float_formatting_on_rounded_values() {
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        for k in 0..200_000 {
+            let decimals = if k % 2 == 0 { 6 } else { 5 };
+            let magnitude = 10f64.powi((next() % 9) as i32 - 4);
+            let raw = (next() as f64 / u64::MAX as f64 - 0.5) * magnitude;
+            let x = super::round_to(raw, decimals);
+            let (mut fast, mut slow) = (Vec::new(), Vec::new());
+            push_number(&mut fast, x, decimals);
+            push_number_slow(&mut slow, x, decimals);
+            assert_eq!(fast, slow, "{x:e} at {decimals} decimals");
+            assert_eq!(fast, format_reference(x, decimals).as_bytes(), "{x:e}");
+        }
+        for (x, want) in [
+            (0.0, "0"),
+            (-0.0, "0"),
+            (-4e-7, "0"),
+            (1.5, "1.5"),
+            (-0.25, "-0.25"),
+            (100.0, "100"),
+        ] {
+            let mut s = Vec::new();
+            push_number(&mut s, x, 6);
+            assert_eq!(s, want.as_bytes());
+        }
     }
 }
