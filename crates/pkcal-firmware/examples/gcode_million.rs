@@ -2,7 +2,8 @@
 //! pkcal-firmware --example gcode_million [MOVES]` (default 10⁶ moves: circles and
 //! zig-zags of 400 moves per layer) with a real delta's pre-compensation at 1 µm, as the
 //! benchmark `gcode` does. Prints moves, pieces and the wall time of the rewrite alone;
-//! with a second argument FILE, writes the rewritten program there.
+//! with a second argument FILE, writes the rewritten program there; with `-` as the second
+//! argument, only generates the program (to subtract its cost from the process's CPU time).
 
 use std::fmt::Write;
 use std::time::Instant;
@@ -64,6 +65,10 @@ fn main() {
         home: Some(home),
         ..Options::default()
     };
+    if std::env::args().nth(2).as_deref() == Some("-") {
+        println!("generated {} bytes", text.len());
+        return;
+    }
     let start = Instant::now();
     let rewrite = precompensate(&text, &options, |p: [f64; 3]| {
         let q = real.inverse(&Pose::<3>::from(p))?;
@@ -78,7 +83,7 @@ fn main() {
         rewrite.text.len(),
         seconds * 1e6 / rewrite.moves as f64
     );
-    if let Some(path) = std::env::args().nth(2) {
+    if let Some(path) = std::env::args().nth(2).filter(|p| p != "-") {
         std::fs::write(&path, &rewrite.text).unwrap_or_else(|e| panic!("{path}: {e}"));
     }
 }

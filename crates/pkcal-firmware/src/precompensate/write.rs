@@ -11,9 +11,24 @@ const E_DECIMALS: usize = 5;
 const POW10: [f64; 7] = [1.0, 10.0, 100.0, 1e3, 1e4, 1e5, 1e6];
 const POW10_INT: [u64; 7] = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000];
 
+#[inline(always)]
 fn round_to(x: f64, decimals: usize) -> f64 {
     let scale = POW10[decimals];
-    (x * scale).round() / scale
+    round_half_away(x * scale) / scale
+}
+
+/// `f64::round` (half away from zero) exactly, without the library call it compiles to
+/// on baseline x86-64: below 2^52 the integer part is exact as an i64 and the fraction
+/// `|x| − trunc|x|` is computed exactly.
+#[inline(always)]
+fn round_half_away(x: f64) -> f64 {
+    let a = x.abs();
+    if !(a < 4_503_599_627_370_496.0) {
+        return x.round();
+    }
+    let int = a as i64 as f64;
+    let rounded = if a - int >= 0.5 { int + 1.0 } else { int };
+    rounded.copysign(x)
 }
 
 /// The firmware coordinate of a told point, rounded as written, in program units.
@@ -96,8 +111,9 @@ fn write_e(out: &mut Vec<u8>, line: &Line<'_>, state: &State, de: f64, k: usize,
 /// float formatting (the values written are already rounded to these decimals, so this is
 /// the shortest decimal of the rounded value). Numbers too large for that go through
 /// `{:.decimals$}`.
+#[inline(always)]
 fn push_number(out: &mut Vec<u8>, x: f64, decimals: usize) {
-    let scaled = (x * POW10[decimals]).round();
+    let scaled = round_half_away(x * POW10[decimals]);
     if !(scaled.abs() < 1e15) {
         return push_number_slow(out, x, decimals);
     }
@@ -143,6 +159,7 @@ const PAIRS: &[u8; 200] = b"0001020304050607080910111213141516171819\
 
 /// Writes exactly `digits` digits of `value` (leading zeros kept) ending before `pos`,
 /// two at a time; returns the new start.
+#[inline(always)]
 fn write_digits(buf: &mut [u8; 24], mut pos: usize, mut value: u64, mut digits: usize) -> usize {
     while digits >= 2 {
         let pair = (value % 100) as usize * 2;
@@ -181,6 +198,35 @@ mod tests {
             text
         };
         if t == "-0" { "0".into() } else { t }
+    }
+
+    #[test]
+    fn rounding_is_f64_round() {
+        let edge = [
+            0.5,
+            1.5,
+            2.5,
+            -0.5,
+            -2.5,
+            0.499_999_999_999_999_94,
+            4_503_599_627_370_495.5,
+            1e300,
+            -0.0,
+            7.0,
+        ];
+        for x in edge {
+            assert_eq!(super::round_half_away(x).to_bits(), x.round().to_bits(), "{x:e}");
+        }
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        for _ in 0..200_000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let x = f64::from_bits(state) % 1e9;
+            if x.is_finite() {
+                assert_eq!(super::round_half_away(x).to_bits(), x.round().to_bits(), "{x:e}");
+            }
+        }
     }
 
     #[test]
