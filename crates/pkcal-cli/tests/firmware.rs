@@ -560,3 +560,72 @@ fn outputs_never_replace_an_input_or_a_non_regular_file() {
         &["out.gcode"],
     );
 }
+
+#[test]
+fn gcode_takes_the_firmware_geometry_from_a_file_without_errors() {
+    let dir = folder("gcode-firmware");
+    ok(&dir, &["import", "klipper", "printer.cfg", "-o", "delta.toml"]);
+    let nominal = std::fs::read_to_string(dir.join("delta.toml")).expect("written");
+    write(&dir, "real.toml", &real_toml(&nominal));
+    write(&dir, "in.gcode", PROGRAM);
+    ok(
+        &dir,
+        &[
+            "gcode",
+            "in.gcode",
+            "--machine",
+            "real.toml",
+            "-o",
+            "default.gcode",
+        ],
+    );
+    ok(
+        &dir,
+        &[
+            "gcode",
+            "in.gcode",
+            "--machine",
+            "real.toml",
+            "--firmware",
+            "delta.toml",
+            "-o",
+            "given.gcode",
+        ],
+    );
+    let read = |name: &str| std::fs::read_to_string(dir.join(name)).expect("written");
+    assert_eq!(read("default.gcode"), read("given.gcode"));
+    // Another firmware geometry (a larger radius) tells other points.
+    write(
+        &dir,
+        "wide.toml",
+        &nominal.replace("delta_radius = 133.25", "delta_radius = 133.5"),
+    );
+    ok(
+        &dir,
+        &[
+            "gcode",
+            "in.gcode",
+            "--machine",
+            "real.toml",
+            "--firmware",
+            "wide.toml",
+            "-o",
+            "wide.gcode",
+        ],
+    );
+    assert_ne!(read("wide.gcode"), read("default.gcode"));
+    refused(
+        &dir,
+        &[
+            "gcode",
+            "in.gcode",
+            "--machine",
+            "real.toml",
+            "--firmware",
+            "real.toml",
+            "-o",
+            "x.gcode",
+        ],
+        &["real.toml", "[errors]"],
+    );
+}
