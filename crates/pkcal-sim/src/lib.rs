@@ -12,6 +12,7 @@ pub mod montecarlo;
 pub mod paths;
 pub mod physical;
 pub mod scenario;
+pub mod survey;
 
 pub use instrument::{Instrument, VirtualInstrument};
 pub use physical::{PhysicalMachine, Unmodelled};
