@@ -8,6 +8,7 @@
 pub mod fit;
 pub mod ident;
 pub mod identify;
+pub mod mapping;
 pub mod maps;
 pub mod nonparametric;
 pub mod outliers;

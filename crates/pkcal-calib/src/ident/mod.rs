@@ -16,11 +16,13 @@
 
 mod advice;
 mod analysis;
+mod holdout;
 mod observation;
 mod options;
 mod problem;
 mod solve;
 
+pub use holdout::{HOLDOUT_MIN_TRAIN, HeldOut, held_out_check};
 pub use analysis::{Combination, Identifiability, WEAK, analyse};
 pub use observation::Observation;
 pub use options::{Bound, IdentOptions, Prior};

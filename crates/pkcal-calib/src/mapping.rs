@@ -1,0 +1,284 @@
+//! Compensation maps of any kind with at most three pose coordinates: the error samples
+//! of measurements against a model, the map fitted to them (a tensor-product spline on a
+//! grid or a polyharmonic RBF on any layout, [`crate::fit`]), a leave-out estimate of its
+//! accuracy, and the [`ErrorField`] that the core's compensation solves with.
+//!
+//! A map is a forward error field e(ν) = pose_error(p_measured, FK_model(q)) over the
+//! nominal poses ν = FK_ideal(q) (see [`pkcal_core::compensation`]). Poses and errors are
+//! in the pose axes' units (mm for the scissor and the delta).
+
+use pkcal_core::compensation::PoseJacobian;
+use pkcal_core::field::{Field, Kernel};
+use pkcal_core::{Command, ErrorField, Kind, KinematicsError, Pose};
+
+use crate::fit::{ErrorSample, FitError, Smoothing, fit_polyharmonic, fit_tensor_spline};
+
+/// A loaded or fitted [`Field`] as the [`ErrorField`] the compensation solves with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FieldMap<const M: usize>(pub Field<M>);
+
+/// Step of the central differences of the clamp's derivative, mm: the clamp is piecewise
+/// linear, so the differences are exact except within this distance of a kink.
+const CLAMP_STEP: f64 = 1e-6;
+
+impl<const M: usize> ErrorField<M> for FieldMap<M> {
+    fn error(&self, u: &Pose<M>) -> Pose<M> {
+        self.0.error(u)
+    }
+
+    fn error_and_jacobian(&self, u: &Pose<M>) -> (Pose<M>, PoseJacobian<M>) {
+        (self.0.error(u), self.0.jacobian(u))
+    }
+
+    fn contains(&self, u: &Pose<M>) -> bool {
+        self.0.contains(u)
+    }
+
+    fn clamp(&self, u: &Pose<M>) -> Pose<M> {
+        self.0.clamp(u)
+    }
+
+    fn clamp_and_jacobian(&self, u: &Pose<M>) -> (Pose<M>, PoseJacobian<M>) {
+        let c = self.0.clamp(u);
+        if self.0.contains(u) {
+            return (c, PoseJacobian::<M>::identity());
+        }
+        let mut j = PoseJacobian::<M>::zeros();
+        for k in 0..M {
+            let (mut hi, mut lo) = (*u, *u);
+            hi[k] += CLAMP_STEP;
+            lo[k] -= CLAMP_STEP;
+            j.set_column(k, &((self.0.clamp(&hi) - self.0.clamp(&lo)) / (2.0 * CLAMP_STEP)));
+        }
+        (c, j)
+    }
+}
+
+/// The method of a map fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MapMethod {
+    /// A tensor-product cubic spline on a full rectilinear grid of nominal poses.
+    Grid,
+    /// A polyharmonic RBF (r² log r in 2-D, r³ otherwise) with a linear tail, any layout.
+    Scattered,
+}
+
+impl MapMethod {
+    /// The method's name in a map file (`tensor-spline`, `polyharmonic`).
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            MapMethod::Grid => "tensor-spline",
+            MapMethod::Scattered => "polyharmonic",
+        }
+    }
+}
+
+/// The error samples of measurements (command, measured pose) against `model`: at
+/// ν = FK_ideal(q), e = pose_error(measured, FK_model(q)).
+///
+/// # Errors
+/// The index (from 0) of the measurement whose command the model cannot place, with the
+/// kinematic failure.
+pub fn error_samples<K: Kind<N, M>, const N: usize, const M: usize>(
+    model: &K,
+    measurements: &[(Command<N>, Pose<M>)],
+) -> Result<Vec<ErrorSample<M>>, (usize, KinematicsError)> {
+    measurements
+        .iter()
+        .enumerate()
+        .map(|(i, (q, measured))| {
+            let nominal = model.ideal_forward(q).map_err(|e| (i, e))?;
+            let predicted = model.forward(q).map_err(|e| (i, e))?;
+            Ok(ErrorSample {
+                nominal,
+                error: model.pose_error(measured, &predicted),
+            })
+        })
+        .collect()
+}
+
+/// A fitted map and how well it does.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapFit<const M: usize> {
+    /// The field.
+    pub field: Field<M>,
+    /// The method.
+    pub method: MapMethod,
+    /// λ per grid axis (grid) or per error component (scattered); 0: interpolation.
+    pub lambda: [f64; M],
+    /// How many samples were fitted.
+    pub samples: usize,
+    /// RMS of |field − sample| at the samples, µm.
+    pub residual_rms_um: f64,
+    /// RMS of |sample error| (the error without a map), µm.
+    pub before_rms_um: f64,
+    /// RMS of |field − sample| at every fifth sample, held out of a refit of the others,
+    /// µm; `None` for a grid (a grid with nodes left out is no grid) or fewer than 20
+    /// samples.
+    pub leave_out_rms_um: Option<f64>,
+}
+
+/// Fewest samples for the leave-out estimate (every fifth held out).
+const LEAVE_OUT_MIN: usize = 20;
+
+fn fit_field<const M: usize>(
+    samples: &[ErrorSample<M>],
+    method: MapMethod,
+    smoothing: Smoothing<M>,
+) -> Result<(Field<M>, [f64; M], f64), FitError> {
+    Ok(match method {
+        MapMethod::Grid => {
+            let f = fit_tensor_spline(samples, smoothing)?;
+            (Field::TensorSpline(f.spline), f.lambda, f.residual_rms)
+        }
+        MapMethod::Scattered => {
+            let f = fit_polyharmonic(samples, Kernel::default_for(M), smoothing)?;
+            (Field::Polyharmonic(f.field), f.lambda, f.residual_rms)
+        }
+    })
+}
+
+fn rms_um<const M: usize>(values: impl Iterator<Item = Pose<M>>) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for v in values {
+        sum += v.norm_squared();
+        n += 1;
+    }
+    (sum / n.max(1) as f64).sqrt() * 1e3
+}
+
+/// Fits a map to `samples` with `method` and `smoothing`, and (scattered, ≥ 20 samples)
+/// estimates its accuracy between samples by refitting without every fifth one.
+///
+/// # Errors
+/// [`FitError`] of the fit (too few samples, not a grid, a duplicate, …).
+pub fn fit_map<const M: usize>(
+    samples: &[ErrorSample<M>],
+    method: MapMethod,
+    smoothing: Smoothing<M>,
+) -> Result<MapFit<M>, FitError> {
+    let (field, lambda, residual) = fit_field(samples, method, smoothing)?;
+    let leave_out_rms_um = if method == MapMethod::Scattered && samples.len() >= LEAVE_OUT_MIN {
+        let train: Vec<ErrorSample<M>> = samples
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % 5 != 0)
+            .map(|(_, s)| *s)
+            .collect();
+        let (refit, _, _) = fit_field(&train, method, smoothing)?;
+        let held = samples.iter().step_by(5);
+        Some(rms_um(held.map(|s| refit.error(&s.nominal) - s.error)))
+    } else {
+        None
+    };
+    Ok(MapFit {
+        field,
+        method,
+        lambda,
+        samples: samples.len(),
+        residual_rms_um: residual * 1e3,
+        before_rms_um: rms_um(samples.iter().map(|s| s.error)),
+        leave_out_rms_um,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pkcal_core::compensation::compensate;
+    use pkcal_core::{LinearDelta, Mechanism, Outside};
+
+    fn delta_pair() -> (LinearDelta, LinearDelta) {
+        let nominal = <LinearDelta as Kind<3, 3>>::default_machine();
+        let mut p = vec![0.0; nominal.params().len()];
+        let info = <LinearDelta as Kind<3, 3>>::INFO;
+        for (name, v) in [("radius_a", 0.3), ("arm_b", -0.2), ("endstop_c", 0.5), ("scale_a", 2e-3)] {
+            p[info.param_index(name).expect("a delta parameter")] = v;
+        }
+        let real = nominal.try_with_params(&p).expect("valid");
+        (nominal, real)
+    }
+
+    /// A 6 × 6 × 4 grid of nominal poses inside the print radius (|x|, |y| ≤ r/√2).
+    fn poses(nominal: &LinearDelta) -> Vec<Pose<3>> {
+        let b = nominal.pose_bounds();
+        let h = 0.6 * b[0][1];
+        let region = [[-h, h], [-h, h], [b[2][0] + 10.0, b[2][0] + 110.0]];
+        box_grid(&region, [6, 6, 4])
+            .into_iter()
+            .filter(|p| nominal.check_pose(p).is_ok())
+            .collect()
+    }
+
+    fn box_grid(region: &[[f64; 2]; 3], n: [usize; 3]) -> Vec<Pose<3>> {
+        let mut out = Vec::new();
+        for k in 0..n[2] {
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    let t = |a: usize, m: usize, r: [f64; 2]| r[0] + (r[1] - r[0]) * a as f64 / (m - 1) as f64;
+                    out.push(Pose::<3>::new(
+                        t(i, n[0], region[0]),
+                        t(j, n[1], region[1]),
+                        t(k, n[2], region[2]),
+                    ));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_delta_map_compensates_the_real_machine_between_its_nodes() {
+        let (nominal, real) = delta_pair();
+        let grid = poses(&nominal);
+        assert_eq!(grid.len(), 144, "the grid lies inside the print radius");
+        let data: Vec<(Command<3>, Pose<3>)> = grid
+            .iter()
+            .map(|p| {
+                let q = nominal.ideal_inverse(p).expect("inside");
+                (q, real.forward(&q).expect("reachable"))
+            })
+            .collect();
+        let samples = error_samples(&nominal, &data).expect("placeable");
+        for method in [MapMethod::Grid, MapMethod::Scattered] {
+            let fit = fit_map(&samples, method, Smoothing::Off).expect("fits");
+            assert!(fit.residual_rms_um < 1e-6, "{method:?}: {}", fit.residual_rms_um);
+            assert!(fit.before_rms_um > 100.0, "{}", fit.before_rms_um);
+            let map = FieldMap(fit.field.clone());
+            // Between the nodes: the centre of a grid cell.
+            let target = (grid[0] + grid[6 + 1 + 36]) / 2.0;
+            let q = compensate(&nominal, &map, &target, Outside::Refuse).expect("inside");
+            let reached = real.forward(&q).expect("reachable");
+            // The real error is smooth (curvature ~1e-6 /mm over 20 mm cells): a few µm.
+            assert!((reached - target).norm() < 5e-3, "{method:?}: {:?}", reached - target);
+        }
+        let scattered = fit_map(&samples, MapMethod::Scattered, Smoothing::Off).expect("fits");
+        let leave_out = scattered.leave_out_rms_um.expect("enough samples");
+        assert!(leave_out < 0.1 * scattered.before_rms_um, "{leave_out}");
+    }
+
+    #[test]
+    fn the_clamp_derivative_projects_onto_the_region() {
+        let (nominal, real) = delta_pair();
+        let grid = poses(&nominal);
+        let data: Vec<(Command<3>, Pose<3>)> = grid
+            .iter()
+            .map(|p| {
+                let q = nominal.ideal_inverse(p).expect("inside");
+                (q, real.forward(&q).expect("reachable"))
+            })
+            .collect();
+        let samples = error_samples(&nominal, &data).expect("placeable");
+        let map = FieldMap(fit_map(&samples, MapMethod::Grid, Smoothing::Off).expect("fits").field);
+        let inside = grid[50];
+        assert_eq!(map.clamp_and_jacobian(&inside).1, PoseJacobian::<3>::identity());
+        let beyond = Pose::<3>::new(1e3, inside.y, inside.z);
+        let (c, j) = map.clamp_and_jacobian(&beyond);
+        assert!(map.contains(&c));
+        let expected = PoseJacobian::<3>::from_diagonal(&Pose::<3>::new(0.0, 1.0, 1.0));
+        // Central differences of coordinates of up to 1e3 mm: rounding of ε·1e3/step.
+        let rounding = 2.0 * f64::EPSILON * 1e3 / CLAMP_STEP;
+        assert!((j - expected).amax() < rounding, "{j}");
+    }
+}
