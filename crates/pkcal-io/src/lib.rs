@@ -15,6 +15,7 @@ pub mod points;
 pub mod samples;
 pub mod scenario;
 mod spans;
+pub mod survey;
 pub mod table;
 pub mod tolerances;
 
