@@ -61,9 +61,39 @@ pub fn grid_dims(text: &str, min: usize) -> Result<(usize, usize), String> {
     Ok((nx, ny))
 }
 
-/// `--grid NXxNY` of a plan (2 per side at least); the text is kept as given.
+/// `--grid NXxNY` of a plan (2 per side at least), or `NXxNYxNZ` for a kind with a third
+/// pose axis (checked by the command); the text is kept as given.
 pub fn plan_grid(text: &str) -> Result<String, String> {
+    if text.split(['x', 'X', '×']).count() == 3 {
+        return grid_counts(text, 2).map(|_| text.to_owned());
+    }
     grid_dims(text, 2).map(|_| text.to_owned())
+}
+
+/// `NXxNY` or `NXxNYxNZ` → the counts, each a whole number of at least `min`, at most
+/// [`MAX_GRID_SIDE`] per side and [`MAX_POSES`] in all.
+pub fn grid_counts(text: &str, min: usize) -> Result<Vec<usize>, String> {
+    let parts: Vec<&str> = text.split(['x', 'X', '×']).collect();
+    let expected = || format!("expected NXxNY or NXxNYxNZ with whole numbers of at least {min} each, e.g. 6x6x4");
+    if !(2..=3).contains(&parts.len()) {
+        return Err(expected());
+    }
+    let counts: Vec<usize> = parts
+        .iter()
+        .map(|p| p.trim().parse::<usize>().map_err(|_| expected()))
+        .collect::<Result<_, _>>()?;
+    if counts.iter().any(|n| *n < min) {
+        return Err(expected());
+    }
+    let total = counts.iter().try_fold(1usize, |a, n| a.checked_mul(*n));
+    if counts.iter().any(|n| *n > MAX_GRID_SIDE) || total.is_none_or(|t| t > MAX_POSES) {
+        let shown: Vec<String> = counts.iter().map(usize::to_string).collect();
+        return Err(format!(
+            "at most {MAX_GRID_SIDE} per side and {MAX_POSES} poses in all (this is {})",
+            shown.join(" × ")
+        ));
+    }
+    Ok(counts)
 }
 
 /// `--grid NXxNY` of a calibration by spline (4 per side at least); kept as given.

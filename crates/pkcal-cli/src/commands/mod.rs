@@ -1,5 +1,6 @@
 //! One module per command; `run` dispatches.
 
+mod generic;
 mod kinds;
 mod kinematics;
 mod montecarlo;

@@ -114,6 +114,9 @@ fn print_analysis(a: &Analysis, what: &str) {
 }
 
 pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
+    if let Some(other) = super::generic::other_kind(args.machine.as_deref())? {
+        return super::generic::identify(args, &other);
+    }
     let machine = load_machine(
         &MachineArg {
             machine: args.machine.clone(),

@@ -44,6 +44,9 @@ fn parse_region(text: &str) -> Result<([f64; 2], [f64; 2])> {
 }
 
 pub fn plan(args: &PlanArgs) -> Result<()> {
+    if let Some(other) = super::generic::other_kind(args.machine.machine.as_deref())? {
+        return super::generic::plan(args, &other);
+    }
     let machine = load_machine(&args.machine, "plan")?;
     if args.optimal.is_some() {
         return super::parametric::plan_optimal(args, &machine);
@@ -116,6 +119,9 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
 }
 
 pub fn measure(args: &MeasureArgs) -> Result<()> {
+    if let Some(other) = super::generic::other_kind(args.machine.as_deref())? {
+        return super::generic::measure(args, &other);
+    }
     let (real, unmodelled, instrument) = match &args.scenario {
         Some(path) => {
             let s = pkcal_io::parse_scenario(&name(path), &read_text(path)?)?;
@@ -334,6 +340,9 @@ fn map_error(file: &str, lines: &[usize], method: Method, err: MapError) -> anyh
 }
 
 pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
+    if let Some(other) = super::generic::other_kind(args.machine.as_deref())? {
+        return super::generic::calibrate(args, &other);
+    }
     let nominal = load_machine(
         &MachineArg {
             machine: args.machine.clone(),
@@ -536,6 +545,9 @@ fn distance_to_segment(p: &Pose<2>, a: &Pose<2>, b: &Pose<2>) -> f64 {
 }
 
 pub fn compensate_cmd(args: &CompensateArgs) -> Result<()> {
+    if let Some(other) = super::generic::other_kind(args.machine.as_deref())? {
+        return super::generic::compensate(args, &other);
+    }
     let machine = load_machine(
         &MachineArg {
             machine: args.machine.clone(),
@@ -557,6 +569,7 @@ pub fn compensate_cmd(args: &CompensateArgs) -> Result<()> {
         "extrapolate" => Outside::Extrapolate,
         _ => Outside::Refuse,
     };
+    super::generic::refuse_v2_map(&args.map, &machine)?;
     let loaded = load_map(&name(&args.map), &read_text(&args.map)?, &machine)?;
     let (model, field) = (&loaded.machine, &loaded.field);
     let input = args

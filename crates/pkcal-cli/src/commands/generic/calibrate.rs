@@ -1,0 +1,212 @@
+//! `calibrate` and `compensate` for kinds of at most three pose coordinates: a version-2
+//! map (N-D field) and the commands it gives. A pose of more coordinates (the Stewart
+//! platform's six) is refused with the parametric route to take instead.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail, ensure};
+use pkcal_calib::fit::{FitError, Smoothing};
+use pkcal_calib::mapping::{FieldMap, MapMethod, error_samples, fit_map};
+use pkcal_core::compensation::compensate as solve;
+use pkcal_core::field::MAX_DIMENSION;
+use pkcal_core::{AnyMachine, Command, Kind, KindInfo, Outside, Pose, with_machine};
+use pkcal_io::samples::{parse_measurement_set, parse_pose_set};
+use pkcal_io::survey::{load_map, map_to_json, with_kind_hint, write_command_set};
+use serde_json::json;
+
+use super::{name, pose_text};
+use crate::cli::{CalibrateArgs, CompensateArgs};
+use crate::commands::read_text;
+use crate::output::{ensure_distinct, finite, print_json, write_atomic};
+
+/// An error unless a kind's pose fits a map (at most [`MAX_DIMENSION`] coordinates).
+fn check_mappable(info: &KindInfo, command: &str) -> Result<()> {
+    let n = info.pose_axes.len();
+    if n <= MAX_DIMENSION {
+        return Ok(());
+    }
+    let axes: Vec<&str> = info.pose_names().collect();
+    bail!(
+        "`pkcal {command}`: a {} pose has {n} coordinates ({}); compensation maps have at most {MAX_DIMENSION} (a grid in {n}-D is out of reach, and a map of the position alone would leave the orientation uncorrected and depend on the orientation it was measured at): calibrate a {} parametrically with `pkcal identify --machine NOMINAL.toml --measurements M.csv -o IDENTIFIED.toml`, then command the identified machine's real inverse kinematics (`pkcal ik --real --machine IDENTIFIED.toml …`)",
+        info.name,
+        axes.join(","),
+        info.name
+    )
+}
+
+/// `calibrate` on a machine of another kind than the scissor.
+pub fn calibrate(args: &CalibrateArgs, machine: &AnyMachine) -> Result<()> {
+    let kind = machine.info().name;
+    for (given, flag) in [
+        (args.base.is_some(), "--base"),
+        (args.frame.is_some(), "--frame"),
+        (args.drop_outliers, "--drop-outliers"),
+    ] {
+        ensure!(!given, "`pkcal calibrate {flag}` supports only scissor-2015 machines so far; this machine is {kind}");
+    }
+    check_mappable(machine.info(), "calibrate")?;
+    let inputs: Vec<&Path> = [args.machine.as_deref(), Some(args.measurements.as_path())]
+        .into_iter()
+        .flatten()
+        .collect();
+    ensure_distinct(&args.output, &inputs)?;
+    with_machine!(machine, m => calibrate_kind(args, machine, m))
+}
+
+fn smoothing_of<const M: usize>(text: &str) -> Result<Smoothing<M>> {
+    Ok(match text {
+        "auto" => Smoothing::Auto,
+        "off" => Smoothing::Off,
+        other => match other.parse::<f64>() {
+            Ok(v) if v.is_finite() && v >= 0.0 => Smoothing::Given([v; M]),
+            _ => bail!("--smoothing {other:?}: expected `auto`, `off` or a number ≥ 0"),
+        },
+    })
+}
+
+/// The measured (command, pose) pairs of a file, each with its first line, checked.
+fn measurements_of<K: Kind<N, M>, const N: usize, const M: usize>(
+    file: &str,
+    text: &str,
+    m: &K,
+) -> Result<(Vec<(Command<N>, Pose<M>)>, Vec<usize>, usize)> {
+    let info = K::INFO;
+    let set = parse_measurement_set::<N, M>(info, file, text).map_err(|e| with_kind_hint(e, info, text))?;
+    if let Some(k) = set.measured_axes.iter().position(|m| !m) {
+        bail!(
+            "{file}:1: the file does not measure {} (a map needs every pose coordinate, {}); partial measurements such as bed probes calibrate parametrically: `pkcal identify`",
+            info.pose_axes[k].name,
+            info.pose_names().collect::<Vec<_>>().join(",")
+        );
+    }
+    let mut data = Vec::with_capacity(set.rows.len());
+    let mut lines = Vec::with_capacity(set.rows.len());
+    let mut readings = 0;
+    for r in &set.rows {
+        m.check_command(&r.command).with_context(|| {
+            format!("{file}:{}: command {}", r.lines[0], pose_text(info.command_names(), r.command.as_slice()))
+        })?;
+        data.push((r.command, r.measured));
+        lines.push(r.lines[0]);
+        readings += r.lines.len();
+    }
+    Ok((data, lines, readings))
+}
+
+fn fit_error(file: &str, lines: &[usize], method: MapMethod, e: FitError) -> anyhow::Error {
+    let line = |i: usize| lines.get(i).copied().unwrap_or(0);
+    match e {
+        FitError::Duplicate { first, second } => anyhow::anyhow!(
+            "{file}:{}: this pose and that of line {} are one pose of the map: measure each pose once",
+            line(second),
+            line(first)
+        ),
+        FitError::NotFinite { index } => anyhow::anyhow!("{file}:{}: a value is not finite", line(index)),
+        other => anyhow::Error::new(other).context(format!(
+            "{file}: cannot build a {} map{}",
+            method.name(),
+            if method == MapMethod::Grid { " (`--method bicubic`)" } else { "" }
+        )),
+    }
+}
+
+fn calibrate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
+    args: &CalibrateArgs,
+    machine: &AnyMachine,
+    m: &K,
+) -> Result<()> {
+    let method = if args.method == "scattered" { MapMethod::Scattered } else { MapMethod::Grid };
+    let smoothing = smoothing_of::<M>(&args.smoothing)?;
+    let (file, text) = (name(&args.measurements), read_text(&args.measurements)?);
+    let (data, lines, readings) = measurements_of(&file, &text, m)?;
+    let samples = error_samples(m, &data).map_err(|(i, e)| {
+        anyhow::Error::new(e).context(format!("{file}:{}: the model cannot place this command", lines[i]))
+    })?;
+    let fit = fit_map(&samples, method, smoothing).map_err(|e| fit_error(&file, &lines, method, e))?;
+    if let Some(held) = fit.leave_out_rms_um {
+        ensure!(
+            held < fit.before_rms_um,
+            "{file}: refused: the map would make the machine worse at poses held out of the fit ({held:.4} µm rms with the map, {:.4} µm without); nothing was written",
+            fit.before_rms_um
+        );
+    }
+    for v in fit.lambda.iter().chain([&fit.residual_rms_um]) {
+        finite("a fit statistic", *v)?;
+    }
+    let report = json!({
+        "method": method.name(), "lambda": fit.lambda.to_vec(), "samples": fit.samples, "readings": readings,
+        "residual_rms_um": fit.residual_rms_um, "before_rms_um": fit.before_rms_um,
+        "leave_out_rms_um": fit.leave_out_rms_um,
+    });
+    let measured: Vec<_> = data
+        .iter()
+        .map(|(q, p)| json!({"command": q.as_slice(), "measured": p.as_slice()}))
+        .collect();
+    let audit = json!({"measurements": measured, "fit": report});
+    write_atomic(&args.output, map_to_json(machine, &fit.field, audit).as_bytes(), args.force)?;
+    if args.json.json {
+        print_json(&report);
+        return Ok(());
+    }
+    outln!(
+        "calibrate: {} map from {} measured poses ({readings} readings) -> {}",
+        method.name(),
+        fit.samples,
+        args.output.display()
+    );
+    outln!("  smoothing λ = {:?} [{}]", fit.lambda, args.smoothing);
+    outln!("  error without a map: {:.4} µm rms", fit.before_rms_um);
+    outln!("  residual at the measured poses: {:.4} µm rms", fit.residual_rms_um);
+    match fit.leave_out_rms_um {
+        Some(v) => outln!("  leave-out check (every fifth pose held out of a refit): {v:.4} µm rms"),
+        None => outln!("  leave-out check: not made (a grid with poses left out is no grid, or fewer than 20 poses)"),
+    }
+    Ok(())
+}
+
+/// `compensate` on a machine of another kind than the scissor.
+pub fn compensate(args: &CompensateArgs, machine: &AnyMachine) -> Result<()> {
+    let kind = machine.info().name;
+    ensure!(
+        args.path.is_none(),
+        "`pkcal compensate --path` supports only scissor-2015 machines so far; this machine is {kind}: pass the path's points with --targets"
+    );
+    check_mappable(machine.info(), "compensate")?;
+    let inputs: Vec<&Path> = [args.machine.as_deref(), Some(args.map.as_path()), args.targets.as_deref()]
+        .into_iter()
+        .flatten()
+        .collect();
+    ensure_distinct(&args.output, &inputs)?;
+    with_machine!(machine, m => compensate_kind(args, machine, m))
+}
+
+fn compensate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
+    args: &CompensateArgs,
+    machine: &AnyMachine,
+    m: &K,
+) -> Result<()> {
+    let info = K::INFO;
+    let outside = match args.outside.as_str() {
+        "clamp" => Outside::Clamp,
+        "extrapolate" => Outside::Extrapolate,
+        _ => Outside::Refuse,
+    };
+    let map = FieldMap(load_map::<M>(&name(&args.map), &read_text(&args.map)?, machine)?);
+    let input = args.targets.as_ref().context("--targets is needed")?;
+    let (file, text) = (name(input), read_text(input)?);
+    let targets = parse_pose_set::<M>(info, &file, &text).map_err(|e| with_kind_hint(e, info, &text))?;
+    let mut rows: Vec<(Pose<M>, Command<N>)> = Vec::with_capacity(targets.len());
+    for (line, p) in &targets {
+        let at = || format!("{file}:{line}: target {}", pose_text(info.pose_names(), p.as_slice()));
+        m.check_pose(p).with_context(at)?;
+        let q = solve(m, &map, p, outside).with_context(at)?;
+        m.check_command(&q).with_context(at)?;
+        for v in q.iter() {
+            finite("a command", *v)?;
+        }
+        rows.push((*p, q));
+    }
+    write_atomic(&args.output, write_command_set(info, &rows)?.as_bytes(), args.force)?;
+    eprintln!("compensate: wrote {} commands to {}", rows.len(), args.output.display());
+    Ok(())
+}
