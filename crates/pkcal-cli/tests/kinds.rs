@@ -363,19 +363,29 @@ fn workspace_limits_are_named_and_bounds_labelled() {
 
 #[test]
 fn scissor_only_commands_refuse_another_kind_by_name() {
+    // `plan`, `measure`, `calibrate`, `compensate` and `identify` work for every kind
+    // (tests/generic_workflow.rs); what is still the scissor's alone is refused by name.
     let dir = folder("refuse");
-    for command in [
-        &["plan", "--grid", "3x3", "--machine", "linear-delta.toml"][..],
-        &[
-            "calibrate",
-            "--machine",
-            "linear-delta.toml",
-            "--measurements",
-            "m.csv",
-            "-o",
-            "map.json",
-        ],
-        &["identify", "--machine", "stewart.toml", "--analyze", "p.csv"],
+    for (command, flag) in [
+        (&["plan", "--optimal", "5", "--from", "p.csv", "--machine", "linear-delta.toml"][..], "plan --optimal"),
+        (
+            &[
+                "calibrate",
+                "--machine",
+                "linear-delta.toml",
+                "--measurements",
+                "m.csv",
+                "--base",
+                "b.toml",
+                "-o",
+                "map.json",
+            ],
+            "calibrate --base",
+        ),
+        (
+            &["identify", "--machine", "stewart.toml", "--measurements", "m.csv", "--frame", "-o", "i.toml"],
+            "identify --frame",
+        ),
     ] {
         let kind = if command.contains(&"stewart.toml") {
             "is stewart"
@@ -385,10 +395,7 @@ fn scissor_only_commands_refuse_another_kind_by_name() {
         refused(
             &dir,
             command,
-            &[
-                &format!("`pkcal {}` supports only scissor-2015", command[0]),
-                kind,
-            ],
+            &[&format!("`pkcal {flag}` supports only scissor-2015"), kind],
         );
     }
 }
