@@ -193,7 +193,12 @@ mod tests {
         let nominal = <LinearDelta as Kind<3, 3>>::default_machine();
         let mut p = vec![0.0; nominal.params().len()];
         let info = <LinearDelta as Kind<3, 3>>::INFO;
-        for (name, v) in [("radius_a", 0.3), ("arm_b", -0.2), ("endstop_c", 0.5), ("scale_a", 2e-3)] {
+        for (name, v) in [
+            ("radius_a", 0.3),
+            ("arm_b", -0.2),
+            ("endstop_c", 0.5),
+            ("scale_a", 2e-3),
+        ] {
             p[info.param_index(name).expect("a delta parameter")] = v;
         }
         let real = nominal.try_with_params(&p).expect("valid");
@@ -216,7 +221,8 @@ mod tests {
         for k in 0..n[2] {
             for j in 0..n[1] {
                 for i in 0..n[0] {
-                    let t = |a: usize, m: usize, r: [f64; 2]| r[0] + (r[1] - r[0]) * a as f64 / (m - 1) as f64;
+                    let t =
+                        |a: usize, m: usize, r: [f64; 2]| r[0] + (r[1] - r[0]) * a as f64 / (m - 1) as f64;
                     out.push(Pose::<3>::new(
                         t(i, n[0], region[0]),
                         t(j, n[1], region[1]),
@@ -251,7 +257,11 @@ mod tests {
             let q = compensate(&nominal, &map, &target, Outside::Refuse).expect("inside");
             let reached = real.forward(&q).expect("reachable");
             // The real error is smooth (curvature ~1e-6 /mm over 20 mm cells): a few µm.
-            assert!((reached - target).norm() < 5e-3, "{method:?}: {:?}", reached - target);
+            assert!(
+                (reached - target).norm() < 5e-3,
+                "{method:?}: {:?}",
+                reached - target
+            );
         }
         let scattered = fit_map(&samples, MapMethod::Scattered, Smoothing::Off).expect("fits");
         let leave_out = scattered.leave_out_rms_um.expect("enough samples");
@@ -270,7 +280,11 @@ mod tests {
             })
             .collect();
         let samples = error_samples(&nominal, &data).expect("placeable");
-        let map = FieldMap(fit_map(&samples, MapMethod::Grid, Smoothing::Off).expect("fits").field);
+        let map = FieldMap(
+            fit_map(&samples, MapMethod::Grid, Smoothing::Off)
+                .expect("fits")
+                .field,
+        );
         let inside = grid[50];
         assert_eq!(map.clamp_and_jacobian(&inside).1, PoseJacobian::<3>::identity());
         let beyond = Pose::<3>::new(1e3, inside.y, inside.z);

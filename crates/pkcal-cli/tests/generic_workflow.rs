@@ -16,7 +16,11 @@ fn folder(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("temp dir");
     for kind in ["scissor-2015", "linear-delta", "stewart"] {
-        write(&dir, &format!("{kind}.toml"), &ok(&dir, &["machine", "--kind", kind]));
+        write(
+            &dir,
+            &format!("{kind}.toml"),
+            &ok(&dir, &["machine", "--kind", kind]),
+        );
     }
     dir
 }
@@ -84,13 +88,42 @@ fn distance(a: &[f64], b: &[f64]) -> f64 {
 /// Plan a 7×7×5 grid inside the print radius, measure it on the real delta, fit a map.
 fn delta_measured(dir: &Path) {
     with_errors(dir, "linear-delta", "real.toml", DELTA_ERRORS);
-    let plan = ok(dir, &["plan", "--machine", "linear-delta.toml", "--grid", "7x7x5", "--region", "-80,80,-80,80,10,250"]);
+    let plan = ok(
+        dir,
+        &[
+            "plan",
+            "--machine",
+            "linear-delta.toml",
+            "--grid",
+            "7x7x5",
+            "--region",
+            "-80,80,-80,80,10,250",
+        ],
+    );
     assert!(plan.starts_with("x,y,z\n"), "{plan}");
     write(dir, "plan.csv", &plan);
-    assert_eq!(rows(dir, "plan.csv").len(), 245, "the whole grid lies in the workspace");
-    ok(dir, &["measure", "--machine", "real.toml", "--poses", "plan.csv", "-o", "measured.csv"]);
+    assert_eq!(
+        rows(dir, "plan.csv").len(),
+        245,
+        "the whole grid lies in the workspace"
+    );
+    ok(
+        dir,
+        &[
+            "measure",
+            "--machine",
+            "real.toml",
+            "--poses",
+            "plan.csv",
+            "-o",
+            "measured.csv",
+        ],
+    );
     let header = std::fs::read_to_string(dir.join("measured.csv")).expect("read");
-    assert!(header.starts_with("a,b,c,x,y,z,x_target,y_target,z_target\n"), "{header}");
+    assert!(
+        header.starts_with("a,b,c,x,y,z,x_target,y_target,z_target\n"),
+        "{header}"
+    );
 }
 
 #[test]
@@ -98,17 +131,62 @@ fn a_delta_map_brings_the_real_machine_onto_its_targets() {
     let dir = folder("delta-map");
     delta_measured(&dir);
     // Targets 5 mm inside the measured box: their model poses (≤ 1.5 mm away) stay inside.
-    ok(&dir, &["plan", "--machine", "linear-delta.toml", "--random", "40", "--seed", "5", "--region", "-75,75,-75,75,15,245", "-o", "targets.csv"]);
+    ok(
+        &dir,
+        &[
+            "plan",
+            "--machine",
+            "linear-delta.toml",
+            "--random",
+            "40",
+            "--seed",
+            "5",
+            "--region",
+            "-75,75,-75,75,15,245",
+            "-o",
+            "targets.csv",
+        ],
+    );
     let targets = rows(&dir, "targets.csv");
     for (method, map) in [("bicubic", "grid.json"), ("scattered", "rbf.json")] {
-        let fit = json(&dir, &["calibrate", "--machine", "linear-delta.toml", "--measurements", "measured.csv", "-o", map, "--method", method, "--json"]);
+        let fit = json(
+            &dir,
+            &[
+                "calibrate",
+                "--machine",
+                "linear-delta.toml",
+                "--measurements",
+                "measured.csv",
+                "-o",
+                map,
+                "--method",
+                method,
+                "--json",
+            ],
+        );
         let before_um = fit["before_rms_um"].as_f64().expect("before");
         assert!(before_um > 300.0, "the real machine is visibly off: {fit}");
         let stored: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(dir.join(map)).expect("map")).expect("JSON");
-        assert_eq!((stored["version"].as_u64(), stored["kind"].as_str()), (Some(2), Some("linear-delta")));
+        assert_eq!(
+            (stored["version"].as_u64(), stored["kind"].as_str()),
+            (Some(2), Some("linear-delta"))
+        );
         let commands = format!("{method}-commands.csv");
-        ok(&dir, &["compensate", "--machine", "linear-delta.toml", "--map", map, "--targets", "targets.csv", "-o", &commands]);
+        ok(
+            &dir,
+            &[
+                "compensate",
+                "--machine",
+                "linear-delta.toml",
+                "--map",
+                map,
+                "--targets",
+                "targets.csv",
+                "-o",
+                &commands,
+            ],
+        );
         let compensated = rows(&dir, &commands);
         assert_eq!(compensated.len(), targets.len());
         // The real machine's forward kinematics (`pkcal fk`, not the instrument) at the
@@ -134,11 +212,27 @@ fn a_delta_map_brings_the_real_machine_onto_its_targets() {
             // check (every fifth pose held out of a refit, so at 1.25× the spacing)
             // estimates; the targets lie between all the samples: within that rms.
             let leave_out = fit["leave_out_rms_um"].as_f64().expect("a leave-out estimate");
-            assert!(rms < leave_out.max(1e-3) * 1.5 && max < 0.02 * before_um, "{method}: {rms} µm rms, {max} µm max, leave-out {leave_out} µm");
+            assert!(
+                rms < leave_out.max(1e-3) * 1.5 && max < 0.02 * before_um,
+                "{method}: {rms} µm rms, {max} µm max, leave-out {leave_out} µm"
+            );
         }
         // The verification step of the workflow agrees with the forward kinematics.
-        let check = json(&dir, &["measure", "--machine", "real.toml", "--commands", &commands, "--json"]);
-        assert!((check["max_um"].as_f64().expect("max") - max).abs() < 1e-6 * (1.0 + max), "{check}");
+        let check = json(
+            &dir,
+            &[
+                "measure",
+                "--machine",
+                "real.toml",
+                "--commands",
+                &commands,
+                "--json",
+            ],
+        );
+        assert!(
+            (check["max_um"].as_f64().expect("max") - max).abs() < 1e-6 * (1.0 + max),
+            "{check}"
+        );
     }
 }
 
@@ -148,7 +242,13 @@ fn parameters(report: &serde_json::Value) -> Vec<(String, f64, Option<f64>)> {
         .as_object()
         .expect("parameters")
         .iter()
-        .map(|(n, v)| (n.clone(), v["value"].as_f64().expect("value"), v["std_error"].as_f64()))
+        .map(|(n, v)| {
+            (
+                n.clone(),
+                v["value"].as_f64().expect("value"),
+                v["std_error"].as_f64(),
+            )
+        })
         .collect()
 }
 
@@ -160,14 +260,29 @@ fn truth(errors: &[(&str, f64)], name: &str) -> f64 {
 fn the_delta_is_identified_from_full_poses_exactly() {
     let dir = folder("delta-ident");
     delta_measured(&dir);
-    let report = json(&dir, &["identify", "--machine", "linear-delta.toml", "--measurements", "measured.csv", "-o", "identified.toml", "--json"]);
+    let report = json(
+        &dir,
+        &[
+            "identify",
+            "--machine",
+            "linear-delta.toml",
+            "--measurements",
+            "measured.csv",
+            "-o",
+            "identified.toml",
+            "--json",
+        ],
+    );
     assert_eq!(report["rank"].as_u64(), Some(21), "{report}");
     let params = parameters(&report);
     assert_eq!(params.len(), 21);
     for (name, value, std_error) in &params {
         // Noise-free and full rank: the fit's own floor (χ² ~ 1e-20, condition ~1e4)
         // is ~1e-12 in the parameters' units; 1e-9 leaves room for the solver's stop.
-        assert!((value - truth(DELTA_ERRORS, name)).abs() < 1e-9, "{name}: {value}");
+        assert!(
+            (value - truth(DELTA_ERRORS, name)).abs() < 1e-9,
+            "{name}: {value}"
+        );
         assert!(std_error.is_some(), "{name} is determined");
     }
     let text = std::fs::read_to_string(dir.join("identified.toml")).expect("written");
@@ -185,28 +300,77 @@ fn delta_probes_identify_what_z_sees_and_name_what_it_does_not() {
         probes.push_str(&format!("{:?},{:?},{:?},{:?}\n", r[0], r[1], r[2], r[5]));
     }
     write(&dir, "probes.csv", &probes);
-    let report = json(&dir, &["identify", "--machine", "linear-delta.toml", "--measurements", "probes.csv", "-o", "probed.toml", "--json"]);
+    let report = json(
+        &dir,
+        &[
+            "identify",
+            "--machine",
+            "linear-delta.toml",
+            "--measurements",
+            "probes.csv",
+            "-o",
+            "probed.toml",
+            "--json",
+        ],
+    );
     assert_eq!(report["measured_axes"], serde_json::json!(["z"]));
     let params = parameters(&report);
-    let undetermined: Vec<&str> = params.iter().filter(|p| p.2.is_none()).map(|p| p.0.as_str()).collect();
+    let undetermined: Vec<&str> = params
+        .iter()
+        .filter(|p| p.2.is_none())
+        .map(|p| p.0.as_str())
+        .collect();
     let rank = report["rank"].as_u64().expect("rank") as usize;
-    assert!(rank < 21 && undetermined.len() == 21 - rank, "{undetermined:?}, rank {rank}");
+    assert!(
+        rank < 21 && undetermined.len() == 21 - rank,
+        "{undetermined:?}, rank {rank}"
+    );
     for (name, value, _) in params.iter().filter(|p| p.2.is_none()) {
         assert_eq!(*value, 0.0, "{name}: not determined, so left at its prior value");
     }
     assert!(!report["unseen"].as_array().expect("unseen").is_empty());
     let advice = report["advice"].to_string();
-    assert!(advice.contains("second height") && advice.contains("distance"), "{advice}");
+    assert!(
+        advice.contains("second height") && advice.contains("distance"),
+        "{advice}"
+    );
     // What the probes do see: z on the probed plane, between the probed points.
-    ok(&dir, &["plan", "--machine", "linear-delta.toml", "--random", "12", "--seed", "8", "--region", "-75,75,-75,75,9.999,10.001", "-o", "between.csv"]);
+    ok(
+        &dir,
+        &[
+            "plan",
+            "--machine",
+            "linear-delta.toml",
+            "--random",
+            "12",
+            "--seed",
+            "8",
+            "--region",
+            "-75,75,-75,75,9.999,10.001",
+            "-o",
+            "between.csv",
+        ],
+    );
     for p in rows(&dir, "between.csv") {
-        let args: Vec<String> = ["ik", "--machine", "linear-delta.toml"].iter().map(|s| (*s).to_owned()).chain(p.iter().map(|v| format!("{v:?}"))).collect();
+        let args: Vec<String> = ["ik", "--machine", "linear-delta.toml"]
+            .iter()
+            .map(|s| (*s).to_owned())
+            .chain(p.iter().map(|v| format!("{v:?}")))
+            .collect();
         let refs: Vec<&str> = args.iter().map(String::as_str).collect();
-        let q: Vec<f64> = ok(&dir, &refs).split_whitespace().map(|t| t.parse().expect("number")).collect();
+        let q: Vec<f64> = ok(&dir, &refs)
+            .split_whitespace()
+            .map(|t| t.parse().expect("number"))
+            .collect();
         let (seen, real) = (fk(&dir, "probed.toml", &q, None), fk(&dir, "real.toml", &q, None));
         // The unseen combinations leave z unchanged only to first order: their second
         // order, (0.5 mm)²/L ≈ 1e-3 mm over the arm length, bounds what is left; 1 µm.
-        assert!((seen[2] - real[2]).abs() < 1e-3, "z {} against {} at {q:?}", seen[2], real[2]);
+        assert!(
+            (seen[2] - real[2]).abs() < 1e-3,
+            "z {} against {} at {q:?}",
+            seen[2],
+            real[2]
+        );
     }
 }
 
@@ -214,31 +378,102 @@ fn delta_probes_identify_what_z_sees_and_name_what_it_does_not() {
 fn the_stewart_platform_is_calibrated_parametrically_and_reaches_its_targets() {
     let dir = folder("stewart");
     with_errors(&dir, "stewart", "real.toml", STEWART_ERRORS);
-    let plan = ok(&dir, &["plan", "--machine", "stewart.toml", "--random", "60", "--seed", "3"]);
+    let plan = ok(
+        &dir,
+        &[
+            "plan",
+            "--machine",
+            "stewart.toml",
+            "--random",
+            "60",
+            "--seed",
+            "3",
+        ],
+    );
     assert!(plan.starts_with("x,y,z,a,b,c\n"), "{plan}");
     write(&dir, "plan.csv", &plan);
-    ok(&dir, &["measure", "--machine", "real.toml", "--poses", "plan.csv", "-o", "measured.csv"]);
+    ok(
+        &dir,
+        &[
+            "measure",
+            "--machine",
+            "real.toml",
+            "--poses",
+            "plan.csv",
+            "-o",
+            "measured.csv",
+        ],
+    );
     // A 6-D pose has no map: refused, pointing at the parametric route.
     refused(
         &dir,
-        &["calibrate", "--machine", "stewart.toml", "--measurements", "measured.csv", "-o", "map.json"],
+        &[
+            "calibrate",
+            "--machine",
+            "stewart.toml",
+            "--measurements",
+            "measured.csv",
+            "-o",
+            "map.json",
+        ],
         &["6 coordinates", "pkcal identify", "ik --real"],
     );
-    let report = json(&dir, &["identify", "--machine", "stewart.toml", "--measurements", "measured.csv", "-o", "identified.toml", "--json"]);
+    let report = json(
+        &dir,
+        &[
+            "identify",
+            "--machine",
+            "stewart.toml",
+            "--measurements",
+            "measured.csv",
+            "-o",
+            "identified.toml",
+            "--json",
+        ],
+    );
     assert_eq!(report["rank"].as_u64(), Some(48), "{report}");
     for (name, value, _) in parameters(&report) {
-        assert!((value - truth(STEWART_ERRORS, &name)).abs() < 1e-9, "{name}: {value}");
+        assert!(
+            (value - truth(STEWART_ERRORS, &name)).abs() < 1e-9,
+            "{name}: {value}"
+        );
     }
     // The identified machine's real inverse kinematics as the compensated command.
-    ok(&dir, &["plan", "--machine", "stewart.toml", "--random", "8", "--seed", "11", "-o", "targets.csv"]);
+    ok(
+        &dir,
+        &[
+            "plan",
+            "--machine",
+            "stewart.toml",
+            "--random",
+            "8",
+            "--seed",
+            "11",
+            "-o",
+            "targets.csv",
+        ],
+    );
     for target in rows(&dir, "targets.csv") {
-        let args: Vec<String> = ["ik", "--real", "--machine", "identified.toml"].iter().map(|s| (*s).to_owned()).chain(target.iter().map(|v| format!("{v:?}"))).collect();
+        let args: Vec<String> = ["ik", "--real", "--machine", "identified.toml"]
+            .iter()
+            .map(|s| (*s).to_owned())
+            .chain(target.iter().map(|v| format!("{v:?}")))
+            .collect();
         let refs: Vec<&str> = args.iter().map(String::as_str).collect();
-        let q: Vec<f64> = ok(&dir, &refs).split_whitespace().map(|t| t.parse().expect("number")).collect();
+        let q: Vec<f64> = ok(&dir, &refs)
+            .split_whitespace()
+            .map(|t| t.parse().expect("number"))
+            .collect();
         let reached = fk(&dir, "real.toml", &q, Some(&target));
         // Parameters to 1e-9 mm and the leg lengths' Newton tolerance: 1e-6 mm and deg.
-        assert!(distance(&reached[..3], &target[..3]) < 1e-6, "{reached:?} against {target:?}");
-        assert!(distance(&reached[3..], &target[3..]) < 1e-6, "{reached:?} against {target:?}");
+        assert!(
+            distance(&reached[..3], &target[..3]) < 1e-6,
+            "{reached:?} against {target:?}"
+        );
+        assert!(
+            distance(&reached[3..], &target[3..]) < 1e-6,
+            "{reached:?} against {target:?}"
+        );
     }
 }
 
@@ -246,52 +481,195 @@ fn the_stewart_platform_is_calibrated_parametrically_and_reaches_its_targets() {
 fn bad_inputs_are_refused_naming_file_and_line() {
     let dir = folder("refusals");
     delta_measured(&dir);
-    ok(&dir, &["calibrate", "--machine", "linear-delta.toml", "--measurements", "measured.csv", "-o", "map.json"]);
+    ok(
+        &dir,
+        &[
+            "calibrate",
+            "--machine",
+            "linear-delta.toml",
+            "--measurements",
+            "measured.csv",
+            "-o",
+            "map.json",
+        ],
+    );
     // A CSV with another kind's header.
     write(&dir, "scissor-poses.csv", "x,y\n300,300\n");
     refused(
         &dir,
-        &["measure", "--machine", "real.toml", "--poses", "scissor-poses.csv", "-o", "m.csv"],
+        &[
+            "measure",
+            "--machine",
+            "real.toml",
+            "--poses",
+            "scissor-poses.csv",
+            "-o",
+            "m.csv",
+        ],
         &["scissor-poses.csv:1", "missing column `z`"],
     );
     with_errors(&dir, "stewart", "stewart-real.toml", STEWART_ERRORS);
-    ok(&dir, &["plan", "--machine", "stewart.toml", "--random", "5", "-o", "stewart-plan.csv"]);
-    ok(&dir, &["measure", "--machine", "stewart-real.toml", "--poses", "stewart-plan.csv", "-o", "stewart-measured.csv"]);
+    ok(
+        &dir,
+        &[
+            "plan",
+            "--machine",
+            "stewart.toml",
+            "--random",
+            "5",
+            "-o",
+            "stewart-plan.csv",
+        ],
+    );
+    ok(
+        &dir,
+        &[
+            "measure",
+            "--machine",
+            "stewart-real.toml",
+            "--poses",
+            "stewart-plan.csv",
+            "-o",
+            "stewart-measured.csv",
+        ],
+    );
     for command in ["calibrate", "identify"] {
         refused(
             &dir,
-            &[command, "--machine", "linear-delta.toml", "--measurements", "stewart-measured.csv", "-o", "out.json"],
-            &["stewart-measured.csv:1", "that of a stewart file", "the machine is linear-delta"],
+            &[
+                command,
+                "--machine",
+                "linear-delta.toml",
+                "--measurements",
+                "stewart-measured.csv",
+                "-o",
+                "out.json",
+            ],
+            &[
+                "stewart-measured.csv:1",
+                "that of a stewart file",
+                "the machine is linear-delta",
+            ],
         );
     }
     // Probe data (z alone) cannot make a map.
     write(&dir, "probes.csv", "a,b,c,z\n250,250,250,10\n");
     refused(
         &dir,
-        &["calibrate", "--machine", "linear-delta.toml", "--measurements", "probes.csv", "-o", "p.json"],
+        &[
+            "calibrate",
+            "--machine",
+            "linear-delta.toml",
+            "--measurements",
+            "probes.csv",
+            "-o",
+            "p.json",
+        ],
         &["probes.csv:1", "does not measure x", "pkcal identify"],
     );
     // A map of another kind, of another machine, and a scissor's (version 1) map.
-    ok(&dir, &["plan", "--machine", "linear-delta.toml", "--grid", "2x2x2", "--region", "-10,10,-10,10,100,110", "-o", "t.csv"]);
+    ok(
+        &dir,
+        &[
+            "plan",
+            "--machine",
+            "linear-delta.toml",
+            "--grid",
+            "2x2x2",
+            "--region",
+            "-10,10,-10,10,100,110",
+            "-o",
+            "t.csv",
+        ],
+    );
     let map_text = std::fs::read_to_string(dir.join("map.json")).expect("map");
-    let kind_line = map_text.lines().position(|l| l.contains("\"kind\"")).expect("kind") + 1;
+    let kind_line = map_text
+        .lines()
+        .position(|l| l.contains("\"kind\""))
+        .expect("kind")
+        + 1;
     refused(
         &dir,
-        &["compensate", "--machine", "scissor-2015.toml", "--map", "map.json", "--targets", "t.csv", "-o", "c.csv"],
-        &[&format!("map.json:{kind_line}:"), "\"linear-delta\" machine", "scissor-2015"],
+        &[
+            "compensate",
+            "--machine",
+            "scissor-2015.toml",
+            "--map",
+            "map.json",
+            "--targets",
+            "t.csv",
+            "-o",
+            "c.csv",
+        ],
+        &[
+            &format!("map.json:{kind_line}:"),
+            "\"linear-delta\" machine",
+            "scissor-2015",
+        ],
     );
     refused(
         &dir,
-        &["compensate", "--machine", "real.toml", "--map", "map.json", "--targets", "t.csv", "-o", "c.csv"],
+        &[
+            "compensate",
+            "--machine",
+            "real.toml",
+            "--map",
+            "map.json",
+            "--targets",
+            "t.csv",
+            "-o",
+            "c.csv",
+        ],
         &["map.json:", "belongs to another machine"],
     );
     write(&dir, "paper.toml", &ok(&dir, &["machine"]));
-    ok(&dir, &["plan", "--grid", "5x5", "--region", "200,500,220,380", "-o", "scissor-plan.csv"]);
-    ok(&dir, &["measure", "--machine", "paper.toml", "--poses", "scissor-plan.csv", "-o", "scissor-measured.csv"]);
-    ok(&dir, &["calibrate", "--measurements", "scissor-measured.csv", "-o", "scissor-map.json"]);
+    ok(
+        &dir,
+        &[
+            "plan",
+            "--grid",
+            "5x5",
+            "--region",
+            "200,500,220,380",
+            "-o",
+            "scissor-plan.csv",
+        ],
+    );
+    ok(
+        &dir,
+        &[
+            "measure",
+            "--machine",
+            "paper.toml",
+            "--poses",
+            "scissor-plan.csv",
+            "-o",
+            "scissor-measured.csv",
+        ],
+    );
+    ok(
+        &dir,
+        &[
+            "calibrate",
+            "--measurements",
+            "scissor-measured.csv",
+            "-o",
+            "scissor-map.json",
+        ],
+    );
     refused(
         &dir,
-        &["compensate", "--machine", "linear-delta.toml", "--map", "scissor-map.json", "--targets", "t.csv", "-o", "c.csv"],
+        &[
+            "compensate",
+            "--machine",
+            "linear-delta.toml",
+            "--map",
+            "scissor-map.json",
+            "--targets",
+            "t.csv",
+            "-o",
+            "c.csv",
+        ],
         &["scissor-map.json:", "version-1 map", "linear-delta"],
     );
 }

@@ -367,7 +367,18 @@ fn scissor_only_commands_refuse_another_kind_by_name() {
     // (tests/generic_workflow.rs); what is still the scissor's alone is refused by name.
     let dir = folder("refuse");
     for (command, flag) in [
-        (&["plan", "--optimal", "5", "--from", "p.csv", "--machine", "linear-delta.toml"][..], "plan --optimal"),
+        (
+            &[
+                "plan",
+                "--optimal",
+                "5",
+                "--from",
+                "p.csv",
+                "--machine",
+                "linear-delta.toml",
+            ][..],
+            "plan --optimal",
+        ),
         (
             &[
                 "calibrate",
@@ -383,7 +394,16 @@ fn scissor_only_commands_refuse_another_kind_by_name() {
             "calibrate --base",
         ),
         (
-            &["identify", "--machine", "stewart.toml", "--measurements", "m.csv", "--frame", "-o", "i.toml"],
+            &[
+                "identify",
+                "--machine",
+                "stewart.toml",
+                "--measurements",
+                "m.csv",
+                "--frame",
+                "-o",
+                "i.toml",
+            ],
             "identify --frame",
         ),
     ] {

@@ -142,12 +142,24 @@ fn line_of_key(text: &str, key: &str) -> usize {
 /// Writes a version-2 map of `machine` (the controller's model it belongs to) holding
 /// `field`, with `audit` (raw measurements, the fit report) kept for people.
 #[must_use]
-pub fn map_to_json<const M: usize>(machine: &AnyMachine, field: &Field<M>, audit: serde_json::Value) -> String {
+pub fn map_to_json<const M: usize>(
+    machine: &AnyMachine,
+    field: &Field<M>,
+    audit: serde_json::Value,
+) -> String {
     let info = machine.info();
     let commands: Vec<&str> = info.command_names().collect();
     let poses: Vec<&str> = info.pose_names().collect();
     let poses: [&str; M] = core::array::from_fn(|k| poses.get(k).copied().unwrap_or(""));
-    MapFile::new(info.name, &commands, &poses, &machine_sha256(machine), field, audit).to_json()
+    MapFile::new(
+        info.name,
+        &commands,
+        &poses,
+        &machine_sha256(machine),
+        field,
+        audit,
+    )
+    .to_json()
 }
 
 /// Reads a version-2 map for `machine`: its format, its kind (that of the machine), its
@@ -158,15 +170,26 @@ pub fn map_to_json<const M: usize>(machine: &AnyMachine, field: &Field<M>, audit
 /// [`FormatError`] naming the file and the line: JSON syntax, a version-1 map (a
 /// scissor-2015 map, with how to rebuild it), a map of another kind or another machine,
 /// coefficients that do not make a field.
-pub fn load_map<const M: usize>(file: &str, text: &str, machine: &AnyMachine) -> Result<Field<M>, FormatError> {
+pub fn load_map<const M: usize>(
+    file: &str,
+    text: &str,
+    machine: &AnyMachine,
+) -> Result<Field<M>, FormatError> {
     let info = machine.info();
     let map = MapFile::from_json(text).map_err(|e| match e {
-        MapFormatError::Syntax { line, column, message } => syntax(file, line, column, message),
+        MapFormatError::Syntax {
+            line,
+            column,
+            message,
+        } => syntax(file, line, column, message),
         MapFormatError::Version1 => syntax(
             file,
             line_of_key(text, "format_version"),
             1,
-            format!("a version-1 map, which only scissor-2015 machines have; the machine is {}", info.name),
+            format!(
+                "a version-1 map, which only scissor-2015 machines have; the machine is {}",
+                info.name
+            ),
         ),
         other => syntax(file, 1, 1, other.to_string()),
     })?;
@@ -190,7 +213,12 @@ pub fn load_map<const M: usize>(file: &str, text: &str, machine: &AnyMachine) ->
     if found != expected {
         return Err(at(
             "pose_axes",
-            format!("the map's axes are {}; a {} map has {}", found.join(","), info.name, expected.join(",")),
+            format!(
+                "the map's axes are {}; a {} map has {}",
+                found.join(","),
+                info.name,
+                expected.join(",")
+            ),
         ));
     }
     let sha = machine_sha256(machine);
@@ -222,7 +250,12 @@ mod tests {
             kernel: pkcal_core::field::Kernel::Cubic,
             centre: vec![0.0; 3],
             scale: 1.0,
-            points: vec![vec![0.0, 0.0, 0.0], vec![1.0, 0.0, 0.0], vec![0.0, 1.0, 0.0], vec![0.0, 0.0, 1.0]],
+            points: vec![
+                vec![0.0, 0.0, 0.0],
+                vec![1.0, 0.0, 0.0],
+                vec![0.0, 1.0, 0.0],
+                vec![0.0, 0.0, 1.0],
+            ],
             weights: vec![vec![0.0; 3]; 4],
             tail: vec![vec![0.0, 1e-3, 0.0, 0.0], vec![0.0; 4], vec![0.0; 4]],
             region: pkcal_core::field::RegionData::Box {
@@ -245,26 +278,39 @@ mod tests {
         p[0] = 0.1;
         let other = m.try_with_params(&p).expect("valid");
         let e = load_map::<3>("map.json", &text, &other).expect_err("another machine");
-        assert!(e.to_string().contains("map.json:") && e.to_string().contains("another machine"), "{e}");
+        assert!(
+            e.to_string().contains("map.json:") && e.to_string().contains("another machine"),
+            "{e}"
+        );
         // Another kind: refused by its kind, naming the line of `kind`.
         let s = AnyMachine::Stewart(<Stewart as Kind<6, 6>>::default_machine());
         let e = load_map::<3>("map.json", &text, &s).expect_err("another kind");
         assert_eq!(e.line(), line_of_key(&text, "kind"));
         assert!(e.to_string().contains("\"linear-delta\" machine"), "{e}");
-        let e = load_map::<3>("map.json", "{\"format\": \"pkcal-map\", \"format_version\": 1}", &m)
-            .expect_err("v1");
+        let e = load_map::<3>(
+            "map.json",
+            "{\"format\": \"pkcal-map\", \"format_version\": 1}",
+            &m,
+        )
+        .expect_err("v1");
         assert!(e.to_string().contains("version-1 map"), "{e}");
     }
 
     #[test]
     fn command_files_round_trip_and_name_a_wrong_kinds_header() {
         let info = delta().info();
-        let rows = [(SVector::<f64, 3>::new(1.0, 2.0, 3.0), SVector::<f64, 3>::new(4.0, 5.0, 6.5))];
+        let rows = [(
+            SVector::<f64, 3>::new(1.0, 2.0, 3.0),
+            SVector::<f64, 3>::new(4.0, 5.0, 6.5),
+        )];
         let text = write_command_set(info, &rows).expect("finite");
         assert!(text.starts_with("x,y,z,a,b,c\n"), "{text}");
         let back: Vec<CommandRow<3, 3>> = parse_command_set(info, "c.csv", &text).expect("valid");
         assert_eq!(back, vec![(2, rows[0].1, Some(rows[0].0))]);
         let e = parse_command_set::<3, 3>(info, "c.csv", "x,y,d1,d2\n1,2,3,4\n").expect_err("scissor");
-        assert!(e.to_string().contains("c.csv:1") && e.to_string().contains("scissor-2015 file"), "{e}");
+        assert!(
+            e.to_string().contains("c.csv:1") && e.to_string().contains("scissor-2015 file"),
+            "{e}"
+        );
     }
 }

@@ -192,8 +192,13 @@ mod tests {
         let s = <Stewart as Kind<6, 6>>::default_machine();
         let home = Pose::<6>::from_fn(|k, _| 0.5 * (s.pose_bounds()[k][0] + s.pose_bounds()[k][1]));
         let q = s.ideal_inverse(&home).expect("home");
-        let exact = measure(&s, &[(q, Some(home))], &mut PoseInstrument::new(&Pose::zeros(), 1), 2)
-            .expect("reachable");
+        let exact = measure(
+            &s,
+            &[(q, Some(home))],
+            &mut PoseInstrument::new(&Pose::zeros(), 1),
+            2,
+        )
+        .expect("reachable");
         assert_eq!(exact.len(), 2);
         assert!((exact[0].1 - home).norm() < 1e-9, "{:?}", exact[0].1 - home);
         let sigma = Pose::<6>::new(0.01, 0.01, 0.01, 0.0, 0.0, 0.002);
@@ -206,7 +211,10 @@ mod tests {
         }
         for k in 0..6 {
             let rms = (sq[k] / f64::from(n)).sqrt();
-            assert!((rms - sigma[k]).abs() <= 0.05 * sigma[k] + 1e-15, "axis {k}: {rms}");
+            assert!(
+                (rms - sigma[k]).abs() <= 0.05 * sigma[k] + 1e-15,
+                "axis {k}: {rms}"
+            );
         }
     }
 }

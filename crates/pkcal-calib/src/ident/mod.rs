@@ -22,8 +22,8 @@ mod options;
 mod problem;
 mod solve;
 
-pub use holdout::{HOLDOUT_MIN_TRAIN, HeldOut, held_out_check};
 pub use analysis::{Combination, Identifiability, WEAK, analyse};
+pub use holdout::{HOLDOUT_MIN_TRAIN, HeldOut, held_out_check};
 pub use observation::Observation;
 pub use options::{Bound, IdentOptions, Prior};
 pub use solve::{Identified, ScaledJacobian, assess, identify, weighted_jacobian};

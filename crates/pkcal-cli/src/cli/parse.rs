@@ -74,7 +74,8 @@ pub fn plan_grid(text: &str) -> Result<String, String> {
 /// [`MAX_GRID_SIDE`] per side and [`MAX_POSES`] in all.
 pub fn grid_counts(text: &str, min: usize) -> Result<Vec<usize>, String> {
     let parts: Vec<&str> = text.split(['x', 'X', '×']).collect();
-    let expected = || format!("expected NXxNY or NXxNYxNZ with whole numbers of at least {min} each, e.g. 6x6x4");
+    let expected =
+        || format!("expected NXxNY or NXxNYxNZ with whole numbers of at least {min} each, e.g. 6x6x4");
     if !(2..=3).contains(&parts.len()) {
         return Err(expected());
     }

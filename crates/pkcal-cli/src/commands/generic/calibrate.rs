@@ -42,7 +42,10 @@ pub fn calibrate(args: &CalibrateArgs, machine: &AnyMachine) -> Result<()> {
         (args.frame.is_some(), "--frame"),
         (args.drop_outliers, "--drop-outliers"),
     ] {
-        ensure!(!given, "`pkcal calibrate {flag}` supports only scissor-2015 machines so far; this machine is {kind}");
+        ensure!(
+            !given,
+            "`pkcal calibrate {flag}` supports only scissor-2015 machines so far; this machine is {kind}"
+        );
     }
     check_mappable(machine.info(), "calibrate")?;
     let inputs: Vec<&Path> = [args.machine.as_deref(), Some(args.measurements.as_path())]
@@ -84,7 +87,11 @@ fn measurements_of<K: Kind<N, M>, const N: usize, const M: usize>(
     let mut readings = 0;
     for r in &set.rows {
         m.check_command(&r.command).with_context(|| {
-            format!("{file}:{}: command {}", r.lines[0], pose_text(info.command_names(), r.command.as_slice()))
+            format!(
+                "{file}:{}: command {}",
+                r.lines[0],
+                pose_text(info.command_names(), r.command.as_slice())
+            )
         })?;
         data.push((r.command, r.measured));
         lines.push(r.lines[0]);
@@ -105,7 +112,11 @@ fn fit_error(file: &str, lines: &[usize], method: MapMethod, e: FitError) -> any
         other => anyhow::Error::new(other).context(format!(
             "{file}: cannot build a {} map{}",
             method.name(),
-            if method == MapMethod::Grid { " (`--method bicubic`)" } else { "" }
+            if method == MapMethod::Grid {
+                " (`--method bicubic`)"
+            } else {
+                ""
+            }
         )),
     }
 }
@@ -115,12 +126,19 @@ fn calibrate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     machine: &AnyMachine,
     m: &K,
 ) -> Result<()> {
-    let method = if args.method == "scattered" { MapMethod::Scattered } else { MapMethod::Grid };
+    let method = if args.method == "scattered" {
+        MapMethod::Scattered
+    } else {
+        MapMethod::Grid
+    };
     let smoothing = smoothing_of::<M>(&args.smoothing)?;
     let (file, text) = (name(&args.measurements), read_text(&args.measurements)?);
     let (data, lines, readings) = measurements_of(&file, &text, m)?;
     let samples = error_samples(m, &data).map_err(|(i, e)| {
-        anyhow::Error::new(e).context(format!("{file}:{}: the model cannot place this command", lines[i]))
+        anyhow::Error::new(e).context(format!(
+            "{file}:{}: the model cannot place this command",
+            lines[i]
+        ))
     })?;
     let fit = fit_map(&samples, method, smoothing).map_err(|e| fit_error(&file, &lines, method, e))?;
     if let Some(held) = fit.leave_out_rms_um {
@@ -143,7 +161,11 @@ fn calibrate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         .map(|(q, p)| json!({"command": q.as_slice(), "measured": p.as_slice()}))
         .collect();
     let audit = json!({"measurements": measured, "fit": report});
-    write_atomic(&args.output, map_to_json(machine, &fit.field, audit).as_bytes(), args.force)?;
+    write_atomic(
+        &args.output,
+        map_to_json(machine, &fit.field, audit).as_bytes(),
+        args.force,
+    )?;
     if args.json.json {
         print_json(&report);
         return Ok(());
@@ -156,10 +178,15 @@ fn calibrate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     );
     outln!("  smoothing λ = {:?} [{}]", fit.lambda, args.smoothing);
     outln!("  error without a map: {:.4} µm rms", fit.before_rms_um);
-    outln!("  residual at the measured poses: {:.4} µm rms", fit.residual_rms_um);
+    outln!(
+        "  residual at the measured poses: {:.4} µm rms",
+        fit.residual_rms_um
+    );
     match fit.leave_out_rms_um {
         Some(v) => outln!("  leave-out check (every fifth pose held out of a refit): {v:.4} µm rms"),
-        None => outln!("  leave-out check: not made (a grid with poses left out is no grid, or fewer than 20 poses)"),
+        None => outln!(
+            "  leave-out check: not made (a grid with poses left out is no grid, or fewer than 20 poses)"
+        ),
     }
     Ok(())
 }
@@ -172,10 +199,14 @@ pub fn compensate(args: &CompensateArgs, machine: &AnyMachine) -> Result<()> {
         "`pkcal compensate --path` supports only scissor-2015 machines so far; this machine is {kind}: pass the path's points with --targets"
     );
     check_mappable(machine.info(), "compensate")?;
-    let inputs: Vec<&Path> = [args.machine.as_deref(), Some(args.map.as_path()), args.targets.as_deref()]
-        .into_iter()
-        .flatten()
-        .collect();
+    let inputs: Vec<&Path> = [
+        args.machine.as_deref(),
+        Some(args.map.as_path()),
+        args.targets.as_deref(),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
     ensure_distinct(&args.output, &inputs)?;
     with_machine!(machine, m => compensate_kind(args, machine, m))
 }
@@ -197,7 +228,12 @@ fn compensate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     let targets = parse_pose_set::<M>(info, &file, &text).map_err(|e| with_kind_hint(e, info, &text))?;
     let mut rows: Vec<(Pose<M>, Command<N>)> = Vec::with_capacity(targets.len());
     for (line, p) in &targets {
-        let at = || format!("{file}:{line}: target {}", pose_text(info.pose_names(), p.as_slice()));
+        let at = || {
+            format!(
+                "{file}:{line}: target {}",
+                pose_text(info.pose_names(), p.as_slice())
+            )
+        };
         m.check_pose(p).with_context(at)?;
         let q = solve(m, &map, p, outside).with_context(at)?;
         m.check_command(&q).with_context(at)?;
@@ -206,7 +242,15 @@ fn compensate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         }
         rows.push((*p, q));
     }
-    write_atomic(&args.output, write_command_set(info, &rows)?.as_bytes(), args.force)?;
-    eprintln!("compensate: wrote {} commands to {}", rows.len(), args.output.display());
+    write_atomic(
+        &args.output,
+        write_command_set(info, &rows)?.as_bytes(),
+        args.force,
+    )?;
+    eprintln!(
+        "compensate: wrote {} commands to {}",
+        rows.len(),
+        args.output.display()
+    );
     Ok(())
 }

@@ -6,7 +6,8 @@ use std::path::Path;
 
 use anyhow::{Context, Result, ensure};
 use pkcal_calib::ident::{
-    Combination, IdentError, IdentOptions, Identifiability, Observation, assess, held_out_check, identify as fit,
+    Combination, IdentError, IdentOptions, Identifiability, Observation, assess, held_out_check,
+    identify as fit,
 };
 use pkcal_core::{AnyMachine, Kind, Pose, with_machine};
 use pkcal_io::machine_file::any_machine_to_toml;
@@ -31,9 +32,17 @@ pub fn identify(args: &IdentifyArgs, machine: &AnyMachine) -> Result<()> {
         (args.loss != "l2", "--loss huber"),
         (args.drop_outliers, "--drop-outliers"),
     ] {
-        ensure!(!given, "`pkcal identify {flag}` supports only scissor-2015 machines so far; this machine is {kind}");
+        ensure!(
+            !given,
+            "`pkcal identify {flag}` supports only scissor-2015 machines so far; this machine is {kind}"
+        );
     }
-    let list = |t: &str| -> Vec<String> { t.split(',').map(|n| n.trim().to_owned()).filter(|n| !n.is_empty()).collect() };
+    let list = |t: &str| -> Vec<String> {
+        t.split(',')
+            .map(|n| n.trim().to_owned())
+            .filter(|n| !n.is_empty())
+            .collect()
+    };
     let options = IdentOptions {
         free: (args.params.trim() != "all").then(|| list(&args.params)),
         fix: args.fix.as_deref().map(list).unwrap_or_default(),
@@ -65,9 +74,18 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         return analyze(path, m, options, args.json.json);
     }
     let info = K::INFO;
-    let meas = args.measurements.as_ref().context("--measurements or --analyze is needed")?;
-    let output = args.output.as_ref().context("-o FILE is needed: where to write the identified machine")?;
-    let inputs: Vec<&Path> = [args.machine.as_deref(), Some(meas.as_path())].into_iter().flatten().collect();
+    let meas = args
+        .measurements
+        .as_ref()
+        .context("--measurements or --analyze is needed")?;
+    let output = args
+        .output
+        .as_ref()
+        .context("-o FILE is needed: where to write the identified machine")?;
+    let inputs: Vec<&Path> = [args.machine.as_deref(), Some(meas.as_path())]
+        .into_iter()
+        .flatten()
+        .collect();
     ensure_distinct(output, &inputs)?;
     ensure!(
         args.force || !output.exists(),
@@ -75,7 +93,8 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         output.display()
     );
     let (file, text) = (name(meas), read_text(meas)?);
-    let set = parse_measurement_set::<N, M>(info, &file, &text).map_err(|e| with_kind_hint(e, info, &text))?;
+    let set =
+        parse_measurement_set::<N, M>(info, &file, &text).map_err(|e| with_kind_hint(e, info, &text))?;
     let lines: Vec<usize> = set.rows.iter().map(|r| r.lines[0]).collect();
     let observations: Vec<Observation<N, M>> = set
         .rows
@@ -110,7 +129,13 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     if args.json.json {
         let mut v = report_json(&id.report);
         v["parameters"] = params;
-        v["measured_axes"] = json!(info.pose_names().zip(set.measured_axes).filter(|(_, m)| *m).map(|(n, _)| n).collect::<Vec<_>>());
+        v["measured_axes"] = json!(
+            info.pose_names()
+                .zip(set.measured_axes)
+                .filter(|(_, m)| *m)
+                .map(|(n, _)| n)
+                .collect::<Vec<_>>()
+        );
         v["sigma"] = json!(SIGMA);
         v["residual_rms_over_sigma"] = json!(residual_rms);
         v["evaluations"] = json!(id.evaluations);
@@ -120,7 +145,12 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     outln!(
         "identify: {} measured poses ({} measured), Levenberg–Marquardt ({} evaluations) -> {}",
         observations.len(),
-        info.pose_names().zip(set.measured_axes).filter(|(_, m)| *m).map(|(n, _)| n).collect::<Vec<_>>().join(","),
+        info.pose_names()
+            .zip(set.measured_axes)
+            .filter(|(_, m)| *m)
+            .map(|(n, _)| n)
+            .collect::<Vec<_>>()
+            .join(","),
         id.evaluations,
         output.display()
     );
@@ -142,7 +172,12 @@ fn analyze<K: Kind<N, M>, const N: usize, const M: usize>(
     let poses = parse_pose_set::<M>(info, &file, &text).map_err(|e| with_kind_hint(e, info, &text))?;
     let mut observations = Vec::with_capacity(poses.len());
     for (line, p) in &poses {
-        let at = || format!("{file}:{line}: target {}", pose_text(info.pose_names(), p.as_slice()));
+        let at = || {
+            format!(
+                "{file}:{line}: target {}",
+                pose_text(info.pose_names(), p.as_slice())
+            )
+        };
         m.check_pose(p).with_context(at)?;
         let q = m.ideal_inverse(p).with_context(at)?;
         observations.push(Observation::full_pose(q, m.forward(&q).with_context(at)?, SIGMA));
@@ -152,7 +187,11 @@ fn analyze<K: Kind<N, M>, const N: usize, const M: usize>(
     if json {
         print_json(&report_json(&report));
     } else {
-        outln!("identify --analyze: {} planned poses, {} parameters", poses.len(), report.names.len());
+        outln!(
+            "identify --analyze: {} planned poses, {} parameters",
+            poses.len(),
+            report.names.len()
+        );
         print_report(&report);
     }
     Ok(())
@@ -215,8 +254,17 @@ fn print_parameters(info: &pkcal_core::KindInfo, values: &[f64], r: &Identifiabi
 }
 
 fn print_report(r: &Identifiability) {
-    outln!("  rank {} of {} unknowns; base set: {}", r.rank, r.names.len(), r.base_set.join(", "));
-    let hidden = |c: &Combination| c.hidden_position_um.map_or(String::new(), |h| format!(" (hides up to {h:.3} µm per typical error)"));
+    outln!(
+        "  rank {} of {} unknowns; base set: {}",
+        r.rank,
+        r.names.len(),
+        r.base_set.join(", ")
+    );
+    let hidden = |c: &Combination| {
+        c.hidden_position_um.map_or(String::new(), |h| {
+            format!(" (hides up to {h:.3} µm per typical error)")
+        })
+    };
     if !r.unseen.is_empty() {
         outln!("  combinations the data cannot see (kept at their prior value):");
         for c in &r.unseen {

@@ -24,11 +24,18 @@ pub fn measure(args: &MeasureArgs, real: &AnyMachine) -> Result<()> {
         noise_um.is_finite() && noise_um >= 0.0,
         "--noise-um {noise_um}: must be a finite number ≥ 0 (µm)"
     );
-    ensure!(repeats >= 1, "--repeats {repeats}: at least one reading is needed");
-    let inputs: Vec<&Path> = [args.machine.as_deref(), args.poses.as_deref(), args.commands.as_deref()]
-        .into_iter()
-        .flatten()
-        .collect();
+    ensure!(
+        repeats >= 1,
+        "--repeats {repeats}: at least one reading is needed"
+    );
+    let inputs: Vec<&Path> = [
+        args.machine.as_deref(),
+        args.poses.as_deref(),
+        args.commands.as_deref(),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
     if let Some(out) = &args.output {
         ensure_distinct(out, &inputs)?;
     }
@@ -38,14 +45,20 @@ pub fn measure(args: &MeasureArgs, real: &AnyMachine) -> Result<()> {
 /// (command, target) per pose and where each comes from, all checked before measuring.
 type Jobs<const N: usize, const M: usize> = (Vec<(Command<N>, Option<Pose<M>>)>, Vec<String>);
 
-fn jobs_of<K: Kind<N, M>, const N: usize, const M: usize>(args: &MeasureArgs, real: &K) -> Result<Jobs<N, M>> {
+fn jobs_of<K: Kind<N, M>, const N: usize, const M: usize>(
+    args: &MeasureArgs,
+    real: &K,
+) -> Result<Jobs<N, M>> {
     let info = K::INFO;
     let (mut jobs, mut places) = (Vec::new(), Vec::new());
     if let Some(path) = &args.poses {
         let (file, text) = (name(path), read_text(path)?);
         let poses = parse_pose_set::<M>(info, &file, &text).map_err(|e| with_kind_hint(e, info, &text))?;
         for (line, p) in poses {
-            let at = format!("{file}:{line}: target {}", pose_text(info.pose_names(), p.as_slice()));
+            let at = format!(
+                "{file}:{line}: target {}",
+                pose_text(info.pose_names(), p.as_slice())
+            );
             real.check_pose(&p).with_context(|| at.clone())?;
             let q = real.ideal_inverse(&p).with_context(|| at.clone())?;
             real.check_command(&q).with_context(|| at.clone())?;
@@ -55,7 +68,10 @@ fn jobs_of<K: Kind<N, M>, const N: usize, const M: usize>(args: &MeasureArgs, re
     } else if let Some(path) = &args.commands {
         let (file, text) = (name(path), read_text(path)?);
         for (line, q, target) in parse_command_set::<N, M>(info, &file, &text)? {
-            let at = format!("{file}:{line}: command {}", pose_text(info.command_names(), q.as_slice()));
+            let at = format!(
+                "{file}:{line}: command {}",
+                pose_text(info.command_names(), q.as_slice())
+            );
             real.check_command(&q).with_context(|| at.clone())?;
             jobs.push((q, target));
             places.push(at);
@@ -114,7 +130,10 @@ fn report_verification<K: Kind<N, M>, const N: usize, const M: usize>(
         let Some(target) = group[0].2 else { continue };
         let mean = group.iter().fold(Pose::<M>::zeros(), |a, r| a + r.1) / group.len() as f64;
         let e = real.pose_error(&mean, &target);
-        let pos: f64 = (0..M).filter(|k| units[*k] == Unit::Millimetre).map(|k| e[k] * e[k]).sum();
+        let pos: f64 = (0..M)
+            .filter(|k| units[*k] == Unit::Millimetre)
+            .map(|k| e[k] * e[k])
+            .sum();
         position_um.push(pos.sqrt() * 1e3);
         for k in (0..M).filter(|k| units[*k] != Unit::Millimetre) {
             angle_deg = angle_deg.max(e[k].abs());
@@ -144,7 +163,13 @@ fn report_verification<K: Kind<N, M>, const N: usize, const M: usize>(
             "position error at {} targets (measured − target, Euclidean), µm:",
             position_um.len()
         );
-        outln!("  max {:.4}  mean {:.4}  rms {:.4}  P95 {:.4}", s.max, s.mean, s.rms, s.p95);
+        outln!(
+            "  max {:.4}  mean {:.4}  rms {:.4}  P95 {:.4}",
+            s.max,
+            s.mean,
+            s.rms,
+            s.p95
+        );
         if angles {
             outln!("  largest orientation error: {angle_deg:.6}°");
         }

@@ -30,14 +30,20 @@ fn parse_region<const M: usize>(text: &str, bounds: PoseBox<M>, names: &[&str]) 
         .split(',')
         .map(|p| p.trim().parse::<f64>())
         .collect::<Result<_, _>>()
-        .map_err(|_| anyhow::anyhow!("--region {text:?}: expected pairs of numbers, {form} or a leading part"))?;
+        .map_err(|_| {
+            anyhow::anyhow!("--region {text:?}: expected pairs of numbers, {form} or a leading part")
+        })?;
     ensure!(
         v.len() % 2 == 0 && (2..=2 * M).contains(&v.len()) && v.iter().all(|x| x.is_finite()),
         "--region {text:?}: expected pairs of finite numbers, {form} or a leading part"
     );
     let mut region = bounds;
     for (k, pair) in v.chunks(2).enumerate() {
-        ensure!(pair[0] < pair[1], "--region {text:?}: needs {0}0 < {0}1", names[k].to_uppercase());
+        ensure!(
+            pair[0] < pair[1],
+            "--region {text:?}: needs {0}0 < {0}1",
+            names[k].to_uppercase()
+        );
         region[k] = [pair[0], pair[1]];
     }
     Ok(region)
@@ -64,7 +70,8 @@ fn plan_kind<K: Kind<N, M>, const N: usize, const M: usize>(args: &PlanArgs, m: 
         .collect::<Vec<_>>()
         .join(", ");
     let (poses, description) = if let Some(spec) = &args.grid {
-        let counts = crate::cli::parse::grid_counts(spec, 2).map_err(|e| anyhow::anyhow!("--grid {spec:?}: {e}"))?;
+        let counts =
+            crate::cli::parse::grid_counts(spec, 2).map_err(|e| anyhow::anyhow!("--grid {spec:?}: {e}"))?;
         ensure!(
             counts.len() <= M,
             "--grid {spec:?}: a {} pose has {M} axes ({})",
@@ -100,7 +107,11 @@ fn plan_kind<K: Kind<N, M>, const N: usize, const M: usize>(args: &PlanArgs, m: 
     match &args.output {
         Some(path) => {
             write_atomic(path, text.as_bytes(), args.force)?;
-            eprintln!("plan: wrote {} poses to {} ({description})", poses.len(), path.display());
+            eprintln!(
+                "plan: wrote {} poses to {} ({description})",
+                poses.len(),
+                path.display()
+            );
         }
         None => {
             out!("{text}");
