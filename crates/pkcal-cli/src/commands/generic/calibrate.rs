@@ -67,12 +67,15 @@ fn smoothing_of<const M: usize>(text: &str) -> Result<Smoothing<M>> {
     })
 }
 
+/// Measured (command, pose) pairs, the first line of each, and the count of readings.
+type Measured<const N: usize, const M: usize> = (Vec<(Command<N>, Pose<M>)>, Vec<usize>, usize);
+
 /// The measured (command, pose) pairs of a file, each with its first line, checked.
 fn measurements_of<K: Kind<N, M>, const N: usize, const M: usize>(
     file: &str,
     text: &str,
     m: &K,
-) -> Result<(Vec<(Command<N>, Pose<M>)>, Vec<usize>, usize)> {
+) -> Result<Measured<N, M>> {
     let info = K::INFO;
     let set = parse_measurement_set::<N, M>(info, file, text).map_err(|e| with_kind_hint(e, info, text))?;
     if let Some(k) = set.measured_axes.iter().position(|m| !m) {

@@ -62,7 +62,7 @@ pub fn refuse_v2_map(map: &Path, machine: &pkcal_core::Scissor) -> Result<()> {
     if pkcal_core::field::file::MapFile::from_json(&text).is_err() {
         return Ok(());
     }
-    let machine = AnyMachine::Scissor(machine.clone());
+    let machine = AnyMachine::Scissor(*machine);
     pkcal_io::survey::load_map::<2>(&name(map), &text, &machine)?;
     anyhow::bail!(
         "{}: a version-2 map; scissor-2015 machines use version-1 maps (`pkcal calibrate` writes them)",
