@@ -438,6 +438,32 @@ fn the_stewart_platform_is_calibrated_parametrically_and_reaches_its_targets() {
             "{name}: {value}"
         );
     }
+    // One reflector at the platform's origin: positions only (x,y,z of the 6-D pose).
+    let text = std::fs::read_to_string(dir.join("measured.csv")).expect("read");
+    let positions: Vec<String> = text
+        .lines()
+        .map(|l| l.split(',').take(9).collect::<Vec<_>>().join(","))
+        .collect();
+    write(&dir, "positions.csv", &(positions.join("\n") + "\n"));
+    let partial = json(
+        &dir,
+        &[
+            "identify",
+            "--machine",
+            "stewart.toml",
+            "--measurements",
+            "positions.csv",
+            "-o",
+            "positioned.toml",
+            "--json",
+        ],
+    );
+    assert_eq!(partial["measured_axes"], serde_json::json!(["x", "y", "z"]));
+    // A rotation of the platform joints about the platform's origin moves no measured
+    // position: three combinations unseen, three parameters not determined.
+    assert_eq!(partial["rank"].as_u64(), Some(45), "{partial}");
+    let undetermined = parameters(&partial).iter().filter(|p| p.2.is_none()).count();
+    assert_eq!(undetermined, 3, "{partial}");
     // The identified machine's real inverse kinematics as the compensated command.
     ok(
         &dir,
@@ -473,6 +499,13 @@ fn the_stewart_platform_is_calibrated_parametrically_and_reaches_its_targets() {
         assert!(
             distance(&reached[3..], &target[3..]) < 1e-6,
             "{reached:?} against {target:?}"
+        );
+        // The position-only model places the platform's origin as the real machine does
+        // (the unseen rotation is an exact symmetry of positions, not only to first order).
+        let placed = fk(&dir, "positioned.toml", &q, Some(&target));
+        assert!(
+            distance(&placed[..3], &reached[..3]) < 1e-6,
+            "{placed:?} against {reached:?}"
         );
     }
 }
