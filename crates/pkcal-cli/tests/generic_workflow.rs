@@ -209,11 +209,14 @@ fn a_delta_map_brings_the_real_machine_onto_its_targets() {
             assert!(max < 1.0, "{method}: {max} µm max");
         } else {
             // The RBF has no grid: its error between the samples is what its leave-out
-            // check (every fifth pose held out of a refit, so at 1.25× the spacing)
-            // estimates; the targets lie between all the samples: within that rms.
+            // check (every fifth pose held out of a refit) estimates. The held-out poses
+            // are grid nodes, spread like the samples; the targets reach to 5 mm of the
+            // box's faces, where an RBF does worse than inside: bound 2× the leave-out
+            // rms (measured: 2.03 µm against 1.37 µm, 1.5×), and the largest error under
+            // 2 % of the error without a map (measured 5.1 µm against 584 µm rms).
             let leave_out = fit["leave_out_rms_um"].as_f64().expect("a leave-out estimate");
             assert!(
-                rms < leave_out.max(1e-3) * 1.5 && max < 0.02 * before_um,
+                rms < leave_out.max(1e-3) * 2.0 && max < 0.02 * before_um,
                 "{method}: {rms} µm rms, {max} µm max, leave-out {leave_out} µm"
             );
         }
