@@ -529,6 +529,9 @@ fn bad_inputs_are_refused_naming_file_and_line() {
             "map.json",
         ],
     );
+    // A 3-D grid is a usage error for the scissor (two pose axes), as before.
+    let o = common::pkcal(&dir, &["plan", "--grid", "3x3x3"]);
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
     // A CSV with another kind's header.
     write(&dir, "scissor-poses.csv", "x,y\n300,300\n");
     refused(

@@ -67,7 +67,8 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
             .all(|(dx, dy)| machine.check_pose(&Pose::<2>::new(p.x + dx, p.y + dy)).is_ok())
     };
     let (poses, description) = if let Some(spec) = &args.grid {
-        let (nx, ny) = super::parse_grid(spec, 2)?;
+        // The parser admits NXxNYxNZ for kinds with a third axis: not a scissor's (usage).
+        let (nx, ny) = super::parse_grid(spec, 2).map_err(|e| crate::solve::UsageError(e.to_string()))?;
         let all = grid(rx, ry, nx, ny);
         let kept: Vec<Pose<2>> = all.iter().copied().filter(admissible).collect();
         let left_out = all.len() - kept.len();
