@@ -1,6 +1,7 @@
 //! One module per command; `run` dispatches.
 
 pub mod firmware;
+mod generic;
 mod kinds;
 mod kinematics;
 mod montecarlo;
