@@ -11,6 +11,7 @@ pub mod identify;
 pub mod maps;
 pub mod nonparametric;
 pub mod outliers;
+pub mod plausibility;
 pub mod stats;
 
 pub use nonparametric::{Iteration, IterationOptions, Stop, correct, iterate};
