@@ -388,10 +388,11 @@ impl Field {
     /// Enough distinct poses, and readings that move with them.
     fn layout(&self, source: &Source<'_>) -> Result<(), Fault> {
         let n = self.ideal.ncols();
-        let commanded_mm = Self::spread(&self.ideal);
-        if n >= 2 && commanded_mm <= 1e-9 {
+        let first = self.ideal.column(0);
+        if n >= 2 && self.ideal.column_iter().all(|c| (c - first).norm() <= 1e-9) {
             return Err(Fault::OnePose { count: n });
         }
+        let commanded_mm = Self::spread(&self.ideal);
         let measured_mm = Self::spread(&self.measured);
         if n >= 2 && measured_mm < STUCK_SHARE * commanded_mm {
             let first = self.measured.column(0).clone_owned();

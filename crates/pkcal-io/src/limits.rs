@@ -21,6 +21,14 @@ pub const SCALE_ERROR: f64 = 0.01;
 /// Largest rail tilt (gamma), rad (about 2.9°).
 pub const TILT_RAD: f64 = 0.05;
 
+/// Largest rotation of an instrument frame (a frame file's `rotation`), rad: every planar
+/// rotation is one of [−π, π]; a larger angle is a mistake (degrees for radians, a corrupt
+/// file) that would only lose precision in sin and cos (1e308 rad has none left).
+pub const FRAME_ROTATION_RAD: f64 = std::f64::consts::PI;
+/// Largest offset of an instrument frame (`tx`, `ty`), mm: 1 km, far beyond any tracker's
+/// range, and far from overflow.
+pub const FRAME_OFFSET_MM: f64 = 1e6;
+
 /// Checks the geometry's values against the limits above: `Err((key, limit))`.
 pub(crate) fn check_geometry(
     link_length: f64,

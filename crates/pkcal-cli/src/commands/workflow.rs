@@ -310,6 +310,26 @@ pub(super) fn outlier_error(file: &str, lines: &[usize], err: OutlierError) -> a
     }
 }
 
+/// The physical-plausibility check of the measurements (issue 11), before any fit: data
+/// that cannot be this machine's poses at these commands are refused with the diagnosis.
+/// `frame_free`: the instrument's frame is identified with the machine.
+pub(super) fn check_plausible(
+    machine: &Scissor,
+    file: &str,
+    measurements: &[Measurement],
+    samples: &[Sample],
+    frame_free: bool,
+) -> Result<()> {
+    use pkcal_calib::plausibility::{Options, Source, check};
+    let commands: Vec<Command<2>> = samples.iter().map(|s| s.command).collect();
+    let measured: Vec<Pose<2>> = samples.iter().map(|s| s.measured).collect();
+    let lines: Vec<usize> = measurements.iter().map(|m| m.line).collect();
+    let source = Source { file, lines: &lines };
+    check(machine, &commands, &measured, &source, Options { frame_free })
+        .map_err(|e| anyhow::anyhow!("{e}; nothing was written"))?;
+    Ok(())
+}
+
 /// The file line (1-based) of measurement `index` (0-based).
 fn line_of(lines: &[usize], index: usize) -> usize {
     lines.get(index).copied().unwrap_or(0)
@@ -396,6 +416,7 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
             measured: frame.map_or(m.measured, |f| f.to_machine(&m.measured)),
         })
         .collect();
+    check_plausible(&machine, &file, &measurements, &samples, false)?;
     let spin = crate::progress::spinner("checking for gross errors");
     let lines: Vec<usize> = measurements.iter().map(|m| m.line).collect();
     let outliers =
