@@ -83,7 +83,7 @@ fn a_rotated_frame_is_refused_unless_identified() {
     both_refuse(
         &dir,
         "rotated.csv",
-        &["frame is not the machine's", "rotated by 28.0", "(800.0", "identify --frame"],
+        &["frame is not the machine's", "rotated by 28.0", "shifted by (79", "identify --frame"],
     );
     // Identified with the machine, the frame is no fault.
     let v = common::json(
