@@ -26,10 +26,13 @@
 //!   spread: a machine that moves does not stand still for its instrument.
 //! - The rigid transform that best maps the ideal poses onto the measured ones (Kabsch)
 //!   must rotate by at most [`ROTATION_LIMIT_RAD`] (0.1 rad, 5.7°): a machine's own errors
-//!   tilt its workspace by its rail tilt, at most 0.05 rad in a machine file. The best
-//!   scale must be within [`SCALE_LIMIT`] (5 %) of 1: a machine file's slider scale errors
-//!   are at most 1 %. Neither applies when the frame is identified with the machine
-//!   ([`Options::frame_free`]); the position bound then applies after the rigid fit.
+//!   tilt its workspace by its rail tilt, at most 0.05 rad in a machine file. It does not
+//!   apply when the frame is identified with the machine ([`Options::frame_free`]); the
+//!   position bound then applies after the rigid fit.
+//! - The best scale is no bound by itself (a scissor machine with ±5 mm zero offsets fits
+//!   best at a scale 9 % off, within the position bound): when the position bound fails
+//!   and a scale more than [`SCALE_LIMIT`] (5 %) off explains the data, the diagnosis is a
+//!   unit mistake (inches: 25.4).
 //! - Orientation axes (rad or deg): the median error at most [`ANGLE_LIMIT_RAD`].
 
 mod align;
@@ -54,7 +57,8 @@ pub const NO_READING: f64 = 1e300;
 pub const STUCK_SHARE: f64 = 0.01;
 /// Largest rotation between the machine's frame and the instrument's, rad.
 pub const ROTATION_LIMIT_RAD: f64 = 0.1;
-/// Largest relative deviation of the best scale from 1.
+/// A best scale further than this from 1 that explains data beyond the position bound
+/// names a unit mistake.
 pub const SCALE_LIMIT: f64 = 0.05;
 /// Largest median error of an orientation axis, rad.
 pub const ANGLE_LIMIT_RAD: f64 = 0.1;
@@ -221,7 +225,9 @@ impl std::error::Error for Implausible {}
 /// The position and the orientation axes of a kind (units mm; rad or deg).
 fn axes_of<K: Kind<N, M>, const N: usize, const M: usize>() -> (Vec<usize>, Vec<usize>) {
     let axes = K::INFO.pose_axes;
-    let pos = (0..M.min(axes.len())).filter(|&i| axes[i].unit == Unit::Millimetre).collect();
+    let pos = (0..M.min(axes.len()))
+        .filter(|&i| axes[i].unit == Unit::Millimetre)
+        .collect();
     let ang = (0..M.min(axes.len()))
         .filter(|&i| matches!(axes[i].unit, Unit::Radian | Unit::Degree))
         .collect();
@@ -242,7 +248,10 @@ pub fn check<K: Kind<N, M>, const N: usize, const M: usize>(
 ) -> Result<Plausible, Implausible> {
     let bounds = machine.pose_bounds();
     let (pos, ang) = axes_of::<K, N, M>();
-    let workspace_mm = pos.iter().map(|&i| bounds[i][1] - bounds[i][0]).fold(0.0, f64::max);
+    let workspace_mm = pos
+        .iter()
+        .map(|&i| bounds[i][1] - bounds[i][0])
+        .fold(0.0, f64::max);
     let limit_mm = ERROR_SHARE * workspace_mm;
     let fail = |fault| Implausible {
         file: source.file.to_string(),
@@ -290,7 +299,11 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// Non-finite, "no reading" and absurdly far readings.
@@ -315,7 +328,9 @@ fn readings<K: Kind<N, M>, const N: usize, const M: usize>(
         });
     }
     let limit_mm = ABSURD_SHARE * workspace_mm;
-    let far: Vec<usize> = (0..measured.len()).filter(|&k| field.error(k) > limit_mm).collect();
+    let far: Vec<usize> = (0..measured.len())
+        .filter(|&k| field.error(k) > limit_mm)
+        .collect();
     match far.first() {
         Some(&k) => Err(Fault::Absurd {
             lines: far.iter().map(|k| source.line(*k)).collect(),
@@ -338,7 +353,11 @@ fn check_angles<K: Kind<N, M>, const N: usize, const M: usize>(
     }
     for &i in ang {
         let axis = K::INFO.pose_axes[i];
-        let to_rad = if axis.unit == Unit::Degree { 1f64.to_radians() } else { 1.0 };
+        let to_rad = if axis.unit == Unit::Degree {
+            1f64.to_radians()
+        } else {
+            1.0
+        };
         let median_rad = median(
             ideal
                 .iter()

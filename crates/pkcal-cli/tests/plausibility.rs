@@ -14,12 +14,27 @@ fn measured(name: &str) -> PathBuf {
     let dir = common::setup("plaus", name);
     ok(
         &dir,
-        &["plan", "--grid", "11x11", "--region", "150,550,200,400", "-o", "poses.csv"],
+        &[
+            "plan",
+            "--grid",
+            "11x11",
+            "--region",
+            "150,550,200,400",
+            "-o",
+            "poses.csv",
+        ],
     );
     ok(
         &dir,
         &[
-            "measure", "--machine", "real.toml", "--poses", "poses.csv", "--noise-um", "5", "-o",
+            "measure",
+            "--machine",
+            "real.toml",
+            "--poses",
+            "poses.csv",
+            "--noise-um",
+            "5",
+            "-o",
             "meas.csv",
         ],
     );
@@ -51,12 +66,28 @@ fn both_refuse(dir: &Path, file: &str, needles: &[&str]) {
     all.extend_from_slice(needles);
     refused(
         dir,
-        &["calibrate", "--machine", "nominal.toml", "--measurements", file, "-o", "map.json"],
+        &[
+            "calibrate",
+            "--machine",
+            "nominal.toml",
+            "--measurements",
+            file,
+            "-o",
+            "map.json",
+        ],
         &all,
     );
     refused(
         dir,
-        &["identify", "--machine", "nominal.toml", "--measurements", file, "-o", "id.toml"],
+        &[
+            "identify",
+            "--machine",
+            "nominal.toml",
+            "--measurements",
+            file,
+            "-o",
+            "id.toml",
+        ],
         &all,
     );
 }
@@ -65,7 +96,11 @@ fn both_refuse(dir: &Path, file: &str, needles: &[&str]) {
 fn a_stuck_tracker_is_refused() {
     let dir = measured("stuck");
     corrupt(&dir, "stuck.csv", |_, _, _| (350.25, 300.5));
-    both_refuse(&dir, "stuck.csv", &["looks stuck", "lines 2 to 122", "(350.250, 300.500)"]);
+    both_refuse(
+        &dir,
+        "stuck.csv",
+        &["looks stuck", "lines 2 to 122", "(350.250, 300.500)"],
+    );
 }
 
 #[test]
@@ -79,18 +114,32 @@ fn swapped_columns_are_refused() {
 fn a_rotated_frame_is_refused_unless_identified() {
     let dir = measured("rotated");
     let (s, c) = 28f64.to_radians().sin_cos();
-    corrupt(&dir, "rotated.csv", |_, x, y| (c * x - s * y + 800.0, s * x + c * y - 150.0));
+    corrupt(&dir, "rotated.csv", |_, x, y| {
+        (c * x - s * y + 800.0, s * x + c * y - 150.0)
+    });
     both_refuse(
         &dir,
         "rotated.csv",
-        &["frame is not the machine's", "rotated by 28.0", "shifted by (79", "identify --frame"],
+        &[
+            "frame is not the machine's",
+            "rotated by 28.0",
+            "shifted by (79",
+            "identify --frame",
+        ],
     );
     // Identified with the machine, the frame is no fault.
     let v = common::json(
         &dir,
         &[
-            "identify", "--machine", "nominal.toml", "--measurements", "rotated.csv", "--frame", "-o",
-            "idf.toml", "--json",
+            "identify",
+            "--machine",
+            "nominal.toml",
+            "--measurements",
+            "rotated.csv",
+            "--frame",
+            "-o",
+            "idf.toml",
+            "--json",
         ],
     );
     assert!(v["rms_after_um"].as_f64().expect("rms") < 50.0, "{v}");
@@ -124,14 +173,29 @@ fn a_frame_rotated_by_1e308_rad_is_refused_with_its_limit() {
     refused(
         &dir,
         &[
-            "calibrate", "--machine", "nominal.toml", "--measurements", "meas.csv", "--frame", "f.toml",
-            "-o", "map.json",
+            "calibrate",
+            "--machine",
+            "nominal.toml",
+            "--measurements",
+            "meas.csv",
+            "--frame",
+            "f.toml",
+            "-o",
+            "map.json",
         ],
         &["f.toml", "4", "frame.rotation", "1e308", "3.14159"],
     );
     // The good file, as a check that the refusals above are the data's.
     ok(
         &dir,
-        &["calibrate", "--machine", "nominal.toml", "--measurements", "meas.csv", "-o", "map.json"],
+        &[
+            "calibrate",
+            "--machine",
+            "nominal.toml",
+            "--measurements",
+            "meas.csv",
+            "-o",
+            "map.json",
+        ],
     );
 }

@@ -36,16 +36,27 @@ struct FrameFile {
 pub fn parse_frame(file: &str, text: &str) -> Result<Frame, FormatError> {
     let raw: FrameFile = toml::from_str(text).map_err(|e| toml_error(file, text, &e))?;
     let offset = format!("must be a finite number within ±{FRAME_OFFSET_MM} mm");
-    let rotation = format!(
-        "must be a finite angle within ±π = ±{FRAME_ROTATION_RAD} rad (radians, not degrees)"
-    );
+    let rotation =
+        format!("must be a finite angle within ±π = ±{FRAME_ROTATION_RAD} rad (radians, not degrees)");
     for (key, v, limit, reason) in [
         ("frame.tx", &raw.frame.tx, FRAME_OFFSET_MM, &offset),
         ("frame.ty", &raw.frame.ty, FRAME_OFFSET_MM, &offset),
-        ("frame.rotation", &raw.frame.rotation, FRAME_ROTATION_RAD, &rotation),
+        (
+            "frame.rotation",
+            &raw.frame.rotation,
+            FRAME_ROTATION_RAD,
+            &rotation,
+        ),
     ] {
         if !(v.get_ref().abs() <= limit) {
-            return Err(value_error(file, text, v.span(), key, format!("{:?}", v.get_ref()), reason.as_str()));
+            return Err(value_error(
+                file,
+                text,
+                v.span(),
+                key,
+                format!("{:?}", v.get_ref()),
+                reason.as_str(),
+            ));
         }
     }
     Ok(Frame {
@@ -86,23 +97,33 @@ mod tests {
 
     #[test]
     fn absurd_frames_are_refused_with_their_limit() {
-        let e = parse_frame("f.toml", "[frame]\ntx = 1.0\nty = 2.0\nrotation = 1e308\n").expect_err("1e308 rad");
+        let e =
+            parse_frame("f.toml", "[frame]\ntx = 1.0\nty = 2.0\nrotation = 1e308\n").expect_err("1e308 rad");
         assert!(
             matches!(&e, FormatError::Value { key, line: 4, .. } if key == "frame.rotation"),
             "{e}"
         );
         let text = e.to_string();
-        assert!(text.contains("f.toml") && text.contains("1e308") && text.contains("3.14159"), "{text}");
+        assert!(
+            text.contains("f.toml") && text.contains("1e308") && text.contains("3.14159"),
+            "{text}"
+        );
         // 28° written as degrees: refused, not read as 28 rad.
         assert!(parse_frame("f.toml", "[frame]\ntx = 0.0\nty = 0.0\nrotation = 28.0\n").is_err());
         let e = parse_frame("f.toml", "[frame]\ntx = 1e7\nty = 0.0\nrotation = 0.5\n").expect_err("10 km");
-        assert!(matches!(&e, FormatError::Value { key, line: 2, .. } if key == "frame.tx"), "{e}");
+        assert!(
+            matches!(&e, FormatError::Value { key, line: 2, .. } if key == "frame.tx"),
+            "{e}"
+        );
         // The limits themselves are frames.
         let f = Frame {
             tx: -FRAME_OFFSET_MM,
             ty: FRAME_OFFSET_MM,
             rotation: -FRAME_ROTATION_RAD,
         };
-        assert_eq!(parse_frame("f.toml", &frame_to_toml(&f)).expect("at the limits"), f);
+        assert_eq!(
+            parse_frame("f.toml", &frame_to_toml(&f)).expect("at the limits"),
+            f
+        );
     }
 }

@@ -23,7 +23,10 @@ pub(super) fn lines_text(lines: &[usize]) -> String {
 fn unit_words(factor: f64) -> String {
     const KNOWN: [(f64, &str); 6] = [
         (25.4, "inches where millimetres are expected"),
-        (1.0 / 25.4, "millimetres converted to inches twice, or a machine file in inches"),
+        (
+            1.0 / 25.4,
+            "millimetres converted to inches twice, or a machine file in inches",
+        ),
         (1000.0, "metres where millimetres are expected"),
         (1e-3, "micrometres where millimetres are expected"),
         (10.0, "centimetres where millimetres are expected"),
@@ -51,10 +54,9 @@ impl fmt::Display for Implausible {
         );
         match &self.fault {
             Fault::NoMeasurement => write!(f, "{file}: no measurement to check"),
-            Fault::Mismatch { commands, measured } => write!(
-                f,
-                "{file}: {commands} commands but {measured} measured poses"
-            ),
+            Fault::Mismatch { commands, measured } => {
+                write!(f, "{file}: {commands} commands but {measured} measured poses")
+            }
             Fault::OnePose { count } => write!(
                 f,
                 "{file}: all {count} measurements command one and the same pose: nothing can be calibrated from them; measure poses spread over the workspace"

@@ -16,10 +16,16 @@ fn normal(rng: &mut SplitMix) -> f64 {
 /// A machine drawn from the README's `tol.toml`: e1, e2 uniform ±2 mm; h, dl normal
 /// 0.05 mm; s normal 1e-4; γ normal 2e-4 (order of `ErrorParams::from_array`).
 fn tol_toml_machine(rng: &mut SplitMix) -> Scissor {
-    let sigma = [0.05, 0.05, 0.0, 0.0, 1e-4, 1e-4, 2e-4, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05];
+    let sigma = [
+        0.05, 0.05, 0.0, 0.0, 1e-4, 1e-4, 2e-4, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05,
+    ];
     let mut e = [0.0; 13];
     for (k, s) in sigma.iter().enumerate() {
-        e[k] = if k == 2 || k == 3 { rng.range(-2.0, 2.0) } else { s * normal(rng) };
+        e[k] = if k == 2 || k == 3 {
+            rng.range(-2.0, 2.0)
+        } else {
+            s * normal(rng)
+        };
     }
     Scissor::new(Geometry::paper_2015(), ErrorParams::from_array(e)).expect("valid machine")
 }
@@ -67,12 +73,16 @@ fn good(seed: u64, n: usize, noise_um: f64) -> (Vec<Command<2>>, Vec<Pose<2>>) {
 #[test]
 fn good_data_of_tol_toml_machines_pass() {
     let mut worst = 0.0f64;
+    let mut turned = 0.0f64;
     let mut alarms = 0;
     for seed in 0..200 {
         for (n, noise_um) in [(11, 0.0), (11, 5.0), (21, 0.0), (21, 5.0)] {
             let (c, m) = good(seed, n, noise_um);
             match run(&c, &m, Options::default()) {
-                Ok(p) => worst = worst.max(p.median_error_mm),
+                Ok(p) => {
+                    worst = worst.max(p.median_error_mm);
+                    turned = turned.max(p.rotation_deg.abs());
+                }
                 Err(e) => {
                     alarms += 1;
                     eprintln!("machine {seed}, {n}×{n}, σ = {noise_um} µm: {e}");
@@ -80,10 +90,13 @@ fn good_data_of_tol_toml_machines_pass() {
             }
         }
     }
-    eprintln!("200 machines × 4 plans: {alarms} alarms; largest median error {worst:.3} mm");
+    eprintln!(
+        "200 machines × 4 plans: {alarms} alarms; largest median error {worst:.3} mm, largest rotation {turned:.4}°"
+    );
     assert_eq!(alarms, 0);
     // The bound is well clear of the real errors (the module docs say about 7×).
     assert!(worst < 0.25 * run(&[], &[], Options::default()).expect_err("empty").limit_mm);
+    assert!(turned < 0.25 * ROTATION_LIMIT_RAD.to_degrees(), "{turned}°");
 }
 
 fn good_of_kind<K: Kind<N, M>, const N: usize, const M: usize>(seed: u64) -> Result<Plausible, Implausible> {
@@ -91,7 +104,10 @@ fn good_of_kind<K: Kind<N, M>, const N: usize, const M: usize>(seed: u64) -> Res
     let real: K = random_machine(&mut rng, 1.0);
     let nominal = K::default_machine();
     let poses = admissible_poses(&nominal, &mut rng, 60);
-    let commands: Vec<Command<N>> = poses.iter().map(|p| nominal.ideal_inverse(p).expect("inside")).collect();
+    let commands: Vec<Command<N>> = poses
+        .iter()
+        .map(|p| nominal.ideal_inverse(p).expect("inside"))
+        .collect();
     let measured: Vec<Pose<M>> = commands.iter().map(|q| real.forward(q).expect("fk")).collect();
     let source = Source {
         file: "k.csv",
@@ -120,8 +136,21 @@ fn a_stuck_instrument_is_named() {
     let (c, m) = good(1, 11, 5.0);
     let stuck = vec![m[0]; m.len()];
     let (f, text) = fault(&stuck, &c);
-    assert!(matches!(f, Fault::Stuck { lines: [2, 122], reading: Some(_), .. }), "{f:?}");
-    assert!(text.contains("m.csv") && text.contains("stuck") && text.contains("lines 2 to 122"), "{text}");
+    assert!(
+        matches!(
+            f,
+            Fault::Stuck {
+                lines: [2, 122],
+                reading: Some(_),
+                ..
+            }
+        ),
+        "{f:?}"
+    );
+    assert!(
+        text.contains("m.csv") && text.contains("stuck") && text.contains("lines 2 to 122"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -162,7 +191,10 @@ fn a_rotated_frame_is_named_with_its_angle_and_offset() {
         }
         other => panic!("{other:?}"),
     }
-    assert!(text.contains("rotated by 27.9") && text.contains("identify --frame"), "{text}");
+    assert!(
+        text.contains("rotated by 27.9") && text.contains("identify --frame"),
+        "{text}"
+    );
     // A shift alone: a tracker with its own origin.
     let (f, _) = fault(&rotated(&m, 0.0, [1200.0, -300.0]), &c);
     match f {
@@ -184,7 +216,10 @@ fn a_free_frame_accepts_a_rotation_but_not_a_swap() {
     let (c, m) = good(4, 11, 5.0);
     let turned = rotated(&m, 28f64.to_radians(), [1200.0, -300.0]);
     let p = run(&c, &turned, Options { frame_free: true }).expect("a frame to identify");
-    assert!((p.rotation_deg - 28.0).abs() < 0.1 && p.median_error_mm < 5.0, "{p:?}");
+    assert!(
+        (p.rotation_deg - 28.0).abs() < 0.1 && p.median_error_mm < 5.0,
+        "{p:?}"
+    );
     let swapped: Vec<Pose<2>> = turned.iter().map(|p| Pose::<2>::new(p.y, p.x)).collect();
     let e = run(&c, &swapped, Options { frame_free: true }).expect_err("a reflection");
     assert!(matches!(e.fault, Fault::Swapped { .. }), "{e}");
@@ -204,10 +239,16 @@ fn no_reading_codes_are_named_by_line() {
             value: 1.7e308
         }
     );
-    assert!(text.contains("lines 8 and 42") && text.contains("no reading"), "{text}");
+    assert!(
+        text.contains("lines 8 and 42") && text.contains("no reading"),
+        "{text}"
+    );
     m[6].x = f64::NAN;
     let (f, text) = fault(&m, &c);
-    assert!(matches!(f, Fault::NoReading { .. }) && text.contains("not a finite number"), "{text}");
+    assert!(
+        matches!(f, Fault::NoReading { .. }) && text.contains("not a finite number"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -217,7 +258,10 @@ fn an_absurd_reading_is_refused_but_a_blunder_is_left_to_the_gross_error_check()
     run(&c, &m, Options::default()).expect("one blunder of 10⁵ mm: the gross-error check names it");
     m[10].x = 1e9;
     let (f, text) = fault(&m, &c);
-    assert!(matches!(&f, Fault::Absurd { lines, .. } if lines == &vec![12]), "{f:?}");
+    assert!(
+        matches!(&f, Fault::Absurd { lines, .. } if lines == &vec![12]),
+        "{f:?}"
+    );
     assert!(text.contains("line 12"), "{text}");
 }
 
@@ -226,10 +270,16 @@ fn inches_are_named() {
     let (c, m) = good(7, 11, 5.0);
     let inches: Vec<Pose<2>> = m.iter().map(|p| p / 25.4).collect();
     let (f, text) = fault(&inches, &c);
-    assert!(matches!(f, Fault::Scale { factor, .. } if (factor / 25.4 - 1.0).abs() < 0.02), "{f:?}");
+    assert!(
+        matches!(f, Fault::Scale { factor, .. } if (factor / 25.4 - 1.0).abs() < 0.02),
+        "{f:?}"
+    );
     assert!(text.contains("inches"), "{text}");
     let (f, _) = fault(&m.iter().map(|p| p * 25.4).collect::<Vec<_>>(), &c);
-    assert!(matches!(f, Fault::Scale { factor, .. } if (factor * 25.4 - 1.0).abs() < 0.02), "{f:?}");
+    assert!(
+        matches!(f, Fault::Scale { factor, .. } if (factor * 25.4 - 1.0).abs() < 0.02),
+        "{f:?}"
+    );
 }
 
 #[test]
@@ -254,7 +304,10 @@ fn data_of_another_machine_are_far() {
         .collect();
     let (f, text) = fault(&other, &c);
     assert!(matches!(f, Fault::Far { .. }), "{f:?}");
-    assert!(text.contains("median 100.4") && text.contains("56.000 mm") , "{text}");
+    assert!(
+        text.contains("median 100.4") && text.contains("56.000 mm"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -263,14 +316,18 @@ fn a_stewart_frame_rotated_in_space_is_named() {
     let nominal = Stewart::default_machine();
     let real: Stewart = random_machine(&mut rng, 1.0);
     let poses = admissible_poses(&nominal, &mut rng, 60);
-    let commands: Vec<Command<6>> = poses.iter().map(|p| nominal.ideal_inverse(p).expect("inside")).collect();
+    let commands: Vec<Command<6>> = poses
+        .iter()
+        .map(|p| nominal.ideal_inverse(p).expect("inside"))
+        .collect();
     let r = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), 28f64.to_radians());
     let measured: Vec<Pose<6>> = commands
         .iter()
         .map(|q| {
             let mut p = real.forward(q).expect("fk");
             let xyz = r * nalgebra::Vector3::new(p[0], p[1], p[2]);
-            p.fixed_rows_mut::<3>(0).copy_from(&(xyz + nalgebra::Vector3::new(500.0, 0.0, 0.0)));
+            p.fixed_rows_mut::<3>(0)
+                .copy_from(&(xyz + nalgebra::Vector3::new(500.0, 0.0, 0.0)));
             p
         })
         .collect();
@@ -279,7 +336,10 @@ fn a_stewart_frame_rotated_in_space_is_named() {
         lines: &[],
     };
     let e = check(&nominal, &commands, &measured, &source, Options::default()).expect_err("rotated");
-    assert!(matches!(e.fault, Fault::Frame { angle_deg, .. } if (angle_deg - 28.0).abs() < 0.5), "{e}");
+    assert!(
+        matches!(e.fault, Fault::Frame { angle_deg, .. } if (angle_deg - 28.0).abs() < 0.5),
+        "{e}"
+    );
 }
 
 #[test]
@@ -290,4 +350,27 @@ fn line_lists_are_short() {
         message::lines_text(&[1, 2, 3, 4, 5, 6, 7]),
         "lines 1, 2, 3, 4, 5 and 2 more"
     );
+}
+
+#[test]
+fn machines_with_larger_errors_than_tol_toml_pass() {
+    // Zero offsets ±5 mm (2.5× the README's tolerance), links ±0.5 mm, at σ = 50 µm.
+    let mut worst = 0.0f64;
+    for seed in 0..50 {
+        let mut rng = SplitMix::new(seed);
+        let mut e = [0.0; 13];
+        for (k, v) in e.iter_mut().enumerate() {
+            *v = match k {
+                2 | 3 => rng.range(-5.0, 5.0),
+                4..=6 => rng.range(-1e-3, 1e-3),
+                _ => rng.range(-0.5, 0.5),
+            };
+        }
+        let real = Scissor::new(Geometry::paper_2015(), ErrorParams::from_array(e)).expect("valid");
+        let (c, m) = measure(&real, 11, 50.0, &mut rng);
+        let p = run(&c, &m, Options::default()).unwrap_or_else(|e| panic!("machine {seed}: {e}"));
+        worst = worst.max(p.median_error_mm);
+    }
+    eprintln!("±5 mm offsets: largest median error {worst:.3} mm");
+    assert!(worst > 1.0, "the machines err by millimetres: {worst}");
 }

@@ -3,9 +3,7 @@
 use nalgebra::DMatrix;
 
 use super::align::{Similarity, fit};
-use super::{
-    Fault, Field, Options, Plausible, ROTATION_LIMIT_RAD, SCALE_LIMIT, SWAP_GAIN, Source, median,
-};
+use super::{Fault, Field, Options, Plausible, ROTATION_LIMIT_RAD, SCALE_LIMIT, SWAP_GAIN, Source, median};
 
 /// The errors |measured − T(ideal)| of each pose for the alignment T (none: identity), mm.
 fn errors(ideal: &DMatrix<f64>, measured: &DMatrix<f64>, t: Option<&Similarity>) -> Vec<f64> {
@@ -81,7 +79,7 @@ impl Field {
         let (angle, scale) = fitted.as_ref().map_or((0.0, 1.0), |(r, s)| (r.angle(), s.scale));
         if let Some((rigid, similar)) = &fitted {
             let similar_mm = median(errors(&self.ideal, &self.measured, Some(similar)));
-            if (scale - 1.0).abs() > SCALE_LIMIT && similar_mm <= limit_mm && similar_mm < test {
+            if test > limit_mm && (scale - 1.0).abs() > SCALE_LIMIT && similar_mm <= limit_mm {
                 return Err(Fault::Scale {
                     factor: 1.0 / scale,
                     before_mm: test,
