@@ -11,7 +11,7 @@
 //!
 //! # The bounds and why
 //! Let W be the workspace size: the largest extent of the nominal workspace's bounding box
-//! ([`Kind::pose_bounds`]) over the position axes (550 mm on `scissor-2015`).
+//! ([`Kind::pose_bounds`]) over the position axes (560 mm on `scissor-2015`).
 //! - The **median** position error must be at most [`ERROR_SHARE`] · W (10 %, 56 mm on
 //!   `scissor-2015`), the share of a link by which a machine file's length errors may be
 //!   off at most. Over 200 machines drawn from the README's `tol.toml` (zero offsets ±2 mm,
@@ -20,7 +20,7 @@
 //!   the rotation limit below).
 //!   The median, not the maximum, so that a few gross errors are left to the gross-error
 //!   check (`--drop-outliers`, `--loss huber`), which names them.
-//! - A single reading farther than [`ABSURD_SHARE`] · W (10⁴ W, 5.5 km on `scissor-2015`)
+//! - A single reading farther than [`ABSURD_SHARE`] · W (10⁴ W, 5.6 km on `scissor-2015`)
 //!   from its pose, or of magnitude ≥ [`NO_READING`], is no reading at all.
 //! - The readings must spread over at least [`STUCK_SHARE`] (1 %) of the commanded poses'
 //!   spread: a machine that moves does not stand still for its instrument.

@@ -160,6 +160,46 @@ fn no_reading_codes_are_refused_by_line() {
 }
 
 #[test]
+fn a_no_reading_code_among_repeated_readings_is_named_at_its_own_line() {
+    let dir = common::setup("plaus", "repeats");
+    ok(
+        &dir,
+        &[
+            "plan",
+            "--grid",
+            "11x11",
+            "--region",
+            "150,550,200,400",
+            "-o",
+            "poses.csv",
+        ],
+    );
+    ok(
+        &dir,
+        &[
+            "measure",
+            "--machine",
+            "real.toml",
+            "--poses",
+            "poses.csv",
+            "--noise-um",
+            "5",
+            "--repeats",
+            "3",
+            "-o",
+            "meas.csv",
+        ],
+    );
+    // The second of the first pose's three readings: file line 3, not the group's line 2.
+    corrupt(
+        &dir,
+        "second.csv",
+        |k, x, y| if k == 1 { (x, 1.7e308) } else { (x, y) },
+    );
+    both_refuse(&dir, "second.csv", &["line 3 (1 in all)", "`y` = 1.7e308"]);
+}
+
+#[test]
 fn inches_are_refused() {
     let dir = measured("inches");
     corrupt(&dir, "inches.csv", |_, x, y| (x / 25.4, y / 25.4));

@@ -188,7 +188,7 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
             measured: m.measured,
         })
         .collect();
-    super::workflow::check_plausible(&machine, &file, &measurements, &samples, args.frame)?;
+    super::workflow::check_plausible(&machine, &file, &text, |p| p, args.frame)?;
     let loss = if args.loss == "huber" {
         Loss::Huber
     } else {

@@ -312,18 +312,27 @@ pub(super) fn outlier_error(file: &str, lines: &[usize], err: OutlierError) -> a
 
 /// The physical-plausibility check of the measurements (issue 11), before any fit: data
 /// that cannot be this machine's poses at these commands are refused with the diagnosis.
-/// `frame_free`: the instrument's frame is identified with the machine.
+/// Every reading is checked, not the means of repeated ones, so that a fault is named at
+/// its own line. `to_machine` maps a reading into the machine's frame; `frame_free`: the
+/// instrument's frame is identified with the machine.
 pub(super) fn check_plausible(
     machine: &Scissor,
     file: &str,
-    measurements: &[Measurement],
-    samples: &[Sample],
+    text: &str,
+    to_machine: impl Fn(Pose<2>) -> Pose<2>,
     frame_free: bool,
 ) -> Result<()> {
     use pkcal_calib::plausibility::{Options, Source, check};
-    let commands: Vec<Command<2>> = samples.iter().map(|s| s.command).collect();
-    let measured: Vec<Pose<2>> = samples.iter().map(|s| s.measured).collect();
-    let lines: Vec<usize> = measurements.iter().map(|m| m.line).collect();
+    let rows = pkcal_io::table::read_table(file, text, &["d1", "d2", "x", "y"], &["x_target", "y_target"])?;
+    let commands: Vec<Command<2>> = rows
+        .iter()
+        .map(|r| Command::<2>::new(r.get(0), r.get(1)))
+        .collect();
+    let measured: Vec<Pose<2>> = rows
+        .iter()
+        .map(|r| to_machine(Pose::<2>::new(r.get(2), r.get(3))))
+        .collect();
+    let lines: Vec<usize> = rows.iter().map(|r| r.line).collect();
     let source = Source { file, lines: &lines };
     check(machine, &commands, &measured, &source, Options { frame_free })
         .map_err(|e| anyhow::anyhow!("{e}; nothing was written"))?;
@@ -416,7 +425,13 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
             measured: frame.map_or(m.measured, |f| f.to_machine(&m.measured)),
         })
         .collect();
-    check_plausible(&machine, &file, &measurements, &samples, false)?;
+    check_plausible(
+        &machine,
+        &file,
+        &text,
+        |p| frame.map_or(p, |f| f.to_machine(&p)),
+        false,
+    )?;
     let spin = crate::progress::spinner("checking for gross errors");
     let lines: Vec<usize> = measurements.iter().map(|m| m.line).collect();
     let outliers =
