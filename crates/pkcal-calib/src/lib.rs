@@ -13,6 +13,7 @@ pub mod mapping;
 pub mod maps;
 pub mod nonparametric;
 pub mod outliers;
+pub mod plausibility;
 pub mod stats;
 
 pub use nonparametric::{Iteration, IterationOptions, Stop, correct, iterate};
