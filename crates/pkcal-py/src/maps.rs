@@ -9,7 +9,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use crate::adapter::maps::{self as adapter, parse_method, parse_outside, parse_smoothing};
-use crate::adapter::{read_text, write_atomic};
+use crate::adapter::nd_maps::{self, NdMap};
+use crate::adapter::{Failure, Machine, read_text, write_atomic};
 use crate::arrays;
 use crate::errors::IntoPyResult;
 use crate::machine::{PyMachine, fspath};
@@ -36,43 +37,92 @@ fn smoothing_text(smoothing: &Bound<'_, PyAny>) -> PyResult<String> {
         .map_err(|_| PyTypeError::new_err("smoothing: expected \"auto\", \"off\" or a number ≥ 0"))
 }
 
+/// A map of either file format: the scissor's (the CLI's, version 1) or version 2 (the
+/// other kinds', pkcal-core's N-D fields).
+enum Inner {
+    Scissor(adapter::Map),
+    Nd(NdMap),
+}
+
+/// Whether a map file's text is version 2 (`"format": "pkcal-map", "version": 2`).
+fn is_version_2(text: &str) -> bool {
+    serde_json::from_str::<serde_json::Value>(text).is_ok_and(|v| {
+        v.get("format").and_then(|f| f.as_str()) == Some("pkcal-map")
+            && v.get("version").and_then(serde_json::Value::as_u64) == Some(2)
+    })
+}
+
+fn load_any(file: &str, text: &str, given: Option<&Machine>) -> Result<Inner, Failure> {
+    if is_version_2(text) {
+        return nd_maps::load_map(file, text, given).map(Inner::Nd);
+    }
+    adapter::load_map(file, text, given).map(Inner::Scissor)
+}
+
 /// A compensation map: the forward error field e = p_measured − FK_model(q) over the
-/// workspace (mm), with its fit report. `save` writes the JSON file that `pkcal
-/// compensate --map` reads; `Map.load` reads the files `pkcal calibrate` writes.
+/// workspace (mm), with its fit report. For the scissor `save` writes the JSON file that
+/// `pkcal compensate --map` reads and `Map.load` reads the files `pkcal calibrate` writes;
+/// for the other kinds (the linear delta) the file is the map format version 2 (JSON,
+/// `pkcal_core::field::file`) holding the fitted coefficients, the machine file and the
+/// measurements.
 #[pyclass(name = "Map", module = "pkcal", frozen)]
 pub struct PyMap {
-    inner: adapter::Map,
+    inner: Inner,
+}
+
+impl PyMap {
+    fn scissor(&self) -> Option<&adapter::Map> {
+        match &self.inner {
+            Inner::Scissor(m) => Some(m),
+            Inner::Nd(_) => None,
+        }
+    }
 }
 
 #[pymethods]
 impl PyMap {
     /// Reads a map file (JSON) as `pkcal compensate` does: format, digest and, when
-    /// `machine` is given, that the map belongs to it. Raises MapFileError saying what is
-    /// wrong, OSError for a file that cannot be read.
+    /// `machine` is given, that the map belongs to it. A version-2 file (any kind but the
+    /// scissor) is read by pkcal-core's map reader; without `machine` its machine is the
+    /// one stored in it. Raises MapFileError saying what is wrong, OSError for a file that
+    /// cannot be read.
     #[staticmethod]
     #[pyo3(signature = (path, machine = None))]
     fn load(py: Python<'_>, path: &Bound<'_, PyAny>, machine: Option<&PyMachine>) -> PyResult<Self> {
         let path = fspath(path)?;
         let text = read_text(&path).py_err(py)?;
-        let inner = adapter::load_map(&path, &text, machine.map(|m| &m.inner)).py_err(py)?;
+        let inner = load_any(&path, &text, machine.map(|m| &m.inner)).py_err(py)?;
         Ok(Self { inner })
     }
 
-    /// Writes the map file (JSON, as `pkcal calibrate -o`), atomically. An existing file
-    /// is replaced only with overwrite=True (OSError otherwise).
+    /// Writes the map file (JSON: the scissor's as `pkcal calibrate -o`, version 2 for the
+    /// other kinds), atomically. An existing file is replaced only with overwrite=True
+    /// (OSError otherwise).
     #[pyo3(signature = (path, *, overwrite = false))]
     fn save(&self, py: Python<'_>, path: &Bound<'_, PyAny>, overwrite: bool) -> PyResult<()> {
-        write_atomic(&fspath(path)?, self.inner.to_json().as_bytes(), overwrite).py_err(py)
+        write_atomic(&fspath(path)?, self.to_json().as_bytes(), overwrite).py_err(py)
     }
 
     /// The map file's text (JSON), byte for byte what `save` writes.
     fn to_json(&self) -> String {
-        self.inner.to_json()
+        match &self.inner {
+            Inner::Scissor(m) => m.to_json(),
+            Inner::Nd(m) => m.to_json(),
+        }
     }
 
-    /// Commands (n, 2) in mm that put the machine on targets (n, 2) in mm, as `pkcal
+    /// The map file's format version: 1 (the scissor's CLI map) or 2.
+    #[getter]
+    fn version(&self) -> u32 {
+        match &self.inner {
+            Inner::Scissor(_) => 1,
+            Inner::Nd(m) => m.file.version,
+        }
+    }
+
+    /// Commands (n, N) in mm that put the machine on targets (n, M) in mm, as `pkcal
     /// compensate --targets`: every target is checked against the workspace, the
-    /// fixed-point compensation runs without the GIL in parallel, every command is checked.
+    /// compensation runs without the GIL in parallel, every command is checked.
     ///
     /// `machine` must be the machine the map belongs to (MapFileError otherwise).
     /// `outside`: "refuse" (CompensationError), "clamp" (the error at the region's nearest
@@ -98,11 +148,15 @@ impl PyMap {
         };
         let rows = arrays::rows(targets, "targets", &machine.inner.pose_axes())?;
         let view = rows.view();
-        let map = &self.inner;
+        let m = &machine.inner;
         let out = py
-            .detach(|| adapter::compensate(map, &machine.inner, view, outside, nan))
+            .detach(|| match &self.inner {
+                Inner::Scissor(map) => adapter::compensate(map, m, view, outside, nan),
+                Inner::Nd(map) => nd_maps::compensate(map, m, view, outside, nan),
+            })
             .py_err(py)?;
-        let values = arrays::output(py, out.values, view.nrows(), &[2], rows.single())?;
+        let width = m.command_axes().len();
+        let values = arrays::output(py, out.values, view.nrows(), &[width], rows.single())?;
         match out.ok {
             None => Ok(values),
             Some(ok) => {
@@ -114,72 +168,97 @@ impl PyMap {
     /// The machine the map belongs to (the controller's model).
     #[getter]
     fn machine(&self) -> PyMachine {
-        PyMachine {
-            inner: self.inner.machine(),
+        let inner = match &self.inner {
+            Inner::Scissor(m) => m.machine(),
+            Inner::Nd(m) => m.machine.clone(),
+        };
+        PyMachine { inner }
+    }
+
+    /// The method: "bicubic" or "scattered" (the thin-plate spline, method="rbf") for the
+    /// scissor; "bicubic" (a tensor-product cubic spline on a grid, tricubic in 3-D) or
+    /// "rbf" (a polyharmonic RBF, r³ in 3-D) for the other kinds.
+    #[getter]
+    fn method(&self) -> String {
+        match &self.inner {
+            Inner::Scissor(m) => m.file.method.clone(),
+            Inner::Nd(m) => m.fit_text("method").unwrap_or_else(|| m.file.field.method().to_owned()),
         }
     }
 
-    /// "bicubic" or "scattered" (the thin-plate spline, method="rbf").
+    /// The smoothing parameters λ (0: interpolation): along x and y for the scissor; one
+    /// per pose axis (grid) or error component (RBF) for the other kinds (dimensionless).
     #[getter]
-    fn method(&self) -> String {
-        self.inner.file.method.clone()
-    }
-
-    /// The smoothing parameters λ along x and y (0: interpolation).
-    #[getter]
-    fn lambda_(&self) -> (f64, f64) {
-        (self.inner.file.lambda[0], self.inner.file.lambda[1])
+    fn lambda_<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+        let values = match &self.inner {
+            Inner::Scissor(m) => m.file.lambda.to_vec(),
+            Inner::Nd(m) => m.lambda(),
+        };
+        pyo3::types::PyTuple::new(py, values)
     }
 
     /// How the smoothing was chosen: "auto", "off" or "value".
     #[getter]
     fn smoothing(&self) -> String {
-        self.inner.file.smoothing.clone()
+        match &self.inner {
+            Inner::Scissor(m) => m.file.smoothing.clone(),
+            Inner::Nd(m) => m.fit_text("smoothing").unwrap_or_default(),
+        }
     }
 
     /// Number of measured poses in the fit.
     #[getter]
     fn samples(&self) -> usize {
-        self.inner.file.fit.samples
+        match &self.inner {
+            Inner::Scissor(m) => m.file.fit.samples,
+            Inner::Nd(m) => m.fit_number("samples").unwrap_or(0.0) as usize,
+        }
     }
 
-    /// RMS of the Euclidean difference between the map and the measurements, µm.
+    /// RMS of the Euclidean difference between the map and the measured errors, µm.
     #[getter]
     fn residual_rms_um(&self) -> f64 {
-        self.inner.file.fit.residual_rms_um
+        match &self.inner {
+            Inner::Scissor(m) => m.file.fit.residual_rms_um,
+            Inner::Nd(m) => m.fit_number("residual_rms_um").unwrap_or(f64::NAN),
+        }
     }
 
-    /// RMS error at poses left out of a refit, µm (None when no leave-out was possible).
+    /// RMS error at poses left out of a refit, µm (None when no leave-out was possible,
+    /// and always for the version-2 maps of the other kinds: pkcal-calib's N-D fits have
+    /// no leave-out estimate).
     #[getter]
     fn leave_out_rms_um(&self) -> Option<f64> {
-        self.inner.file.fit.leave_out_rms_um
+        self.scissor().and_then(|m| m.file.fit.leave_out_rms_um)
     }
 
-    /// How the leave-out check was made.
+    /// How the leave-out check was made ("none" for a version-2 map).
     #[getter]
     fn leave_out(&self) -> String {
-        self.inner.file.fit.leave_out.clone()
+        self.scissor()
+            .map_or_else(|| "none".to_owned(), |m| m.file.fit.leave_out.clone())
     }
 
     /// Measurement noise estimated from the residuals, µm per axis (None for an
-    /// interpolating fit or a loaded map).
+    /// interpolating fit, a loaded map or a version-2 map).
     #[getter]
     fn noise_um(&self) -> Option<f64> {
-        self.inner.noise_um()
+        self.scissor().and_then(adapter::Map::noise_um)
     }
 
     /// Expected error between measured poses, µm rms: the leave-out error less the noise
-    /// (None when unknown, e.g. for a loaded map).
+    /// (None when unknown, e.g. for a loaded map or a version-2 map).
     #[getter]
     fn expected_accuracy_um(&self) -> Option<f64> {
-        self.inner.expected_accuracy_um()
+        self.scissor().and_then(adapter::Map::expected_accuracy_um)
     }
 
-    /// Places the measurements leave uncovered: dicts with x, y, radius_mm, typical_mm.
+    /// Places the measurements leave uncovered: dicts with x, y, radius_mm, typical_mm
+    /// (the scissor's; empty for a version-2 map).
     #[getter]
     fn gaps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
         let list = PyList::empty(py);
-        for [x, y, r, t] in self.inner.gaps() {
+        for [x, y, r, t] in self.scissor().map(adapter::Map::gaps).unwrap_or_default() {
             let d = PyDict::new(py);
             d.set_item("x", x)?;
             d.set_item("y", y)?;
@@ -190,54 +269,84 @@ impl PyMap {
         Ok(list)
     }
 
-    /// The region where the map interpolates, a dict: {"kind": "rectangle", "x": [x0, x1],
-    /// "y": [y0, y1]} or {"kind": "hull", "vertices": [[x, y], ...]} (mm).
+    /// The region where the map interpolates, a dict (mm). The scissor's: {"kind":
+    /// "rectangle", "x": [x0, x1], "y": [y0, y1]} or {"kind": "hull", "vertices": [[x, y],
+    /// ...]}; a version-2 map's: {"shape": "box", "lower": [...], "upper": [...]} or
+    /// {"shape": "hull", "vertices": [...]}.
     #[getter]
     fn region<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        json_loads(py, &self.inner.region_json())
+        let text = match &self.inner {
+            Inner::Scissor(m) => m.region_json(),
+            Inner::Nd(m) => m.region_json(),
+        };
+        json_loads(py, &text)
     }
 
-    /// The measurements the map was fitted to, (n, 4): d1, d2, x, y (mm).
+    /// The measurements the map was fitted to, (n, N + M): the command columns, then the
+    /// measured pose columns (mm); the scissor's d1, d2, x, y.
     #[getter]
     fn measurements<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let m = &self.inner.file.measurements;
-        let values: Vec<f64> = m.iter().flat_map(|r| [r.d1, r.d2, r.x, r.y]).collect();
-        let array = Array2::from_shape_vec((m.len(), 4), values)
+        let (values, width) = match &self.inner {
+            Inner::Scissor(s) => {
+                let m = &s.file.measurements;
+                (m.iter().flat_map(|r| [r.d1, r.d2, r.x, r.y]).collect(), 4)
+            }
+            Inner::Nd(m) => m.measurements(),
+        };
+        let array = Array2::from_shape_vec((values.len() / width, width), values)
             .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
         Ok(PyArray2::from_owned_array(py, array))
     }
 
-    /// SHA-256 of the map's content (hex).
+    /// SHA-256 of the map's content (hex): the scissor's file field `content_sha256`; for
+    /// a version-2 map the digest of its JSON text.
     #[getter]
     fn content_sha256(&self) -> String {
-        self.inner.file.content_sha256.clone()
+        match &self.inner {
+            Inner::Scissor(m) => m.file.content_sha256.clone(),
+            Inner::Nd(m) => m.content_sha256(),
+        }
     }
 
     /// Warnings of the fit (gaps, dropped gross errors), also issued as UserWarning.
     #[getter]
     fn warnings(&self) -> Vec<String> {
-        self.inner.warnings.clone()
+        self.scissor().map(|m| m.warnings.clone()).unwrap_or_default()
     }
 
     fn __repr__(&self) -> String {
         format!(
-            "pkcal.Map({}, {} poses, residual {:.4} µm rms)",
-            self.inner.file.method, self.inner.file.fit.samples, self.inner.file.fit.residual_rms_um
+            "pkcal.Map({}, {}, {} poses, residual {:.4} µm rms)",
+            self.machine().inner.kind(),
+            self.method(),
+            self.samples(),
+            self.residual_rms_um()
         )
     }
 }
 
+
 /// Fits a compensation map to measurements, as `pkcal calibrate`.
 ///
 /// machine: the controller's model (nominal, or an identified machine for a hybrid map).
-/// commands: (n, 2) commanded slider inputs d1, d2, mm. measured: (n, 2) measured x, y, mm
-/// (one row per measured pose; average repeated readings first).
-/// method: "bicubic" (measurements on a grid of poses) or "rbf" (a thin-plate spline on
-/// any layout). smoothing: "auto" (generalised cross-validation), "off" or λ ≥ 0.
-/// drop_outliers: leave gross errors out instead of raising CalibrationError.
+/// commands: (n, N) commanded actuator inputs, mm (the scissor's d1, d2; the delta's a, b,
+/// c). measured: (n, M) measured poses, mm (the scissor's x, y; the delta's x, y, z), one
+/// row per measured pose (average repeated readings first); every coordinate must be
+/// measured (no NaN: partial measurements such as z-only probes go to `identify`).
+/// method: "bicubic" (measurements on a grid of poses: for the delta a full x-y-z grid of
+/// nominal poses, at least 4 per axis) or "rbf" (a thin-plate spline for the scissor, a
+/// polyharmonic r³ RBF in 3-D, on any layout). smoothing: "auto" (generalised
+/// cross-validation), "off" or λ ≥ 0.
+/// drop_outliers: leave gross errors out instead of raising CalibrationError (the
+/// scissor's screen; the other kinds have none and refuse drop_outliers=True).
+///
+/// The scissor's map is the CLI's (version 1). The linear delta's is a version-2 map of
+/// pkcal-core's N-D fields, without the scissor's gross-error screen and held-out guard.
+/// A Stewart pose has 6 coordinates, more than a field has (1 to 3): ValueError.
 ///
 /// Raises KinematicsError for an inadmissible command (naming the row), CalibrationError
-/// for a fit that fails or that would make the machine worse at held-out poses.
+/// for a fit that fails or that would make the machine worse at held-out poses, ValueError
+/// for a kind without maps or a NaN in `measured`.
 #[pyfunction]
 #[pyo3(signature = (machine, commands, measured, method = "bicubic", smoothing = None, *, drop_outliers = false))]
 pub fn fit_map(
@@ -260,9 +369,23 @@ pub fn fit_map(
     let (qv, pv) = (q.view(), p.view());
     arrays::same_rows(&qv, "commands", &pv, "measured")?;
     let m = &machine.inner;
+    if !matches!(m, Machine::Scissor(_)) {
+        if drop_outliers {
+            return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "drop_outliers=True: the {} kind's maps have no gross-error screen (the scissor's only)",
+                m.kind()
+            )));
+        }
+        let inner = py
+            .detach(|| nd_maps::fit_map(m, qv, pv, method, smoothing))
+            .py_err(py)?;
+        return Ok(PyMap { inner: Inner::Nd(inner) });
+    }
     let inner = py
         .detach(|| adapter::fit_map(m, qv, pv, method, smoothing, drop_outliers))
         .py_err(py)?;
     warn_all(py, &inner.warnings)?;
-    Ok(PyMap { inner })
+    Ok(PyMap {
+        inner: Inner::Scissor(inner),
+    })
 }

@@ -83,6 +83,9 @@ pub struct AnalysisOut {
     pub base: Vec<String>,
     /// Observability indices O1, O2, O3.
     pub observability: [f64; 3],
+    /// What to measure next, in plain words (the generic engine's advice; empty for the
+    /// scissor's analysis).
+    pub advice: Vec<String>,
     /// `pkcal identify --analyze --json`'s object.
     pub json: Value,
 }
@@ -118,6 +121,7 @@ fn analysis_out(a: &Analysis) -> AnalysisOut {
         weak: a.weak.clone(),
         base: a.base.clone(),
         observability: [a.o1, a.o2, a.o3],
+        advice: Vec::new(),
         json,
     }
 }

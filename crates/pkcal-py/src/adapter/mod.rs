@@ -5,12 +5,17 @@
 //! A machine of any kind is a [`Machine`]: one enum arm per kind of pkcal's registry
 //! (`pkcal_core::KINDS`). Adding a kind is one arm in [`Machine`], in its conversions and in
 //! [`with_mechanism!`]; its axes, parameters, file format and default come from the
-//! registry. Maps, identification and simulation are the scissor's only, so far.
+//! registry. The scissor's maps and identification are the CLI's (`maps`, `identify`);
+//! the other kinds' are pkcal's generic layers (`nd_maps`, `nd_ident`); the simulation is
+//! the scissor's only (pkcal-sim has no generic entry point).
 
+pub mod field;
 pub mod identify;
 pub mod kinematics;
 pub mod machine;
 pub mod maps;
+pub mod nd_ident;
+pub mod nd_maps;
 pub mod sim;
 
 use pkcal_core::{AnyMachine, LinearDelta, Scissor, Stewart};
@@ -95,6 +100,24 @@ pub enum Failure {
     Io(String),
     /// An argument that is not acceptable (a bad name or option value).
     Argument(String),
+}
+
+impl Failure {
+    /// The message, whatever the exception it becomes.
+    #[must_use]
+    pub fn message(&self) -> &str {
+        match self {
+            Failure::Format(m)
+            | Failure::MapFile(m)
+            | Failure::InvalidModel(m)
+            | Failure::Calibration(m)
+            | Failure::Simulation(m)
+            | Failure::Io(m)
+            | Failure::Argument(m)
+            | Failure::Kinematics { message: m, .. }
+            | Failure::Compensation { message: m, .. } => m,
+        }
+    }
 }
 
 /// The registered kinds' canonical names, in registry order.
