@@ -141,28 +141,33 @@ class Machine:
 
 @final
 class Map:
-    """A compensation map (forward error field over the workspace, mm) and its fit report."""
+    """A compensation map (forward error field over the workspace, mm) and its fit report.
+    The scissor's file is the CLI's (version 1); the linear delta's is the map format
+    version 2 (JSON: fitted coefficients, machine file, measurements)."""
 
     @staticmethod
     def load(path: _Source, machine: Machine | None = None) -> Map:
-        """Reads a map file as `pkcal compensate`. Raises MapFileError, OSError."""
+        """Reads a map file (version 1 or 2) as `pkcal compensate`. Raises MapFileError, OSError."""
     def save(self, path: _Source, *, overwrite: bool = False) -> None:
         """Writes the map file (JSON) atomically. Raises OSError if it exists (unless overwrite)."""
     def to_json(self) -> str:
         """The map file's text."""
+    @property
+    def version(self) -> int:
+        """The map file's format version: 1 (the scissor's) or 2."""
     @overload
     def compensate(self, machine: Machine, targets: _ArrayLike, outside: Literal["refuse", "clamp", "extrapolate"] = "refuse", *, errors: Literal["raise"] = "raise") -> _Array:
-        """Commands (n, 2) mm that reach targets (n, 2) mm. Raises CompensationError, KinematicsError, MapFileError."""
+        """Commands (n, N) mm that reach targets (n, M) mm. Raises CompensationError, KinematicsError, MapFileError."""
     @overload
     def compensate(self, machine: Machine, targets: _ArrayLike, outside: Literal["refuse", "clamp", "extrapolate"] = "refuse", *, errors: Literal["nan"]) -> tuple[_Array, _Mask]: ...
     @property
     def machine(self) -> Machine: ...
     @property
     def method(self) -> str:
-        """"bicubic" or "scattered" (method="rbf")."""
+        """Scissor: "bicubic" or "scattered" (method="rbf"); version 2: "bicubic" or "rbf"."""
     @property
-    def lambda_(self) -> tuple[float, float]:
-        """Smoothing λ along x and y."""
+    def lambda_(self) -> tuple[float, ...]:
+        """Smoothing λ (dimensionless): along x and y (scissor); per axis or error component (version 2)."""
     @property
     def smoothing(self) -> str: ...
     @property
@@ -172,7 +177,7 @@ class Map:
         """Map vs measurements, µm rms."""
     @property
     def leave_out_rms_um(self) -> float | None:
-        """Error at poses left out of a refit, µm rms."""
+        """Error at poses left out of a refit, µm rms (None for a version-2 map)."""
     @property
     def leave_out(self) -> str: ...
     @property
@@ -186,10 +191,11 @@ class Map:
         """Uncovered places: x, y, radius_mm, typical_mm."""
     @property
     def region(self) -> dict[str, Any]:
-        """{"kind": "rectangle", "x", "y"} or {"kind": "hull", "vertices"}, mm."""
+        """Scissor: {"kind": "rectangle", "x", "y"} or {"kind": "hull", "vertices"}; version 2:
+        {"shape": "box", "lower", "upper"} or {"shape": "hull", "vertices"}; mm."""
     @property
     def measurements(self) -> _Array:
-        """(n, 4): d1, d2, x, y (mm)."""
+        """(n, N + M): the command columns then the measured pose columns (mm); scissor: d1, d2, x, y."""
     @property
     def content_sha256(self) -> str: ...
     @property
@@ -204,8 +210,11 @@ def fit_map(
     *,
     drop_outliers: bool = False,
 ) -> Map:
-    """Fits a compensation map to commands (n, 2) mm and measured poses (n, 2) mm, as
-    `pkcal calibrate`. Raises KinematicsError, CalibrationError."""
+    """Fits a compensation map to commands (n, N) mm and measured poses (n, M) mm, as
+    `pkcal calibrate`. Scissor: the CLI's map. Linear delta: a version-2 map of pkcal's
+    N-D fields ("bicubic": a full x-y-z grid of nominal poses, ≥ 4 per axis; "rbf": any
+    layout); every coordinate must be measured (no NaN). Stewart (6 pose coordinates, a
+    field has 1 to 3): ValueError. Raises KinematicsError, CalibrationError, ValueError."""
 
 @final
 class Analysis:
@@ -226,6 +235,9 @@ class Analysis:
     @property
     def base(self) -> list[str]: ...
     @property
+    def advice(self) -> list[str]:
+        """What to measure next (the other kinds than the scissor)."""
+    @property
     def observability(self) -> dict[str, float]: ...
     def to_dict(self) -> dict[str, Any]:
         """The object `pkcal identify --analyze --json` prints."""
@@ -237,8 +249,14 @@ def analyze(
     *,
     fix: Sequence[str] | None = None,
     frame: bool = False,
+    axes: Sequence[str] | None = None,
+    sigma_um: float | None = None,
+    sigma_urad: float | None = None,
 ) -> Analysis:
-    """Identifiability of planned poses (n, 2) mm, as `pkcal identify --analyze`."""
+    """Identifiability of planned poses (n, M) mm (rad for angles), as `pkcal identify
+    --analyze`. frame: the scissor's only. Other kinds: axes, the pose axes that will be
+    measured (None: all; ["z"] for a delta's bed probe); sigma_um / sigma_urad: σ of a
+    measured length (µm, default 10) / angle (µrad, default 10) coordinate."""
 
 @final
 class Identification:
@@ -280,6 +298,9 @@ class Identification:
     def frame(self) -> dict[str, float] | None: ...
     @property
     def warnings(self) -> list[str]: ...
+    @property
+    def advice(self) -> list[str]:
+        """What to measure next (the other kinds than the scissor)."""
     def to_dict(self) -> dict[str, Any]:
         """The object `pkcal identify --json` prints (outlier_rows for outlier_lines)."""
 
@@ -293,9 +314,20 @@ def identify(
     fix: Sequence[str] | None = None,
     frame: bool = False,
     drop_outliers: bool = False,
+    tie: Sequence[Sequence[str]] | None = None,
+    bounds: dict[str, tuple[float, float]] | None = None,
+    priors: dict[str, float] | None = None,
+    sigma_um: float | None = None,
+    sigma_urad: float | None = None,
 ) -> Identification:
-    """Identifies error parameters from commands (n, 2) mm and measured poses (n, 2) mm,
-    as `pkcal identify`. Raises CalibrationError."""
+    """Identifies error parameters from commands (n, N) mm and measured poses (n, M) mm
+    (rad for angles), as `pkcal identify`. Scissor: loss, frame, drop_outliers as the CLI.
+    Other kinds (pkcal's generic engine): NaN in `measured` marks a coordinate not
+    measured (a delta's z probe: x, y NaN); tie: groups moving together; bounds: {name:
+    (min, max)}; priors: {name: σ} (parameter units); sigma_um / sigma_urad: σ of a
+    measured length (µm, default 10) / angle (µrad, default 10); loss "l2" only. Only the
+    base set moves; the others are in not_identified with std_errors None (never 0).
+    Raises CalibrationError, ValueError."""
 
 def simulate(
     scenario: _Source | None = None,

@@ -84,7 +84,7 @@ def test_forward_inverts_inverse(kind):
 
 
 def test_scissor_only_functions_say_so():
+    """plan and measure are the scissor's (pkcal-sim has no generic entry point)."""
     m = pkcal.Machine("delta")
-    q = np.zeros((4, 3))
     with pytest.raises(ValueError, match="scissor-2015 kind only so far, not linear-delta"):
-        pkcal.fit_map(m, q, q)
+        pkcal.measure(m, np.zeros((4, 3)))

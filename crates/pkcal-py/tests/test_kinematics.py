@@ -12,6 +12,14 @@ from conftest import random_machine
 POSE_OPS = ["ideal_inverse", "inverse"]
 COMMAND_OPS = ["ideal_forward", "forward", "ideal_jacobian", "jacobian", "param_jacobian"]
 N = 100_000
+# The real inverse with check searches the admissible branches row by row (a Newton solve
+# per candidate): 5·10³ rows test the same property (every row bit for bit, both outcomes)
+# in a twentieth of the 10⁵ rows' time, which dominated the CI.
+N_SEARCH = 5_000
+
+
+def rows_for(op, check):
+    return N_SEARCH if (op, check) == ("inverse", True) else N
 
 
 def bits(a):
@@ -49,15 +57,16 @@ def machine(request, real):
 @pytest.mark.parametrize("op", POSE_OPS + COMMAND_OPS)
 def test_every_row_equals_the_scalar_rust_call_bit_for_bit(machine, op, check, reference, tmp_path):
     rng = np.random.default_rng(abs(hash((op, check))) % 2**32)
-    rows = random_poses(machine, rng, N) if op in POSE_OPS else random_commands(machine, rng, N)
+    n = rows_for(op, check)
+    rows = random_poses(machine, rng, n) if op in POSE_OPS else random_commands(machine, rng, n)
     expected = reference(op, machine, rows, tmp_path, check=check)
     values, ok = getattr(machine, op)(rows, check=check, errors="nan")
     assert values.shape == expected.shape
     assert np.array_equal(bits(values), bits(expected))
-    failed = np.isnan(expected.reshape(N, -1)).any(axis=1)
+    failed = np.isnan(expected.reshape(n, -1)).any(axis=1)
     assert np.array_equal(ok, ~failed)
     # Both outcomes occur, so both paths are exercised.
-    assert 0 < failed.sum() < N
+    assert 0 < failed.sum() < n
     # The raising path (the batch kernels for forward and ideal_inverse) on the rows that
     # succeed gives the same bits.
     good = getattr(machine, op)(rows[ok], check=check)

@@ -1,0 +1,310 @@
+"""Maps and identification of the other kinds than the scissor (the linear delta, the
+Stewart platform), through pkcal's generic layers: noise-free round trips against a real
+machine of known errors, the parameters the data cannot see, errors, and files."""
+
+import json
+
+import numpy as np
+import pytest
+
+import pkcal
+
+
+def delta_real(rng):
+    """A delta with known errors of a few typical sizes (mm, rad, dimensionless)."""
+    nominal = pkcal.Machine("linear-delta")
+    size = {"radius": 0.05, "arm": 0.05, "endstop": 0.05}
+    return nominal, nominal.with_params(
+        {n: rng.normal(0, size.get(n.split("_")[0], 1e-3)) for n in nominal.param_names})
+
+
+def delta_grid(nx=6, nz=5):
+    """A full x-y-z grid of nominal poses inside the delta's workspace, mm."""
+    xs, zs = np.linspace(-50, 50, nx), np.linspace(10, 90, nz)
+    x, y, z = np.meshgrid(xs, xs, zs, indexing="ij")
+    return np.column_stack([x.ravel(), y.ravel(), z.ravel()])
+
+
+def delta_targets(rng, n=300):
+    """Targets strictly inside the grid's box, mm."""
+    return np.column_stack([rng.uniform(-45, 45, (n, 2)), rng.uniform(15, 85, n)])
+
+
+def stewart_real(rng):
+    nominal = pkcal.Machine("stewart")
+    return nominal, nominal.with_params(
+        {n: rng.normal(0, 1e-4 if n.startswith("scale") else 0.05) for n in nominal.param_names})
+
+
+def stewart_poses(nominal, rng, n=60):
+    """Poses around the platform's home: ±30 mm, ±0.05 rad."""
+    home = np.array(nominal.geometry["home"], dtype=float)
+    return home + np.column_stack([rng.uniform(-30, 30, (n, 3)), rng.uniform(-0.05, 0.05, (n, 3))])
+
+
+# --- linear delta: maps -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("method", ["bicubic", "rbf"])
+def test_delta_map_round_trip_reaches_the_targets(method):
+    rng = np.random.default_rng(21)
+    nominal, real = delta_real(rng)
+    q = nominal.ideal_inverse(delta_grid())
+    measured = real.forward(q)  # noise-free measurements of the real machine
+    m = pkcal.fit_map(nominal, q, measured, method=method)
+    assert m.version == 2 and m.method == method and m.samples == len(q)
+    assert len(m.lambda_) == 3 and m.measurements.shape == (len(q), 6)
+    targets = delta_targets(rng)
+    before = np.linalg.norm(real.forward(nominal.ideal_inverse(targets)) - targets, axis=1)
+    commands = m.compensate(nominal, targets)
+    after = np.linalg.norm(real.forward(commands) - targets, axis=1)
+    assert before.max() > 0.05  # the errors are real: over 50 µm uncompensated
+    # Noise-free: what is left is the interpolation error between grid nodes, mm.
+    tolerance = {"bicubic": 1e-4, "rbf": 2e-3}[method]
+    assert after.max() < tolerance, (after.max(), before.max())
+    assert after.max() < before.max() / 50
+
+
+def test_delta_map_save_load_round_trip(tmp_path):
+    rng = np.random.default_rng(22)
+    nominal, real = delta_real(rng)
+    q = nominal.ideal_inverse(delta_grid())
+    m = pkcal.fit_map(nominal, q, real.forward(q))
+    path = tmp_path / "delta-map.json"
+    m.save(path)
+    text = path.read_text()
+    assert text == m.to_json()
+    doc = json.loads(text)
+    assert (doc["format"], doc["version"], doc["kind"]) == ("pkcal-map", 2, "linear-delta")
+    assert doc["pose_axes"] == ["x", "y", "z"] and doc["command_axes"] == ["a", "b", "c"]
+    assert doc["field"]["method"] == "tensor-spline"
+    loaded = pkcal.Map.load(path)
+    assert loaded.machine == nominal and loaded.to_json() == text
+    assert pkcal.Map.load(path, nominal).to_json() == text
+    targets = delta_targets(rng, 50)
+    assert np.array_equal(loaded.compensate(nominal, targets), m.compensate(nominal, targets))
+    with pytest.raises(OSError, match="exists already"):
+        m.save(path)
+    m.save(path, overwrite=True)
+
+
+def test_delta_map_refuses_another_machine_and_bad_files(tmp_path):
+    rng = np.random.default_rng(23)
+    nominal, real = delta_real(rng)
+    q = nominal.ideal_inverse(delta_grid())
+    m = pkcal.fit_map(nominal, q, real.forward(q))
+    with pytest.raises(pkcal.MapFileError, match="belongs to another machine"):
+        m.compensate(real, delta_targets(rng, 3))
+    with pytest.raises(pkcal.MapFileError, match="not a linear-delta one|for a linear-delta machine"):
+        m.compensate(pkcal.Machine("stewart"), np.zeros((1, 6)))
+    path = tmp_path / "m.json"
+    m.save(path)
+    with pytest.raises(pkcal.MapFileError, match="belongs to another machine"):
+        pkcal.Map.load(path, real)
+    broken = tmp_path / "broken.json"
+    broken.write_text(path.read_text()[:200])
+    with pytest.raises(pkcal.MapFileError, match=r"broken.json: line \d+, column \d+"):
+        pkcal.Map.load(broken)
+    doc = json.loads(path.read_text())
+    doc["field"]["knots"][0] = doc["field"]["knots"][0][::-1]
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(pkcal.MapFileError, match="bad.json: the field"):
+        pkcal.Map.load(bad)
+
+
+def test_delta_compensation_errors_name_the_row():
+    rng = np.random.default_rng(24)
+    nominal, real = delta_real(rng)
+    q = nominal.ideal_inverse(delta_grid())
+    m = pkcal.fit_map(nominal, q, real.forward(q))
+    targets = delta_targets(rng, 10)
+    targets[7] = [0.0, 0.0, 200.0]  # above the grid, inside the workspace
+    with pytest.raises(pkcal.CompensationError, match="row 7: target .*outside the map's region") as e:
+        m.compensate(nominal, targets)
+    assert e.value.row == 7
+    out, ok = m.compensate(nominal, targets, errors="nan")
+    assert not ok[7] and ok.sum() == 9 and np.isnan(out[7]).all()
+    # "extrapolate" uses the field's extension: that target is then compensated.
+    assert np.isfinite(m.compensate(nominal, targets, outside="extrapolate")).all()
+    far = targets.copy()
+    far[3] = [1000.0, 0.0, 0.0]
+    with pytest.raises(pkcal.KinematicsError, match="row 3: target") as e:
+        m.compensate(nominal, far, outside="extrapolate")
+    assert e.value.row == 3
+
+
+def test_delta_fit_map_errors():
+    rng = np.random.default_rng(25)
+    nominal, real = delta_real(rng)
+    q = nominal.ideal_inverse(delta_grid())
+    measured = real.forward(q)
+    probe = measured.copy()
+    probe[:, :2] = np.nan
+    with pytest.raises(ValueError, match="measured row 0: `x` is nan; fit_map needs every pose coordinate"):
+        pkcal.fit_map(nominal, q, probe)
+    with pytest.raises(ValueError, match="drop_outliers=True: the linear-delta kind"):
+        pkcal.fit_map(nominal, q, measured, drop_outliers=True)
+    bad = q.copy()
+    bad[4] = [-500.0, 0.0, 0.0]
+    with pytest.raises(pkcal.KinematicsError, match="row 4: command") as e:
+        pkcal.fit_map(nominal, bad, measured)
+    assert e.value.row == 4
+    with pytest.raises(pkcal.CalibrationError, match="not a full grid"):
+        pkcal.fit_map(nominal, q[:-1], measured[:-1])
+    with pytest.raises(ValueError, match="measured"):
+        pkcal.fit_map(nominal, q, measured[:, :2])
+
+
+# --- linear delta: identification ------------------------------------------------------------
+
+
+def test_delta_identify_full_poses_recovers_every_parameter():
+    rng = np.random.default_rng(26)
+    nominal, real = delta_real(rng)
+    q = nominal.ideal_inverse(delta_grid())
+    r = pkcal.identify(nominal, q, real.forward(q))
+    assert r.rank == 21 and r.unidentifiable == [] and r.not_identified == []
+    for name, value in r.values.items():
+        assert abs(value - real.params[name]) < 1e-8, name
+        assert r.std_errors[name] is not None and r.std_errors[name] > 0
+    assert r.machine.params == pytest.approx(real.params, abs=1e-8)
+    assert r.rms_before_um > 50 and r.rms_after_um < 1e-3
+    assert r.correlation.shape == (21, 21)
+    assert np.allclose(np.diag(r.correlation), 1.0)
+    assert r.singular_values.shape == (21,) and np.all(np.diff(r.singular_values) <= 0)
+
+
+def test_delta_probe_data_name_what_they_cannot_see():
+    """z only (x, y NaN): 18 of 21 seen; the unseen ones have no standard error, stay at
+    their start values, and the z residual vanishes."""
+    rng = np.random.default_rng(27)
+    nominal, real = delta_real(rng)
+    q = nominal.ideal_inverse(delta_grid())
+    probe = real.forward(q)
+    probe[:, :2] = np.nan
+    r = pkcal.identify(nominal, q, probe)
+    assert r.rank == 18 and len(r.unidentifiable) == 3 and len(r.not_identified) == 3
+    for name in r.not_identified:
+        assert r.std_errors[name] is None
+        assert r.machine.params[name] == 0.0
+        assert np.isnan(r.correlation[r.names.index(name)]).all()
+    # A common rotation about z is among what z probes cannot see.
+    assert any(set(d) >= {"angle_a", "angle_b", "angle_c"} for d in r.unidentifiable)
+    z = r.machine.forward(q)[:, 2]
+    assert np.max(np.abs(z - probe[:, 2])) < 1e-8
+    assert any("XY" in a for a in r.advice)
+    # The same set as the analysis of the plan with axes=["z"] says.
+    a = pkcal.analyze(nominal, delta_grid(), axes=["z"])
+    assert a.rank == 18 and len(a.unidentifiable) == 3
+
+
+def test_delta_identify_options_fix_tie_bounds_priors():
+    rng = np.random.default_rng(28)
+    nominal, real = delta_real(rng)
+    q = nominal.ideal_inverse(delta_grid())
+    measured = real.forward(q)
+    fixed = pkcal.identify(nominal, q, measured, fix=["scale_a"])
+    assert "scale_a" not in fixed.names and fixed.machine.params["scale_a"] == 0.0
+    tied = pkcal.identify(nominal, q, measured, params=["radius_a", "radius_b", "radius_c", "endstop_a"],
+                          tie=[["radius_a", "radius_b", "radius_c"]])
+    assert tied.names[0] == "radius_a+radius_b+radius_c"
+    p = tied.machine.params
+    assert p["radius_a"] == p["radius_b"] == p["radius_c"] != 0.0
+    bounded = pkcal.identify(nominal, q, measured, bounds={"arm_a": (-0.001, 0.001)})
+    assert -0.001 <= bounded.machine.params["arm_a"] <= 0.001
+    with pytest.raises(ValueError, match="`nope` is not a parameter of a linear-delta machine"):
+        pkcal.identify(nominal, q, measured, params=["nope"])
+    with pytest.raises(ValueError, match="bounds.*must be an interval"):
+        pkcal.identify(nominal, q, measured, bounds={"arm_a": (0.1, 0.2)})
+    with pytest.raises(ValueError, match="prior.*must be > 0"):
+        pkcal.identify(nominal, q, measured, priors={"arm_a": -1.0})
+    with pytest.raises(ValueError, match="generic engine, which has the \"l2\" loss only"):
+        pkcal.identify(nominal, q, measured, loss="huber")
+    with pytest.raises(ValueError, match="frame=True"):
+        pkcal.identify(nominal, q, measured, frame=True)
+    with pytest.raises(ValueError, match="sigma_um=0"):
+        pkcal.identify(nominal, q, measured, sigma_um=0.0)
+    empty = measured.copy()
+    empty[5] = np.nan
+    with pytest.raises(ValueError, match="measured row 5: every coordinate is NaN"):
+        pkcal.identify(nominal, q, empty)
+    inf = measured.copy()
+    inf[2, 1] = np.inf
+    with pytest.raises(ValueError, match="measured row 2: `y` is inf"):
+        pkcal.identify(nominal, q, inf)
+
+
+def test_standard_errors_scale_with_sigma():
+    """σ² (JᵀWJ)⁻¹: ten times the σ, ten times the standard errors."""
+    rng = np.random.default_rng(29)
+    nominal, real = delta_real(rng)
+    q = nominal.ideal_inverse(delta_grid())
+    measured = real.forward(q)
+    a = pkcal.identify(nominal, q, measured, sigma_um=1.0)
+    b = pkcal.identify(nominal, q, measured, sigma_um=10.0)
+    for n in a.names:
+        assert b.std_errors[n] == pytest.approx(10 * a.std_errors[n], rel=1e-6)
+
+
+def test_scissor_refuses_the_generic_options(real):
+    q = real.nominal().ideal_inverse(np.array([[300.0, 300.0]] * 3))
+    with pytest.raises(ValueError, match="tie, sigma_um: the scissor-2015 kind"):
+        pkcal.identify(real, q, real.forward(q), tie=[["h1", "h2"]], sigma_um=1.0)
+    with pytest.raises(ValueError, match="axes: the scissor-2015 kind"):
+        pkcal.analyze(real, np.array([[300.0, 300.0]]), axes=["x"])
+
+
+# --- Stewart ---------------------------------------------------------------------------------
+
+
+def test_stewart_identify_full_poses_recovers_every_parameter():
+    rng = np.random.default_rng(31)
+    nominal, real = stewart_real(rng)
+    q = nominal.ideal_inverse(stewart_poses(nominal, rng))
+    r = pkcal.identify(nominal, q, real.forward(q))
+    assert r.rank == 48 and r.unidentifiable == []
+    for name, value in r.values.items():
+        assert abs(value - real.params[name]) < 1e-7, name
+        assert r.std_errors[name] > 0
+    assert r.rms_after_um < 1e-3 < 10 < r.rms_before_um
+
+
+def test_stewart_positions_only_leave_combinations_unseen():
+    """x, y, z of the platform only (angles NaN): 45 of 48 are seen; the rest are named
+    and have no standard error; the seen ones are recovered."""
+    rng = np.random.default_rng(32)
+    nominal, real = stewart_real(rng)
+    q = nominal.ideal_inverse(stewart_poses(nominal, rng))
+    measured = real.forward(q)
+    measured[:, 3:] = np.nan
+    r = pkcal.identify(nominal, q, measured)
+    assert r.rank == 45 and len(r.unidentifiable) == 3 and len(r.not_identified) == 3
+    for name in r.names:
+        if name in r.not_identified:
+            assert r.std_errors[name] is None and r.machine.params[name] == 0.0
+        else:
+            assert r.std_errors[name] > 0
+    # The positions are reproduced exactly, though not every parameter is the true one.
+    assert np.max(np.abs(r.machine.forward(q)[:, :3] - measured[:, :3])) < 1e-7
+    a = pkcal.analyze(nominal, stewart_poses(nominal, rng), axes=["x", "y", "z"])
+    assert a.rank == 45
+
+
+def test_stewart_analysis_and_map_refusal():
+    rng = np.random.default_rng(33)
+    nominal, real = stewart_real(rng)
+    poses = stewart_poses(nominal, rng)
+    a = pkcal.analyze(nominal, poses)
+    assert a.rank == 48 and a.unidentifiable == [] and np.isfinite(a.condition_number)
+    assert a.to_dict()["rank"] == 48
+    out = poses.copy()
+    out[9, 2] = 5000.0
+    with pytest.raises(pkcal.KinematicsError, match="row 9: target") as e:
+        pkcal.analyze(nominal, out)
+    assert e.value.row == 9
+    with pytest.raises(ValueError, match="axes: `w` is not a pose axis of a stewart machine"):
+        pkcal.analyze(nominal, poses, axes=["w"])
+    q = nominal.ideal_inverse(poses)
+    with pytest.raises(ValueError, match="a stewart pose has 6 coordinates .*1 to 3"):
+        pkcal.fit_map(nominal, q, real.forward(q))
