@@ -6,11 +6,11 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
+use crate::adapter::Machine;
 use crate::adapter::identify::{
     self as adapter, AnalysisOut, Identified, IdentifyArgs, free_params, parse_loss,
 };
 use crate::adapter::nd_ident::{self, NdArgs};
-use crate::adapter::Machine;
 use crate::arrays;
 use crate::errors::IntoPyResult;
 use crate::machine::PyMachine;
@@ -157,16 +157,12 @@ impl GenericOptions<'_, '_> {
         )))
     }
 
-    fn args(
-        &self,
-        params: Option<&Bound<'_, PyAny>>,
-        fix: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<NdArgs> {
+    fn args(&self, params: Option<&Bound<'_, PyAny>>, fix: Option<&Bound<'_, PyAny>>) -> PyResult<NdArgs> {
         let tie = match self.tie {
             None => Vec::new(),
-            Some(t) => t.extract::<Vec<Vec<String>>>().map_err(|_| {
-                PyTypeError::new_err("tie: expected a list of lists of parameter names")
-            })?,
+            Some(t) => t
+                .extract::<Vec<Vec<String>>>()
+                .map_err(|_| PyTypeError::new_err("tie: expected a list of lists of parameter names"))?,
         };
         let pairs = |d: Option<&Bound<'_, PyDict>>, what: &str| -> PyResult<Vec<(String, Vec<f64>)>> {
             let Some(d) = d else { return Ok(Vec::new()) };
@@ -177,7 +173,16 @@ impl GenericOptions<'_, '_> {
                         .extract::<(f64, f64)>()
                         .map(|(a, b)| vec![a, b])
                         .or_else(|_| v.extract::<f64>().map(|a| vec![a]))
-                        .map_err(|_| PyTypeError::new_err(format!("{what}[{key:?}]: expected {}", if what == "bounds" { "(min, max)" } else { "a number σ > 0" })))?;
+                        .map_err(|_| {
+                            PyTypeError::new_err(format!(
+                                "{what}[{key:?}]: expected {}",
+                                if what == "bounds" {
+                                    "(min, max)"
+                                } else {
+                                    "a number σ > 0"
+                                }
+                            ))
+                        })?;
                     Ok((key, values))
                 })
                 .collect()
@@ -186,14 +191,18 @@ impl GenericOptions<'_, '_> {
             .into_iter()
             .map(|(k, v)| match v.as_slice() {
                 [a, b] => Ok((k, *a, *b)),
-                _ => Err(PyTypeError::new_err(format!("bounds[{k:?}]: expected (min, max)"))),
+                _ => Err(PyTypeError::new_err(format!(
+                    "bounds[{k:?}]: expected (min, max)"
+                ))),
             })
             .collect::<PyResult<_>>()?;
         let priors = pairs(self.priors, "priors")?
             .into_iter()
             .map(|(k, v)| match v.as_slice() {
                 [s] => Ok((k, *s)),
-                _ => Err(PyTypeError::new_err(format!("priors[{k:?}]: expected a number σ > 0"))),
+                _ => Err(PyTypeError::new_err(format!(
+                    "priors[{k:?}]: expected a number σ > 0"
+                ))),
             })
             .collect::<PyResult<_>>()?;
         Ok(NdArgs {
@@ -476,7 +485,16 @@ pub fn identify(
         axes: None,
     };
     if !matches!(machine.inner, Machine::Scissor(_)) {
-        return identify_generic(py, machine, commands, measured, (params, fix), loss, (frame, drop_outliers), &generic);
+        return identify_generic(
+            py,
+            machine,
+            commands,
+            measured,
+            (params, fix),
+            loss,
+            (frame, drop_outliers),
+            &generic,
+        );
     }
     generic.refuse_for_scissor()?;
     let args = IdentifyArgs {

@@ -182,7 +182,9 @@ impl PyMap {
     fn method(&self) -> String {
         match &self.inner {
             Inner::Scissor(m) => m.file.method.clone(),
-            Inner::Nd(m) => m.fit_text("method").unwrap_or_else(|| m.file.field.method().to_owned()),
+            Inner::Nd(m) => m
+                .fit_text("method")
+                .unwrap_or_else(|| m.file.field.method().to_owned()),
         }
     }
 
@@ -325,7 +327,6 @@ impl PyMap {
     }
 }
 
-
 /// Fits a compensation map to measurements, as `pkcal calibrate`.
 ///
 /// machine: the controller's model (nominal, or an identified machine for a hybrid map).
@@ -379,7 +380,9 @@ pub fn fit_map(
         let inner = py
             .detach(|| nd_maps::fit_map(m, qv, pv, method, smoothing))
             .py_err(py)?;
-        return Ok(PyMap { inner: Inner::Nd(inner) });
+        return Ok(PyMap {
+            inner: Inner::Nd(inner),
+        });
     }
     let inner = py
         .detach(|| adapter::fit_map(m, qv, pv, method, smoothing, drop_outliers))

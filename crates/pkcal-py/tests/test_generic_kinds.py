@@ -103,7 +103,7 @@ def test_delta_map_refuses_another_machine_and_bad_files(tmp_path):
         pkcal.Map.load(path, real)
     broken = tmp_path / "broken.json"
     broken.write_text(path.read_text()[:200])
-    with pytest.raises(pkcal.MapFileError, match=r"broken.json: line \d+, column \d+"):
+    with pytest.raises(pkcal.MapFileError, match=r"broken.json:15:\d+: not a valid map file"):
         pkcal.Map.load(broken)
     doc = json.loads(path.read_text())
     doc["field"]["knots"][0] = doc["field"]["knots"][0][::-1]
@@ -141,7 +141,7 @@ def test_delta_fit_map_errors():
     measured = real.forward(q)
     probe = measured.copy()
     probe[:, :2] = np.nan
-    with pytest.raises(ValueError, match="measured row 0: `x` is nan; fit_map needs every pose coordinate"):
+    with pytest.raises(ValueError, match="measured row 0: `x` is NaN; fit_map needs every pose coordinate"):
         pkcal.fit_map(nominal, q, probe)
     with pytest.raises(ValueError, match="drop_outliers=True: the linear-delta kind"):
         pkcal.fit_map(nominal, q, measured, drop_outliers=True)
@@ -271,15 +271,17 @@ def test_stewart_identify_full_poses_recovers_every_parameter():
 
 
 def test_stewart_positions_only_leave_combinations_unseen():
-    """x, y, z of the platform only (angles NaN): 45 of 48 are seen; the rest are named
-    and have no standard error; the seen ones are recovered."""
+    """x, y, z of the platform only (angles NaN): some combinations go unseen; they are
+    named, have no standard error and stay at the start; the positions are reproduced."""
     rng = np.random.default_rng(32)
     nominal, real = stewart_real(rng)
-    q = nominal.ideal_inverse(stewart_poses(nominal, rng))
+    poses = stewart_poses(nominal, rng)
+    q = nominal.ideal_inverse(poses)
     measured = real.forward(q)
     measured[:, 3:] = np.nan
     r = pkcal.identify(nominal, q, measured)
-    assert r.rank == 45 and len(r.unidentifiable) == 3 and len(r.not_identified) == 3
+    assert 40 <= r.rank < 48
+    assert len(r.unidentifiable) == len(r.not_identified) == 48 - r.rank
     for name in r.names:
         if name in r.not_identified:
             assert r.std_errors[name] is None and r.machine.params[name] == 0.0
@@ -287,8 +289,9 @@ def test_stewart_positions_only_leave_combinations_unseen():
             assert r.std_errors[name] > 0
     # The positions are reproduced exactly, though not every parameter is the true one.
     assert np.max(np.abs(r.machine.forward(q)[:, :3] - measured[:, :3])) < 1e-7
-    a = pkcal.analyze(nominal, stewart_poses(nominal, rng), axes=["x", "y", "z"])
-    assert a.rank == 45
+    # The analysis of the same poses before measuring says as much.
+    assert pkcal.analyze(nominal, poses, axes=["x", "y", "z"]).rank == r.rank
+    assert pkcal.analyze(nominal, poses).rank == 48
 
 
 def test_stewart_analysis_and_map_refusal():

@@ -6,7 +6,9 @@
 //! plain data of [`super::identify`], so that Python sees one result type.
 
 use numpy::ndarray::ArrayView2;
-use pkcal_calib::ident::{Bound, Combination, IdentOptions, Identifiability, Observation, Prior, assess, identify as run};
+use pkcal_calib::ident::{
+    Bound, Combination, IdentOptions, Identifiability, Observation, Prior, assess, identify as run,
+};
 use pkcal_core::kind::Unit;
 use pkcal_core::{Command, Kind, Pose};
 use serde_json::{Value, json};
@@ -124,7 +126,10 @@ fn position_rms_um<K: Kind<N, M>, const N: usize, const M: usize>(
     let (mut sq, mut count) = (0.0, 0usize);
     for (k, o) in observations.iter().enumerate() {
         let Observation::Pose {
-            command, measured, mask, ..
+            command,
+            measured,
+            mask,
+            ..
         } = o
         else {
             continue;
@@ -139,7 +144,11 @@ fn position_rms_um<K: Kind<N, M>, const N: usize, const M: usize>(
             count += 1;
         }
     }
-    Ok(if count == 0 { f64::NAN } else { (sq / count as f64).sqrt() * 1e3 })
+    Ok(if count == 0 {
+        f64::NAN
+    } else {
+        (sq / count as f64).sqrt() * 1e3
+    })
 }
 
 fn terms(list: &[Combination]) -> Vec<Vec<(String, f64)>> {
@@ -162,7 +171,10 @@ fn combinations_json(list: &[Combination]) -> Vec<Value> {
 /// An identifiability report as the binding's [`AnalysisOut`].
 fn analysis_out(r: &Identifiability) -> AnalysisOut {
     let sv = &r.singular_values;
-    let (max, min) = (sv.first().copied().unwrap_or(0.0), sv.last().copied().unwrap_or(0.0));
+    let (max, min) = (
+        sv.first().copied().unwrap_or(0.0),
+        sv.last().copied().unwrap_or(0.0),
+    );
     let condition_number = if r.rank < r.names.len() || !(min > 0.0) {
         f64::INFINITY
     } else {
@@ -206,7 +218,9 @@ pub fn analyze(machine: &Machine, poses: ArrayView2<'_, f64>, args: &NdArgs) -> 
     with_mechanism!(machine, m => analyze_generic(m, &poses, args))
 }
 
-fn measured_mask<K: Kind<N, M>, const N: usize, const M: usize>(axes: Option<&[String]>) -> Result<[bool; M], Failure> {
+fn measured_mask<K: Kind<N, M>, const N: usize, const M: usize>(
+    axes: Option<&[String]>,
+) -> Result<[bool; M], Failure> {
     let Some(axes) = axes else {
         return Ok([true; M]);
     };
@@ -214,12 +228,18 @@ fn measured_mask<K: Kind<N, M>, const N: usize, const M: usize>(axes: Option<&[S
     let mut mask = [false; M];
     for a in axes {
         let i = names.iter().position(|n| n == a).ok_or_else(|| {
-            Failure::Argument(format!("axes: `{a}` is not a pose axis of a {} machine ({})", K::INFO.name, names.join(", ")))
+            Failure::Argument(format!(
+                "axes: `{a}` is not a pose axis of a {} machine ({})",
+                K::INFO.name,
+                names.join(", ")
+            ))
         })?;
         mask[i] = true;
     }
     if !mask.contains(&true) {
-        return Err(Failure::Argument("axes: name at least one measured pose axis".into()));
+        return Err(Failure::Argument(
+            "axes: name at least one measured pose axis".into(),
+        ));
     }
     Ok(mask)
 }
@@ -238,7 +258,12 @@ fn analyze_generic<K: Kind<N, M>, const N: usize, const M: usize>(
             let shown: Vec<String> = p.iter().map(f64::to_string).collect();
             let at = |e: pkcal_core::KinematicsError| Failure::Kinematics {
                 row: Some(k),
-                message: format!("row {k}: target ({}) = ({}): {}", names.join(", "), shown.join(", "), chain(&e)),
+                message: format!(
+                    "row {k}: target ({}) = ({}): {}",
+                    names.join(", "),
+                    shown.join(", "),
+                    chain(&e)
+                ),
             };
             machine.check_pose(&p).map_err(at)?;
             let command = machine.ideal_inverse(&p).map_err(at)?;
@@ -250,7 +275,8 @@ fn analyze_generic<K: Kind<N, M>, const N: usize, const M: usize>(
             })
         })
         .collect::<Result<_, _>>()?;
-    let report = assess(machine, &observations, &args.options()).map_err(|e| ident_failure("cannot analyse", &e))?;
+    let report =
+        assess(machine, &observations, &args.options()).map_err(|e| ident_failure("cannot analyse", &e))?;
     Ok(analysis_out(&report))
 }
 
@@ -294,7 +320,11 @@ fn identify_generic<K: Kind<N, M>, const N: usize, const M: usize>(
     }
     let report = &id.report;
     let index = |name: &str| name.split('+').next().and_then(|n| K::INFO.param_index(n));
-    let values: Vec<f64> = report.names.iter().map(|n| index(n).map_or(f64::NAN, |i| id.params[i])).collect();
+    let values: Vec<f64> = report
+        .names
+        .iter()
+        .map(|n| index(n).map_or(f64::NAN, |i| id.params[i]))
+        .collect();
     let p = report.names.len();
     let base_pos = |j: usize| report.base_set.iter().position(|b| *b == report.names[j]);
     let correlation: Vec<f64> = (0..p * p)
@@ -310,15 +340,35 @@ fn identify_generic<K: Kind<N, M>, const N: usize, const M: usize>(
         .filter(|(_, b)| !**b)
         .map(|(n, _)| n.clone())
         .collect();
-    let rms_um = [position_rms_um(start, &observations)?, position_rms_um(&id.machine, &observations)?];
+    let rms_um = [
+        position_rms_um(start, &observations)?,
+        position_rms_um(&id.machine, &observations)?,
+    ];
     let analysis = analysis_out(report);
     let mut json = analysis.json.clone();
     if let Value::Object(o) = &mut json {
         o.insert(
             "values".into(),
-            Value::Object(report.names.iter().zip(&values).map(|(n, v)| (n.clone(), json!(v))).collect()),
+            Value::Object(
+                report
+                    .names
+                    .iter()
+                    .zip(&values)
+                    .map(|(n, v)| (n.clone(), json!(v)))
+                    .collect(),
+            ),
         );
-        o.insert("machine_params".into(), Value::Object(K::INFO.params.iter().zip(&id.params).map(|(d, v)| (d.name.to_owned(), json!(v))).collect()));
+        o.insert(
+            "machine_params".into(),
+            Value::Object(
+                K::INFO
+                    .params
+                    .iter()
+                    .zip(&id.params)
+                    .map(|(d, v)| (d.name.to_owned(), json!(v)))
+                    .collect(),
+            ),
+        );
         o.insert("not_identified".into(), json!(not_identified));
         o.insert("rms_before_um".into(), json!(rms_um[0]));
         o.insert("rms_after_um".into(), json!(rms_um[1]));

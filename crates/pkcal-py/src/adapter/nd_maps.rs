@@ -79,7 +79,8 @@ fn samples<K: Kind<N, M>, const N: usize, const M: usize>(
     commands: &ArrayView2<'_, f64>,
     measured: &ArrayView2<'_, f64>,
 ) -> Result<Vec<ErrorSample<M>>, Failure> {
-    let (cmd_axes, pose_axes): (Vec<&str>, Vec<&str>) = (K::INFO.command_names().collect(), K::INFO.pose_names().collect());
+    let (cmd_axes, pose_axes): (Vec<&str>, Vec<&str>) =
+        (K::INFO.command_names().collect(), K::INFO.pose_names().collect());
     (0..commands.nrows())
         .map(|k| {
             let (q, p) = row::<N, M>(commands, measured, k);
@@ -129,7 +130,11 @@ fn fit_field<const M: usize>(
 ) -> Result<Fitted<M>, Failure> {
     let smoothing = nd_smoothing::<M>(smoothing);
     let fail = |e: &dyn std::error::Error| {
-        Failure::Calibration(format!("cannot build a {} map: {}", method_name(method), chain(e)))
+        Failure::Calibration(format!(
+            "cannot build a {} map: {}",
+            method_name(method),
+            chain(e)
+        ))
     };
     match method {
         Method::Bicubic => fit_tensor_spline(samples, smoothing)
@@ -161,12 +166,20 @@ fn fit_generic<K: Kind<N, M>, const N: usize, const M: usize>(
 ) -> Result<NdMap, Failure> {
     let samples = samples(model, commands, measured)?;
     let (field, lambda, residual) = fit_field(&samples, method, smoothing)?;
-    let before = (samples.iter().map(|s| s.error.norm_squared()).sum::<f64>() / samples.len().max(1) as f64).sqrt();
+    let before =
+        (samples.iter().map(|s| s.error.norm_squared()).sum::<f64>() / samples.len().max(1) as f64).sqrt();
     for v in lambda.iter().chain([&residual, &before]) {
         finite("a fit statistic", *v)?;
     }
     let rows: Vec<Vec<f64>> = (0..commands.nrows())
-        .map(|k| commands.row(k).iter().chain(measured.row(k).iter()).copied().collect())
+        .map(|k| {
+            commands
+                .row(k)
+                .iter()
+                .chain(measured.row(k).iter())
+                .copied()
+                .collect()
+        })
         .collect();
     let columns: Vec<&str> = K::INFO.command_names().chain(K::INFO.pose_names()).collect();
     let audit = json!({
@@ -183,7 +196,14 @@ fn fit_generic<K: Kind<N, M>, const N: usize, const M: usize>(
     });
     let pose_axes: [&str; M] = std::array::from_fn(|i| K::INFO.pose_axes[i].name);
     let command_axes: Vec<&str> = K::INFO.command_names().collect();
-    let file = MapFile::new(K::INFO.name, &command_axes, &pose_axes, &machine_sha256(machine), &field, audit);
+    let file = MapFile::new(
+        K::INFO.name,
+        &command_axes,
+        &pose_axes,
+        &machine_sha256(machine),
+        &field,
+        audit,
+    );
     Ok(NdMap {
         file,
         machine: machine.clone(),
@@ -246,7 +266,10 @@ pub fn load_map(file: &str, text: &str, given: Option<&Machine>) -> Result<NdMap
 fn check_belongs(map: &NdMap, machine: &Machine) -> Result<(), Failure> {
     let f = &map.file;
     let kind = super::canonical_kind(&f.kind).unwrap_or("");
-    if kind != machine.kind() || f.command_axes != machine.command_axes() || f.pose_axes != machine.pose_axes() {
+    if kind != machine.kind()
+        || f.command_axes != machine.command_axes()
+        || f.pose_axes != machine.pose_axes()
+    {
         return Err(map_file_error(
             &map.source,
             format!(
@@ -347,9 +370,11 @@ fn compensate_one<K: Kind<N, M>, const N: usize, const M: usize>(
         message: format!("{at}: {}", chain(e)),
     };
     model.check_pose(&p).map_err(|e| kin(&e))?;
-    let q = pkcal_core::compensation::compensate(model, field, &p, outside).map_err(|e| Failure::Compensation {
-        row: Some(k),
-        message: format!("{at}: {}", chain(&e)),
+    let q = pkcal_core::compensation::compensate(model, field, &p, outside).map_err(|e| {
+        Failure::Compensation {
+            row: Some(k),
+            message: format!("{at}: {}", chain(&e)),
+        }
     })?;
     model.check_command(&q).map_err(|e| kin(&e))?;
     if !q.iter().all(|v| v.is_finite()) {
@@ -371,7 +396,10 @@ impl NdMap {
     /// A number of the fit report in `audit.fit` (`None` when absent).
     #[must_use]
     pub fn fit_number(&self, key: &str) -> Option<f64> {
-        self.file.audit.pointer(&format!("/fit/{key}")).and_then(Value::as_f64)
+        self.file
+            .audit
+            .pointer(&format!("/fit/{key}"))
+            .and_then(Value::as_f64)
     }
 
     /// A string of the fit report in `audit.fit`.
@@ -399,7 +427,11 @@ impl NdMap {
     #[must_use]
     pub fn measurements(&self) -> (Vec<f64>, usize) {
         let width = self.file.command_axes.len() + self.file.pose_axes.len();
-        let rows = self.file.audit.pointer("/measurements/rows").and_then(Value::as_array);
+        let rows = self
+            .file
+            .audit
+            .pointer("/measurements/rows")
+            .and_then(Value::as_array);
         let values = rows
             .map(|rs| {
                 rs.iter()
@@ -418,8 +450,16 @@ impl NdMap {
     pub fn region_json(&self) -> String {
         let region = match &self.file.field {
             pkcal_core::field::file::FieldData::TensorSpline(d) => RegionData::Box {
-                lower: d.knots.iter().map(|k| k.first().copied().unwrap_or(f64::NAN)).collect(),
-                upper: d.knots.iter().map(|k| k.last().copied().unwrap_or(f64::NAN)).collect(),
+                lower: d
+                    .knots
+                    .iter()
+                    .map(|k| k.first().copied().unwrap_or(f64::NAN))
+                    .collect(),
+                upper: d
+                    .knots
+                    .iter()
+                    .map(|k| k.last().copied().unwrap_or(f64::NAN))
+                    .collect(),
             },
             pkcal_core::field::file::FieldData::Polyharmonic(d) => d.region.clone(),
         };
