@@ -39,6 +39,8 @@ fn smoothing_text(smoothing: &Bound<'_, PyAny>) -> PyResult<String> {
 
 /// A map of either file format: the scissor's (the CLI's, version 1) or version 2 (the
 /// other kinds', pkcal-core's N-D fields).
+// One per Python `Map` object, built once and never moved in a loop: boxing gains nothing.
+#[allow(clippy::large_enum_variant)]
 enum Inner {
     Scissor(adapter::Map),
     Nd(NdMap),
