@@ -58,4 +58,4 @@ export PKCAL_REFERENCE="$PY_TARGET/release/pkcal-py-reference"
 
 step "pytest"
 cd "$CRATE"
-"$VENV/bin/python" -m pytest -q -p no:cacheprovider tests
+"$VENV/bin/python" -m pytest -q -p no:cacheprovider --durations=10 tests

@@ -153,30 +153,16 @@ pub fn default_machine(kind: &str) -> Result<Machine, Failure> {
         .ok_or_else(|| Failure::Argument(format!("no default machine for kind {:?}", info.name)))
 }
 
-/// A machine from its file's text; `file` names it in messages. A file of the scissor (no
-/// `kind`, or a scissor name) is read as `pkcal` reads it, any other kind by pkcal-io's
-/// reader of every registered kind.
+/// A machine from its file's text, read as `pkcal --machine` reads it (pkcal-io's reader
+/// of every registered kind; a file without `kind` is a scissor's); `file` names it in
+/// messages.
 ///
 /// # Errors
 /// [`Failure::Format`] naming the line, column, key and value (pkcal-io's message).
 pub fn from_toml(file: &str, text: &str) -> Result<Machine, Failure> {
-    let parsed = match parse_any_machine(file, text) {
-        Ok(AnyMachine::Scissor(_)) => pkcal_io::parse_machine(file, text).map(Machine::Scissor),
-        Ok(other) => Ok(Machine::from_any(other)),
-        Err(e) if declares_other_kind(text) => Err(e),
-        Err(_) => pkcal_io::parse_machine(file, text).map(Machine::Scissor),
-    };
-    parsed.map_err(|e| Failure::Format(chain(&e)))
-}
-
-/// Whether the text declares a `kind` that is not the scissor's (so its errors are the
-/// generic reader's).
-fn declares_other_kind(text: &str) -> bool {
-    let kind = text.lines().find_map(|line| {
-        let (key, value) = line.split_once('=')?;
-        (key.trim() == "kind").then(|| value.trim().trim_matches('"').to_owned())
-    });
-    kind.is_some_and(|k| !Scissor::INFO.is_named(&k))
+    parse_any_machine(file, text)
+        .map(Machine::from_any)
+        .map_err(|e| Failure::Format(chain(&e)))
 }
 
 /// A machine of `kind` from keyword arguments: geometry keys (missing ones take the
