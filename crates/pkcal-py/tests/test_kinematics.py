@@ -107,10 +107,13 @@ def test_ik_and_fk_equal_the_cli_and_fail_with_its_message(real, cli, tmp_path):
 
 
 def inside(machine, n, seed):
+    """n random poses inside the workspace of both the ideal and the real model. The real
+    (branch-searching) inverse runs only on 3n of the ideal model's admissible poses."""
     poses = random_poses(machine, np.random.default_rng(seed), 20 * n)
     _, ok = machine.ideal_inverse(poses, errors="nan")
+    poses = poses[ok][: 3 * n]
     _, ok_real = machine.inverse(poses, errors="nan")
-    return poses[ok & ok_real][:n]
+    return poses[ok_real][:n]
 
 
 def test_fk_inverts_ik_on_random_machines(machine):
@@ -147,9 +150,10 @@ def test_jacobians_match_central_differences(machine):
 @pytest.mark.parametrize("op", POSE_OPS + COMMAND_OPS)
 def test_strided_and_fortran_arrays_give_the_same_bits(real, op):
     rng = np.random.default_rng(11)
-    rows = random_poses(real, rng, 5000) if op in POSE_OPS else random_commands(real, rng, 5000)
+    n = 1000 if op == "inverse" else 5000  # the branch-searching inverse: 10³ rows suffice
+    rows = random_poses(real, rng, n) if op in POSE_OPS else random_commands(real, rng, n)
     expected, _ = getattr(real, op)(rows, errors="nan")
-    wide = np.zeros((5000, 5))
+    wide = np.zeros((n, 5))
     wide[:, 1], wide[:, 3] = rows[:, 0], rows[:, 1]
     reversed_rows = np.ascontiguousarray(rows[::-1])[::-1]
     for variant in [wide[:, 1::2], np.asfortranarray(rows), reversed_rows, rows.T.copy().T]:
@@ -221,7 +225,10 @@ def test_the_gil_is_released_during_a_batch(real):
     import sys
     import threading
 
-    commands = real.nominal().ideal_inverse(inside(real, 20_000, 8))
+    poses = random_poses(real, np.random.default_rng(8), 100_000)
+    commands, ok = real.nominal().ideal_inverse(poses, errors="nan")
+    commands = commands[ok]
+    assert len(commands) > 20_000
     old = sys.getswitchinterval()
     sys.setswitchinterval(100.0)
     try:
@@ -230,7 +237,7 @@ def test_the_gil_is_released_during_a_batch(real):
 
         def work():
             started.set()
-            real.forward(commands)
+            real.forward(commands, errors="nan")
             state["done"] = True
 
         worker = threading.Thread(target=work)
@@ -247,12 +254,14 @@ def test_results_do_not_depend_on_the_thread_count(real, tmp_path):
     import subprocess
     import sys
 
-    rows = random_commands(real, np.random.default_rng(21), 50_000)
+    # 2·10⁴ rows (five 4096-row chunks) for the kernel, 5·10³ of them for the branch-searching
+    # inverse: enough rows for every thread count to split the work differently.
+    rows = random_commands(real, np.random.default_rng(21), 20_000)
     np.save(tmp_path / "rows.npy", rows)
     (tmp_path / "m.toml").write_text(real.to_toml())
     script = (
         "import numpy as np, pkcal, sys; m = pkcal.Machine.from_toml(sys.argv[1]); r = np.load(sys.argv[2]); "
-        "v, ok = m.forward(r, errors='nan'); w, _ = m.inverse(m.forward(r[ok]), errors='nan'); "
+        "v, ok = m.forward(r, errors='nan'); w, _ = m.inverse(m.forward(r[ok][:5000]), errors='nan'); "
         "np.save(sys.argv[3], np.concatenate([v.ravel(), w.ravel()]))"
     )
     outputs = []
