@@ -113,6 +113,37 @@ pub fn mask<'py>(py: Python<'py>, ok: Vec<bool>, single: bool) -> PyResult<Bound
     Ok(PyArray1::from_vec(py, ok).into_any())
 }
 
+/// What a batch returns: the values (as [`output`]), or with a mask (errors="nan") the
+/// tuple (values, ok).
+pub fn values_or_pair<'py>(
+    py: Python<'py>,
+    (values, ok): (Vec<f64>, Option<Vec<bool>>),
+    n: usize,
+    row_shape: &[usize],
+    single: bool,
+) -> PyResult<Bound<'py, PyAny>> {
+    let values = output(py, values, n, row_shape, single)?;
+    match ok {
+        None => Ok(values),
+        Some(ok) => Ok(pyo3::types::PyTuple::new(py, [values, mask(py, ok, single)?])?.into_any()),
+    }
+}
+
+/// `errors=`: false for "raise" (a failing row raises), true for "nan" (NaN rows and a
+/// mask).
+///
+/// # Errors
+/// `ValueError` for another value.
+pub fn parse_errors_mode(errors: &str) -> PyResult<bool> {
+    match errors {
+        "raise" => Ok(false),
+        "nan" => Ok(true),
+        other => Err(PyValueError::new_err(format!(
+            "errors={other:?}: expected \"raise\" (a failing row raises KinematicsError) or \"nan\" (NaN rows and a mask)"
+        ))),
+    }
+}
+
 /// Checks that two row inputs have the same number of rows.
 ///
 /// # Errors

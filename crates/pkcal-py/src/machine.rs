@@ -3,7 +3,7 @@
 
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyTuple};
+use pyo3::types::PyDict;
 
 use crate::adapter::kinematics::{Op, Options, output_width, run};
 use crate::adapter::machine::{Value, default_machine, from_keywords, from_toml};
@@ -91,6 +91,13 @@ fn errors_of(errors: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<(String, f64)>>
         .collect()
 }
 
+fn set_params(names: &[&str], values: &mut [f64], d: &Bound<'_, PyDict>) -> PyResult<()> {
+    for (k, v) in d.iter() {
+        set_param(names, values, k.extract()?, v.extract()?)?;
+    }
+    Ok(())
+}
+
 fn set_param(names: &[&str], values: &mut [f64], key: String, value: f64) -> PyResult<()> {
     let Some(k) = names.iter().position(|n| *n == key) else {
         return Err(PyValueError::new_err(format!(
@@ -102,16 +109,6 @@ fn set_param(names: &[&str], values: &mut [f64], key: String, value: f64) -> PyR
     Ok(())
 }
 
-fn parse_errors_mode(errors: &str) -> PyResult<bool> {
-    match errors {
-        "raise" => Ok(false),
-        "nan" => Ok(true),
-        other => Err(PyValueError::new_err(format!(
-            "errors={other:?}: expected \"raise\" (a failing row raises KinematicsError) or \"nan\" (NaN rows and a mask)"
-        ))),
-    }
-}
-
 impl PyMachine {
     fn kinematics<'py>(
         &self,
@@ -121,7 +118,7 @@ impl PyMachine {
         check: bool,
         errors: &str,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let nan = parse_errors_mode(errors)?;
+        let nan = arrays::parse_errors_mode(errors)?;
         let (what, axes) = if op.takes_poses() {
             ("poses", self.inner.pose_axes())
         } else {
@@ -134,11 +131,7 @@ impl PyMachine {
             .detach(|| run(machine, op, view, Options { check, nan }))
             .py_err(py)?;
         let (_, row_shape) = output_width(machine, op);
-        let values = arrays::output(py, out.values, view.nrows(), &row_shape, rows.single())?;
-        match out.ok {
-            None => Ok(values),
-            Some(ok) => Ok(PyTuple::new(py, [values, arrays::mask(py, ok, rows.single())?])?.into_any()),
-        }
+        arrays::values_or_pair(py, (out.values, out.ok), view.nrows(), &row_shape, rows.single())
     }
 }
 
@@ -251,9 +244,7 @@ impl PyMachine {
         let mut values = self.inner.params();
         if let Some(p) = params {
             if let Ok(d) = p.cast::<PyDict>() {
-                for (k, v) in d.iter() {
-                    set_param(&names, &mut values, k.extract()?, v.extract()?)?;
-                }
+                set_params(&names, &mut values, d)?;
             } else {
                 let all: Vec<f64> = p.extract().map_err(|_| {
                     PyTypeError::new_err("params: expected a dict name → value or a sequence of numbers")
@@ -271,9 +262,7 @@ impl PyMachine {
             }
         }
         if let Some(kw) = kwargs {
-            for (k, v) in kw.iter() {
-                set_param(&names, &mut values, k.extract()?, v.extract()?)?;
-            }
+            set_params(&names, &mut values, kw)?;
         }
         Ok(Self {
             inner: self.inner.with_params(&values).py_err(py)?,

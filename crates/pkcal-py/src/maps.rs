@@ -139,15 +139,7 @@ impl PyMap {
         errors: &str,
     ) -> PyResult<Bound<'py, PyAny>> {
         let outside = parse_outside(outside).py_err(py)?;
-        let nan = match errors {
-            "raise" => false,
-            "nan" => true,
-            other => {
-                return Err(pyo3::exceptions::PyValueError::new_err(format!(
-                    "errors={other:?}: expected \"raise\" or \"nan\""
-                )));
-            }
-        };
+        let nan = arrays::parse_errors_mode(errors)?;
         let rows = arrays::rows(targets, "targets", &machine.inner.pose_axes())?;
         let view = rows.view();
         let m = &machine.inner;
@@ -158,13 +150,7 @@ impl PyMap {
             })
             .py_err(py)?;
         let width = m.command_axes().len();
-        let values = arrays::output(py, out.values, view.nrows(), &[width], rows.single())?;
-        match out.ok {
-            None => Ok(values),
-            Some(ok) => {
-                Ok(pyo3::types::PyTuple::new(py, [values, arrays::mask(py, ok, rows.single())?])?.into_any())
-            }
-        }
+        arrays::values_or_pair(py, (out.values, out.ok), view.nrows(), &[width], rows.single())
     }
 
     /// The machine the map belongs to (the controller's model).

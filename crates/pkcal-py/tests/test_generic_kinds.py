@@ -125,6 +125,10 @@ def test_delta_compensation_errors_name_the_row():
     assert e.value.row == 7
     out, ok = m.compensate(nominal, targets, errors="nan")
     assert not ok[7] and ok.sum() == 9 and np.isnan(out[7]).all()
+    with pytest.raises(ValueError, match='errors="bogus"'):
+        m.compensate(nominal, targets, errors="bogus")
+    with pytest.raises(ValueError, match='outside="nowhere"'):
+        m.compensate(nominal, targets, outside="nowhere")
     # "extrapolate" uses the field's extension: that target is then compensated.
     assert np.isfinite(m.compensate(nominal, targets, outside="extrapolate")).all()
     far = targets.copy()
