@@ -42,6 +42,18 @@ def stewart_poses(nominal, rng, n=60):
     return home + np.column_stack([rng.uniform(-30, 30, (n, 3)), rng.uniform(-0.05, 0.05, (n, 3))])
 
 
+def assert_base_set_recovered(nominal, real, q, observe, first):
+    """With the real machine's errors outside the base set zero (so that the data can tell
+    the truth), the partial measurements `observe(poses)` give back the true values of the
+    base set, and the same parameters are left out."""
+    truth = real.with_params({n: 0.0 for n in first.not_identified})
+    r = pkcal.identify(nominal, q, observe(truth.forward(q)))
+    assert r.not_identified == first.not_identified
+    for name in r.names:
+        if name not in r.not_identified:
+            assert abs(r.values[name] - truth.params[name]) < 1e-7, name
+
+
 # --- linear delta: maps -------------------------------------------------------------------
 
 
@@ -198,6 +210,7 @@ def test_delta_probe_data_name_what_they_cannot_see():
     z = r.machine.forward(q)[:, 2]
     assert np.max(np.abs(z - probe[:, 2])) < 1e-8
     assert any("XY" in a for a in r.advice)
+    assert_base_set_recovered(nominal, real, q, lambda p: np.column_stack([np.full((len(p), 2), np.nan), p[:, 2]]), r)
     # The same set as the analysis of the plan with axes=["z"] says.
     a = pkcal.analyze(nominal, delta_grid(), axes=["z"])
     assert a.rank == 18 and len(a.unidentifiable) == 3
@@ -251,6 +264,15 @@ def test_standard_errors_scale_with_sigma():
         assert b.std_errors[n] == pytest.approx(10 * a.std_errors[n], rel=1e-6)
 
 
+def test_scissor_maps_stay_the_cli_version_1(real):
+    nominal = real.nominal()
+    poses = pkcal.plan(nominal, grid=(9, 9), region=(150, 550, 200, 400))
+    q = nominal.ideal_inverse(poses)
+    m = pkcal.fit_map(nominal, q, real.forward(q))
+    assert m.version == 1 and json.loads(m.to_json()).get("version") != 2
+    assert m.measurements.shape == (81, 4) and len(m.lambda_) == 2
+
+
 def test_scissor_refuses_the_generic_options(real):
     q = real.nominal().ideal_inverse(np.array([[300.0, 300.0]] * 3))
     with pytest.raises(ValueError, match="tie, sigma_um: the scissor-2015 kind"):
@@ -293,6 +315,7 @@ def test_stewart_positions_only_leave_combinations_unseen():
             assert r.std_errors[name] > 0
     # The positions are reproduced exactly, though not every parameter is the true one.
     assert np.max(np.abs(r.machine.forward(q)[:, :3] - measured[:, :3])) < 1e-7
+    assert_base_set_recovered(nominal, real, q, lambda p: np.column_stack([p[:, :3], np.full((len(p), 3), np.nan)]), r)
     # The analysis of the same poses before measuring says as much.
     assert pkcal.analyze(nominal, poses, axes=["x", "y", "z"]).rank == r.rank
     assert pkcal.analyze(nominal, poses).rank == 48
