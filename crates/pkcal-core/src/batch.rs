@@ -2,13 +2,15 @@
 //! the `parallel` feature the same kernels split over rayon's threads in fixed chunks.
 //! Every batch result is bit-identical to the scalar calls, pose by pose.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use crate::compensation::{CompensationError, ErrorField, Outside, compensate as compensate_one};
 use crate::{KinematicsError, Mechanism};
 
 /// A failure of one pose of a batch.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("pose {index}: {source}")]
-pub struct BatchError<E: std::error::Error + 'static> {
+pub struct BatchError<E: core::error::Error + 'static> {
     /// Index of the pose in the batch, from 0.
     pub index: usize,
     /// The failure.
@@ -37,7 +39,7 @@ pub const CHUNK: usize = 4096;
 /// Runs `one` on element `index` of every input slice, writing element `index` of every
 /// output slice, for every index in order; stops at the first failure.
 #[inline]
-fn each<const A: usize, const B: usize, E: std::error::Error + 'static>(
+fn each<const A: usize, const B: usize, E: core::error::Error + 'static>(
     inputs: &[&[f64]; A],
     outputs: &mut [&mut [f64]; B],
     mut one: impl FnMut(nalgebra::SVector<f64, A>) -> Result<nalgebra::SVector<f64, B>, E>,
@@ -56,7 +58,7 @@ fn each<const A: usize, const B: usize, E: std::error::Error + 'static>(
 /// Splits the slices into chunks of [`CHUNK`] elements and runs `chunk` on them over
 /// rayon's threads; the failure of lowest index, with its index in the whole batch.
 #[cfg(feature = "parallel")]
-fn par_each<const A: usize, const B: usize, E: std::error::Error + Send + 'static>(
+fn par_each<const A: usize, const B: usize, E: core::error::Error + Send + 'static>(
     inputs: &[&[f64]; A],
     outputs: [&mut [f64]; B],
     chunk: impl Fn(&[&[f64]; A], &mut [&mut [f64]; B]) -> Result<(), BatchError<E>> + Sync,
@@ -77,7 +79,7 @@ fn par_each<const A: usize, const B: usize, E: std::error::Error + Send + 'stati
         .into_par_iter()
         .map(|(start, slices)| {
             let end = (start + CHUNK).min(n);
-            let ins: [&[f64]; A] = std::array::from_fn(|k| &inputs[k][start..end]);
+            let ins: [&[f64]; A] = core::array::from_fn(|k| &inputs[k][start..end]);
             let mut outs: [&mut [f64]; B] = slices
                 .try_into()
                 .unwrap_or_else(|_| unreachable!("one slice per output"));

@@ -1,6 +1,8 @@
 //! The circle-intersection construction used by closed-loop linkages, with its exact
 //! derivatives (by implicit differentiation of the two distance constraints).
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use nalgebra::{Matrix2, SMatrix, Vector2};
 
 use crate::KinematicsError;

@@ -1,6 +1,8 @@
 //! Typed errors of the kinematics core. Variants carry the facts a caller needs to say
 //! what went wrong and by how much; higher layers add the file, line or target.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use core::fmt;
 
 /// Which limit of a mechanism's workspace a configuration or a pose breaks.

@@ -2,6 +2,8 @@
 //! parameters and the schema of its machine file. The generic layers (files, reports,
 //! identification, the CLI) read these instead of knowing any mechanism.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use crate::{InvalidModel, Mechanism, Pose};
 
 /// The unit of an axis, a parameter or a geometry value.

@@ -16,7 +16,20 @@
 //! assert!((machine.forward(&command)? - target).norm() < 1e-10);
 //! # Ok::<(), pkcal_core::KinematicsError>(())
 //! ```
+//!
+//! Features: `std` (default) links the standard library; without it the crate is
+//! `#![no_std]` with `alloc`, and the float functions come from `libm` (see the private
+//! `math` module). `parallel` (implies `std`) adds the rayon batch kernels; `serde` (works
+//! with `alloc` alone) the map file, version 2; `testing` the conformance suite.
+#![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
+
+extern crate alloc;
+
+#[cfg(not(feature = "std"))]
+mod math;
+#[cfg(not(feature = "std"))]
+mod prelude;
 
 pub mod batch;
 pub mod circle;

@@ -1,6 +1,8 @@
 //! The interface every mechanism implements, so that calibration, simulation and reports
 //! stay generic: N actuators, an M-coordinate pose, P error parameters.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use nalgebra::{DMatrix, SMatrix, SVector};
 
 use crate::KinematicsError;

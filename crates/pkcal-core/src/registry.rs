@@ -5,6 +5,8 @@
 //! over the kinds, written once by the [`registry!`] macro). Files, reports and the CLI go
 //! through here and name no mechanism.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use crate::kind::{GeometryValues, Kind, KindInfo};
 use crate::{InvalidModel, Mechanism};
 

@@ -7,6 +7,8 @@
 //! and the machine-file values round trip. A failed check panics with what and where, as a
 //! test should.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use nalgebra::{DMatrix, SVector};
 
 use crate::kind::Kind;

@@ -1,5 +1,7 @@
 //! The bicubic field of a grid map: tensor-product Hermite patches.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use nalgebra::Vector2;
 
 use super::{ErrorField, PoseJacobian};

@@ -17,6 +17,8 @@
 mod bicubic;
 mod thin_plate;
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 pub use bicubic::BicubicField;
 pub use thin_plate::{ThinPlateField, thin_plate_kernel};
 
@@ -118,7 +120,7 @@ fn fmt_pose(pose: &[f64]) -> String {
 /// G(ν) = ν + d(ν) + e(ν) − p and its Jacobian, for one target.
 struct Residual<'a, Mech, F: ?Sized, const N: usize, const M: usize> {
     model: &'a Mech,
-    commands: std::marker::PhantomData<Command<N>>,
+    commands: core::marker::PhantomData<Command<N>>,
     field: &'a F,
     target: Pose<M>,
     outside: Outside,
@@ -253,7 +255,7 @@ where
 {
     let g = Residual {
         model,
-        commands: std::marker::PhantomData,
+        commands: core::marker::PhantomData,
         field,
         target: *target,
         outside,

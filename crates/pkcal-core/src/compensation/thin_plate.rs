@@ -1,6 +1,8 @@
 //! The thin-plate field of a scattered map: r² ln r kernels, an affine part, and the
 //! convex hull of the centres as the region.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use nalgebra::Vector2;
 
 use super::{ErrorField, PoseJacobian};

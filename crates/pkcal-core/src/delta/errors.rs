@@ -1,5 +1,7 @@
 //! The 21 error parameters of a real linear delta (issue 13).
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use super::Geometry;
 use super::rail::TowerErrors;
 use crate::InvalidModel;

@@ -1,6 +1,8 @@
 //! Nominal geometry of a linear delta, exactly Klipper's model
 //! (`klippy/kinematics/delta.py`), its workspace and its limits.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use nalgebra::{Vector2, Vector3};
 
 use crate::{InvalidModel, KinematicsError, Limit, LimitViolation};

@@ -1,5 +1,7 @@
 //! The linear delta's description: axes, parameters and machine-file schema (issue 13).
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use super::{ErrorParams, Geometry, GeometrySpec, LinearDelta};
 use crate::InvalidModel;
 use crate::kind::{

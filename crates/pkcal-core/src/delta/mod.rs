@@ -25,6 +25,8 @@ pub mod kind;
 mod rail;
 mod trilateration;
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 pub use errors::{ErrorParams, PARAM_NAMES};
 pub use geometry::{
     COMMAND_TOLERANCE, DEFAULT_TOWER_ANGLES_DEG, Geometry, GeometrySpec, TOWER_NAMES,

@@ -1,5 +1,7 @@
 //! One tower of the real machine: its tilted rail, its carriage and its arm (issue 13).
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use nalgebra::{Matrix3, Vector3};
 
 /// Tower i's rail, carriage and arm, with the derivatives of the carriage point with

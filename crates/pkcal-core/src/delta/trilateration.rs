@@ -1,5 +1,7 @@
 //! The effector from the three arm spheres: trilateration, lower root.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use nalgebra::Vector3;
 
 /// Why three spheres have no lower intersection point.

@@ -14,6 +14,8 @@
 //! measurements, the fit report); this crate keeps it as opaque JSON and never reads it.
 //! Floats are written in shortest round-trip form and read back exactly.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{Field, FieldError, PolyharmonicData, TensorSplineData};

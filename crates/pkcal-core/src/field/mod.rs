@@ -23,6 +23,8 @@ pub mod file;
 #[cfg(test)]
 mod tests;
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use nalgebra::SMatrix;
 
 use crate::Pose;

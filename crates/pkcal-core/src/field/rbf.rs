@@ -1,5 +1,7 @@
 //! The polyharmonic radial basis function field with a linear tail.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use nalgebra::SMatrix;
 
 use super::region::{Region, RegionData};
@@ -175,7 +177,7 @@ impl<const M: usize> Polyharmonic<M> {
             weights: self.weights.iter().map(vec).collect(),
             tail: (0..M)
                 .map(|c| {
-                    std::iter::once(self.constant[c])
+                    core::iter::once(self.constant[c])
                         .chain(self.linear.row(c).iter().copied())
                         .collect()
                 })

@@ -1,5 +1,7 @@
 //! The region of a scattered field: a box in any dimension, or a convex polygon in 2-D.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use super::{FieldError, check_finite, check_length};
 use crate::Pose;
 

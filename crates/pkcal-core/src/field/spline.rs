@@ -5,6 +5,8 @@
 //! knots (x₀ ×4, x₂, …, x_{n−3}, x_{n−1} ×4), which give n basis functions. Evaluation
 //! needs no more than the knots and the coefficients, whichever fit produced them.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use nalgebra::SMatrix;
 
 use super::{FieldError, check_dimension, check_finite, check_length};
@@ -122,7 +124,7 @@ fn uniform_lattice(breaks: &[f64]) -> Option<(f64, f64, Vec<usize>)> {
     let mut table = Vec::with_capacity(cells);
     for (span, pair) in steps.windows(2).enumerate() {
         let width = (pair[1].round() - pair[0].round()) as usize;
-        table.extend(std::iter::repeat_n(span, width));
+        table.extend(core::iter::repeat_n(span, width));
     }
     Some((origin, 1.0 / step, table))
 }
@@ -150,7 +152,7 @@ fn basis_polynomials(t: &[f64], mu: usize) -> [[f64; 4]; 4] {
             // right = t[mu + r + 1] − u = (t[mu + r + 1] − origin) − x,
             // left = u − t[mu + 1 + r − j] = (origin − t[mu + 1 + r − j]) + x.
             let right = times_linear(temp, t[mu + r + 1] - origin, -1.0);
-            n[r] = std::array::from_fn(|p| saved[p] + right[p]);
+            n[r] = core::array::from_fn(|p| saved[p] + right[p]);
             saved = times_linear(temp, origin - t[mu + 1 + r - j], 1.0);
         }
         n[j] = saved;

@@ -1,5 +1,7 @@
 //! Nominal geometry and workspace of the scissor mechanism (spec sections 1–2).
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use crate::{InvalidModel, KinematicsError, Limit, LimitViolation};
 
 /// Slack of the command limits, mm: 1 nm, far below any machine's resolution and far above

@@ -6,6 +6,8 @@
 //! the ideal command and from the nearest points of a grid over the admissible commands,
 //! and keeps every distinct solution within the command limits.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use nalgebra::Matrix2;
 
 use super::Scissor;

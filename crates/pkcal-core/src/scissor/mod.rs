@@ -5,6 +5,8 @@ mod geometry;
 mod inverse;
 pub mod kind;
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 pub use geometry::COMMAND_TOLERANCE;
 
 pub use geometry::Geometry;

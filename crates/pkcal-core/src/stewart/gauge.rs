@@ -38,6 +38,9 @@
 //! base frame, the target defines the platform frame) or, equivalently, by fixing six
 //! base-joint and six platform-joint coordinates.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
+
 use nalgebra::{DMatrix, DVector, Vector3};
 
 use super::Stewart;

@@ -1,5 +1,7 @@
 //! Nominal geometry of a Stewart platform and its validation.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use nalgebra::{Matrix3, Vector3};
 
 use super::limits::check_pose_limits;

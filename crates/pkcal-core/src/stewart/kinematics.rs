@@ -2,6 +2,8 @@
 //! by Newton's method on the leg-length equations with a rotation-vector update, and the
 //! analytic Jacobians.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3, Vector6};
 
 use super::Stewart;

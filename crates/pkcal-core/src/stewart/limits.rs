@@ -3,6 +3,8 @@
 //! `base_joint_i` / `platform_joint_i`, degrees), the singularity margin
 //! (`singularity_margin` on `cond(J)`) and the angle range ±180° of a target pose.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use nalgebra::{Matrix3, Matrix6, Vector3};
 
 use super::geometry::Geometry;

@@ -34,6 +34,9 @@
 //! (`singularity_margin` on `cond(J)`, the condition number of the scaled leg Jacobian) and,
 //! for target poses, the angle range ±180° (`angle_range`).
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
+
 pub mod gauge;
 mod geometry;
 pub mod kind;

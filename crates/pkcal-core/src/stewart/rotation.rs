@@ -6,6 +6,8 @@
 //! `[x, y, z, a, b, c]` has roll a about the fixed x axis applied first, then pitch b about
 //! the fixed y axis, then yaw c about the fixed z axis: R = Rz(c)·Ry(b)·Rx(a).
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use nalgebra::{Matrix3, Vector3};
 
 use crate::mechanism::Pose;

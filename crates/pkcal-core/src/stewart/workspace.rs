@@ -7,6 +7,8 @@
 //! The estimates are midpoint rules: each grid cell counts as reachable when its centre is,
 //! so their error shrinks with the cell size (the boundary cells); refine the grid to check.
 
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use super::Stewart;
 use crate::mechanism::{Mechanism, Pose};
 
