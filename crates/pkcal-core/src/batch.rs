@@ -2,9 +2,9 @@
 //! the `parallel` feature the same kernels split over rayon's threads in fixed chunks.
 //! Every batch result is bit-identical to the scalar calls, pose by pose.
 
+use crate::compensation::{CompensationError, ErrorField, Outside, compensate as compensate_one};
 #[cfg(not(feature = "std"))]
 use crate::prelude::*;
-use crate::compensation::{CompensationError, ErrorField, Outside, compensate as compensate_one};
 use crate::{KinematicsError, Mechanism};
 
 /// A failure of one pose of a batch.

@@ -5,9 +5,9 @@
 //! over the kinds, written once by the [`registry!`] macro). Files, reports and the CLI go
 //! through here and name no mechanism.
 
+use crate::kind::{GeometryValues, Kind, KindInfo};
 #[cfg(not(feature = "std"))]
 use crate::prelude::*;
-use crate::kind::{GeometryValues, Kind, KindInfo};
 use crate::{InvalidModel, Mechanism};
 
 /// A name that is not a registered kind.

@@ -1,10 +1,10 @@
 //! The 21 error parameters of a real linear delta (issue 13).
 
-#[cfg(not(feature = "std"))]
-use crate::prelude::*;
 use super::Geometry;
 use super::rail::TowerErrors;
 use crate::InvalidModel;
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 
 /// Names of the 21 error parameters, in the order of [`ErrorParams::to_array`]: seven groups
 /// of three towers (a, b, c).

@@ -1,12 +1,12 @@
 //! The linear delta's description: axes, parameters and machine-file schema (issue 13).
 
-#[cfg(not(feature = "std"))]
-use crate::prelude::*;
 use super::{ErrorParams, Geometry, GeometrySpec, LinearDelta};
 use crate::InvalidModel;
 use crate::kind::{
     Axis, Field, GeometryValues, Kind, KindInfo, Param, Shape, Unit, check_geometry_shape, check_param_count,
 };
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 
 const MM: Unit = Unit::Millimetre;
 const DEG: Unit = Unit::Degree;

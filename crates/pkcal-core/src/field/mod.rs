@@ -28,6 +28,7 @@ use crate::prelude::*;
 use nalgebra::SMatrix;
 
 use crate::Pose;
+use crate::compensation::ErrorField;
 
 pub use rbf::{Kernel, Polyharmonic, PolyharmonicData};
 pub use region::{HULL_TOLERANCE, Region, RegionData};
@@ -153,5 +154,49 @@ impl<const M: usize> Field<M> {
             Field::TensorSpline(f) => f.clamp(u),
             Field::Polyharmonic(f) => f.clamp(u),
         }
+    }
+
+    /// The error at `u` (mm) and ∂e/∂u there, in one evaluation.
+    #[inline]
+    #[must_use]
+    pub fn error_and_jacobian(&self, u: &Pose<M>) -> (Pose<M>, SMatrix<f64, M, M>) {
+        match self {
+            Field::TensorSpline(f) => f.error_and_jacobian(u),
+            Field::Polyharmonic(f) => f.error_and_jacobian(u),
+        }
+    }
+
+    /// [`Field::clamp`] and its derivative ∂clamp/∂u (dimensionless): the identity inside,
+    /// the projection onto the face or edge `u` is clamped to, zero at a corner.
+    #[must_use]
+    pub fn clamp_and_jacobian(&self, u: &Pose<M>) -> (Pose<M>, SMatrix<f64, M, M>) {
+        match self {
+            Field::TensorSpline(f) => f.clamp_and_jacobian(u),
+            Field::Polyharmonic(f) => f.clamp_and_jacobian(u),
+        }
+    }
+}
+
+/// A loaded field is what [`crate::compensation::compensate`] applies: a map file of
+/// version 2 compensates with no other type.
+impl<const M: usize> ErrorField<M> for Field<M> {
+    fn error(&self, u: &Pose<M>) -> Pose<M> {
+        Field::error(self, u)
+    }
+
+    fn error_and_jacobian(&self, u: &Pose<M>) -> (Pose<M>, SMatrix<f64, M, M>) {
+        Field::error_and_jacobian(self, u)
+    }
+
+    fn contains(&self, u: &Pose<M>) -> bool {
+        Field::contains(self, u)
+    }
+
+    fn clamp(&self, u: &Pose<M>) -> Pose<M> {
+        Field::clamp(self, u)
+    }
+
+    fn clamp_and_jacobian(&self, u: &Pose<M>) -> (Pose<M>, SMatrix<f64, M, M>) {
+        Field::clamp_and_jacobian(self, u)
     }
 }

@@ -256,6 +256,12 @@ impl<const M: usize> Polyharmonic<M> {
     pub fn clamp(&self, u: &Pose<M>) -> Pose<M> {
         self.region.clamp(u)
     }
+
+    /// [`Polyharmonic::clamp`] and its derivative (see [`Region::clamp_and_jacobian`]).
+    #[must_use]
+    pub fn clamp_and_jacobian(&self, u: &Pose<M>) -> (Pose<M>, SMatrix<f64, M, M>) {
+        self.region.clamp_and_jacobian(u)
+    }
 }
 
 impl<const M: usize> TryFrom<PolyharmonicData> for Polyharmonic<M> {

@@ -2,6 +2,8 @@
 
 #[cfg(not(feature = "std"))]
 use crate::prelude::*;
+use nalgebra::SMatrix;
+
 use super::{FieldError, check_finite, check_length};
 use crate::Pose;
 
@@ -61,20 +63,32 @@ fn in_hull(hull: &[[f64; 2]], u: [f64; 2]) -> bool {
 
 /// The point of the polygon's boundary nearest to `u`.
 fn nearest_on_hull(hull: &[[f64; 2]], u: [f64; 2]) -> [f64; 2] {
+    nearest_on_hull_with_slope(hull, u).0
+}
+
+/// [`nearest_on_hull`] and the derivative of that projection (row: output coordinate,
+/// column: input coordinate): along an edge d dᵀ/|d|² (d the edge), zero at a vertex.
+fn nearest_on_hull_with_slope(hull: &[[f64; 2]], u: [f64; 2]) -> ([f64; 2], [[f64; 2]; 2]) {
     let n = hull.len();
-    let mut best = (f64::INFINITY, hull[0]);
+    let mut best = (f64::INFINITY, hull[0], [[0.0; 2]; 2]);
     for k in 0..n {
         let (a, b) = (hull[k], hull[(k + 1) % n]);
         let ab = [b[0] - a[0], b[1] - a[1]];
-        let t = (((u[0] - a[0]) * ab[0] + (u[1] - a[1]) * ab[1]) / (ab[0] * ab[0] + ab[1] * ab[1]))
-            .clamp(0.0, 1.0);
+        let length_sq = ab[0] * ab[0] + ab[1] * ab[1];
+        let raw = ((u[0] - a[0]) * ab[0] + (u[1] - a[1]) * ab[1]) / length_sq;
+        let t = raw.clamp(0.0, 1.0);
         let p = [a[0] + t * ab[0], a[1] + t * ab[1]];
         let d = (u[0] - p[0]).powi(2) + (u[1] - p[1]).powi(2);
         if d < best.0 {
-            best = (d, p);
+            let slope = if raw > 0.0 && raw < 1.0 {
+                core::array::from_fn(|r| core::array::from_fn(|c| ab[r] * ab[c] / length_sq))
+            } else {
+                [[0.0; 2]; 2]
+            };
+            best = (d, p, slope);
         }
     }
-    best.1
+    (best.1, best.2)
 }
 
 /// An error unless `vertices` is a convex counter-clockwise polygon of positive area
@@ -179,4 +193,43 @@ impl<const M: usize> Region<M> {
             }
         }
     }
+
+    /// [`Region::clamp`] and its derivative ∂clamp/∂u (M×M, dimensionless): the identity
+    /// inside; for a box 1 on the diagonal along the axes strictly inside their bounds, else
+    /// 0; for a hull the projection onto the edge `u` is clamped to, zero at a vertex.
+    #[must_use]
+    pub fn clamp_and_jacobian(&self, u: &Pose<M>) -> (Pose<M>, SMatrix<f64, M, M>) {
+        match self {
+            Region::Box { lower, upper } => box_clamp(u, |d| (lower[d], upper[d])),
+            Region::Hull(v) => {
+                if in_hull(v, [u[0], u[M - 1]]) {
+                    return (*u, SMatrix::<f64, M, M>::identity());
+                }
+                // A hull is 2-D (checked by `Region::new`): coordinates 0 and M − 1 = 1.
+                let (p, s) = nearest_on_hull_with_slope(v, [u[0], u[M - 1]]);
+                (
+                    Pose::<M>::from_fn(|d, _| p[d.min(1)]),
+                    SMatrix::<f64, M, M>::from_fn(|r, c| s[r.min(1)][c.min(1)]),
+                )
+            }
+        }
+    }
+}
+
+/// The clamp of `u` to the box whose bounds along axis d are `bounds(d)`, and its
+/// derivative: diagonal, 1 along the axes where `u` is strictly inside, else 0.
+pub(super) fn box_clamp<const M: usize>(
+    u: &Pose<M>,
+    bounds: impl Fn(usize) -> (f64, f64),
+) -> (Pose<M>, SMatrix<f64, M, M>) {
+    let mut clamped = *u;
+    let mut slope = SMatrix::<f64, M, M>::zeros();
+    for d in 0..M {
+        let (lo, hi) = bounds(d);
+        clamped[d] = u[d].clamp(lo, hi);
+        if u[d] > lo && u[d] < hi {
+            slope[(d, d)] = 1.0;
+        }
+    }
+    (clamped, slope)
 }

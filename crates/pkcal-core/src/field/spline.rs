@@ -292,6 +292,13 @@ impl<const M: usize> TensorSpline<M> {
         Pose::<M>::from_fn(|d, _| u[d].clamp(self.axes[d].lower(), self.axes[d].upper()))
     }
 
+    /// [`TensorSpline::clamp`] and its derivative (diagonal: 1 along the axes where `u` is
+    /// strictly inside the knots' range, else 0).
+    #[must_use]
+    pub fn clamp_and_jacobian(&self, u: &Pose<M>) -> (Pose<M>, SMatrix<f64, M, M>) {
+        super::region::box_clamp(u, |d| (self.axes[d].lower(), self.axes[d].upper()))
+    }
+
     /// Per axis the first basis function that is nonzero at `u` and the values and
     /// slopes of the 4 nonzero ones.
     #[inline]

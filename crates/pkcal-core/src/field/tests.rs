@@ -371,3 +371,77 @@ fn polyharmonic_refuses_bad_parts() {
         FieldError::Dimension(4)
     );
 }
+
+/// ∂clamp/∂u by central differences (h = 1e-6 mm).
+fn numeric_clamp_jacobian<const M: usize>(
+    clamp: impl Fn(&Pose<M>) -> Pose<M>,
+    u: &Pose<M>,
+) -> SMatrix<f64, M, M> {
+    let h = 1e-6;
+    let mut j = SMatrix::<f64, M, M>::zeros();
+    for k in 0..M {
+        let mut s = Pose::<M>::zeros();
+        s[k] = h;
+        j.set_column(k, &((clamp(&(u + s)) - clamp(&(u - s))) / (2.0 * h)));
+    }
+    j
+}
+
+#[test]
+fn clamp_jacobians_match_central_differences_for_boxes_and_hulls() {
+    let spline = Field::TensorSpline(random_spline::<3>(three_axes(), 8));
+    // The box is [0, 10] × [-5, 5] × [100, 130]: inside, beyond one face, an edge, a corner.
+    for u in [
+        [4.0, 1.0, 115.0],
+        [12.0, 1.0, 115.0],
+        [-3.0, 7.0, 115.0],
+        [11.0, -6.0, 140.0],
+    ] {
+        let u = Pose::<3>::from_column_slice(&u);
+        let (c, j) = spline.clamp_and_jacobian(&u);
+        assert_eq!(c, spline.clamp(&u));
+        let numeric = numeric_clamp_jacobian(|v| spline.clamp(v), &u);
+        assert!((j - numeric).abs().max() < 1e-8, "{u}: {j} vs {numeric}");
+    }
+    let mut data = random_rbf::<2>(Kernel::ThinPlate, 3, 4);
+    data.region = RegionData::Hull {
+        vertices: vec![[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]],
+    };
+    let rbf = Field::Polyharmonic(Polyharmonic::<2>::new(data).expect("valid"));
+    // Inside, beyond the slanted edge, beyond a leg, beyond a vertex.
+    for u in [[2.0, 3.0], [8.0, 8.0], [-2.0, 4.0], [-3.0, -2.0], [14.0, -1.0]] {
+        let u = Pose::<2>::from_column_slice(&u);
+        let (c, j) = rbf.clamp_and_jacobian(&u);
+        assert_eq!(c, rbf.clamp(&u));
+        let numeric = numeric_clamp_jacobian(|v| rbf.clamp(v), &u);
+        assert!((j - numeric).abs().max() < 1e-8, "{u}: {j} vs {numeric}");
+    }
+    // Beyond the slanted edge the derivative is the projection onto it: d dᵀ / |d|².
+    let (_, j) = rbf.clamp_and_jacobian(&Pose::<2>::new(8.0, 8.0));
+    assert_eq!(j, SMatrix::<f64, 2, 2>::new(0.5, -0.5, -0.5, 0.5));
+}
+
+#[test]
+fn a_loaded_field_compensates_so_that_the_prediction_is_the_target() {
+    use crate::compensation::{Outside, compensate, predict};
+    use crate::{Mechanism, Scissor};
+    let model = Scissor::paper_2015().to_nominal();
+    let knots = vec![
+        clamped(150.0, 550.0, &[250.0, 350.0, 450.0]),
+        clamped(200.0, 400.0, &[300.0]),
+    ];
+    let field = Field::TensorSpline(random_spline::<2>(knots, 9));
+    for target in [[350.0, 300.0], [180.0, 390.0], [520.0, 210.0]] {
+        let target = Pose::<2>::from_column_slice(&target);
+        let q = compensate(&model, &field, &target, Outside::Refuse).expect("inside the map");
+        let reached = predict(&model, &field, &q).expect("assembles");
+        assert!((reached - target).norm() < 1e-9, "{target}: {reached}");
+    }
+    // Outside the map's box: refused, or the error of the nearest point of the box.
+    let edge = Pose::<2>::new(130.0, 300.0);
+    assert!(compensate(&model, &field, &edge, Outside::Refuse).is_err());
+    let q = compensate(&model, &field, &edge, Outside::Clamp).expect("clamped");
+    let nu = model.ideal_forward(&q).expect("fk");
+    let reached = model.forward(&q).expect("fk") + field.error(&field.clamp(&nu));
+    assert!((reached - edge).norm() < 1e-9, "{reached}");
+}

@@ -1,9 +1,9 @@
 //! The scissor mechanism's description: its axes, parameters and machine-file schema.
 
-#[cfg(not(feature = "std"))]
-use crate::prelude::*;
 use super::{ErrorParams, Geometry, Scissor};
 use crate::kind::{Axis, Field, GeometryValues, Kind, KindInfo, Param, Shape, Unit, check_geometry_shape};
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use crate::{InvalidModel, kind::check_param_count};
 
 const MM: Unit = Unit::Millimetre;

@@ -1,11 +1,11 @@
 //! The Stewart platform's description: axes, parameters and machine-file schema (issue 14).
 
-#[cfg(not(feature = "std"))]
-use crate::prelude::*;
 use super::{DEFAULT_MAX_CONDITION, ErrorParams, Geometry, PARAM_NAMES, Stewart, pose_error};
 use crate::kind::{
     Axis, Field, GeometryValues, Kind, KindInfo, Param, Shape, Unit, check_geometry_shape, check_param_count,
 };
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use crate::{InvalidModel, Pose};
 
 const MM: Unit = Unit::Millimetre;

@@ -7,10 +7,10 @@
 //! The estimates are midpoint rules: each grid cell counts as reachable when its centre is,
 //! so their error shrinks with the cell size (the boundary cells); refine the grid to check.
 
-#[cfg(not(feature = "std"))]
-use crate::prelude::*;
 use super::Stewart;
 use crate::mechanism::{Mechanism, Pose};
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 
 /// A grid over one coordinate: `count` cells of equal width over [min, max], evaluated at
 /// their centres.
