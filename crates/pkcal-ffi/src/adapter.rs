@@ -4,20 +4,23 @@
 //! [`crate::ffi`] do not.
 //!
 //! Every machine kind goes through [`AnyMachine`] and [`with_machine!`], so a kind added to
-//! the registry needs no change here. The map is today's map file (format 1, read by
-//! `pkcal-io`, which refits the field from the stored measurements, for the scissor only).
+//! the registry needs no change here. Maps (version 2 for every kind, version 1 for the
+//! scissor) are in [`map`].
 
 use core::fmt;
 use core::sync::atomic::{AtomicU64, Ordering};
 
-use pkcal_core::compensation::{Outside, compensate as compensate_pose};
+use pkcal_core::compensation::Outside;
 use pkcal_core::nalgebra::SVector;
 use pkcal_core::{AnyMachine, KINDS, KinematicsError, Mechanism, with_machine};
 use pkcal_io::FormatError;
 use pkcal_io::machine_file::parse_any_machine;
-use pkcal_io::map::{LoadedMap, MapFileError, load_map};
 
 use crate::status::{LoadError, PkcalStatus};
+
+mod map;
+
+pub use map::{Map, machine_sha256};
 
 /// The name under which a machine text appears in messages.
 pub const MACHINE_TEXT: &str = "(machine text)";
@@ -36,14 +39,6 @@ pub struct Machine {
 
 /// The serial number of the next machine loaded.
 static NEXT_SERIAL: AtomicU64 = AtomicU64::new(0);
-
-/// A loaded compensation map, with the machine it was loaded for.
-#[derive(Debug, Clone)]
-pub struct Map {
-    loaded: LoadedMap,
-    machine: AnyMachine,
-    machine_serial: u64,
-}
 
 /// The names of a registered kind and of its axes.
 #[derive(Debug, Clone)]
@@ -82,14 +77,6 @@ fn format_error(e: &FormatError) -> LoadError {
         _ => (e.line(), 0),
     };
     error(PkcalStatus::Parse, line, column, e)
-}
-
-fn map_error(e: &MapFileError) -> LoadError {
-    match e {
-        MapFileError::Syntax { line, column, .. } => error(PkcalStatus::Parse, *line, *column, e),
-        MapFileError::Machine { .. } => error(PkcalStatus::MapMismatch, 0, 0, e),
-        _ => error(PkcalStatus::InvalidMap, 0, 0, e),
-    }
 }
 
 /// Text from bytes, or a `Parse` error naming the first byte that is not UTF-8.
@@ -309,90 +296,6 @@ pub fn outside_policy(code: i32) -> Option<Outside> {
         2 => Some(Outside::Extrapolate),
         _ => None,
     }
-}
-
-impl Map {
-    /// Loads a map file (JSON) written by `pkcal calibrate` for `machine`.
-    ///
-    /// # Errors
-    /// `Parse` (syntax, with line and column), `InvalidMap` (format, version, digest,
-    /// content), `MapMismatch` (another machine), `Unsupported` (a kind without maps).
-    pub fn from_json(text: &str, machine: &Machine) -> Result<Self, LoadError> {
-        let scissor = match &machine.machine {
-            AnyMachine::Scissor(s) => s,
-            #[allow(unreachable_patterns)]
-            _ => {
-                let kind = machine.machine.info().name;
-                return Err(error(
-                    PkcalStatus::Unsupported,
-                    0,
-                    0,
-                    format_args!(
-                        "{MAP_TEXT}: maps of format 1 exist for the scissor only, not for a {kind} machine"
-                    ),
-                ));
-            }
-        };
-        let loaded = load_map(MAP_TEXT, text, scissor).map_err(|e| map_error(&e))?;
-        Ok(Self {
-            loaded,
-            machine: machine.machine.clone(),
-            machine_serial: machine.serial,
-        })
-    }
-
-    /// [`Map::compensate`] of `n` targets, row after row.
-    ///
-    /// # Errors
-    /// `BadLength` (index 0) when `n` rows do not fit; else the first failure.
-    pub fn compensate_batch(
-        &self,
-        machine: &Machine,
-        n: usize,
-        targets: &[f64],
-        commands: &mut [f64],
-        outside: Outside,
-    ) -> Result<(), BatchFailure> {
-        model_batch(&self.loaded.machine, n, targets, commands, |x, y| {
-            self.compensate(machine, x, y, outside)
-        })
-    }
-
-    /// The command that puts the machine on `target`, as `pkcal compensate` computes it:
-    /// the target checked against the workspace, the map's fixed point, the command checked.
-    ///
-    /// # Errors
-    /// `MapMismatch` when `machine` is not the map's; `BadLength`, `NotFinite`,
-    /// `OutsideWorkspace`, `OutsideMap`, `NoConvergence` or a kinematics failure.
-    pub fn compensate(
-        &self,
-        machine: &Machine,
-        target: &[f64],
-        command: &mut [f64],
-        outside: Outside,
-    ) -> Result<(), PkcalStatus> {
-        if machine.serial != self.machine_serial && machine.machine != self.machine {
-            return Err(PkcalStatus::MapMismatch);
-        }
-        let (model, field) = (&self.loaded.machine, &self.loaded.field);
-        map_one(target, command, |p| {
-            model.check_pose(p).map_err(kinematics)?;
-            let q = compensate_pose(model, field, p, outside).map_err(compensation)?;
-            model.check_command(&q).map_err(kinematics)?;
-            Ok(q)
-        })
-    }
-}
-
-/// [`batch`] with the widths of `model` (targets of M values into commands of N).
-fn model_batch<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
-    _: &Mech,
-    n: usize,
-    targets: &[f64],
-    commands: &mut [f64],
-    one: impl FnMut(&[f64], &mut [f64]) -> Result<(), PkcalStatus>,
-) -> Result<(), BatchFailure> {
-    batch::<M, N>(n, targets, commands, one)
 }
 
 fn compensation(e: pkcal_core::CompensationError) -> PkcalStatus {

@@ -7,8 +7,9 @@ mod common;
 use common::{Rng, load_machine, load_map, machine_text, map_json, random_machine, workspace_poses};
 use pkcal_calib::maps::Method;
 use pkcal_core::compensation::{Outside, compensate};
-use pkcal_core::{Command, Mechanism, Pose, Scissor};
+use pkcal_core::{AnyMachine, Command, KINDS, Mechanism, Pose, Scissor};
 use pkcal_ffi::*;
+use pkcal_io::machine_file::any_machine_to_toml;
 use std::ffi::CStr;
 
 fn bits(v: &[f64]) -> Vec<u64> {
@@ -535,6 +536,89 @@ fn handles_are_shared_between_threads_with_equal_results() {
     // SAFETY: the threads are done; not used after.
     unsafe {
         pkcal_map_free(map);
+        pkcal_machine_free(machine);
+    }
+}
+
+#[test]
+fn version_2_maps_refuse_bad_files_with_status_and_message() {
+    let mut rng = Rng(61);
+    let model = Scissor::paper_2015().to_nominal();
+    let any = AnyMachine::Scissor(model);
+    let text = common::v2_map_json(&any, &mut rng, 0.05).expect("a scissor map");
+    let machine = load_machine(&machine_text(&model)).expect("loads");
+    let map = load_map(&text, machine).expect("loads");
+    assert_eq!(
+        compensate_ffi(map, machine, &[350.0, 300.0], 0).0,
+        PkcalStatus::Ok
+    );
+    // Truncated: a parse error at the line and column of the end of the text.
+    let mut cut = &text[..text.len() / 2];
+    cut = cut.trim_end_matches('\n');
+    let e = load_map(cut, machine).expect_err("truncated");
+    assert_eq!(e.code, PkcalStatus::Parse, "{}", e.message_text());
+    assert_eq!(e.line, cut.lines().count(), "{}", e.message_text());
+    assert_eq!(
+        e.column,
+        cut.lines().last().expect("a line").len(),
+        "{}",
+        e.message_text()
+    );
+    assert!(
+        e.message_text().contains("(map text)") && e.message_text().contains("EOF"),
+        "{}",
+        e.message_text()
+    );
+    let refused = |t: &str, m: *const PkcalMachine| load_map(t, m).expect_err("refused");
+    // Another machine of the same kind, and a machine of another kind.
+    let other = load_machine(&machine_text(&Scissor::paper_2015())).expect("loads");
+    let e = refused(&text, other);
+    assert_eq!(e.code, PkcalStatus::MapMismatch);
+    assert!(
+        e.message_text().contains("another machine"),
+        "{}",
+        e.message_text()
+    );
+    let delta = AnyMachine::default_of(KINDS[1]).expect("registered");
+    let delta = load_machine(&any_machine_to_toml(&delta)).expect("loads");
+    let e = refused(&text, delta);
+    assert_eq!(e.code, PkcalStatus::MapMismatch);
+    assert!(
+        e.message_text().contains("for a scissor-2015 machine"),
+        "{}",
+        e.message_text()
+    );
+    // Another version, axes in another order, knots out of order: invalid maps, saying what.
+    for (edited, says) in [
+        (
+            text.replacen("\"version\": 2", "\"version\": 3", 1),
+            "`version` is 3",
+        ),
+        (
+            text.replacen("\"x\",\n    \"y\"", "\"y\",\n    \"x\"", 1),
+            "`pose_axes` is [y, x]",
+        ),
+        (text.replacen("\"y\"\n", "\"x\"\n", 1), "names \"x\" twice"),
+    ] {
+        assert_ne!(edited, text, "{says}: the edit applies");
+        let e = refused(&edited, machine);
+        assert_eq!(e.code, PkcalStatus::InvalidMap, "{}", e.message_text());
+        assert!(e.message_text().contains(says), "{}", e.message_text());
+    }
+    let mut value: serde_json::Value = serde_json::from_str(&text).expect("json");
+    value["field"]["knots"][0][5] = 1e4.into();
+    let e = refused(&value.to_string(), machine);
+    assert_eq!(e.code, PkcalStatus::InvalidMap);
+    assert!(
+        e.message_text().contains("knots of axis 0"),
+        "{}",
+        e.message_text()
+    );
+    // SAFETY: not used after.
+    unsafe {
+        pkcal_map_free(map);
+        pkcal_machine_free(delta);
+        pkcal_machine_free(other);
         pkcal_machine_free(machine);
     }
 }

@@ -1,19 +1,25 @@
 //! Every registered kind through the C ABI, written once over the registry: a kind added
 //! to pkcal-core is tested here without a change. Its default machine with random errors
 //! loads from its machine file; dims, names and the kinematics equal the Rust calls bit
-//! for bit; wrong lengths are refused.
+//! for bit; wrong lengths are refused; a version-2 map of the kind, written by the core,
+//! compensates through the C ABI bit for bit as the Rust call.
 #![allow(unsafe_code)]
 
 mod common;
 
 use std::ffi::CStr;
 
-use common::{Rng, load_machine};
+use common::{Rng, load_machine, load_map};
+use pkcal_core::compensation::{Outside, compensate};
+use pkcal_core::field::Field;
 use pkcal_core::kind::Kind;
 use pkcal_core::nalgebra::SVector;
 use pkcal_core::{AnyMachine, KINDS, with_machine};
 use pkcal_ffi::*;
 use pkcal_io::machine_file::any_machine_to_toml;
+
+/// A version-2 map of 3 pose coordinates (the core's fixture).
+const V2_3D: &str = include_str!("../../pkcal-core/tests/fixtures/rbf_3d_v2.json");
 
 fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
@@ -112,7 +118,117 @@ fn every_registered_kind_matches_its_rust_model() {
         let machine = nominal.try_with_params(&errors).expect("valid errors");
         let h = load_machine(&any_machine_to_toml(&machine)).expect("its machine file loads");
         with_machine!(&machine, m => check_kind(m, h, &mut rng));
+        with_machine!(&machine, m => check_v2_map(m, &machine, h, &mut rng));
         // SAFETY: not used after.
         unsafe { pkcal_machine_free(h) };
     }
+}
+
+/// `pkcal_compensate` of one target (status, command).
+fn compensate_c(
+    map: *const PkcalMap,
+    h: *const PkcalMachine,
+    p: &[f64],
+    n: usize,
+    policy: i32,
+) -> (PkcalStatus, Vec<f64>) {
+    let mut q = vec![f64::NAN; n];
+    // SAFETY: live handles; buffers valid for their lengths.
+    let s = unsafe { pkcal_compensate(map, h, p.as_ptr(), p.len(), q.as_mut_ptr(), q.len(), policy) };
+    (s, q)
+}
+
+/// What `pkcal compensate` does for one target, in Rust.
+fn compensate_rust<K: Kind<N, M>, const N: usize, const M: usize>(
+    m: &K,
+    field: &Field<M>,
+    p: &SVector<f64, M>,
+    outside: Outside,
+) -> Result<SVector<f64, N>, String> {
+    m.check_pose(p).map_err(|e| e.to_string())?;
+    let q = compensate(m, field, p, outside).map_err(|e| e.to_string())?;
+    m.check_command(&q).map_err(|e| e.to_string())?;
+    Ok(q)
+}
+
+/// A version-2 map of the kind, written by the core's writer, loads through the C ABI and
+/// compensates bit for bit as the Rust call, single and batched; a kind whose poses have
+/// more than 3 coordinates has no version-2 map and its map is refused.
+fn check_v2_map<K: Kind<N, M>, const N: usize, const M: usize>(
+    m: &K,
+    any: &AnyMachine,
+    h: *const PkcalMachine,
+    rng: &mut Rng,
+) {
+    let Some((text, field)) = common::v2_map_of(m, any, rng, 0.05) else {
+        // Version 2 holds 1 to 3 pose coordinates: a map with this kind's axes is refused.
+        let mut value: serde_json::Value = serde_json::from_str(V2_3D).expect("json");
+        value["kind"] = K::INFO.name.into();
+        value["command_axes"] = K::INFO.command_names().collect::<Vec<_>>().into();
+        value["pose_axes"] = K::INFO.pose_names().collect::<Vec<_>>().into();
+        let e = load_map(&value.to_string(), h).expect_err("no version-2 map of this dimension");
+        assert_eq!(e.code, PkcalStatus::InvalidMap, "{}", e.message_text());
+        assert!(
+            e.message_text().contains("1 to 3 dimensions"),
+            "{}",
+            e.message_text()
+        );
+        return;
+    };
+    let map = load_map(&text, h).expect("the version-2 map loads");
+    let mut compensated = 0;
+    let targets = poses(m, rng, 40);
+    for (policy, outside) in [
+        (0, Outside::Refuse),
+        (1, Outside::Clamp),
+        (2, Outside::Extrapolate),
+    ] {
+        for p in &targets {
+            let got = compensate_c(map, h, p.as_slice(), N, policy);
+            match compensate_rust(m, &field, p, outside) {
+                Ok(q) => {
+                    assert_eq!(
+                        (got.0, bits(&got.1)),
+                        (PkcalStatus::Ok, bits(q.as_slice())),
+                        "{p}"
+                    );
+                    compensated += 1;
+                }
+                Err(e) => assert_ne!(got.0, PkcalStatus::Ok, "{p}: Rust says {e}"),
+            }
+        }
+        // The batch equals the single calls, up to the first failure.
+        let flat: Vec<f64> = targets.iter().flat_map(|p| p.iter().copied()).collect();
+        let mut out = vec![f64::NAN; N * targets.len()];
+        let mut done = usize::MAX;
+        // SAFETY: live handles; buffers valid for their lengths.
+        let s = unsafe {
+            pkcal_compensate_batch(
+                map,
+                h,
+                targets.len(),
+                flat.as_ptr(),
+                flat.len(),
+                out.as_mut_ptr(),
+                out.len(),
+                policy,
+                &mut done,
+            )
+        };
+        for (k, p) in targets.iter().enumerate().take(done) {
+            assert_eq!(
+                bits(&out[N * k..N * (k + 1)]),
+                bits(&compensate_c(map, h, p.as_slice(), N, policy).1)
+            );
+        }
+        assert_eq!(s == PkcalStatus::Ok, done == targets.len());
+    }
+    eprintln!(
+        "{}: {compensated} of {} compensated with its version-2 map",
+        K::INFO.name,
+        3 * targets.len()
+    );
+    assert!(compensated >= targets.len(), "{compensated}");
+    // SAFETY: not used after.
+    unsafe { pkcal_map_free(map) };
 }

@@ -75,13 +75,16 @@ pub unsafe extern "C" fn pkcal_machine_free(machine: *mut PkcalMachine) {
     let _ = catch_unwind(AssertUnwindSafe(|| drop(unsafe { Box::from_raw(machine) })));
 }
 
-/// Loads a compensation map (JSON, as `pkcal calibrate` writes it) for `machine`: the map
-/// must have been built for that machine (same machine file), else
-/// `PKCAL_STATUS_MAP_MISMATCH`. A truncated or edited file is refused
+/// Loads a compensation map (JSON) for `machine`: the map must have been built for that
+/// machine, else `PKCAL_STATUS_MAP_MISMATCH`. A truncated or edited file is refused
 /// (`PKCAL_STATUS_PARSE` with line and column, or `PKCAL_STATUS_INVALID_MAP`).
 ///
-/// Loading allocates and, with today's map format, refits the field from the stored
-/// measurements (milliseconds); evaluating it does not allocate.
+/// Two formats load. Version 2 (`"version": 2`, for every kind whose poses have 1 to 3
+/// coordinates) stores the fitted coefficients: loading reads them, and the map's `kind`,
+/// axes and `machine_sha256` (SHA-256 of the machine's file as pkcal writes it) must be the
+/// machine's. Version 1 (`"format_version": 1`, as `pkcal calibrate` writes it today, scissor
+/// only) stores the measurements: loading refits the field from them (milliseconds).
+/// Loading allocates; evaluating the map does not.
 ///
 /// Returns a handle to free with `pkcal_map_free`, or NULL on failure; `err` as for
 /// `pkcal_machine_from_toml`.

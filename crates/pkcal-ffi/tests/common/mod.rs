@@ -1,10 +1,13 @@
 //! Shared by the tests and the bench: machines (the paper's and random ones), maps built
-//! the way `pkcal calibrate` builds them, and safe wrappers that load through the C ABI.
+//! the way `pkcal calibrate` builds them (version 1) and version-2 maps of any kind written
+//! by the core's writer, and safe wrappers that load through the C ABI.
 #![allow(dead_code, unsafe_code)] // each test binary uses its own subset
 
 use pkcal_calib::maps::{Method, Sample, Smoothing, fit_map};
+use pkcal_core::field::file::MapFile as V2MapFile;
+use pkcal_core::field::{Field, TensorSpline};
 use pkcal_core::kind::Kind;
-use pkcal_core::{Geometry, Mechanism, Pose, Scissor};
+use pkcal_core::{AnyMachine, Geometry, Mechanism, Pose, Scissor, with_machine};
 use pkcal_ffi::{PkcalError, PkcalMachine, PkcalMap, PkcalStatus};
 use pkcal_io::machine_to_toml;
 use pkcal_io::map::MapFile;
@@ -105,4 +108,55 @@ pub fn load_map(text: &str, machine: *const PkcalMachine) -> Result<*mut PkcalMa
         assert_eq!(err.code, PkcalStatus::Ok);
         Ok(m)
     }
+}
+
+/// A field of `M` pose coordinates (1 to 3, else None) over the box `bounds`: a tensor
+/// spline with 3 interior knots per axis and random coefficients of up to `amplitude` mm.
+pub fn random_field<const M: usize>(
+    bounds: [[f64; 2]; M],
+    rng: &mut Rng,
+    amplitude: f64,
+) -> Option<Field<M>> {
+    if M > 3 {
+        return None;
+    }
+    let knots: Vec<Vec<f64>> = bounds
+        .iter()
+        .map(|[a, b]| {
+            let mut k = vec![*a; 4];
+            k.extend((1..=3).map(|i| a + (b - a) * f64::from(i) / 4.0));
+            k.extend([*b; 4]);
+            k
+        })
+        .collect();
+    let count: usize = knots.iter().map(|k| k.len() - 4).product();
+    let coefficients = (0..M)
+        .map(|_| (0..count).map(|_| amplitude * rng.range(-1.0, 1.0)).collect())
+        .collect();
+    Some(Field::TensorSpline(
+        TensorSpline::new(knots, coefficients).expect("a valid spline"),
+    ))
+}
+
+/// A version-2 map file for `machine` (a `K` inside `any`) written by the core's writer:
+/// [`random_field`] over the kind's pose bounds. None for a kind with more than 3 pose
+/// coordinates (version 2 holds fields of 1 to 3).
+pub fn v2_map_of<K: Kind<N, M>, const N: usize, const M: usize>(
+    machine: &K,
+    any: &AnyMachine,
+    rng: &mut Rng,
+    amplitude: f64,
+) -> Option<(String, Field<M>)> {
+    let field = random_field::<M>(machine.pose_bounds(), rng, amplitude)?;
+    let commands: Vec<&str> = K::INFO.command_names().collect();
+    let poses: [&str; M] = core::array::from_fn(|i| K::INFO.pose_axes[i].name);
+    let digest = pkcal_ffi::adapter::machine_sha256(any);
+    let audit = serde_json::json!({ "note": "a test map: random coefficients" });
+    let file = V2MapFile::new(K::INFO.name, &commands, &poses, &digest, &field, audit);
+    Some((file.to_json(), field))
+}
+
+/// [`v2_map_of`] for a machine of any kind.
+pub fn v2_map_json(any: &AnyMachine, rng: &mut Rng, amplitude: f64) -> Option<String> {
+    with_machine!(any, m => v2_map_of(m, any, rng, amplitude).map(|(text, _)| text))
 }
