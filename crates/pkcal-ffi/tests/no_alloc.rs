@@ -10,8 +10,10 @@ use std::cell::Cell;
 
 use common::{Rng, load_machine, load_map, machine_text, map_json, random_errors};
 use pkcal_calib::maps::Method;
-use pkcal_core::{Mechanism, Scissor};
+use pkcal_core::kind::Kind;
+use pkcal_core::{AnyMachine, KINDS, Mechanism, Scissor, with_machine};
 use pkcal_ffi::*;
+use pkcal_io::machine_file::any_machine_to_toml;
 
 thread_local! {
     // Const-initialised without a destructor: reading it from the allocator never allocates.
@@ -308,4 +310,99 @@ fn compensation_does_not_allocate_with_either_map() {
             pkcal_machine_free(m);
         }
     }
+}
+
+#[test]
+fn compensation_with_a_version_2_map_does_not_allocate_for_any_kind() {
+    let mut rng = Rng(29);
+    for info in KINDS {
+        let machine = AnyMachine::default_of(info).expect("registered");
+        let Some(text) = common::v2_map_json(&machine, &mut rng, 0.05) else {
+            continue; // no version-2 map for more than 3 pose coordinates
+        };
+        let m = load_machine(&any_machine_to_toml(&machine)).expect("loads");
+        let map = load_map(&text, m).expect("loads");
+        let (n_commands, n_pose) = with_machine!(&machine, k => dims(k));
+        // The centre of the kind's pose bounds, repeated: admissible for every kind here.
+        let centre: Vec<f64> =
+            with_machine!(&machine, k => k.pose_bounds().iter().map(|[a, b]| 0.5 * (a + b)).collect());
+        let rows = 200;
+        let targets: Vec<f64> = (0..rows).flat_map(|_| centre.iter().copied()).collect();
+        let mut out = vec![0.0; n_commands * rows];
+        let mut q = vec![0.0; n_commands];
+        let mut bad = centre.clone();
+        bad[0] = f64::NAN;
+        let mut s = Vec::with_capacity(16);
+        let mut done = 0;
+        let calls = allocations(|| {
+            // SAFETY: live handles; buffers valid for the lengths passed.
+            unsafe {
+                for policy in 0..3 {
+                    s.push(pkcal_compensate_batch(
+                        map,
+                        m,
+                        rows,
+                        targets.as_ptr(),
+                        targets.len(),
+                        out.as_mut_ptr(),
+                        out.len(),
+                        policy,
+                        &mut done,
+                    ));
+                    s.push(pkcal_compensate(
+                        map,
+                        m,
+                        centre.as_ptr(),
+                        n_pose,
+                        q.as_mut_ptr(),
+                        n_commands,
+                        policy,
+                    ));
+                }
+                s.push(pkcal_compensate(
+                    map,
+                    m,
+                    bad.as_ptr(),
+                    n_pose,
+                    q.as_mut_ptr(),
+                    n_commands,
+                    0,
+                ));
+                s.push(pkcal_compensate(
+                    map,
+                    m,
+                    centre.as_ptr(),
+                    n_pose - 1,
+                    q.as_mut_ptr(),
+                    n_commands,
+                    0,
+                ));
+            }
+        });
+        assert_eq!(
+            calls, 0,
+            "{}: allocator calls during the compensation: {s:?}",
+            info.name
+        );
+        assert!(
+            s[..6].iter().all(|x| *x == PkcalStatus::Ok),
+            "{}: {s:?}",
+            info.name
+        );
+        assert_eq!(
+            s[6..],
+            [PkcalStatus::NotFinite, PkcalStatus::BadLength],
+            "{}",
+            info.name
+        );
+        // SAFETY: not used after.
+        unsafe {
+            pkcal_map_free(map);
+            pkcal_machine_free(m);
+        }
+    }
+}
+
+fn dims<K: Kind<N, M>, const N: usize, const M: usize>(_: &K) -> (usize, usize) {
+    (N, M)
 }
