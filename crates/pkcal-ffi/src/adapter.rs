@@ -249,6 +249,22 @@ fn map_one<const A: usize, const B: usize>(
 /// A batch failure: the status and the index of the failing item (from 0).
 pub type BatchFailure = (PkcalStatus, usize);
 
+/// The first `n` rows of `input` (A values each) and of `output` (B values each).
+///
+/// # Errors
+/// `BadLength` (index 0) when `n` rows do not fit in a buffer.
+#[allow(clippy::type_complexity)]
+fn fitted<'a, 'b, const A: usize, const B: usize>(
+    n: usize,
+    input: &'a [f64],
+    output: &'b mut [f64],
+) -> Result<(&'a [f64], &'b mut [f64]), BatchFailure> {
+    match (n.checked_mul(A), n.checked_mul(B)) {
+        (Some(a), Some(b)) if a <= input.len() && b <= output.len() => Ok((&input[..a], &mut output[..b])),
+        _ => Err((PkcalStatus::BadLength, 0)),
+    }
+}
+
 /// Applies `one` to `n` rows of `input` (A values each) into `output` (B values each),
 /// row after row; stops at the first failure, with the rows before it written. The widths
 /// are constants, so that the row loop compiles to fixed-size rows.
@@ -261,10 +277,7 @@ fn batch<const A: usize, const B: usize>(
     output: &mut [f64],
     mut one: impl FnMut(&[f64], &mut [f64]) -> Result<(), PkcalStatus>,
 ) -> Result<(), BatchFailure> {
-    let fits = |len: usize, width: usize| n.checked_mul(width).is_some_and(|need| need <= len);
-    if !(fits(input.len(), A) && fits(output.len(), B)) {
-        return Err((PkcalStatus::BadLength, 0));
-    }
+    let (input, output) = fitted::<A, B>(n, input, output)?;
     // Every kind has at least one command and one pose value; `max(1)` only keeps
     // `chunks_exact` total should a width of 0 ever be passed.
     let rows = input
@@ -276,14 +289,51 @@ fn batch<const A: usize, const B: usize>(
     Ok(())
 }
 
-/// `f` on `n` rows of A values into rows of B values (see [`batch`]).
+/// Whether every value is finite, without an early exit (a loop the compiler vectorises).
+#[inline]
+fn all_finite(values: &[f64]) -> bool {
+    values.iter().fold(true, |ok, v| ok & v.is_finite())
+}
+
+/// The index of the first row (A values each) that holds a value that is not finite.
+fn first_non_finite_row<const A: usize>(input: &[f64]) -> Option<usize> {
+    const BLOCK: usize = 512;
+    input
+        .chunks(BLOCK)
+        .enumerate()
+        .find(|(_, block)| !all_finite(block))
+        .and_then(|(b, block)| block.iter().position(|v| !v.is_finite()).map(|i| (b * BLOCK + i) / A.max(1)))
+}
+
+/// `f` on `n` rows of A values into rows of B values, as [`map_one`] row after row (the
+/// same checks, the same results, stopping at the first failure with the rows before it
+/// written), but faster: the inputs are checked for finiteness in one vectorised pass
+/// first, and each row runs without a per-row length check.
+///
+/// # Errors
+/// `BadLength` (index 0) when `n` rows do not fit in a buffer; else the first failure
+/// (`NotFinite` at the first row with a non-finite input or output).
 fn rows<const A: usize, const B: usize>(
     n: usize,
     input: &[f64],
     output: &mut [f64],
     f: impl Fn(&SVector<f64, A>) -> Result<SVector<f64, B>, PkcalStatus>,
 ) -> Result<(), BatchFailure> {
-    batch::<A, B>(n, input, output, |x, y| map_one(x, y, &f))
+    let (input, output) = fitted::<A, B>(n, input, output)?;
+    if A == 0 || B == 0 {
+        // No kind has an empty command or pose; refuse rather than loop on nothing.
+        return Err((PkcalStatus::BadLength, 0));
+    }
+    let good = first_non_finite_row::<A>(input).unwrap_or(n);
+    let rows = input[..good * A].chunks_exact(A).zip(output.chunks_exact_mut(B));
+    for (index, (x, y)) in rows.enumerate() {
+        let v = f(&SVector::<f64, A>::from_fn(|k, _| x[k])).map_err(|s| (s, index))?;
+        if !all_finite(v.as_slice()) {
+            return Err((PkcalStatus::NotFinite, index));
+        }
+        y.copy_from_slice(v.as_slice());
+    }
+    if good < n { Err((PkcalStatus::NotFinite, good)) } else { Ok(()) }
 }
 
 /// What to do with a target whose solution needs the map outside its region: 0 refuse,
@@ -305,5 +355,51 @@ fn compensation(e: pkcal_core::CompensationError) -> PkcalStatus {
         E::NoConvergence { .. } => PkcalStatus::NoConvergence,
         E::Kinematics(k) => kinematics(k),
         _ => PkcalStatus::Kinematics,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A row function that fails on rows whose first value is 13 and makes a non-finite
+    /// output on rows whose first value is 17.
+    fn f(x: &SVector<f64, 3>) -> Result<SVector<f64, 2>, PkcalStatus> {
+        match x[0] {
+            13.0 => Err(PkcalStatus::Domain),
+            17.0 => Ok(SVector::<f64, 2>::new(f64::INFINITY, 0.0)),
+            _ => Ok(SVector::<f64, 2>::new(x[0] + x[1], x[2] * 2.0)),
+        }
+    }
+
+    /// The fast batch gives what row after row of `map_one` gives (status, index, outputs),
+    /// wherever the bad rows are, block boundaries included.
+    #[test]
+    fn the_fast_rows_equal_row_after_row_single_calls() {
+        let n = 700;
+        let base: Vec<f64> = (0..3 * n).map(|i| (i % 11) as f64 * 0.5 + 20.0).collect();
+        let cases: [&[(usize, usize, f64)]; 7] = [
+            &[],
+            &[(0, 1, f64::NAN)],
+            &[(170, 2, f64::NAN)],
+            &[(171, 0, f64::INFINITY), (400, 1, f64::NAN)],
+            &[(300, 0, 13.0), (500, 1, f64::NAN)],
+            &[(600, 1, f64::NAN), (300, 0, 17.0)],
+            &[(n - 1, 2, f64::NEG_INFINITY)],
+        ];
+        for bad in cases {
+            let mut input = base.clone();
+            for (row, col, v) in bad {
+                input[3 * row + col] = *v;
+            }
+            let (mut fast, mut slow) = (vec![-1.0; 2 * n], vec![-1.0; 2 * n]);
+            let got = rows::<3, 2>(n, &input, &mut fast, f);
+            let want = batch::<3, 2>(n, &input, &mut slow, |x, y| map_one(x, y, f));
+            assert_eq!(got, want, "{bad:?}");
+            assert_eq!(fast, slow, "{bad:?}");
+        }
+        let mut out = vec![0.0; 2 * n];
+        assert_eq!(rows::<3, 2>(n + 1, &base, &mut out, f), Err((PkcalStatus::BadLength, 0)));
+        assert_eq!(rows::<3, 2>(usize::MAX, &base, &mut out, f), Err((PkcalStatus::BadLength, 0)));
     }
 }
