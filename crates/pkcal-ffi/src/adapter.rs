@@ -302,7 +302,12 @@ fn first_non_finite_row<const A: usize>(input: &[f64]) -> Option<usize> {
         .chunks(BLOCK)
         .enumerate()
         .find(|(_, block)| !all_finite(block))
-        .and_then(|(b, block)| block.iter().position(|v| !v.is_finite()).map(|i| (b * BLOCK + i) / A.max(1)))
+        .and_then(|(b, block)| {
+            block
+                .iter()
+                .position(|v| !v.is_finite())
+                .map(|i| (b * BLOCK + i) / A.max(1))
+        })
 }
 
 /// `f` on `n` rows of A values into rows of B values, as [`map_one`] row after row (the
@@ -333,7 +338,11 @@ fn rows<const A: usize, const B: usize>(
         }
         y.copy_from_slice(v.as_slice());
     }
-    if good < n { Err((PkcalStatus::NotFinite, good)) } else { Ok(()) }
+    if good < n {
+        Err((PkcalStatus::NotFinite, good))
+    } else {
+        Ok(())
+    }
 }
 
 /// What to do with a target whose solution needs the map outside its region: 0 refuse,
@@ -399,7 +408,13 @@ mod tests {
             assert_eq!(fast, slow, "{bad:?}");
         }
         let mut out = vec![0.0; 2 * n];
-        assert_eq!(rows::<3, 2>(n + 1, &base, &mut out, f), Err((PkcalStatus::BadLength, 0)));
-        assert_eq!(rows::<3, 2>(usize::MAX, &base, &mut out, f), Err((PkcalStatus::BadLength, 0)));
+        assert_eq!(
+            rows::<3, 2>(n + 1, &base, &mut out, f),
+            Err((PkcalStatus::BadLength, 0))
+        );
+        assert_eq!(
+            rows::<3, 2>(usize::MAX, &base, &mut out, f),
+            Err((PkcalStatus::BadLength, 0))
+        );
     }
 }

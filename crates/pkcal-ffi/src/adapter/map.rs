@@ -31,7 +31,7 @@ enum Content {
     V1(Box<LoadedMap>),
     /// Version 2: the stored field, in the machine's pose dimension; the model is the
     /// machine the map was loaded for.
-    V2(AnyField),
+    V2(Box<AnyField>),
 }
 
 /// A version-2 field of 1 to 3 pose coordinates.
@@ -165,7 +165,7 @@ fn load_v2(file: &MapFile, machine: &AnyMachine) -> Result<Content, LoadError> {
     // The axes are the kind's, so the pose dimension is the map's, 1 to 3 (MapFile::from_json
     // refuses other dimensions).
     let field = AnyField::build(file, file.pose_axes.len()).map_err(|e| v2_error(&e))?;
-    Ok(Content::V2(field))
+    Ok(Content::V2(Box::new(field)))
 }
 
 impl Map {
@@ -190,15 +190,6 @@ impl Map {
             machine: machine.machine.clone(),
             machine_serial: machine.serial,
         })
-    }
-
-    /// The map's format version (1 or 2).
-    #[must_use]
-    pub fn version(&self) -> u32 {
-        match self.content {
-            Content::V1(_) => 1,
-            Content::V2(_) => 2,
-        }
     }
 
     /// [`Map::compensate`] of `n` targets, row after row.
