@@ -3,7 +3,8 @@
 //! The kinematics that a motion controller links: mechanism models behind one
 //! [`Mechanism`] trait, their ideal and real kinematics with analytic Jacobians, their
 //! workspaces, and (later) the application of a compensation map. No I/O, no allocation on
-//! the kinematics paths, no dependency beyond `nalgebra` and `thiserror`.
+//! the kinematics paths, no dependency beyond `nalgebra`, `thiserror` and `libm` (plus `rayon`
+//! and `serde` behind their features).
 //!
 //! Units: millimetres and radians.
 //!
