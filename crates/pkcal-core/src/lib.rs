@@ -3,7 +3,8 @@
 //! The kinematics that a motion controller links: mechanism models behind one
 //! [`Mechanism`] trait, their ideal and real kinematics with analytic Jacobians, their
 //! workspaces, and (later) the application of a compensation map. No I/O, no allocation on
-//! the kinematics paths, no dependency beyond `nalgebra` and `thiserror`.
+//! the kinematics paths, no dependency beyond `nalgebra`, `thiserror` and `libm` (plus `rayon`
+//! and `serde` behind their features).
 //!
 //! Units: millimetres and radians.
 //!
@@ -16,7 +17,20 @@
 //! assert!((machine.forward(&command)? - target).norm() < 1e-10);
 //! # Ok::<(), pkcal_core::KinematicsError>(())
 //! ```
+//!
+//! Features: `std` (default) links the standard library; without it the crate is
+//! `#![no_std]` with `alloc`, and the float functions come from `libm` (see the private
+//! `math` module). `parallel` (implies `std`) adds the rayon batch kernels; `serde` (works
+//! with `alloc` alone) the map file, version 2; `testing` the conformance suite.
+#![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
+
+extern crate alloc;
+
+#[cfg(not(feature = "std"))]
+mod math;
+#[cfg(not(feature = "std"))]
+mod prelude;
 
 pub mod batch;
 pub mod circle;

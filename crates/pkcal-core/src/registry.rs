@@ -6,6 +6,8 @@
 //! through here and name no mechanism.
 
 use crate::kind::{GeometryValues, Kind, KindInfo};
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use crate::{InvalidModel, Mechanism};
 
 /// A name that is not a registered kind.

@@ -3,6 +3,8 @@
 use super::Geometry;
 use super::rail::TowerErrors;
 use crate::InvalidModel;
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 
 /// Names of the 21 error parameters, in the order of [`ErrorParams::to_array`]: seven groups
 /// of three towers (a, b, c).

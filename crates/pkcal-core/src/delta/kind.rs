@@ -5,6 +5,8 @@ use crate::InvalidModel;
 use crate::kind::{
     Axis, Field, GeometryValues, Kind, KindInfo, Param, Shape, Unit, check_geometry_shape, check_param_count,
 };
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 
 const MM: Unit = Unit::Millimetre;
 const DEG: Unit = Unit::Degree;

@@ -4,6 +4,8 @@ use super::{DEFAULT_MAX_CONDITION, ErrorParams, Geometry, PARAM_NAMES, Stewart, 
 use crate::kind::{
     Axis, Field, GeometryValues, Kind, KindInfo, Param, Shape, Unit, check_geometry_shape, check_param_count,
 };
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 use crate::{InvalidModel, Pose};
 
 const MM: Unit = Unit::Millimetre;

@@ -9,6 +9,8 @@
 
 use super::Stewart;
 use crate::mechanism::{Mechanism, Pose};
+#[cfg(not(feature = "std"))]
+use crate::prelude::*;
 
 /// A grid over one coordinate: `count` cells of equal width over [min, max], evaluated at
 /// their centres.
