@@ -226,3 +226,26 @@ fn exchange(blocks: &[DMatrix<f64>], chosen: &mut [bool], order: &mut [usize], a
         }
     }
 }
+
+/// ln det(JᵀJ) of `observations` (and the options' priors) over `parameters`, columns
+/// scaled as in [`choose`]: how a given plan compares with a chosen one.
+///
+/// # Errors
+/// [`DesignError::Ident`] when the Jacobian cannot be evaluated; a parameter that is not
+/// an unknown of `options` is skipped.
+pub fn log_det_of<K: Kind<N, M>, const N: usize, const M: usize>(
+    machine: &K,
+    observations: &[Observation<N, M>],
+    options: &IdentOptions,
+    parameters: &[String],
+) -> Result<f64, DesignError> {
+    let scaled = weighted_jacobian(machine, observations, options)?;
+    let columns: Vec<usize> = parameters
+        .iter()
+        .filter_map(|name| scaled.names.iter().position(|n| n == name))
+        .collect();
+    let j = DMatrix::from_fn(scaled.matrix.nrows(), columns.len(), |r, c| {
+        scaled.matrix[(r, columns[c])]
+    });
+    Ok(log_det(&(j.transpose() * j)))
+}

@@ -1,58 +1,16 @@
 //! Compensation maps of any kind with at most three pose coordinates: the error samples
 //! of measurements against a model, the map fitted to them (a tensor-product spline on a
 //! grid or a polyharmonic RBF on any layout, [`crate::fit`]), a leave-out estimate of its
-//! accuracy, and the [`ErrorField`] that the core's compensation solves with.
+//! accuracy, compensated with by the core's solver (a [`Field`] is a [`pkcal_core::ErrorField`]).
 //!
 //! A map is a forward error field e(ν) = pose_error(p_measured, FK_model(q)) over the
 //! nominal poses ν = FK_ideal(q) (see [`pkcal_core::compensation`]). Poses and errors are
 //! in the pose axes' units (mm for the scissor and the delta).
 
-use pkcal_core::compensation::PoseJacobian;
 use pkcal_core::field::{Field, Kernel};
-use pkcal_core::{Command, ErrorField, Kind, KinematicsError, Pose};
+use pkcal_core::{Command, Kind, KinematicsError, Pose};
 
 use crate::fit::{ErrorSample, FitError, Smoothing, fit_polyharmonic, fit_tensor_spline};
-
-/// A loaded or fitted [`Field`] as the [`ErrorField`] the compensation solves with.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FieldMap<const M: usize>(pub Field<M>);
-
-/// Step of the central differences of the clamp's derivative, mm: the clamp is piecewise
-/// linear, so the differences are exact except within this distance of a kink.
-const CLAMP_STEP: f64 = 1e-6;
-
-impl<const M: usize> ErrorField<M> for FieldMap<M> {
-    fn error(&self, u: &Pose<M>) -> Pose<M> {
-        self.0.error(u)
-    }
-
-    fn error_and_jacobian(&self, u: &Pose<M>) -> (Pose<M>, PoseJacobian<M>) {
-        (self.0.error(u), self.0.jacobian(u))
-    }
-
-    fn contains(&self, u: &Pose<M>) -> bool {
-        self.0.contains(u)
-    }
-
-    fn clamp(&self, u: &Pose<M>) -> Pose<M> {
-        self.0.clamp(u)
-    }
-
-    fn clamp_and_jacobian(&self, u: &Pose<M>) -> (Pose<M>, PoseJacobian<M>) {
-        let c = self.0.clamp(u);
-        if self.0.contains(u) {
-            return (c, PoseJacobian::<M>::identity());
-        }
-        let mut j = PoseJacobian::<M>::zeros();
-        for k in 0..M {
-            let (mut hi, mut lo) = (*u, *u);
-            hi[k] += CLAMP_STEP;
-            lo[k] -= CLAMP_STEP;
-            j.set_column(k, &((self.0.clamp(&hi) - self.0.clamp(&lo)) / (2.0 * CLAMP_STEP)));
-        }
-        (c, j)
-    }
-}
 
 /// The method of a map fit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -186,7 +144,7 @@ pub fn fit_map<const M: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use pkcal_core::compensation::compensate;
+    use pkcal_core::compensation::{PoseJacobian, compensate};
     use pkcal_core::{LinearDelta, Mechanism, Outside};
 
     fn delta_pair() -> (LinearDelta, LinearDelta) {
@@ -251,7 +209,7 @@ mod tests {
             let fit = fit_map(&samples, method, Smoothing::Off).expect("fits");
             assert!(fit.residual_rms_um < 1e-6, "{method:?}: {}", fit.residual_rms_um);
             assert!(fit.before_rms_um > 100.0, "{}", fit.before_rms_um);
-            let map = FieldMap(fit.field.clone());
+            let map = fit.field.clone();
             // Between the nodes: the centre of a grid cell.
             let target = (grid[0] + grid[6 + 1 + 36]) / 2.0;
             let q = compensate(&nominal, &map, &target, Outside::Refuse).expect("inside");
@@ -280,19 +238,16 @@ mod tests {
             })
             .collect();
         let samples = error_samples(&nominal, &data).expect("placeable");
-        let map = FieldMap(
-            fit_map(&samples, MapMethod::Grid, Smoothing::Off)
-                .expect("fits")
-                .field,
-        );
+        let map = fit_map(&samples, MapMethod::Grid, Smoothing::Off)
+            .expect("fits")
+            .field;
         let inside = grid[50];
         assert_eq!(map.clamp_and_jacobian(&inside).1, PoseJacobian::<3>::identity());
         let beyond = Pose::<3>::new(1e3, inside.y, inside.z);
         let (c, j) = map.clamp_and_jacobian(&beyond);
         assert!(map.contains(&c));
         let expected = PoseJacobian::<3>::from_diagonal(&Pose::<3>::new(0.0, 1.0, 1.0));
-        // Central differences of coordinates of up to 1e3 mm: rounding of ε·1e3/step.
-        let rounding = 2.0 * f64::EPSILON * 1e3 / CLAMP_STEP;
-        assert!((j - expected).amax() < rounding, "{j}");
+        // The box's clamp is linear away from its faces: its derivative exactly.
+        assert_eq!(j, expected);
     }
 }

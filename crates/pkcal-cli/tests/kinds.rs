@@ -369,18 +369,6 @@ fn scissor_only_commands_refuse_another_kind_by_name() {
     for (command, flag) in [
         (
             &[
-                "plan",
-                "--optimal",
-                "5",
-                "--from",
-                "p.csv",
-                "--machine",
-                "linear-delta.toml",
-            ][..],
-            "plan --optimal",
-        ),
-        (
-            &[
                 "calibrate",
                 "--machine",
                 "linear-delta.toml",
@@ -390,7 +378,7 @@ fn scissor_only_commands_refuse_another_kind_by_name() {
                 "b.toml",
                 "-o",
                 "map.json",
-            ],
+            ][..],
             "calibrate --base",
         ),
         (

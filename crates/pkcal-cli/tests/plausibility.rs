@@ -239,3 +239,74 @@ fn a_frame_rotated_by_1e308_rad_is_refused_with_its_limit() {
         ],
     );
 }
+
+/// A linear delta's measurements with `x` and `y` swapped, and with a "no reading" code,
+/// are refused by the generic `calibrate` and `identify` as the scissor's are.
+#[test]
+fn a_delta_with_swapped_columns_or_no_reading_codes_is_refused() {
+    let dir = common::setup("plaus", "delta");
+    common::write(
+        &dir,
+        "delta.toml",
+        &ok(&dir, &["machine", "--kind", "linear-delta"]),
+    );
+    let plan = ok(
+        &dir,
+        &[
+            "plan",
+            "--machine",
+            "delta.toml",
+            "--grid",
+            "5x5x3",
+            "--region",
+            "-60,60,-60,60,20,200",
+        ],
+    );
+    common::write(&dir, "plan.csv", &plan);
+    ok(
+        &dir,
+        &[
+            "measure",
+            "--machine",
+            "delta.toml",
+            "--poses",
+            "plan.csv",
+            "-o",
+            "meas.csv",
+        ],
+    );
+    let text = std::fs::read_to_string(dir.join("meas.csv")).expect("meas");
+    let header = text.lines().next().expect("header");
+    assert!(header.starts_with("a,b,c,x,y,z"), "{header}");
+    let edit = |f: &dyn Fn(usize, &mut Vec<String>)| {
+        let mut out = format!("{header}\n");
+        for (k, l) in text.lines().skip(1).enumerate() {
+            let mut cells: Vec<String> = l.split(',').map(str::to_string).collect();
+            f(k, &mut cells);
+            out.push_str(&cells.join(","));
+            out.push('\n');
+        }
+        out
+    };
+    common::write(&dir, "swapped.csv", &edit(&|_, c| c.swap(3, 4)));
+    common::write(
+        &dir,
+        "sentinel.csv",
+        &edit(&|k, c| {
+            if k == 6 {
+                c[5] = "1.7e308".into();
+            }
+        }),
+    );
+    for (file, needles) in [
+        ("swapped.csv", vec!["`x` and `y` look swapped"]),
+        ("sentinel.csv", vec!["1.7e308", "line 8"]),
+    ] {
+        let mut all = vec![file];
+        all.extend(needles);
+        for (command, out) in [("calibrate", "map.json"), ("identify", "id.toml")] {
+            let args = ["--machine", "delta.toml", "--measurements", file, "-o", out];
+            refused(&dir, &[&[command][..], &args[..]].concat(), &all);
+        }
+    }
+}

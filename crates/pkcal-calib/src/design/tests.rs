@@ -127,6 +127,9 @@ fn a_hexapod_plan_beats_random_plans_of_the_same_size() {
         log_det(&(jb.transpose() * jb))
     };
     assert!((log_det_of(&design.chosen) - design.log_det).abs() < 1e-6 * design.log_det.abs());
+    let chosen: Vec<_> = design.chosen.iter().map(|k| candidates[*k].clone()).collect();
+    let public = super::log_det_of(&machine, &chosen, &options, &design.parameters).expect("ln det");
+    assert!((public - design.log_det).abs() < 1e-6 * design.log_det.abs());
     for trial in 0..10 {
         let mut set: Vec<usize> = Vec::new();
         while set.len() < 20 {

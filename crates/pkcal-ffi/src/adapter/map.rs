@@ -9,9 +9,7 @@ use pkcal_core::compensation::{Outside, compensate as compensate_pose};
 use pkcal_core::field::Field;
 use pkcal_core::field::file::{MapFile, MapFormatError};
 use pkcal_core::{AnyMachine, Mechanism, with_machine};
-use pkcal_io::machine_file::any_machine_to_toml;
 use pkcal_io::map::{LoadedMap, MapFileError, load_map};
-use sha2::{Digest, Sha256};
 
 use super::{BatchFailure, MAP_TEXT, Machine, batch, compensation, error, kinematics, map_one};
 use crate::status::{LoadError, PkcalStatus};
@@ -64,15 +62,10 @@ impl AnyField {
     }
 }
 
-/// SHA-256 (hex, lower case) of the machine file of `machine` as pkcal writes it
-/// (`pkcal_io::machine_file::any_machine_to_toml`): the `machine_sha256` that a version-2
-/// map for this machine holds. The canonical file, not the text loaded, so that comments
-/// and layout do not matter.
-#[must_use]
-pub fn machine_sha256(machine: &AnyMachine) -> String {
-    let digest = Sha256::digest(any_machine_to_toml(machine).as_bytes());
-    digest.iter().map(|b| format!("{b:02x}")).collect()
-}
+/// SHA-256 (hex, lower case) of the machine file of `machine` as pkcal writes it: the
+/// `machine_sha256` that a version-2 map for this machine holds (the canonical file, not
+/// the text loaded, so that comments and layout do not matter).
+pub use pkcal_io::survey::machine_sha256;
 
 /// Whether a text the core cannot parse is meant as a version-1 map (so that its syntax
 /// error is reported by the version-1 reader, as before version 2 existed).

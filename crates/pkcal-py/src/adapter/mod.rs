@@ -9,7 +9,6 @@
 //! the other kinds' are pkcal's generic layers (`nd_maps`, `nd_ident`); the simulation is
 //! the scissor's only (pkcal-sim has no generic entry point).
 
-pub mod field;
 pub mod identify;
 pub mod kinematics;
 pub mod machine;

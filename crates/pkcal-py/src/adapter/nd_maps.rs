@@ -15,9 +15,7 @@ use pkcal_core::field::{Field, Kernel, MAX_DIMENSION, RegionData};
 use pkcal_core::{Command, Kind, Pose};
 use rayon::prelude::*;
 use serde_json::{Value, json};
-use sha2::{Digest, Sha256};
 
-use super::field::FieldAdapter;
 use super::kinematics::Output;
 use super::{Failure, Machine, chain, finite, with_mechanism};
 
@@ -35,10 +33,7 @@ pub struct NdMap {
 /// SHA-256 (hex) of a machine's file, as a version-2 map stores it.
 #[must_use]
 pub fn machine_sha256(machine: &Machine) -> String {
-    Sha256::digest(machine.to_toml().as_bytes())
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
+    pkcal_io::survey::machine_sha256(&machine.to_any())
 }
 
 fn axes_text(names: &[&str], values: &[f64]) -> String {
@@ -324,7 +319,7 @@ fn compensate_generic<K: Kind<N, M>, const N: usize, const M: usize>(
     outside: Outside,
     nan: bool,
 ) -> Result<Output, Failure> {
-    let field = FieldAdapter(field_of(map, model)?);
+    let field = field_of(map, model)?;
     let n = targets.nrows();
     let one = |k: usize| compensate_one(model, &field, targets, k, outside);
     let mut values = vec![0.0; N * n];
@@ -357,7 +352,7 @@ fn compensate_generic<K: Kind<N, M>, const N: usize, const M: usize>(
 
 fn compensate_one<K: Kind<N, M>, const N: usize, const M: usize>(
     model: &K,
-    field: &FieldAdapter<M>,
+    field: &Field<M>,
     targets: &ArrayView2<'_, f64>,
     k: usize,
     outside: Outside,
@@ -469,7 +464,8 @@ impl NdMap {
     /// SHA-256 (hex) of the map file's text.
     #[must_use]
     pub fn content_sha256(&self) -> String {
-        Sha256::digest(self.to_json().as_bytes())
+        use sha2::Digest;
+        sha2::Sha256::digest(self.to_json().as_bytes())
             .iter()
             .map(|b| format!("{b:02x}"))
             .collect()

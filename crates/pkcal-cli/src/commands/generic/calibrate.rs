@@ -6,7 +6,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail, ensure};
 use pkcal_calib::fit::{FitError, Smoothing};
-use pkcal_calib::mapping::{FieldMap, MapMethod, error_samples, fit_map};
+use pkcal_calib::mapping::{MapMethod, error_samples, fit_map};
 use pkcal_core::compensation::compensate as solve;
 use pkcal_core::field::MAX_DIMENSION;
 use pkcal_core::{AnyMachine, Command, Kind, KindInfo, Outside, Pose, with_machine};
@@ -85,6 +85,7 @@ fn measurements_of<K: Kind<N, M>, const N: usize, const M: usize>(
             info.pose_names().collect::<Vec<_>>().join(",")
         );
     }
+    super::check_plausible(m, file, &set)?;
     let mut data = Vec::with_capacity(set.rows.len());
     let mut lines = Vec::with_capacity(set.rows.len());
     let mut readings = 0;
@@ -225,7 +226,7 @@ fn compensate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         "extrapolate" => Outside::Extrapolate,
         _ => Outside::Refuse,
     };
-    let map = FieldMap(load_map::<M>(&name(&args.map), &read_text(&args.map)?, machine)?);
+    let map = load_map::<M>(&name(&args.map), &read_text(&args.map)?, machine)?;
     let input = args.targets.as_ref().context("--targets is needed")?;
     let (file, text) = (name(input), read_text(input)?);
     let targets = parse_pose_set::<M>(info, &file, &text).map_err(|e| with_kind_hint(e, info, &text))?;

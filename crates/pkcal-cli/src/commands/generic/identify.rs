@@ -95,6 +95,7 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     let (file, text) = (name(meas), read_text(meas)?);
     let set =
         parse_measurement_set::<N, M>(info, &file, &text).map_err(|e| with_kind_hint(e, info, &text))?;
+    super::check_plausible(m, &file, &set)?;
     let lines: Vec<usize> = set.rows.iter().map(|r| r.lines[0]).collect();
     let observations: Vec<Observation<N, M>> = set
         .rows

@@ -5,6 +5,7 @@
 mod calibrate;
 mod identify;
 mod measure;
+mod optimal;
 mod plan;
 
 use std::path::Path;
@@ -68,4 +69,32 @@ pub fn refuse_v2_map(map: &Path, machine: &pkcal_core::Scissor) -> Result<()> {
         "{}: a version-2 map; scissor-2015 machines use version-1 maps (`pkcal calibrate` writes them)",
         name(map)
     )
+}
+
+/// The physical plausibility of measured poses before any fit
+/// ([`pkcal_calib::plausibility`]): an instrument that is stuck, swapped columns, another
+/// frame or unit, "no reading" codes. Only for files that measure every pose coordinate
+/// (a probe's `z` alone has no pose to align); each pose named at its first reading's line.
+fn check_plausible<K: pkcal_core::Kind<N, M>, const N: usize, const M: usize>(
+    machine: &K,
+    file: &str,
+    set: &pkcal_io::samples::MeasurementSet<N, M>,
+) -> Result<()> {
+    use pkcal_calib::plausibility::{Options, Source, check};
+    if set.measured_axes.contains(&false) {
+        return Ok(());
+    }
+    let commands: Vec<_> = set.rows.iter().map(|r| r.command).collect();
+    let measured: Vec<_> = set.rows.iter().map(|r| r.measured).collect();
+    let lines: Vec<usize> = set.rows.iter().map(|r| r.lines[0]).collect();
+    let source = Source { file, lines: &lines };
+    check(
+        machine,
+        &commands,
+        &measured,
+        &source,
+        Options { frame_free: false },
+    )
+    .map_err(|e| anyhow::anyhow!("{e}; nothing was written"))?;
+    Ok(())
 }

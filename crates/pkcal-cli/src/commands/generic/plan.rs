@@ -11,11 +11,9 @@ use crate::output::write_atomic;
 
 /// `plan` on a machine of another kind than the scissor.
 pub fn plan(args: &PlanArgs, machine: &AnyMachine) -> Result<()> {
-    ensure!(
-        args.optimal.is_none(),
-        "`pkcal plan --optimal` supports only scissor-2015 machines so far; this machine is {}",
-        machine.info().name
-    );
+    if args.optimal.is_some() {
+        return with_machine!(machine, m => super::optimal::plan_optimal(args, m));
+    }
     with_machine!(machine, m => plan_kind(args, m))
 }
 
