@@ -108,7 +108,8 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         })
         .collect();
     let spin = crate::progress::spinner("identifying");
-    let id = fit(m, &observations, options).map_err(|e| ident_error(&file, &lines, e))?;
+    let mut id = fit(m, &observations, options).map_err(|e| ident_error(&file, &lines, e))?;
+    let sigma_estimated = scale_by_residuals(&mut id.report, id.chi_square, id.residual_count);
     let held = held_out_check(m, &observations, options).map_err(|e| ident_error(&file, &lines, e))?;
     spin.finish_and_clear();
     if let Some(h) = held {
@@ -138,6 +139,7 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
                 .collect::<Vec<_>>()
         );
         v["sigma"] = json!(SIGMA);
+        v["sigma_estimated"] = json!(sigma_estimated);
         v["residual_rms_over_sigma"] = json!(residual_rms);
         v["evaluations"] = json!(id.evaluations);
         print_json(&v);
@@ -156,9 +158,28 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         output.display()
     );
     outln!("  residual rms after: {residual_rms:.6} σ (σ = {SIGMA} per coordinate)");
+    match sigma_estimated {
+        Some(s) => outln!(
+            "  σ estimated from the residuals: {s:.6} per coordinate; the standard errors are scaled to it"
+        ),
+        None => outln!("  no residual degrees of freedom: the standard errors are for σ = {SIGMA}"),
+    }
     print_parameters(info, &id.params, &id.report);
     print_report(&id.report);
     Ok(())
+}
+
+/// Scales the standard errors (computed for the assumed σ = [`SIGMA`]) by the residuals'
+/// own scale sqrt(χ² / (rows − rank)), the a-posteriori variance factor, so that they are
+/// those of the data's actual noise; returns that σ. `None` (no scaling) when the data
+/// leave no degree of freedom.
+fn scale_by_residuals(report: &mut Identifiability, chi_square: f64, rows: usize) -> Option<f64> {
+    let dof = rows.checked_sub(report.rank).filter(|d| *d > 0)?;
+    let factor = (chi_square / dof as f64).sqrt();
+    for s in report.standard_errors.iter_mut().flatten() {
+        *s *= factor;
+    }
+    Some(SIGMA * factor)
 }
 
 /// `identify --analyze POSES`: what a measurement of full poses there would determine.

@@ -1,0 +1,92 @@
+//! `identify` of a linear delta from noisy full poses: the standard errors are those of the
+//! data's own noise (the a-posteriori variance factor), whatever σ the fit assumed, and
+//! the 95 % intervals hold the true errors.
+
+mod common;
+
+use common::{json, ok, write};
+
+#[test]
+fn standard_errors_follow_the_measured_noise() {
+    let dir = common::setup("gen-identify", "noise");
+    let nominal = ok(&dir, &["machine", "--kind", "linear-delta"]);
+    write(&dir, "delta.toml", &nominal);
+    let truth = [("radius_a", 0.3), ("arm_c", -0.25), ("endstop_b", 0.8)];
+    let mut real = nominal.clone();
+    for (name, value) in truth {
+        real = real.replace(&format!("\n{name} = 0.0 "), &format!("\n{name} = {value} "));
+    }
+    write(&dir, "real.toml", &real);
+    let plan = [
+        "plan",
+        "--machine",
+        "delta.toml",
+        "--grid",
+        "6x6x4",
+        "--region",
+        "-80,80,-80,80,10,250",
+        "-o",
+        "plan.csv",
+    ];
+    ok(&dir, &plan);
+    let mut errors = Vec::new();
+    for noise in ["5", "20"] {
+        let meas = format!("meas{noise}.csv");
+        ok(
+            &dir,
+            &[
+                "measure",
+                "--machine",
+                "real.toml",
+                "--poses",
+                "plan.csv",
+                "--noise-um",
+                noise,
+                "--seed",
+                "11",
+                "-o",
+                &meas,
+            ],
+        );
+        let out = format!("id{noise}.toml");
+        let r = json(
+            &dir,
+            &[
+                "identify",
+                "--machine",
+                "delta.toml",
+                "--measurements",
+                &meas,
+                "-o",
+                &out,
+                "--json",
+            ],
+        );
+        let sigma = r["sigma_estimated"].as_f64().expect("σ estimated");
+        let given = noise.parse::<f64>().expect("noise") * 1e-3;
+        assert!(
+            (sigma / given - 1.0).abs() < 0.1,
+            "σ {sigma} mm estimated for {given} mm noise"
+        );
+        let params = r["parameters"].as_object().expect("parameters");
+        assert_eq!(params.len(), 21);
+        let mut se = Vec::new();
+        for (name, p) in params {
+            let name = name.as_str();
+            let value = p["value"].as_f64().expect("value");
+            let std = p["std_error"].as_f64().expect("every parameter determined");
+            let true_value = truth.iter().find(|(n, _)| *n == name).map_or(0.0, |(_, v)| *v);
+            // 4 standard errors: 21 parameters, a miss beyond that is a 1-in-16,000 event each.
+            assert!(
+                (value - true_value).abs() < 4.0 * std,
+                "{name} = {value} ± {std}, truth {true_value}"
+            );
+            se.push(std);
+        }
+        errors.push(se);
+    }
+    // Four times the noise, four times the standard errors (same poses, same Jacobian).
+    for (a, b) in errors[0].iter().zip(&errors[1]) {
+        assert!((b / a / 4.0 - 1.0).abs() < 0.15, "{a} → {b}");
+    }
+}
