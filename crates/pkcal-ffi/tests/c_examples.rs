@@ -311,3 +311,94 @@ fn c_examples_build_and_agree_with_the_cli_bit_for_bit() {
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&build);
 }
+
+/// A linear delta's version-2 map written by `pkcal calibrate` compensates in C exactly as
+/// `pkcal compensate` does.
+#[test]
+fn a_delta_map_from_pkcal_calibrate_compensates_in_c_as_in_the_cli() {
+    let pkcal = pkcal_binary();
+    let build = fresh_dir("build-delta");
+    let compensate = build.join("compensate");
+    compile("gcc", "-std=c11", "c/compensate.c", &compensate);
+    let dir = fresh_dir("delta");
+    let cli = |args: &[&str]| run(&pkcal, &dir, args, None);
+    let nominal = cli(&["machine", "--kind", "linear-delta"]);
+    std::fs::write(dir.join("delta.toml"), &nominal).expect("write");
+    let real = nominal
+        .replace("\nradius_a = 0.0 ", "\nradius_a = 0.3 ")
+        .replace("\nendstop_b = 0.0 ", "\nendstop_b = 0.8 ")
+        .replace("\ntilt_radial_c = 0.0 ", "\ntilt_radial_c = 0.001 ");
+    assert_ne!(real, nominal, "the errors were set");
+    std::fs::write(dir.join("real.toml"), real).expect("write");
+    let region = "-80,80,-80,80,10,250";
+    cli(&[
+        "plan",
+        "--machine",
+        "delta.toml",
+        "--grid",
+        "6x6x4",
+        "--region",
+        region,
+        "-o",
+        "poses.csv",
+    ]);
+    cli(&[
+        "measure",
+        "--machine",
+        "real.toml",
+        "--poses",
+        "poses.csv",
+        "-o",
+        "meas.csv",
+    ]);
+    cli(&[
+        "calibrate",
+        "--machine",
+        "delta.toml",
+        "--measurements",
+        "meas.csv",
+        "-o",
+        "map.json",
+    ]);
+    let targets = "-70,70,-70,70,20,240";
+    cli(&[
+        "plan",
+        "--machine",
+        "delta.toml",
+        "--random",
+        "200",
+        "--seed",
+        "5",
+        "--region",
+        targets,
+        "-o",
+        "targets.csv",
+    ]);
+    cli(&[
+        "compensate",
+        "--machine",
+        "delta.toml",
+        "--map",
+        "map.json",
+        "--targets",
+        "targets.csv",
+        "-o",
+        "cmds.csv",
+    ]);
+    let (cli_header, cli_rows) = table(&std::fs::read_to_string(dir.join("cmds.csv")).expect("written"));
+    let out = run(
+        &compensate,
+        &dir,
+        &["delta.toml", "map.json", "refuse"],
+        Some(Path::new("targets.csv")),
+    );
+    let (header, rows) = table(&out);
+    assert_eq!(header, cli_header);
+    assert_eq!(rows.len(), 200);
+    assert_eq!(rows.len(), cli_rows.len());
+    for (k, (a, b)) in rows.iter().zip(&cli_rows).enumerate() {
+        let bits = |r: &[f64]| r.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(a), bits(b), "row {k}: C {a:?}, CLI {b:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
