@@ -254,6 +254,11 @@ pub struct IdentifyArgs {
     /// `l2` (least squares) or `huber` (robust to gross errors).
     #[arg(long, default_value = "l2", value_parser = ["l2", "huber"], conflicts_with = "analyze")]
     pub loss: String,
+    /// What the fit compares: `pose` (each measured pose against the model's forward
+    /// kinematics of its command) or `ik` (the command the model needs for the measured pose
+    /// against the command given, in command units; full poses only; not for the scissor).
+    #[arg(long, default_value = "pose", value_parser = ["pose", "ik"], conflicts_with = "analyze")]
+    pub residuals: String,
     /// Identify the instrument's frame too (tx, ty, rotation); written to FILE.frame.toml.
     #[arg(long)]
     pub frame: bool,

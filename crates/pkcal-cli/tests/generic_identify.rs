@@ -90,3 +90,107 @@ fn standard_errors_follow_the_measured_noise() {
         assert!((b / a / 4.0 - 1.0).abs() < 0.15, "{a} → {b}");
     }
 }
+
+/// `--residuals ik` identifies a Stewart platform from full poses as the pose residuals do
+/// (noise-free: the true errors back), and is refused for partial poses and the scissor.
+#[test]
+fn ik_residuals_identify_a_hexapod_and_are_refused_where_they_cannot_apply() {
+    let dir = common::setup("gen-identify", "ik");
+    let nominal = ok(&dir, &["machine", "--kind", "stewart"]);
+    write(&dir, "stewart.toml", &nominal);
+    let truth = [("base_1_x", 0.3), ("platform_3_z", -0.2), ("leg_2", 0.5)];
+    let mut real = nominal.clone();
+    for (name, value) in truth {
+        let from = format!("\n{name} = 0.0 ");
+        assert!(real.contains(&from), "{name}");
+        real = real.replace(&from, &format!("\n{name} = {value} "));
+    }
+    write(&dir, "real.toml", &real);
+    ok(
+        &dir,
+        &[
+            "plan",
+            "--machine",
+            "stewart.toml",
+            "--random",
+            "60",
+            "--seed",
+            "2",
+            "-o",
+            "plan.csv",
+        ],
+    );
+    ok(
+        &dir,
+        &[
+            "measure",
+            "--machine",
+            "real.toml",
+            "--poses",
+            "plan.csv",
+            "-o",
+            "meas.csv",
+        ],
+    );
+    let args = [
+        "identify",
+        "--machine",
+        "stewart.toml",
+        "--measurements",
+        "meas.csv",
+        "--json",
+    ];
+    let r = json(
+        &dir,
+        &[&args[..], &["--residuals", "ik", "-o", "ik.toml"]].concat(),
+    );
+    assert_eq!(r["residuals"], "ik");
+    assert_eq!(r["rank"], 48, "{r}");
+    let params = r["parameters"].as_object().expect("parameters");
+    for (name, p) in params {
+        let value = p["value"].as_f64().expect("value");
+        let true_value = truth.iter().find(|(n, _)| n == name).map_or(0.0, |(_, v)| *v);
+        assert!(
+            (value - true_value).abs() < 1e-7,
+            "{name} = {value}, truth {true_value}"
+        );
+    }
+    // One reflector (x, y, z) has no inverse kinematics to compare.
+    let text = std::fs::read_to_string(dir.join("meas.csv")).expect("meas");
+    let positions: String = text
+        .lines()
+        .map(|l| l.split(',').take(9).collect::<Vec<_>>().join(","))
+        .map(|l| l + "\n")
+        .collect();
+    write(&dir, "positions.csv", &positions);
+    common::refused(
+        &dir,
+        &[
+            "identify",
+            "--machine",
+            "stewart.toml",
+            "--measurements",
+            "positions.csv",
+            "--residuals",
+            "ik",
+            "-o",
+            "p.toml",
+        ],
+        &["positions.csv:1", "needs every pose coordinate"],
+    );
+    common::refused(
+        &dir,
+        &[
+            "identify",
+            "--machine",
+            "nominal.toml",
+            "--measurements",
+            "meas.csv",
+            "--residuals",
+            "ik",
+            "-o",
+            "s.toml",
+        ],
+        &["--residuals ik", "scissor-2015"],
+    );
+}

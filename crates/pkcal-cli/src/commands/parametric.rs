@@ -117,6 +117,10 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
     if let Some(other) = super::generic::other_kind(args.machine.as_deref())? {
         return super::generic::identify(args, &other);
     }
+    anyhow::ensure!(
+        args.residuals == "pose",
+        "`pkcal identify --residuals ik` is for the linear delta and the Stewart platform; the scissor-2015 identification compares poses"
+    );
     let machine = load_machine(
         &MachineArg {
             machine: args.machine.clone(),

@@ -97,16 +97,7 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         parse_measurement_set::<N, M>(info, &file, &text).map_err(|e| with_kind_hint(e, info, &text))?;
     super::check_plausible(m, &file, &set)?;
     let lines: Vec<usize> = set.rows.iter().map(|r| r.lines[0]).collect();
-    let observations: Vec<Observation<N, M>> = set
-        .rows
-        .iter()
-        .map(|r| Observation::Pose {
-            command: r.command,
-            measured: r.measured,
-            mask: set.measured_axes,
-            sigma: Pose::<M>::repeat(SIGMA),
-        })
-        .collect();
+    let observations = observations_of(args, &file, &set)?;
     let spin = crate::progress::spinner("identifying");
     let mut id = fit(m, &observations, options).map_err(|e| ident_error(&file, &lines, e))?;
     let sigma_estimated = scale_by_residuals(&mut id.report, id.chi_square, id.residual_count);
@@ -139,6 +130,7 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
                 .collect::<Vec<_>>()
         );
         v["sigma"] = json!(SIGMA);
+        v["residuals"] = json!(args.residuals);
         v["sigma_estimated"] = json!(sigma_estimated);
         v["residual_rms_over_sigma"] = json!(residual_rms);
         v["evaluations"] = json!(id.evaluations);
@@ -157,16 +149,53 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         id.evaluations,
         output.display()
     );
-    outln!("  residual rms after: {residual_rms:.6} σ (σ = {SIGMA} per coordinate)");
+    let per = if args.residuals == "ik" {
+        "command (IK residuals: the commands the model needs for the measured poses)"
+    } else {
+        "coordinate"
+    };
+    outln!("  residual rms after: {residual_rms:.6} σ (σ = {SIGMA} per {per})");
     match sigma_estimated {
         Some(s) => outln!(
-            "  σ estimated from the residuals: {s:.6} per coordinate; the standard errors are scaled to it"
+            "  σ estimated from the residuals: {s:.6} per {}; the standard errors are scaled to it",
+            per.split(' ').next().unwrap_or(per)
         ),
         None => outln!("  no residual degrees of freedom: the standard errors are for σ = {SIGMA}"),
     }
     print_parameters(info, &id.params, &id.report);
     print_report(&id.report);
     Ok(())
+}
+
+/// The fit's observations: measured poses (any coordinates measured), or with
+/// `--residuals ik` the same full poses compared in command space (σ [`SIGMA`] in command
+/// units: mm of leg or carriage).
+fn observations_of<const N: usize, const M: usize>(
+    args: &IdentifyArgs,
+    file: &str,
+    set: &pkcal_io::samples::MeasurementSet<N, M>,
+) -> Result<Vec<Observation<N, M>>> {
+    if args.residuals == "ik" {
+        ensure!(
+            !set.measured_axes.contains(&false),
+            "{file}:1: `--residuals ik` needs every pose coordinate measured (the model's inverse kinematics of the measured pose)"
+        );
+        return Ok(set
+            .rows
+            .iter()
+            .map(|r| Observation::inverse_residual(r.command, r.measured, SIGMA))
+            .collect());
+    }
+    Ok(set
+        .rows
+        .iter()
+        .map(|r| Observation::Pose {
+            command: r.command,
+            measured: r.measured,
+            mask: set.measured_axes,
+            sigma: Pose::<M>::repeat(SIGMA),
+        })
+        .collect())
 }
 
 /// Scales the standard errors (computed for the assumed σ = [`SIGMA`]) by the residuals'
