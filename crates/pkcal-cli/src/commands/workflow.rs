@@ -101,21 +101,35 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
         !poses.is_empty(),
         "--region: no pose of the plan lies inside the workspace (margin {m} mm)"
     );
-    let text = write_poses(&poses)?;
+    write_plan(args, &write_poses(&poses)?, poses.len(), &description)
+}
+
+/// Writes a plan of `count` poses (`text`, a pose file) to `-o` or standard output, and
+/// says so with its `description`.
+pub(super) fn write_plan(args: &PlanArgs, text: &str, count: usize, description: &str) -> Result<()> {
     match &args.output {
         Some(path) => {
             write_atomic(path, text.as_bytes(), args.force)?;
-            eprintln!(
-                "plan: wrote {} poses to {} ({description})",
-                poses.len(),
-                path.display()
-            );
+            eprintln!("plan: wrote {count} poses to {} ({description})", path.display());
         }
         None => {
-            print!("{text}");
-            eprintln!("plan: {} poses ({description})", poses.len());
+            out!("{text}");
+            eprintln!("plan: {count} poses ({description})");
         }
     }
+    Ok(())
+}
+
+/// `--noise-um` and `--repeats` of `measure`, checked.
+pub(super) fn check_instrument(noise_um: f64, repeats: u32) -> Result<()> {
+    ensure!(
+        noise_um.is_finite() && noise_um >= 0.0,
+        "--noise-um {noise_um}: must be a finite number ≥ 0 (µm)"
+    );
+    ensure!(
+        repeats >= 1,
+        "--repeats {repeats}: at least one reading is needed"
+    );
     Ok(())
 }
 
@@ -141,14 +155,7 @@ pub fn measure(args: &MeasureArgs) -> Result<()> {
     };
     let noise_um = args.noise_um.unwrap_or(instrument.noise_um);
     let repeats = args.repeats.unwrap_or(instrument.repeats);
-    ensure!(
-        noise_um.is_finite() && noise_um >= 0.0,
-        "--noise-um {noise_um}: must be a finite number ≥ 0 (µm)"
-    );
-    ensure!(
-        repeats >= 1,
-        "--repeats {repeats}: at least one reading is needed"
-    );
+    check_instrument(noise_um, repeats)?;
     let inputs: Vec<&Path> = [
         args.machine.as_deref(),
         args.scenario.as_deref(),

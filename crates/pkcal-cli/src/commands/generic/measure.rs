@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result, ensure};
+use anyhow::{Context, Result};
 use pkcal_calib::ComponentStats;
 use pkcal_core::kind::Unit;
 use pkcal_core::{AnyMachine, Command, Kind, Pose, with_machine};
@@ -20,14 +20,7 @@ use crate::output::{ensure_distinct, finite, print_json, write_atomic};
 pub fn measure(args: &MeasureArgs, real: &AnyMachine) -> Result<()> {
     let noise_um = args.noise_um.unwrap_or(0.0);
     let repeats = args.repeats.unwrap_or(1);
-    ensure!(
-        noise_um.is_finite() && noise_um >= 0.0,
-        "--noise-um {noise_um}: must be a finite number ≥ 0 (µm)"
-    );
-    ensure!(
-        repeats >= 1,
-        "--repeats {repeats}: at least one reading is needed"
-    );
+    crate::commands::workflow::check_instrument(noise_um, repeats)?;
     let inputs: Vec<&Path> = [
         args.machine.as_deref(),
         args.poses.as_deref(),

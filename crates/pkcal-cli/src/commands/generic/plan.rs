@@ -7,7 +7,6 @@ use pkcal_sim::survey::{PoseBox, admissible_with_margin, grid, random};
 
 use super::position_axes;
 use crate::cli::PlanArgs;
-use crate::output::write_atomic;
 
 /// `plan` on a machine of another kind than the scissor.
 pub fn plan(args: &PlanArgs, machine: &AnyMachine) -> Result<()> {
@@ -102,19 +101,5 @@ fn plan_kind<K: Kind<N, M>, const N: usize, const M: usize>(args: &PlanArgs, m: 
         "--region: no pose of the plan lies inside the workspace (margin {margin} mm)"
     );
     let text = write_pose_set(info, &poses)?;
-    match &args.output {
-        Some(path) => {
-            write_atomic(path, text.as_bytes(), args.force)?;
-            eprintln!(
-                "plan: wrote {} poses to {} ({description})",
-                poses.len(),
-                path.display()
-            );
-        }
-        None => {
-            out!("{text}");
-            eprintln!("plan: {} poses ({description})", poses.len());
-        }
-    }
-    Ok(())
+    crate::commands::workflow::write_plan(args, &text, poses.len(), &description)
 }
