@@ -154,22 +154,26 @@ where
         }
     }
 
-    /// G(u), and ∂G/∂u when `with_jacobian` (zero otherwise).
+    /// G(u) alone: the fixed-point steps need no derivative.
     #[inline]
-    fn eval(&self, u: &Pose<M>, with_jacobian: bool) -> Result<(Pose<M>, PoseJacobian<M>), KinematicsError> {
-        let (e, je) = if with_jacobian {
-            self.field_at(u)
-        } else {
-            (self.value_at(u), PoseJacobian::<M>::zeros())
-        };
+    fn residual(&self, u: &Pose<M>) -> Result<Pose<M>, KinematicsError> {
+        let e = self.value_at(u);
+        if self.nominal {
+            return Ok(u + e - self.target);
+        }
+        let q = self.model.ideal_inverse(u)?;
+        Ok(self.model.forward(&q)? + e - self.target)
+    }
+
+    /// G(u) and ∂G/∂u.
+    #[inline]
+    fn residual_and_jacobian(&self, u: &Pose<M>) -> Result<(Pose<M>, PoseJacobian<M>), KinematicsError> {
+        let (e, je) = self.field_at(u);
         if self.nominal {
             return Ok((u + e - self.target, PoseJacobian::<M>::identity() + je));
         }
         let q = self.model.ideal_inverse(u)?;
         let fk = self.model.forward(&q)?;
-        if !with_jacobian {
-            return Ok((fk + e - self.target, je));
-        }
         // ∂FK_model(IK_ideal(u))/∂u = J_model · ∂IK_ideal/∂u, the latter the inverse of the
         // ideal Jacobian (its minimum-norm right inverse for a redundant mechanism).
         let j_model = self.model.jacobian(&q)?;
@@ -266,7 +270,7 @@ where
     let tolerance = 1e-12 * (1.0 + target.norm());
     let tolerance_sq = tolerance * tolerance;
     let mut u = *target;
-    let (mut r, _) = g.eval(&u, false)?;
+    let mut r = g.residual(&u)?;
     // None: the fixed point (the identity in place of the inverse derivative).
     let mut inverse: Option<PoseJacobian<M>> = None;
     let (mut step_sq, mut previous_sq) = (f64::INFINITY, f64::INFINITY);
@@ -368,11 +372,15 @@ where
     let mut last = Err(KinematicsError::Singular { determinant: 0.0 });
     for halving in 0..=MAX_HALVINGS {
         let trial = u + step * t;
-        let with_jacobian = refresh || halving > 0;
-        match g.eval(&trial, with_jacobian) {
-            Ok((r, jac)) => {
-                let accepted = r.norm_squared() <= (1.0 - 1e-4 * t).powi(2) * r_sq;
-                let jacobian = with_jacobian.then_some(jac);
+        let evaluated = if refresh || halving > 0 {
+            g.residual_and_jacobian(&trial).map(|(r, j)| (r, Some(j)))
+        } else {
+            g.residual(&trial).map(|r| (r, None))
+        };
+        match evaluated {
+            Ok((r, jacobian)) => {
+                let shrink = 1.0 - 1e-4 * t;
+                let accepted = r.norm_squared() <= shrink * shrink * r_sq;
                 last = Ok(Iterate {
                     u: trial,
                     r,
