@@ -466,32 +466,7 @@ fn compare_shows_the_ordering() {
 /// The paper's real machine measured on an 11×11 grid at σ = 5 µm, in a fresh folder.
 fn noisy_11x11(name: &str) -> PathBuf {
     let dir = common::setup("par", name);
-    ok(
-        &dir,
-        &[
-            "plan",
-            "--grid",
-            "11x11",
-            "--region",
-            "150,550,200,400",
-            "-o",
-            "poses.csv",
-        ],
-    );
-    ok(
-        &dir,
-        &[
-            "measure",
-            "--machine",
-            "real.toml",
-            "--poses",
-            "poses.csv",
-            "--noise-um",
-            "5",
-            "-o",
-            "meas.csv",
-        ],
-    );
+    common::grid_measured(&dir, "11x11", "5");
     dir
 }
 

@@ -12,32 +12,7 @@ use common::{ok, refused};
 /// machine at σ = 5 µm.
 fn measured(name: &str) -> PathBuf {
     let dir = common::setup("plaus", name);
-    ok(
-        &dir,
-        &[
-            "plan",
-            "--grid",
-            "11x11",
-            "--region",
-            "150,550,200,400",
-            "-o",
-            "poses.csv",
-        ],
-    );
-    ok(
-        &dir,
-        &[
-            "measure",
-            "--machine",
-            "real.toml",
-            "--poses",
-            "poses.csv",
-            "--noise-um",
-            "5",
-            "-o",
-            "meas.csv",
-        ],
-    );
+    common::grid_measured(&dir, "11x11", "5");
     dir
 }
 

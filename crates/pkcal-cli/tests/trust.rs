@@ -20,32 +20,7 @@ fn names(dir: &Path) -> std::collections::BTreeSet<String> {
 
 fn setup(name: &str) -> PathBuf {
     let dir = common::setup("trust", name);
-    ok(
-        &dir,
-        &[
-            "plan",
-            "--grid",
-            "21x21",
-            "--region",
-            "150,550,200,400",
-            "-o",
-            "poses.csv",
-        ],
-    );
-    ok(
-        &dir,
-        &[
-            "measure",
-            "--machine",
-            "real.toml",
-            "--poses",
-            "poses.csv",
-            "--noise-um",
-            "5",
-            "-o",
-            "meas.csv",
-        ],
-    );
+    common::grid_measured(&dir, "21x21", "5");
     dir
 }
 

@@ -88,3 +88,25 @@ pub fn setup(prefix: &str, name: &str) -> PathBuf {
 pub fn write(dir: &Path, name: &str, text: &str) {
     std::fs::write(dir.join(name), text).expect("write");
 }
+
+/// The README's region planned as a `grid` grid (`poses.csv`) and measured on the real
+/// machine at σ `noise_um` µm (`meas.csv`), in `dir`.
+pub fn grid_measured(dir: &Path, grid: &str, noise_um: &str) {
+    ok(
+        dir,
+        &[
+            "plan",
+            "--grid",
+            grid,
+            "--region",
+            "150,550,200,400",
+            "-o",
+            "poses.csv",
+        ],
+    );
+    let measure = ["measure", "--machine", "real.toml", "--poses", "poses.csv"];
+    ok(
+        dir,
+        &[&measure[..], &["--noise-um", noise_um, "-o", "meas.csv"]].concat(),
+    );
+}
