@@ -110,3 +110,4 @@ pub fn grid_measured(dir: &Path, grid: &str, noise_um: &str) {
         &[&measure[..], &["--noise-um", noise_um, "-o", "meas.csv"]].concat(),
     );
 }
+pub mod kinds;
