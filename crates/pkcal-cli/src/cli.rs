@@ -91,12 +91,33 @@ pub enum Command {
         #[command(flatten)]
         json: JsonArg,
     },
-    /// The workspace: x and y ranges and area, or the admissible points of a grid.
+    /// The workspace: its ranges and size (the scissor's area; the reachable positions and
+    /// orientations of the other kinds, estimated on grids), or the admissible points of a
+    /// grid.
     Workspace {
-        /// Write the admissible points of an N×N grid over the bounding box as CSV `x,y`
-        /// (N from 2 to 1000).
+        /// Write the admissible points of a grid over the bounding box as CSV: the scissor's
+        /// N×N grid points `x,y` (N from 2 to 1000); for the other kinds the centres of N cells
+        /// per axis over the position axes (`x,y,z`; with --position the orientation axes
+        /// `a,b,c`), N from 2 to 200.
         #[arg(long, value_name = "N", value_parser = parse::grid_side, conflicts_with = "json")]
         grid: Option<usize>,
+        /// The orientation A,B,C (degrees) at which the reachable positions are estimated
+        /// (kinds with angles; default: the centre of the bounding box).
+        #[arg(long, value_name = "A,B,C", value_delimiter = ',', allow_hyphen_values = true)]
+        orientation: Option<Vec<f64>>,
+        /// The position X,Y,Z (mm) at which the reachable orientations are estimated (kinds
+        /// with angles; default: the centre of the bounding box).
+        #[arg(
+            long,
+            value_name = "X,Y,Z",
+            value_delimiter = ',',
+            allow_hyphen_values = true,
+            conflicts_with = "orientation"
+        )]
+        position: Option<Vec<f64>>,
+        /// Cells per axis of the reachable-volume estimates (2 to 200; not the scissor's).
+        #[arg(long, value_name = "N", default_value_t = 40)]
+        cells: usize,
         /// Output file for --grid (default: standard output; `-` is standard output too).
         #[arg(short = 'o', long, value_name = "FILE", requires = "grid")]
         output: Option<PathBuf>,

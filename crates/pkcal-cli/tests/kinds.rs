@@ -346,7 +346,7 @@ fn workspace_limits_are_named_and_bounds_labelled() {
     );
     let text = ok(&dir, &["workspace", "--machine", "stewart.toml"]);
     assert!(
-        text.starts_with("bounding box of the nominal stewart workspace"),
+        text.starts_with("pose box of the nominal stewart workspace"),
         "{text}"
     );
     assert_eq!(
@@ -354,11 +354,120 @@ fn workspace_limits_are_named_and_bounds_labelled() {
         6,
         "{text}"
     );
+    assert!(
+        text.contains("reachable positions at a = 0, b = 0, c = 0: "),
+        "{text}"
+    );
+    assert!(
+        text.contains("reachable orientations at x = 0, y = 0, z = 350: "),
+        "{text}"
+    );
     refused(
         &dir,
-        &["workspace", "--grid", "5", "--machine", "linear-delta.toml"],
-        &["only scissor-2015", "linear-delta"],
+        &[
+            "workspace",
+            "--orientation",
+            "1,2,3",
+            "--machine",
+            "linear-delta.toml",
+        ],
+        &["--orientation", "linear-delta has none"],
     );
+    refused(
+        &dir,
+        &["workspace", "--orientation", "1,2", "--machine", "stewart.toml"],
+        &["--orientation", "3 values expected (a,b,c), got 2"],
+    );
+    refused(
+        &dir,
+        &["workspace", "--cells", "1", "--machine", "stewart.toml"],
+        &["--cells 1", "between 2 and 200"],
+    );
+}
+
+/// The reachable region's figures from `workspace --json`: (box, extent) per varied axis.
+fn region(value: &serde_json::Value, of: &str) -> Vec<([f64; 2], [f64; 2])> {
+    let regions = value["regions"].as_array().expect("regions");
+    let r = regions.iter().find(|r| r["of"] == of).expect("the region");
+    let pair = |v: &serde_json::Value| [v[0].as_f64().expect("min"), v[1].as_f64().expect("max")];
+    r["ranges"]
+        .as_array()
+        .expect("ranges")
+        .iter()
+        .zip(r["extent"].as_array().expect("extent"))
+        .map(|(b, e)| (pair(b), pair(e)))
+        .collect()
+}
+
+#[test]
+fn the_reachable_region_is_estimated_beyond_the_pose_box_and_its_grid_is_admissible() {
+    let dir = folder("reach");
+    let text = ok(&dir, &["workspace", "--machine", "stewart.toml", "--json"]);
+    let value: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+    let x_box = value["bounding_box"][0]["max"].as_f64().expect("x max");
+    let positions = region(&value, "positions");
+    let (cells, [_, x_reach]) = positions[0];
+    assert!(
+        x_reach > x_box,
+        "the platform reaches x = {x_reach} beyond the pose box's {x_box}"
+    );
+    assert!(x_reach < cells[1], "the region lies inside its cells' box");
+    // A finer grid's admissible points reach as far, within a cell, and the farthest one
+    // is an admissible pose beyond the pose box.
+    let step = (cells[1] - cells[0]) / 40.0;
+    let fine = ok(&dir, &["workspace", "--machine", "stewart.toml", "--grid", "60"]);
+    let farthest = fine
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse::<f64>().expect("number"))
+                .collect::<Vec<f64>>()
+        })
+        .max_by(|a, b| a[0].total_cmp(&b[0]))
+        .expect("admissible points");
+    assert!(
+        (farthest[0] - x_reach).abs() <= 2.0 * step,
+        "{farthest:?} vs {x_reach}"
+    );
+    assert!(farthest[0] > x_box);
+    let pose: Vec<String> = farthest
+        .iter()
+        .map(|v| format!("{v}"))
+        .chain(["0", "0", "0"].map(String::from))
+        .collect();
+    let mut args = vec!["ik"];
+    args.extend(pose.iter().map(String::as_str));
+    args.extend(["--machine", "stewart.toml"]);
+    ok(&dir, &args);
+    // The grid's points are admissible poses, checked one by one with `ik`.
+    let grid = ok(
+        &dir,
+        &["workspace", "--machine", "linear-delta.toml", "--grid", "6"],
+    );
+    let mut lines = grid.lines();
+    assert_eq!(lines.next(), Some("x,y,z"));
+    let rows: Vec<&str> = lines.collect();
+    assert!(rows.len() > 20 && rows.len() < 216, "{}", rows.len());
+    for row in rows.iter().step_by(7) {
+        let mut args = vec!["ik"];
+        args.extend(row.split(','));
+        args.extend(["--machine", "linear-delta.toml"]);
+        ok(&dir, &args);
+    }
+    let grid = ok(
+        &dir,
+        &[
+            "workspace",
+            "--machine",
+            "stewart.toml",
+            "--position",
+            "0,0,330",
+            "--grid",
+            "5",
+        ],
+    );
+    assert!(grid.starts_with("a,b,c\n"), "{grid}");
 }
 
 #[test]

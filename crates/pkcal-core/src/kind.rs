@@ -225,8 +225,12 @@ pub trait Kind<const N: usize, const M: usize>: Mechanism<N, M> + Sized {
     /// [`InvalidModel`] naming the key (a geometry field or a parameter) and its value.
     fn from_values(geometry: &[Vec<f64>], params: &[f64]) -> Result<Self, InvalidModel>;
 
-    /// The bounding box of the nominal workspace, `[min, max]` per pose axis (in the pose
-    /// axes' units). Every admissible pose lies inside it.
+    /// The kind's pose box, `[min, max]` per pose axis (in the pose axes' units): where the
+    /// generic layers draw plans, random poses and held-out targets by default. For the
+    /// scissor and the linear delta it is the nominal workspace's bounding box (every
+    /// admissible pose lies inside); for the Stewart platform, whose workspace has no simple
+    /// bound, a box around home (± half the leg stroke, ± 15°) that admissible poses can
+    /// leave. `pkcal workspace` estimates the reachable region itself.
     fn pose_bounds(&self) -> [[f64; 2]; M];
 
     /// The error of pose `a` relative to pose `b` in the kind's pose-error chart: `a − b`

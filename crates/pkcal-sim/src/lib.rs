@@ -11,6 +11,7 @@ pub mod instrument;
 pub mod montecarlo;
 pub mod paths;
 pub mod physical;
+pub mod reach;
 pub mod scenario;
 pub mod survey;
 

@@ -81,27 +81,6 @@ pub fn fk(machine: &AnyMachine, command: &[f64], guess: Option<&[f64]>, json: bo
     print_coordinates(&solve::forward(machine, command, guess)?, json)
 }
 
-/// `workspace` of a kind other than the scissor: the bounding box of its nominal
-/// workspace, labelled as such (a grid of admissible points is for the scissor only).
-pub fn bounds(machine: &AnyMachine, grid: Option<usize>, json: bool) -> Result<()> {
-    let kind = machine.info().name;
-    if grid.is_some() {
-        bail!("`pkcal workspace --grid` supports only scissor-2015 machines so far; this machine is {kind}");
-    }
-    let bounds = solve::pose_bounds(machine);
-    if json {
-        outln!("{}", serde_json::to_string(&bounds)?);
-        return Ok(());
-    }
-    outln!(
-        "bounding box of the nominal {kind} workspace (every admissible pose lies inside; not every pose inside is admissible):"
-    );
-    for r in &bounds.bounding_box {
-        outln!("{} range: {} .. {} {}", r.axis, r.min, r.max, r.unit);
-    }
-    Ok(())
-}
-
 /// `workspace`: its ranges and area, or the admissible points of a grid.
 pub fn workspace(
     machine: &Scissor,

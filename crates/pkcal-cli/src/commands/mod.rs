@@ -6,6 +6,7 @@ mod kinds;
 mod kinematics;
 mod montecarlo;
 mod parametric;
+mod reach;
 mod report;
 pub mod simulate;
 mod workflow;
@@ -42,15 +43,33 @@ pub fn run(cli: Cli) -> Result<()> {
         ),
         Command::Workspace {
             grid,
+            orientation,
+            position,
+            cells,
             output,
             force,
             machine,
             json,
         } => match load_any_machine(&machine)? {
             AnyMachine::Scissor(scissor) => {
+                anyhow::ensure!(
+                    orientation.is_none() && position.is_none(),
+                    "--orientation and --position are for kinds whose pose has angles; scissor-2015 has none"
+                );
                 kinematics::workspace(&scissor, grid, output.as_deref(), force, json.json)
             }
-            other => kinematics::bounds(&other, grid, json.json),
+            other => reach::workspace(
+                &other,
+                &reach::Request {
+                    grid,
+                    output: output.as_deref(),
+                    force,
+                    json: json.json,
+                    orientation: orientation.as_deref(),
+                    position: position.as_deref(),
+                    cells,
+                },
+            ),
         },
         Command::Simulate(args) => simulate::simulate(&args),
         Command::Plan(args) => workflow::plan(&args),

@@ -43,7 +43,6 @@ pub mod kind;
 mod kinematics;
 pub mod limits;
 pub mod rotation;
-pub mod workspace;
 
 pub use geometry::{DEFAULT_MAX_CONDITION, Geometry};
 pub use kinematics::FORWARD_OPTIONS;

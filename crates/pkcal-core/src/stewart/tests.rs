@@ -8,7 +8,6 @@ use nalgebra::{Matrix3, Matrix6, Rotation3, Unit, Vector6};
 use proptest::prelude::*;
 
 mod gauge_and_limits;
-mod workspace;
 
 /// R = Rz(c)·Ry(b)·Rx(a) built from nalgebra's axis-angle rotations (degrees in).
 pub(super) fn rz_ry_rx(a: f64, b: f64, c: f64) -> Matrix3<f64> {
