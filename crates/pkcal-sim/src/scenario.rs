@@ -252,18 +252,25 @@ pub fn simulate(scenario: &Scenario, iterations: usize) -> Result<SimulationResu
 pub const CHUNK: usize = 4096;
 
 fn check_targets(nominal: &Scissor, spec: &PathSpec, targets: &[Pose<2>]) -> Result<(), SimulationError> {
-    for (index, p) in targets.iter().enumerate() {
-        nominal
-            .check_pose(p)
-            .map_err(|source| SimulationError::OutsideWorkspace {
-                path: spec.name.clone(),
-                index,
-                x: p.x,
-                y: p.y,
-                source,
-            })?;
+    use rayon::prelude::*;
+    // The first failing point, found in parallel (`position_first` keeps the lowest index).
+    let Some(index) = targets
+        .par_iter()
+        .position_first(|p| nominal.check_pose(p).is_err())
+    else {
+        return Ok(());
+    };
+    let p = targets[index];
+    match nominal.check_pose(&p) {
+        Err(source) => Err(SimulationError::OutsideWorkspace {
+            path: spec.name.clone(),
+            index,
+            x: p.x,
+            y: p.y,
+            source,
+        }),
+        Ok(()) => Ok(()),
     }
-    Ok(())
 }
 
 /// The instrument stream of chunk `chunk` of path `path` (SplitMix64 finaliser of the three).
@@ -276,8 +283,12 @@ fn chunk_seed(seed: u64, path: usize, chunk: usize) -> u64 {
     z ^ (z >> 31)
 }
 
-/// Commands and true errors (before, after) of a run of consecutive targets.
-type Run = (Vec<Command<2>>, Vec<Pose<2>>, Vec<Pose<2>>);
+/// Where a run of consecutive targets writes its commands and true errors (before, after).
+struct RunOut<'a> {
+    commands: &'a mut [Command<2>],
+    before: &'a mut [Pose<2>],
+    after: &'a mut [Pose<2>],
+}
 
 fn simulate_path(
     scenario: &Scenario,
@@ -286,14 +297,19 @@ fn simulate_path(
     targets: Vec<Pose<2>>,
     iterations: usize,
 ) -> Result<PathResult, SimulationError> {
-    let run_chunk = |chunk: usize, points: &[Pose<2>]| {
+    let n = targets.len();
+    let (mut commands, mut before, mut after) = (
+        vec![Command::<2>::zeros(); n],
+        vec![Pose::<2>::zeros(); n],
+        vec![Pose::<2>::zeros(); n],
+    );
+    let run_chunk = |chunk: usize, points: &[Pose<2>], out: RunOut<'_>| {
         let instrument = VirtualInstrument::new(scenario.instrument, chunk_seed(scenario.seed, path, chunk));
-        run_points(scenario, instrument, points, iterations).map_err(|(offset, source)| {
-            let index = chunk * CHUNK + offset;
+        run_points(scenario, instrument, points, iterations, out).map_err(|(offset, source)| {
             let p = points[offset];
             SimulationError::Kinematics {
                 path: spec.name.clone(),
-                index,
+                index: chunk * CHUNK + offset,
                 x: p.x,
                 y: p.y,
                 source,
@@ -301,31 +317,41 @@ fn simulate_path(
         })
     };
     let stateful = scenario.unmodelled.backlash_mm.iter().any(|b| *b != 0.0);
-    let runs: Vec<Run> = if stateful || targets.len() <= CHUNK {
-        vec![run_chunk(0, &targets)?]
+    if stateful || n <= CHUNK {
+        let out = RunOut {
+            commands: &mut commands,
+            before: &mut before,
+            after: &mut after,
+        };
+        run_chunk(0, &targets, out)?;
     } else {
         use rayon::prelude::*;
-        targets
+        // Every chunk runs; the first failure by index is reported, as a serial run would.
+        let results: Vec<Result<(), SimulationError>> = targets
             .par_chunks(CHUNK)
+            .zip(commands.par_chunks_mut(CHUNK))
+            .zip(before.par_chunks_mut(CHUNK).zip(after.par_chunks_mut(CHUNK)))
             .enumerate()
-            .map(|(c, points)| run_chunk(c, points))
-            .collect::<Result<_, _>>()?
-    };
-    let (mut commands, mut before, mut after) = (
-        Vec::with_capacity(targets.len()),
-        Vec::with_capacity(targets.len()),
-        Vec::with_capacity(targets.len()),
-    );
-    for (c, b, a) in runs {
-        commands.extend(c);
-        before.extend(b);
-        after.extend(a);
+            .map(|(c, ((points, commands), (before, after)))| {
+                run_chunk(
+                    c,
+                    points,
+                    RunOut {
+                        commands,
+                        before,
+                        after,
+                    },
+                )
+            })
+            .collect();
+        results.into_iter().collect::<Result<(), _>>()?;
     }
+    let (before_um, after_um) = rayon::join(|| ErrorStats::of(&before), || ErrorStats::of(&after));
     Ok(PathResult {
         name: spec.name.clone(),
         axis: spec.axis,
-        before_um: ErrorStats::of(&before).scaled(1e3),
-        after_um: ErrorStats::of(&after).scaled(1e3),
+        before_um: before_um.scaled(1e3),
+        after_um: after_um.scaled(1e3),
         targets,
         commands,
         before,
@@ -333,31 +359,27 @@ fn simulate_path(
     })
 }
 
-/// Runs consecutive targets on one physical machine and instrument; a failure gives the
-/// offset of its target.
+/// Runs consecutive targets on one physical machine and instrument, writing into `out`
+/// (as long as `targets`); a failure gives the offset of its target.
 fn run_points(
     scenario: &Scenario,
     mut instrument: VirtualInstrument,
     targets: &[Pose<2>],
     iterations: usize,
-) -> Result<Run, (usize, KinematicsError)> {
+    out: RunOut<'_>,
+) -> Result<(), (usize, KinematicsError)> {
     let real = &scenario.machine;
     let nominal = real.to_nominal();
     let mut physical = PhysicalMachine::new(*real, scenario.unmodelled);
-    let mut run: Run = (
-        Vec::with_capacity(targets.len()),
-        Vec::with_capacity(targets.len()),
-        Vec::with_capacity(targets.len()),
-    );
     for (offset, target) in targets.iter().enumerate() {
         let (command, before, after) =
             run_point(&nominal, &mut physical, &mut instrument, target, iterations)
                 .map_err(|e| (offset, e))?;
-        run.0.push(command);
-        run.1.push(before - target);
-        run.2.push(after - target);
+        out.commands[offset] = command;
+        out.before[offset] = before - target;
+        out.after[offset] = after - target;
     }
-    Ok(run)
+    Ok(())
 }
 
 /// One target: the ideal command, `iterations` corrections (each measured first), and the

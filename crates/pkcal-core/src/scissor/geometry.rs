@@ -17,6 +17,8 @@ pub struct Geometry {
     min_link_angle: f64,
     // Derived, cached: 2 l cos θ_min (largest slider gap), mm.
     max_gap: f64,
+    // Derived, cached (every pose check reads it): the range of x, mm.
+    x_range: [f64; 2],
 }
 
 impl Geometry {
@@ -92,13 +94,19 @@ impl Geometry {
                 ),
             );
         }
-        Ok(Self {
+        let mut geometry = Self {
             link_length,
             stroke,
             min_gap,
             min_link_angle,
             max_gap,
-        })
+            x_range: [0.0; 2],
+        };
+        geometry.x_range = [
+            3.0 * link_length * min_link_angle.sin(),
+            geometry.lateral(min_gap).unwrap_or(0.0),
+        ];
+        Ok(geometry)
     }
 
     /// The built-in geometry of the paper-2015 scenario (spec section 5): l = 200 mm,
@@ -176,10 +184,7 @@ impl Geometry {
     /// Range of x over the workspace, [3 l sin θ_min, 3 sqrt(l² − g²/4)], mm.
     #[must_use]
     pub fn x_range(&self) -> [f64; 2] {
-        [
-            3.0 * self.link_length * self.min_link_angle.sin(),
-            self.lateral(self.min_gap).unwrap_or(0.0),
-        ]
+        self.x_range
     }
 
     /// Range of y over the workspace, [s_min + g/2, s_max − g/2], mm.
