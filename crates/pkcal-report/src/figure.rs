@@ -79,6 +79,8 @@ pub struct Figure {
     pub arrows: Vec<((f64, f64), (f64, f64))>,
     /// What one arrow length means, for the legend (e.g. "arrows: 1 mm = 20 µm").
     pub arrow_note: Option<String>,
+    /// The arrows' colour as RGB (white over a heat map, the default).
+    pub arrow_colour: (u8, u8, u8),
 }
 
 impl Figure {
@@ -96,6 +98,7 @@ impl Figure {
             heat: None,
             arrows: Vec::new(),
             arrow_note: None,
+            arrow_colour: (255, 255, 255),
         }
     }
 

@@ -190,17 +190,19 @@ where
         });
     }
     if !fig.arrows.is_empty() {
+        let (r, g, b) = fig.arrow_colour;
+        let arrow_colour = RGBColor(r, g, b);
         let arrows = fig.arrows.iter().map(|((x, y), (dx, dy))| {
             PathElement::new(
                 vec![(*x, *y), (x + dx, y + dy)],
-                ShapeStyle::from(&WHITE).stroke_width(1),
+                ShapeStyle::from(&arrow_colour).stroke_width(1),
             )
         });
         chart.draw_series(arrows).map_err(err(fig))?;
         let heads = fig
             .arrows
             .iter()
-            .map(|((x, y), (dx, dy))| Circle::new((x + dx, y + dy), 2, WHITE.filled()));
+            .map(|((x, y), (dx, dy))| Circle::new((x + dx, y + dy), 2, arrow_colour.filled()));
         chart.draw_series(heads).map_err(err(fig))?;
     }
     if fig.series.iter().any(|s| !s.name.is_empty()) {

@@ -22,11 +22,15 @@ use crate::cli::{MachineArg, PlotArgs, ReportArgs, ReportInputs};
 use crate::output::{ensure_distinct, write_atomic};
 
 /// A figure with the key `plot` knows it by and its caption.
-struct Named {
-    kind: &'static str,
-    path: Option<String>,
-    figure: Figure,
-    caption: String,
+pub(crate) struct Named {
+    /// `plot`'s name of the figure.
+    pub(crate) kind: &'static str,
+    /// The path of a path figure.
+    pub(crate) path: Option<String>,
+    /// The figure.
+    pub(crate) figure: Figure,
+    /// Its caption in the report.
+    pub(crate) caption: String,
 }
 
 /// Today's date (UTC) from the system clock, as YYYY-MM-DD (civil-from-days, H. Hinnant).
@@ -61,7 +65,8 @@ fn meta() -> Vec<(String, String)> {
     ]
 }
 
-fn um(v: f64) -> String {
+/// A value in µm for a table: 4 decimals, or 4 significant digits below 0.01.
+pub(crate) fn um(v: f64) -> String {
     if v == 0.0 {
         "0".into()
     } else if v.abs() >= 0.01 {
@@ -397,6 +402,17 @@ fn rms(errors: &[(Pose<2>, Pose<2>)]) -> f64 {
 }
 
 fn gather(inputs: &ReportInputs) -> Result<(Vec<Named>, Vec<Section>, String)> {
+    if let Some(machine) = super::generic::other_kind(inputs.machine.as_deref())? {
+        return super::generic::report::gather(inputs, &machine);
+    }
+    ensure!(
+        inputs.real.is_none(),
+        "--real: reports of a known real machine are drawn for kinds with a z axis (linear-delta, stewart); for a scissor-2015 the simulation report (--scenario) shows the real machine"
+    );
+    ensure!(
+        inputs.heights.is_none(),
+        "--heights: slices are drawn for kinds with a z axis (linear-delta, stewart); a scissor-2015 is planar"
+    );
     if inputs.measurements.is_some() {
         let (f, s) = measured(inputs)?;
         Ok((f, s, "pkcal report: measured data".into()))
@@ -411,6 +427,7 @@ fn inputs_of(inputs: &ReportInputs) -> Vec<&Path> {
         inputs.scenario.as_deref(),
         inputs.machine.as_deref(),
         inputs.measurements.as_deref(),
+        inputs.real.as_deref(),
         inputs.map.as_deref(),
         inputs.identified.as_deref(),
     ]
@@ -464,8 +481,17 @@ pub fn plot(args: &PlotArgs) -> Result<()> {
         .with_context(|| match &wanted {
             Some(p) => format!("there is no {} figure for path `{p}` in these inputs", args.kind),
             None => format!(
-                "there is no {} figure for these inputs (a map or an identified machine may be needed)",
-                args.kind
+                "there is no {} figure for these inputs ({})",
+                args.kind,
+                if args.kind.ends_with("-after") || args.kind == "error-map-after" {
+                    "an -after figure needs --map or --identified"
+                } else if args.kind.starts_with("orientation") {
+                    "orientation-error needs a pose with angles"
+                } else if args.kind.starts_with("error-map") || matches!(args.kind.as_str(), "workspace" | "path-error" | "singular-values") {
+                    "a scissor-2015 figure; kinds with a z axis draw bed-error, xy-error, z-error, orientation-error"
+                } else {
+                    "slices are drawn for kinds with a z axis; check --heights and the measured coordinates"
+                }
             ),
         })?;
     let ext = args

@@ -7,6 +7,9 @@ mod identify;
 mod measure;
 mod optimal;
 mod plan;
+pub mod report;
+mod report_measured;
+mod report_truth;
 
 use std::path::Path;
 
