@@ -159,7 +159,8 @@ fn a_tilted_delta_shows_xy_vectors_with_their_scale_and_a_map_removes_them() {
     // The measured levels are the default heights: 0, 50, 100 mm, 49 poses each.
     for z in [0, 50, 100] {
         assert!(html.contains(&format!("XY error before, z = {z} mm")), "z = {z}");
-        assert_eq!(row(&html, &format!("before, z = {z} mm"))[1], "49");
+        let bed = if z == 0 { " (bed)" } else { "" };
+        assert_eq!(row(&html, &format!("before, z = {z} mm{bed}"))[1], "49");
     }
     // Known truth: the map's commands put the real machine on its targets inside the map.
     ok(

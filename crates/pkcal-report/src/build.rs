@@ -162,6 +162,7 @@ pub fn error_map_figure(
         values,
         label: "|error| (µm)".into(),
         points: Vec::new(),
+        floor: 0.0,
     });
     arrows(&mut f, &vectors, (x1 - x0) / n as f64);
     f.series.push(Series {
@@ -204,6 +205,7 @@ pub fn scattered_error_figure(title: &str, g: &Geometry, errors: &[(Pose<2>, Pos
         values: Vec::new(),
         label: "|error| (µm)".into(),
         points: errors.iter().map(|(p, e)| ((p.x, p.y), e.norm() * 1e3)).collect(),
+        floor: 0.0,
     });
     f.series.push(Series {
         name: String::new(),

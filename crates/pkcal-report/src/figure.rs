@@ -40,19 +40,31 @@ pub struct Heat {
     pub label: String,
     /// Values at scattered points, drawn as coloured discs on the same scale.
     pub points: Vec<((f64, f64), f64)>,
+    /// The colour scale's smallest span, in the label's unit (0: the data's own range): a
+    /// field that is zero up to rounding is drawn as one colour on a scale of this span,
+    /// not as its rounding noise magnified.
+    pub floor: f64,
 }
 
 impl Heat {
-    /// The smallest and largest value present.
+    /// The colour scale: the smallest and largest value present, widened about their
+    /// middle to [`Heat::floor`].
     #[must_use]
     pub fn range(&self) -> (f64, f64) {
-        self.values
+        let (lo, hi) = self
+            .values
             .iter()
             .flatten()
             .chain(self.points.iter().map(|(_, v)| v))
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
                 (lo.min(*v), hi.max(*v))
-            })
+            });
+        if hi - lo < self.floor {
+            let mid = 0.5 * (lo + hi);
+            (mid - 0.5 * self.floor, mid + 0.5 * self.floor)
+        } else {
+            (lo, hi)
+        }
     }
 }
 

@@ -185,9 +185,12 @@ where
                 .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))
                 .map_err(err(fig))?,
         };
-        anno.label(&s.name).legend(move |(x, y)| {
-            PathElement::new(vec![(x, y), (x + 18, y)], ShapeStyle::from(&c).stroke_width(2))
-        });
+        // Unnamed series (an outline) stay out of the legend.
+        if !s.name.is_empty() {
+            anno.label(&s.name).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], ShapeStyle::from(&c).stroke_width(2))
+            });
+        }
     }
     if !fig.arrows.is_empty() {
         let (r, g, b) = fig.arrow_colour;
@@ -225,6 +228,9 @@ fn colour_bar<DB: DrawingBackend>(
 ) -> Result<(), RenderError> {
     let (lo, hi) = heat.range();
     let hi = if hi > lo { hi } else { lo + 1.0 };
+    // With a floor, ticks carry the digits the span needs (the default keeps one).
+    let digits = (1.0 - (hi - lo).log10().floor()).clamp(1.0, 12.0) as usize;
+    let tick = move |v: &f64| format!("{v:.digits$}");
     let mut chart = ChartBuilder::on(area)
         .margin_top(40)
         .margin_bottom(56)
@@ -232,15 +238,16 @@ fn colour_bar<DB: DrawingBackend>(
         .y_label_area_size(64)
         .build_cartesian_2d(0.0..1.0, lo..hi)
         .map_err(err(fig))?;
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
+    let mut mesh = chart.configure_mesh();
+    mesh.disable_x_mesh()
         .disable_x_axis()
         .y_desc(&heat.label)
         .label_style(("sans-serif", 12))
-        .axis_desc_style(("sans-serif", 13))
-        .draw()
-        .map_err(err(fig))?;
+        .axis_desc_style(("sans-serif", 13));
+    if heat.floor > 0.0 {
+        mesh.y_label_formatter(&tick);
+    }
+    mesh.draw().map_err(err(fig))?;
     let n = 64;
     let step = (hi - lo) / f64::from(n);
     chart
@@ -371,6 +378,7 @@ mod tests {
             values: vec![Some(1.0), Some(2.0), None, Some(4.0), Some(5.0), Some(6.0)],
             label: "|error| (µm)".into(),
             points: vec![],
+            floor: 0.0,
         });
         let svg = to_svg(&f.fit(), (600, 400)).expect("renders");
         assert!(svg.contains("|error| (µm)"));

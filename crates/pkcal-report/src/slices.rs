@@ -88,7 +88,13 @@ fn xy_of(e: &[f64]) -> Option<(f64, f64)> {
 /// A heat map of `value` over a slice, with the colour bar labelled `label` (with its
 /// unit): grid cells on a grid (cells without a value left blank), coloured discs at
 /// scattered points; the admissible region's outline over it.
-pub fn heat_figure(title: &str, slice: &Slice, label: &str, value: impl Fn(&[f64]) -> Option<f64>) -> Figure {
+pub fn heat_figure(
+    title: &str,
+    slice: &Slice,
+    label: &str,
+    floor: f64,
+    value: impl Fn(&[f64]) -> Option<f64>,
+) -> Figure {
     let values = slice.values(value);
     let heat = match &slice.layout {
         Layout::Grid { xs, ys } => Heat {
@@ -97,6 +103,7 @@ pub fn heat_figure(title: &str, slice: &Slice, label: &str, value: impl Fn(&[f64
             values,
             label: label.into(),
             points: Vec::new(),
+            floor,
         },
         Layout::Points(p) => Heat {
             xs: Vec::new(),
@@ -104,6 +111,7 @@ pub fn heat_figure(title: &str, slice: &Slice, label: &str, value: impl Fn(&[f64
             values: Vec::new(),
             label: label.into(),
             points: p.iter().zip(values).filter_map(|(p, v)| Some((*p, v?))).collect(),
+            floor,
         },
     };
     let mut f = Figure::new(title, "x (mm)", "y (mm)");
@@ -112,16 +120,25 @@ pub fn heat_figure(title: &str, slice: &Slice, label: &str, value: impl Fn(&[f64
     equal_aspect(f.fit(), ASPECT_HEAT)
 }
 
-/// The bed error (or the z error at any height): z error in µm over the slice.
+/// The smallest colour-scale span of a z error map, µm.
+pub const Z_FLOOR_UM: f64 = 0.01;
+/// The smallest colour-scale span of an orientation error map, degrees.
+pub const ANGLE_FLOOR_DEG: f64 = 1e-5;
+/// XY errors below this (mm, 1 nm) are rounding: no arrows are drawn.
+pub const XY_FLOOR_MM: f64 = 1e-6;
+
+/// The bed error (or the z error at any height): z error in µm over the slice, on a colour
+/// scale at least [`Z_FLOOR_UM`] wide.
 #[must_use]
 pub fn z_error_figure(title: &str, slice: &Slice) -> Figure {
-    heat_figure(title, slice, "z error (µm)", z_error_um)
+    heat_figure(title, slice, "z error (µm)", Z_FLOOR_UM, z_error_um)
 }
 
-/// The magnitude of the orientation error (the rotation angle, degrees) over the slice.
+/// The magnitude of the orientation error (the rotation angle, degrees) over the slice, on
+/// a colour scale at least [`ANGLE_FLOOR_DEG`] wide.
 #[must_use]
 pub fn orientation_error_figure(title: &str, slice: &Slice) -> Figure {
-    heat_figure(title, slice, "|orientation error| (°)", orientation_error_deg)
+    heat_figure(title, slice, "|orientation error| (°)", ANGLE_FLOOR_DEG, orientation_error_deg)
 }
 
 /// The largest |(ex, ey)| over a slice, mm.
@@ -149,7 +166,7 @@ pub fn nice_below(v: f64) -> f64 {
 
 /// XY error vectors over a slice (a quiver plot): each arrow starts at its point and
 /// shows (ex, ey) magnified so that the longest is 0.9 of the grid spacing (8 % of the
-/// slice's width for scattered points). The scale is stated twice: a key arrow of a round
+/// slice's width for scattered points); none when the longest is below [`XY_FLOOR_MM`]. The scale is stated twice: a key arrow of a round
 /// length in the legend, and [`Figure::arrow_note`].
 #[must_use]
 pub fn xy_error_figure(title: &str, slice: &Slice) -> Figure {
@@ -169,12 +186,13 @@ pub fn xy_error_figure(title: &str, slice: &Slice) -> Figure {
     });
     push_outline(&mut f, slice);
     let longest = longest_xy(slice);
-    let (x0, x1, y0, _) = extent(&positions, &slice.outline);
+    let drawn_at: Vec<(f64, f64)> = vectors.iter().map(|(p, _)| *p).collect();
+    let (x0, x1, y0, _) = extent(&drawn_at, &slice.outline);
     let drawn = match &slice.layout {
         Layout::Grid { xs, .. } if xs.len() > 1 => 0.9 * (xs[1] - xs[0]).abs(),
         _ => 0.08 * (x1 - x0).max(1e-9),
     };
-    if longest > 0.0 {
+    if longest > XY_FLOOR_MM {
         let scale = drawn / longest;
         f.arrows = vectors
             .iter()
@@ -196,7 +214,13 @@ pub fn xy_error_figure(title: &str, slice: &Slice) -> Figure {
             trim(longest * 1e3)
         ));
     } else {
-        f.arrow_note = Some("arrows: no XY error at any point".into());
+        let note = format!(
+            "no arrows: no XY error reaches {} µm (the largest is {:.1e} µm)",
+            XY_FLOOR_MM * 1e3,
+            longest * 1e3
+        );
+        f.series[0].name = format!("{}; {note}", f.series[0].name);
+        f.arrow_note = Some(note);
     }
     equal_aspect(f.fit(), ASPECT_PLAIN)
 }
@@ -279,8 +303,10 @@ mod tests {
         assert_eq!(heat.values.len(), 16);
         assert_eq!(heat.values.iter().flatten().count(), 16 - 6);
         assert!(heat.values.iter().flatten().all(|v| (v - 2.0).abs() < 1e-12));
+        // A uniform 0.5° is drawn on a scale of the floor's span about it.
         let o = orientation_error_figure("o", &s);
-        assert!((o.heat.expect("heat").range().1 - 0.5).abs() < 1e-12);
+        let (lo, hi) = o.heat.expect("heat").range();
+        assert!((0.5 * (lo + hi) - 0.5).abs() < 1e-12 && (hi - lo - ANGLE_FLOOR_DEG).abs() < 1e-12);
         // Drawn round: the ranges' ratio is the plot area's.
         let ratio = (f.x_range.1 - f.x_range.0) / (f.y_range.1 - f.y_range.0);
         assert!((ratio - ASPECT_HEAT).abs() < 1e-9, "{ratio}");

@@ -2,7 +2,7 @@
 //! have a closed-form effect, re-derived here without the library's kinematics.
 
 use pkcal_core::nalgebra::{Matrix3, Vector3};
-use pkcal_core::{Kind, LinearDelta, Mechanism, Pose, Stewart};
+use pkcal_core::{Kind, LinearDelta, Pose, Stewart};
 use pkcal_report::render::{to_png, to_svg};
 use pkcal_report::sampling::{grid_slice, outline};
 use pkcal_report::slices::{longest_xy, nice_below, orientation_error_figure, xy_error_figure, z_error_figure};

@@ -64,18 +64,20 @@ fn z_range<K: Kind<N, M>, const N: usize, const M: usize>(m: &K) -> [f64; 2] {
     m.pose_bounds()[2]
 }
 
-/// The bed: the lowest z of the workspace (a delta's `minimum_z_position`), when its
-/// slice holds admissible poses.
+/// The bed of a machine that positions a tool (a pose of x, y, z alone): the lowest z of
+/// its workspace (a delta's `minimum_z_position`), when that slice holds admissible poses.
+/// A pose with angles (a hexapod) has no bed.
 pub fn bed_height<K: Kind<N, M>, const N: usize, const M: usize>(m: &K) -> Option<f64> {
     let z = z_range(m)[0];
-    slice_is_reachable(m, z, REACH_GRID).then_some(z)
+    (M == 3 && slice_is_reachable(m, z, REACH_GRID)).then_some(z)
 }
 
-/// The default heights: those of the bounds' lowest z, a quarter and half way up whose
-/// slice holds admissible poses (three quarters up too when fewer than two do).
+/// The default heights: those of the bounds' lowest z, a quarter and half way up (to the
+/// millimetre) whose slice holds admissible poses (three quarters up too when fewer than two do).
 pub fn default_heights<K: Kind<N, M>, const N: usize, const M: usize>(m: &K) -> Vec<f64> {
     let [lo, hi] = z_range(m);
-    let at = |f: f64| lo + f * (hi - lo);
+    // Whole millimetres, inside the range.
+    let at = |f: f64| (lo + f * (hi - lo)).round().clamp(lo, hi);
     let mut z: Vec<f64> = [at(0.0), at(0.25), at(0.5)]
         .into_iter()
         .filter(|z| slice_is_reachable(m, *z, REACH_GRID))
@@ -231,15 +233,14 @@ pub fn figures_of(set: &SliceSet, suffix: &str, angles: bool, what: &str) -> Vec
     for (heat, vectors) in set.heat.iter().zip(&set.vectors) {
         let z = heat.z;
         if has_values(vectors) {
-            let f = xy_error_figure(&format!("XY error {label}, z = {z} mm"), vectors);
-            let note = f.arrow_note.clone().unwrap_or_default();
             push(
                 "xy-error",
-                f,
-                format!("XY error vectors at z = {z} mm {label} ({what}); {note}."),
+                xy_error_figure(&format!("XY error {label}, z = {z} mm"), vectors),
+                format!("XY error vectors at z = {z} mm {label} ({what})."),
             );
         }
-        if has_values(heat) {
+        let at_bed = set.bed.as_ref().is_some_and(|b| b.z == z);
+        if has_values(heat) && !at_bed {
             push(
                 "z-error",
                 z_error_figure(&format!("z error {label}, z = {z} mm"), heat),
@@ -265,7 +266,9 @@ fn has_values(s: &Slice) -> bool {
 /// coordinates), of |z error| (µm) and the largest orientation error (degrees).
 pub fn stats_rows(set: &SliceSet) -> Vec<Vec<String>> {
     let mut rows = Vec::new();
-    let slices = set.bed.iter().map(|s| (s, " (bed)")).chain(set.heat.iter().map(|s| (s, "")));
+    let bed_z = set.bed.as_ref().map(|b| b.z);
+    let heights = set.heat.iter().filter(|s| Some(s.z) != bed_z);
+    let slices = set.bed.iter().map(|s| (s, " (bed)")).chain(heights.map(|s| (s, "")));
     for (s, tag) in slices {
         let present: Vec<&Vec<f64>> = s.errors.iter().flatten().collect();
         if present.is_empty() {
