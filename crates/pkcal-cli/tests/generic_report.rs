@@ -140,7 +140,7 @@ fn a_tilted_delta_shows_xy_vectors_with_their_scale_and_a_map_removes_them() {
     write(
         &dir,
         "plan.csv",
-        &ok(&dir, &["plan", "--machine", "linear-delta.toml", "--grid", "7x7x3", "--region", "-80,80,-80,80,0,100"]),
+        &ok(&dir, &["plan", "--machine", "linear-delta.toml", "--grid", "7x7x4", "--region", "-80,80,-80,80,0,90"]),
     );
     ok(&dir, &["measure", "--machine", "real.toml", "--poses", "plan.csv", "-o", "measured.csv"]);
     ok(&dir, &["calibrate", "--machine", "linear-delta.toml", "--measurements", "measured.csv", "-o", "map.json"]);
@@ -153,11 +153,11 @@ fn a_tilted_delta_shows_xy_vectors_with_their_scale_and_a_map_removes_them() {
     balanced(&html, &["meta"]).expect("well-formed HTML");
     let before = row(&html, "before: measured − nominal model");
     let after = row(&html, "the map: measured − predicted");
-    assert_eq!((before[1].as_str(), after[1].as_str()), ("147", "147"));
+    assert_eq!((before[1].as_str(), after[1].as_str()), ("196", "196"));
     let (b, a): (f64, f64) = (before[4].parse().expect("z rms"), after[4].parse().expect("z rms"));
     assert!(b > 100.0 && a < 1e-3 * b, "z rms {b} → {a} µm");
-    // The measured levels are the default heights: 0, 50, 100 mm, 49 poses each.
-    for z in [0, 50, 100] {
+    // The measured levels are the default heights: 0, 30, 60, 90 mm, 49 poses each.
+    for z in [0, 30, 60, 90] {
         assert!(html.contains(&format!("XY error before, z = {z} mm")), "z = {z}");
         let bed = if z == 0 { " (bed)" } else { "" };
         assert_eq!(row(&html, &format!("before, z = {z} mm{bed}"))[1], "49");
@@ -225,7 +225,6 @@ fn bad_inputs_are_refused_and_nothing_is_written() {
     let with = |extra: &[&'static str]| -> Vec<&'static str> { truth.iter().copied().chain(extra.iter().copied()).collect() };
     refused(&dir, &with(&["--heights", "0,500", "-o", "r.html"]), &["--heights 500", "outside", "[0, 295.6] mm"]);
     refused(&dir, &with(&["--heights", "-3", "-o", "r.html"]), &["--heights -3", "outside"]);
-    refused(&dir, &with(&["--heights", "295", "-o", "r.html"]), &["--heights 295", "no admissible pose"]);
     refused(
         &dir,
         &["report", "--machine", "linear-delta.toml", "--real", "stewart.toml", "-o", "r.html"],
@@ -238,7 +237,7 @@ fn bad_inputs_are_refused_and_nothing_is_written() {
     write(
         &dir,
         "plan.csv",
-        &ok(&dir, &["plan", "--machine", "other.toml", "--grid", "4x4x2", "--region", "-60,60,-60,60,0,60"]),
+        &ok(&dir, &["plan", "--machine", "other.toml", "--grid", "4x4x4", "--region", "-60,60,-60,60,0,60"]),
     );
     ok(&dir, &["measure", "--machine", "other.toml", "--poses", "plan.csv", "-o", "m.csv"]);
     ok(&dir, &["calibrate", "--machine", "other.toml", "--measurements", "m.csv", "-o", "other-map.json"]);

@@ -134,7 +134,8 @@ fn samples<K: Kind<N, M>, const N: usize, const M: usize>(
 
 /// The distinct nominal z levels (to 0.1 mm) when there are at most [`MAX_LEVELS`].
 fn measured_levels<const M: usize>(nominal: &[Pose<M>]) -> Option<Vec<f64>> {
-    let mut levels: Vec<f64> = nominal.iter().map(|p| (p[2] * 10.0).round() / 10.0).collect();
+    // `+ 0.0` turns a rounded −0 into 0.
+    let mut levels: Vec<f64> = nominal.iter().map(|p| (p[2] * 10.0).round() / 10.0 + 0.0).collect();
     levels.sort_by(f64::total_cmp);
     levels.dedup();
     (!levels.is_empty() && levels.len() <= MAX_LEVELS).then_some(levels)
