@@ -207,7 +207,13 @@ pub struct ReportInputs {
     pub identified: Option<PathBuf>,
     /// Heights of the slices, mm, for kinds with a z axis (default: from the workspace, or
     /// the measured poses' z levels when there are at most six).
-    #[arg(long, value_name = "Z1,Z2,...", value_delimiter = ',', allow_negative_numbers = true, requires = "data")]
+    #[arg(
+        long,
+        value_name = "Z1,Z2,...",
+        value_delimiter = ',',
+        allow_negative_numbers = true,
+        requires = "data"
+    )]
     pub heights: Option<Vec<f64>>,
 }
 

@@ -13,7 +13,12 @@ const RAYS: usize = 120;
 /// The pose of a slice at (x, y) and height `z`: the further coordinates at the middle of
 /// the kind's pose bounds.
 #[must_use]
-pub fn slice_pose<K: Kind<N, M>, const N: usize, const M: usize>(machine: &K, x: f64, y: f64, z: f64) -> Pose<M> {
+pub fn slice_pose<K: Kind<N, M>, const N: usize, const M: usize>(
+    machine: &K,
+    x: f64,
+    y: f64,
+    z: f64,
+) -> Pose<M> {
     let bounds = machine.pose_bounds();
     Pose::<M>::from_fn(|k, _| match k {
         0 => x,
@@ -25,13 +30,22 @@ pub fn slice_pose<K: Kind<N, M>, const N: usize, const M: usize>(machine: &K, x:
 
 /// Whether some cell of an n × n grid at height `z` is admissible.
 #[must_use]
-pub fn slice_is_reachable<K: Kind<N, M>, const N: usize, const M: usize>(machine: &K, z: f64, n: usize) -> bool {
+pub fn slice_is_reachable<K: Kind<N, M>, const N: usize, const M: usize>(
+    machine: &K,
+    z: f64,
+    n: usize,
+) -> bool {
     let (xs, ys) = cell_centres(machine, n);
-    ys.iter()
-        .any(|y| xs.iter().any(|x| machine.check_pose(&slice_pose(machine, *x, *y, z)).is_ok()))
+    ys.iter().any(|y| {
+        xs.iter()
+            .any(|x| machine.check_pose(&slice_pose(machine, *x, *y, z)).is_ok())
+    })
 }
 
-fn cell_centres<K: Kind<N, M>, const N: usize, const M: usize>(machine: &K, n: usize) -> (Vec<f64>, Vec<f64>) {
+fn cell_centres<K: Kind<N, M>, const N: usize, const M: usize>(
+    machine: &K,
+    n: usize,
+) -> (Vec<f64>, Vec<f64>) {
     let b = machine.pose_bounds();
     let along = |[lo, hi]: [f64; 2]| -> Vec<f64> {
         (0..n)
@@ -105,7 +119,12 @@ pub fn outline<K: Kind<N, M>, const N: usize, const M: usize>(machine: &K, z: f6
 /// Scattered points of a slice: `(pose, error)` pairs whose z lies within `tolerance` of
 /// `z` (mm); errors in pose units, NaN for coordinates not measured.
 #[must_use]
-pub fn scattered_slice(z: f64, tolerance: f64, samples: &[(Vec<f64>, Vec<f64>)], outline: Vec<(f64, f64)>) -> Slice {
+pub fn scattered_slice(
+    z: f64,
+    tolerance: f64,
+    samples: &[(Vec<f64>, Vec<f64>)],
+    outline: Vec<(f64, f64)>,
+) -> Slice {
     let near: Vec<&(Vec<f64>, Vec<f64>)> = samples
         .iter()
         .filter(|(p, _)| p.len() >= 3 && (p[2] - z).abs() <= tolerance)

@@ -138,7 +138,13 @@ pub fn z_error_figure(title: &str, slice: &Slice) -> Figure {
 /// a colour scale at least [`ANGLE_FLOOR_DEG`] wide.
 #[must_use]
 pub fn orientation_error_figure(title: &str, slice: &Slice) -> Figure {
-    heat_figure(title, slice, "|orientation error| (°)", ANGLE_FLOOR_DEG, orientation_error_deg)
+    heat_figure(
+        title,
+        slice,
+        "|orientation error| (°)",
+        ANGLE_FLOOR_DEG,
+        orientation_error_deg,
+    )
 }
 
 /// The largest |(ex, ey)| over a slice, mm.

@@ -5,7 +5,9 @@ use pkcal_core::nalgebra::{Matrix3, Vector3};
 use pkcal_core::{Kind, LinearDelta, Pose, Stewart};
 use pkcal_report::render::{to_png, to_svg};
 use pkcal_report::sampling::{grid_slice, outline};
-use pkcal_report::slices::{longest_xy, nice_below, orientation_error_figure, xy_error_figure, z_error_figure};
+use pkcal_report::slices::{
+    longest_xy, nice_below, orientation_error_figure, xy_error_figure, z_error_figure,
+};
 
 /// `machine` with the named errors set.
 fn with<K: Kind<N, M>, const N: usize, const M: usize>(machine: &K, errors: &[(&str, f64)]) -> K {
@@ -17,7 +19,10 @@ fn with<K: Kind<N, M>, const N: usize, const M: usize>(machine: &K, errors: &[(&
 }
 
 /// The error field of `real` driven by `nominal`'s ideal inverse kinematics.
-fn driven<K: Kind<N, M>, const N: usize, const M: usize>(nominal: &K, real: &K) -> impl FnMut(&Pose<M>) -> Option<Pose<M>> {
+fn driven<K: Kind<N, M>, const N: usize, const M: usize>(
+    nominal: &K,
+    real: &K,
+) -> impl FnMut(&Pose<M>) -> Option<Pose<M>> {
     move |p| {
         let q = nominal.ideal_inverse(p).ok()?;
         Some(real.pose_error(&real.forward(&q).ok()?, p))
@@ -44,7 +49,10 @@ fn trilaterate(c: &[Vector3<f64>; 3], l: f64, start: Vector3<f64>) -> Vector3<f6
 #[test]
 fn a_common_endstop_error_lifts_the_whole_bed_by_itself() {
     let nominal = LinearDelta::kossel_plus_2017();
-    let real = with(&nominal, &[("endstop_a", 0.3), ("endstop_b", 0.3), ("endstop_c", 0.3)]);
+    let real = with(
+        &nominal,
+        &[("endstop_a", 0.3), ("endstop_b", 0.3), ("endstop_c", 0.3)],
+    );
     let slice = grid_slice(&nominal, 0.0, 25, driven(&nominal, &real));
     let f = z_error_figure("bed", &slice);
     let heat = f.heat.expect("heat");
@@ -78,7 +86,10 @@ fn one_endstop_error_tilts_the_bed_as_the_arm_spheres_say() {
         });
         let reached = trilaterate(&centres, l, target);
         for k in 0..3 {
-            assert!((e[k] - (reached - target)[k]).abs() < 1e-9, "({x}, {y}) axis {k}: {e:?} against {reached}");
+            assert!(
+                (e[k] - (reached - target)[k]).abs() < 1e-9,
+                "({x}, {y}) axis {k}: {e:?} against {reached}"
+            );
         }
         extremes = (extremes.0.min(e[2]), extremes.1.max(e[2]));
         checked += 1;
@@ -127,7 +138,10 @@ fn a_turned_hexapod_base_is_one_orientation_error_everywhere() {
     for ((x, y), e) in slice.positions().into_iter().zip(&slice.errors) {
         let Some(e) = e else { continue };
         let want = (c * x - s * y - x, s * x + c * y - y);
-        assert!((e[0] - want.0).abs() < 1e-9 && (e[1] - want.1).abs() < 1e-9, "{e:?}");
+        assert!(
+            (e[0] - want.0).abs() < 1e-9 && (e[1] - want.1).abs() < 1e-9,
+            "{e:?}"
+        );
         assert!(e[2].abs() < 1e-9);
     }
 }

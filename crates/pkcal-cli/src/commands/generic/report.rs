@@ -11,7 +11,9 @@ use pkcal_io::survey::load_map;
 use pkcal_report::Slice;
 use pkcal_report::html::{Block, Section};
 use pkcal_report::sampling::slice_is_reachable;
-use pkcal_report::slices::{orientation_error_deg, orientation_error_figure, xy_error_figure, z_error_figure};
+use pkcal_report::slices::{
+    orientation_error_deg, orientation_error_figure, xy_error_figure, z_error_figure,
+};
 
 use super::name;
 use crate::cli::{MachineArg, ReportInputs};
@@ -90,7 +92,10 @@ pub fn default_heights<K: Kind<N, M>, const N: usize, const M: usize>(m: &K) -> 
 
 /// The heights of `--heights`, each checked: finite, inside the kind's z range, and its
 /// slice holding admissible poses.
-pub fn checked_heights<K: Kind<N, M>, const N: usize, const M: usize>(m: &K, given: &[f64]) -> Result<Vec<f64>> {
+pub fn checked_heights<K: Kind<N, M>, const N: usize, const M: usize>(
+    m: &K,
+    given: &[f64],
+) -> Result<Vec<f64>> {
     let [lo, hi] = z_range(m);
     let kind = K::INFO.name;
     for z in given {
@@ -227,12 +232,15 @@ pub fn figures_of(set: &SliceSet, suffix: &str, angles: bool, what: &str) -> Vec
         push(
             "bed-error",
             z_error_figure(&format!("Bed error {label}, z = {} mm", bed.z), bed),
-            format!("The z error at the bed (z = {} mm) {label}, µm: {what}; blank outside the workspace.", bed.z),
+            format!(
+                "The z error at the bed (z = {} mm) {label}, µm: {what}; blank outside the workspace.",
+                bed.z
+            ),
         );
     }
     for (heat, vectors) in set.heat.iter().zip(&set.vectors) {
         let z = heat.z;
-        if has_values(vectors) {
+        if has_xy(vectors) {
             push(
                 "xy-error",
                 xy_error_figure(&format!("XY error {label}, z = {z} mm"), vectors),
@@ -258,8 +266,19 @@ pub fn figures_of(set: &SliceSet, suffix: &str, angles: bool, what: &str) -> Vec
     out
 }
 
+/// Whether some point has both x and y errors (a probe's file has neither).
+fn has_xy(s: &Slice) -> bool {
+    s.errors
+        .iter()
+        .flatten()
+        .any(|e| e.len() >= 2 && e[0].is_finite() && e[1].is_finite())
+}
+
 fn has_values(s: &Slice) -> bool {
-    s.errors.iter().flatten().any(|e| e.iter().take(3).any(|v| v.is_finite()))
+    s.errors
+        .iter()
+        .flatten()
+        .any(|e| e.iter().take(3).any(|v| v.is_finite()))
 }
 
 /// One row per slice: max and rms of |position error| (µm, over the measured position
@@ -268,20 +287,45 @@ pub fn stats_rows(set: &SliceSet) -> Vec<Vec<String>> {
     let mut rows = Vec::new();
     let bed_z = set.bed.as_ref().map(|b| b.z);
     let heights = set.heat.iter().filter(|s| Some(s.z) != bed_z);
-    let slices = set.bed.iter().map(|s| (s, " (bed)")).chain(heights.map(|s| (s, "")));
+    let slices = set
+        .bed
+        .iter()
+        .map(|s| (s, " (bed)"))
+        .chain(heights.map(|s| (s, "")));
     for (s, tag) in slices {
         let present: Vec<&Vec<f64>> = s.errors.iter().flatten().collect();
         if present.is_empty() {
             continue;
         }
         let norm = |e: &Vec<f64>| {
-            e.iter().take(3).filter(|v| v.is_finite()).map(|v| v * v).sum::<f64>().sqrt() * 1e3
+            e.iter()
+                .take(3)
+                .filter(|v| v.is_finite())
+                .map(|v| v * v)
+                .sum::<f64>()
+                .sqrt()
+                * 1e3
         };
         let pos: Vec<f64> = present.iter().map(|e| norm(e)).collect();
-        let z: Vec<f64> = present.iter().filter_map(|e| e.get(2)).filter(|v| v.is_finite()).map(|v| v * 1e3).collect();
-        let angle: Vec<f64> = present.iter().filter_map(|e| orientation_error_deg(e)).filter(|v| v.is_finite()).collect();
+        let z: Vec<f64> = present
+            .iter()
+            .filter_map(|e| e.get(2))
+            .filter(|v| v.is_finite())
+            .map(|v| v * 1e3)
+            .collect();
+        let angle: Vec<f64> = present
+            .iter()
+            .filter_map(|e| orientation_error_deg(e))
+            .filter(|v| v.is_finite())
+            .collect();
         let max = |v: &[f64]| v.iter().fold(0.0f64, |a, b| a.max(b.abs()));
-        let rms = |v: &[f64]| if v.is_empty() { 0.0 } else { (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt() };
+        let rms = |v: &[f64]| {
+            if v.is_empty() {
+                0.0
+            } else {
+                (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
+            }
+        };
         rows.push(vec![
             format!("{}, z = {} mm{tag}", set.label, s.z),
             present.len().to_string(),
@@ -289,7 +333,11 @@ pub fn stats_rows(set: &SliceSet) -> Vec<Vec<String>> {
             um(rms(&pos)),
             if z.is_empty() { "—".into() } else { um(max(&z)) },
             if z.is_empty() { "—".into() } else { um(rms(&z)) },
-            if angle.is_empty() { "—".into() } else { format!("{:.6}", max(&angle)) },
+            if angle.is_empty() {
+                "—".into()
+            } else {
+                format!("{:.6}", max(&angle))
+            },
         ]);
     }
     rows

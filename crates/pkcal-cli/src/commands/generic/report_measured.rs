@@ -13,7 +13,10 @@ use pkcal_io::survey::with_kind_hint;
 use pkcal_report::html::{Block, Section};
 use pkcal_report::sampling::{outline, scattered_slice};
 
-use super::report::{SliceSet, bed_height, checked_heights, default_heights, figures_of, load_the_map, same_machine, stats_table};
+use super::report::{
+    SliceSet, bed_height, checked_heights, default_heights, figures_of, load_the_map, same_machine,
+    stats_table,
+};
 use super::{name, pose_text};
 use crate::cli::ReportInputs;
 use crate::commands::read_text;
@@ -34,9 +37,13 @@ pub fn gather<K: Kind<N, M>, const N: usize, const M: usize>(
     machine: &AnyMachine,
     m: &K,
 ) -> Result<(Vec<Named>, Vec<Section>)> {
-    let path = inputs.measurements.as_deref().context("--measurements is needed")?;
+    let path = inputs
+        .measurements
+        .as_deref()
+        .context("--measurements is needed")?;
     let (file, text) = (name(path), read_text(path)?);
-    let set = parse_measurement_set::<N, M>(K::INFO, &file, &text).map_err(|e| with_kind_hint(e, K::INFO, &text))?;
+    let set = parse_measurement_set::<N, M>(K::INFO, &file, &text)
+        .map_err(|e| with_kind_hint(e, K::INFO, &text))?;
     let nominal = nominal_poses(m, &file, &set)?;
     let identified = inputs
         .identified
@@ -47,10 +54,16 @@ pub fn gather<K: Kind<N, M>, const N: usize, const M: usize>(
     let before = samples(m, &set, &nominal, |q| m.forward(q));
     let mut sources = vec![("before: measured − nominal model", before)];
     if let Some(id) = &identified {
-        sources.push(("identified model: measured − predicted", samples(m, &set, &nominal, |q| id.forward(q))));
+        sources.push((
+            "identified model: measured − predicted",
+            samples(m, &set, &nominal, |q| id.forward(q)),
+        ));
     }
     if let Some(map) = &map {
-        sources.push(("the map: measured − predicted", samples(m, &set, &nominal, |q| predict(&map.model, &map.field, q))));
+        sources.push((
+            "the map: measured − predicted",
+            samples(m, &set, &nominal, |q| predict(&map.model, &map.field, q)),
+        ));
     }
     let heights = match &inputs.heights {
         Some(h) => checked_heights(m, h)?,
@@ -125,7 +138,13 @@ fn samples<K: Kind<N, M>, const N: usize, const M: usize>(
             let full = Pose::<M>::from_fn(|k, _| if axes[k] { r.measured[k] } else { p[k] });
             let e = m.pose_error(&full, &p);
             let masked = (0..M)
-                .map(|k| if !axes[k] || (k >= 3 && angles_missing) { f64::NAN } else { e[k] })
+                .map(|k| {
+                    if !axes[k] || (k >= 3 && angles_missing) {
+                        f64::NAN
+                    } else {
+                        e[k]
+                    }
+                })
                 .collect();
             Some((u.iter().copied().collect(), masked))
         })
@@ -135,7 +154,10 @@ fn samples<K: Kind<N, M>, const N: usize, const M: usize>(
 /// The distinct nominal z levels (to 0.1 mm) when there are at most [`MAX_LEVELS`].
 fn measured_levels<const M: usize>(nominal: &[Pose<M>]) -> Option<Vec<f64>> {
     // `+ 0.0` turns a rounded −0 into 0.
-    let mut levels: Vec<f64> = nominal.iter().map(|p| (p[2] * 10.0).round() / 10.0 + 0.0).collect();
+    let mut levels: Vec<f64> = nominal
+        .iter()
+        .map(|p| (p[2] * 10.0).round() / 10.0 + 0.0)
+        .collect();
     levels.sort_by(f64::total_cmp);
     levels.dedup();
     (!levels.is_empty() && levels.len() <= MAX_LEVELS).then_some(levels)
@@ -171,7 +193,10 @@ fn slice_set<K: Kind<N, M>, const N: usize, const M: usize>(
 }
 
 /// The rms of each measured coordinate (µm for mm, degrees for angles) for each source.
-fn overall_table<K: Kind<N, M>, const N: usize, const M: usize>(sources: &[(&str, Vec<Sample>)], axes: &[bool; M]) -> Block {
+fn overall_table<K: Kind<N, M>, const N: usize, const M: usize>(
+    sources: &[(&str, Vec<Sample>)],
+    axes: &[bool; M],
+) -> Block {
     let info = K::INFO;
     let shown: Vec<usize> = (0..M).filter(|k| axes[*k]).collect();
     let mut head = vec!["what".to_string(), "poses".to_string()];

@@ -10,7 +10,10 @@ use pkcal_report::html::{Block, Section};
 use pkcal_report::sampling::grid_slice;
 
 use super::name;
-use super::report::{LoadedMap, SliceSet, bed_height, checked_heights, default_heights, figures_of, load_the_map, same_machine, stats_table};
+use super::report::{
+    LoadedMap, SliceSet, bed_height, checked_heights, default_heights, figures_of, load_the_map,
+    same_machine, stats_table,
+};
 use crate::cli::ReportInputs;
 use crate::commands::report::Named;
 
@@ -42,7 +45,10 @@ pub fn gather<K: Kind<N, M>, const N: usize, const M: usize>(
         let q = m.ideal_inverse(p).ok()?;
         error_at(&real, &q, p)
     });
-    let what = format!("the real machine ({}) driven by the nominal kinematics", name(real_path));
+    let what = format!(
+        "the real machine ({}) driven by the nominal kinematics",
+        name(real_path)
+    );
     let mut figures = figures_of(&before, "", angles, &what);
     let mut sets = vec![before];
     let mut notes = Vec::new();
@@ -64,14 +70,25 @@ pub fn gather<K: Kind<N, M>, const N: usize, const M: usize>(
             error_at(&real, &q, p)
         });
         if map.is_none() {
-            figures.extend(figures_of(&set, "-after", angles, "the real machine driven by the identified model's inverse kinematics"));
+            figures.extend(figures_of(
+                &set,
+                "-after",
+                angles,
+                "the real machine driven by the identified model's inverse kinematics",
+            ));
         }
-        notes.push("After identification: the commands of `pkcal ik --real` with the identified machine.".into());
+        notes.push(
+            "After identification: the commands of `pkcal ik --real` with the identified machine.".into(),
+        );
         sets.push(set);
     }
     let mut blocks = vec![Block::Text(format!(
         "The error of the real machine (reached pose − target, in the kind's pose-error chart) over horizontal slices of the workspace: a {HEAT_GRID} × {HEAT_GRID} grid for heat maps, {VECTOR_GRID} × {VECTOR_GRID} for vectors, only admissible targets.{}",
-        if angles { " Targets at the home orientation." } else { "" }
+        if angles {
+            " Targets at the home orientation."
+        } else {
+            ""
+        }
     ))];
     blocks.extend(notes.into_iter().map(Block::Text));
     blocks.push(stats_table(&sets.iter().collect::<Vec<_>>()));
@@ -90,7 +107,11 @@ fn map_what<K, const M: usize>(map: &LoadedMap<K, M>) -> String {
 }
 
 /// Where the real machine is at `q`, against the target `p`.
-fn error_at<K: Kind<N, M>, const N: usize, const M: usize>(real: &K, q: &pkcal_core::Command<N>, p: &Pose<M>) -> Option<Pose<M>> {
+fn error_at<K: Kind<N, M>, const N: usize, const M: usize>(
+    real: &K,
+    q: &pkcal_core::Command<N>,
+    p: &Pose<M>,
+) -> Option<Pose<M>> {
     Some(real.pose_error(&real.forward(q).ok()?, p))
 }
 
@@ -104,7 +125,13 @@ fn slices<K: Kind<N, M>, const N: usize, const M: usize>(
     SliceSet {
         label: label.into(),
         bed: bed_height(m).map(|z| grid_slice(m, z, HEAT_GRID, &mut error)),
-        heat: heights.iter().map(|z| grid_slice(m, *z, HEAT_GRID, &mut error)).collect(),
-        vectors: heights.iter().map(|z| grid_slice(m, *z, VECTOR_GRID, &mut error)).collect(),
+        heat: heights
+            .iter()
+            .map(|z| grid_slice(m, *z, HEAT_GRID, &mut error))
+            .collect(),
+        vectors: heights
+            .iter()
+            .map(|z| grid_slice(m, *z, VECTOR_GRID, &mut error))
+            .collect(),
     }
 }
