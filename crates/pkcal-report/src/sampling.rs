@@ -55,16 +55,19 @@ fn cell_centres<K: Kind<N, M>, const N: usize, const M: usize>(
     (along(b[0]), along(b[1]))
 }
 
-/// An n × n grid over the kind's x and y bounds at height `z`: `error(pose)` (in the
-/// kind's pose-error chart, pose units) at each admissible cell centre, `None` at the
-/// others and where `error` gives none; with the outline of the admissible region.
+/// An n × n grid over the kind's x and y bounds (widened to the admissible region's
+/// outline) at height `z`: `error(pose)` (in the kind's pose-error chart, pose units) at
+/// each admissible cell centre, `None` at the others and where `error` gives none; with
+/// the outline.
 pub fn grid_slice<K: Kind<N, M>, const N: usize, const M: usize>(
     machine: &K,
     z: f64,
     n: usize,
     mut error: impl FnMut(&Pose<M>) -> Option<Pose<M>>,
 ) -> Slice {
-    let (xs, ys) = cell_centres(machine, n);
+    let outline = outline(machine, z);
+    let [bx, by] = frame(machine, &outline);
+    let (xs, ys) = (centres(bx, n), centres(by, n));
     let mut errors = Vec::with_capacity(n * n);
     for y in &ys {
         for x in &xs {
@@ -81,7 +84,7 @@ pub fn grid_slice<K: Kind<N, M>, const N: usize, const M: usize>(
         z,
         layout: Layout::Grid { xs, ys },
         errors,
-        outline: outline(machine, z),
+        outline,
     }
 }
 

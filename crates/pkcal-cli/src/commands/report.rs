@@ -483,15 +483,7 @@ pub fn plot(args: &PlotArgs) -> Result<()> {
             None => format!(
                 "there is no {} figure for these inputs ({})",
                 args.kind,
-                if args.kind.ends_with("-after") || args.kind == "error-map-after" {
-                    "an -after figure needs --map or --identified"
-                } else if args.kind.starts_with("orientation") {
-                    "orientation-error needs a pose with angles"
-                } else if args.kind.starts_with("error-map") || matches!(args.kind.as_str(), "workspace" | "path-error" | "singular-values") {
-                    "a scissor-2015 figure; kinds with a z axis draw bed-error, xy-error, z-error, orientation-error"
-                } else {
-                    "slices are drawn for kinds with a z axis; check --heights and the measured coordinates"
-                }
+                super::generic::report::why_missing(&args.kind)
             ),
         })?;
     let ext = args

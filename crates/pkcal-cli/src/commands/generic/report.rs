@@ -359,3 +359,22 @@ pub fn stats_table(sets: &[&SliceSet]) -> Block {
         sets.iter().flat_map(|s| stats_rows(s)).collect(),
     )
 }
+
+/// Why `plot` finds no figure `kind` in the inputs, in a phrase.
+#[must_use]
+pub fn why_missing(kind: &str) -> &'static str {
+    if kind == "error-map-after" {
+        "a map or an identified machine may be needed"
+    } else if kind.ends_with("-after") {
+        "an -after figure needs --map or --identified"
+    } else if kind.starts_with("orientation") {
+        "orientation-error needs a pose with angles"
+    } else if kind.starts_with("error-map") || matches!(kind, "workspace" | "path-error" | "singular-values")
+    {
+        "a scissor-2015 figure; kinds with a z axis draw bed-error, xy-error, z-error, orientation-error"
+    } else if kind == "bed-error" {
+        "a bed is the lowest slice of a machine that positions a tool (x, y, z alone)"
+    } else {
+        "slices are drawn for kinds with a z axis; check --heights and the measured coordinates"
+    }
+}
