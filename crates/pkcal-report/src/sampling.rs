@@ -47,12 +47,25 @@ fn cell_centres<K: Kind<N, M>, const N: usize, const M: usize>(
     n: usize,
 ) -> (Vec<f64>, Vec<f64>) {
     let b = machine.pose_bounds();
-    let along = |[lo, hi]: [f64; 2]| -> Vec<f64> {
-        (0..n)
-            .map(|k| lo + (hi - lo) * (k as f64 + 0.5) / n as f64)
-            .collect()
-    };
-    (along(b[0]), along(b[1]))
+    (centres(b[0], n), centres(b[1], n))
+}
+
+fn centres([lo, hi]: [f64; 2], n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|k| lo + (hi - lo) * (k as f64 + 0.5) / n as f64)
+        .collect()
+}
+
+/// The kind's x and y bounds widened to hold `outline` (a hexapod's bounds are a box
+/// around home that its reachable slice overflows).
+fn frame<K: Kind<N, M>, const N: usize, const M: usize>(
+    machine: &K,
+    outline: &[(f64, f64)],
+) -> [[f64; 2]; 2] {
+    let b = machine.pose_bounds();
+    outline.iter().fold([b[0], b[1]], |[x, y], (px, py)| {
+        [[x[0].min(*px), x[1].max(*px)], [y[0].min(*py), y[1].max(*py)]]
+    })
 }
 
 /// An n × n grid over the kind's x and y bounds (widened to the admissible region's
