@@ -202,10 +202,26 @@ struct Buffers {
     next: Vec<[f64; 3]>,
 }
 
+/// A line's first code and words: a plain G0/G1 line through [`fast::plain_move`],
+/// every other line through [`parse_line_gcode`].
+fn parse_line<'a>(raw: &'a str, scan: &mut Scan, words: Vec<Word<'a>>) -> Result<Line<'a>, GcodeErrorKind> {
+    match fast::plain_move(raw, words) {
+        Ok(line) => Ok(line),
+        Err(mut words) => {
+            words.clear();
+            parse_line_gcode(raw, scan, words)
+        }
+    }
+}
+
 /// A line's first code and words, through the `gcode` crate's core parser; numbers are
 /// re-read as f64 from the source text (the crate stores f32). A line the parser reports
 /// on is a pass-through (a Klipper extended command, say) unless it starts like a move.
-fn parse_line<'a>(raw: &'a str, scan: &mut Scan, words: Vec<Word<'a>>) -> Result<Line<'a>, GcodeErrorKind> {
+fn parse_line_gcode<'a>(
+    raw: &'a str,
+    scan: &mut Scan,
+    words: Vec<Word<'a>>,
+) -> Result<Line<'a>, GcodeErrorKind> {
     scan.line(raw);
     let comment = scan.comment_start.map_or("", |start| &raw[start..]);
     let mut line = Line {
@@ -458,6 +474,7 @@ fn known(p: [Option<f64>; 3]) -> Option<[f64; 3]> {
     Some([p[0]?, p[1]?, p[2]?])
 }
 
+mod fast;
 mod scan;
 mod write;
 use scan::Scan;
