@@ -91,9 +91,40 @@ pub struct GcodeError {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum GcodeErrorKind {
-    /// An arc move (G2/G3), which pre-compensation does not linearise.
-    #[error("arc move G{0} cannot be pre-compensated: have the slicer emit lines (disable arc fitting)")]
-    Arc(u32),
+    /// An arc (G2/G3) outside the XY plane: G18 (ZX) and G19 (YZ) arcs are not linearised.
+    #[error(
+        "arc move G{code} in the {plane} plane (G{plane_code}) cannot be pre-compensated: only G17 (XY) arcs are linearised"
+    )]
+    ArcPlane {
+        /// 2 or 3.
+        code: u32,
+        /// The plane's G code: 18 or 19.
+        plane_code: u32,
+        /// Its name, `ZX` or `YZ`.
+        plane: &'static str,
+    },
+    /// An arc whose end does not lie on the circle through its start about its centre.
+    #[error(
+        "arc move G{code}: the start is {start_mm:.4} mm from the centre and the end {end_mm:.4} mm; they may differ by at most {limit_mm:.4} mm"
+    )]
+    ArcRadius {
+        /// 2 or 3.
+        code: u32,
+        /// The start's distance from the centre, mm.
+        start_mm: f64,
+        /// The end's distance from the centre, mm.
+        end_mm: f64,
+        /// The largest difference accepted, mm.
+        limit_mm: f64,
+    },
+    /// An arc given neither as I/J nor as R, or in a form that has no unique circle.
+    #[error("arc move G{code}: {reason}")]
+    ArcForm {
+        /// 2 or 3.
+        code: u32,
+        /// What is wrong.
+        reason: String,
+    },
     /// A move that does not parse.
     #[error("malformed move `{0}`")]
     Malformed(String),

@@ -13,8 +13,10 @@
 //! no axes: all zero, as Klipper), G20/G21 (values converted for the map, written back in
 //! the file's units), G28 (the position becomes the given home, or unknown), comments
 //! (kept on the move's last piece), every other line passed through unchanged (Klipper
-//! extended commands included). Refused with the line: G2/G3 arcs, a move on a line with
-//! an N number or other commands, a move whose position is unknown, a malformed move.
+//! extended commands included). G2/G3 arcs in the XY plane are cut into chords and
+//! pre-compensated as lines (see `arc`). Refused with the line: arcs in G18/G19, arcs
+//! whose end is off their circle or whose form is incomplete, a move on a line with an N
+//! number or other commands, a move whose position is unknown, a malformed move.
 
 use core::fmt::Display;
 
@@ -79,6 +81,8 @@ struct State {
     firmware_offset: [f64; 3],
     /// E in program units.
     e: f64,
+    /// The arc plane: 17 (XY), 18 (ZX) or 19 (YZ).
+    plane: u32,
 }
 
 impl State {
@@ -92,6 +96,7 @@ impl State {
             program_offset: [0.0; 3],
             firmware_offset: [0.0; 3],
             e: 0.0,
+            plane: 17,
         }
     }
     fn unit(&self) -> f64 {
@@ -183,7 +188,16 @@ where
             out.most_pieces = out.most_pieces.max(pieces);
             return Ok(true);
         }
-        Some(('G', n @ (2 | 3))) => return Err(GcodeErrorKind::Arc(n)),
+        Some(('G', code @ (2 | 3))) => {
+            if line.compound {
+                return Err(GcodeErrorKind::Compound(raw.trim().to_string()));
+            }
+            let pieces = arc::rewrite_arc(line, code, state, options, map, bufs)?;
+            out.moves += 1;
+            out.pieces += pieces;
+            out.most_pieces = out.most_pieces.max(pieces);
+            return Ok(true);
+        }
         Some(code) => apply_modal(code, line, state, options)?,
         None => {}
     }
@@ -200,6 +214,9 @@ struct Buffers {
     told: Vec<[f64; 3]>,
     mids: Vec<[f64; 3]>,
     next: Vec<[f64; 3]>,
+    /// An arc's told points and their fractions of its intended length.
+    arc_told: Vec<[f64; 3]>,
+    arc_along: Vec<f64>,
 }
 
 /// A line's first code and words: a plain G0/G1 line through [`fast::plain_move`],
@@ -280,6 +297,7 @@ fn apply_modal(
         ('G', 91) => state.absolute = false,
         ('G', 20) => state.inches = true,
         ('G', 21) => state.inches = false,
+        ('G', plane @ (17 | 18 | 19)) => state.plane = plane,
         ('M', 82) => state.extrude_absolute = true,
         ('M', 83) => state.extrude_absolute = false,
         ('G', 28) => {
@@ -452,8 +470,20 @@ where
             bufs.told.extend([told_end, told_end]);
         }
     }
-    let told = &bufs.told;
-    let out = &mut bufs.text;
+    Ok(finish_move(line, state, &bufs.told, None, end, &mut bufs.text))
+}
+
+/// Writes the pieces through `told` (with `along`, each told point's fraction of the
+/// intended length; `None`: equal pieces), advances E and the position to `end`; returns
+/// the pieces written.
+fn finish_move(
+    line: &Line<'_>,
+    state: &mut State,
+    told: &[[f64; 3]],
+    along: Option<&[f64]>,
+    end: [f64; 3],
+    out: &mut Vec<u8>,
+) -> usize {
     let e_delta = line.words.iter().find(|w| w.letter == 'E').map(|w| {
         if state.e_relative() {
             w.value
@@ -461,19 +491,20 @@ where
             w.value - state.e
         }
     });
-    write_pieces(line, state, told, e_delta, out);
+    write_pieces(line, state, told, along, e_delta, out);
     if let Some(de) = e_delta {
         state.e += de;
     }
     state.intended = end.map(Some);
     state.told = told.last().copied();
-    Ok(told.len() - 1)
+    told.len() - 1
 }
 
 fn known(p: [Option<f64>; 3]) -> Option<[f64; 3]> {
     Some([p[0]?, p[1]?, p[2]?])
 }
 
+mod arc;
 mod fast;
 mod scan;
 mod write;

@@ -315,13 +315,13 @@ fn refused(input: &str) -> GcodeError {
 
 #[test]
 fn arcs_compound_lines_and_bad_numbers_are_refused_with_their_line() {
-    assert_eq!(
+    assert!(matches!(
         refused("G28\nG1 X1 Y1 Z1\nG2 X5 Y5 I1 J0\n"),
         GcodeError {
             line: 3,
-            kind: GcodeErrorKind::Arc(2)
+            kind: GcodeErrorKind::ArcRadius { code: 2, .. }
         }
-    );
+    ));
     assert!(matches!(
         refused("G28\nN10 G1 X1 Y1 Z1\n"),
         GcodeError {

@@ -40,10 +40,12 @@ pub(super) fn write_pieces(
     line: &Line<'_>,
     state: &State,
     told: &[[f64; 3]],
+    along: Option<&[f64]>,
     e_delta: Option<f64>,
     out: &mut Vec<u8>,
 ) {
     let n = told.len() - 1;
+    let arc = matches!(line.code, Some(('G', 2 | 3)));
     let code = match line.code {
         Some((_, 0)) => "G0",
         _ => "G1",
@@ -63,12 +65,13 @@ pub(super) fn write_pieces(
         }
         if let Some(de) = e_delta {
             out.extend_from_slice(b" E");
-            write_e(out, line, state, de, k, n);
+            write_e(out, line, state, de, (k, n), along);
         }
         for w in line
             .words
             .iter()
             .filter(|w| !matches!(w.letter, 'X' | 'Y' | 'Z' | 'E'))
+            .filter(|w| !(arc && matches!(w.letter, 'I' | 'J' | 'R')))
         {
             // F is modal: written once; other words on every piece.
             if w.letter != 'F' || k == 1 {
@@ -85,9 +88,16 @@ pub(super) fn write_pieces(
 }
 
 /// E of piece k of n: the original word on a single piece and on the last piece in
-/// absolute mode; otherwise the share k/n of the move's extrusion, rounded so that the
-/// written relative pieces add up to the whole rounded to 5 decimals.
-fn write_e(out: &mut Vec<u8>, line: &Line<'_>, state: &State, de: f64, k: usize, n: usize) {
+/// absolute mode; otherwise the share k/n (or `along[k]`) of the move's extrusion,
+/// rounded so that the written relative pieces add up to the whole rounded to 5 decimals.
+fn write_e(
+    out: &mut Vec<u8>,
+    line: &Line<'_>,
+    state: &State,
+    de: f64,
+    (k, n): (usize, usize),
+    along: Option<&[f64]>,
+) {
     if n == 1 || (k == n && !state.e_relative()) {
         let original = line
             .words
@@ -97,7 +107,10 @@ fn write_e(out: &mut Vec<u8>, line: &Line<'_>, state: &State, de: f64, k: usize,
         out.extend_from_slice(original.as_bytes());
         return;
     }
-    let share = |j: usize| round_to(de * j as f64 / n as f64, E_DECIMALS);
+    let share = |j: usize| match along {
+        None => round_to(de * j as f64 / n as f64, E_DECIMALS),
+        Some(along) => round_to(de * along[j], E_DECIMALS),
+    };
     let value = if state.e_relative() {
         share(k) - share(k - 1)
     } else {
