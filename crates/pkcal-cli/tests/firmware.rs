@@ -629,3 +629,446 @@ fn gcode_takes_the_firmware_geometry_from_a_file_without_errors() {
         &["real.toml", "[errors]"],
     );
 }
+
+/// A linear-delta machine file parsed as the CLI parses it.
+fn delta_file(dir: &Path, file: &str) -> LinearDelta {
+    let text = std::fs::read_to_string(dir.join(file)).expect("read");
+    match pkcal_io::machine_file::parse_any_machine(file, &text).expect("parses") {
+        pkcal_core::AnyMachine::LinearDelta(d) => d,
+        other => panic!("{file} is a {}", other.info().name),
+    }
+}
+
+/// The told XYZ of every written move (absolute, no G92 on the axes here).
+fn told_points(text: &str) -> Vec<[f64; 3]> {
+    text.lines()
+        .filter(|l| l.starts_with("G1 X") || l.starts_with("G0 X"))
+        .map(|l| ['X', 'Y', 'Z'].map(|c| word(l, "G", c).parse().expect("number")))
+        .collect()
+}
+
+const MAP_PROGRAM: &str = "\
+G28
+G90
+M83
+G0 X0 Y0 Z150 F9000
+G1 X60 Y-40 Z120 E1 F1800
+G1 X-60 Y60 Z40 E2
+G1 X-50 Y-50 Z20 E1
+G3 X50 Y-50 Z20 I50 J50 E3
+G1 X0 Y0 Z230 E1
+";
+
+/// `pkcal gcode --map`: a real delta measured noise-free on a 7×7×5 grid, calibrated as
+/// a bicubic map on its nominal model; the nominal firmware, told the rewritten file,
+/// drives the real machine onto the intended path. The map's own accuracy here (noise-free
+/// bicubic, see the generic workflow test) is below 0.1 µm, so the moves must end within
+/// 1 µm of their targets and every piece stay within the tolerance (5 µm) + 1 µm of its
+/// straight (or arc) path. Without the map the same printer misses by hundreds of µm.
+#[test]
+fn gcode_with_a_delta_map_reaches_the_intended_points() {
+    let dir = folder("gcode-map");
+    write(
+        &dir,
+        "delta.toml",
+        &ok(&dir, &["machine", "--kind", "linear-delta"]),
+    );
+    let nominal = std::fs::read_to_string(dir.join("delta.toml")).expect("written");
+    write(&dir, "real.toml", &real_toml(&nominal));
+    let region = ["--region", "-80,80,-80,80,10,250"];
+    let mut plan = vec![
+        "plan",
+        "--machine",
+        "delta.toml",
+        "--grid",
+        "7x7x5",
+        "-o",
+        "plan.csv",
+    ];
+    plan.extend(region);
+    ok(&dir, &plan);
+    ok(
+        &dir,
+        &[
+            "measure",
+            "--machine",
+            "real.toml",
+            "--poses",
+            "plan.csv",
+            "-o",
+            "measured.csv",
+        ],
+    );
+    ok(
+        &dir,
+        &[
+            "calibrate",
+            "--machine",
+            "delta.toml",
+            "--measurements",
+            "measured.csv",
+            "-o",
+            "map.json",
+            "--method",
+            "bicubic",
+        ],
+    );
+    write(&dir, "in.gcode", MAP_PROGRAM);
+    let rewrite = |out: &str, extra: &[&str]| {
+        let mut args = vec![
+            "gcode",
+            "in.gcode",
+            "--machine",
+            "delta.toml",
+            "--tolerance-um",
+            "5",
+            "-o",
+            out,
+        ];
+        args.extend(extra);
+        ok(&dir, &args);
+        told_points(&std::fs::read_to_string(dir.join(out)).expect("written"))
+    };
+    let told = rewrite("out.gcode", &["--map", "map.json"]);
+    let real = delta_file(&dir, "real.toml");
+    let firmware = delta_file(&dir, "delta.toml");
+    let reached: Vec<[f64; 3]> = told
+        .iter()
+        .map(|t| {
+            let q = firmware.ideal_inverse(&Pose::<3>::from(*t)).expect("firmware IK");
+            real.forward(&q).expect("real FK").into()
+        })
+        .collect();
+    // Targets after the travel from home (which passes above the map's region).
+    let targets = [
+        [60.0, -40.0, 120.0],
+        [-60.0, 60.0, 40.0],
+        [-50.0, -50.0, 20.0],
+        [50.0, -50.0, 20.0],
+        [0.0, 0.0, 230.0],
+    ];
+    let first = reached
+        .iter()
+        .position(|p| p[0].hypot(p[1]).hypot(p[2] - 150.0) < 1e-3)
+        .expect("the travel ends at (0, 0, 150)");
+    let (mut start, mut next, mut worst_path) = ([0.0, 0.0, 150.0], 0, 0.0f64);
+    let mut worst_end = 0.0f64;
+    for (k, p) in reached.iter().enumerate().skip(first + 1) {
+        let target = targets[next];
+        let path = if next == 3 {
+            // The counter-clockwise arc about (0, 0) at z = 20 from (−50, −50) to (50, −50).
+            (p[0].hypot(p[1]) - 50.0 * 2f64.sqrt()).hypot(p[2] - 20.0)
+        } else {
+            to_segment(*p, start, target)
+        };
+        worst_path = worst_path.max(path);
+        // Halfway along the told chord: the machine between the told points.
+        let mid: [f64; 3] = core::array::from_fn(|i| (told[k][i] + told[k - 1][i]) / 2.0);
+        let q = firmware
+            .ideal_inverse(&Pose::<3>::from(mid))
+            .expect("firmware IK");
+        let m: [f64; 3] = real.forward(&q).expect("real FK").into();
+        let mid_off = if next == 3 {
+            (m[0].hypot(m[1]) - 50.0 * 2f64.sqrt()).hypot(m[2] - 20.0)
+        } else {
+            to_segment(m, start, target)
+        };
+        worst_path = worst_path.max(mid_off);
+        let end = (0..3).map(|i| (p[i] - target[i]).powi(2)).sum::<f64>().sqrt();
+        if end < 1e-3 {
+            worst_end = worst_end.max(end);
+            (start, next) = (target, next + 1);
+            if next == targets.len() {
+                break;
+            }
+        }
+    }
+    assert_eq!(next, targets.len(), "every move ends on its target");
+    assert!(worst_end < 1e-3, "ends within 1 µm: {} µm", worst_end * 1e3);
+    assert!(worst_path < 6e-3, "path within 5 + 1 µm: {} µm", worst_path * 1e3);
+    // Without compensation (the program as written, told as is) the real machine misses.
+    let q = firmware.ideal_inverse(&Pose::<3>::from(targets[0])).expect("IK");
+    let plain: [f64; 3] = real.forward(&q).expect("FK").into();
+    let miss = (0..3)
+        .map(|i| (plain[i] - targets[0][i]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(miss > 0.1, "the printer is visibly off: {miss} mm");
+    // The map belongs to delta.toml: with another machine file it is refused by digest.
+    refused(
+        &dir,
+        &[
+            "gcode",
+            "in.gcode",
+            "--machine",
+            "real.toml",
+            "--map",
+            "map.json",
+            "-o",
+            "x.gcode",
+        ],
+        &["map.json", "machine_sha256"],
+    );
+}
+
+/// A warped bed (mm) under the real delta: a bowl and a tilt of tens of µm.
+fn bed(x: f64, y: f64) -> f64 {
+    0.03 * ((x / 60.0).powi(2) + (y / 60.0).powi(2)) + 1e-4 * x - 0.012 * (x * y / 3600.0)
+}
+
+/// Probe rows `a,b,c,z` on the real delta: the nozzle touching the warped bed at each
+/// point of a 7×7 grid over ±60 mm, the probe reporting z = 0 (the flat bed it assumes).
+fn probe_rows(real: &LinearDelta, shift: Option<(usize, f64)>) -> String {
+    let mut csv = String::from("a,b,c,z\n");
+    for k in 0..49 {
+        let (i, j) = (k % 7, k / 7);
+        let mut x = -60.0 + 20.0 * i as f64;
+        if shift.is_some_and(|(at, _)| at == k) {
+            x += shift.map_or(0.0, |(_, by)| by);
+        }
+        let y = -60.0 + 20.0 * j as f64;
+        let q = real
+            .inverse(&Pose::<3>::from([x, y, bed(x, y)]))
+            .expect("reachable");
+        csv.push_str(&format!("{:?},{:?},{:?},0\n", q[0], q[1], q[2]));
+    }
+    csv
+}
+
+/// `pkcal export klipper --bed-mesh`: the profile's points are the bed's heights at the
+/// probes (re-parsed from the printed block), after the SAVE_CONFIG values; probes off a
+/// grid are refused with the file and line; other firmwares are refused.
+#[test]
+fn export_klipper_writes_the_bed_mesh_of_the_probe_residuals() {
+    let dir = folder("bed-mesh");
+    ok(&dir, &["import", "klipper", "printer.cfg", "-o", "delta.toml"]);
+    let nominal = std::fs::read_to_string(dir.join("delta.toml")).expect("written");
+    write(&dir, "real.toml", &real_toml(&nominal));
+    let real = real_machine();
+    write(&dir, "probes.csv", &probe_rows(&real, None));
+    let out = ok(
+        &dir,
+        &[
+            "export",
+            "klipper",
+            "--machine",
+            "real.toml",
+            "--bed-mesh",
+            "probes.csv",
+            "--mesh-name",
+            "pkcal",
+        ],
+    );
+    let block = &out[out.find("#*# [bed_mesh pkcal]").expect("the profile")..];
+    assert!(out.find("#*# [printer]").expect("SAVE_CONFIG values") < out.len() - block.len());
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    let mut options = std::collections::HashMap::new();
+    for line in block.lines().skip(1) {
+        let body = line.strip_prefix("#*# ").expect("prefixed");
+        if let Some(values) = body.strip_prefix('\t') {
+            rows.push(
+                values
+                    .split(',')
+                    .map(|v| v.trim().parse().expect("number"))
+                    .collect(),
+            );
+        } else if let Some((k, v)) = body.split_once(" = ") {
+            options.insert(k.to_string(), v.to_string());
+        }
+    }
+    assert_eq!(options["version"], "1");
+    assert_eq!(
+        (options["x_count"].as_str(), options["y_count"].as_str()),
+        ("7", "7")
+    );
+    assert_eq!(options["algo"], "bicubic");
+    for (key, want) in [
+        ("min_x", -60.0),
+        ("max_x", 60.0),
+        ("min_y", -60.0),
+        ("max_y", 60.0),
+    ] {
+        let got: f64 = options[key].parse().expect(key);
+        assert!((got - want).abs() < 1e-6, "{key} = {got}");
+    }
+    assert_eq!(rows.len(), 7);
+    for (j, row) in rows.iter().enumerate() {
+        for (i, z) in row.iter().enumerate() {
+            let want = bed(-60.0 + 20.0 * i as f64, -60.0 + 20.0 * j as f64);
+            assert!((z - want).abs() <= 6e-7, "row {j} column {i}: {z} vs {want}");
+        }
+    }
+    // One probe 5 mm off its column (line 2 + 10 = 12 of the file).
+    write(&dir, "bad.csv", &probe_rows(&real, Some((10, 5.0))));
+    refused(
+        &dir,
+        &[
+            "export",
+            "klipper",
+            "--machine",
+            "real.toml",
+            "--bed-mesh",
+            "bad.csv",
+        ],
+        &["bad.csv", "line 12:", "not a grid"],
+    );
+    refused(
+        &dir,
+        &[
+            "export",
+            "marlin",
+            "--machine",
+            "real.toml",
+            "--bed-mesh",
+            "probes.csv",
+        ],
+        &["Klipper", "--bed-mesh"],
+    );
+}
+
+/// A slicer-style program (PrusaSlicer-like start code, relative extrusion, per-layer
+/// G92 E0, ;TYPE comments, retractions and z-hops, arc-fitted perimeters as G2/G3,
+/// Klipper macros), about `layers` × 110 lines.
+fn slicer_program(layers: u32) -> String {
+    let mut g = String::from(
+        "; generated by PrusaSlicer-style test code\n; external perimeters extrusion width = 0.45mm\n\
+         M73 P0 R12\nM201 X9000 Y9000 Z500 E10000\nM104 S215\nM140 S60\nG28 ; home\nM190 S60\nM109 S215\n\
+         G21 ; mm\nG90\nM83 ; relative extrusion\nPRINT_START BED=60 HOTEND=215\nG1 Z0.3 F720\n",
+    );
+    for layer in 0..layers {
+        let z = 0.2 + 0.2 * f64::from(layer);
+        let r = 50.0 - 0.5 * f64::from(layer);
+        g.push_str(&format!(
+            ";LAYER_CHANGE\n;Z:{z:.1}\n;HEIGHT:0.2\nG92 E0\nG1 Z{z:.3} F720\n"
+        ));
+        g.push_str(&format!(
+            "G0 X{r:.3} Y0 F9000\n;TYPE:External perimeter\nG1 F1800\n"
+        ));
+        // Arc-fitted perimeter: two half circles.
+        g.push_str(&format!(
+            "G3 X{:.3} Y0 I{:.3} J0 E{:.5}\n",
+            -r,
+            -r,
+            0.05 * r * 3.14159
+        ));
+        g.push_str(&format!("G3 X{r:.3} Y0 R{r:.3} E{:.5}\n", 0.05 * r * 3.14159));
+        g.push_str("G1 E-0.8 F2100 ; retract\nG91\nG1 Z0.4 F720 ; lift\nG90\n");
+        g.push_str(";TYPE:Solid infill\nG1 E0.8 F2100\n");
+        for k in 0..48 {
+            let y = -0.9 * r + 0.0375 * r * f64::from(k);
+            let half = (r * r - y * y).sqrt() * 0.85;
+            let (x0, x1) = if k % 2 == 0 { (-half, half) } else { (half, -half) };
+            g.push_str(&format!(
+                "G0 X{x0:.3} Y{y:.3}\nG1 X{x1:.3} Y{y:.3} E{:.5}\n",
+                0.02 * (x1 - x0).abs()
+            ));
+        }
+        g.push_str(&format!(
+            "M73 P{} R{}\nG1 Z{z:.3} F720\n",
+            layer * 100 / layers,
+            layers - layer
+        ));
+    }
+    g.push_str("PRINT_END\nM104 S0\nG1 Z200 F720\nM84\n");
+    g
+}
+
+/// A slicer-style file of thousands of lines through `pkcal gcode`: the CLI writes what
+/// the library writes, every other line passes through in order, every extrusion is kept
+/// in total, and the real machine follows the intended path within the tolerance.
+#[test]
+fn a_slicer_file_goes_through_the_cli() {
+    let dir = folder("gcode-slicer");
+    ok(&dir, &["import", "klipper", "printer.cfg", "-o", "delta.toml"]);
+    let nominal = std::fs::read_to_string(dir.join("delta.toml")).expect("written");
+    write(&dir, "real.toml", &real_toml(&nominal));
+    let program = slicer_program(40);
+    assert!(
+        program.lines().count() > 4000,
+        "{} lines",
+        program.lines().count()
+    );
+    write(&dir, "print.gcode", &program);
+    ok(
+        &dir,
+        &[
+            "gcode",
+            "print.gcode",
+            "--machine",
+            "real.toml",
+            "--tolerance-um",
+            "2",
+            "-o",
+            "out.gcode",
+        ],
+    );
+    let out = std::fs::read_to_string(dir.join("out.gcode")).expect("written");
+    let is_move = |l: &&str| {
+        ["G0 ", "G1 ", "G2 ", "G3 "].iter().any(|c| l.starts_with(c)) && l.contains(['X', 'Y', 'Z'])
+    };
+    let kept = |t: &str| {
+        t.lines()
+            .filter(|l| !is_move(l))
+            .map(str::to_string)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        kept(&program),
+        kept(&out),
+        "every other line passes through in order"
+    );
+    let extruded = |t: &str| -> f64 {
+        t.lines()
+            .filter(|l| is_move(l))
+            .filter_map(|l| {
+                l.split_whitespace()
+                    .find_map(|w| w.strip_prefix('E'))
+                    .map(|e| e.parse::<f64>().expect("E"))
+            })
+            .sum()
+    };
+    assert!(
+        (extruded(&program) - extruded(&out)).abs() < 1e-3,
+        "relative E is kept in total"
+    );
+    // The real machine, driven by Klipper's IK of each told point, from the first layer to
+    // PRINT_END: every point reached on a layer's plane (or a 0.4 mm lift) within the
+    // tolerance, inside the print's disc.
+    let real = real_machine();
+    let told = told_points(&out[..out.find("PRINT_END").expect("end code")]);
+    let reached: Vec<[f64; 3]> = told
+        .iter()
+        .map(|t| {
+            real.forward(&Command::<3>::from_fn(|i, _| klipper_command(i, *t)))
+                .expect("fk")
+                .into()
+        })
+        .collect();
+    let first = reached.iter().position(|p| p[2] < 0.31).expect("the first layer");
+    let mut worst_z = 0.0f64;
+    for p in &reached[first..] {
+        assert!(p[0].hypot(p[1]) < 50.5, "{p:?}");
+        let layer_z = ((p[2] - 0.2) / 0.2).round() * 0.2 + 0.2;
+        worst_z = worst_z.max((p[2] - layer_z).abs());
+    }
+    let flat = reached.len() - first;
+    // Halfway between told points on one layer, the machine stays on it within 2 µm.
+    let mut worst_mid = 0.0f64;
+    for k in first + 1..reached.len() {
+        if (reached[k][2] - reached[k - 1][2]).abs() < 1e-5 {
+            let mid: [f64; 3] = core::array::from_fn(|i| (told[k][i] + told[k - 1][i]) / 2.0);
+            let m = real
+                .forward(&Command::<3>::from_fn(|i, _| klipper_command(i, mid)))
+                .expect("fk");
+            worst_mid = worst_mid.max((m[2] - reached[k][2]).abs());
+        }
+    }
+    assert!(
+        worst_mid <= 2e-3 + 1e-6,
+        "{worst_mid} mm off the layer between pieces"
+    );
+    assert!(
+        flat > 4000 && worst_z < 1e-5,
+        "{flat} points, {worst_z} mm off their layer"
+    );
+}

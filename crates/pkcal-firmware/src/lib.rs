@@ -16,6 +16,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod bed_mesh;
 pub mod config;
 mod error;
 pub mod export;
@@ -23,6 +24,7 @@ pub mod fit;
 pub mod klipper;
 pub mod precompensate;
 
+pub use bed_mesh::{BedMesh, MeshError, MeshProbe, grid_mesh, klipper_profile};
 pub use error::{ConfigError, ExportError, GcodeError, GcodeErrorKind};
 pub use export::{Firmware, export_machine};
 pub use fit::{FirmwareFit, FitOptions, fit_firmware};

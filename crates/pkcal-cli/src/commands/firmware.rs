@@ -13,7 +13,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use pkcal_core::compensation::{Outside, compensate};
 use pkcal_core::delta::Geometry;
+use pkcal_core::field::Field;
 use pkcal_core::{AnyMachine, Command, LinearDelta, Mechanism, Pose};
 use pkcal_firmware::{
     DistanceRecord, Firmware, FitOptions, Home, KlipperDelta, Options, ProbeRecord, export_machine,
@@ -52,6 +54,25 @@ pub struct ExportArgs {
     /// firmware's model is fitted to it by least squares over the print volume).
     #[arg(long, value_name = "FILE")]
     pub machine: PathBuf,
+    /// Klipper only: bed probes on a grid (`a,b,c,z`: carriage commands at the trigger and
+    /// the z measured, as `pkcal identify` reads them); appends a `[bed_mesh NAME]`
+    /// profile of the bed's height after --machine at each probe (its z there minus the
+    /// measured z), at the probes' XY by --machine.
+    #[arg(long, value_name = "PROBES_CSV")]
+    pub bed_mesh: Option<PathBuf>,
+    /// The bed-mesh profile's name (`BED_MESH_PROFILE LOAD=NAME`).
+    #[arg(long, value_name = "NAME", default_value = "default", requires = "bed_mesh")]
+    pub mesh_name: String,
+    /// How far a probe may lie from its grid column or row, mm.
+    #[arg(long, value_name = "MM", default_value_t = 1.0, requires = "bed_mesh", value_parser = positive_mm)]
+    pub grid_tolerance_mm: f64,
+}
+
+fn positive_mm(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if v > 0.0 && v.is_finite() => Ok(v),
+        _ => Err(format!("`{text}` must be a length above 0 mm")),
+    }
 }
 
 /// Options of `gcode`.
@@ -60,9 +81,20 @@ pub struct GcodeArgs {
     /// The G-code to rewrite.
     #[arg(value_name = "IN_GCODE")]
     pub input: PathBuf,
-    /// The real machine: a linear-delta machine file with its (identified) errors.
+    /// The real machine: a linear-delta machine file with its (identified) errors; with
+    /// --map, the model the map was built with (`pkcal calibrate --machine`).
     #[arg(long, value_name = "FILE")]
     pub machine: PathBuf,
+    /// A delta map (version 2, from `pkcal calibrate` on --machine): each point becomes
+    /// the carriage command the map gives for it (as `pkcal compensate`), told to the
+    /// firmware as its forward kinematics of that command.
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<PathBuf>,
+    /// With --map, a point outside the map's region: `clamp` (the error at the nearest
+    /// point of the region: the travel from home passes above it), `refuse` or
+    /// `extrapolate`.
+    #[arg(long, default_value = "clamp", value_parser = ["clamp", "refuse", "extrapolate"], requires = "map")]
+    pub outside: String,
     /// The geometry the firmware computes with (a linear-delta machine file without
     /// errors); default: the machine file's nominal geometry.
     #[arg(long, value_name = "FILE")]
@@ -195,6 +227,14 @@ pub fn export(args: &ExportArgs) -> Result<()> {
         "marlin" => Firmware::Marlin,
         _ => Firmware::RepRapFirmware,
     };
+    let mesh = match &args.bed_mesh {
+        None => None,
+        Some(path) if firmware == Firmware::Klipper => Some(bed_mesh(&real, path, args)?),
+        Some(_) => bail!(
+            "--bed-mesh writes a Klipper [bed_mesh] profile: use `pkcal export klipper` ({} has its own mesh format)",
+            firmware.name()
+        ),
+    };
     let text = export_machine(&real, firmware, &FitOptions::default()).with_context(|| {
         format!(
             "{}: cannot export for {}",
@@ -203,7 +243,41 @@ pub fn export(args: &ExportArgs) -> Result<()> {
         )
     })?;
     out!("{text}");
+    if let Some(mesh) = mesh {
+        out!("#*#\n{mesh}");
+    }
     Ok(())
+}
+
+/// The probes' residuals after `real` as a Klipper bed-mesh profile.
+fn bed_mesh(real: &LinearDelta, path: &Path, args: &ExportArgs) -> Result<String> {
+    let file = path.display().to_string();
+    let name = &args.mesh_name;
+    if name.trim().is_empty() || name.contains([']', '\n', '\r']) {
+        bail!("--mesh-name `{name}`: a profile name is non-empty, one line, without `]`");
+    }
+    let machine = AnyMachine::LinearDelta(real.clone());
+    let set = pkcal_io::samples::parse_measurement_set::<3, 3>(machine.info(), &file, &read_text(path)?)?;
+    if set.measured_axes != [false, false, true] {
+        bail!("{file}: bed probes have the columns a,b,c,z (z alone measured)");
+    }
+    let mut probes = Vec::with_capacity(set.rows.len());
+    for row in &set.rows {
+        let line = row.lines.first().copied().unwrap_or(1);
+        let at: [f64; 3] = real
+            .forward(&row.command)
+            .with_context(|| format!("{file}:{line}: the probe's carriages"))?
+            .into();
+        probes.push(pkcal_firmware::MeshProbe {
+            x: at[0],
+            y: at[1],
+            z: at[2] - row.measured[2],
+            line,
+        });
+    }
+    let mesh = pkcal_firmware::grid_mesh(&probes, args.grid_tolerance_mm)
+        .map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
+    Ok(pkcal_firmware::klipper_profile(&mesh, &args.mesh_name))
 }
 
 /// `pkcal gcode`: every move rewritten so that the real machine, driven by the firmware's
@@ -211,6 +285,7 @@ pub fn export(args: &ExportArgs) -> Result<()> {
 pub fn gcode(args: &GcodeArgs) -> Result<()> {
     let mut inputs: Vec<&Path> = vec![&args.input, &args.machine];
     inputs.extend(args.firmware.as_deref());
+    inputs.extend(args.map.as_deref());
     ensure_distinct(&args.output, &inputs)?;
     let real = load_delta(&args.machine, "`pkcal gcode --machine`")?;
     let firmware = match &args.firmware {
@@ -226,30 +301,36 @@ pub fn gcode(args: &GcodeArgs) -> Result<()> {
             fw
         }
     };
+    let field = match &args.map {
+        None => None,
+        Some(path) => {
+            let machine = AnyMachine::LinearDelta(real.clone());
+            Some(pkcal_io::survey::load_map::<3>(
+                &path.display().to_string(),
+                &read_text(path)?,
+                &machine,
+            )?)
+        }
+    };
     let text = read_text(&args.input)?;
-    let zero = Command::<3>::zeros();
-    let home = Home {
-        intended: real
-            .forward(&zero)
-            .context("the real machine at its switches")?
-            .into(),
-        told: firmware
-            .ideal_forward(&zero)
-            .context("the firmware at its switches")?
-            .into(),
+    let outside = match args.outside.as_str() {
+        "refuse" => Outside::Refuse,
+        "extrapolate" => Outside::Extrapolate,
+        _ => Outside::Clamp,
+    };
+    let route = Route {
+        real: &real,
+        firmware: &firmware,
+        field: field.as_ref(),
+        outside,
     };
     let options = Options {
         tolerance: args.tolerance_um * 1e-3,
-        home: Some(home),
+        home: Some(route.home()?),
         ..Options::default()
     };
-    let geometry = *real.geometry();
-    let map = |p: [f64; 3]| -> Result<[f64; 3], pkcal_core::KinematicsError> {
-        let pose = Pose::<3>::from(p);
-        geometry.check_position(&pose, 1e-9)?;
-        let q = real.inverse(&pose)?;
-        firmware.ideal_forward(&q).map(Into::into)
-    };
+    let outside_count = core::cell::Cell::new(0usize);
+    let map = |p: [f64; 3]| route.told(p, &outside_count);
     let rewrite =
         precompensate(&text, &options, map).map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?;
     write_atomic(&args.output, rewrite.text.as_bytes(), args.force)?;
@@ -260,5 +341,78 @@ pub fn gcode(args: &GcodeArgs) -> Result<()> {
         rewrite.most_pieces,
         args.output.display()
     );
+    if outside_count.get() > 0 {
+        eprintln!(
+            "note: {} points (ends and midpoints of pieces) lay outside the map's region ({} there)",
+            outside_count.get(),
+            args.outside
+        );
+    }
     Ok(())
+}
+
+/// How an intended point becomes the point the firmware is told: through the real
+/// machine's inverse kinematics, or (with a map) through the command the map gives; then
+/// the firmware's forward kinematics.
+struct Route<'a> {
+    real: &'a LinearDelta,
+    firmware: &'a LinearDelta,
+    field: Option<&'a Field<3>>,
+    outside: Outside,
+}
+
+impl Route<'_> {
+    /// Both positions after G28 (every carriage at its switch): the real machine's, by
+    /// its model (and the map's error there, clamped to its region unless extrapolating),
+    /// and the firmware's.
+    fn home(&self) -> Result<Home> {
+        let zero = Command::<3>::zeros();
+        let mut intended: [f64; 3] = self
+            .real
+            .forward(&zero)
+            .context("the real machine at its switches")?
+            .into();
+        if let Some(field) = self.field {
+            let u = self
+                .real
+                .ideal_forward(&zero)
+                .context("the model at its switches")?;
+            let u = if matches!(self.outside, Outside::Extrapolate) {
+                u
+            } else {
+                field.clamp(&u)
+            };
+            let e = field.error(&u);
+            for (i, v) in intended.iter_mut().enumerate() {
+                *v += e[i];
+            }
+        }
+        let told = self
+            .firmware
+            .ideal_forward(&zero)
+            .context("the firmware at its switches")?
+            .into();
+        Ok(Home { intended, told })
+    }
+
+    fn told(&self, p: [f64; 3], outside: &core::cell::Cell<usize>) -> Result<[f64; 3], String> {
+        let pose = Pose::<3>::from(p);
+        self.real
+            .geometry()
+            .check_position(&pose, 1e-9)
+            .map_err(|e| e.to_string())?;
+        let q = match self.field {
+            None => self.real.inverse(&pose).map_err(|e| e.to_string())?,
+            Some(field) => {
+                if !field.contains(&pose) {
+                    outside.set(outside.get() + 1);
+                }
+                compensate(self.real, field, &pose, self.outside).map_err(|e| e.to_string())?
+            }
+        };
+        self.firmware
+            .ideal_forward(&q)
+            .map(Into::into)
+            .map_err(|e| e.to_string())
+    }
 }
