@@ -783,6 +783,11 @@ fn gcode_with_a_delta_map_reaches_the_intended_points() {
             }
         }
     }
+    eprintln!(
+        "map: ends within {} µm, path within {} µm",
+        worst_end * 1e3,
+        worst_path * 1e3
+    );
     assert_eq!(next, targets.len(), "every move ends on its target");
     assert!(worst_end < 1e-3, "ends within 1 µm: {} µm", worst_end * 1e3);
     assert!(worst_path < 6e-3, "path within 5 + 1 µm: {} µm", worst_path * 1e3);
@@ -807,7 +812,7 @@ fn gcode_with_a_delta_map_reaches_the_intended_points() {
             "-o",
             "x.gcode",
         ],
-        &["map.json", "machine_sha256"],
+        &["map.json:", "belongs to another machine"],
     );
 }
 
@@ -1044,25 +1049,27 @@ fn a_slicer_file_goes_through_the_cli() {
                 .into()
         })
         .collect();
-    let first = reached.iter().position(|p| p[2] < 0.31).expect("the first layer");
-    let mut worst_z = 0.0f64;
-    for p in &reached[first..] {
+    let first = reached.iter().position(|p| p[2] < 0.25).expect("the first layer");
+    // Horizontal pieces (the vertical lifts are split at any height): both ends on a
+    // layer's plane, and halfway between their told points the machine stays on it within
+    // the tolerance (2 µm).
+    let (mut worst_z, mut worst_mid, mut flat) = (0.0f64, 0.0f64, 0usize);
+    for k in first + 1..reached.len() {
+        let p = reached[k];
         assert!(p[0].hypot(p[1]) < 50.5, "{p:?}");
+        if (p[2] - reached[k - 1][2]).abs() >= 1e-5 {
+            continue;
+        }
+        flat += 1;
         let layer_z = ((p[2] - 0.2) / 0.2).round() * 0.2 + 0.2;
         worst_z = worst_z.max((p[2] - layer_z).abs());
+        let mid: [f64; 3] = core::array::from_fn(|i| (told[k][i] + told[k - 1][i]) / 2.0);
+        let m = real
+            .forward(&Command::<3>::from_fn(|i, _| klipper_command(i, mid)))
+            .expect("fk");
+        worst_mid = worst_mid.max((m[2] - p[2]).abs());
     }
-    let flat = reached.len() - first;
-    // Halfway between told points on one layer, the machine stays on it within 2 µm.
-    let mut worst_mid = 0.0f64;
-    for k in first + 1..reached.len() {
-        if (reached[k][2] - reached[k - 1][2]).abs() < 1e-5 {
-            let mid: [f64; 3] = core::array::from_fn(|i| (told[k][i] + told[k - 1][i]) / 2.0);
-            let m = real
-                .forward(&Command::<3>::from_fn(|i, _| klipper_command(i, mid)))
-                .expect("fk");
-            worst_mid = worst_mid.max((m[2] - reached[k][2]).abs());
-        }
-    }
+    eprintln!("slicer file: {flat} points, ends {worst_z} mm and midpoints {worst_mid} mm off their layer");
     assert!(
         worst_mid <= 2e-3 + 1e-6,
         "{worst_mid} mm off the layer between pieces"
