@@ -954,9 +954,12 @@ fn slicer_program(layers: u32) -> String {
             "G3 X{:.3} Y0 I{:.3} J0 E{:.5}\n",
             -r,
             -r,
-            0.05 * r * 3.14159
+            0.05 * r * core::f64::consts::PI
         ));
-        g.push_str(&format!("G3 X{r:.3} Y0 R{r:.3} E{:.5}\n", 0.05 * r * 3.14159));
+        g.push_str(&format!(
+            "G3 X{r:.3} Y0 R{r:.3} E{:.5}\n",
+            0.05 * r * core::f64::consts::PI
+        ));
         g.push_str("G1 E-0.8 F2100 ; retract\nG91\nG1 Z0.4 F720 ; lift\nG90\n");
         g.push_str(";TYPE:Solid infill\nG1 E0.8 F2100\n");
         for k in 0..48 {

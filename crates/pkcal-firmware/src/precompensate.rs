@@ -297,7 +297,7 @@ fn apply_modal(
         ('G', 91) => state.absolute = false,
         ('G', 20) => state.inches = true,
         ('G', 21) => state.inches = false,
-        ('G', plane @ (17 | 18 | 19)) => state.plane = plane,
+        ('G', plane @ 17..=19) => state.plane = plane,
         ('M', 82) => state.extrude_absolute = true,
         ('M', 83) => state.extrude_absolute = false,
         ('G', 28) => {

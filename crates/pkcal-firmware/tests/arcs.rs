@@ -79,7 +79,7 @@ impl Expected {
 /// within the tolerance; the fewest equal chords that meet half the tolerance.
 fn check_arc(start: [f64; 3], program: &str, arc: &Expected) -> Vec<([f64; 3], Option<f64>)> {
     let text = format!("G28\nG90\n{program}\n");
-    let out = precompensate(&text, &identity_home(start), |p| Ok::<_, String>(p)).expect("arc");
+    let out = precompensate(&text, &identity_home(start), Ok::<_, String>).expect("arc");
     let written = points(&out.text);
     let step = 2.0 * (1.0 - TOLERANCE_MM / 2.0 / arc.radius).acos();
     let chords = (arc.sweep.abs() / step).ceil() as usize;
@@ -201,7 +201,7 @@ fn relative_arcs_and_inches() {
         z: [0.0, 0.0],
     };
     let text = "G28\nG91\nG2 X0 Y20 I0 J10\nG90\n";
-    let out = precompensate(text, &identity_home([0.0; 3]), |p| Ok::<_, String>(p)).expect("arc");
+    let out = precompensate(text, &identity_home([0.0; 3]), Ok::<_, String>).expect("arc");
     let mut at = [0.0; 3];
     let mut previous = 0.0;
     for line in out.text.lines().filter(|l| l.starts_with("G1 ")) {
@@ -221,7 +221,7 @@ fn relative_arcs_and_inches() {
     let quarter_in = precompensate(
         "G28\nG20\nG3 X0 Y1 I-1 J0\n",
         &identity_home([25.4, 0.0, 0.0]),
-        |p| Ok::<_, String>(p),
+        Ok::<_, String>,
     )
     .expect("arc");
     let step = 2.0 * (1.0 - TOLERANCE_MM / 2.0 / 25.4).acos();
@@ -230,7 +230,7 @@ fn relative_arcs_and_inches() {
 
 fn refused(program: &str) -> GcodeError {
     let text = format!("G28\nG90\n{program}\n");
-    precompensate(&text, &identity_home([10.0, 0.0, 0.0]), |p| Ok::<_, String>(p)).expect_err("refused")
+    precompensate(&text, &identity_home([10.0, 0.0, 0.0]), Ok::<_, String>).expect_err("refused")
 }
 
 #[test]
@@ -276,7 +276,7 @@ fn arcs_off_their_circle_or_plane_are_refused_with_the_line() {
     }
     // Back in G17 an arc is fine again.
     let text = "G28\nG18\nG17\nG3 X0 Y10 I-10 J0\n";
-    assert!(precompensate(text, &identity_home([10.0, 0.0, 0.0]), |p| Ok::<_, String>(p)).is_ok());
+    assert!(precompensate(text, &identity_home([10.0, 0.0, 0.0]), Ok::<_, String>).is_ok());
 }
 
 fn real_printer() -> LinearDelta {

@@ -256,7 +256,7 @@ fn bed_mesh(real: &LinearDelta, path: &Path, args: &ExportArgs) -> Result<String
     if name.trim().is_empty() || name.contains([']', '\n', '\r']) {
         bail!("--mesh-name `{name}`: a profile name is non-empty, one line, without `]`");
     }
-    let machine = AnyMachine::LinearDelta(real.clone());
+    let machine = AnyMachine::LinearDelta(*real);
     let set = pkcal_io::samples::parse_measurement_set::<3, 3>(machine.info(), &file, &read_text(path)?)?;
     if set.measured_axes != [false, false, true] {
         bail!("{file}: bed probes have the columns a,b,c,z (z alone measured)");
@@ -304,7 +304,7 @@ pub fn gcode(args: &GcodeArgs) -> Result<()> {
     let field = match &args.map {
         None => None,
         Some(path) => {
-            let machine = AnyMachine::LinearDelta(real.clone());
+            let machine = AnyMachine::LinearDelta(real);
             Some(pkcal_io::survey::load_map::<3>(
                 &path.display().to_string(),
                 &read_text(path)?,
