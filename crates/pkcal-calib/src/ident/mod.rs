@@ -15,10 +15,13 @@
 //!   unseen combinations named with the position error they can hide, standard errors on
 //!   the base set (`None`, never 0, outside it), correlations and plain-words advice.
 //!   Parameters outside the base set are not moved: they stay at their prior value.
+//! * [`data_locks`]: what a linear delta's data cannot support whatever the rank says
+//!   (tilt and scale from one height, arm lengths from heights alone), to hold.
 
 mod advice;
 mod analysis;
 mod holdout;
+mod locks;
 mod observation;
 mod options;
 mod problem;
@@ -26,6 +29,7 @@ mod solve;
 
 pub use analysis::{Combination, Identifiability, WEAK, analyse};
 pub use holdout::{HOLDOUT_MIN_TRAIN, HeldOut, held_out_check};
+pub use locks::{DataLocks, ONE_HEIGHT_MM, data_locks};
 pub use observation::Observation;
 pub use options::{Bound, IdentOptions, Prior};
 pub use solve::{Identified, ScaledJacobian, assess, identify, weighted_jacobian};
