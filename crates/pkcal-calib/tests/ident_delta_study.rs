@@ -418,3 +418,57 @@ fn xyz_grid_5x5x3() {
         xyz[3]
     );
 }
+
+/// The printable calibration object of `pkcal plan --object` (issue 13): six pillars at
+/// 0.6 × the print radius, 200 mm tall; at z = 0, 100 and 200 mm, calipers measure the six
+/// distances between neighbouring pillars and the three across (27 distances), and the
+/// six pillars' heights (the z of their tops above the bed: partial poses). Caliper σ
+/// 20 µm, with the 7×7 probe grid.
+fn object_data(truth: &LinearDelta, rng: &mut SplitMix) -> Vec<Observation<3, 3>> {
+    const CALIPER: f64 = 0.020;
+    let nominal = truth.to_nominal();
+    let r = 0.6 * CALIBRATE_RADIUS;
+    let at = |k: usize, z: f64| {
+        let a = (60.0 * k as f64).to_radians();
+        nominal
+            .ideal_inverse(&Pose::<3>::new(r * a.cos(), r * a.sin(), z))
+            .expect("object point")
+    };
+    let mut data = probes(truth, &square_grid(7), rng);
+    let pairs: Vec<(usize, usize)> = (0..6)
+        .map(|k| (k, (k + 1) % 6))
+        .chain((0..3).map(|k| (k, k + 3)))
+        .collect();
+    for z in [0.0, 100.0, 200.0] {
+        for &(i, j) in &pairs {
+            let (from, to) = (at(i, z), at(j, z));
+            let d = (truth.forward(&from).expect("t") - truth.forward(&to).expect("t")).norm();
+            data.push(Observation::Distance {
+                from,
+                to,
+                distance: d + CALIPER * normal(rng),
+                sigma: CALIPER,
+            });
+        }
+    }
+    for k in 0..6 {
+        let top = at(k, 200.0);
+        let z = truth.forward(&top).expect("t")[2] + CALIPER * normal(rng);
+        data.push(Observation::partial_pose(
+            top,
+            Pose::<3>::new(0.0, 0.0, z),
+            &[2],
+            CALIPER,
+        ));
+    }
+    data
+}
+
+/// The issue's study predicts ≤ 36 µm XYZ rms from such an object, against ~310 µm for
+/// every z = 0 method (here Klipper's extended fit on the same data: 9 parameters).
+#[test]
+fn printable_object_at_three_heights() {
+    let s = print("object 3 heights", study(object_data, true));
+    let p = s.1;
+    assert!(p[3] <= 36.0, "object: XYZ rms {:.1} µm", p[3]);
+}

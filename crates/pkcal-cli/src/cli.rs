@@ -234,14 +234,37 @@ pub struct PlotArgs {
 
 /// Options of `identify`.
 #[derive(Debug, Args)]
-#[command(group(clap::ArgGroup::new("input").required(true).args(["measurements", "analyze"])))]
+#[command(group(clap::ArgGroup::new("input").required(true).multiple(true).args(["measurements", "distances", "analyze"])))]
 pub struct IdentifyArgs {
     /// The nominal machine (the starting point; its errors, if any, are the start values).
     #[arg(long, value_name = "FILE")]
     pub machine: Option<PathBuf>,
-    /// Measurement file (`d1,d2,x,y[,x_target,y_target]`).
-    #[arg(long, value_name = "FILE")]
+    /// Measurement file (`d1,d2,x,y[,x_target,y_target]`; another kind: its commands and
+    /// any of its pose columns, e.g. a delta's bed probes `a,b,c,z`).
+    #[arg(long, value_name = "FILE", conflicts_with = "analyze")]
     pub measurements: Option<PathBuf>,
+    /// Distances between two effector positions (not for the scissor): the command
+    /// columns with `1` and `2`, then `distance` (mm), e.g. `a1,b1,c1,a2,b2,c2,distance`
+    /// for a delta, as `pkcal import klipper` writes them.
+    #[arg(long, value_name = "FILE", conflicts_with = "analyze")]
+    pub distances: Option<PathBuf>,
+    /// σ of each measured coordinate of --measurements, µm (the fit's weights; the
+    /// standard errors are then scaled by the residuals' variance factor).
+    #[arg(
+        long,
+        value_name = "UM",
+        default_value_t = 10.0,
+        allow_negative_numbers = true
+    )]
+    pub sigma_um: f64,
+    /// σ of each distance of --distances, µm (calipers: 20).
+    #[arg(
+        long,
+        value_name = "UM",
+        default_value_t = 20.0,
+        allow_negative_numbers = true
+    )]
+    pub distance_sigma_um: f64,
     /// Analyse planned poses (`x,y`) instead: identifiability before measuring.
     #[arg(long, value_name = "POSES")]
     pub analyze: Option<PathBuf>,

@@ -4,24 +4,25 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result, ensure};
+use anyhow::{Context, Result, bail, ensure};
 use pkcal_calib::ident::{
-    Combination, IdentError, IdentOptions, Identifiability, Observation, assess, held_out_check,
-    identify as fit,
+    Combination, IdentError, IdentOptions, Identifiability, Observation, assess, data_locks, held_out_check,
+    identify as fit, weighted_jacobian,
 };
-use pkcal_core::{AnyMachine, Kind, Pose, with_machine};
+use pkcal_core::{AnyMachine, Kind, with_machine};
 use pkcal_io::machine_file::any_machine_to_toml;
-use pkcal_io::samples::{parse_measurement_set, parse_pose_set};
+use pkcal_io::samples::parse_pose_set;
 use pkcal_io::survey::with_kind_hint;
 use serde_json::{Value, json};
 
+use super::observations::{Loaded, load, sigma_mm};
 use super::{name, pose_text};
 use crate::cli::IdentifyArgs;
 use crate::commands::read_text;
 use crate::output::{ensure_distinct, finite, print_json, write_atomic};
 
-/// σ of every measured coordinate, in the pose axis's unit (mm or degrees): the weights
-/// of the fit. Only their ratios matter to the solution; standard errors scale with it.
+/// σ of every coordinate of a planned pose (`--analyze`, `plan --optimal`), in the pose
+/// axis's unit (mm or degrees); `--sigma-um` gives the measured poses' own.
 pub const SIGMA: f64 = 0.01;
 
 /// `identify` on a machine of another kind than the scissor.
@@ -51,17 +52,45 @@ pub fn identify(args: &IdentifyArgs, machine: &AnyMachine) -> Result<()> {
     with_machine!(machine, m => identify_kind(args, machine, m, &options))
 }
 
-fn ident_error(file: &str, lines: &[usize], e: IdentError) -> anyhow::Error {
+fn ident_error<const N: usize, const M: usize>(loaded: &Loaded<N, M>, e: IdentError) -> anyhow::Error {
     match e {
         IdentError::Kinematics { index, source } => anyhow::Error::new(source).context(format!(
-            "{file}:{}: the model cannot place this command during identification",
-            lines.get(index).copied().unwrap_or(0)
+            "{}: the model cannot place this command during identification",
+            loaded.at(index)
         )),
-        IdentError::Observation { index, reason } => {
-            anyhow::anyhow!("{file}:{}: {reason}", lines.get(index).copied().unwrap_or(0))
-        }
-        other => anyhow::Error::new(other).context(format!("{file}: identification failed")),
+        IdentError::Observation { index, reason } => anyhow::anyhow!("{}: {reason}", loaded.at(index)),
+        other => anyhow::Error::new(other).context("identification failed"),
     }
+}
+
+/// The data's locks ([`data_locks`]) applied to `options`, and the sentences that say so.
+fn lock<K: Kind<N, M>, const N: usize, const M: usize>(
+    m: &K,
+    loaded: &Loaded<N, M>,
+    options: &mut IdentOptions,
+) -> Vec<String> {
+    data_locks(m, &loaded.observations).apply(options)
+}
+
+/// Refuses fewer measured values than free unknowns (after the locks and `--fix`).
+fn check_count<K: Kind<N, M>, const N: usize, const M: usize>(
+    m: &K,
+    loaded: &Loaded<N, M>,
+    options: &IdentOptions,
+    files: &str,
+) -> Result<()> {
+    let unknowns = weighted_jacobian(m, &loaded.observations, options)
+        .map_err(|e| ident_error(loaded, e))?
+        .names;
+    ensure!(
+        loaded.rows() >= unknowns.len(),
+        "{files}: {} measured values ({} observations) for {} free parameters ({}): fewer points than parameters; measure more points, or hold some with --fix or --params; nothing was written",
+        loaded.rows(),
+        loaded.observations.len(),
+        unknowns.len(),
+        unknowns.join(", ")
+    );
+    Ok(())
 }
 
 fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
@@ -74,39 +103,51 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         return analyze(path, m, options, args.json.json);
     }
     let info = K::INFO;
-    let meas = args
-        .measurements
-        .as_ref()
-        .context("--measurements or --analyze is needed")?;
     let output = args
         .output
         .as_ref()
         .context("-o FILE is needed: where to write the identified machine")?;
-    let inputs: Vec<&Path> = [args.machine.as_deref(), Some(meas.as_path())]
-        .into_iter()
-        .flatten()
-        .collect();
+    let inputs: Vec<&Path> = [
+        args.machine.as_deref(),
+        args.measurements.as_deref(),
+        args.distances.as_deref(),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
     ensure_distinct(output, &inputs)?;
     ensure!(
         args.force || !output.exists(),
         "{} exists already: pass --force to overwrite it; nothing was written",
         output.display()
     );
-    let (file, text) = (name(meas), read_text(meas)?);
-    let set =
-        parse_measurement_set::<N, M>(info, &file, &text).map_err(|e| with_kind_hint(e, info, &text))?;
-    super::check_plausible(m, &file, &set)?;
-    let lines: Vec<usize> = set.rows.iter().map(|r| r.lines[0]).collect();
-    let observations = observations_of(args, &file, &set)?;
+    let sigma = sigma_mm("--sigma-um", args.sigma_um)?;
+    let distance_sigma = sigma_mm("--distance-sigma-um", args.distance_sigma_um)?;
+    let mut loaded = load(
+        m,
+        args.measurements.as_deref(),
+        args.distances.as_deref(),
+        sigma,
+        distance_sigma,
+    )?;
+    if args.residuals == "ik" {
+        to_inverse(&mut loaded, sigma)?;
+    }
+    let files: Vec<String> = inputs[1..].iter().map(|p| name(p)).collect();
+    let files = files.join(" + ");
+    let mut options = options.clone();
+    let locks = lock(m, &loaded, &mut options);
+    check_count(m, &loaded, &options, &files)?;
+    let observations = &loaded.observations;
     let spin = crate::progress::spinner("identifying");
-    let mut id = fit(m, &observations, options).map_err(|e| ident_error(&file, &lines, e))?;
-    let sigma_estimated = scale_by_residuals(&mut id.report, id.chi_square, id.residual_count);
-    let held = held_out_check(m, &observations, options).map_err(|e| ident_error(&file, &lines, e))?;
+    let mut id = fit(m, observations, &options).map_err(|e| ident_error(&loaded, e))?;
+    let factor = scale_by_residuals(&mut id.report, id.chi_square, id.residual_count);
+    let held = held_out_check(m, observations, &options).map_err(|e| ident_error(&loaded, e))?;
     spin.finish_and_clear();
     if let Some(h) = held {
         ensure!(
             h.fitted_rms < h.start_rms,
-            "{file}: refused: the identified model predicts the {} measurements held out of the fit worse than the starting model ({:.4} against {:.4}, rms of residual/σ); nothing was written",
+            "{files}: refused: the identified model predicts the {} measurements held out of the fit worse than the starting model ({:.4} against {:.4}, rms of residual/σ); nothing was written",
             h.held,
             h.fitted_rms,
             h.start_rms
@@ -118,97 +159,101 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     let identified = machine.try_with_params(&id.params)?;
     write_atomic(output, any_machine_to_toml(&identified).as_bytes(), args.force)?;
     let residual_rms = (id.chi_square / id.residual_count.max(1) as f64).sqrt();
-    let params = parameters_json(info, &id.params, &id.report);
+    let axes: Vec<&str> = loaded.measured_axes.map_or_else(Vec::new, |axes| {
+        info.pose_names()
+            .zip(axes)
+            .filter(|(_, m)| *m)
+            .map(|(n, _)| n)
+            .collect()
+    });
+    let poses = loaded.observations.len() - loaded.distances;
     if args.json.json {
         let mut v = report_json(&id.report);
-        v["parameters"] = params;
-        v["measured_axes"] = json!(
-            info.pose_names()
-                .zip(set.measured_axes)
-                .filter(|(_, m)| *m)
-                .map(|(n, _)| n)
-                .collect::<Vec<_>>()
-        );
-        v["sigma"] = json!(SIGMA);
+        v["parameters"] = parameters_json(info, &id.params, &id.report);
+        v["measured_axes"] = json!(axes);
+        v["poses"] = json!(poses);
+        v["distances"] = json!(loaded.distances);
+        v["sigma"] = json!(sigma);
+        v["distance_sigma"] = json!(distance_sigma);
+        v["locked"] = json!(locks);
         v["residuals"] = json!(args.residuals);
-        v["sigma_estimated"] = json!(sigma_estimated);
+        v["variance_factor"] = json!(factor);
+        v["sigma_estimated"] = json!(factor.map(|f| f * sigma));
         v["residual_rms_over_sigma"] = json!(residual_rms);
         v["evaluations"] = json!(id.evaluations);
         print_json(&v);
         return Ok(());
     }
     outln!(
-        "identify: {} measured poses ({} measured), Levenberg–Marquardt ({} evaluations) -> {}",
-        observations.len(),
-        info.pose_names()
-            .zip(set.measured_axes)
-            .filter(|(_, m)| *m)
-            .map(|(n, _)| n)
-            .collect::<Vec<_>>()
-            .join(","),
+        "identify: {poses} measured poses ({} measured, σ {} µm) and {} distances (σ {} µm), Levenberg–Marquardt ({} evaluations) -> {}",
+        if axes.is_empty() {
+            "none".to_owned()
+        } else {
+            axes.join(",")
+        },
+        sigma * 1e3,
+        loaded.distances,
+        distance_sigma * 1e3,
         id.evaluations,
         output.display()
     );
-    let per = if args.residuals == "ik" {
-        "command (IK residuals: the commands the model needs for the measured poses)"
-    } else {
-        "coordinate"
-    };
-    outln!("  residual rms after: {residual_rms:.6} σ (σ = {SIGMA} per {per})");
-    match sigma_estimated {
-        Some(s) => outln!(
-            "  σ estimated from the residuals: {s:.6} per {}; the standard errors are scaled to it",
-            per.split(' ').next().unwrap_or(per)
-        ),
-        None => outln!("  no residual degrees of freedom: the standard errors are for σ = {SIGMA}"),
+    for l in &locks {
+        outln!("  held: {l}");
     }
+    print_noise(args, residual_rms, sigma, factor);
     print_parameters(info, &id.params, &id.report);
     print_report(&id.report);
     Ok(())
 }
 
-/// The fit's observations: measured poses (any coordinates measured), or with
-/// `--residuals ik` the same full poses compared in command space (σ [`SIGMA`] in command
-/// units: mm of leg or carriage).
-fn observations_of<const N: usize, const M: usize>(
-    args: &IdentifyArgs,
-    file: &str,
-    set: &pkcal_io::samples::MeasurementSet<N, M>,
-) -> Result<Vec<Observation<N, M>>> {
-    if args.residuals == "ik" {
-        ensure!(
-            !set.measured_axes.contains(&false),
-            "{file}:1: `--residuals ik` needs every pose coordinate measured (the model's inverse kinematics of the measured pose)"
-        );
-        return Ok(set
-            .rows
-            .iter()
-            .map(|r| Observation::inverse_residual(r.command, r.measured, SIGMA))
-            .collect());
+fn print_noise(args: &IdentifyArgs, residual_rms: f64, sigma: f64, factor: Option<f64>) {
+    let per = if args.residuals == "ik" {
+        "command (IK residuals: the commands the model needs for the measured poses)"
+    } else {
+        "coordinate"
+    };
+    outln!("  residual rms after: {residual_rms:.6} σ (σ = {sigma} mm per {per})");
+    match factor {
+        Some(f) => outln!(
+            "  σ estimated from the residuals: {:.6} per {} (variance factor {f:.4} over every σ given); the standard errors are scaled to it",
+            f * sigma,
+            per.split(' ').next().unwrap_or(per)
+        ),
+        None => outln!("  no residual degrees of freedom: the standard errors are for the σ given"),
     }
-    Ok(set
-        .rows
-        .iter()
-        .map(|r| Observation::Pose {
-            command: r.command,
-            measured: r.measured,
-            mask: set.measured_axes,
-            sigma: Pose::<M>::repeat(SIGMA),
-        })
-        .collect())
 }
 
-/// Scales the standard errors (computed for the assumed σ = [`SIGMA`]) by the residuals'
-/// own scale sqrt(χ² / (rows − rank)), the a-posteriori variance factor, so that they are
-/// those of the data's actual noise; returns that σ. `None` (no scaling) when the data
-/// leave no degree of freedom.
+/// With `--residuals ik`, the measured poses compared in command space (σ `sigma` in
+/// command units: mm of leg or carriage); distances stay distances.
+fn to_inverse<const N: usize, const M: usize>(loaded: &mut Loaded<N, M>, sigma: f64) -> Result<()> {
+    if loaded.measured_axes.is_some_and(|a| a.contains(&false)) {
+        let file = loaded.origin.first().map_or("?", |(f, _)| f.as_str());
+        bail!(
+            "{file}:1: `--residuals ik` needs every pose coordinate measured (the model's inverse kinematics of the measured pose)"
+        );
+    }
+    for o in &mut loaded.observations {
+        if let Observation::Pose {
+            command, measured, ..
+        } = o
+        {
+            *o = Observation::inverse_residual(*command, *measured, sigma);
+        }
+    }
+    Ok(())
+}
+
+/// Scales the standard errors (computed for the σ given) by the residuals' own scale
+/// sqrt(χ² / (rows − rank)), the a-posteriori variance factor, so that they are those of
+/// the data's actual noise; returns that factor. `None` (no scaling) when the data leave
+/// no degree of freedom.
 fn scale_by_residuals(report: &mut Identifiability, chi_square: f64, rows: usize) -> Option<f64> {
     let dof = rows.checked_sub(report.rank).filter(|d| *d > 0)?;
     let factor = (chi_square / dof as f64).sqrt();
     for s in report.standard_errors.iter_mut().flatten() {
         *s *= factor;
     }
-    Some(SIGMA * factor)
+    Some(factor)
 }
 
 /// `identify --analyze POSES`: what a measurement of full poses there would determine.
@@ -234,7 +279,13 @@ fn analyze<K: Kind<N, M>, const N: usize, const M: usize>(
         observations.push(Observation::full_pose(q, m.forward(&q).with_context(at)?, SIGMA));
     }
     let lines: Vec<usize> = poses.iter().map(|(l, _)| *l).collect();
-    let report = assess(m, &observations, options).map_err(|e| ident_error(&file, &lines, e))?;
+    let origin = Loaded::<N, M> {
+        observations: Vec::new(),
+        origin: lines.iter().map(|l| (file.clone(), *l)).collect(),
+        measured_axes: None,
+        distances: 0,
+    };
+    let report = assess(m, &observations, options).map_err(|e| ident_error(&origin, e))?;
     if json {
         print_json(&report_json(&report));
     } else {
