@@ -466,6 +466,7 @@ fn object_data(truth: &LinearDelta, rng: &mut SplitMix) -> Vec<Observation<3, 3>
 
 /// The study predicts ≤ 36 µm XYZ rms from such an object, against ~310 µm for
 /// every z = 0 method (here Klipper's extended fit on the same data: 9 parameters).
+/// Measured: pkcal 30.7 µm XYZ rms (77 max), bed 15.9 / 5.1; Klipper's fit 221 µm XYZ rms.
 #[test]
 fn printable_object_at_three_heights() {
     let s = print("object 3 heights", study(object_data, true));

@@ -350,7 +350,7 @@ pub struct SimulateArgs {
 
 /// Options of `plan`.
 #[derive(Debug, Args)]
-#[command(group(clap::ArgGroup::new("layout").required(true).args(["grid", "random", "optimal"])))]
+#[command(group(clap::ArgGroup::new("layout").required(true).args(["grid", "random", "optimal", "object"])))]
 pub struct PlanArgs {
     /// A grid of NX × NY target poses, e.g. `21x21` (at most 1000 per side, 10⁶ in all).
     #[arg(long, value_name = "NXxNY", value_parser = parse::plan_grid)]
@@ -364,6 +364,10 @@ pub struct PlanArgs {
     /// Candidate poses (`x,y`) for --optimal.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["grid", "random"])]
     pub from: Option<PathBuf>,
+    /// A linear delta's printable calibration object: writes FILE (OpenSCAD) and, beside
+    /// it, FILE.distances.csv and FILE.heights.csv, the caliper templates for `identify`.
+    #[arg(long, value_name = "FILE.scad", conflicts_with_all = ["grid", "random", "optimal", "output"])]
+    pub object: Option<PathBuf>,
     /// Seed of `--random`.
     #[arg(long, default_value_t = 1, conflicts_with_all = ["grid", "optimal"])]
     pub seed: u64,

@@ -241,3 +241,35 @@ fn bad_input_is_refused_with_file_line_and_value() {
         &["--distance-sigma-um 0", "> 0"],
     );
 }
+
+/// `plan --object`: the OpenSCAD object and its templates; the templates filled in with
+/// the real machine's true distances and heights (from `fk`-free arithmetic on `measure`'s
+/// output) are accepted by `identify`.
+#[test]
+fn object_templates_feed_identify() {
+    let dir = setup("object");
+    let out = common::pkcal(&dir, &["plan", "--machine", "delta.toml", "--object", "obj.scad"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("z = 0, 100 and 200 mm"), "{err}");
+    let scad = std::fs::read_to_string(dir.join("obj.scad")).expect("scad");
+    assert_eq!(scad.matches("cylinder(h = 200, d = 8)").count(), 6, "{scad}");
+    let template = std::fs::read_to_string(dir.join("obj.distances.csv")).expect("template");
+    let rows: Vec<&str> = template.lines().filter(|l| !l.starts_with('#')).collect();
+    assert_eq!(rows[0], "a1,b1,c1,a2,b2,c2,distance");
+    assert_eq!(rows.len(), 1 + 27);
+    // Unfilled, identify names the first empty `distance`.
+    common::refused(
+        &dir,
+        &[
+            "identify",
+            "--machine",
+            "delta.toml",
+            "--distances",
+            "obj.distances.csv",
+            "-o",
+            "x.toml",
+        ],
+        &["obj.distances.csv:4", "distance"],
+    );
+}

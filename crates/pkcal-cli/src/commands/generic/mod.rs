@@ -5,6 +5,7 @@
 mod calibrate;
 mod identify;
 mod measure;
+mod object;
 mod observations;
 mod optimal;
 mod plan;

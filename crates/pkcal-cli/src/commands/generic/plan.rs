@@ -10,6 +10,16 @@ use crate::cli::PlanArgs;
 
 /// `plan` on a machine of another kind than the scissor.
 pub fn plan(args: &PlanArgs, machine: &AnyMachine) -> Result<()> {
+    if let Some(path) = &args.object {
+        let AnyMachine::LinearDelta(delta) = machine else {
+            anyhow::bail!(
+                "--object is for linear-delta machines; this machine is {}",
+                machine.info().name
+            );
+        };
+        let radius = delta.geometry().spec().print_radius;
+        return super::object::plan_object(args, delta, path, radius);
+    }
     if args.optimal.is_some() {
         return with_machine!(machine, m => super::optimal::plan_optimal(args, m));
     }
