@@ -184,16 +184,23 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         print_json(&v);
         return Ok(());
     }
+    let dist = if loaded.distances == 0 {
+        String::new()
+    } else {
+        format!(
+            " and {} distances (σ {} µm)",
+            loaded.distances,
+            distance_sigma * 1e3
+        )
+    };
     outln!(
-        "identify: {poses} measured poses ({} measured, σ {} µm) and {} distances (σ {} µm), Levenberg–Marquardt ({} evaluations) -> {}",
+        "identify: {poses} measured poses ({} measured, σ {} µm){dist}, Levenberg–Marquardt ({} evaluations) -> {}",
         if axes.is_empty() {
             "none".to_owned()
         } else {
             axes.join(",")
         },
         sigma * 1e3,
-        loaded.distances,
-        distance_sigma * 1e3,
         id.evaluations,
         output.display()
     );

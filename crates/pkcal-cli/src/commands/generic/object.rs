@@ -14,7 +14,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Result, bail, ensure};
-use pkcal_core::{Command, Kind, Mechanism, Pose};
+use pkcal_core::{Command, Kind, Pose};
 
 use crate::cli::PlanArgs;
 use crate::output::write_atomic;
