@@ -273,3 +273,67 @@ fn object_templates_feed_identify() {
         &["obj.distances.csv:4", "distance"],
     );
 }
+
+/// The true position of the real machine at a template row's command, by `pkcal fk`.
+fn true_position(dir: &Path, command: &[&str]) -> [f64; 3] {
+    let r = json(
+        dir,
+        &[&["fk", "--machine", "real.toml", "--json"][..], command].concat(),
+    );
+    ["x", "y", "z"].map(|k| r[k].as_f64().expect("coordinate"))
+}
+
+/// Fills the object's templates with what calipers would read on the real machine (its
+/// positions by `fk`, distances computed here) and identifies from them alone: 27
+/// distances at three heights and 6 pillar heights determine the arm that probes cannot.
+#[test]
+fn filled_object_templates_identify_the_arm() {
+    let dir = setup("filled");
+    ok(&dir, &["plan", "--machine", "delta.toml", "--object", "obj.scad"]);
+    let mut filled = String::new();
+    for line in std::fs::read_to_string(dir.join("obj.distances.csv"))
+        .expect("t")
+        .lines()
+    {
+        let v: Vec<&str> = line.split(',').collect();
+        if line.starts_with('#') || v.len() != 7 || v[0] == "a1" {
+            filled += &format!("{line}\n");
+            continue;
+        }
+        let (p, q) = (true_position(&dir, &v[0..3]), true_position(&dir, &v[3..6]));
+        let d = (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f64>().sqrt();
+        filled += &format!("{line}{d}\n");
+    }
+    write(&dir, "obj.distances.csv", &filled);
+    let mut heights = String::new();
+    for line in std::fs::read_to_string(dir.join("obj.heights.csv"))
+        .expect("t")
+        .lines()
+    {
+        let v: Vec<&str> = line.split(',').collect();
+        if line.starts_with('#') || v[0] == "a" {
+            heights += &format!("{line}\n");
+            continue;
+        }
+        heights += &format!("{line}{}\n", true_position(&dir, &v[0..3])[2]);
+    }
+    write(&dir, "obj.heights.csv", &heights);
+    let r = identify(
+        &dir,
+        &[
+            "--measurements",
+            "obj.heights.csv",
+            "--distances",
+            "obj.distances.csv",
+            "--sigma-um",
+            "20",
+        ],
+    );
+    assert_eq!(r["distances"], 27);
+    assert_eq!(r["locked"].as_array().map(Vec::len), Some(0), "{}", r["locked"]);
+    let (arm, se) = value(&r, "arm_c");
+    assert!(
+        se.is_some() && (arm + 0.25).abs() < 0.02,
+        "arm_c {arm}, truth −0.25"
+    );
+}
