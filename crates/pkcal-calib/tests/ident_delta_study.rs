@@ -12,9 +12,8 @@
 //! here by LM on the same engine (free = Klipper's parameters, one tied delta_radius),
 //! so the comparison is of models and weights, not of optimisers. pkcal: all 21 free with
 //! a prior σ each equal to the drawing distribution's (endstop: 2/√3 mm), less what
-//! [`data_locks`] holds (from heights at one level: tilt, scale and arms held, the radius
-//! tied and angle_c held; with distances at one level, tilt and scale left to their
-//! priors). Run: `cargo test --release -p pkcal-calib --test ident_delta_study -- --nocapture`.
+//! [`data_locks`] holds (from heights at one level: tilt, scale and arms held; with
+//! distances at one level, tilt and scale left to their priors). Run: `cargo test --release -p pkcal-calib --test ident_delta_study -- --nocapture`.
 
 mod ident_support;
 
@@ -353,7 +352,7 @@ fn grid_and_distances(t: &LinearDelta, r: &mut SplitMix) -> Vec<Observation<3, 3
 }
 
 /// From heights at one level pkcal fits what the data support ([`data_locks`]: tilt, scale
-/// and arms held, Klipper's 6 parameters plus priors) and is never worse than Klipper's fit
+/// and arms held; radii, angles and endstops under priors) and is never worse than Klipper's fit
 /// by more than 5 % on any printer, in XYZ rms or max over the volume.
 fn z_only(name: &str, s: Medians) {
     no_worse_than_klipper(name, s);

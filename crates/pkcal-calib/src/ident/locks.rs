@@ -60,9 +60,8 @@ fn coverage<K: Kind<N, M>, const N: usize, const M: usize>(
 
 /// The locks a linear delta's `observations` call for (none for another kind): with data at
 /// one height only ([`ONE_HEIGHT_MM`]) `tilt_*` and `scale_*` are held; with heights alone
-/// (no distance, no x or y) `arm_*` are held too, and the towers' radii move together and
-/// `angle_c` is held (a rotation about z and a split of the radius between towers are what
-/// heights at one level cannot tell apart: Klipper's own 6 parameters remain).
+/// (no distance, no x or y) `arm_*` are held too. What remains unseen (a rotation about z)
+/// the rank leaves at its prior value.
 #[must_use]
 pub fn data_locks<K: Kind<N, M>, const N: usize, const M: usize>(
     machine: &K,
@@ -97,16 +96,9 @@ pub fn data_locks<K: Kind<N, M>, const N: usize, const M: usize>(
     }
     if !lengths {
         locks.fix.extend(tower_names("arm"));
-        locks.fix.push("angle_c".to_owned());
-        locks.tie.push(tower_names("radius"));
         locks.reasons.push(
             "arm_* held at their prior value: probe heights alone cannot fix the arm lengths \
              (add --distances: a printed object measured with calipers, or a gauge block)"
-                .to_owned(),
-        );
-        locks.reasons.push(
-            "angle_c held and radius_a..c moved together (Klipper's delta_radius): heights cannot \
-             see a rotation about z nor split the radius between the towers"
                 .to_owned(),
         );
     }

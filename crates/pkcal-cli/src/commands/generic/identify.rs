@@ -169,6 +169,8 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     let poses = loaded.observations.len() - loaded.distances;
     if args.json.json {
         let mut v = report_json(&id.report);
+        // What the data cannot support is advice too: what to measure to free it.
+        v["advice"] = json!(locks.iter().chain(&id.report.advice).collect::<Vec<_>>());
         v["parameters"] = parameters_json(info, &id.params, &id.report);
         v["measured_axes"] = json!(axes);
         v["poses"] = json!(poses);
