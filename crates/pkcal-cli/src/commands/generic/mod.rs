@@ -5,6 +5,8 @@
 mod calibrate;
 mod identify;
 mod measure;
+mod object;
+mod observations;
 mod optimal;
 mod plan;
 pub mod report;
