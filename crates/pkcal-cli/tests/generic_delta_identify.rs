@@ -84,7 +84,23 @@ fn delta_probes_identify_what_z_sees_and_name_what_it_does_not() {
         advice.contains("second height") && advice.contains("distance"),
         "{advice}"
     );
-    // What the probes do see: z on the probed plane, between the probed points.
+    // From heights alone the rails' tilts, the carriages' scales and the arms are held
+    // (issue 13: freeing them from z data extrapolates badly), and the output says so.
+    let locked = report["locked"].to_string();
+    for family in ["tilt_*", "scale_*", "arm_*"] {
+        assert!(locked.contains(family), "{family} not held: {locked}");
+    }
+    // The held errors of the real machine (a tilt, a scale, an arm) leave a misfit at the
+    // probes; between them the fit reproduces z as well as at them.
+    let misfit_at_probes = measured
+        .iter()
+        .filter(|r| r[8] == 10.0)
+        .map(|r| (fk(&dir, "probed.toml", &r[..3], None)[2] - r[5]).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        misfit_at_probes > 1e-4,
+        "{misfit_at_probes} mm at the probes: the held errors should show"
+    );
     ok(
         &dir,
         &[
@@ -113,11 +129,11 @@ fn delta_probes_identify_what_z_sees_and_name_what_it_does_not() {
             .map(|t| t.parse().expect("number"))
             .collect();
         let (seen, real) = (fk(&dir, "probed.toml", &q, None), fk(&dir, "real.toml", &q, None));
-        // The unseen combinations leave z unchanged only to first order: their second
-        // order, (0.5 mm)²/L ≈ 1e-3 mm over the arm length, bounds what is left; 1 µm.
+        // Between the probes: within the misfit at them, plus the second order of the
+        // unseen combinations, (0.5 mm)²/L ≈ 1e-3 mm over the arm length.
         assert!(
-            (seen[2] - real[2]).abs() < 1e-3,
-            "z {} against {} at {q:?}",
+            (seen[2] - real[2]).abs() < misfit_at_probes + 1e-3,
+            "z {} against {} at {q:?} (misfit at the probes {misfit_at_probes})",
             seen[2],
             real[2]
         );
