@@ -1,12 +1,14 @@
 #!/bin/sh
 # Builds the release library and `pkcal`, makes the workload of benches/ffi.rs with the
-# command line (the paper's machine, a bicubic map from a 21 x 21 grid), compiles
+# command line (the paper's machine, a bicubic map from a 21 x 21 grid, version 1: hence
+# the library's `v1-maps` feature), compiles
 # examples/c/bench.c with -O2 against the static library and runs it.
 # Compare with: cargo bench -p pkcal-ffi --bench ffi
 set -eu
 root=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$root"
-cargo build --release --quiet -p pkcal-ffi -p pkcal-cli
+cargo build --release --quiet -p pkcal-ffi --features pkcal-ffi/v1-maps
+cargo build --release --quiet -p pkcal-cli
 dir=$(mktemp -d)
 trap 'rm -rf "$dir"' EXIT
 pkcal="$root/target/release/pkcal"

@@ -14,7 +14,8 @@
  * Exit status: 0 on success; 1 when a file cannot be read or loaded or a target cannot be
  * compensated (the message names the line and the status); 2 on a usage error.
  *
- * Build (from the repository root, after `cargo build -p pkcal-ffi --release`):
+ * Build (from the repository root, after `cargo build -p pkcal-ffi --release --features
+ * v1-maps`; the feature loads the scissor's version-1 maps):
  *   gcc -Wall -Wextra -Werror -std=c11 -Iinclude examples/c/compensate.c \
  *       target/release/libpkcal_ffi.a -lpthread -ldl -lm -o compensate
  */

@@ -52,9 +52,10 @@ fn pkcal_binary() -> PathBuf {
 }
 
 /// The static library of this profile: `cargo test` builds the crate's rlib for its tests,
-/// not the `staticlib` a C program links.
+/// not the `staticlib` a C program links. With `v1-maps`: the scissor's maps from `pkcal
+/// calibrate` are version 1.
 fn static_library() -> PathBuf {
-    cargo_build(&["-p", "pkcal-ffi", "--lib"], "libpkcal_ffi.a")
+    cargo_build(&["-p", "pkcal-ffi", "--lib", "--features", "v1-maps"], "libpkcal_ffi.a")
 }
 
 /// Compiles an example (`examples/<source>`) with `compiler` against the static library of

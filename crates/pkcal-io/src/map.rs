@@ -7,12 +7,19 @@
 //! statistics; and a SHA-256 of the content, so that a truncated or hand-edited file is
 //! refused. The field itself is rebuilt from the measurements on loading.
 
-use pkcal_calib::maps::{FitReport, FittedField, Method, Sample, Smoothing, rebuild_map};
-use pkcal_core::{Command, Pose, Scissor};
+use pkcal_core::Scissor;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::machine::{machine_to_toml, parse_machine};
+use crate::machine::machine_to_toml;
+
+// Writing a map from a fit and rebuilding its field on loading need the fitting code
+// (`pkcal-calib`): behind the `calib` feature, so that a reader of the format alone (the C
+// ABI) does not pull it in.
+#[cfg(feature = "calib")]
+mod rebuild;
+#[cfg(feature = "calib")]
+pub use rebuild::{LoadedMap, load_map};
 
 /// The format name stored in every map file.
 pub const FORMAT: &str = "pkcal-map";
@@ -188,66 +195,6 @@ impl MapFile {
         hex(&Sha256::digest(text.as_bytes()))
     }
 
-    /// A map file for a fitted map.
-    #[must_use]
-    pub fn new(
-        machine: &Scissor,
-        samples: &[(Sample, usize)],
-        field: &FittedField,
-        report: &FitReport,
-        smoothing: Smoothing,
-    ) -> Self {
-        let region = match field {
-            FittedField::Bicubic(f) => MapRegion::Rectangle {
-                x: [f.xs()[0], f.xs()[f.xs().len() - 1]],
-                y: [f.ys()[0], f.ys()[f.ys().len() - 1]],
-            },
-            FittedField::ThinPlate(f) => MapRegion::Hull {
-                vertices: f.hull().iter().map(|p| [p.x, p.y]).collect(),
-            },
-        };
-        let mut file = MapFile {
-            format: FORMAT.to_owned(),
-            format_version: FORMAT_VERSION,
-            machine: MapMachine {
-                toml: machine_to_toml(machine),
-                sha256: machine_digest(machine),
-            },
-            method: report.method.name().to_owned(),
-            lambda: report.lambda,
-            smoothing: match smoothing {
-                Smoothing::Auto => "auto",
-                Smoothing::Off => "off",
-                Smoothing::Value(_) | Smoothing::Axes(_) => "value",
-            }
-            .to_owned(),
-            region,
-            measurements: samples
-                .iter()
-                .map(|(s, readings)| MapMeasurement {
-                    d1: s.command.x,
-                    d2: s.command.y,
-                    x: s.measured.x,
-                    y: s.measured.y,
-                    readings: *readings,
-                })
-                .collect(),
-            dropped_outliers: Vec::new(),
-            fit: MapFit {
-                samples: report.samples,
-                residual_rms_um: report.residual_rms_um,
-                leave_out_rms_um: report
-                    .leave_out_rms_um
-                    .is_finite()
-                    .then_some(report.leave_out_rms_um),
-                leave_out: report.leave_out.clone(),
-            },
-            content_sha256: String::new(),
-        };
-        file.content_sha256 = file.content_digest();
-        file
-    }
-
     /// The file as pretty-printed JSON.
     #[must_use]
     pub fn to_json(&self) -> String {
@@ -257,82 +204,3 @@ impl MapFile {
     }
 }
 
-/// A loaded map: its file, its machine and the rebuilt field.
-#[derive(Debug, Clone)]
-pub struct LoadedMap {
-    /// The file's content.
-    pub file: MapFile,
-    /// The machine it belongs to.
-    pub machine: Scissor,
-    /// The field, rebuilt from the measurements.
-    pub field: FittedField,
-}
-
-/// Reads a map file, checks its format, its digest and its machine (`given`), and
-/// rebuilds the field from the stored measurements.
-///
-/// # Errors
-/// [`MapFileError`] saying what is wrong.
-pub fn load_map(file: &str, text: &str, given: &Scissor) -> Result<LoadedMap, MapFileError> {
-    let content = |message: String| MapFileError::Content {
-        file: file.to_owned(),
-        message,
-    };
-    let map: MapFile = serde_json::from_str(text).map_err(|e| MapFileError::Syntax {
-        file: file.to_owned(),
-        line: e.line(),
-        column: e.column(),
-        message: e.to_string(),
-    })?;
-    if map.format != FORMAT || map.format_version != FORMAT_VERSION {
-        return Err(MapFileError::Version {
-            file: file.to_owned(),
-            format: map.format,
-            version: map.format_version,
-        });
-    }
-    if map.content_digest() != map.content_sha256 {
-        return Err(MapFileError::Digest {
-            file: file.to_owned(),
-        });
-    }
-    let given_digest = machine_digest(given);
-    if given_digest != map.machine.sha256 {
-        return Err(MapFileError::Machine {
-            file: file.to_owned(),
-            map: map.machine.sha256.clone(),
-            given: given_digest,
-        });
-    }
-    let machine =
-        parse_machine(&format!("{file} (machine)"), &map.machine.toml).map_err(|e| content(e.to_string()))?;
-    let method = match map.method.as_str() {
-        "bicubic" => Method::Bicubic,
-        "scattered" => Method::Scattered,
-        other => return Err(content(format!("unknown method {other:?}"))),
-    };
-    let samples: Vec<Sample> = map
-        .measurements
-        .iter()
-        .map(|m| Sample {
-            command: Command::<2>::new(m.d1, m.d2),
-            measured: Pose::<2>::new(m.x, m.y),
-        })
-        .collect();
-    let (field, report) =
-        rebuild_map(&machine, &samples, method, map.lambda).map_err(|e| content(e.to_string()))?;
-    // The rebuilt map must fit as the stored one did: anything else is a damaged file or a
-    // build that computes differently, and neither may move a machine.
-    let tolerance = 1e-6 * (1.0 + map.fit.residual_rms_um);
-    if (report.residual_rms_um - map.fit.residual_rms_um).abs() > tolerance {
-        return Err(content(format!(
-            "the rebuilt map fits with {} µm rms, the file says {} µm",
-            report.residual_rms_um, map.fit.residual_rms_um
-        )));
-    }
-    Ok(LoadedMap {
-        file: map,
-        machine,
-        field,
-    })
-}

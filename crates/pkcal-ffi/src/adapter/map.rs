@@ -1,7 +1,8 @@
 //! Compensation maps behind the C ABI: version 2 (the core's own loader,
 //! `pkcal_core::field::file`: stored coefficients, any kind whose poses have 1 to 3
 //! coordinates) and version 1 (scissor only, read by `pkcal-io`, which refits the field
-//! from the stored measurements), told apart by the file's header.
+//! from the stored measurements; with the `v1-maps` feature, else refused), told apart by
+//! the file's header.
 
 use core::any::Any;
 
@@ -9,6 +10,7 @@ use pkcal_core::compensation::{Outside, compensate as compensate_pose};
 use pkcal_core::field::Field;
 use pkcal_core::field::file::{MapFile, MapFormatError};
 use pkcal_core::{AnyMachine, Mechanism, with_machine};
+#[cfg(feature = "v1-maps")]
 use pkcal_io::map::{LoadedMap, MapFileError, load_map};
 
 use super::{BatchFailure, MAP_TEXT, Machine, batch, compensation, error, kinematics, map_one};
@@ -26,6 +28,7 @@ pub struct Map {
 #[derive(Debug, Clone)]
 enum Content {
     /// Version 1 (scissor only): its machine and the field refitted from its measurements.
+    #[cfg(feature = "v1-maps")]
     V1(Box<LoadedMap>),
     /// Version 2: the stored field, in the machine's pose dimension; the model is the
     /// machine the map was loaded for.
@@ -73,6 +76,7 @@ fn looks_like_version_1(text: &str) -> bool {
     text.contains("\"format_version\"") && !text.contains("\"version\"")
 }
 
+#[cfg(feature = "v1-maps")]
 fn v1_error(e: &MapFileError) -> LoadError {
     match e {
         MapFileError::Syntax { line, column, .. } => error(PkcalStatus::Parse, *line, *column, e),
@@ -94,6 +98,7 @@ fn v2_error(e: &MapFormatError) -> LoadError {
 }
 
 /// A version-1 map: the scissor's, read and refitted by `pkcal-io`.
+#[cfg(feature = "v1-maps")]
 fn load_v1(text: &str, machine: &AnyMachine) -> Result<Content, LoadError> {
     let AnyMachine::Scissor(scissor) = machine else {
         let kind = machine.info().name;
@@ -106,6 +111,25 @@ fn load_v1(text: &str, machine: &AnyMachine) -> Result<Content, LoadError> {
     };
     let loaded = load_map(MAP_TEXT, text, scissor).map_err(|e| v1_error(&e))?;
     Ok(Content::V1(Box::new(loaded)))
+}
+
+/// A version-1 map in a build without the `v1-maps` feature: refused.
+#[cfg(not(feature = "v1-maps"))]
+fn load_v1(_: &str, _: &AnyMachine) -> Result<Content, LoadError> {
+    Err(v1_left_out())
+}
+
+/// The refusal of a version-1 map by a build without the `v1-maps` feature.
+#[cfg_attr(feature = "v1-maps", allow(dead_code))]
+fn v1_left_out() -> LoadError {
+    error(
+        PkcalStatus::Unsupported,
+        0,
+        0,
+        format_args!(
+            "{MAP_TEXT}: a version-1 map (`format_version` 1, the scissor's as `pkcal calibrate` writes it): loading it refits the field from its measurements, which this build of pkcal-ffi leaves out; build it with `--features v1-maps`"
+        ),
+    )
 }
 
 /// Checks that a version-2 map's kind, axes and machine digest are `machine`'s, and
@@ -219,6 +243,7 @@ impl Map {
             return Err(PkcalStatus::MapMismatch);
         }
         match &self.content {
+            #[cfg(feature = "v1-maps")]
             Content::V1(loaded) => compensate_with(&loaded.machine, &loaded.field, target, command, outside),
             Content::V2(field) => {
                 with_machine!(&self.machine, m => compensate_v2(m, field, target, command, outside))
@@ -269,4 +294,20 @@ fn model_batch<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
     one: impl FnMut(&[f64], &mut [f64]) -> Result<(), PkcalStatus>,
 ) -> Result<(), BatchFailure> {
     batch::<M, N>(n, targets, commands, one)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// What a build without `v1-maps` answers to a version-1 map (the tests themselves
+    /// build with the feature, so the text is checked here).
+    #[test]
+    fn the_refusal_of_a_version_1_map_names_the_feature_to_build_with() {
+        let e = v1_left_out().record();
+        assert_eq!(e.code, PkcalStatus::Unsupported);
+        let text = e.message_text();
+        assert!(text.starts_with("(map text): a version-1 map"), "{text}");
+        assert!(text.contains("`--features v1-maps`"), "{text}");
+    }
 }
