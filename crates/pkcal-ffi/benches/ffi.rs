@@ -1,7 +1,9 @@
 //! The Rust side of the C-versus-Rust comparison (examples/c/bench.c runs the same
 //! workload from C): `pkcal_compensate`'s work per target, called as Rust
 //! (pkcal-core directly) and through the C ABI, and batch forward kinematics per pose,
-//! as the pkcal-core batch kernel and through `pkcal_forward_batch`.
+//! as the pkcal-core batch kernel (columns), as the Rust call `pkcal_forward_batch` makes
+//! (`Mechanism::forward` row after row on the same row-major buffer) and through
+//! `pkcal_forward_batch`. examples/probe.rs runs the same workloads for callgrind.
 //!
 //! The workload: the paper's machine, a bicubic map from a 21 × 21 grid over
 //! [150, 550] × [200, 400] mm, 1000 targets of a Weyl sequence over
@@ -17,7 +19,7 @@ use std::hint::black_box;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use pkcal_calib::maps::Method;
 use pkcal_core::compensation::{Outside, compensate};
-use pkcal_core::{Mechanism, Pose, Scissor};
+use pkcal_core::{Command, Mechanism, Pose, Scissor};
 use pkcal_ffi::*;
 
 /// Target k of the Weyl sequence shared with bench.c.
@@ -79,6 +81,7 @@ fn bench_forward_batch(c: &mut Criterion) {
     let (d1, d2): (Vec<f64>, Vec<f64>) = commands.iter().map(|q| (q[0], q[1])).unzip();
     let flat: Vec<f64> = commands.iter().flatten().copied().collect();
     let (mut x, mut y, mut poses) = (vec![0.0; n], vec![0.0; n], vec![0.0; 2 * n]);
+    let mut rows = vec![0.0; 2 * n];
     let mut g = c.benchmark_group("forward_batch");
     g.throughput(Throughput::Elements(n as u64));
     g.bench_function("rust_kernel", |b| {
@@ -87,6 +90,17 @@ fn bench_forward_batch(c: &mut Criterion) {
                 pkcal_core::batch::forward(&real, [black_box(&d1[..]), &d2[..]], [&mut x[..], &mut y[..]])
                     .is_ok(),
             )
+        });
+    });
+    g.bench_function("rust_rows", |b| {
+        b.iter(|| {
+            for (q, p) in black_box(&flat).chunks_exact(2).zip(rows.chunks_exact_mut(2)) {
+                let Ok(v) = real.forward(&Command::<2>::new(q[0], q[1])) else {
+                    break;
+                };
+                p.copy_from_slice(v.as_slice());
+            }
+            black_box(&mut rows);
         });
     });
     g.bench_function("c_abi", |b| {
@@ -108,8 +122,9 @@ fn bench_forward_batch(c: &mut Criterion) {
         });
     });
     g.finish();
-    // Both give the same poses.
+    // All three give the same poses.
     assert!((0..n).all(|k| poses[2 * k] == x[k] && poses[2 * k + 1] == y[k]));
+    assert_eq!(poses, rows);
 }
 
 criterion_group!(benches, bench_compensate, bench_forward_batch);

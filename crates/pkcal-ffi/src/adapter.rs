@@ -209,6 +209,7 @@ fn kinematics(e: KinematicsError) -> PkcalStatus {
     }
 }
 
+#[inline]
 fn finite(values: &[f64]) -> Result<(), PkcalStatus> {
     if values.iter().all(|v| v.is_finite()) {
         Ok(())
@@ -231,6 +232,7 @@ fn check_one<const A: usize>(
 
 /// Maps one input vector of length A to one output of length B; the output is written
 /// only on success.
+#[inline]
 fn map_one<const A: usize, const B: usize>(
     input: &[f64],
     output: &mut [f64],
@@ -348,6 +350,7 @@ fn rows<const A: usize, const B: usize>(
 /// What to do with a target whose solution needs the map outside its region: 0 refuse,
 /// 1 clamp, 2 extrapolate.
 #[must_use]
+#[inline]
 pub fn outside_policy(code: i32) -> Option<Outside> {
     match code {
         0 => Some(Outside::Refuse),

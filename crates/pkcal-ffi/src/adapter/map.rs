@@ -232,6 +232,7 @@ impl Map {
     /// # Errors
     /// `MapMismatch` when `machine` is not the map's; `BadLength`, `NotFinite`,
     /// `OutsideWorkspace`, `OutsideMap`, `NoConvergence` or a kinematics failure.
+    #[inline]
     pub fn compensate(
         &self,
         machine: &Machine,
@@ -253,6 +254,7 @@ impl Map {
 }
 
 /// [`compensate_with`] with the version-2 field of the model's dimension.
+#[inline]
 fn compensate_v2<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
     model: &Mech,
     field: &AnyField,
@@ -266,6 +268,7 @@ fn compensate_v2<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
 }
 
 /// The target checked, the map's fixed point, the command checked.
+#[inline]
 fn compensate_with<Mech, F, const N: usize, const M: usize>(
     model: &Mech,
     field: &F,

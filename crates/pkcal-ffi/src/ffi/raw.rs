@@ -9,6 +9,7 @@ use crate::adapter::{self, BatchFailure};
 use crate::status::{LoadError, PkcalError, PkcalStatus};
 
 /// Runs `f`, turning a panic into `Panic`.
+#[inline]
 pub(super) fn guard(f: impl FnOnce() -> Result<(), PkcalStatus>) -> PkcalStatus {
     match catch_unwind(AssertUnwindSafe(f)) {
         Ok(Ok(())) => PkcalStatus::Ok,
@@ -19,6 +20,7 @@ pub(super) fn guard(f: impl FnOnce() -> Result<(), PkcalStatus>) -> PkcalStatus 
 
 /// Runs a batch `f`, stores the count of rows done in `done` (when not NULL) and returns
 /// the status.
+#[inline]
 pub(super) fn guard_batch(
     n: usize,
     done: *mut usize,
@@ -65,6 +67,7 @@ pub(super) fn load<T>(err: *mut PkcalError, f: impl FnOnce() -> Result<T, LoadEr
 ///
 /// # Safety
 /// `p` is NULL or was returned by the matching `..._from_...` call and not freed.
+#[inline]
 pub(super) unsafe fn handle<'a, T>(p: *const T) -> Result<&'a T, PkcalStatus> {
     if p.is_null() {
         return Err(PkcalStatus::NullPointer);
@@ -78,6 +81,7 @@ pub(super) unsafe fn handle<'a, T>(p: *const T) -> Result<&'a T, PkcalStatus> {
 }
 
 /// Checks a buffer pointer: not NULL, aligned, a length that fits in memory.
+#[inline]
 pub(super) fn check_buffer(p: *const f64, len: usize) -> Result<(), PkcalStatus> {
     if p.is_null() {
         return Err(PkcalStatus::NullPointer);
@@ -92,6 +96,7 @@ pub(super) fn check_buffer(p: *const f64, len: usize) -> Result<(), PkcalStatus>
 }
 
 /// Whether two buffers share memory (then `&` and `&mut` slices of them may not coexist).
+#[inline]
 pub(super) fn overlap(a: *const f64, a_len: usize, b: *const f64, b_len: usize) -> bool {
     let (a0, b0) = (a as usize, b as usize);
     let (a1, b1) = (a0 + a_len * size_of::<f64>(), b0 + b_len * size_of::<f64>());
@@ -103,6 +108,7 @@ pub(super) fn overlap(a: *const f64, a_len: usize, b: *const f64, b_len: usize) 
 /// # Safety
 /// When not NULL, `input` is valid for `input_len` reads and `output` for `output_len`
 /// writes of f64, for the duration of the call.
+#[inline]
 pub(super) unsafe fn buffers<'a>(
     input: *const f64,
     input_len: usize,
@@ -129,6 +135,7 @@ pub(super) unsafe fn buffers<'a>(
 ///
 /// # Safety
 /// When not NULL, `input` is valid for `len` reads of f64 for the duration of the call.
+#[inline]
 pub(super) unsafe fn input<'a>(input: *const f64, len: usize) -> Result<&'a [f64], PkcalStatus> {
     check_buffer(input, len)?;
     // SAFETY: non-NULL, aligned, a length that fits, memory promised by the caller.
