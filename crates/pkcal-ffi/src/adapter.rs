@@ -209,9 +209,18 @@ fn kinematics(e: KinematicsError) -> PkcalStatus {
     }
 }
 
+/// Whether the few values of one row are all finite, in a few instructions without
+/// branches: `v - v` is 0 for a finite `v` and NaN for an infinite or NaN one, and a sum
+/// with a NaN in it is NaN. (A chain of dependent additions: for a row, not a batch; see
+/// [`all_finite`].)
+#[inline]
+fn row_finite(values: &[f64]) -> bool {
+    values.iter().fold(0.0, |sum, v| sum + (v - v)) == 0.0
+}
+
 #[inline]
 fn finite(values: &[f64]) -> Result<(), PkcalStatus> {
-    if values.iter().all(|v| v.is_finite()) {
+    if row_finite(values) {
         Ok(())
     } else {
         Err(PkcalStatus::NotFinite)
@@ -335,7 +344,7 @@ fn rows<const A: usize, const B: usize>(
     let rows = input[..good * A].chunks_exact(A).zip(output.chunks_exact_mut(B));
     for (index, (x, y)) in rows.enumerate() {
         let v = f(&SVector::<f64, A>::from_fn(|k, _| x[k])).map_err(|s| (s, index))?;
-        if !all_finite(v.as_slice()) {
+        if !row_finite(v.as_slice()) {
             return Err((PkcalStatus::NotFinite, index));
         }
         y.copy_from_slice(v.as_slice());
@@ -382,6 +391,33 @@ mod tests {
             17.0 => Ok(SVector::<f64, 2>::new(f64::INFINITY, 0.0)),
             _ => Ok(SVector::<f64, 2>::new(x[0] + x[1], x[2] * 2.0)),
         }
+    }
+
+    /// The arithmetic finiteness test of a row agrees with `f64::is_finite` on every mix of
+    /// finite, huge, subnormal, infinite and NaN values.
+    #[test]
+    fn the_row_finiteness_test_is_is_finite() {
+        let values = [
+            0.0,
+            -0.0,
+            1.5,
+            f64::MAX,
+            -f64::MAX,
+            f64::MIN_POSITIVE / 4.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        for a in values {
+            assert_eq!(row_finite(&[a]), a.is_finite(), "{a}");
+            for b in values {
+                for c in values {
+                    let want = a.is_finite() && b.is_finite() && c.is_finite();
+                    assert_eq!(row_finite(&[a, b, c]), want, "{a} {b} {c}");
+                }
+            }
+        }
+        assert!(row_finite(&[]));
     }
 
     /// The fast batch gives what row after row of `map_one` gives (status, index, outputs),
