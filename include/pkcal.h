@@ -159,8 +159,9 @@ void pkcal_machine_free(pkcal_machine *machine);
 // coordinates) stores the fitted coefficients: loading reads them, and the map's `kind`,
 // axes and `machine_sha256` (SHA-256 of the machine's file as pkcal writes it) must be the
 // machine's. Version 1 (`"format_version": 1`, as `pkcal calibrate` writes it today, scissor
-// only) stores the measurements: loading refits the field from them (milliseconds).
-// Loading allocates; evaluating the map does not.
+// only) stores the measurements: loading refits the field from them (milliseconds), in a
+// library built with the `v1-maps` feature; without it a version-1 map is
+// `PKCAL_STATUS_UNSUPPORTED`. Loading allocates; evaluating the map does not.
 //
 // Returns a handle to free with `pkcal_map_free`, or NULL on failure; `err` as for
 // `pkcal_machine_from_toml`.

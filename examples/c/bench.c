@@ -5,9 +5,11 @@
  *
  *   bench NOMINAL.toml MAP.json REAL.toml
  *
- * MAP.json: `pkcal calibrate` on a 21 x 21 grid over [150, 550] x [200, 400] mm of the
- * REAL machine's measurements, for NOMINAL.toml; examples/c/bench.sh makes the files,
- * builds this program against the release library and runs it. Targets: 1000 points of a
+ * MAP.json: a bicubic map fitted (as `pkcal calibrate` fits it) to a 21 x 21 grid over
+ * [150, 550] x [200, 400] mm of the REAL machine's noise-free measurements, for
+ * NOMINAL.toml; examples/c/bench.sh writes these files with the probe of
+ * crates/pkcal-ffi/examples/probe.rs (the very machine and map of the Rust bench), builds
+ * this program against the release library and runs it. Targets: 1000 points of a
  * Weyl sequence over [160, 540] x [210, 390] mm; the forward batch runs on the ideal
  * commands of 10 000 such targets. Each figure is the median (and the fastest) over 31
  * samples of the time per call (a sample repeats the whole set until it lasts at least
@@ -122,9 +124,13 @@ int main(int argc, char **argv) {
     size_t len = 0;
     char *text = read_file(argv[2], &len);
     pkcal_error err;
-    pkcal_map *map = text != NULL ? pkcal_map_from_json(text, len, nominal, &err) : NULL;
+    int readable = text != NULL;
+    pkcal_map *map = readable ? pkcal_map_from_json(text, len, nominal, &err) : NULL;
     free(text);
-    if (map == NULL) { fprintf(stderr, "bench: %s: cannot load the map\n", argv[2]); return 1; }
+    if (map == NULL) {
+        fprintf(stderr, "bench: %s: %s\n", argv[2], readable ? err.message : "cannot be read");
+        return 1;
+    }
 
     static struct compensation c;
     c.map = map;

@@ -14,6 +14,10 @@
 //! (`pkcal_forward_batch`). REPS: how often the whole set runs. The cost of one item is the
 //! difference of the counts at two REPS divided by the difference of the items; loading
 //! and the map's fit cancel out.
+//!
+//! `probe write DIR` writes the workload's files instead (DIR/nominal.toml, DIR/map.json,
+//! DIR/real.toml): what examples/c/bench.sh times from C, so that the C figures are of the
+//! very machine and map of the Rust bench.
 #![allow(missing_docs, unsafe_code)]
 
 #[path = "../tests/common/mod.rs"]
@@ -138,8 +142,26 @@ fn forward_c(reps: usize) -> f64 {
     poses[0] + poses[2 * POSES - 1]
 }
 
+/// The bench's machines and map, as files in `dir`.
+fn write_files(dir: &str) -> std::io::Result<()> {
+    let real = Scissor::paper_2015();
+    let nominal = real.to_nominal();
+    let dir = std::path::Path::new(dir);
+    std::fs::write(dir.join("nominal.toml"), common::machine_text(&nominal))?;
+    std::fs::write(dir.join("real.toml"), common::machine_text(&real))?;
+    let map = common::map_json(&nominal, &real, Method::Bicubic, 21, 21);
+    std::fs::write(dir.join("map.json"), map)
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if let (Some("write"), Some(dir)) = (args.get(1).map(String::as_str), args.get(2)) {
+        if let Err(e) = write_files(dir) {
+            eprintln!("probe: cannot write into {dir}: {e}");
+            std::process::exit(1);
+        }
+        return;
+    }
     let (Some(mode), Some(Ok(reps))) = (args.get(1), args.get(2).map(|r| r.parse::<usize>())) else {
         eprintln!("usage: probe MODE REPS (see the source for the modes)");
         std::process::exit(2);

@@ -13,6 +13,11 @@
 //!   codes, never undefined behaviour.
 //!
 //! Units: millimetres and radians, as in `pkcal-core`.
+//!
+//! Dependencies: `pkcal-core` and the parsers of `pkcal-io` (without its simulator and
+//! calibration modules), no rayon. The feature `v1-maps` adds the loading of version-1
+//! maps (the scissor's, as `pkcal calibrate` writes them), which refits the field with
+//! `pkcal-calib`.
 #![deny(missing_docs)]
 
 pub mod adapter;
