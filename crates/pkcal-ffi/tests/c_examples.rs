@@ -55,7 +55,10 @@ fn pkcal_binary() -> PathBuf {
 /// not the `staticlib` a C program links. With `v1-maps`: the scissor's maps from `pkcal
 /// calibrate` are version 1.
 fn static_library() -> PathBuf {
-    cargo_build(&["-p", "pkcal-ffi", "--lib", "--features", "v1-maps"], "libpkcal_ffi.a")
+    cargo_build(
+        &["-p", "pkcal-ffi", "--lib", "--features", "v1-maps"],
+        "libpkcal_ffi.a",
+    )
 }
 
 /// Compiles an example (`examples/<source>`) with `compiler` against the static library of

@@ -70,7 +70,6 @@ impl MapFile {
         file.content_sha256 = file.content_digest();
         file
     }
-
 }
 
 /// A loaded map: its file, its machine and the rebuilt field.
