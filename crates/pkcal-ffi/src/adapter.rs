@@ -214,6 +214,7 @@ fn kinematics(e: KinematicsError) -> PkcalStatus {
 /// with a NaN in it is NaN. (A chain of dependent additions: for a row, not a batch; see
 /// [`all_finite`].)
 #[inline]
+#[allow(clippy::eq_op)] // `v - v` on purpose: 0 or NaN.
 fn row_finite(values: &[f64]) -> bool {
     values.iter().fold(0.0, |sum, v| sum + (v - v)) == 0.0
 }
