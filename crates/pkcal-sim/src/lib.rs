@@ -7,6 +7,7 @@
 #![deny(missing_docs)]
 
 pub mod compare;
+pub mod generic;
 pub mod instrument;
 pub mod montecarlo;
 pub mod paths;

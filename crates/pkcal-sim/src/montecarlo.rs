@@ -29,7 +29,7 @@ pub enum Tolerance {
 }
 
 impl Tolerance {
-    fn draw(self, rng: &mut ChaCha8Rng) -> f64 {
+    pub(crate) fn draw(self, rng: &mut ChaCha8Rng) -> f64 {
         match self {
             Tolerance::Exact => 0.0,
             Tolerance::Normal(s) => Normal::new(0.0, s).map_or(0.0, |n| n.sample(rng)),
