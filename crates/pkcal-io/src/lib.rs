@@ -7,6 +7,8 @@
 
 mod error;
 pub mod frame;
+pub mod kind_scenario;
+pub mod kind_tolerances;
 pub mod limits;
 pub mod machine;
 pub mod machine_file;
