@@ -111,8 +111,9 @@ pub enum Command {
     /// Run the paper's simulation (built-in scenario paper-2015 by default) and print a
     /// table like its Table 1.
     Simulate(SimulateArgs),
-    /// Print the built-in scenario as a scenario file.
-    Scenario,
+    /// Print the built-in scenario as a scenario file (`--kind K`: a commented default
+    /// scenario of kind K).
+    Scenario(ScenarioArgs),
     /// Plan measurement poses: a grid or seeded random poses inside the workspace.
     Plan(PlanArgs),
     /// The virtual instrument: measure poses or commands on a real machine (simulated).
@@ -153,10 +154,19 @@ pub struct MonteCarloArgs {
     /// Machines to draw (at most 100000).
     #[arg(long, value_name = "N", value_parser = parse::machine_count)]
     pub machines: usize,
-    /// Measured grid NXxNY over [150, 550] × [200, 400] mm.
-    #[arg(long, default_value = "21x21", value_name = "NXxNY", value_parser = parse::spline_grid, conflicts_with = "sweep_grid")]
+    /// The kind of the machines (default: scissor-2015); the tolerance file names that
+    /// kind's parameters.
+    #[arg(long, value_name = "KIND")]
+    pub kind: Option<String>,
+    /// Measured grid: NXxNY over [150, 550] × [200, 400] mm for the scissor; counts per
+    /// pose axis (`7x7x3` for the delta) inside the workspace for other kinds.
+    #[arg(long, default_value = "21x21", value_name = "NXxNY[xNZ]", value_parser = montecarlo_grid, conflicts_with = "sweep_grid")]
     pub grid: String,
-    /// Instrument noise per axis, µm.
+    /// Calibration of other kinds: bicubic, rbf, identify or hybrid (default: a bicubic
+    /// map, rbf when an axis has fewer than 4 counts, identify beyond 3 pose axes).
+    #[arg(long, value_name = "METHOD", requires = "kind")]
+    pub method: Option<String>,
+    /// Instrument noise per axis, µm (on angles, 1 µm counts as 0.001°).
     #[arg(long, default_value_t = 0.0, value_name = "S", allow_negative_numbers = true, value_parser = parse::noise_um)]
     pub noise_um: f64,
     /// Held-out targets per machine.
@@ -176,6 +186,15 @@ pub struct MonteCarloArgs {
     pub threads: Option<usize>,
     #[command(flatten)]
     pub json: JsonArg,
+}
+
+/// `montecarlo --grid`: `NXxNY` (at least 4 each, the scissor's spline) or `NXxNYxNZ`
+/// (at least 2 each; other kinds), kept as given.
+fn montecarlo_grid(text: &str) -> Result<String, String> {
+    if text.split(['x', 'X', '×']).count() == 3 {
+        return parse::grid_counts(text, 2).map(|_| text.to_owned());
+    }
+    parse::spline_grid(text)
 }
 
 /// The inputs of a report or a figure.
@@ -323,6 +342,15 @@ pub struct SimulateArgs {
     pub sim: SimOverrides,
     #[command(flatten)]
     pub json: JsonArg,
+}
+
+/// Options of `scenario`.
+#[derive(Debug, Args)]
+pub struct ScenarioArgs {
+    /// The kind (`linear-delta`, `stewart`, `scissor-2015`); without it, the scissor's
+    /// built-in paper-2015 scenario.
+    #[arg(long, value_name = "KIND")]
+    pub kind: Option<String>,
 }
 
 /// Options of `plan`.

@@ -65,7 +65,11 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Import(args) => firmware::import(&args),
         Command::Export(args) => firmware::export(&args),
         Command::Gcode(args) => firmware::gcode(&args),
-        Command::Scenario => {
+        Command::Scenario(args) => {
+            if let Some(kind) = &args.kind {
+                out!("{}", generic::simulate::scenario_text(kind)?);
+                return Ok(());
+            }
             out!(
                 "{}",
                 pkcal_io::scenario_to_toml(&pkcal_sim::Scenario::paper_2015())

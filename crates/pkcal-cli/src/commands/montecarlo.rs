@@ -56,6 +56,17 @@ fn failure_lines(r: &MonteCarloResult) -> [String; 2] {
 }
 
 pub fn montecarlo(args: &MonteCarloArgs) -> Result<()> {
+    if let Some(kind) = &args.kind {
+        let info = pkcal_core::find_kind(kind).map_err(|e| anyhow::anyhow!("--kind {kind:?}: {e}"))?;
+        if info.name != "scissor-2015" {
+            return super::generic::montecarlo::montecarlo(args, info);
+        }
+    }
+    ensure!(
+        args.grid.split(['x', 'X', '×']).count() == 2,
+        "--grid {:?}: a scissor-2015 grid is NXxNY",
+        args.grid
+    );
     let path = &args.tolerances;
     let tolerances = pkcal_io::tolerances::parse_tolerances(&path.display().to_string(), &read_text(path)?)?;
     ensure!(

@@ -613,6 +613,9 @@ fn stats_json(s: &pkcal_calib::ComponentStats) -> Value {
 }
 
 pub fn compare_cmd(args: &CompareArgs) -> Result<()> {
+    if let Some(s) = super::simulate::kind_scenario(args.scenario.as_deref())? {
+        return super::generic::simulate::compare(args, s);
+    }
     let mut scenario = match &args.scenario {
         None => Scenario::compare_2015(),
         Some(path) => pkcal_io::parse_scenario(&path.display().to_string(), &read_text(path)?)?,

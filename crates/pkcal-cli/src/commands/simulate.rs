@@ -9,6 +9,17 @@ use super::read_text;
 use crate::cli::{SimOverrides, SimulateArgs};
 use crate::output::{finite, print_json};
 
+/// The scenario of `path` when it names a `kind` (any kind's layout); `None` for a
+/// scissor scenario (no `kind`) or no file.
+pub fn kind_scenario(path: Option<&std::path::Path>) -> Result<Option<pkcal_sim::generic::KindScenario>> {
+    let Some(path) = path else { return Ok(None) };
+    let text = read_text(path)?;
+    if pkcal_io::kind_scenario::scenario_kind(&text).is_none() {
+        return Ok(None);
+    }
+    Ok(Some(pkcal_io::kind_scenario::parse_kind_scenario(&path.display().to_string(), &text)?))
+}
+
 /// The scenario of `path` (or the built-in paper-2015) with the command line's overrides.
 pub fn load_scenario(path: Option<&std::path::Path>, o: &SimOverrides) -> Result<Scenario> {
     let mut scenario = match path {
@@ -33,6 +44,10 @@ pub fn load_scenario(path: Option<&std::path::Path>, o: &SimOverrides) -> Result
 }
 
 pub fn simulate(args: &SimulateArgs) -> Result<()> {
+    if let Some(mut s) = kind_scenario(args.scenario.as_deref())? {
+        super::generic::simulate::apply_overrides(&mut s, &args.sim)?;
+        return super::generic::simulate::simulate(&s, args.json.json);
+    }
     let scenario = load_scenario(args.scenario.as_deref(), &args.sim)?;
     let result = pkcal_sim::simulate(&scenario, args.sim.iterations)
         .with_context(|| format!("scenario `{}`", scenario.name))?;
@@ -70,7 +85,7 @@ fn to_json(r: &SimulationResult) -> Result<Value> {
 }
 
 /// A number of µm with 5 significant digits, in the style of the paper's table.
-fn um(v: f64) -> String {
+pub(crate) fn um(v: f64) -> String {
     if v == 0.0 {
         return "0".into();
     }

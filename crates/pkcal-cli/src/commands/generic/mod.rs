@@ -7,6 +7,8 @@ mod identify;
 mod measure;
 mod optimal;
 mod plan;
+pub mod simulate;
+pub mod montecarlo;
 
 use std::path::Path;
 
