@@ -35,17 +35,31 @@ fn the_table_shows_the_figures_of_the_json() {
         for k in 0..=axes {
             let pick = |when: &str| {
                 let s = &held[when];
-                if k < axes { s["axes"][k].clone() } else { s["position"].clone() }
+                if k < axes {
+                    s["axes"][k].clone()
+                } else {
+                    s["position"].clone()
+                }
             };
             let (b, a) = (pick("before"), pick("after"));
             let unit = if b["unit"] == "um" { "µm" } else { "°" };
             let label = format!("{} ({unit})", b["axis"].as_str().expect("axis"));
-            let row = table.lines().find(|l| l.starts_with(&label)).unwrap_or_else(|| panic!("{label}:\n{table}"));
-            let cells: Vec<&str> = row[label.len()..].split_whitespace().filter(|c| *c != "|").collect();
+            let row = table
+                .lines()
+                .find(|l| l.starts_with(&label))
+                .unwrap_or_else(|| panic!("{label}:\n{table}"));
+            let cells: Vec<&str> = row[label.len()..]
+                .split_whitespace()
+                .filter(|c| *c != "|")
+                .collect();
             let expected: Vec<String> = ["max", "mean", "rms"]
                 .iter()
                 .map(|f| five(b[f].as_f64().expect("number")))
-                .chain(["max", "mean", "rms"].iter().map(|f| five(a[f].as_f64().expect("number"))))
+                .chain(
+                    ["max", "mean", "rms"]
+                        .iter()
+                        .map(|f| five(a[f].as_f64().expect("number"))),
+                )
                 .collect();
             assert_eq!(cells, expected, "{kind} {label}");
         }
@@ -60,12 +74,36 @@ fn the_same_seed_gives_the_same_output_and_another_seed_another() {
     let dir = common::setup("gen-sim", "seed");
     write(&dir, "s.toml", &ok(&dir, &["scenario", "--kind", "linear-delta"]));
     let one = ok(&dir, &["simulate", "--scenario", "s.toml", "--seed", "5"]);
-    assert_eq!(one, ok(&dir, &["simulate", "--scenario", "s.toml", "--seed", "5"]));
-    assert_ne!(one, ok(&dir, &["simulate", "--scenario", "s.toml", "--seed", "6"]));
-    let tol = "kind = \"linear-delta\"\n[tolerances]\nradius_a = { normal = 0.3 }\nendstop_b = { uniform = 2.0 }\n";
+    assert_eq!(
+        one,
+        ok(&dir, &["simulate", "--scenario", "s.toml", "--seed", "5"])
+    );
+    assert_ne!(
+        one,
+        ok(&dir, &["simulate", "--scenario", "s.toml", "--seed", "6"])
+    );
+    let tol =
+        "kind = \"linear-delta\"\n[tolerances]\nradius_a = { normal = 0.3 }\nendstop_b = { uniform = 2.0 }\n";
     write(&dir, "tol.toml", tol);
     let mc = |seed: &str| {
-        ok(&dir, &["montecarlo", "--kind", "linear-delta", "--tolerances", "tol.toml", "--machines", "4", "--grid", "5x5x3", "--targets", "20", "--seed", seed])
+        ok(
+            &dir,
+            &[
+                "montecarlo",
+                "--kind",
+                "linear-delta",
+                "--tolerances",
+                "tol.toml",
+                "--machines",
+                "4",
+                "--grid",
+                "5x5x3",
+                "--targets",
+                "20",
+                "--seed",
+                seed,
+            ],
+        )
     };
     assert_eq!(mc("2"), mc("2"));
     assert_ne!(mc("2"), mc("3"));
@@ -86,13 +124,27 @@ fn bad_scenario_files_are_refused_with_file_line_and_key() {
         let bad: String = text
             .lines()
             .enumerate()
-            .map(|(i, l)| if i + 1 == n { format!("{replacement}\n") } else { format!("{l}\n") })
+            .map(|(i, l)| {
+                if i + 1 == n {
+                    format!("{replacement}\n")
+                } else {
+                    format!("{l}\n")
+                }
+            })
             .collect();
         write(&dir, "bad.toml", &bad);
-        refused(&dir, &["simulate", "--scenario", "bad.toml"], &[&format!("bad.toml:{n}:"), key]);
+        refused(
+            &dir,
+            &["simulate", "--scenario", "bad.toml"],
+            &[&format!("bad.toml:{n}:"), key],
+        );
     }
     write(&dir, "s.toml", &text);
-    refused(&dir, &["simulate", "--scenario", "s.toml", "--iterations", "2"], &["--iterations 2"]);
+    refused(
+        &dir,
+        &["simulate", "--scenario", "s.toml", "--iterations", "2"],
+        &["--iterations 2"],
+    );
 }
 
 #[test]
@@ -100,11 +152,20 @@ fn compare_says_why_a_map_does_not_apply_to_the_stewart_platform() {
     let dir = common::setup("gen-sim", "compare");
     write(&dir, "s.toml", &ok(&dir, &["scenario", "--kind", "stewart"]));
     let out = ok(&dir, &["compare", "--scenario", "s.toml", "--targets", "50"]);
-    assert!(out.contains("not applicable: a stewart pose has 6 coordinates"), "{out}");
-    let identify = out.lines().find(|l| l.starts_with("identify")).expect("identify row");
+    assert!(
+        out.contains("not applicable: a stewart pose has 6 coordinates"),
+        "{out}"
+    );
+    let identify = out
+        .lines()
+        .find(|l| l.starts_with("identify"))
+        .expect("identify row");
     assert!(!identify.contains("not applicable"), "{identify}");
     write(&dir, "d.toml", &ok(&dir, &["scenario", "--kind", "linear-delta"]));
-    let data = json(&dir, &["compare", "--scenario", "d.toml", "--targets", "50", "--json"]);
+    let data = json(
+        &dir,
+        &["compare", "--scenario", "d.toml", "--targets", "50", "--json"],
+    );
     let methods = data["methods"].as_array().expect("methods");
     assert_eq!(methods.len(), 5);
     assert!(methods.iter().all(|m| m["result"].is_object()), "{data}");
@@ -114,9 +175,23 @@ fn compare_says_why_a_map_does_not_apply_to_the_stewart_platform() {
 fn montecarlo_counts_failed_machines_in_its_percentiles() {
     let dir = common::setup("gen-sim", "mc-fail");
     // Arms up to 120 mm off and 50 % scale errors: most machines cannot be compensated.
-    let tol = "kind = \"linear-delta\"\n[tolerances]\narm_a = { uniform = 120.0 }\nscale_b = { uniform = 0.5 }\n";
+    let tol =
+        "kind = \"linear-delta\"\n[tolerances]\narm_a = { uniform = 120.0 }\nscale_b = { uniform = 0.5 }\n";
     write(&dir, "tol.toml", tol);
-    let args = ["montecarlo", "--kind", "linear-delta", "--tolerances", "tol.toml", "--machines", "12", "--grid", "5x5x3", "--targets", "30", "--json"];
+    let args = [
+        "montecarlo",
+        "--kind",
+        "linear-delta",
+        "--tolerances",
+        "tol.toml",
+        "--machines",
+        "12",
+        "--grid",
+        "5x5x3",
+        "--targets",
+        "30",
+        "--json",
+    ];
     let r = json(&dir, &args);
     let count = |k: &str| r[k].as_u64().expect(k);
     assert_eq!(count("machines"), 12);
@@ -125,7 +200,33 @@ fn montecarlo_counts_failed_machines_in_its_percentiles() {
     assert_eq!(count("succeeded") + failed, 12, "{r}");
     // The largest after-calibration error is a failure, not the best of the survivors.
     assert!(r["after_max_um"]["max"].is_null(), "{r}");
-    refused(&dir, &["montecarlo", "--kind", "linear-delta", "--tolerances", "tol.toml", "--machines", "2", "--spec-um", "10"], &["--spec-um", "scissor-2015"]);
+    refused(
+        &dir,
+        &[
+            "montecarlo",
+            "--kind",
+            "linear-delta",
+            "--tolerances",
+            "tol.toml",
+            "--machines",
+            "2",
+            "--spec-um",
+            "10",
+        ],
+        &["--spec-um", "scissor-2015"],
+    );
     write(&dir, "wrong.toml", "[tolerances]\nh1 = { normal = 0.1 }\n");
-    refused(&dir, &["montecarlo", "--kind", "linear-delta", "--tolerances", "wrong.toml", "--machines", "2"], &["wrong.toml:2:", "tolerances.h1"]);
+    refused(
+        &dir,
+        &[
+            "montecarlo",
+            "--kind",
+            "linear-delta",
+            "--tolerances",
+            "wrong.toml",
+            "--machines",
+            "2",
+        ],
+        &["wrong.toml:2:", "tolerances.h1"],
+    );
 }

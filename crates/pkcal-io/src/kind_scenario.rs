@@ -142,7 +142,13 @@ struct Src<'a> {
 }
 
 impl Src<'_> {
-    fn bad<T>(&self, span: core::ops::Range<usize>, key: &str, value: impl ToString, reason: impl Into<String>) -> Result<T, FormatError> {
+    fn bad<T>(
+        &self,
+        span: core::ops::Range<usize>,
+        key: &str,
+        value: impl ToString,
+        reason: impl Into<String>,
+    ) -> Result<T, FormatError> {
         Err(value_error(self.file, self.text, span, key, value, reason))
     }
 
@@ -152,7 +158,12 @@ impl Src<'_> {
             // In range, so it fits a usize.
             Ok(usize::try_from(n).unwrap_or(0))
         } else {
-            self.bad(v.span(), key, n, format!("must be a whole number from {min} to {max}"))
+            self.bad(
+                v.span(),
+                key,
+                n,
+                format!("must be a whole number from {min} to {max}"),
+            )
         }
     }
 
@@ -169,7 +180,12 @@ impl Src<'_> {
         let p = v.get_ref();
         if p.len() != m || p.iter().any(|x| !x.is_finite()) {
             let axes: Vec<&str> = info.pose_names().collect();
-            return self.bad(v.span(), key, format!("{p:?}"), format!("must be {m} finite numbers ({})", axes.join(", ")));
+            return self.bad(
+                v.span(),
+                key,
+                format!("{p:?}"),
+                format!("must be {m} finite numbers ({})", axes.join(", ")),
+            );
         }
         Ok(p.clone())
     }
@@ -219,13 +235,30 @@ pub fn parse_kind_scenario(file: &str, text: &str) -> Result<KindScenario, Forma
     })
 }
 
-fn instrument(src: &Src<'_>, i: &InstrumentToml, info: &KindInfo, sensor: &mut pkcal_sim::generic::PoseSensor) -> Result<(), FormatError> {
+fn instrument(
+    src: &Src<'_>,
+    i: &InstrumentToml,
+    info: &KindInfo,
+    sensor: &mut pkcal_sim::generic::PoseSensor,
+) -> Result<(), FormatError> {
     let m = info.pose_axes.len();
     if let Some(s) = &i.sigma {
         let v = s.get_ref();
         if v.len() != m || v.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
-            let units: Vec<String> = info.pose_axes.iter().map(|a| format!("{} {}", a.name, a.unit.symbol())).collect();
-            return src.bad(s.span(), "instrument.sigma", format!("{v:?}"), format!("must be {m} finite numbers ≥ 0, one per pose axis ({})", units.join(", ")));
+            let units: Vec<String> = info
+                .pose_axes
+                .iter()
+                .map(|a| format!("{} {}", a.name, a.unit.symbol()))
+                .collect();
+            return src.bad(
+                s.span(),
+                "instrument.sigma",
+                format!("{v:?}"),
+                format!(
+                    "must be {m} finite numbers ≥ 0, one per pose axis ({})",
+                    units.join(", ")
+                ),
+            );
         }
         sensor.sigma.clone_from(v);
     }
@@ -234,12 +267,26 @@ fn instrument(src: &Src<'_>, i: &InstrumentToml, info: &KindInfo, sensor: &mut p
         for n in names.get_ref() {
             let Some(k) = info.pose_names().position(|a| a == n) else {
                 let axes: Vec<&str> = info.pose_names().collect();
-                return src.bad(names.span(), "instrument.measure", format!("\"{n}\""), format!("not a pose axis of a {}; the axes are {}", info.name, axes.join(", ")));
+                return src.bad(
+                    names.span(),
+                    "instrument.measure",
+                    format!("\"{n}\""),
+                    format!(
+                        "not a pose axis of a {}; the axes are {}",
+                        info.name,
+                        axes.join(", ")
+                    ),
+                );
             };
             measured[k] = true;
         }
         if !measured.contains(&true) {
-            return src.bad(names.span(), "instrument.measure", "[]", "at least one pose axis must be measured");
+            return src.bad(
+                names.span(),
+                "instrument.measure",
+                "[]",
+                "at least one pose axis must be measured",
+            );
         }
         sensor.measured = measured;
     }
@@ -255,7 +302,9 @@ fn plan_of(src: &Src<'_>, p: &PlanToml, info: &KindInfo, default: Plan) -> Resul
     let layout = match (&p.grid, &p.random) {
         (Some(g), None) => {
             let counts = g.get_ref();
-            let ok = !counts.is_empty() && counts.len() <= m.min(3) && counts.iter().all(|c| (2..=1000).contains(c));
+            let ok = !counts.is_empty()
+                && counts.len() <= m.min(3)
+                && counts.iter().all(|c| (2..=1000).contains(c));
             let total: i64 = counts.iter().product();
             if !ok || total > MAX_POINTS {
                 return src.bad(g.span(), "plan.grid", format!("{counts:?}"), format!("must be 1 to {} counts from 2 to 1000 (the first pose axes; at most {MAX_POINTS} poses)", m.min(3)));
@@ -266,15 +315,25 @@ fn plan_of(src: &Src<'_>, p: &PlanToml, info: &KindInfo, default: Plan) -> Resul
             count: src.count(n, "plan.random", 1, MAX_POINTS)?,
             seed: src.seed(&p.seed, "plan.seed", 2)?,
         },
-        (Some(g), Some(_)) => return src.bad(g.span(), "plan.grid", "…", "give `grid` or `random`, not both"),
+        (Some(g), Some(_)) => {
+            return src.bad(g.span(), "plan.grid", "…", "give `grid` or `random`, not both");
+        }
         (None, None) => default.layout,
     };
     let region = match &p.region {
         None => None,
         Some(r) => {
             let v = r.get_ref();
-            if v.len() != m || v.iter().any(|[lo, hi]| !(lo.is_finite() && hi.is_finite() && lo < hi)) {
-                return src.bad(r.span(), "plan.region", format!("{v:?}"), format!("must be {m} pairs [min, max] with min < max, one per pose axis"));
+            if v.len() != m
+                || v.iter()
+                    .any(|[lo, hi]| !(lo.is_finite() && hi.is_finite() && lo < hi))
+            {
+                return src.bad(
+                    r.span(),
+                    "plan.region",
+                    format!("{v:?}"),
+                    format!("must be {m} pairs [min, max] with min < max, one per pose axis"),
+                );
             }
             Some(v.clone())
         }
@@ -288,7 +347,14 @@ fn method_of(src: &Src<'_>, c: &CalibrationToml, default: Method) -> Result<Meth
         Some(k) => match k.get_ref().as_str() {
             "bicubic" => MapKind::Bicubic,
             "rbf" => MapKind::Rbf,
-            other => return src.bad(k.span(), "calibration.map", format!("\"{other}\""), "must be \"bicubic\" or \"rbf\""),
+            other => {
+                return src.bad(
+                    k.span(),
+                    "calibration.map",
+                    format!("\"{other}\""),
+                    "must be \"bicubic\" or \"rbf\"",
+                );
+            }
         },
     };
     let Some(m) = &c.method else {
@@ -302,7 +368,14 @@ fn method_of(src: &Src<'_>, c: &CalibrationToml, default: Method) -> Result<Meth
         "map" => Method::Map(map),
         "identify" => Method::Identify,
         "hybrid" => Method::Hybrid(map),
-        other => return src.bad(m.span(), "calibration.method", format!("\"{other}\""), "must be \"map\", \"identify\" or \"hybrid\""),
+        other => {
+            return src.bad(
+                m.span(),
+                "calibration.method",
+                format!("\"{other}\""),
+                "must be \"map\", \"identify\" or \"hybrid\"",
+            );
+        }
     })
 }
 
@@ -351,18 +424,31 @@ mod tests {
             ("measure = [", "measure = [\"q\"] #", "instrument.measure"),
             ("grid = [", "grid = [7, 1, 4] #", "plan.grid"),
             ("method = ", "method = \"magic\" #", "calibration.method"),
-            ("delta_radius = ", "delta_radius = -5.0 #", "geometry.delta_radius"),
+            (
+                "delta_radius = ",
+                "delta_radius = -5.0 #",
+                "geometry.delta_radius",
+            ),
         ] {
             let n = line(&text, from);
             let bad: String = text
                 .lines()
                 .enumerate()
-                .map(|(i, l)| if i + 1 == n { format!("{to}{l}\n") } else { format!("{l}\n") })
+                .map(|(i, l)| {
+                    if i + 1 == n {
+                        format!("{to}{l}\n")
+                    } else {
+                        format!("{l}\n")
+                    }
+                })
                 .collect();
             let e = parse_kind_scenario("bad.toml", &bad).expect_err(key);
             assert_eq!(e.line(), n, "{key}: {e}");
             let shown = e.to_string();
-            assert!(shown.starts_with(&format!("bad.toml:{n}:")) && shown.contains(key), "{shown}");
+            assert!(
+                shown.starts_with(&format!("bad.toml:{n}:")) && shown.contains(key),
+                "{shown}"
+            );
         }
     }
 }

@@ -19,9 +19,9 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use crate::FormatError;
+use crate::kind_scenario::machine_lines;
 use crate::machine_file::parse_any_machine;
 use crate::spans::{toml_error, value_error};
-use crate::kind_scenario::machine_lines;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -50,31 +50,76 @@ pub fn parse_kind_tolerances(file: &str, text: &str, kind: &KindInfo) -> Result<
     if let Some(k) = &raw.kind
         && find_kind(k.get_ref()).map_or(true, |i| i.name != kind.name)
     {
-        return Err(value_error(file, text, k.span(), "kind", format!("\"{}\"", k.get_ref()), format!("the command is for {}", kind.name)));
+        return Err(value_error(
+            file,
+            text,
+            k.span(),
+            "kind",
+            format!("\"{}\"", k.get_ref()),
+            format!("the command is for {}", kind.name),
+        ));
     }
     let nominal = if raw.geometry.is_some() {
         if raw.kind.is_none() {
             let at = text.find("[geometry]").unwrap_or(0);
-            return Err(value_error(file, text, at..at, "geometry", "[geometry]", format!("a geometry needs its kind: put `kind = \"{}\"` at the top of the file", kind.name)));
+            return Err(value_error(
+                file,
+                text,
+                at..at,
+                "geometry",
+                "[geometry]",
+                format!(
+                    "a geometry needs its kind: put `kind = \"{}\"` at the top of the file",
+                    kind.name
+                ),
+            ));
         }
         parse_any_machine(file, &machine_lines(text, &["geometry"]))?
     } else {
-        AnyMachine::default_of(kind).ok_or_else(|| value_error(file, text, 0..0, "kind", kind.name, "not registered"))?
+        AnyMachine::default_of(kind)
+            .ok_or_else(|| value_error(file, text, 0..0, "kind", kind.name, "not registered"))?
     };
     let mut params = vec![Tolerance::Exact; kind.params.len()];
     for (key, dist) in &raw.tolerances {
         let full = format!("tolerances.{key}");
         let Some(k) = kind.param_index(key) else {
             let known: Vec<&str> = kind.params.iter().map(|p| p.name).collect();
-            return Err(value_error(file, text, dist.span(), full, "…", format!("unknown error parameter of a {}; the known ones are {}", kind.name, known.join(", "))));
+            return Err(value_error(
+                file,
+                text,
+                dist.span(),
+                full,
+                "…",
+                format!(
+                    "unknown error parameter of a {}; the known ones are {}",
+                    kind.name,
+                    known.join(", ")
+                ),
+            ));
         };
         let d = dist.get_ref();
         params[k] = match (d.normal, d.uniform) {
             (Some(s), None) if s.is_finite() && s >= 0.0 => Tolerance::Normal(s),
             (None, Some(h)) if h.is_finite() && h >= 0.0 => Tolerance::Uniform(h),
-            (Some(v), None) | (None, Some(v)) => return Err(value_error(file, text, dist.span(), full, v, "must be a finite number ≥ 0")),
+            (Some(v), None) | (None, Some(v)) => {
+                return Err(value_error(
+                    file,
+                    text,
+                    dist.span(),
+                    full,
+                    v,
+                    "must be a finite number ≥ 0",
+                ));
+            }
             _ => {
-                return Err(value_error(file, text, dist.span(), full, "{…}", "give exactly one of `normal = σ` or `uniform = half-width`"));
+                return Err(value_error(
+                    file,
+                    text,
+                    dist.span(),
+                    full,
+                    "{…}",
+                    "give exactly one of `normal = σ` or `uniform = half-width`",
+                ));
             }
         };
     }
@@ -91,13 +136,36 @@ mod tests {
 
     #[test]
     fn tolerances_are_read_by_name_and_bad_ones_refused_at_their_line() {
-        let t = parse_kind_tolerances("t.toml", "[tolerances]\nradius_a = { normal = 0.3 }\nendstop_c = { uniform = 2.0 }\n", delta()).expect("valid");
-        assert_eq!(t.params[delta().param_index("radius_a").expect("name")], Tolerance::Normal(0.3));
-        assert_eq!(t.params[delta().param_index("endstop_c").expect("name")], Tolerance::Uniform(2.0));
-        assert_eq!(t.params.iter().filter(|p| **p == Tolerance::Exact).count(), delta().params.len() - 2);
-        let e = parse_kind_tolerances("t.toml", "[tolerances]\nradius_a = { normal = 0.3 }\nh1 = { normal = 1.0 }\n", delta()).expect_err("scissor name");
-        assert!(matches!(&e, FormatError::Value { key, line: 3, .. } if key == "tolerances.h1"), "{e}");
-        let e = parse_kind_tolerances("t.toml", "kind = \"stewart\"\n[tolerances]\n", delta()).expect_err("other kind");
+        let t = parse_kind_tolerances(
+            "t.toml",
+            "[tolerances]\nradius_a = { normal = 0.3 }\nendstop_c = { uniform = 2.0 }\n",
+            delta(),
+        )
+        .expect("valid");
+        assert_eq!(
+            t.params[delta().param_index("radius_a").expect("name")],
+            Tolerance::Normal(0.3)
+        );
+        assert_eq!(
+            t.params[delta().param_index("endstop_c").expect("name")],
+            Tolerance::Uniform(2.0)
+        );
+        assert_eq!(
+            t.params.iter().filter(|p| **p == Tolerance::Exact).count(),
+            delta().params.len() - 2
+        );
+        let e = parse_kind_tolerances(
+            "t.toml",
+            "[tolerances]\nradius_a = { normal = 0.3 }\nh1 = { normal = 1.0 }\n",
+            delta(),
+        )
+        .expect_err("scissor name");
+        assert!(
+            matches!(&e, FormatError::Value { key, line: 3, .. } if key == "tolerances.h1"),
+            "{e}"
+        );
+        let e = parse_kind_tolerances("t.toml", "kind = \"stewart\"\n[tolerances]\n", delta())
+            .expect_err("other kind");
         assert!(e.to_string().contains("linear-delta"), "{e}");
     }
 
@@ -106,7 +174,8 @@ mod tests {
         let machine = AnyMachine::default_of(delta()).expect("default");
         let text = crate::machine_file::any_machine_to_toml(&machine);
         let geometry = text.split("[errors]").next().expect("text");
-        let t = parse_kind_tolerances("t.toml", &format!("{geometry}[tolerances]\n"), delta()).expect("valid");
+        let t =
+            parse_kind_tolerances("t.toml", &format!("{geometry}[tolerances]\n"), delta()).expect("valid");
         assert_eq!(t.nominal, machine);
         let bad = format!("{geometry}rods = 3\n[tolerances]\n");
         let e = parse_kind_tolerances("t.toml", &bad, delta()).expect_err("unknown key");

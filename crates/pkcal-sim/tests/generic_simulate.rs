@@ -38,9 +38,17 @@ fn identification_of_a_noise_free_delta_and_stewart_predicts_the_held_out_poses(
         assert_eq!(r.calibration_failure, None, "{kind}");
         let held = &r.sets[0];
         assert_eq!(held.after.failures.total(), 0, "{kind}");
-        assert!(held.before.position.rms > 50.0, "{kind}: {:?}", held.before.position);
+        assert!(
+            held.before.position.rms > 50.0,
+            "{kind}: {:?}",
+            held.before.position
+        );
         // The truth is in the model: only the solver's tolerance remains.
-        assert!(held.after.position.max < 1e-3, "{kind}: {:?}", held.after.position);
+        assert!(
+            held.after.position.max < 1e-3,
+            "{kind}: {:?}",
+            held.after.position
+        );
         for a in &held.after.axes {
             assert!(a.max < 1e-3, "{kind} {}: {a:?}", a.axis);
         }
@@ -54,12 +62,23 @@ fn the_stewart_default_identifies_and_a_map_is_refused_with_the_reason() {
     let r = run(&s).expect("runs");
     let held = &r.sets[0];
     // σ = 10 µm per position axis: the identified model is far better than the nominal.
-    assert!(held.after.position.rms < 0.1 * held.before.position.rms, "{:?}", held.after.position);
+    assert!(
+        held.after.position.rms < 0.1 * held.before.position.rms,
+        "{:?}",
+        held.after.position
+    );
     let outcomes = compare_methods(&s);
-    let map = outcomes.iter().find(|o| o.method == Method::Map(MapKind::Rbf)).expect("listed");
+    let map = outcomes
+        .iter()
+        .find(|o| o.method == Method::Map(MapKind::Rbf))
+        .expect("listed");
     let reason = map.result.as_ref().expect_err("no 6-D map").to_string();
     assert!(reason.contains("6 coordinates"), "{reason}");
-    assert!(outcomes.iter().any(|o| o.method == Method::Identify && o.result.is_ok()));
+    assert!(
+        outcomes
+            .iter()
+            .any(|o| o.method == Method::Identify && o.result.is_ok())
+    );
 }
 
 #[test]

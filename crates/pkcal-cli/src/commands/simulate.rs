@@ -17,7 +17,10 @@ pub fn kind_scenario(path: Option<&std::path::Path>) -> Result<Option<pkcal_sim:
     if pkcal_io::kind_scenario::scenario_kind(&text).is_none() {
         return Ok(None);
     }
-    Ok(Some(pkcal_io::kind_scenario::parse_kind_scenario(&path.display().to_string(), &text)?))
+    Ok(Some(pkcal_io::kind_scenario::parse_kind_scenario(
+        &path.display().to_string(),
+        &text,
+    )?))
 }
 
 /// The scenario of `path` (or the built-in paper-2015) with the command line's overrides.

@@ -36,7 +36,17 @@ fn write_instrument(out: &mut String, s: &KindScenario) {
     let units: Vec<String> = info
         .pose_axes
         .iter()
-        .map(|a| format!("{} {}", a.name, if a.unit == Unit::Millimetre { "mm" } else { a.unit.symbol() }))
+        .map(|a| {
+            format!(
+                "{} {}",
+                a.name,
+                if a.unit == Unit::Millimetre {
+                    "mm"
+                } else {
+                    a.unit.symbol()
+                }
+            )
+        })
         .collect();
     let measured: Vec<String> = info
         .pose_names()
@@ -46,21 +56,40 @@ fn write_instrument(out: &mut String, s: &KindScenario) {
         .collect();
     // Writing to a String cannot fail.
     let _ = writeln!(out, "\n[instrument]");
-    let _ = writeln!(out, "sigma = {}   # σ per pose axis ({})", list(&s.sensor.sigma), units.join(", "));
+    let _ = writeln!(
+        out,
+        "sigma = {}   # σ per pose axis ({})",
+        list(&s.sensor.sigma),
+        units.join(", ")
+    );
     let _ = writeln!(out, "measure = [{}]   # the pose axes read", measured.join(", "));
-    let _ = writeln!(out, "repeats = {}   # readings averaged per pose", s.sensor.repeats);
+    let _ = writeln!(
+        out,
+        "repeats = {}   # readings averaged per pose",
+        s.sensor.repeats
+    );
     let _ = writeln!(out, "seed = {}   # seed of the noise", s.sensor.seed);
 }
 
 fn write_plan(out: &mut String, s: &KindScenario) {
-    let _ = writeln!(out, "\n[plan]   # the measured poses, in the workspace (or `region`)");
+    let _ = writeln!(
+        out,
+        "\n[plan]   # the measured poses, in the workspace (or `region`)"
+    );
     match &s.plan.layout {
         Layout::Grid(counts) => {
             let c: Vec<String> = counts.iter().map(ToString::to_string).collect();
-            let _ = writeln!(out, "grid = [{}]   # counts along the first pose axes; or random = N with seed = S", c.join(", "));
+            let _ = writeln!(
+                out,
+                "grid = [{}]   # counts along the first pose axes; or random = N with seed = S",
+                c.join(", ")
+            );
         }
         Layout::Random { count, seed } => {
-            let _ = writeln!(out, "random = {count}   # seeded random poses; or grid = [NX, NY, NZ]");
+            let _ = writeln!(
+                out,
+                "random = {count}   # seeded random poses; or grid = [NX, NY, NZ]"
+            );
             let _ = writeln!(out, "seed = {seed}");
         }
     }
@@ -68,7 +97,10 @@ fn write_plan(out: &mut String, s: &KindScenario) {
         let pairs: Vec<String> = r.iter().map(|p| list(p)).collect();
         let _ = writeln!(out, "region = [{}]", pairs.join(", "));
     } else {
-        let _ = writeln!(out, "# region = [[min, max], …]   # default: the workspace's box, shrunk until the grid fits");
+        let _ = writeln!(
+            out,
+            "# region = [[min, max], …]   # default: the workspace's box, shrunk until the grid fits"
+        );
     }
 }
 
@@ -79,13 +111,23 @@ fn write_method(out: &mut String, method: Method) {
         Method::Hybrid(k) => ("hybrid", Some(k)),
     };
     let _ = writeln!(out, "\n[calibration]");
-    let _ = writeln!(out, "method = \"{name}\"   # map | identify | hybrid (identify, then a map of the residual)");
+    let _ = writeln!(
+        out,
+        "method = \"{name}\"   # map | identify | hybrid (identify, then a map of the residual)"
+    );
     match map {
         Some(k) => {
-            let _ = writeln!(out, "map = \"{}\"   # bicubic (a grid plan, ≥ 4 per axis) | rbf (any plan)", k.name());
+            let _ = writeln!(
+                out,
+                "map = \"{}\"   # bicubic (a grid plan, ≥ 4 per axis) | rbf (any plan)",
+                k.name()
+            );
         }
         None => {
-            let _ = writeln!(out, "# map = \"rbf\"   # for a hybrid; maps need ≤ 3 pose axes, all measured");
+            let _ = writeln!(
+                out,
+                "# map = \"rbf\"   # for a hybrid; maps need ≤ 3 pose axes, all measured"
+            );
         }
     }
 }
@@ -107,10 +149,20 @@ pub fn kind_scenario_to_toml(s: &KindScenario) -> String {
     let _ = writeln!(out, "\n[targets]   # held-out poses, inside the measured region");
     let _ = writeln!(out, "count = {}\nseed = {}", s.targets, s.target_seed);
     for p in &s.paths {
-        let _ = writeln!(out, "\n[[path]]\nname = {:?}\nfrom = {}\nto = {}\npoints = {}", p.name, list(&p.from), list(&p.to), p.points);
+        let _ = writeln!(
+            out,
+            "\n[[path]]\nname = {:?}\nfrom = {}\nto = {}\npoints = {}",
+            p.name,
+            list(&p.from),
+            list(&p.to),
+            p.points
+        );
     }
     if s.paths.is_empty() {
-        let _ = writeln!(out, "\n# [[path]]   # a straight path in pose space\n# name = \"p\"\n# from = [...]\n# to = [...]\n# points = 41");
+        let _ = writeln!(
+            out,
+            "\n# [[path]]   # a straight path in pose space\n# name = \"p\"\n# from = [...]\n# to = [...]\n# points = 41"
+        );
     }
     out
 }

@@ -14,9 +14,11 @@ mod run;
 
 use pkcal_core::{AnyMachine, KindInfo};
 
-pub use montecarlo::{KindMonteCarlo, KindMonteCarloResult, KindTolerances, MachinePercentiles, run_montecarlo};
+pub use montecarlo::{
+    KindMonteCarlo, KindMonteCarloResult, KindTolerances, MachinePercentiles, run_montecarlo,
+};
 pub use result::{AxisStats, ErrorSummary, Failures, KindResult, SetResult};
-pub use run::{KindSimError, compare_methods, run, MethodOutcome};
+pub use run::{KindSimError, MethodOutcome, compare_methods, run};
 
 /// The virtual instrument of a scenario.
 #[derive(Debug, Clone, PartialEq)]

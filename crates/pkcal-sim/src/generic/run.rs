@@ -75,7 +75,9 @@ fn check<const M: usize>(s: &KindScenario, names: &str) -> Result<(), KindSimErr
         if n == M {
             Ok(())
         } else {
-            Err(invalid(format!("{what} has {n} values; a pose has {M} ({names})")))
+            Err(invalid(format!(
+                "{what} has {n} values; a pose has {M} ({names})"
+            )))
         }
     };
     len("the instrument's sigma", s.sensor.sigma.len())?;
@@ -182,7 +184,13 @@ fn measure<K: Kind<N, M>, const N: usize, const M: usize>(
     nominal: &K,
     poses: &[Pose<M>],
 ) -> Data<N, M> {
-    let sigma = Pose::<M>::from_fn(|k, _| if s.sensor.measured[k] { s.sensor.sigma[k] } else { 0.0 });
+    let sigma = Pose::<M>::from_fn(|k, _| {
+        if s.sensor.measured[k] {
+            s.sensor.sigma[k]
+        } else {
+            0.0
+        }
+    });
     let mut instrument = PoseInstrument::new(&sigma, s.sensor.seed);
     let repeats = s.sensor.repeats.max(1);
     let mut data = Vec::with_capacity(poses.len());
@@ -247,7 +255,13 @@ fn identified<K: Kind<N, M>, const N: usize, const M: usize>(
 ) -> Result<K, String> {
     let mask: [bool; M] = core::array::from_fn(|k| s.sensor.measured[k]);
     // σ weighs the residuals; an exact axis gets a small σ of its own unit.
-    let sigma = Pose::<M>::from_fn(|k, _| if s.sensor.sigma[k] > 0.0 { s.sensor.sigma[k] } else { 1e-3 });
+    let sigma = Pose::<M>::from_fn(|k, _| {
+        if s.sensor.sigma[k] > 0.0 {
+            s.sensor.sigma[k]
+        } else {
+            1e-3
+        }
+    });
     let observations: Vec<Observation<N, M>> = data
         .iter()
         .map(|(q, p)| Observation::Pose {

@@ -5,10 +5,10 @@
 mod calibrate;
 mod identify;
 mod measure;
+pub mod montecarlo;
 mod optimal;
 mod plan;
 pub mod simulate;
-pub mod montecarlo;
 
 use std::path::Path;
 

@@ -5,8 +5,8 @@
 use anyhow::{Context, Result, bail, ensure};
 use pkcal_core::KindInfo;
 use pkcal_sim::generic::{
-    KindMonteCarlo, KindMonteCarloResult, KindScenario, Layout, MachinePercentiles, MapKind, Method, PoseSensor,
-    run_montecarlo,
+    KindMonteCarlo, KindMonteCarloResult, KindScenario, Layout, MachinePercentiles, MapKind, Method,
+    PoseSensor, run_montecarlo,
 };
 
 use crate::cli::MonteCarloArgs;
@@ -31,8 +31,14 @@ fn method_of(text: Option<&str>, info: &KindInfo, counts: &[usize]) -> Result<Me
 }
 
 fn refuse_scissor_only(args: &MonteCarloArgs, kind: &str) -> Result<()> {
-    for (given, flag) in [(args.sweep_grid.is_some(), "--sweep-grid"), (args.spec_um.is_some(), "--spec-um")] {
-        ensure!(!given, "`pkcal montecarlo {flag}` supports only scissor-2015 machines so far; this run is of {kind}");
+    for (given, flag) in [
+        (args.sweep_grid.is_some(), "--sweep-grid"),
+        (args.spec_um.is_some(), "--spec-um"),
+    ] {
+        ensure!(
+            !given,
+            "`pkcal montecarlo {flag}` supports only scissor-2015 machines so far; this run is of {kind}"
+        );
     }
     Ok(())
 }
@@ -43,9 +49,15 @@ pub fn montecarlo(args: &MonteCarloArgs, info: &'static KindInfo) -> Result<()> 
     let path = &args.tolerances;
     let file = path.display().to_string();
     let tolerances = pkcal_io::kind_tolerances::parse_kind_tolerances(&file, &read_text(path)?, info)?;
-    let counts = crate::cli::parse::grid_counts(&args.grid, 2).map_err(|e| anyhow::anyhow!("--grid {:?}: {e}", args.grid))?;
+    let counts = crate::cli::parse::grid_counts(&args.grid, 2)
+        .map_err(|e| anyhow::anyhow!("--grid {:?}: {e}", args.grid))?;
     let m = info.pose_axes.len();
-    ensure!(counts.len() <= m, "--grid {:?}: a {} pose has {m} axes", args.grid, info.name);
+    ensure!(
+        counts.len() <= m,
+        "--grid {:?}: a {} pose has {m} axes",
+        args.grid,
+        info.name
+    );
     let Some(mut scenario) = KindScenario::default_of(info) else {
         bail!("{}: no default scenario", info.name);
     };
@@ -103,13 +115,26 @@ fn print_table(args: &MonteCarloArgs, r: &KindMonteCarloResult, counts: &[usize]
         r.not_calibrated,
         r.target_failures
     );
-    outln!("  {:<44}{:>12}{:>12}{:>12}{:>12}", "per machine, held-out position error (µm)", "P50", "P95", "P99", "max");
+    outln!(
+        "  {:<44}{:>12}{:>12}{:>12}{:>12}",
+        "per machine, held-out position error (µm)",
+        "P50",
+        "P95",
+        "P99",
+        "max"
+    );
     let rows: [(&str, &MachinePercentiles); 3] = [
         ("largest before calibration", &r.before_max_um),
         ("largest after calibration", &r.after_max_um),
         ("rms after calibration", &r.after_rms_um),
     ];
     for (name, p) in rows {
-        outln!("  {name:<44}{:>12}{:>12}{:>12}{:>12}", cell(p.p50), cell(p.p95), cell(p.p99), cell(p.max));
+        outln!(
+            "  {name:<44}{:>12}{:>12}{:>12}{:>12}",
+            cell(p.p50),
+            cell(p.p95),
+            cell(p.p99),
+            cell(p.max)
+        );
     }
 }

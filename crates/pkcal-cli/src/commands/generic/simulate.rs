@@ -24,7 +24,10 @@ pub fn apply_overrides(s: &mut KindScenario, o: &SimOverrides) -> Result<()> {
         s.machine.info().name
     );
     if let Some(noise) = o.noise_um {
-        ensure!(noise.is_finite() && noise >= 0.0, "--noise-um {noise}: the noise must be a finite number ≥ 0 (µm)");
+        ensure!(
+            noise.is_finite() && noise >= 0.0,
+            "--noise-um {noise}: the noise must be a finite number ≥ 0 (µm)"
+        );
         // µm on positions; on angles 1 µm counts as 0.001° (as `measure --noise-um`).
         s.sensor.sigma.iter_mut().for_each(|v| *v = noise * 1e-3);
     }
@@ -62,8 +65,16 @@ fn sigma_text(s: &KindScenario) -> String {
         })
         .collect();
     let unread = s.sensor.measured.iter().filter(|m| !**m).count();
-    let note = if unread > 0 { format!(" ({unread} axes not measured)") } else { String::new() };
-    format!("σ {}{note}, {} reading(s) averaged", parts.join(", "), s.sensor.repeats)
+    let note = if unread > 0 {
+        format!(" ({unread} axes not measured)")
+    } else {
+        String::new()
+    };
+    format!(
+        "σ {}{note}, {} reading(s) averaged",
+        parts.join(", "),
+        s.sensor.repeats
+    )
 }
 
 fn failures_text(f: &Failures) -> String {
@@ -84,9 +95,22 @@ fn unit_label(unit: &str) -> &'static str {
 fn write_set(out: &mut String, set: &SetResult) {
     let (b, a): (&ErrorSummary, &ErrorSummary) = (&set.before, &set.after);
     // Writing to a String cannot fail.
-    let _ = writeln!(out, "{} ({} poses){:>17}before calibration  |{:>18}after calibration", set.name, set.points, "", "");
-    let _ = writeln!(out, "{:<16}{:>12}{:>12}{:>12}  |{:>12}{:>12}{:>12}", "axis", "max", "mean", "rms", "max", "mean", "rms");
-    for (x, y) in b.axes.iter().chain([&b.position]).zip(a.axes.iter().chain([&a.position])) {
+    let _ = writeln!(
+        out,
+        "{} ({} poses){:>17}before calibration  |{:>18}after calibration",
+        set.name, set.points, "", ""
+    );
+    let _ = writeln!(
+        out,
+        "{:<16}{:>12}{:>12}{:>12}  |{:>12}{:>12}{:>12}",
+        "axis", "max", "mean", "rms", "max", "mean", "rms"
+    );
+    for (x, y) in b
+        .axes
+        .iter()
+        .chain([&b.position])
+        .zip(a.axes.iter().chain([&a.position]))
+    {
         let label = format!("{} ({})", x.axis, unit_label(x.unit));
         let _ = writeln!(
             out,
@@ -99,7 +123,14 @@ fn write_set(out: &mut String, set: &SetResult) {
             um(y.rms)
         );
     }
-    let _ = writeln!(out, "evaluated {} before, {} after; failed before {}, after {}", b.evaluated, a.evaluated, failures_text(&b.failures), failures_text(&a.failures));
+    let _ = writeln!(
+        out,
+        "evaluated {} before, {} after; failed before {}, after {}",
+        b.evaluated,
+        a.evaluated,
+        failures_text(&b.failures),
+        failures_text(&a.failures)
+    );
 }
 
 /// The table of a result: a header, then per set (held-out targets, each path) the error
@@ -107,10 +138,21 @@ fn write_set(out: &mut String, set: &SetResult) {
 #[must_use]
 pub fn table(r: &KindResult) -> String {
     let mut out = String::new();
-    let _ = writeln!(out, "pkcal simulate: scenario {}, kind {}, calibration {}", r.scenario, r.kind, r.method);
-    let _ = writeln!(out, "measured {} poses ({} readings)", r.measured_poses, r.readings);
+    let _ = writeln!(
+        out,
+        "pkcal simulate: scenario {}, kind {}, calibration {}",
+        r.scenario, r.kind, r.method
+    );
+    let _ = writeln!(
+        out,
+        "measured {} poses ({} readings)",
+        r.measured_poses, r.readings
+    );
     if let Some(why) = &r.calibration_failure {
-        let _ = writeln!(out, "the calibration FAILED: {why}; every pose after it counts as a failure");
+        let _ = writeln!(
+            out,
+            "the calibration FAILED: {why}; every pose after it counts as a failure"
+        );
     }
     for set in &r.sets {
         let _ = writeln!(out);
@@ -137,14 +179,33 @@ pub fn compare(args: &CompareArgs, mut s: KindScenario) -> Result<()> {
         print_json(&serde_json::json!({"scenario": s.name, "kind": s.machine.info().name, "methods": rows}));
         return Ok(());
     }
-    outln!("pkcal compare: scenario {}, kind {}, {}; the same plan, noise and {} held-out targets for every method", s.name, s.machine.info().name, sigma_text(&s), s.targets);
-    outln!("{:<34}{:>14}{:>14}{:>14}{:>10}", "method (held-out position, µm)", "max", "mean", "rms", "failed");
+    outln!(
+        "pkcal compare: scenario {}, kind {}, {}; the same plan, noise and {} held-out targets for every method",
+        s.name,
+        s.machine.info().name,
+        sigma_text(&s),
+        s.targets
+    );
+    outln!(
+        "{:<34}{:>14}{:>14}{:>14}{:>10}",
+        "method (held-out position, µm)",
+        "max",
+        "mean",
+        "rms",
+        "failed"
+    );
     for o in &outcomes {
         let label = o.method.label();
         match &o.result {
             Ok(r) => {
                 let a = &r.sets[0].after;
-                outln!("{label:<34}{:>14}{:>14}{:>14}{:>10}", um(a.position.max), um(a.position.mean), um(a.position.rms), a.failures.total());
+                outln!(
+                    "{label:<34}{:>14}{:>14}{:>14}{:>10}",
+                    um(a.position.max),
+                    um(a.position.mean),
+                    um(a.position.rms),
+                    a.failures.total()
+                );
                 if let Some(why) = &r.calibration_failure {
                     outln!("  the calibration failed: {why}");
                 }
@@ -154,7 +215,14 @@ pub fn compare(args: &CompareArgs, mut s: KindScenario) -> Result<()> {
     }
     if let Some(Ok(r)) = outcomes.first().map(|o| &o.result) {
         let b = &r.sets[0].before;
-        outln!("{:<34}{:>14}{:>14}{:>14}{:>10}", "before calibration (nominal IK)", um(b.position.max), um(b.position.mean), um(b.position.rms), b.failures.total());
+        outln!(
+            "{:<34}{:>14}{:>14}{:>14}{:>10}",
+            "before calibration (nominal IK)",
+            um(b.position.max),
+            um(b.position.mean),
+            um(b.position.rms),
+            b.failures.total()
+        );
     }
     Ok(())
 }
