@@ -15,6 +15,8 @@
 mod error;
 #[cfg(feature = "calib")]
 pub mod frame;
+pub mod kind_scenario;
+pub mod kind_tolerances;
 pub mod limits;
 pub mod machine;
 pub mod machine_file;

@@ -5,6 +5,7 @@
 mod calibrate;
 mod identify;
 mod measure;
+pub mod montecarlo;
 mod object;
 mod observations;
 mod optimal;
@@ -12,6 +13,7 @@ mod plan;
 pub mod report;
 mod report_measured;
 mod report_truth;
+pub mod simulate;
 
 use std::path::Path;
 
