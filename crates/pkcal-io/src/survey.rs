@@ -250,6 +250,7 @@ mod tests {
             kernel: pkcal_core::field::Kernel::Cubic,
             centre: vec![0.0; 3],
             scale: 1.0,
+            axis_scale: None,
             points: vec![
                 vec![0.0, 0.0, 0.0],
                 vec![1.0, 0.0, 0.0],

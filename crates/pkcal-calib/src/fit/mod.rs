@@ -1,4 +1,4 @@
-//! Fitting error fields in 1 to 3 dimensions from (nominal pose ν, error e) samples:
+//! Fitting error fields (a grid in 1 to 3 dimensions, scattered in 1 to 6) from (nominal pose ν, error e) samples:
 //!
 //! - [`grid`]: a tensor-product cubic spline ([`pkcal_core::field::TensorSpline`]) on a
 //!   full rectilinear grid, smoothed along each axis by a Whittaker–Henderson smoother
@@ -22,13 +22,17 @@ mod tests_grid;
 #[cfg(test)]
 mod tests_rbf;
 #[cfg(test)]
+mod tests_rbf6;
+#[cfg(test)]
+mod tests_stewart;
+#[cfg(test)]
 mod tests_scissor;
 
 use pkcal_core::Pose;
 use pkcal_core::field::FieldError;
 
 pub use grid::{GridFit, TensorFitter, fit_tensor_spline};
-pub use rbf::{RbfFit, RbfFitter, fit_polyharmonic};
+pub use rbf::{RbfFit, RbfFitter, fit_polyharmonic, fit_polyharmonic_grouped};
 
 /// One sample of an error field: the nominal pose ν where it was measured and the error
 /// e = p_measured − FK_model(q) there, mm.

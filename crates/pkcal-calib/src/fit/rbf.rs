@@ -1,7 +1,18 @@
-//! The polyharmonic RBF with a linear tail on any layout, in 1 to 3 dimensions.
+//! The polyharmonic RBF with a linear tail on any layout, in 1 to 6 dimensions.
 //!
-//! In scaled coordinates ξ = (u − centre)/scale (centre the mean pose, scale the largest
-//! distance from it) the smoothing fit of component c solves
+//! Scaled coordinates: ξ_d = (u_d − centre_d)/s_d, centre the mean pose. The axes fall in
+//! unit groups (one group unless told: the poses' axes share a unit); each group's s is the
+//! largest distance of a pose from the centre in that group's axes, so every group spans
+//! the unit ball whatever its unit. For the Stewart platform (x, y, z in mm; a, b, c in
+//! degrees) this equates the region's positional extent with its angular extent: a
+//! region of ±10 mm and ±2° treats 5 mm as 1°. That is the one equivalence the data
+//! themselves state (the poses were chosen to cover that region), needs no machine
+//! geometry, and keeps the kernel matrix as well conditioned as in one unit. An axis along
+//! which every pose has the same value (a hexapod measured at one orientation) has no
+//! slope in the tail and counts in no span; its group's s is then 1 (any value gives the
+//! same field on the data, whose differences along it are zero).
+//!
+//! The smoothing fit of component c solves
 //! [K + nλ_c I, P; Pᵀ, 0] [w; a] = [z_c; 0], K_ij = φ(|ξᵢ − ξⱼ|), P = [1, ξ]. With Q₂ an
 //! orthonormal basis of the complement of P's columns and Q₂ᵀKQ₂ = V diag(Λ) Vᵀ (Λ > 0,
 //! both kernels being conditionally positive definite of order 2), w = Q₂ V (Λ + nλ)⁻¹ ĉ
@@ -28,9 +39,12 @@ pub struct RbfFitter<const M: usize> {
     kernel: Kernel,
     centre: Pose<M>,
     scale: f64,
+    axis_scale: Option<Vec<f64>>,
     points: Vec<Pose<M>>,
     kernel_matrix: DMatrix<f64>,
     tail: DMatrix<f64>,
+    /// The axes with a slope in the tail (those along which the poses vary).
+    tail_axes: Vec<usize>,
     /// Q₂ V: the eigenvectors of the penalty in sample space.
     basis: DMatrix<f64>,
     /// Λ, ascending.
@@ -49,10 +63,20 @@ pub struct RbfFit<const M: usize> {
     pub residual_rms: f64,
 }
 
-/// The dimension of the affine hull of `points` (rank of [1, ξ] minus one).
-fn affine_span<const M: usize>(points: &[Pose<M>]) -> usize {
+/// The dimension of the affine hull of `points` along the axes `axes` (rank of [1, ξ]
+/// minus one), each axis scaled to unit spread so that units do not weigh.
+fn affine_span<const M: usize>(points: &[Pose<M>], axes: &[usize]) -> usize {
+    if axes.is_empty() {
+        return 0;
+    }
     let mean = points.iter().fold(Pose::<M>::zeros(), |a, p| a + p) / points.len() as f64;
-    let centred = DMatrix::from_fn(points.len(), M, |i, d| points[i][d] - mean[d]);
+    let spread: Vec<f64> = axes
+        .iter()
+        .map(|d| points.iter().map(|p| (p[*d] - mean[*d]).abs()).fold(0.0, f64::max))
+        .collect();
+    let centred = DMatrix::from_fn(points.len(), axes.len(), |i, k| {
+        (points[i][axes[k]] - mean[axes[k]]) / spread[k]
+    });
     let sv = centred.singular_values();
     let top = sv.max();
     sv.iter().filter(|s| **s > RANK_TOLERANCE * top).count()
@@ -97,8 +121,16 @@ fn complement(tail: &DMatrix<f64>) -> DMatrix<f64> {
     aug.qr().q().columns(k, n - k).into_owned()
 }
 
-/// An error unless the layout can carry a polyharmonic field with a linear tail.
-fn check_layout<const M: usize>(poses: &[Pose<M>]) -> Result<(), FitError> {
+/// The axes along which the poses take more than one value.
+fn varying_axes<const M: usize>(poses: &[Pose<M>]) -> Vec<usize> {
+    (0..M)
+        .filter(|d| poses.iter().any(|p| p[*d] != poses[0][*d]))
+        .collect()
+}
+
+/// An error unless the layout can carry a polyharmonic field with a linear tail; the
+/// axes along which it varies.
+fn check_layout<const M: usize>(poses: &[Pose<M>]) -> Result<Vec<usize>, FitError> {
     if !(1..=pkcal_core::field::MAX_DIMENSION).contains(&M) {
         return Err(pkcal_core::field::FieldError::Dimension(M).into());
     }
@@ -111,12 +143,13 @@ fn check_layout<const M: usize>(poses: &[Pose<M>]) -> Result<(), FitError> {
             why: "the linear tail takes M + 1 and the kernel at least one more",
         });
     }
-    let span = affine_span(poses);
-    if span < M {
-        let shape = ["all at one pose", "on a line", "in a plane"][span.min(2)];
+    let axes = varying_axes(poses);
+    let span = affine_span(poses, &axes);
+    if span < axes.len() || axes.is_empty() {
+        let shape = ["all at one pose", "on a line", "in a plane", "in a 3-D subspace", "in a 4-D subspace", "in a 5-D subspace"][span.min(5)];
         return Err(FitError::Degenerate {
             span,
-            dimension: M,
+            dimension: axes.len().max(1),
             shape,
         });
     }
@@ -129,27 +162,66 @@ fn check_layout<const M: usize>(poses: &[Pose<M>]) -> Result<(), FitError> {
         .collect();
     match find_duplicate(&samples, 1e-6) {
         Some((first, second)) => Err(FitError::Duplicate { first, second }),
-        None => Ok(()),
+        None => Ok(axes),
     }
 }
 
+/// Per axis the length of one scaled unit: per group of `groups` the largest distance of
+/// a pose from `centre` in that group's axes (1 when the group does not vary).
+fn group_lengths<const M: usize>(poses: &[Pose<M>], centre: &Pose<M>, groups: [usize; M]) -> Pose<M> {
+    Pose::<M>::from_fn(|d, _| {
+        let radius = poses
+            .iter()
+            .map(|p| {
+                (0..M)
+                    .filter(|e| groups[*e] == groups[d])
+                    .map(|e| (p[e] - centre[e]).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .fold(0.0, f64::max);
+        if radius > 0.0 { radius } else { 1.0 }
+    })
+}
+
 impl<const M: usize> RbfFitter<M> {
-    /// The fitter of the sample poses `poses` with `kernel`.
+    /// The fitter of the sample poses `poses` with `kernel`, every axis in one unit.
+    ///
+    /// # Errors
+    /// As [`RbfFitter::with_groups`].
+    pub fn new(poses: &[Pose<M>], kernel: Kernel) -> Result<Self, FitError> {
+        Self::with_groups(poses, kernel, [0; M])
+    }
+
+    /// The fitter of the sample poses `poses` with `kernel`, the axes with equal entries in
+    /// `groups` sharing a unit and a scale (the Stewart platform: `[0, 0, 0, 1, 1, 1]`).
     ///
     /// # Errors
     /// [`FitError::TooFew`] with fewer than M + 2 poses, [`FitError::Degenerate`] when they
-    /// span fewer than M dimensions, [`FitError::Duplicate`] for two poses within 1 nm,
-    /// [`FitError::Singular`] when the kernel matrix is numerically singular, and
-    /// [`FitError::Field`] when M is not 1, 2 or 3.
-    pub fn new(poses: &[Pose<M>], kernel: Kernel) -> Result<Self, FitError> {
-        check_layout(poses)?;
+    /// span fewer dimensions than the axes along which they vary, [`FitError::Duplicate`]
+    /// for two poses within 1 nm, [`FitError::Singular`] when the kernel matrix is
+    /// numerically singular, and [`FitError::Field`] when M is not 1 to 6.
+    pub fn with_groups(poses: &[Pose<M>], kernel: Kernel, groups: [usize; M]) -> Result<Self, FitError> {
+        let axes = check_layout(poses)?;
         let n = poses.len();
         let centre = poses.iter().fold(Pose::<M>::zeros(), |a, p| a + p) / n as f64;
-        let scale = poses.iter().map(|p| (p - centre).norm()).fold(0.0, f64::max);
-        let points: Vec<Pose<M>> = poses.iter().map(|p| (p - centre) / scale).collect();
+        let lengths = group_lengths(poses, &centre, groups);
+        let scale = lengths[0];
+        let axis_scale = groups
+            .iter()
+            .any(|g| *g != groups[0])
+            .then(|| lengths.iter().map(|l| l / scale).collect::<Vec<f64>>());
+        // The divisor exactly as `Polyharmonic` forms it from `scale` and `axis_scale`.
+        let divisor = match &axis_scale {
+            None => Pose::<M>::repeat(scale),
+            Some(k) => Pose::<M>::from_column_slice(k) * scale,
+        };
+        let points: Vec<Pose<M>> = poses.iter().map(|p| (p - centre).component_div(&divisor)).collect();
         let kernel_matrix =
             DMatrix::from_fn(n, n, |i, j| kernel.value((points[i] - points[j]).norm_squared()));
-        let tail = DMatrix::from_fn(n, M + 1, |i, c| if c == 0 { 1.0 } else { points[i][c - 1] });
+        let tail = DMatrix::from_fn(n, axes.len() + 1, |i, c| {
+            if c == 0 { 1.0 } else { points[i][axes[c - 1]] }
+        });
         let q2 = complement(&tail);
         let eig = (q2.transpose() * &kernel_matrix * &q2).symmetric_eigen();
         let top = eig.eigenvalues.max();
@@ -163,6 +235,8 @@ impl<const M: usize> RbfFitter<M> {
             kernel,
             centre,
             scale,
+            axis_scale,
+            tail_axes: axes,
             region: region_of(poses),
             points,
             kernel_matrix,
@@ -247,12 +321,18 @@ impl<const M: usize> RbfFitter<M> {
             for (i, wi) in w.iter().enumerate() {
                 weights[i][c] = *wi;
             }
-            tail.push(a.iter().copied().collect());
+            let mut row = vec![0.0; M + 1];
+            row[0] = a[0];
+            for (k, d) in self.tail_axes.iter().enumerate() {
+                row[d + 1] = a[k + 1];
+            }
+            tail.push(row);
         }
         let data = PolyharmonicData {
             kernel: self.kernel,
             centre: self.centre.iter().copied().collect(),
             scale: self.scale,
+            axis_scale: self.axis_scale.clone(),
             points: self.points.iter().map(|p| p.iter().copied().collect()).collect(),
             weights,
             tail,
@@ -273,10 +353,24 @@ pub fn fit_polyharmonic<const M: usize>(
     kernel: Kernel,
     smoothing: Smoothing<M>,
 ) -> Result<RbfFit<M>, FitError> {
+    fit_polyharmonic_grouped(samples, kernel, smoothing, [0; M])
+}
+
+/// [`fit_polyharmonic`] with the axes in unit groups (see [`RbfFitter::with_groups`]):
+/// each group scaled by its own extent.
+///
+/// # Errors
+/// As [`fit_polyharmonic`].
+pub fn fit_polyharmonic_grouped<const M: usize>(
+    samples: &[ErrorSample<M>],
+    kernel: Kernel,
+    smoothing: Smoothing<M>,
+    groups: [usize; M],
+) -> Result<RbfFit<M>, FitError> {
     check_inputs(samples, smoothing)?;
     let poses: Vec<Pose<M>> = samples.iter().map(|s| s.nominal).collect();
     let errors: Vec<Pose<M>> = samples.iter().map(|s| s.error).collect();
-    let fitter = RbfFitter::new(&poses, kernel)?;
+    let fitter = RbfFitter::with_groups(&poses, kernel, groups)?;
     let lambda = match smoothing {
         Smoothing::Off => [0.0; M],
         Smoothing::Given(l) => l,

@@ -223,7 +223,7 @@ impl MapFile {
 
     /// Parses and validates a map file: its format and version (a version-1 map is
     /// refused with how to rebuild it), its axes, and its field, built in its own
-    /// dimension (1 to 3 pose axes) to check the coefficients.
+    /// dimension (1 to 6 pose axes; a tensor spline 1 to 3) to check the coefficients.
     ///
     /// # Errors
     /// [`MapFormatError`] saying what is wrong, with the line and column for syntax.
@@ -236,6 +236,9 @@ impl MapFile {
             1 => file.field::<1>().map(drop),
             2 => file.field::<2>().map(drop),
             3 => file.field::<3>().map(drop),
+            4 => file.field::<4>().map(drop),
+            5 => file.field::<5>().map(drop),
+            6 => file.field::<6>().map(drop),
             n => Err(MapFormatError::Field {
                 method: file.field.method(),
                 source: FieldError::Dimension(n),

@@ -1,6 +1,7 @@
-//! Error fields in 1 to 3 dimensions, as a controller evaluates them: a tensor-product
-//! cubic spline on a rectilinear grid ([`TensorSpline`]) and a polyharmonic radial basis
-//! function with a linear tail on any layout ([`Polyharmonic`]).
+//! Error fields as a controller evaluates them: a tensor-product cubic spline on a
+//! rectilinear grid in 1 to 3 dimensions ([`TensorSpline`]) and a polyharmonic radial
+//! basis function with a linear tail on any layout in 1 to 6 dimensions ([`Polyharmonic`]:
+//! the Stewart platform's pose `x, y, z, a, b, c`, for which a grid is out of reach).
 //!
 //! Both are plain data: public constructors validate what they are given (lengths,
 //! finiteness, sorted knots, a convex region) and return a [`FieldError`], never panic.
@@ -34,8 +35,12 @@ pub use rbf::{Kernel, Polyharmonic, PolyharmonicData};
 pub use region::{HULL_TOLERANCE, Region, RegionData};
 pub use spline::{TensorSpline, TensorSplineData};
 
-/// The largest dimension of a field: poses of up to 3 coordinates.
-pub const MAX_DIMENSION: usize = 3;
+/// The largest dimension of a field (a polyharmonic one): poses of up to 6 coordinates.
+pub const MAX_DIMENSION: usize = 6;
+
+/// The largest dimension of a tensor-product spline: a grid in more dimensions is out of
+/// reach (7 nodes per axis in 6-D would be 117,649 poses to measure).
+pub const MAX_GRID_DIMENSION: usize = 3;
 
 /// Why the parts of a field do not make one.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -44,6 +49,11 @@ pub enum FieldError {
     /// A dimension outside 1 ..= [`MAX_DIMENSION`].
     #[error("fields have 1 to {MAX_DIMENSION} dimensions, not {0}")]
     Dimension(usize),
+    /// A tensor-product spline of a dimension outside 1 ..= [`MAX_GRID_DIMENSION`].
+    #[error(
+        "tensor-product splines have 1 to {MAX_GRID_DIMENSION} dimensions, not {0} (a grid in {0}-D is out of reach: use a polyharmonic field)"
+    )]
+    GridDimension(usize),
     /// A list of the wrong length.
     #[error("`{what}` has {got} entries where {expected} are needed")]
     Length {
@@ -105,6 +115,16 @@ fn check_dimension<const M: usize>() -> Result<(), FieldError> {
         Ok(())
     } else {
         Err(FieldError::Dimension(M))
+    }
+}
+
+/// An error unless 1 ≤ M ≤ [`MAX_GRID_DIMENSION`].
+fn check_grid_dimension<const M: usize>() -> Result<(), FieldError> {
+    check_dimension::<M>()?;
+    if M <= MAX_GRID_DIMENSION {
+        Ok(())
+    } else {
+        Err(FieldError::GridDimension(M))
     }
 }
 

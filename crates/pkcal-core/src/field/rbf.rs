@@ -56,8 +56,10 @@ impl Kernel {
     }
 }
 
-/// A polyharmonic RBF field in M = 1, 2 or 3 dimensions, in scaled coordinates
-/// ξ = (u − centre)/scale: e(u) = a + B ξ + Σᵢ wᵢ φ(|ξ − ξᵢ|), per error component.
+/// A polyharmonic RBF field in M = 1 to 6 dimensions, in scaled coordinates
+/// ξ_d = (u_d − centre_d)/s_d with s_d = scale · axis_scale_d (axis_scale all 1 unless
+/// given): e(u) = a + B ξ + Σᵢ wᵢ φ(|ξ − ξᵢ|), per error component. Per-axis scales put
+/// axes of different units (the Stewart platform's mm and degrees) on one scale.
 ///
 /// The region is stored with the field (a fit takes the convex hull in 2-D, the data's
 /// bounding box otherwise); [`Polyharmonic::clamp`] clamps to it, and outside it
@@ -72,6 +74,9 @@ pub struct Polyharmonic<const M: usize> {
     kernel: Kernel,
     centre: Pose<M>,
     scale: f64,
+    axis_scale: Option<Pose<M>>,
+    /// s_d = scale · axis_scale_d: the length of one scaled unit along axis d, in its unit.
+    divisor: Pose<M>,
     /// The centres ξᵢ, scaled.
     points: Vec<Pose<M>>,
     /// wᵢ, one per centre (a vector over the error components), mm.
@@ -94,6 +99,12 @@ pub struct PolyharmonicData {
     pub centre: Vec<f64>,
     /// The length of the scaled coordinates, mm (> 0).
     pub scale: f64,
+    /// Per pose axis the factor (> 0, dimensionless) by which that axis's scaled unit is
+    /// `scale` times longer, in the axis's unit; absent: 1 along every axis. A Stewart
+    /// map has 1 along x, y, z and (angular extent, deg)/(positional extent, mm) along
+    /// a, b, c.
+    #[cfg_attr(feature = "serde", serde(default, skip_serializing_if = "Option::is_none"))]
+    pub axis_scale: Option<Vec<f64>>,
     /// The scaled centres ξᵢ = (uᵢ − centre)/scale, M values each.
     pub points: Vec<Vec<f64>>,
     /// Per centre its kernel weight per error component, mm (M values each).
@@ -112,12 +123,25 @@ fn pose<const M: usize>(what: &'static str, v: &[f64]) -> Result<Pose<M>, FieldE
     Ok(Pose::<M>::from_column_slice(v))
 }
 
+/// The per-axis factors of a field, checked: M of them, finite and > 0.
+fn axis_factors<const M: usize>(v: &[f64]) -> Result<Pose<M>, FieldError> {
+    let k = pose::<M>("axis_scale", v)?;
+    match k.iter().position(|f| !(*f > 0.0)) {
+        Some(d) => Err(FieldError::Invalid(format!(
+            "axis_scale entry {d} (from 0) is {}, not a positive factor",
+            k[d]
+        ))),
+        None => Ok(k),
+    }
+}
+
 impl<const M: usize> Polyharmonic<M> {
     /// A field from its plain form.
     ///
     /// # Errors
-    /// [`FieldError`] when M is not 1, 2 or 3, a length differs, a value is not finite,
-    /// the scale is not positive, there is no centre, or the region is invalid.
+    /// [`FieldError`] when M is not 1 to 6, a length differs, a value is not finite,
+    /// the scale or an axis factor is not positive, there is no centre, or the region is
+    /// invalid.
     pub fn new(data: PolyharmonicData) -> Result<Self, FieldError> {
         check_dimension::<M>()?;
         if !(data.scale > 0.0 && data.scale.is_finite()) {
@@ -153,10 +177,17 @@ impl<const M: usize> Polyharmonic<M> {
                 linear[(c, d)] = row[d + 1];
             }
         }
+        let axis_scale = match &data.axis_scale {
+            None => None,
+            Some(v) => Some(axis_factors::<M>(v)?),
+        };
+        let divisor = axis_scale.map_or(Pose::<M>::repeat(data.scale), |k| k * data.scale);
         Ok(Self {
             kernel: data.kernel,
             centre: pose("centre", &data.centre)?,
             scale: data.scale,
+            axis_scale,
+            divisor,
             points,
             weights,
             constant,
@@ -173,6 +204,7 @@ impl<const M: usize> Polyharmonic<M> {
             kernel: self.kernel,
             centre: vec(&self.centre),
             scale: self.scale,
+            axis_scale: self.axis_scale.as_ref().map(vec),
             points: self.points.iter().map(vec).collect(),
             weights: self.weights.iter().map(vec).collect(),
             tail: (0..M)
@@ -198,6 +230,12 @@ impl<const M: usize> Polyharmonic<M> {
         self.points.len()
     }
 
+    /// s_d: the length of one scaled unit along each pose axis, in the axis's unit.
+    #[must_use]
+    pub fn axis_lengths(&self) -> Pose<M> {
+        self.divisor
+    }
+
     /// The region.
     #[must_use]
     pub fn region(&self) -> &Region<M> {
@@ -208,7 +246,7 @@ impl<const M: usize> Polyharmonic<M> {
     #[inline]
     #[must_use]
     pub fn error(&self, u: &Pose<M>) -> Pose<M> {
-        let xi = (u - self.centre) / self.scale;
+        let xi = (u - self.centre).component_div(&self.divisor);
         let mut e = self.constant + self.linear * xi;
         for (p, w) in self.points.iter().zip(&self.weights) {
             e += w * self.kernel.value((xi - p).norm_squared());
@@ -227,7 +265,7 @@ impl<const M: usize> Polyharmonic<M> {
     #[inline]
     #[must_use]
     pub fn error_and_jacobian(&self, u: &Pose<M>) -> (Pose<M>, SMatrix<f64, M, M>) {
-        let xi = (u - self.centre) / self.scale;
+        let xi = (u - self.centre).component_div(&self.divisor);
         let mut e = self.constant + self.linear * xi;
         let mut jac = self.linear;
         for (p, w) in self.points.iter().zip(&self.weights) {
@@ -242,7 +280,12 @@ impl<const M: usize> Polyharmonic<M> {
                 }
             }
         }
-        (e, jac / self.scale)
+        for d in 0..M {
+            for c in 0..M {
+                jac[(c, d)] /= self.divisor[d];
+            }
+        }
+        (e, jac)
     }
 
     /// Whether `u` lies in the region.

@@ -9,7 +9,7 @@
 use crate::prelude::*;
 use nalgebra::SMatrix;
 
-use super::{FieldError, check_dimension, check_finite, check_length};
+use super::{FieldError, check_finite, check_grid_dimension, check_length};
 use crate::Pose;
 
 /// The knots of one axis and how a coordinate finds its knot span.
@@ -213,7 +213,7 @@ impl<const M: usize> TensorSpline<M> {
     /// [`FieldError`] when M is not 1, 2 or 3, a knot vector is not clamped cubic with
     /// increasing finite knots, or a length or a coefficient is wrong.
     pub fn new(knots: Vec<Vec<f64>>, coefficients: Vec<Vec<f64>>) -> Result<Self, FieldError> {
-        check_dimension::<M>()?;
+        check_grid_dimension::<M>()?;
         check_length("knots", M, knots.len())?;
         check_length("coefficients", M, coefficients.len())?;
         let mut parts = knots.into_iter().enumerate().map(|(a, k)| Axis::new(a, k));

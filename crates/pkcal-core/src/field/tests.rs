@@ -214,7 +214,7 @@ fn tensor_spline_refuses_bad_parts_with_what_is_wrong() {
     assert!(err(vec![ok(), ok()], c).contains("entry 7"));
     assert_eq!(
         TensorSpline::<4>::new(vec![ok(); 4], vec![vec![0.0; 625]; 4]).expect_err("4-D"),
-        FieldError::Dimension(4)
+        FieldError::GridDimension(4)
     );
     assert_eq!(
         TensorSpline::<0>::new(vec![], vec![]).expect_err("0-D"),
@@ -226,7 +226,10 @@ fn tensor_spline_refuses_bad_parts_with_what_is_wrong() {
 /// `sqrt`, φ from `ln` and `powi`.
 fn direct_rbf(data: &PolyharmonicData, u: &[f64]) -> Vec<f64> {
     let m = u.len();
-    let xi: Vec<f64> = (0..m).map(|d| (u[d] - data.centre[d]) / data.scale).collect();
+    let factor = |d: usize| data.axis_scale.as_ref().map_or(1.0, |k| k[d]);
+    let xi: Vec<f64> = (0..m)
+        .map(|d| (u[d] - data.centre[d]) / (data.scale * factor(d)))
+        .collect();
     (0..m)
         .map(|c| {
             let tail = data.tail[c][0] + (0..m).map(|d| data.tail[c][d + 1] * xi[d]).sum::<f64>();
@@ -256,6 +259,8 @@ fn random_rbf<const M: usize>(kernel: Kernel, n: usize, seed: u64) -> Polyharmon
         kernel,
         centre: r(M).iter().map(|v| 100.0 * v).collect(),
         scale: 40.0,
+        // From 4-D on, axes of two units: the last three 0.05 times as long (degrees).
+        axis_scale: (M > 3).then(|| (0..M).map(|d| if d < 3 { 1.0 } else { 0.05 }).collect()),
         points: (0..n).map(|_| r(M)).collect(),
         weights: (0..n).map(|_| r(M)).collect(),
         tail: (0..M).map(|_| r(M + 1)).collect(),
@@ -290,7 +295,8 @@ fn check_rbf<const M: usize>(kernel: Kernel, seed: u64) {
         );
     }
     // At a centre the kernel term has a zero gradient and the derivative stays finite.
-    let at = Pose::<M>::from_fn(|d, _| data.centre[d] + data.scale * data.points[0][d]);
+    let lengths = field.axis_lengths();
+    let at = Pose::<M>::from_fn(|d, _| data.centre[d] + lengths[d] * data.points[0][d]);
     assert!(field.jacobian(&at).iter().all(|v| v.is_finite()));
 }
 
@@ -300,6 +306,8 @@ fn polyharmonic_matches_the_direct_sum_and_central_differences() {
         check_rbf::<1>(kernel, 1);
         check_rbf::<2>(kernel, 2);
         check_rbf::<3>(kernel, 3);
+        check_rbf::<4>(kernel, 4);
+        check_rbf::<6>(kernel, 6);
     }
 }
 
@@ -366,9 +374,11 @@ fn polyharmonic_refuses_bad_parts() {
         })
         .contains("at least one centre")
     );
+    assert!(refuse(&|d| d.axis_scale = Some(vec![1.0, 0.0, 1.0])).contains("axis_scale entry 1"));
+    assert!(refuse(&|d| d.axis_scale = Some(vec![1.0; 2])).contains("`axis_scale` has 2 entries where 3"));
     assert_eq!(
-        Polyharmonic::<4>::new(random_rbf::<4>(Kernel::Cubic, 2, 1)).expect_err("4-D"),
-        FieldError::Dimension(4)
+        Polyharmonic::<7>::new(random_rbf::<7>(Kernel::Cubic, 2, 1)).expect_err("7-D"),
+        FieldError::Dimension(7)
     );
 }
 
