@@ -72,12 +72,12 @@ fn a_6d_field_interpolates_its_data_and_reproduces_a_smooth_function() {
     let (at_data_mm, at_data_deg) = worst(&fit.field, &train, smooth);
     assert!(at_data_mm < 1e-10 && at_data_deg < 1e-10, "{at_data_mm:e} {at_data_deg:e}");
     // Between the data, inside the inner 80 % of the region: the function (20 µm, 5 mdeg
-    // amplitudes) to 1 µm and 0.25 mdeg.
+    // amplitudes) to 0.1 µm and 0.04 mdeg (measured: 0.038 µm, 0.0125 mdeg).
     let held = poses(300, 8.0, 2.4, 12);
     let (mm, deg) = worst(&fit.field, &held, smooth);
     eprintln!("6-D RBF, 400 poses: worst {:.3} µm, {:.4} mdeg between them", mm * 1e3, deg * 1e3);
-    assert!(mm < 1e-3, "{mm}");
-    assert!(deg < 0.25e-3, "{deg}");
+    assert!(mm < 1e-4, "{mm}");
+    assert!(deg < 0.04e-3, "{deg}");
     // The tail alone (no kernel) would be far off: the kernel does the work.
     let constant_only = held.iter().map(|u| smooth(u).fixed_rows::<3>(0).amax()).fold(0.0, f64::max);
     assert!(mm < 0.1 * constant_only, "{mm} vs {constant_only}");
