@@ -213,8 +213,9 @@ def fit_map(
     """Fits a compensation map to commands (n, N) mm and measured poses (n, M) mm, as
     `pkcal calibrate`. Scissor: the CLI's map. Linear delta: a version-2 map of pkcal's
     N-D fields ("bicubic": a full x-y-z grid of nominal poses, ≥ 4 per axis; "rbf": any
-    layout); every coordinate must be measured (no NaN). Stewart (6 pose coordinates, a
-    field has 1 to 3): ValueError. Raises KinematicsError, CalibrationError, ValueError."""
+    layout); every coordinate must be measured (no NaN). Stewart (x, y, z mm; a, b, c
+    degrees): "rbf" only, a 6-D polyharmonic RBF; "bicubic" raises ValueError (a grid in
+    6-D is out of reach). Raises KinematicsError, CalibrationError, ValueError."""
 
 @final
 class Analysis:

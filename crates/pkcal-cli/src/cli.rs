@@ -412,14 +412,16 @@ pub struct CalibrateArgs {
     /// The nominal machine (the controller's model).
     #[arg(long, value_name = "FILE")]
     pub machine: Option<PathBuf>,
-    /// Measurement file (`d1,d2,x,y[,x_target,y_target]`).
+    /// Measurement file (`d1,d2,x,y[,x_target,y_target]`; the kind's axes, such as
+    /// `l1..l6,x,y,z,a,b,c` for a hexapod).
     #[arg(long, value_name = "FILE")]
     pub measurements: PathBuf,
     /// Map file to write (JSON).
     #[arg(short = 'o', long, value_name = "FILE")]
     pub output: PathBuf,
-    /// `bicubic` (measurements on a grid) or `scattered` (any layout).
-    #[arg(long, default_value = "bicubic", value_parser = ["bicubic", "scattered"])]
+    /// `bicubic` (measurements on a grid, at most 3 pose axes) or `scattered` (any layout;
+    /// `rbf` is the same: a polyharmonic RBF, the method for a hexapod's 6-D pose).
+    #[arg(long, default_value = "bicubic", value_parser = method_parser())]
     pub method: String,
     /// `auto` (generalised cross-validation), `off`, or a value of λ.
     #[arg(long, default_value = "auto")]
@@ -444,6 +446,14 @@ pub struct CalibrateArgs {
     pub json: JsonArg,
 }
 
+/// `bicubic`, `scattered` or `rbf`, the last stored as `scattered` (the same fit).
+fn method_parser() -> impl clap::builder::TypedValueParser<Value = String> {
+    clap::builder::TypedValueParser::map(
+        clap::builder::PossibleValuesParser::new(["bicubic", "scattered", "rbf"]),
+        |s| if s == "rbf" { "scattered".to_owned() } else { s },
+    )
+}
+
 /// Options of `compensate`.
 #[derive(Debug, Args)]
 #[command(group(clap::ArgGroup::new("input").required(true).args(["targets", "path"])))]
@@ -454,7 +464,7 @@ pub struct CompensateArgs {
     /// The compensation map (from `calibrate`).
     #[arg(long, value_name = "FILE")]
     pub map: PathBuf,
-    /// Targets (`x,y`).
+    /// Targets (`x,y`; the kind's pose axes, such as `x,y,z,a,b,c` for a hexapod).
     #[arg(long, value_name = "FILE")]
     pub targets: Option<PathBuf>,
     /// A path of targets (`x,y`) joined by straight lines, split so that the compensated

@@ -1,11 +1,15 @@
 //! Evaluation of the N-dimensional fields: the error and the error with its Jacobian per
-//! point, for 2-D and 3-D tensor splines and polyharmonic fields of 441 centres.
+//! point, for 2-D and 3-D tensor splines and polyharmonic fields of 441 centres; and the
+//! Stewart platform's 6-D polyharmonic maps (200 and 400 centres, mm and degrees scaled
+//! apart): evaluation and compensation of a target through the nominal model and through
+//! an identified (non-nominal) one, whose forward kinematics is a Newton solve.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use pkcal_core::Pose;
-use pkcal_core::field::{Kernel, Polyharmonic, PolyharmonicData, RegionData, TensorSpline};
+use pkcal_core::compensation::compensate;
+use pkcal_core::field::{Field, Kernel, Polyharmonic, PolyharmonicData, RegionData, TensorSpline};
+use pkcal_core::{Kind, Mechanism, Outside, Pose, Stewart};
 
 /// A reproducible stream of numbers in [0, 1) (splitmix64).
 struct Stream(u64);
@@ -46,6 +50,7 @@ fn rbf<const M: usize>(kernel: Kernel, s: &mut Stream) -> Polyharmonic<M> {
         kernel,
         centre: vec![200.0; M],
         scale: 200.0,
+        axis_scale: None,
         points: (0..441).map(|_| r(M)).collect(),
         weights: (0..441).map(|_| r(M)).collect(),
         tail: (0..M).map(|_| r(M + 1)).collect(),
@@ -112,5 +117,67 @@ fn bench_fields(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_fields);
+/// A 6-D Stewart map of `n` centres over home ± (10 mm, 2°): errors of some 10 µm and
+/// 2 mdeg, as a fitted map holds.
+fn stewart_map(n: usize, s: &mut Stream) -> Field<6> {
+    let mut r = |k: usize, size: f64| (0..k).map(|_| size * (s.next() - 0.5)).collect::<Vec<f64>>();
+    let field = Polyharmonic::new(PolyharmonicData {
+        kernel: Kernel::Cubic,
+        centre: vec![0.0, 0.0, 350.0, 0.0, 0.0, 0.0],
+        scale: 17.3,
+        axis_scale: Some(vec![1.0, 1.0, 1.0, 0.2, 0.2, 0.2]),
+        points: (0..n).map(|_| r(6, 1.2)).collect(),
+        weights: (0..n).map(|_| r(6, 2e-5)).collect(),
+        tail: (0..6).map(|_| r(7, 1e-2)).collect(),
+        region: RegionData::Box {
+            lower: vec![-10.0, -10.0, 340.0, -2.0, -2.0, -2.0],
+            upper: vec![10.0, 10.0, 360.0, 2.0, 2.0, 2.0],
+        },
+    })
+    .expect("valid");
+    Field::Polyharmonic(field)
+}
+
+fn stewart_targets(s: &mut Stream) -> Vec<Pose<6>> {
+    (0..1024)
+        .map(|_| {
+            Pose::<6>::from_fn(|d, _| {
+                let half = if d < 3 { 9.0 } else { 1.8 };
+                let at = if d == 2 { 350.0 } else { 0.0 };
+                at + half * (2.0 * s.next() - 1.0)
+            })
+        })
+        .collect()
+}
+
+fn bench_stewart(c: &mut Criterion) {
+    let mut s = Stream(2);
+    let targets = stewart_targets(&mut s);
+    let nominal = <Stewart as Kind<6, 6>>::default_machine();
+    let params: Vec<f64> = <Stewart as Kind<6, 6>>::INFO
+        .params
+        .iter()
+        .map(|p| 0.5 * p.typical * (2.0 * s.next() - 1.0))
+        .collect();
+    let identified = nominal.try_with_params(&params).expect("valid");
+    for n in [200, 400] {
+        let map = stewart_map(n, &mut s);
+        per_point(c, &format!("polyharmonic 6-D r3 {n} error"), &targets, |u| map.error(u));
+        per_point(c, &format!("polyharmonic 6-D r3 {n} error+jacobian"), &targets, |u| {
+            map.error_and_jacobian(u)
+        });
+        per_point(c, &format!("stewart compensate, nominal model, 6-D map {n}"), &targets, |u| {
+            compensate(&nominal, &map, u, Outside::Refuse).expect("compensates")
+        });
+        per_point(c, &format!("stewart compensate, identified model, 6-D map {n}"), &targets, |u| {
+            compensate(&identified, &map, u, Outside::Refuse).expect("compensates")
+        });
+    }
+    // The identified model's real IK alone (what identification without a map commands).
+    per_point(c, "stewart identified inverse (no map)", &targets, |u| {
+        identified.inverse(u).expect("inside")
+    });
+}
+
+criterion_group!(benches, bench_fields, bench_stewart);
 criterion_main!(benches);

@@ -1,16 +1,18 @@
 //! Map files of format version 2 load and evaluate with `pkcal-core` alone (feature
 //! `serde`): no calibration crate, no refit. The fixtures were written from real fits
-//! (the paper scissor's FK errors on a 6 × 5 grid; a synthetic 3-D field on 10 poses); their
+//! (the paper scissor's FK errors on a 6 × 5 grid; a synthetic 3-D field on 10 poses; a
+//! Stewart platform's 6-D map of 40 poses, mm and degrees scaled apart); their
 //! `audit.checks` hold the fitted field's values at fit time, which loading reproduces bit
 //! for bit.
 
 use pkcal_core::field::file::{MapFile, MapFormatError, from_json};
 use pkcal_core::field::{Field, Kernel, Polyharmonic, TensorSpline};
 use pkcal_core::nalgebra::SMatrix;
-use pkcal_core::{Mechanism, Pose, Scissor};
+use pkcal_core::{Kind, Mechanism, Pose, Scissor, Stewart};
 
 const SCISSOR: &str = include_str!("fixtures/scissor_grid_v2.json");
 const RBF_3D: &str = include_str!("fixtures/rbf_3d_v2.json");
+const STEWART: &str = include_str!("fixtures/stewart_rbf_v2.json");
 
 fn floats(v: &serde_json::Value) -> Vec<f64> {
     v.as_array()
@@ -110,8 +112,49 @@ fn the_3d_polyharmonic_map_loads_bit_exactly_and_interpolates_its_samples() {
 }
 
 #[test]
+fn the_stewart_6d_map_loads_bit_exactly_and_holds_its_measured_errors() {
+    let (file, field) = from_json::<6>(STEWART).expect("loads");
+    assert_eq!((file.kind.as_str(), file.pose_axes.join(",")), ("stewart", "x,y,z,a,b,c".into()));
+    let Field::Polyharmonic(rbf) = &field else {
+        panic!("polyharmonic")
+    };
+    assert_eq!((rbf.kernel(), rbf.centres()), (Kernel::Cubic, 40));
+    // mm and degrees on their own scales: the angle axes' unit is not the position axes'.
+    let lengths = rbf.axis_lengths();
+    assert!(lengths[0] == lengths[2] && lengths[3] == lengths[5] && lengths[3] < 0.5 * lengths[0], "{lengths}");
+    assert_checks_bit_exact(&file, &field);
+    // Independently: at each measured pose the map holds what was measured there against
+    // the nominal machine, e = p − FK_nominal(q) in the pose chart (angles in degrees).
+    let nominal = <Stewart as Kind<6, 6>>::default_machine();
+    let mut worst: f64 = 0.0;
+    for m in file.audit["measurements"].as_array().expect("measurements") {
+        let q = pkcal_core::Command::<6>::from_column_slice(&floats(&m["command"]));
+        let p = Pose::<6>::from_column_slice(&floats(&m["measured"]));
+        let nu = nominal.ideal_forward(&q).expect("fk");
+        let e = p - nominal.forward(&q).expect("fk");
+        assert!(field.contains(&nu));
+        worst = worst.max((field.error(&nu) - e).amax());
+    }
+    // Smoothed by GCV on noise-free data: within 1 nm and 1e-6°.
+    assert!(worst < 1e-6, "{worst}");
+    assert!(matches!(
+        from_json::<3>(STEWART),
+        Err(MapFormatError::Dimension {
+            found: 6,
+            expected: 3,
+            ..
+        })
+    ));
+    // An axis factor that is not positive is refused on loading.
+    let bad = STEWART.replacen("\"axis_scale\": [\n      1.0", "\"axis_scale\": [\n      -1.0", 1);
+    assert_ne!(bad, STEWART);
+    let message = MapFile::from_json(&bad).expect_err("refused").to_string();
+    assert!(message.contains("axis_scale entry 0 (from 0) is -1"), "{message}");
+}
+
+#[test]
 fn writing_and_reading_again_keeps_every_bit() {
-    for text in [SCISSOR, RBF_3D] {
+    for text in [SCISSOR, RBF_3D, STEWART] {
         let file = MapFile::from_json(text).expect("loads");
         let again = MapFile::from_json(&file.to_json()).expect("loads");
         assert_eq!(file, again);

@@ -319,7 +319,8 @@ impl PyMap {
 ///
 /// machine: the controller's model (nominal, or an identified machine for a hybrid map).
 /// commands: (n, N) commanded actuator inputs, mm (the scissor's d1, d2; the delta's a, b,
-/// c). measured: (n, M) measured poses, mm (the scissor's x, y; the delta's x, y, z), one
+/// c; the hexapod's l1..l6). measured: (n, M) measured poses, mm (the scissor's x, y; the
+/// delta's x, y, z; the hexapod's x, y, z mm and a, b, c degrees), one
 /// row per measured pose (average repeated readings first); every coordinate must be
 /// measured (no NaN: partial measurements such as z-only probes go to `identify`).
 /// method: "bicubic" (measurements on a grid of poses: for the delta a full x-y-z grid of
@@ -329,9 +330,12 @@ impl PyMap {
 /// drop_outliers: leave gross errors out instead of raising CalibrationError (the
 /// scissor's screen; the other kinds have none and refuse drop_outliers=True).
 ///
-/// The scissor's map is the CLI's (version 1). The linear delta's is a version-2 map of
-/// pkcal-core's N-D fields, without the scissor's gross-error screen and held-out guard.
-/// A Stewart pose has 6 coordinates, more than a field has (1 to 3): ValueError.
+/// The scissor's map is the CLI's (version 1). The linear delta's and the Stewart
+/// platform's are version-2 maps of pkcal-core's N-D fields, without the scissor's
+/// gross-error screen and held-out guard. A Stewart pose (x, y, z mm; a, b, c degrees)
+/// has 6 coordinates: method="rbf" (a 6-D polyharmonic r³ RBF, mm and degrees each scaled
+/// by the region's extent); method="bicubic" raises ValueError (a grid in 6-D is out of
+/// reach). Its errors are fitted in the pose chart (angle differences, degrees).
 ///
 /// Raises KinematicsError for an inadmissible command (naming the row), CalibrationError
 /// for a fit that fails or that would make the machine worse at held-out poses, ValueError

@@ -336,5 +336,60 @@ def test_stewart_analysis_and_map_refusal():
     with pytest.raises(ValueError, match="axes: `w` is not a pose axis of a stewart machine"):
         pkcal.analyze(nominal, poses, axes=["w"])
     q = nominal.ideal_inverse(poses)
-    with pytest.raises(ValueError, match="a stewart pose has 6 coordinates .*1 to 3"):
+    with pytest.raises(ValueError, match=r"a stewart pose has 6 coordinates .*method=\"bicubic\" .*at most 3.*method=\"rbf\""):
         pkcal.fit_map(nominal, q, real.forward(q))
+    with pytest.raises(ValueError, match="out of reach"):
+        pkcal.fit_map(nominal, q, real.forward(q), method="bicubic")
+
+
+def stewart_region(nominal, rng, n, mm, deg):
+    """Poses about the platform's home within ±mm and ±deg."""
+    home = np.array(nominal.geometry["home"], dtype=float)
+    return home + np.column_stack([rng.uniform(-mm, mm, (n, 3)), rng.uniform(-deg, deg, (n, 3))])
+
+
+def stewart_miss(real, commands, targets):
+    """Largest position (mm) and angle (degrees) miss of the real machine; the angles
+    differ by far less than a degree, so their difference is the rotation error."""
+    d = real.forward(commands) - targets
+    return np.linalg.norm(d[:, :3], axis=1).max(), np.linalg.norm(d[:, 3:], axis=1).max()
+
+
+def test_stewart_rbf_map_compensates_the_real_machine(tmp_path):
+    rng = np.random.default_rng(41)
+    nominal, real = stewart_real(rng)
+    q = nominal.ideal_inverse(stewart_region(nominal, rng, 150, 5.0, 1.0))
+    m = pkcal.fit_map(nominal, q, real.forward(q), method="rbf")
+    assert m.version == 2 and m.method == "rbf" and m.samples == 150 and len(m.lambda_) == 6
+    doc = json.loads(m.to_json())
+    assert doc["kind"] == "stewart" and doc["pose_axes"] == ["x", "y", "z", "a", "b", "c"]
+    assert doc["field"]["method"] == "polyharmonic" and len(doc["field"]["axis_scale"]) == 6
+    targets = stewart_region(nominal, rng, 40, 4.0, 0.8)
+    before = stewart_miss(real, nominal.ideal_inverse(targets), targets)
+    after = stewart_miss(real, m.compensate(nominal, targets), targets)
+    assert before[0] > 0.05 and before[1] > 0.01, before  # 50 µm, 10 mdeg uncompensated
+    assert after[0] < before[0] / 100 and after[1] < before[1] / 100, (after, before)
+    # Saved and loaded: the same commands bit for bit, and it belongs to its machine.
+    path = tmp_path / "stewart-map.json"
+    m.save(path)
+    loaded = pkcal.Map.load(path)
+    assert loaded.machine == nominal and loaded.to_json() == m.to_json()
+    assert np.array_equal(loaded.compensate(nominal, targets), m.compensate(nominal, targets))
+    with pytest.raises(pkcal.MapFileError, match="belongs to another machine"):
+        loaded.compensate(real, targets)
+    with pytest.raises(pkcal.MapFileError, match="not a stewart one|for a stewart machine"):
+        loaded.compensate(pkcal.Machine("linear-delta"), np.zeros((1, 3)))
+
+
+def test_stewart_rbf_map_errors():
+    rng = np.random.default_rng(42)
+    nominal, real = stewart_real(rng)
+    q = nominal.ideal_inverse(stewart_region(nominal, rng, 7, 5.0, 1.0))
+    with pytest.raises(pkcal.CalibrationError, match="in 6 dimensions needs at least 8 samples, got 7"):
+        pkcal.fit_map(nominal, q, real.forward(q), method="rbf")
+    q = nominal.ideal_inverse(stewart_region(nominal, rng, 40, 5.0, 1.0))
+    m = pkcal.fit_map(nominal, q, real.forward(q), method="rbf")
+    far = stewart_region(nominal, rng, 3, 4.0, 0.8)
+    far[1, 0] += 20.0  # outside the measured region along x
+    with pytest.raises(pkcal.CompensationError, match="row 1"):
+        m.compensate(nominal, far)

@@ -1,4 +1,5 @@
-//! Compensation maps of any kind with 1 to 3 pose coordinates (the linear delta today):
+//! Compensation maps of any kind (the linear delta's 3 pose coordinates, the Stewart
+//! platform's 6; a grid, `bicubic`, has at most 3):
 //! pkcal-calib's N-D fits (`pkcal_calib::fit`), pkcal-core's generic compensation and the
 //! map file version 2 (`pkcal_core::field::file`), on arrays (a "row" is the array's row
 //! index, from 0). The scissor keeps the CLI's own map (`super::maps`).
@@ -7,11 +8,12 @@
 //! adds: the machine file (`machine_toml`), the fit report (`fit`) and the measurements.
 
 use numpy::ndarray::ArrayView2;
-use pkcal_calib::fit::{ErrorSample, Smoothing as NdSmoothing, fit_polyharmonic, fit_tensor_spline};
+use pkcal_calib::fit::{ErrorSample, Smoothing as NdSmoothing, fit_polyharmonic_grouped, fit_tensor_spline};
 use pkcal_calib::maps::{Method, Smoothing};
+use pkcal_calib::mapping::{chart_difference, unit_groups};
 use pkcal_core::compensation::Outside;
 use pkcal_core::field::file::MapFile;
-use pkcal_core::field::{Field, Kernel, MAX_DIMENSION, RegionData};
+use pkcal_core::field::{Field, Kernel, MAX_DIMENSION, MAX_GRID_DIMENSION, RegionData};
 use pkcal_core::{Command, Kind, Pose};
 use rayon::prelude::*;
 use serde_json::{Value, json};
@@ -41,18 +43,31 @@ fn axes_text(names: &[&str], values: &[f64]) -> String {
     format!("({}) = ({})", names.join(", "), shown.join(", "))
 }
 
-/// Refuses a kind whose pose has more coordinates than a field.
-fn check_dimension(machine: &Machine) -> Result<(), Failure> {
+/// Refuses a kind whose pose has more coordinates than a field, or than a grid for
+/// `bicubic`.
+fn check_dimension(machine: &Machine, method: Method) -> Result<(), Failure> {
     let axes = machine.pose_axes();
-    if axes.len() <= MAX_DIMENSION {
-        return Ok(());
+    let refuse = |what: String| {
+        Failure::Argument(format!(
+            "a {} pose has {} coordinates ({}); {what}",
+            machine.kind(),
+            axes.len(),
+            axes.join(", ")
+        ))
+    };
+    if axes.len() > MAX_DIMENSION {
+        return Err(refuse(format!(
+            "pkcal's compensation maps (pkcal_core::field) have 1 to {MAX_DIMENSION}: identify the error parameters instead (pkcal.identify)"
+        )));
     }
-    Err(Failure::Argument(format!(
-        "a {} pose has {} coordinates ({}); pkcal's compensation maps (pkcal_core::field) have 1 to {MAX_DIMENSION}: identify the error parameters instead (pkcal.identify)",
-        machine.kind(),
-        axes.len(),
-        axes.join(", ")
-    )))
+    if method == Method::Bicubic && axes.len() > MAX_GRID_DIMENSION {
+        return Err(refuse(format!(
+            "method=\"bicubic\" (a grid) has at most {MAX_GRID_DIMENSION}, because a grid in {n}-D is out of reach (7 nodes per axis would be {} poses): use method=\"rbf\" (a polyharmonic RBF on scattered poses)",
+            7usize.pow(u32::try_from(axes.len()).unwrap_or(u32::MAX)),
+            n = axes.len()
+        )));
+    }
+    Ok(())
 }
 
 /// One row of the measurements: its command, its measured pose.
@@ -91,7 +106,8 @@ fn samples<K: Kind<N, M>, const N: usize, const M: usize>(
             };
             model.check_command(&q).map_err(kin)?;
             let nominal = model.ideal_forward(&q).map_err(kin)?;
-            let error = p - model.forward(&q).map_err(kin)?;
+            // The pose chart's difference (angles wrapped), as `pkcal calibrate` fits.
+            let error = chart_difference(K::INFO, &p, &model.forward(&q).map_err(kin)?);
             Ok(ErrorSample { nominal, error })
         })
         .collect()
@@ -122,6 +138,7 @@ fn fit_field<const M: usize>(
     samples: &[ErrorSample<M>],
     method: Method,
     smoothing: Smoothing,
+    groups: [usize; M],
 ) -> Result<Fitted<M>, Failure> {
     let smoothing = nd_smoothing::<M>(smoothing);
     let fail = |e: &dyn std::error::Error| {
@@ -135,7 +152,7 @@ fn fit_field<const M: usize>(
         Method::Bicubic => fit_tensor_spline(samples, smoothing)
             .map(|f| (Field::TensorSpline(f.spline), f.lambda, f.residual_rms))
             .map_err(|e| fail(&e)),
-        Method::Scattered => fit_polyharmonic(samples, Kernel::default_for(M), smoothing)
+        Method::Scattered => fit_polyharmonic_grouped(samples, Kernel::default_for(M), smoothing, groups)
             .map(|f| (Field::Polyharmonic(f.field), f.lambda, f.residual_rms))
             .map_err(|e| fail(&e)),
     }
@@ -160,9 +177,28 @@ fn fit_generic<K: Kind<N, M>, const N: usize, const M: usize>(
     smoothing: Smoothing,
 ) -> Result<NdMap, Failure> {
     let samples = samples(model, commands, measured)?;
-    let (field, lambda, residual) = fit_field(&samples, method, smoothing)?;
-    let before =
-        (samples.iter().map(|s| s.error.norm_squared()).sum::<f64>() / samples.len().max(1) as f64).sqrt();
+    let groups = unit_groups::<M>(K::INFO);
+    let (field, lambda, residual) = fit_field(&samples, method, smoothing, groups)?;
+    // RMS over the axes of one unit group (0: mm, 1: degrees).
+    let rms = |group: usize, value: &dyn Fn(&ErrorSample<M>) -> Pose<M>| {
+        let sum: f64 = samples
+            .iter()
+            .map(|s| {
+                let v = value(s);
+                (0..M).filter(|d| groups[*d] == group).map(|d| v[d] * v[d]).sum::<f64>()
+            })
+            .sum();
+        (sum / samples.len().max(1) as f64).sqrt()
+    };
+    let before = rms(0, &|s| s.error);
+    let angles = groups.contains(&1);
+    let before_deg = rms(1, &|s| s.error);
+    let residual_deg = rms(1, &|s| field.error(&s.nominal) - s.error);
+    let residual = if angles {
+        rms(0, &|s| field.error(&s.nominal) - s.error)
+    } else {
+        residual
+    };
     for v in lambda.iter().chain([&residual, &before]) {
         finite("a fit statistic", *v)?;
     }
@@ -186,6 +222,8 @@ fn fit_generic<K: Kind<N, M>, const N: usize, const M: usize>(
             "samples": samples.len(),
             "residual_rms_um": residual * 1e3,
             "rms_before_um": before * 1e3,
+            "residual_rms_mdeg": angles.then_some(residual_deg * 1e3),
+            "rms_before_mdeg": angles.then_some(before_deg * 1e3),
         },
         "measurements": { "columns": columns, "rows": rows },
     });
@@ -211,8 +249,8 @@ fn fit_generic<K: Kind<N, M>, const N: usize, const M: usize>(
 /// nominal poses of the commands.
 ///
 /// # Errors
-/// [`Failure::Argument`] for a kind with more than 3 pose coordinates or a missing
-/// coordinate, [`Failure::Kinematics`] for an inadmissible command, [`Failure::Calibration`]
+/// [`Failure::Argument`] for `bicubic` on a kind with more than 3 pose coordinates or a
+/// missing coordinate, [`Failure::Kinematics`] for an inadmissible command, [`Failure::Calibration`]
 /// for a fit that fails.
 pub fn fit_map(
     machine: &Machine,
@@ -221,7 +259,7 @@ pub fn fit_map(
     method: Method,
     smoothing: Smoothing,
 ) -> Result<NdMap, Failure> {
-    check_dimension(machine)?;
+    check_dimension(machine, method)?;
     with_mechanism!(machine, m => fit_generic(m, machine, &commands, &measured, method, smoothing))
 }
 

@@ -1,59 +1,89 @@
-//! `calibrate` and `compensate` for kinds of at most three pose coordinates: a version-2
-//! map (N-D field) and the commands it gives. A pose of more coordinates (the Stewart
-//! platform's six) is refused with the parametric route to take instead.
+//! `calibrate` and `compensate` for the kinds other than the scissor: a version-2 map
+//! (N-D field) and the commands it gives. A grid (`--method bicubic`) has at most 3 pose
+//! coordinates; the Stewart platform's six take `--method rbf` (a polyharmonic RBF on
+//! scattered poses). `--base IDENTIFIED.toml` is the hybrid, as for the scissor: the map
+//! is fitted to the residuals of the identified machine and belongs to it.
 
 use std::path::Path;
 
 use anyhow::{Context, Result, bail, ensure};
 use pkcal_calib::fit::{FitError, Smoothing};
-use pkcal_calib::mapping::{MapMethod, error_samples, fit_map};
+use pkcal_calib::mapping::{MapFit, MapMethod, error_samples, fit_map, unit_groups};
 use pkcal_core::compensation::compensate as solve;
-use pkcal_core::field::MAX_DIMENSION;
+use pkcal_core::field::MAX_GRID_DIMENSION;
 use pkcal_core::{AnyMachine, Command, Kind, KindInfo, Outside, Pose, with_machine};
 use pkcal_io::samples::{parse_measurement_set, parse_pose_set};
 use pkcal_io::survey::{load_map, map_to_json, with_kind_hint, write_command_set};
 use serde_json::json;
 
 use super::{name, pose_text};
-use crate::cli::{CalibrateArgs, CompensateArgs};
+use crate::cli::{CalibrateArgs, CompensateArgs, MachineArg};
 use crate::commands::read_text;
 use crate::output::{ensure_distinct, finite, print_json, write_atomic};
 
-/// An error unless a kind's pose fits a map (at most [`MAX_DIMENSION`] coordinates).
-fn check_mappable(info: &KindInfo, command: &str) -> Result<()> {
+/// An error unless a kind's pose fits a grid map (at most [`MAX_GRID_DIMENSION`]
+/// coordinates), saying why and what to use instead.
+fn check_grid(info: &KindInfo) -> Result<()> {
     let n = info.pose_axes.len();
-    if n <= MAX_DIMENSION {
+    if n <= MAX_GRID_DIMENSION {
         return Ok(());
     }
     let axes: Vec<&str> = info.pose_names().collect();
     bail!(
-        "`pkcal {command}`: a {} pose has {n} coordinates ({}); compensation maps have at most {MAX_DIMENSION} (a grid in {n}-D is out of reach, and a map of the position alone would leave the orientation uncorrected and depend on the orientation it was measured at): calibrate a {} parametrically with `pkcal identify --machine NOMINAL.toml --measurements M.csv -o IDENTIFIED.toml`, then command the identified machine's real inverse kinematics (`pkcal ik --real --machine IDENTIFIED.toml …`)",
+        "`pkcal calibrate --method bicubic` (the default): a {} pose has {n} coordinates ({}); a grid map has at most {MAX_GRID_DIMENSION}, because a grid in {n}-D is out of reach (7 nodes per axis would be {} poses to measure): pass `--method rbf`, a polyharmonic RBF on scattered poses (`pkcal plan` chooses them), with `--base IDENTIFIED.toml` for the hybrid; or calibrate a {} parametrically with `pkcal identify --machine NOMINAL.toml --measurements M.csv -o IDENTIFIED.toml`, then command the identified machine's real inverse kinematics (`pkcal ik --real --machine IDENTIFIED.toml …`)",
         info.name,
         axes.join(","),
+        7usize.pow(u32::try_from(n).unwrap_or(u32::MAX)),
         info.name
     )
+}
+
+/// The identified machine of `--base`: of the same kind and geometry as `machine`.
+fn load_base(path: &Path, machine: &AnyMachine) -> Result<AnyMachine> {
+    let base = super::super::load_any_machine(&MachineArg {
+        machine: Some(path.to_path_buf()),
+    })?;
+    let (kind, base_kind) = (machine.info().name, base.info().name);
+    ensure!(
+        kind == base_kind,
+        "--base {}: a {base_kind} machine, and --machine is {kind}: a base must be identified from that machine",
+        path.display()
+    );
+    ensure!(
+        base.geometry_values() == machine.geometry_values(),
+        "--base {}: its geometry differs from --machine's; a base must be identified from that machine",
+        path.display()
+    );
+    Ok(base)
 }
 
 /// `calibrate` on a machine of another kind than the scissor.
 pub fn calibrate(args: &CalibrateArgs, machine: &AnyMachine) -> Result<()> {
     let kind = machine.info().name;
-    for (given, flag) in [
-        (args.base.is_some(), "--base"),
-        (args.frame.is_some(), "--frame"),
-        (args.drop_outliers, "--drop-outliers"),
-    ] {
+    for (given, flag) in [(args.frame.is_some(), "--frame"), (args.drop_outliers, "--drop-outliers")] {
         ensure!(
             !given,
             "`pkcal calibrate {flag}` supports only scissor-2015 machines so far; this machine is {kind}"
         );
     }
-    check_mappable(machine.info(), "calibrate")?;
-    let inputs: Vec<&Path> = [args.machine.as_deref(), Some(args.measurements.as_path())]
-        .into_iter()
-        .flatten()
-        .collect();
+    if args.method == "bicubic" {
+        check_grid(machine.info())?;
+    }
+    let inputs: Vec<&Path> = [
+        args.machine.as_deref(),
+        args.base.as_deref(),
+        Some(args.measurements.as_path()),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
     ensure_distinct(&args.output, &inputs)?;
-    with_machine!(machine, m => calibrate_kind(args, machine, m))
+    // Hybrid: the identified machine is the model the map corrects, and the one it belongs to.
+    let model = match &args.base {
+        None => machine.clone(),
+        Some(path) => load_base(path, machine)?,
+    };
+    with_machine!(&model, m => calibrate_kind(args, &model, m))
 }
 
 fn smoothing_of<const M: usize>(text: &str) -> Result<Smoothing<M>> {
@@ -130,6 +160,7 @@ fn calibrate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     machine: &AnyMachine,
     m: &K,
 ) -> Result<()> {
+    // `--method rbf` arrives as `scattered` (cli.rs).
     let method = if args.method == "scattered" {
         MapMethod::Scattered
     } else {
@@ -144,22 +175,24 @@ fn calibrate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
             lines[i]
         ))
     })?;
-    let fit = fit_map(&samples, method, smoothing).map_err(|e| fit_error(&file, &lines, method, e))?;
-    if let Some(held) = fit.leave_out_rms_um {
-        ensure!(
-            held < fit.before_rms_um,
-            "{file}: refused: the map would make the machine worse at poses held out of the fit ({held:.4} µm rms with the map, {:.4} µm without); nothing was written",
-            fit.before_rms_um
-        );
-    }
+    let fit = fit_map(&samples, method, smoothing, unit_groups::<M>(K::INFO))
+        .map_err(|e| fit_error(&file, &lines, method, e))?;
+    check_held_out(&file, &fit)?;
     for v in fit.lambda.iter().chain([&fit.residual_rms_um]) {
         finite("a fit statistic", *v)?;
     }
-    let report = json!({
+    let orientation = fit.orientation_mdeg.map(|o| {
+        json!({"residual_rms_mdeg": o.residual_rms, "before_rms_mdeg": o.before_rms, "leave_out_rms_mdeg": o.leave_out_rms})
+    });
+    let mut report = json!({
         "method": method.name(), "lambda": fit.lambda.to_vec(), "samples": fit.samples, "readings": readings,
         "residual_rms_um": fit.residual_rms_um, "before_rms_um": fit.before_rms_um,
         "leave_out_rms_um": fit.leave_out_rms_um,
+        "hybrid": args.base.is_some(),
     });
+    if let (Some(o), Some(map)) = (orientation, report.as_object_mut()) {
+        map.insert("orientation".into(), o);
+    }
     let measured: Vec<_> = data
         .iter()
         .map(|(q, p)| json!({"command": q.as_slice(), "measured": p.as_slice()}))
@@ -174,25 +207,67 @@ fn calibrate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         print_json(&report);
         return Ok(());
     }
+    print_summary(args, &fit, readings);
+    Ok(())
+}
+
+/// Errors below this (µm, mdeg) are rounding, not the machine's: a model that leaves no
+/// more (an exact identification, as a hybrid's base can be) has nothing for the
+/// held-out guard to protect.
+const NEGLIGIBLE: f64 = 1e-3;
+
+/// An error when the map would make the machine worse at the poses held out of a refit,
+/// in position (µm) or, for a kind with angles, in orientation (mdeg).
+fn check_held_out<const M: usize>(file: &str, fit: &MapFit<M>) -> Result<()> {
+    if let Some(held) = fit.leave_out_rms_um {
+        ensure!(
+            held < fit.before_rms_um || fit.before_rms_um < NEGLIGIBLE,
+            "{file}: refused: the map would make the machine worse at poses held out of the fit ({held:.4} µm rms with the map, {:.4} µm without); nothing was written",
+            fit.before_rms_um
+        );
+    }
+    if let Some(o) = fit.orientation_mdeg
+        && let Some(held) = o.leave_out_rms
+    {
+        ensure!(
+            held < o.before_rms || o.before_rms < NEGLIGIBLE,
+            "{file}: refused: the map would make the orientation worse at poses held out of the fit ({held:.4} mdeg rms with the map, {:.4} mdeg without); nothing was written",
+            o.before_rms
+        );
+    }
+    Ok(())
+}
+
+fn print_summary<const M: usize>(args: &CalibrateArgs, fit: &MapFit<M>, readings: usize) {
     outln!(
-        "calibrate: {} map from {} measured poses ({readings} readings) -> {}",
-        method.name(),
+        "calibrate: {} map{} from {} measured poses ({readings} readings) -> {}",
+        fit.method.name(),
+        if args.base.is_some() { " of the identified machine's residuals (hybrid)" } else { "" },
         fit.samples,
         args.output.display()
     );
     outln!("  smoothing λ = {:?} [{}]", fit.lambda, args.smoothing);
-    outln!("  error without a map: {:.4} µm rms", fit.before_rms_um);
+    let o = fit.orientation_mdeg;
+    let deg = |v: Option<f64>| v.map_or(String::new(), |v| format!(", {v:.4} mdeg"));
     outln!(
-        "  residual at the measured poses: {:.4} µm rms",
-        fit.residual_rms_um
+        "  error without a map: {:.4} µm rms{}",
+        fit.before_rms_um,
+        deg(o.map(|o| o.before_rms))
+    );
+    outln!(
+        "  residual at the measured poses: {:.4} µm rms{}",
+        fit.residual_rms_um,
+        deg(o.map(|o| o.residual_rms))
     );
     match fit.leave_out_rms_um {
-        Some(v) => outln!("  leave-out check (every fifth pose held out of a refit): {v:.4} µm rms"),
+        Some(v) => outln!(
+            "  leave-out check (every fifth pose held out of a refit): {v:.4} µm rms{}",
+            deg(o.and_then(|o| o.leave_out_rms))
+        ),
         None => outln!(
             "  leave-out check: not made (a grid with poses left out is no grid, or fewer than 20 poses)"
         ),
     }
-    Ok(())
 }
 
 /// `compensate` on a machine of another kind than the scissor.
@@ -202,7 +277,6 @@ pub fn compensate(args: &CompensateArgs, machine: &AnyMachine) -> Result<()> {
         args.path.is_none(),
         "`pkcal compensate --path` supports only scissor-2015 machines so far; this machine is {kind}: pass the path's points with --targets"
     );
-    check_mappable(machine.info(), "compensate")?;
     let inputs: Vec<&Path> = [
         args.machine.as_deref(),
         Some(args.map.as_path()),
