@@ -161,7 +161,10 @@ fn fit_field<const M: usize>(
 fn rms_of<const M: usize>(values: impl Iterator<Item = Pose<M>>, groups: [usize; M], group: usize) -> f64 {
     let (mut sum, mut n) = (0.0, 0usize);
     for v in values {
-        sum += (0..M).filter(|d| groups[*d] == group).map(|d| v[d] * v[d]).sum::<f64>();
+        sum += (0..M)
+            .filter(|d| groups[*d] == group)
+            .map(|d| v[d] * v[d])
+            .sum::<f64>();
         n += 1;
     }
     (sum / n.max(1) as f64).sqrt() * 1e3
@@ -197,12 +200,17 @@ pub fn fit_map<const M: usize>(
     } else {
         None
     };
-    let residuals: Vec<Pose<M>> = samples.iter().map(|s| field.error(&s.nominal) - s.error).collect();
+    let residuals: Vec<Pose<M>> = samples
+        .iter()
+        .map(|s| field.error(&s.nominal) - s.error)
+        .collect();
     let stats = |group: usize| {
         (
             rms_of(residuals.iter().copied(), groups, group),
             rms_of(samples.iter().map(|s| s.error), groups, group),
-            held_out.as_ref().map(|h| rms_of(h.iter().copied(), groups, group)),
+            held_out
+                .as_ref()
+                .map(|h| rms_of(h.iter().copied(), groups, group)),
         )
     };
     let (residual_rms_um, before_rms_um, leave_out_rms_um) = stats(0);

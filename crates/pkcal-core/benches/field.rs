@@ -162,16 +162,27 @@ fn bench_stewart(c: &mut Criterion) {
     let identified = nominal.try_with_params(&params).expect("valid");
     for n in [200, 400] {
         let map = stewart_map(n, &mut s);
-        per_point(c, &format!("polyharmonic 6-D r3 {n} error"), &targets, |u| map.error(u));
-        per_point(c, &format!("polyharmonic 6-D r3 {n} error+jacobian"), &targets, |u| {
-            map.error_and_jacobian(u)
+        per_point(c, &format!("polyharmonic 6-D r3 {n} error"), &targets, |u| {
+            map.error(u)
         });
-        per_point(c, &format!("stewart compensate, nominal model, 6-D map {n}"), &targets, |u| {
-            compensate(&nominal, &map, u, Outside::Refuse).expect("compensates")
-        });
-        per_point(c, &format!("stewart compensate, identified model, 6-D map {n}"), &targets, |u| {
-            compensate(&identified, &map, u, Outside::Refuse).expect("compensates")
-        });
+        per_point(
+            c,
+            &format!("polyharmonic 6-D r3 {n} error+jacobian"),
+            &targets,
+            |u| map.error_and_jacobian(u),
+        );
+        per_point(
+            c,
+            &format!("stewart compensate, nominal model, 6-D map {n}"),
+            &targets,
+            |u| compensate(&nominal, &map, u, Outside::Refuse).expect("compensates"),
+        );
+        per_point(
+            c,
+            &format!("stewart compensate, identified model, 6-D map {n}"),
+            &targets,
+            |u| compensate(&identified, &map, u, Outside::Refuse).expect("compensates"),
+        );
     }
     // The identified model's real IK alone (what identification without a map commands).
     per_point(c, "stewart identified inverse (no map)", &targets, |u| {

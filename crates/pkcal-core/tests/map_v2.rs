@@ -114,14 +114,20 @@ fn the_3d_polyharmonic_map_loads_bit_exactly_and_interpolates_its_samples() {
 #[test]
 fn the_stewart_6d_map_loads_bit_exactly_and_holds_its_measured_errors() {
     let (file, field) = from_json::<6>(STEWART).expect("loads");
-    assert_eq!((file.kind.as_str(), file.pose_axes.join(",")), ("stewart", "x,y,z,a,b,c".into()));
+    assert_eq!(
+        (file.kind.as_str(), file.pose_axes.join(",")),
+        ("stewart", "x,y,z,a,b,c".into())
+    );
     let Field::Polyharmonic(rbf) = &field else {
         panic!("polyharmonic")
     };
     assert_eq!((rbf.kernel(), rbf.centres()), (Kernel::Cubic, 40));
     // mm and degrees on their own scales: the angle axes' unit is not the position axes'.
     let lengths = rbf.axis_lengths();
-    assert!(lengths[0] == lengths[2] && lengths[3] == lengths[5] && lengths[3] < 0.5 * lengths[0], "{lengths}");
+    assert!(
+        lengths[0] == lengths[2] && lengths[3] == lengths[5] && lengths[3] < 0.5 * lengths[0],
+        "{lengths}"
+    );
     assert_checks_bit_exact(&file, &field);
     // Independently: at each measured pose the map holds what was measured there against
     // the nominal machine, e = p − FK_nominal(q) in the pose chart (angles in degrees).

@@ -24,9 +24,9 @@ mod tests_rbf;
 #[cfg(test)]
 mod tests_rbf6;
 #[cfg(test)]
-mod tests_stewart;
-#[cfg(test)]
 mod tests_scissor;
+#[cfg(test)]
+mod tests_stewart;
 
 use pkcal_core::Pose;
 use pkcal_core::field::FieldError;

@@ -72,7 +72,12 @@ fn affine_span<const M: usize>(points: &[Pose<M>], axes: &[usize]) -> usize {
     let mean = points.iter().fold(Pose::<M>::zeros(), |a, p| a + p) / points.len() as f64;
     let spread: Vec<f64> = axes
         .iter()
-        .map(|d| points.iter().map(|p| (p[*d] - mean[*d]).abs()).fold(0.0, f64::max))
+        .map(|d| {
+            points
+                .iter()
+                .map(|p| (p[*d] - mean[*d]).abs())
+                .fold(0.0, f64::max)
+        })
         .collect();
     let centred = DMatrix::from_fn(points.len(), axes.len(), |i, k| {
         (points[i][axes[k]] - mean[axes[k]]) / spread[k]
@@ -146,7 +151,14 @@ fn check_layout<const M: usize>(poses: &[Pose<M>]) -> Result<Vec<usize>, FitErro
     let axes = varying_axes(poses);
     let span = affine_span(poses, &axes);
     if span < axes.len() || axes.is_empty() {
-        let shape = ["all at one pose", "on a line", "in a plane", "in a 3-D subspace", "in a 4-D subspace", "in a 5-D subspace"][span.min(5)];
+        let shape = [
+            "all at one pose",
+            "on a line",
+            "in a plane",
+            "in a 3-D subspace",
+            "in a 4-D subspace",
+            "in a 5-D subspace",
+        ][span.min(5)];
         return Err(FitError::Degenerate {
             span,
             dimension: axes.len().max(1),
@@ -216,7 +228,10 @@ impl<const M: usize> RbfFitter<M> {
             None => Pose::<M>::repeat(scale),
             Some(k) => Pose::<M>::from_column_slice(k) * scale,
         };
-        let points: Vec<Pose<M>> = poses.iter().map(|p| (p - centre).component_div(&divisor)).collect();
+        let points: Vec<Pose<M>> = poses
+            .iter()
+            .map(|p| (p - centre).component_div(&divisor))
+            .collect();
         let kernel_matrix =
             DMatrix::from_fn(n, n, |i, j| kernel.value((points[i] - points[j]).norm_squared()));
         let tail = DMatrix::from_fn(n, axes.len() + 1, |i, c| {

@@ -55,7 +55,10 @@ fn samples(poses: &[Pose<6>], f: impl Fn(&Pose<6>) -> Pose<6>) -> Vec<ErrorSampl
 fn worst(field: &Polyharmonic6, at: &[Pose<6>], f: impl Fn(&Pose<6>) -> Pose<6>) -> (f64, f64) {
     at.iter().fold((0.0_f64, 0.0_f64), |(p, o), u| {
         let d = field.error(u) - f(u);
-        (p.max(d.fixed_rows::<3>(0).amax()), o.max(d.fixed_rows::<3>(3).amax()))
+        (
+            p.max(d.fixed_rows::<3>(0).amax()),
+            o.max(d.fixed_rows::<3>(3).amax()),
+        )
     })
 }
 
@@ -70,16 +73,26 @@ fn a_6d_field_interpolates_its_data_and_reproduces_a_smooth_function() {
     assert_eq!(fit.lambda, [0.0; 6]);
     // At zero smoothing it interpolates: to rounding (the data are ~1e-2).
     let (at_data_mm, at_data_deg) = worst(&fit.field, &train, smooth);
-    assert!(at_data_mm < 1e-10 && at_data_deg < 1e-10, "{at_data_mm:e} {at_data_deg:e}");
+    assert!(
+        at_data_mm < 1e-10 && at_data_deg < 1e-10,
+        "{at_data_mm:e} {at_data_deg:e}"
+    );
     // Between the data, inside the inner 80 % of the region: the function (20 µm, 5 mdeg
     // amplitudes) to 0.1 µm and 0.04 mdeg (measured: 0.038 µm, 0.0125 mdeg).
     let held = poses(300, 8.0, 2.4, 12);
     let (mm, deg) = worst(&fit.field, &held, smooth);
-    eprintln!("6-D RBF, 400 poses: worst {:.3} µm, {:.4} mdeg between them", mm * 1e3, deg * 1e3);
+    eprintln!(
+        "6-D RBF, 400 poses: worst {:.3} µm, {:.4} mdeg between them",
+        mm * 1e3,
+        deg * 1e3
+    );
     assert!(mm < 1e-4, "{mm}");
     assert!(deg < 0.04e-3, "{deg}");
     // The tail alone (no kernel) would be far off: the kernel does the work.
-    let constant_only = held.iter().map(|u| smooth(u).fixed_rows::<3>(0).amax()).fold(0.0, f64::max);
+    let constant_only = held
+        .iter()
+        .map(|u| smooth(u).fixed_rows::<3>(0).amax())
+        .fold(0.0, f64::max);
     assert!(mm < 0.1 * constant_only, "{mm} vs {constant_only}");
 }
 
@@ -93,13 +106,22 @@ fn each_unit_group_is_scaled_by_its_own_extent() {
     let radius = |axes: core::ops::Range<usize>| {
         train
             .iter()
-            .map(|p| axes.clone().map(|d| (p[d] - centre[d]).powi(2)).sum::<f64>().sqrt())
+            .map(|p| {
+                axes.clone()
+                    .map(|d| (p[d] - centre[d]).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
             .fold(0.0, f64::max)
     };
     let (mm, deg) = (radius(0..3), radius(3..6));
     for d in 0..3 {
         assert_eq!(lengths[d], mm);
-        assert!((lengths[d + 3] - deg).abs() < 1e-12 * deg, "{} vs {deg}", lengths[d + 3]);
+        assert!(
+            (lengths[d + 3] - deg).abs() < 1e-12 * deg,
+            "{} vs {deg}",
+            lengths[d + 3]
+        );
     }
     // About 10·√3 mm and 3·√3 degrees: the two units are not mixed.
     assert!(mm > 12.0 && mm < 17.4 && deg > 3.6 && deg < 5.2, "{mm} {deg}");
@@ -109,7 +131,13 @@ fn each_unit_group_is_scaled_by_its_own_extent() {
 fn with_three_constant_axes_the_6d_fit_is_the_3d_fit() {
     let mut s = Stream(21);
     let xyz: Vec<Pose<3>> = (0..50)
-        .map(|_| Pose::<3>::new(20.0 * s.next() - 10.0, 20.0 * s.next() - 10.0, 340.0 + 20.0 * s.next()))
+        .map(|_| {
+            Pose::<3>::new(
+                20.0 * s.next() - 10.0,
+                20.0 * s.next() - 10.0,
+                340.0 + 20.0 * s.next(),
+            )
+        })
         .collect();
     let (a, b, c) = (1.5, -0.5, 2.0);
     let lift = |p: &Pose<3>| Pose::<6>::new(p.x, p.y, p.z, a, b, c);
@@ -122,22 +150,36 @@ fn with_three_constant_axes_the_6d_fit_is_the_3d_fit() {
         Pose::<6>::new(e.x, e.y, e.z, 0.0, 0.0, 0.0)
     };
     let six: Vec<Pose<6>> = xyz.iter().map(lift).collect();
-    let s3: Vec<ErrorSample<3>> = xyz.iter().map(|p| ErrorSample { nominal: *p, error: f3(p) }).collect();
+    let s3: Vec<ErrorSample<3>> = xyz
+        .iter()
+        .map(|p| ErrorSample {
+            nominal: *p,
+            error: f3(p),
+        })
+        .collect();
     for smoothing in [Smoothing::Off, Smoothing::Auto] {
         let fit3 = fit_polyharmonic(&s3, Kernel::Cubic, smoothing).expect("3-D fits");
         let sm6 = match smoothing {
             Smoothing::Off => Smoothing::Off,
             _ => Smoothing::Auto,
         };
-        let fit6 = fit_polyharmonic_grouped(&samples(&six, f6), Kernel::Cubic, sm6, GROUPS).expect("6-D fits");
+        let fit6 =
+            fit_polyharmonic_grouped(&samples(&six, f6), Kernel::Cubic, sm6, GROUPS).expect("6-D fits");
         assert_eq!(fit6.lambda[..3], fit3.lambda[..], "GCV chooses the same λ");
         let mut t = Stream(22);
         for _ in 0..50 {
-            let p = Pose::<3>::new(16.0 * t.next() - 8.0, 16.0 * t.next() - 8.0, 342.0 + 16.0 * t.next());
+            let p = Pose::<3>::new(
+                16.0 * t.next() - 8.0,
+                16.0 * t.next() - 8.0,
+                342.0 + 16.0 * t.next(),
+            );
             let (e3, j3) = fit3.field.error_and_jacobian(&p);
             let (e6, j6) = fit6.field.error_and_jacobian(&lift(&p));
             for k in 0..3 {
-                assert!((e6[k] - e3[k]).abs() <= 1e-12 * (1.0 + e3[k].abs()), "{p}: {e6} vs {e3}");
+                assert!(
+                    (e6[k] - e3[k]).abs() <= 1e-12 * (1.0 + e3[k].abs()),
+                    "{p}: {e6} vs {e3}"
+                );
                 for l in 0..3 {
                     assert!((j6[(k, l)] - j3[(k, l)]).abs() <= 1e-12, "{p}: {j6} vs {j3}");
                 }
@@ -155,7 +197,10 @@ fn six_axes_need_eight_poses_and_a_6d_spread() {
     let m = fit_polyharmonic_grouped(&samples(&few, smooth), Kernel::Cubic, Smoothing::Off, GROUPS)
         .expect_err("too few")
         .to_string();
-    assert!(m.contains("in 6 dimensions needs at least 8 samples, got 7"), "{m}");
+    assert!(
+        m.contains("in 6 dimensions needs at least 8 samples, got 7"),
+        "{m}"
+    );
     // Poses with b = a (a 5-D subspace of the varying axes): no tail can be fitted.
     let flat: Vec<Pose<6>> = poses(40, 10.0, 3.0, 32)
         .iter()
@@ -164,5 +209,8 @@ fn six_axes_need_eight_poses_and_a_6d_spread() {
     let m = fit_polyharmonic_grouped(&samples(&flat, smooth), Kernel::Cubic, Smoothing::Off, GROUPS)
         .expect_err("degenerate")
         .to_string();
-    assert!(m.contains("span only 5 of the 6 dimensions (in a 5-D subspace)"), "{m}");
+    assert!(
+        m.contains("span only 5 of the 6 dimensions (in a 5-D subspace)"),
+        "{m}"
+    );
 }

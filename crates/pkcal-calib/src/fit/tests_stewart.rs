@@ -33,7 +33,10 @@ struct Real {
 
 impl Real {
     fn pose(&self, q: &Command<6>) -> Pose<6> {
-        let p = self.geometric.forward(q).expect("the real machine reaches the command");
+        let p = self
+            .geometric
+            .forward(q)
+            .expect("the real machine reaches the command");
         p + unmodelled(&p)
     }
 }
@@ -43,9 +46,7 @@ fn region(nominal: &Stewart, n: usize, mm: f64, deg: f64, seed: u64) -> Vec<Pose
     let home = nominal.geometry().home();
     let mut rng = SplitMix::new(seed);
     (0..n)
-        .map(|_| {
-            Pose::<6>::from_fn(|d, _| home[d] + rng.range(-1.0, 1.0) * if d < 3 { mm } else { deg })
-        })
+        .map(|_| Pose::<6>::from_fn(|d, _| home[d] + rng.range(-1.0, 1.0) * if d < 3 { mm } else { deg }))
         .collect()
 }
 

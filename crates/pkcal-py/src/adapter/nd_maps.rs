@@ -9,8 +9,8 @@
 
 use numpy::ndarray::ArrayView2;
 use pkcal_calib::fit::{ErrorSample, Smoothing as NdSmoothing, fit_polyharmonic_grouped, fit_tensor_spline};
-use pkcal_calib::maps::{Method, Smoothing};
 use pkcal_calib::mapping::{chart_difference, unit_groups};
+use pkcal_calib::maps::{Method, Smoothing};
 use pkcal_core::compensation::Outside;
 use pkcal_core::field::file::MapFile;
 use pkcal_core::field::{Field, Kernel, MAX_DIMENSION, MAX_GRID_DIMENSION, RegionData};
@@ -185,7 +185,10 @@ fn fit_generic<K: Kind<N, M>, const N: usize, const M: usize>(
             .iter()
             .map(|s| {
                 let v = value(s);
-                (0..M).filter(|d| groups[*d] == group).map(|d| v[d] * v[d]).sum::<f64>()
+                (0..M)
+                    .filter(|d| groups[*d] == group)
+                    .map(|d| v[d] * v[d])
+                    .sum::<f64>()
             })
             .sum();
         (sum / samples.len().max(1) as f64).sqrt()

@@ -60,7 +60,10 @@ fn load_base(path: &Path, machine: &AnyMachine) -> Result<AnyMachine> {
 /// `calibrate` on a machine of another kind than the scissor.
 pub fn calibrate(args: &CalibrateArgs, machine: &AnyMachine) -> Result<()> {
     let kind = machine.info().name;
-    for (given, flag) in [(args.frame.is_some(), "--frame"), (args.drop_outliers, "--drop-outliers")] {
+    for (given, flag) in [
+        (args.frame.is_some(), "--frame"),
+        (args.drop_outliers, "--drop-outliers"),
+    ] {
         ensure!(
             !given,
             "`pkcal calibrate {flag}` supports only scissor-2015 machines so far; this machine is {kind}"
@@ -242,7 +245,11 @@ fn print_summary<const M: usize>(args: &CalibrateArgs, fit: &MapFit<M>, readings
     outln!(
         "calibrate: {} map{} from {} measured poses ({readings} readings) -> {}",
         fit.method.name(),
-        if args.base.is_some() { " of the identified machine's residuals (hybrid)" } else { "" },
+        if args.base.is_some() {
+            " of the identified machine's residuals (hybrid)"
+        } else {
+            ""
+        },
         fit.samples,
         args.output.display()
     );
