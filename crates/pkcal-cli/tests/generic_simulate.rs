@@ -148,19 +148,23 @@ fn bad_scenario_files_are_refused_with_file_line_and_key() {
 }
 
 #[test]
-fn compare_says_why_a_map_does_not_apply_to_the_stewart_platform() {
+fn compare_says_why_a_grid_map_does_not_apply_to_the_stewart_platform() {
     let dir = common::setup("gen-sim", "compare");
     write(&dir, "s.toml", &ok(&dir, &["scenario", "--kind", "stewart"]));
     let out = ok(&dir, &["compare", "--scenario", "s.toml", "--targets", "50"]);
+    let row = |start: &str| {
+        out.lines()
+            .find(|l| l.starts_with(start))
+            .unwrap_or_else(|| panic!("no {start} row: {out}"))
+    };
     assert!(
-        out.contains("not applicable: a stewart pose has 6 coordinates"),
+        row("map (bicubic)")
+            .contains("not applicable: a stewart pose has 6 coordinates and a bicubic grid has at most 3"),
         "{out}"
     );
-    let identify = out
-        .lines()
-        .find(|l| l.starts_with("identify"))
-        .expect("identify row");
-    assert!(!identify.contains("not applicable"), "{identify}");
+    for runs in ["identify", "map (rbf)", "hybrid (identify + rbf map)"] {
+        assert!(!row(runs).contains("not applicable"), "{}", row(runs));
+    }
     write(&dir, "d.toml", &ok(&dir, &["scenario", "--kind", "linear-delta"]));
     let data = json(
         &dir,

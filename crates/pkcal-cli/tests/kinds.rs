@@ -475,35 +475,20 @@ fn scissor_only_commands_refuse_another_kind_by_name() {
     // `plan`, `measure`, `calibrate`, `compensate` and `identify` work for every kind
     // (tests/generic_workflow.rs); what is still the scissor's alone is refused by name.
     let dir = folder("refuse");
-    for (command, flag) in [
-        (
-            &[
-                "calibrate",
-                "--machine",
-                "linear-delta.toml",
-                "--measurements",
-                "m.csv",
-                "--base",
-                "b.toml",
-                "-o",
-                "map.json",
-            ][..],
-            "calibrate --base",
-        ),
-        (
-            &[
-                "identify",
-                "--machine",
-                "stewart.toml",
-                "--measurements",
-                "m.csv",
-                "--frame",
-                "-o",
-                "i.toml",
-            ],
-            "identify --frame",
-        ),
-    ] {
+    // (`calibrate --base` works for every kind: tests/generic_stewart_map.rs.)
+    for (command, flag) in [(
+        &[
+            "identify",
+            "--machine",
+            "stewart.toml",
+            "--measurements",
+            "m.csv",
+            "--frame",
+            "-o",
+            "i.toml",
+        ][..],
+        "identify --frame",
+    )] {
         let kind = if command.contains(&"stewart.toml") {
             "is stewart"
         } else {

@@ -24,7 +24,8 @@ fn notes(kind: &str) -> &'static [&'static str] {
         "stewart" => &[
             "A hexapod measured in full pose (x, y, z in mm; a, b, c roll-pitch-yaw in degrees,",
             "R = Rz(c)·Ry(b)·Rx(a)) with σ per coordinate: 10 µm and 0.002° (a good tracker).",
-            "Calibrated by identification: a 6-D map does not exist (maps have at most 3 axes).",
+            "Calibrated by identification (a 6-D grid is out of reach); `method = \"hybrid\"` with",
+            "`map = \"rbf\"` adds a 6-D RBF map of what the identified model leaves.",
             "One reflector measures the position only: `measure = [\"x\", \"y\", \"z\"]`.",
         ],
         _ => &[],

@@ -194,8 +194,8 @@ impl KindScenario {
 
 /// A kind's default instrument, plan and method: σ = 10 µm on every position axis (on angles
 /// 0.002°, a good tracker), every axis measured; a bicubic grid map (7 per axis; 7×7×4 in 3-D: a spline needs 4 nodes an axis) for kinds
-/// of at most 3 pose axes; 60 random poses and identification for larger poses (no map
-/// exists beyond 3-D).
+/// of at most 3 pose axes; 60 random poses and identification for larger poses (no grid
+/// exists beyond 3-D; a scenario may ask for an rbf or hybrid map instead).
 #[must_use]
 pub fn default_setup(info: &KindInfo) -> (PoseSensor, Plan, Method) {
     use pkcal_core::kind::Unit;
@@ -211,7 +211,7 @@ pub fn default_setup(info: &KindInfo) -> (PoseSensor, Plan, Method) {
         repeats: 1,
         seed: 1,
     };
-    if m <= pkcal_core::field::MAX_DIMENSION {
+    if m <= pkcal_core::field::MAX_GRID_DIMENSION {
         let counts = if m == 3 { vec![7, 7, 4] } else { vec![7; m] };
         let plan = Plan {
             layout: Layout::Grid(counts),

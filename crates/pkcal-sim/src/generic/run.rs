@@ -2,9 +2,9 @@
 
 use pkcal_calib::fit::Smoothing;
 use pkcal_calib::ident::{IdentOptions, Observation, identify};
-use pkcal_calib::mapping::{MapMethod, error_samples, fit_map};
+use pkcal_calib::mapping::{MapMethod, error_samples, fit_map, unit_groups};
 use pkcal_core::compensation::compensate;
-use pkcal_core::field::{Field, MAX_DIMENSION};
+use pkcal_core::field::{Field, MAX_DIMENSION, MAX_GRID_DIMENSION};
 use pkcal_core::{Command, CompensationError, Kind, Outside, Pose, with_machine};
 
 use super::result::{ErrorSummary, Failures, KindResult, SetResult};
@@ -109,7 +109,13 @@ fn applicable<const M: usize>(s: &KindScenario, kind: &str) -> Result<(), KindSi
     };
     if M > MAX_DIMENSION {
         return Err(KindSimError::NotApplicable(format!(
-            "a {kind} pose has {M} coordinates and compensation maps have at most {MAX_DIMENSION} (a grid in {M}-D is out of reach); calibrate it by identification"
+            "a {kind} pose has {M} coordinates and compensation maps have at most {MAX_DIMENSION}; calibrate it by identification"
+        )));
+    }
+    if map == MapKind::Bicubic && M > MAX_GRID_DIMENSION {
+        return Err(KindSimError::NotApplicable(format!(
+            "a {kind} pose has {M} coordinates and a bicubic grid has at most {MAX_GRID_DIMENSION} (a grid in {M}-D is out of reach: 7 per axis is {} poses); use `map = \"rbf\"` or identification",
+            7usize.pow(M as u32)
         )));
     }
     if !s.sensor.is_full() {
@@ -243,7 +249,7 @@ fn fit<K: Kind<N, M>, const N: usize, const M: usize>(
     };
     let noisy = s.sensor.sigma.iter().any(|v| *v > 0.0);
     let smoothing = if noisy { Smoothing::Auto } else { Smoothing::Off };
-    fit_map(&samples, method, smoothing)
+    fit_map(&samples, method, smoothing, unit_groups::<M>(K::INFO))
         .map(|f| f.field)
         .map_err(|e| format!("{} map: {e}", kind.name()))
 }

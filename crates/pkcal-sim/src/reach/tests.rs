@@ -2,7 +2,7 @@
 //! volume, and their convergence.
 
 use super::*;
-use nalgebra::{DMatrix, Rotation3, Vector3};
+use pkcal_core::nalgebra::{self, DMatrix, Rotation3, Vector3};
 use pkcal_core::stewart::Geometry;
 use pkcal_core::{LinearDelta, Mechanism, Stewart};
 
