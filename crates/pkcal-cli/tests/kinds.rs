@@ -476,7 +476,8 @@ fn scissor_only_commands_refuse_another_kind_by_name() {
     // (tests/generic_workflow.rs); what is still the scissor's alone is refused by name.
     let dir = folder("refuse");
     // (`calibrate --base` works for every kind: tests/generic_stewart_map.rs.)
-    for (command, flag) in [(
+    refused(
+        &dir,
         &[
             "identify",
             "--machine",
@@ -486,18 +487,10 @@ fn scissor_only_commands_refuse_another_kind_by_name() {
             "--frame",
             "-o",
             "i.toml",
-        ][..],
-        "identify --frame",
-    )] {
-        let kind = if command.contains(&"stewart.toml") {
-            "is stewart"
-        } else {
-            "is linear-delta"
-        };
-        refused(
-            &dir,
-            command,
-            &[&format!("`pkcal {flag}` supports only scissor-2015"), kind],
-        );
-    }
+        ],
+        &[
+            "`pkcal identify --frame` supports only scissor-2015",
+            "is stewart",
+        ],
+    );
 }
