@@ -155,7 +155,7 @@ void pkcal_machine_free(pkcal_machine *machine);
 // machine, else `PKCAL_STATUS_MAP_MISMATCH`. A truncated or edited file is refused
 // (`PKCAL_STATUS_PARSE` with line and column, or `PKCAL_STATUS_INVALID_MAP`).
 //
-// Two formats load. Version 2 (`"version": 2`, for every kind whose poses have 1 to 3
+// Two formats load. Version 2 (`"version": 2`, for every kind whose poses have 1 to 6
 // coordinates) stores the fitted coefficients: loading reads them, and the map's `kind`,
 // axes and `machine_sha256` (SHA-256 of the machine's file as pkcal writes it) must be the
 // machine's. Version 1 (`"format_version": 1`, as `pkcal calibrate` writes it today, scissor

@@ -392,7 +392,7 @@ fn a_stewart_report_shows_position_and_orientation_errors() {
         ],
     );
     assert_eq!(png_size(&dir.join("o.png")), (1000, 620));
-    // The Stewart platform has no maps.
+    // A map file that is not one (here a machine file) is refused by file, line and column.
     refused(
         &dir,
         &[
@@ -406,7 +406,7 @@ fn a_stewart_report_shows_position_and_orientation_errors() {
             "-o",
             "x.html",
         ],
-        &["--map", "6 coordinates", "parametrically"],
+        &["--map", "nothing was written", "stewart.toml:1:1"],
     );
 }
 

@@ -18,9 +18,6 @@ use pkcal_core::{AnyMachine, KINDS, with_machine};
 use pkcal_ffi::*;
 use pkcal_io::machine_file::any_machine_to_toml;
 
-/// A version-2 map of 3 pose coordinates (the core's fixture).
-const V2_3D: &str = include_str!("../../pkcal-core/tests/fixtures/rbf_3d_v2.json");
-
 fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
 }
@@ -152,29 +149,15 @@ fn compensate_rust<K: Kind<N, M>, const N: usize, const M: usize>(
 }
 
 /// A version-2 map of the kind, written by the core's writer, loads through the C ABI and
-/// compensates bit for bit as the Rust call, single and batched; a kind whose poses have
-/// more than 3 coordinates has no version-2 map and its map is refused.
+/// compensates bit for bit as the Rust call, single and batched (a tensor spline for kinds
+/// of at most 3 pose coordinates, a 6-D polyharmonic field for the Stewart platform).
 fn check_v2_map<K: Kind<N, M>, const N: usize, const M: usize>(
     m: &K,
     any: &AnyMachine,
     h: *const PkcalMachine,
     rng: &mut Rng,
 ) {
-    let Some((text, field)) = common::v2_map_of(m, any, rng, 0.05) else {
-        // Version 2 holds 1 to 3 pose coordinates: a map with this kind's axes is refused.
-        let mut value: serde_json::Value = serde_json::from_str(V2_3D).expect("json");
-        value["kind"] = K::INFO.name.into();
-        value["command_axes"] = K::INFO.command_names().collect::<Vec<_>>().into();
-        value["pose_axes"] = K::INFO.pose_names().collect::<Vec<_>>().into();
-        let e = load_map(&value.to_string(), h).expect_err("no version-2 map of this dimension");
-        assert_eq!(e.code, PkcalStatus::InvalidMap, "{}", e.message_text());
-        assert!(
-            e.message_text().contains("1 to 3 dimensions"),
-            "{}",
-            e.message_text()
-        );
-        return;
-    };
+    let (text, field) = common::v2_map_of(m, any, rng, 0.05).expect("every kind has version-2 maps");
     let map = load_map(&text, h).expect("the version-2 map loads");
     let mut compensated = 0;
     let targets = poses(m, rng, 40);

@@ -15,7 +15,9 @@
 mod error;
 #[cfg(feature = "calib")]
 pub mod frame;
+#[cfg(feature = "sim")]
 pub mod kind_scenario;
+#[cfg(feature = "sim")]
 pub mod kind_tolerances;
 pub mod limits;
 pub mod machine;

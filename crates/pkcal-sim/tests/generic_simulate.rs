@@ -56,7 +56,7 @@ fn identification_of_a_noise_free_delta_and_stewart_predicts_the_held_out_poses(
 }
 
 #[test]
-fn the_stewart_default_identifies_and_a_map_is_refused_with_the_reason() {
+fn the_stewart_default_identifies_and_only_a_grid_map_is_refused_with_the_reason() {
     let s = scenario("stewart");
     assert_eq!(s.method, Method::Identify);
     let r = run(&s).expect("runs");
@@ -68,12 +68,31 @@ fn the_stewart_default_identifies_and_a_map_is_refused_with_the_reason() {
         held.after.position
     );
     let outcomes = compare_methods(&s);
-    let map = outcomes
-        .iter()
-        .find(|o| o.method == Method::Map(MapKind::Rbf))
-        .expect("listed");
-    let reason = map.result.as_ref().expect_err("no 6-D map").to_string();
-    assert!(reason.contains("6 coordinates"), "{reason}");
+    let method = |m: Method| outcomes.iter().find(|o| o.method == m).expect("listed");
+    let grid = method(Method::Map(MapKind::Bicubic));
+    let reason = grid.result.as_ref().expect_err("no 6-D grid").to_string();
+    assert!(
+        reason.contains("6 coordinates") && reason.contains("117649 poses"),
+        "{reason}"
+    );
+    // A 6-D RBF map of the 60 poses runs, and the hybrid is no worse than identification
+    // alone by more than the noise (the identified model leaves only noise to map).
+    let rbf = method(Method::Map(MapKind::Rbf))
+        .result
+        .as_ref()
+        .expect("a 6-D rbf map");
+    assert!(rbf.sets[0].after.position.rms < 0.5 * rbf.sets[0].before.position.rms);
+    let hybrid = method(Method::Hybrid(MapKind::Rbf))
+        .result
+        .as_ref()
+        .expect("a hybrid");
+    let identified = method(Method::Identify).result.as_ref().expect("identified");
+    assert!(
+        hybrid.sets[0].after.position.rms < 1.5 * identified.sets[0].after.position.rms,
+        "{:?} vs {:?}",
+        hybrid.sets[0].after.position,
+        identified.sets[0].after.position
+    );
     assert!(
         outcomes
             .iter()

@@ -1,5 +1,5 @@
 //! Compensation maps behind the C ABI: version 2 (the core's own loader,
-//! `pkcal_core::field::file`: stored coefficients, any kind whose poses have 1 to 3
+//! `pkcal_core::field::file`: stored coefficients, any kind whose poses have 1 to 6
 //! coordinates) and version 1 (scissor only, read by `pkcal-io`, which refits the field
 //! from the stored measurements; with the `v1-maps` feature, else refused), told apart by
 //! the file's header.
@@ -35,21 +35,27 @@ enum Content {
     V2(Box<AnyField>),
 }
 
-/// A version-2 field of 1 to 3 pose coordinates.
+/// A version-2 field of 1 to 6 pose coordinates (`pkcal_core::field::MAX_DIMENSION`).
 #[derive(Debug, Clone)]
 enum AnyField {
     D1(Field<1>),
     D2(Field<2>),
     D3(Field<3>),
+    D4(Field<4>),
+    D5(Field<5>),
+    D6(Field<6>),
 }
 
 impl AnyField {
-    /// The field for a machine with `m` pose coordinates.
+    /// The field for a machine with `m` pose coordinates (1 to 6: the registered kinds').
     fn build(file: &MapFile, m: usize) -> Result<Self, MapFormatError> {
         Ok(match m {
             1 => Self::D1(file.field::<1>()?),
             2 => Self::D2(file.field::<2>()?),
-            _ => Self::D3(file.field::<3>()?),
+            3 => Self::D3(file.field::<3>()?),
+            4 => Self::D4(file.field::<4>()?),
+            5 => Self::D5(file.field::<5>()?),
+            _ => Self::D6(file.field::<6>()?),
         })
     }
 
@@ -60,6 +66,9 @@ impl AnyField {
             Self::D1(f) => f,
             Self::D2(f) => f,
             Self::D3(f) => f,
+            Self::D4(f) => f,
+            Self::D5(f) => f,
+            Self::D6(f) => f,
         };
         any.downcast_ref::<Field<M>>()
     }
@@ -179,7 +188,7 @@ fn load_v2(file: &MapFile, machine: &AnyMachine) -> Result<Content, LoadError> {
             ),
         ));
     }
-    // The axes are the kind's, so the pose dimension is the map's, 1 to 3 (MapFile::from_json
+    // The axes are the kind's, so the pose dimension is the map's, 1 to 6 (MapFile::from_json
     // refuses other dimensions).
     let field = AnyField::build(file, file.pose_axes.len()).map_err(|e| v2_error(&e))?;
     Ok(Content::V2(Box::new(field)))
@@ -187,7 +196,7 @@ fn load_v2(file: &MapFile, machine: &AnyMachine) -> Result<Content, LoadError> {
 
 impl Map {
     /// Loads a map file (JSON) for `machine`: version 2 for any kind whose poses have 1 to
-    /// 3 coordinates, version 1 for the scissor.
+    /// 6 coordinates, version 1 for the scissor.
     ///
     /// # Errors
     /// `Parse` (syntax, with line and column), `InvalidMap` (format, version, digest,

@@ -5,7 +5,7 @@
 
 use pkcal_calib::maps::{Method, Sample, Smoothing, fit_map};
 use pkcal_core::field::file::MapFile as V2MapFile;
-use pkcal_core::field::{Field, TensorSpline};
+use pkcal_core::field::{Field, Kernel, Polyharmonic, PolyharmonicData, RegionData, TensorSpline};
 use pkcal_core::kind::Kind;
 use pkcal_core::{AnyMachine, Geometry, Mechanism, Pose, Scissor, with_machine};
 use pkcal_ffi::{PkcalError, PkcalMachine, PkcalMap, PkcalStatus};
@@ -118,7 +118,7 @@ pub fn random_field<const M: usize>(
     amplitude: f64,
 ) -> Option<Field<M>> {
     if M > 3 {
-        return None;
+        return Some(random_polyharmonic(bounds, rng, amplitude));
     }
     let knots: Vec<Vec<f64>> = bounds
         .iter()
@@ -138,9 +138,45 @@ pub fn random_field<const M: usize>(
     ))
 }
 
+/// A random cubic polyharmonic field over `bounds` (for poses of more than 3 coordinates,
+/// which have no grid): 40 centres in the box, weights and tail of size `amplitude`.
+fn random_polyharmonic<const M: usize>(bounds: [[f64; 2]; M], rng: &mut Rng, amplitude: f64) -> Field<M> {
+    let centre: Vec<f64> = bounds.iter().map(|[a, b]| 0.5 * (a + b)).collect();
+    let scale = bounds.iter().map(|[a, b]| b - a).fold(0.0, f64::max);
+    let axis_scale: Vec<f64> = bounds.iter().map(|[a, b]| (b - a) / scale).collect();
+    let points = (0..40)
+        .map(|_| (0..M).map(|_| rng.range(-0.5, 0.5)).collect())
+        .collect();
+    let mut random = |n: usize| -> Vec<Vec<f64>> {
+        (0..n)
+            .map(|_| (0..M).map(|_| amplitude * rng.range(-1.0, 1.0)).collect())
+            .collect()
+    };
+    let weights = random(40)
+        .into_iter()
+        .map(|w| w.iter().map(|v| 1e-3 * v).collect())
+        .collect();
+    let tail = (0..M)
+        .map(|_| (0..=M).map(|_| amplitude * rng.range(-1.0, 1.0)).collect())
+        .collect();
+    let data = PolyharmonicData {
+        kernel: Kernel::Cubic,
+        centre,
+        scale,
+        axis_scale: Some(axis_scale),
+        points,
+        weights,
+        tail,
+        region: RegionData::Box {
+            lower: bounds.iter().map(|b| b[0]).collect(),
+            upper: bounds.iter().map(|b| b[1]).collect(),
+        },
+    };
+    Field::Polyharmonic(Polyharmonic::new(data).expect("a valid field"))
+}
+
 /// A version-2 map file for `machine` (a `K` inside `any`) written by the core's writer:
-/// [`random_field`] over the kind's pose bounds. None for a kind with more than 3 pose
-/// coordinates (version 2 holds fields of 1 to 3).
+/// [`random_field`] over the kind's pose bounds.
 pub fn v2_map_of<K: Kind<N, M>, const N: usize, const M: usize>(
     machine: &K,
     any: &AnyMachine,
