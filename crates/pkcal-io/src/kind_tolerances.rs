@@ -22,13 +22,7 @@ use crate::FormatError;
 use crate::kind_scenario::machine_lines;
 use crate::machine_file::parse_any_machine;
 use crate::spans::{toml_error, value_error};
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct DistToml {
-    normal: Option<f64>,
-    uniform: Option<f64>,
-}
+use crate::tolerances::{DistToml, tolerance_of};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -97,31 +91,7 @@ pub fn parse_kind_tolerances(file: &str, text: &str, kind: &KindInfo) -> Result<
                 ),
             ));
         };
-        let d = dist.get_ref();
-        params[k] = match (d.normal, d.uniform) {
-            (Some(s), None) if s.is_finite() && s >= 0.0 => Tolerance::Normal(s),
-            (None, Some(h)) if h.is_finite() && h >= 0.0 => Tolerance::Uniform(h),
-            (Some(v), None) | (None, Some(v)) => {
-                return Err(value_error(
-                    file,
-                    text,
-                    dist.span(),
-                    full,
-                    v,
-                    "must be a finite number ≥ 0",
-                ));
-            }
-            _ => {
-                return Err(value_error(
-                    file,
-                    text,
-                    dist.span(),
-                    full,
-                    "{…}",
-                    "give exactly one of `normal = σ` or `uniform = half-width`",
-                ));
-            }
-        };
+        params[k] = tolerance_of(file, text, dist, &full)?;
     }
     Ok(KindTolerances { nominal, params })
 }

@@ -23,11 +23,43 @@ use crate::FormatError;
 use crate::machine::GeometryToml;
 use crate::spans::{toml_error, value_error};
 
+/// One parameter's distribution as written: `{ normal = σ }` or `{ uniform = half-width }`.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct DistToml {
+pub(crate) struct DistToml {
     normal: Option<f64>,
     uniform: Option<f64>,
+}
+
+/// The tolerance of `dist` (the value of key `full`), checked: exactly one of `normal` and
+/// `uniform`, finite and ≥ 0.
+pub(crate) fn tolerance_of(
+    file: &str,
+    text: &str,
+    dist: &Spanned<DistToml>,
+    full: &str,
+) -> Result<Tolerance, FormatError> {
+    let d = dist.get_ref();
+    match (d.normal, d.uniform) {
+        (Some(s), None) if s.is_finite() && s >= 0.0 => Ok(Tolerance::Normal(s)),
+        (None, Some(h)) if h.is_finite() && h >= 0.0 => Ok(Tolerance::Uniform(h)),
+        (Some(v), None) | (None, Some(v)) => Err(value_error(
+            file,
+            text,
+            dist.span(),
+            full,
+            v,
+            "must be a finite number ≥ 0",
+        )),
+        _ => Err(value_error(
+            file,
+            text,
+            dist.span(),
+            full,
+            "{…}",
+            "give exactly one of `normal = σ` or `uniform = half-width`",
+        )),
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -63,31 +95,7 @@ pub fn parse_tolerances(file: &str, text: &str) -> Result<Tolerances, FormatErro
                 ),
             ));
         };
-        let d = dist.get_ref();
-        params[k] = match (d.normal, d.uniform) {
-            (Some(s), None) if s.is_finite() && s >= 0.0 => Tolerance::Normal(s),
-            (None, Some(h)) if h.is_finite() && h >= 0.0 => Tolerance::Uniform(h),
-            (Some(v), None) | (None, Some(v)) => {
-                return Err(value_error(
-                    file,
-                    text,
-                    dist.span(),
-                    full,
-                    v,
-                    "must be a finite number ≥ 0",
-                ));
-            }
-            _ => {
-                return Err(value_error(
-                    file,
-                    text,
-                    dist.span(),
-                    full,
-                    "{…}",
-                    "give exactly one of `normal = σ` or `uniform = half-width`",
-                ));
-            }
-        };
+        params[k] = tolerance_of(file, text, dist, &full)?;
     }
     Ok(Tolerances { geometry, params })
 }
