@@ -585,3 +585,30 @@ fn huber_survives_a_reading_off_by_a_hundred_metres_and_names_its_line() {
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert_eq!(err.matches("meas.csv:42").count(), 1, "{err}");
 }
+
+#[test]
+fn the_other_kinds_options_are_refused_for_the_scissor_not_ignored() {
+    let dir = setup("other-kinds-options");
+    ok(
+        &dir,
+        &[
+            "measure",
+            "--machine",
+            "real.toml",
+            "--poses",
+            "poses.csv",
+            "-o",
+            "measured.csv",
+        ],
+    );
+    common::write(&dir, "d.csv", "d11,d21,d12,d22,distance\n1,2,3,4,5\n");
+    for (extra, needle) in [
+        (&["--distances", "d.csv"][..], "--distances"),
+        (&["--sigma-um", "3"][..], "--sigma-um"),
+        (&["--distance-sigma-um", "3"][..], "--distance-sigma-um"),
+    ] {
+        let mut args = vec!["identify", "--measurements", "measured.csv", "-o", "id.toml"];
+        args.extend(extra);
+        common::refused(&dir, &args, &[needle, "scissor-2015"]);
+    }
+}

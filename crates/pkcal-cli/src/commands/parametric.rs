@@ -121,6 +121,14 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
         args.residuals == "pose",
         "`pkcal identify --residuals ik` is for the linear delta and the Stewart platform; the scissor-2015 identification compares poses"
     );
+    anyhow::ensure!(
+        args.distances.is_none(),
+        "`pkcal identify --distances` is for the linear delta and the Stewart platform; a scissor-2015 is identified from measured poses (--measurements)"
+    );
+    anyhow::ensure!(
+        args.sigma_um == 10.0 && args.distance_sigma_um == 20.0,
+        "`pkcal identify --sigma-um` and `--distance-sigma-um` are for the linear delta and the Stewart platform; the scissor-2015 identification estimates its noise from the residuals (--loss huber for gross errors)"
+    );
     let machine = load_machine(
         &MachineArg {
             machine: args.machine.clone(),
