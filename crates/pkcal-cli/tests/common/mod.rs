@@ -110,4 +110,5 @@ pub fn grid_measured(dir: &Path, grid: &str, noise_um: &str) {
         &[&measure[..], &["--noise-um", noise_um, "-o", "meas.csv"]].concat(),
     );
 }
+pub mod delta_printer;
 pub mod kinds;
