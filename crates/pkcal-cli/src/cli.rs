@@ -322,6 +322,16 @@ pub struct IdentifyArgs {
         allow_negative_numbers = true
     )]
     pub sigma_um: f64,
+    /// σ of each measured angle coordinate of --measurements, degrees (kinds whose pose has
+    /// angles: the Stewart platform's a, b, c; a good tracker: 0.002°). With --sigma-um it
+    /// puts millimetres and degrees on one scale in the fit.
+    #[arg(
+        long,
+        value_name = "DEG",
+        default_value_t = 0.002,
+        allow_negative_numbers = true
+    )]
+    pub sigma_deg: f64,
     /// σ of each distance of --distances, µm (calipers: 20).
     #[arg(
         long,
@@ -488,7 +498,8 @@ pub struct MeasureArgs {
     /// Commands (`d1,d2[,x,y]`), e.g. the output of `compensate`: the verification step.
     #[arg(long, value_name = "FILE")]
     pub commands: Option<PathBuf>,
-    /// Instrument noise per axis, µm (default 0, or the scenario's).
+    /// Instrument noise per axis, µm (default 0, or the scenario's); on angle axes (the
+    /// Stewart platform's a, b, c) the same number in millidegrees.
     #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = parse::noise_um)]
     pub noise_um: Option<f64>,
     /// Readings per pose, each written as its own row (default 1, or the scenario's).

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{json, ok, write};
+use common::{json, ok, refused, write};
 
 #[test]
 fn standard_errors_follow_the_measured_noise() {
@@ -192,5 +192,97 @@ fn ik_residuals_identify_a_hexapod_and_are_refused_where_they_cannot_apply() {
             "s.toml",
         ],
         &["--residuals ik", "scissor-2015"],
+    );
+}
+
+/// `--sigma-deg` weights a Stewart platform's angle coordinates apart from its positions:
+/// measured with 10 µm and 0.01° of noise (`measure --noise-um 10`: millidegrees on angles),
+/// the fit given those σ estimates σ = 10 µm; told 0.002° for the angles, it finds them 5×
+/// noisier than said and its variance factor shows it.
+#[test]
+fn sigma_deg_weights_the_angles_of_a_hexapod() {
+    let dir = common::setup("gen-identify", "sigma-deg");
+    let nominal = ok(&dir, &["machine", "--kind", "stewart"]);
+    write(&dir, "stewart.toml", &nominal);
+    write(
+        &dir,
+        "real.toml",
+        &nominal.replace("\nleg_2 = 0.0 ", "\nleg_2 = 0.5 "),
+    );
+    ok(
+        &dir,
+        &[
+            "plan",
+            "--machine",
+            "stewart.toml",
+            "--random",
+            "80",
+            "--seed",
+            "3",
+            "-o",
+            "plan.csv",
+        ],
+    );
+    ok(
+        &dir,
+        &[
+            "measure",
+            "--machine",
+            "real.toml",
+            "--poses",
+            "plan.csv",
+            "--noise-um",
+            "10",
+            "--seed",
+            "5",
+            "-o",
+            "meas.csv",
+        ],
+    );
+    let fit = |deg: &str| {
+        json(
+            &dir,
+            &[
+                "identify",
+                "--machine",
+                "stewart.toml",
+                "--measurements",
+                "meas.csv",
+                "--sigma-deg",
+                deg,
+                "-o",
+                "id.toml",
+                "--force",
+                "--json",
+            ],
+        )
+    };
+    let consistent = fit("0.01");
+    assert_eq!(consistent["sigma_deg"].as_f64(), Some(0.01));
+    let sigma = consistent["sigma_estimated"].as_f64().expect("σ estimated");
+    assert!(
+        (sigma / 0.01 - 1.0).abs() < 0.15,
+        "σ {sigma} mm for 10 µm and 0.01°"
+    );
+    let tight = fit("0.002");
+    let ratio = tight["sigma_estimated"].as_f64().expect("σ estimated") / 0.01;
+    assert!(
+        ratio > 2.0,
+        "angles 5× noisier than told: variance factor {ratio}"
+    );
+    refused(
+        &dir,
+        &[
+            "identify",
+            "--machine",
+            "stewart.toml",
+            "--measurements",
+            "meas.csv",
+            "--sigma-deg",
+            "0",
+            "-o",
+            "x.toml",
+        ],
+        &["--sigma-deg 0", "degrees"],
     );
 }

@@ -15,7 +15,7 @@ use pkcal_io::samples::parse_pose_set;
 use pkcal_io::survey::with_kind_hint;
 use serde_json::{Value, json};
 
-use super::observations::{Loaded, load, sigma_mm};
+use super::observations::{Loaded, load, pose_sigma, sigma_deg, sigma_mm};
 use super::{name, pose_text};
 use crate::cli::IdentifyArgs;
 use crate::commands::read_text;
@@ -122,12 +122,13 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         output.display()
     );
     let sigma = sigma_mm("--sigma-um", args.sigma_um)?;
+    let angle_sigma = sigma_deg(args.sigma_deg)?;
     let distance_sigma = sigma_mm("--distance-sigma-um", args.distance_sigma_um)?;
     let mut loaded = load(
         m,
         args.measurements.as_deref(),
         args.distances.as_deref(),
-        sigma,
+        pose_sigma::<K, N, M>(sigma, angle_sigma),
         distance_sigma,
     )?;
     if args.residuals == "ik" {
@@ -176,6 +177,7 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         v["poses"] = json!(poses);
         v["distances"] = json!(loaded.distances);
         v["sigma"] = json!(sigma);
+        v["sigma_deg"] = json!(angle_sigma);
         v["distance_sigma"] = json!(distance_sigma);
         v["locked"] = json!(locks);
         v["residuals"] = json!(args.residuals);
@@ -209,24 +211,39 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     for l in &locks {
         outln!("  held: {l}");
     }
-    print_noise(args, residual_rms, sigma, factor);
+    let angles = info
+        .pose_axes
+        .iter()
+        .any(|a| a.unit == pkcal_core::kind::Unit::Degree);
+    print_noise(args, residual_rms, sigma, factor, angles);
     print_parameters(info, &id.params, &id.report);
     print_report(&id.report);
     Ok(())
 }
 
-fn print_noise(args: &IdentifyArgs, residual_rms: f64, sigma: f64, factor: Option<f64>) {
-    let per = if args.residuals == "ik" {
+fn print_noise(args: &IdentifyArgs, residual_rms: f64, sigma: f64, factor: Option<f64>, angles: bool) {
+    let ik = args.residuals == "ik";
+    let per = if ik {
         "command (IK residuals: the commands the model needs for the measured poses)"
     } else {
         "coordinate"
     };
-    outln!("  residual rms after: {residual_rms:.6} σ (σ = {sigma} mm per {per})");
+    let deg = if angles && !ik {
+        format!(", {}° per angle", args.sigma_deg)
+    } else {
+        String::new()
+    };
+    outln!("  residual rms after: {residual_rms:.6} σ (σ = {sigma} mm per {per}{deg})");
     match factor {
         Some(f) => outln!(
-            "  σ estimated from the residuals: {:.6} per {} (variance factor {f:.4} over every σ given); the standard errors are scaled to it",
+            "  σ estimated from the residuals: {:.6} mm per {}{} (variance factor {f:.4} over every σ given); the standard errors are scaled to it",
             f * sigma,
-            per.split(' ').next().unwrap_or(per)
+            per.split(' ').next().unwrap_or(per),
+            if angles && !ik {
+                format!(", {:.6}° per angle", f * args.sigma_deg)
+            } else {
+                String::new()
+            }
         ),
         None => outln!("  no residual degrees of freedom: the standard errors are for the σ given"),
     }

@@ -10,6 +10,7 @@ use std::path::Path;
 
 use anyhow::{Result, bail, ensure};
 use pkcal_calib::ident::Observation;
+use pkcal_core::kind::Unit;
 use pkcal_core::{Command, Kind, Pose};
 use pkcal_io::samples::{MeasurementSet, parse_measurement_set};
 use pkcal_io::survey::with_kind_hint;
@@ -59,13 +60,31 @@ pub fn sigma_mm(flag: &str, um: f64) -> Result<f64> {
     Ok(um * 1e-3)
 }
 
-/// Reads `--measurements` (σ `sigma` mm per coordinate) and `--distances` (σ
-/// `distance_sigma` mm), as given.
+/// σ in degrees from `--sigma-deg`, checked.
+pub fn sigma_deg(deg: f64) -> Result<f64> {
+    ensure!(
+        deg.is_finite() && deg > 0.0,
+        "--sigma-deg {deg}: must be a finite number > 0 (degrees)"
+    );
+    Ok(deg)
+}
+
+/// σ of each pose coordinate of kind `K`: `sigma_deg` on the axes in degrees, `sigma` (mm)
+/// on the others.
+pub fn pose_sigma<K: Kind<N, M>, const N: usize, const M: usize>(sigma: f64, sigma_deg: f64) -> Pose<M> {
+    Pose::<M>::from_fn(|d, _| match K::INFO.pose_axes.get(d).map(|a| a.unit) {
+        Some(Unit::Degree) => sigma_deg,
+        _ => sigma,
+    })
+}
+
+/// Reads `--measurements` (σ `sigma` per coordinate, in each axis' unit) and `--distances`
+/// (σ `distance_sigma` mm), as given.
 pub fn load<K: Kind<N, M>, const N: usize, const M: usize>(
     machine: &K,
     measurements: Option<&Path>,
     distances: Option<&Path>,
-    sigma: f64,
+    sigma: Pose<M>,
     distance_sigma: f64,
 ) -> Result<Loaded<N, M>> {
     let mut loaded = Loaded {
@@ -87,7 +106,7 @@ pub fn load<K: Kind<N, M>, const N: usize, const M: usize>(
                 command: r.command,
                 measured: r.measured,
                 mask: set.measured_axes,
-                sigma: Pose::<M>::repeat(sigma),
+                sigma,
             });
             loaded.origin.push((file.clone(), r.lines[0]));
         }
