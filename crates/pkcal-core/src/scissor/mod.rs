@@ -241,7 +241,7 @@ impl Scissor {
     ///
     /// # Errors
     /// [`KinematicsError::CannotAssemble`] when the links cannot close.
-    #[inline]
+    #[inline(always)]
     pub fn pivots(&self, d1: f64, d2: f64) -> Result<[Vector2<f64>; 6], KinematicsError> {
         let e = &self.errors;
         let [l_ac, _, l_bc, _, l_pe, l_qe] = self.links;
@@ -356,7 +356,7 @@ impl Mechanism<2, 2> for Scissor {
         Ok(Matrix2::new(dx, -dx, 0.5, 0.5))
     }
 
-    #[inline]
+    #[inline(always)]
     fn forward(&self, command: &Command<2>) -> Result<Pose<2>, KinematicsError> {
         Ok(self.pivots(command.x, command.y)?[5])
     }
