@@ -297,6 +297,13 @@ pub struct PlotArgs {
     pub force: bool,
 }
 
+/// `identify --sigma-um` when not given: a tracker's 10 µm per millimetre coordinate.
+pub const DEFAULT_SIGMA_UM: f64 = 10.0;
+/// `identify --sigma-deg` when not given: a good tracker's 0.002° per angle.
+pub const DEFAULT_SIGMA_DEG: f64 = 0.002;
+/// `identify --distance-sigma-um` when not given: calipers, 20 µm.
+pub const DEFAULT_DISTANCE_SIGMA_UM: f64 = 20.0;
+
 /// Options of `identify`.
 #[derive(Debug, Args)]
 #[command(group(clap::ArgGroup::new("input").required(true).multiple(true).args(["measurements", "distances", "analyze"])))]
@@ -318,7 +325,7 @@ pub struct IdentifyArgs {
     #[arg(
         long,
         value_name = "UM",
-        default_value_t = 10.0,
+        default_value_t = DEFAULT_SIGMA_UM,
         allow_negative_numbers = true
     )]
     pub sigma_um: f64,
@@ -328,7 +335,7 @@ pub struct IdentifyArgs {
     #[arg(
         long,
         value_name = "DEG",
-        default_value_t = 0.002,
+        default_value_t = DEFAULT_SIGMA_DEG,
         allow_negative_numbers = true
     )]
     pub sigma_deg: f64,
@@ -336,7 +343,7 @@ pub struct IdentifyArgs {
     #[arg(
         long,
         value_name = "UM",
-        default_value_t = 20.0,
+        default_value_t = DEFAULT_DISTANCE_SIGMA_UM,
         allow_negative_numbers = true
     )]
     pub distance_sigma_um: f64,

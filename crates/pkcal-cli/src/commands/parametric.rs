@@ -126,7 +126,9 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
         "`pkcal identify --distances` is for the linear delta and the Stewart platform; a scissor-2015 is identified from measured poses (--measurements)"
     );
     anyhow::ensure!(
-        args.sigma_um == 10.0 && args.sigma_deg == 0.002 && args.distance_sigma_um == 20.0,
+        args.sigma_um == crate::cli::DEFAULT_SIGMA_UM
+            && args.sigma_deg == crate::cli::DEFAULT_SIGMA_DEG
+            && args.distance_sigma_um == crate::cli::DEFAULT_DISTANCE_SIGMA_UM,
         "`pkcal identify --sigma-um`, `--sigma-deg` and `--distance-sigma-um` are for the linear delta and the Stewart platform; the scissor-2015 identification estimates its noise from the residuals (--loss huber for gross errors)"
     );
     let machine = load_machine(
