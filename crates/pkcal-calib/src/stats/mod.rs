@@ -3,6 +3,8 @@
 
 use pkcal_core::Pose;
 
+mod quantile;
+
 /// Statistics of the absolute value of one error component over a set of poses.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ComponentStats {
@@ -23,23 +25,42 @@ impl ComponentStats {
     /// Statistics of |v| over `values`; all zero for an empty set.
     #[must_use]
     pub fn of(values: impl IntoIterator<Item = f64>) -> Self {
-        let mut abs: Vec<f64> = values.into_iter().map(f64::abs).collect();
-        if abs.is_empty() {
-            return Self::default();
+        let values: Vec<f64> = values.into_iter().collect();
+        Self::of_slice(&values, |v| *v)
+    }
+
+    /// Statistics of |value(item)| over `items`, without collecting the values.
+    pub fn of_slice<T>(items: &[T], value: impl Fn(&T) -> f64) -> Self {
+        let [stats] = Self::of_components(items, |item| [value(item)]);
+        stats
+    }
+
+    /// Statistics of the absolute value of each of K components over `items`, in two
+    /// passes over them: one for the extremes and sums (each summed in order, so the bits
+    /// equal a plain sum), one for the percentiles.
+    pub fn of_components<T, const K: usize>(items: &[T], values: impl Fn(&T) -> [f64; K]) -> [Self; K] {
+        if items.is_empty() {
+            return [Self::default(); K];
         }
-        let n = abs.len() as f64;
-        let (max, min) = abs
-            .iter()
-            .fold((f64::NEG_INFINITY, f64::INFINITY), |(hi, lo), v| {
-                (hi.max(*v), lo.min(*v))
-            });
-        Self {
-            max,
-            min,
-            mean: abs.iter().sum::<f64>() / n,
-            rms: (abs.iter().map(|v| v * v).sum::<f64>() / n).sqrt(),
-            p95: percentile(&mut abs, 0.95),
+        let abs = |item: &T| values(item).map(f64::abs);
+        let mut acc = [(f64::NEG_INFINITY, f64::INFINITY, 0.0, 0.0); K];
+        for v in items.iter().map(abs) {
+            for (a, v) in acc.iter_mut().zip(v) {
+                *a = (a.0.max(v), a.1.min(v), a.2 + v, a.3 + v * v);
+            }
         }
+        let p95 = quantile::quantiles_by(items, 0.95, abs);
+        let n = items.len() as f64;
+        core::array::from_fn(|k| {
+            let (max, min, sum, sum_sq) = acc[k];
+            Self {
+                max,
+                min,
+                mean: sum / n,
+                rms: (sum_sq / n).sqrt(),
+                p95: p95[k],
+            }
+        })
     }
 
     /// The same statistics multiplied by `factor` (for a change of unit).
@@ -52,21 +73,6 @@ impl ComponentStats {
             rms: self.rms * factor,
             p95: self.p95 * factor,
         }
-    }
-}
-
-/// The q-quantile (0 ≤ q ≤ 1) of non-empty `values`, interpolated linearly between order
-/// statistics; found by selection (O(n)), which reorders `values`.
-fn percentile(values: &mut [f64], q: f64) -> f64 {
-    let pos = q * (values.len() - 1) as f64;
-    let lo = pos.floor() as usize;
-    let (_, at_lo, above) = values.select_nth_unstable_by(lo, f64::total_cmp);
-    let at_lo = *at_lo;
-    let next = above.iter().copied().fold(f64::INFINITY, f64::min);
-    if pos == lo as f64 {
-        at_lo
-    } else {
-        at_lo + (next - at_lo) * (pos - lo as f64)
     }
 }
 
@@ -85,11 +91,8 @@ impl ErrorStats {
     /// Statistics of a set of error vectors.
     #[must_use]
     pub fn of(errors: &[Pose<2>]) -> Self {
-        Self {
-            x: ComponentStats::of(errors.iter().map(|e| e.x)),
-            y: ComponentStats::of(errors.iter().map(|e| e.y)),
-            norm: ComponentStats::of(errors.iter().map(|e| e.norm())),
-        }
+        let [x, y, norm] = ComponentStats::of_components(errors, |e| [e.x, e.y, e.norm()]);
+        Self { x, y, norm }
     }
 
     /// The same statistics multiplied by `factor` (1000: mm to µm).
