@@ -253,11 +253,15 @@ pub const CHUNK: usize = 4096;
 
 fn check_targets(nominal: &Scissor, spec: &PathSpec, targets: &[Pose<2>]) -> Result<(), SimulationError> {
     use rayon::prelude::*;
-    // The first failing point, found in parallel (`position_first` keeps the lowest index).
-    let Some(index) = targets
-        .par_iter()
-        .position_first(|p| nominal.check_pose(p).is_err())
-    else {
+    let outside = |p: &Pose<2>| nominal.check_pose(p).is_err();
+    // The first failing point; on long paths found in parallel (`position_first` keeps the
+    // lowest index). Short paths stay on this thread: waking the pool costs more than them.
+    let first = if targets.len() <= CHUNK {
+        targets.iter().position(outside)
+    } else {
+        targets.par_iter().position_first(outside)
+    };
+    let Some(index) = first else {
         return Ok(());
     };
     let p = targets[index];
@@ -346,7 +350,11 @@ fn simulate_path(
             .collect();
         results.into_iter().collect::<Result<(), _>>()?;
     }
-    let (before_um, after_um) = rayon::join(|| ErrorStats::of(&before), || ErrorStats::of(&after));
+    let (before_um, after_um) = if n <= CHUNK {
+        (ErrorStats::of(&before), ErrorStats::of(&after))
+    } else {
+        rayon::join(|| ErrorStats::of(&before), || ErrorStats::of(&after))
+    };
     Ok(PathResult {
         name: spec.name.clone(),
         axis: spec.axis,

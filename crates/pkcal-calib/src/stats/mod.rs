@@ -3,7 +3,39 @@
 
 use pkcal_core::Pose;
 
+mod chunks;
 mod quantile;
+
+/// Per component: the largest and smallest value, the sum and the sum of squares.
+#[derive(Debug, Clone, Copy)]
+struct Moments<const K: usize>([(f64, f64, f64, f64); K]);
+
+impl<const K: usize> Default for Moments<K> {
+    fn default() -> Self {
+        Self([(f64::NEG_INFINITY, f64::INFINITY, 0.0, 0.0); K])
+    }
+}
+
+impl<const K: usize> Moments<K> {
+    /// Of `values` over `items`, summed in order.
+    fn of<T>(items: &[T], values: &impl Fn(&T) -> [f64; K]) -> Self {
+        let mut m = Self::default();
+        for v in items.iter().map(values) {
+            for (a, v) in m.0.iter_mut().zip(v) {
+                *a = (a.0.max(v), a.1.min(v), a.2 + v, a.3 + v * v);
+            }
+        }
+        m
+    }
+
+    /// These moments followed by those of the next chunk.
+    fn then(mut self, next: Self) -> Self {
+        for (a, b) in self.0.iter_mut().zip(next.0) {
+            *a = (a.0.max(b.0), a.1.min(b.1), a.2 + b.2, a.3 + b.3);
+        }
+        self
+    }
+}
 
 /// Statistics of the absolute value of one error component over a set of poses.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -30,29 +62,29 @@ impl ComponentStats {
     }
 
     /// Statistics of |value(item)| over `items`, without collecting the values.
-    pub fn of_slice<T>(items: &[T], value: impl Fn(&T) -> f64) -> Self {
+    pub fn of_slice<T: Sync>(items: &[T], value: impl Fn(&T) -> f64 + Sync) -> Self {
         let [stats] = Self::of_components(items, |item| [value(item)]);
         stats
     }
 
     /// Statistics of the absolute value of each of K components over `items`, in two
-    /// passes over them: one for the extremes and sums (each summed in order, so the bits
-    /// equal a plain sum), one for the percentiles.
-    pub fn of_components<T, const K: usize>(items: &[T], values: impl Fn(&T) -> [f64; K]) -> [Self; K] {
+    /// passes over them: one for the extremes and sums, one for the percentiles. Sums run
+    /// in order within fixed chunks of [`chunks::CHUNK`] items and then over the chunks in
+    /// order, so the bits do not depend on threads (up to a chunk: a plain sum).
+    pub fn of_components<T: Sync, const K: usize>(
+        items: &[T],
+        values: impl Fn(&T) -> [f64; K] + Sync,
+    ) -> [Self; K] {
         if items.is_empty() {
             return [Self::default(); K];
         }
         let abs = |item: &T| values(item).map(f64::abs);
-        let mut acc = [(f64::NEG_INFINITY, f64::INFINITY, 0.0, 0.0); K];
-        for v in items.iter().map(abs) {
-            for (a, v) in acc.iter_mut().zip(v) {
-                *a = (a.0.max(v), a.1.min(v), a.2 + v, a.3 + v * v);
-            }
-        }
+        let parts = chunks::map_chunks(items, |chunk| Moments::of(chunk, &abs));
+        let moments = parts.into_iter().reduce(Moments::then).unwrap_or_default();
         let p95 = quantile::quantiles_by(items, 0.95, abs);
         let n = items.len() as f64;
         core::array::from_fn(|k| {
-            let (max, min, sum, sum_sq) = acc[k];
+            let (max, min, sum, sum_sq) = moments.0[k];
             Self {
                 max,
                 min,
@@ -151,6 +183,33 @@ mod tests {
             let expected = sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64);
             assert_eq!(ComponentStats::of(values).p95, expected, "n = {n}");
         }
+    }
+
+    #[test]
+    fn a_series_of_many_chunks_has_the_statistics_of_the_whole() {
+        let n = 3 * chunks::CHUNK + 5;
+        let errors: Vec<Pose<2>> = (0..n)
+            .map(|i| {
+                let t = i as f64 * 0.001;
+                Pose::<2>::new(t.sin() * 1e-2, (3.0 * t).cos() * 2e-2 - 1e-3)
+            })
+            .collect();
+        let s = ErrorStats::of(&errors);
+        let xs: Vec<f64> = errors.iter().map(|e| e.x.abs()).collect();
+        let mut sorted = xs.clone();
+        sorted.sort_by(f64::total_cmp);
+        assert_eq!(s.x.max, sorted[n - 1]);
+        assert_eq!(s.x.min, sorted[0]);
+        let mean = xs.iter().sum::<f64>() / n as f64;
+        let rms = (xs.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+        assert!((s.x.mean - mean).abs() <= 1e-12 * mean, "{} against {mean}", s.x.mean);
+        assert!((s.x.rms - rms).abs() <= 1e-12 * rms);
+        let pos = 0.95 * (n - 1) as f64;
+        let lo = pos.floor() as usize;
+        let p95 = sorted[lo] + (sorted[lo + 1] - sorted[lo]) * (pos - lo as f64);
+        assert_eq!(s.x.p95, p95);
+        let norms: Vec<f64> = errors.iter().map(Pose::norm).collect();
+        assert_eq!(s.norm, ComponentStats::of(norms));
     }
 
     #[test]

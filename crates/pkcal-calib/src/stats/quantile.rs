@@ -21,10 +21,10 @@ const MARGIN_SIGMAS: f64 = 4.0;
 /// Exact for every input: a strided sample places a threshold below each quantile, and one
 /// pass copies only the values at or above it. Where a threshold turns out to lie above its
 /// quantile (an unrepresentative sample), that component's whole set is selected instead.
-pub(super) fn quantiles_by<T, const K: usize>(
+pub(super) fn quantiles_by<T: Sync, const K: usize>(
     items: &[T],
     q: f64,
-    values: impl Fn(&T) -> [f64; K],
+    values: impl Fn(&T) -> [f64; K] + Sync,
 ) -> [f64; K] {
     let n = items.len();
     let pos = q * (n - 1) as f64;
@@ -50,15 +50,30 @@ pub(super) fn quantiles_by<T, const K: usize>(
 /// Per component, the values at or above a threshold taken from a sample, where there are
 /// at least `needed` of them (so that they hold every order statistic from rank
 /// n − `needed` up).
-fn at_or_above_thresholds<T, const K: usize>(
+fn at_or_above_thresholds<T: Sync, const K: usize>(
     items: &[T],
     q: f64,
     needed: usize,
-    values: &impl Fn(&T) -> [f64; K],
+    values: &(impl Fn(&T) -> [f64; K] + Sync),
 ) -> [Option<Vec<f64>>; K] {
     let thresholds = sample_thresholds(items, q, values);
-    let expected = needed.saturating_mul(2).min(items.len());
-    let mut tops: [Vec<f64>; K] = core::array::from_fn(|_| Vec::with_capacity(expected));
+    let parts = super::chunks::map_chunks(items, |chunk| at_or_above(chunk, &thresholds, values));
+    let mut tops: [Vec<f64>; K] = core::array::from_fn(|_| Vec::new());
+    for part in parts {
+        for (top, values) in tops.iter_mut().zip(part) {
+            top.extend(values);
+        }
+    }
+    tops.map(|top| (top.len() >= needed).then_some(top))
+}
+
+/// Per component, the values of `items` at or above its threshold.
+fn at_or_above<T, const K: usize>(
+    items: &[T],
+    thresholds: &[f64; K],
+    values: &impl Fn(&T) -> [f64; K],
+) -> [Vec<f64>; K] {
+    let mut tops: [Vec<f64>; K] = core::array::from_fn(|_| Vec::new());
     for item in items {
         let v = values(item);
         for k in 0..K {
@@ -67,7 +82,7 @@ fn at_or_above_thresholds<T, const K: usize>(
             }
         }
     }
-    tops.map(|top| (top.len() >= needed).then_some(top))
+    tops
 }
 
 /// Per component, a value of the strided sample a few standard deviations below its
