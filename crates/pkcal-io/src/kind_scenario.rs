@@ -31,7 +31,9 @@
 
 use pkcal_core::KindInfo;
 use pkcal_sim::Scenario;
-use pkcal_sim::generic::{KindScenario, Layout, MapKind, Method, Plan, PosePath, default_setup};
+use pkcal_sim::generic::{
+    DistancePlan, KindScenario, Layout, MapKind, Method, Plan, PosePath, default_setup,
+};
 use serde::Deserialize;
 use toml::Spanned;
 
@@ -87,8 +89,17 @@ struct Raw {
     plan: Option<PlanToml>,
     calibration: Option<CalibrationToml>,
     targets: Option<TargetsToml>,
+    distances: Option<DistancesToml>,
     #[serde(default)]
     path: Vec<PathToml>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DistancesToml {
+    count: Spanned<i64>,
+    sigma: Spanned<f64>,
+    seed: Option<Spanned<i64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -223,6 +234,11 @@ pub fn parse_kind_scenario(file: &str, text: &str) -> Result<KindScenario, Forma
         .iter()
         .map(|p| path_of(&src, p, info))
         .collect::<Result<Vec<_>, _>>()?;
+    let distances = raw
+        .distances
+        .as_ref()
+        .map(|d| distances_of(&src, d))
+        .transpose()?;
     Ok(KindScenario {
         name: raw.name.unwrap_or_else(|| format!("{}-scenario", info.name)),
         machine,
@@ -232,6 +248,29 @@ pub fn parse_kind_scenario(file: &str, text: &str) -> Result<KindScenario, Forma
         targets,
         target_seed,
         paths,
+        distances,
+    })
+}
+
+/// Most distances a scenario measures.
+const MAX_DISTANCES: i64 = 10_000;
+
+fn distances_of(src: &Src<'_>, d: &DistancesToml) -> Result<DistancePlan, FormatError> {
+    let count = src.count(&d.count, "distances.count", 1, MAX_DISTANCES)?;
+    let sigma_mm = *d.sigma.get_ref();
+    if !(sigma_mm.is_finite() && sigma_mm > 0.0) {
+        return src.bad(
+            d.sigma.span(),
+            "distances.sigma",
+            sigma_mm,
+            "must be a finite σ > 0 (mm)",
+        );
+    }
+    let seed = src.seed(&d.seed, "distances.seed", 5)?;
+    Ok(DistancePlan {
+        count,
+        sigma_mm,
+        seed,
     })
 }
 

@@ -158,3 +158,42 @@ fn a_scenario_whose_lists_do_not_fit_the_kind_is_refused() {
     s.machine = AnyMachine::default_of(find_kind("stewart").expect("kind")).expect("default");
     assert!(run(&s).is_err());
 }
+
+/// A delta probed for z alone at two heights, with and without caliper distances.
+fn probed_delta(distances: Option<pkcal_sim::generic::DistancePlan>) -> KindScenario {
+    let mut s = scenario("linear-delta");
+    s.sensor.measured = vec![false, false, true];
+    s.plan.layout = Layout::Grid(vec![7, 7, 2]);
+    s.plan.region = Some(vec![[-80.0, 80.0], [-80.0, 80.0], [5.0, 100.0]]);
+    s.method = Method::Identify;
+    s.distances = distances;
+    s
+}
+
+#[test]
+fn distances_between_effector_positions_enter_the_identification_and_fix_what_heights_cannot() {
+    let plan = pkcal_sim::generic::DistancePlan {
+        count: 12,
+        sigma_mm: 0.02,
+        seed: 5,
+    };
+    let heights = run(&probed_delta(None)).expect("runs");
+    let both = run(&probed_delta(Some(plan))).expect("runs");
+    assert_eq!((heights.distances, both.distances), (0, 12));
+    assert_eq!(both.calibration_failure, None);
+    let rms = |r: &pkcal_sim::generic::KindResult| r.sets[0].after.position.rms;
+    assert_eq!(both.sets[0].after.failures.total(), 0);
+    // Heights cannot see the lengths in x and y (the arms, a common scale); distances can.
+    assert!(
+        rms(&both) < 0.8 * rms(&heights),
+        "with distances {} µm rms, heights alone {} µm",
+        rms(&both),
+        rms(&heights)
+    );
+    // Maps are fitted to poses: distances are refused, not ignored.
+    let mut map = probed_delta(Some(plan));
+    map.sensor.measured = vec![true; 3];
+    map.method = Method::Map(MapKind::Rbf);
+    let refused = run(&map).expect_err("a map cannot use distances");
+    assert!(refused.to_string().contains("cannot use distances"), "{refused}");
+}

@@ -202,7 +202,11 @@ mod tests {
         assert_eq!(s.x.min, sorted[0]);
         let mean = xs.iter().sum::<f64>() / n as f64;
         let rms = (xs.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
-        assert!((s.x.mean - mean).abs() <= 1e-12 * mean, "{} against {mean}", s.x.mean);
+        assert!(
+            (s.x.mean - mean).abs() <= 1e-12 * mean,
+            "{} against {mean}",
+            s.x.mean
+        );
         assert!((s.x.rms - rms).abs() <= 1e-12 * rms);
         let pos = 0.95 * (n - 1) as f64;
         let lo = pos.floor() as usize;

@@ -133,6 +133,25 @@ fn write_method(out: &mut String, method: Method) {
     }
 }
 
+fn write_distances(out: &mut String, s: &KindScenario) {
+    let note = "distances between pairs of effector positions (a caliper on a printed object), for identify | hybrid";
+    match &s.distances {
+        Some(d) => {
+            let _ = writeln!(
+                out,
+                "\n[distances]   # {note}\ncount = {}   # pairs of random poses of the plan's region\nsigma = {:?}   # σ of one distance (mm)\nseed = {}",
+                d.count, d.sigma_mm, d.seed
+            );
+        }
+        None => {
+            let _ = writeln!(
+                out,
+                "\n# [distances]   # {note}\n# count = 12   # pairs of random poses of the plan's region\n# sigma = 0.02   # σ of one distance (mm)\n# seed = 5"
+            );
+        }
+    }
+}
+
 /// A scenario as a commented scenario file.
 #[must_use]
 pub fn kind_scenario_to_toml(s: &KindScenario) -> String {
@@ -147,6 +166,7 @@ pub fn kind_scenario_to_toml(s: &KindScenario) -> String {
     write_instrument(&mut out, s);
     write_plan(&mut out, s);
     write_method(&mut out, s.method);
+    write_distances(&mut out, s);
     let _ = writeln!(out, "\n[targets]   # held-out poses, inside the measured region");
     let _ = writeln!(out, "count = {}\nseed = {}", s.targets, s.target_seed);
     for p in &s.paths {

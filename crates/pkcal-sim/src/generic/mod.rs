@@ -8,6 +8,7 @@
 //!
 //! The scissor's own simulation ([`crate::scenario`]) is the paper's and stays as it is.
 
+mod distances;
 mod montecarlo;
 mod result;
 mod run;
@@ -159,6 +160,20 @@ pub struct KindScenario {
     pub target_seed: u64,
     /// Paths.
     pub paths: Vec<PosePath>,
+    /// Distances measured between pairs of effector positions (a caliper on a printed
+    /// object, a gauge block), used by identification; `None`: none.
+    pub distances: Option<DistancePlan>,
+}
+
+/// Distances between pairs of effector positions, each measured with σ `sigma_mm`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DistancePlan {
+    /// Pairs: seeded random admissible poses of the plan's region, taken two by two.
+    pub count: usize,
+    /// σ of one measured distance, mm (> 0).
+    pub sigma_mm: f64,
+    /// Seed of the pairs and of the noise.
+    pub seed: u64,
 }
 
 impl KindScenario {
@@ -188,6 +203,7 @@ impl KindScenario {
             targets: 200,
             target_seed: 3,
             paths: Vec::new(),
+            distances: None,
         })
     }
 }

@@ -146,6 +146,8 @@ pub struct KindResult {
     pub measured_poses: usize,
     /// Readings taken (poses × repeats).
     pub readings: usize,
+    /// Distances measured between pairs of effector positions.
+    pub distances: usize,
     /// Why the calibration failed, if it did (every target after it is then a failure).
     pub calibration_failure: Option<String>,
     /// The held-out targets, then each path.

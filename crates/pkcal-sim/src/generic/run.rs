@@ -7,6 +7,7 @@ use pkcal_core::compensation::compensate;
 use pkcal_core::field::{Field, MAX_DIMENSION, MAX_GRID_DIMENSION};
 use pkcal_core::{Command, CompensationError, Kind, Outside, Pose, with_machine};
 
+use super::distances::measure_distances;
 use super::result::{ErrorSummary, Failures, KindResult, SetResult};
 use super::{KindScenario, Layout, MapKind, Method, PosePath};
 use crate::survey::{PoseBox, PoseInstrument, grid, random};
@@ -104,6 +105,11 @@ fn check<const M: usize>(s: &KindScenario, names: &str) -> Result<(), KindSimErr
 
 fn applicable<const M: usize>(s: &KindScenario, kind: &str) -> Result<(), KindSimError> {
     let map = match s.method {
+        Method::Map(_) if s.distances.is_some() => {
+            return Err(KindSimError::NotApplicable(
+                "a map is fitted to measured poses and cannot use distances: calibrate by `identify` or `hybrid`".into(),
+            ));
+        }
         Method::Map(k) | Method::Hybrid(k) => k,
         Method::Identify => return Ok(()),
     };
@@ -258,6 +264,7 @@ fn identified<K: Kind<N, M>, const N: usize, const M: usize>(
     s: &KindScenario,
     nominal: &K,
     data: &[(Command<N>, Pose<M>)],
+    distances: &[Observation<N, M>],
 ) -> Result<K, String> {
     let mask: [bool; M] = core::array::from_fn(|k| s.sensor.measured[k]);
     // σ weighs the residuals; an exact axis gets a small σ of its own unit.
@@ -276,6 +283,7 @@ fn identified<K: Kind<N, M>, const N: usize, const M: usize>(
             mask,
             sigma,
         })
+        .chain(distances.iter().cloned())
         .collect();
     identify(nominal, &observations, &IdentOptions::default())
         .map(|r| r.machine)
@@ -286,12 +294,13 @@ fn calibrate<K: Kind<N, M>, const N: usize, const M: usize>(
     s: &KindScenario,
     nominal: &K,
     data: &[(Command<N>, Pose<M>)],
+    distances: &[Observation<N, M>],
 ) -> Result<Calibrated<K, M>, String> {
     Ok(match s.method {
         Method::Map(k) => Calibrated::Map(fit(s, nominal, data, k)?),
-        Method::Identify => Calibrated::Model(identified(s, nominal, data)?),
+        Method::Identify => Calibrated::Model(identified(s, nominal, data, distances)?),
         Method::Hybrid(k) => {
-            let model = identified(s, nominal, data)?;
+            let model = identified(s, nominal, data, distances)?;
             let field = fit(s, &model, data, k)?;
             Calibrated::Hybrid(model, field)
         }
@@ -369,13 +378,22 @@ fn run_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         Layout::Random { count, seed } => random(&region, *count, *seed, |p| admissible(&nominal, p)),
     };
     let (data, missed) = measure(s, real, &nominal, &poses);
+    let (distances, missed_pairs) = match &s.distances {
+        Some(plan) => measure_distances(plan, &region, (real, &nominal), |p| admissible(&nominal, p)),
+        None => (Vec::new(), 0),
+    };
     let calibrated = if missed > 0 {
         Err(format!(
             "{missed} of the {} planned poses could not be measured (outside the workspace or unreachable by the real machine)",
             poses.len()
         ))
+    } else if missed_pairs > 0 {
+        Err(format!(
+            "{missed_pairs} of the {} planned distances could not be measured (no admissible pair drawn, or unreachable by the real machine)",
+            s.distances.map_or(0, |d| d.count)
+        ))
     } else {
-        calibrate(s, &nominal, &data)
+        calibrate(s, &nominal, &data, &distances)
     };
     let inner = shrink(&region, 0.9);
     let targets = random(&inner, s.targets, s.target_seed, |p| inside(&nominal, p));
@@ -392,6 +410,7 @@ fn run_kind<K: Kind<N, M>, const N: usize, const M: usize>(
             .map(|k| s.sensor.measured[k].then_some(s.sensor.sigma[k]))
             .collect(),
         measured_poses: data.len(),
+        distances: distances.len(),
         readings: data.len() * s.sensor.repeats.max(1) as usize,
         calibration_failure: calibrated.err(),
         sets,

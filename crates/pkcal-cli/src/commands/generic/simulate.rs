@@ -148,6 +148,13 @@ pub fn table(r: &KindResult) -> String {
         "measured {} poses ({} readings)",
         r.measured_poses, r.readings
     );
+    if r.distances > 0 {
+        let _ = writeln!(
+            out,
+            "measured {} distances between effector positions",
+            r.distances
+        );
+    }
     if let Some(why) = &r.calibration_failure {
         let _ = writeln!(
             out,
