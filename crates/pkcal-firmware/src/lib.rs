@@ -22,6 +22,7 @@ mod error;
 pub mod export;
 pub mod fit;
 pub mod klipper;
+pub mod mesh_eval;
 pub mod parity;
 pub mod precompensate;
 
@@ -30,5 +31,6 @@ pub use error::{ConfigError, ExportError, GcodeError, GcodeErrorKind};
 pub use export::{Firmware, export_machine};
 pub use fit::{FirmwareFit, FitOptions, fit_firmware};
 pub use klipper::{DistanceRecord, KlipperDelta, ProbeRecord, parse_klipper_delta};
+pub use mesh_eval::ZMesh;
 pub use parity::{KlipperWeights, klipper_fit_options, klipper_geometry, klipper_observations};
 pub use precompensate::{Home, Options, Rewrite, precompensate};

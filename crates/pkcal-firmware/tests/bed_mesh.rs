@@ -252,3 +252,63 @@ fn probes_that_are_not_a_grid_are_refused_with_their_line() {
     let e = grid_mesh(&uneven, 1.0).expect_err("uneven");
     assert!(e.to_string().contains("evenly spaced columns"), "{e}");
 }
+
+#[test]
+fn the_library_evaluates_a_mesh_as_klipper_does() {
+    let mesh = grid_mesh(&probes(0.0), 1.0).expect("a grid");
+    // The profile's options (its grid is exactly ±60 mm) and the unrounded heights.
+    let (options, _) = parse(&klipper_profile(&mesh, "pkcal"));
+    let ours = ZMesh::new(&options, &mesh.points);
+    let library = pkcal_firmware::ZMesh::new(&mesh).expect("7×7");
+    for a in -14..=14 {
+        for b in -14..=14 {
+            // Inside, on the probes and past the rectangle's edge (clamped).
+            let (x, y) = (4.7 * f64::from(a), 4.7 * f64::from(b));
+            let (want, got) = (ours.z(x, y), library.z_at(x, y));
+            assert!((want - got).abs() < 1e-12, "({x}, {y}): {got} vs {want}");
+        }
+    }
+}
+
+#[test]
+fn a_three_by_three_mesh_is_lagrange_and_exact_on_quadratics() {
+    // Tensor Lagrange through 3 × 3 probes reproduces a biquadratic at every upsampled node.
+    let f = |x: f64, y: f64| 0.01 + 2e-4 * x - 1e-4 * y + 3e-6 * x * x - 2e-6 * x * y + 1e-6 * y * y;
+    let probes: Vec<MeshProbe> = (0..9)
+        .map(|k| {
+            let (x, y) = (-50.0 + 50.0 * (k % 3) as f64, -50.0 + 50.0 * (k / 3) as f64);
+            MeshProbe {
+                x,
+                y,
+                z: f(x, y),
+                line: k + 2,
+            }
+        })
+        .collect();
+    let mesh = grid_mesh(&probes, 0.5).expect("3×3");
+    let z = pkcal_firmware::ZMesh::new(&mesh).expect("3×3");
+    assert_eq!(z.table().len(), 7);
+    for j in 0..7 {
+        for i in 0..7 {
+            let (x, y) = (-50.0 + 100.0 * i as f64 / 6.0, -50.0 + 100.0 * j as f64 / 6.0);
+            assert!((z.z_at(x, y) - f(x, y)).abs() < 1e-12, "node ({i}, {j})");
+        }
+    }
+}
+
+#[test]
+fn a_mesh_of_fewer_than_three_rows_is_refused() {
+    let mesh = pkcal_firmware::BedMesh {
+        min: [0.0, 0.0],
+        max: [10.0, 10.0],
+        points: vec![vec![0.0; 4]; 2],
+    };
+    assert!(matches!(
+        pkcal_firmware::ZMesh::new(&mesh),
+        Err(MeshError::TooFew {
+            rows: 2,
+            columns: 4,
+            ..
+        })
+    ));
+}
