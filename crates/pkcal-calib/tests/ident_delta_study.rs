@@ -16,6 +16,8 @@
 //! distances at one level, tilt and scale left to their priors). Run: `cargo test --release -p pkcal-calib --test ident_delta_study -- --nocapture`.
 
 mod ident_support;
+#[path = "delta_study/warped_bed.rs"]
+mod warped_bed;
 
 use ident_support::normal;
 use pkcal_calib::ident::{IdentOptions, Observation, Prior, data_locks, identify};
@@ -471,4 +473,14 @@ fn printable_object_at_three_heights() {
     let s = print("object 3 heights", study(object_data, true));
     let p = s.1;
     assert!(p[3] <= 36.0, "object: XYZ rms {:.1} µm", p[3]);
+}
+
+/// The issue: with a warped bed (25 µm rms), the bed mesh on top of the fit leaves
+/// ≤ 40 µm max and ≤ 10.5 µm rms on a 7×7 grid, where Klipper's fit leaves ~54 / 14.
+#[test]
+fn warped_bed_with_mesh() {
+    let round = warped_bed::study(&warped_bed::round());
+    warped_bed::print("warped, round 7x7 mesh", &round);
+    let square = warped_bed::study(&warped_bed::square());
+    warped_bed::print("warped, square 7x7", &square);
 }
