@@ -15,6 +15,8 @@
 //! [`data_locks`] holds (from heights at one level: tilt, scale and arms held; with
 //! distances at one level, tilt and scale left to their priors). Run: `cargo test --release -p pkcal-calib --test ident_delta_study -- --nocapture`.
 
+#[path = "delta_study/bayes.rs"]
+mod bayes;
 mod ident_support;
 #[path = "delta_study/warped_bed.rs"]
 mod warped_bed;
@@ -473,40 +475,4 @@ fn printable_object_at_three_heights() {
     let s = print("object 3 heights", study(object_data, true));
     let p = s.1;
     assert!(p[3] <= 36.0, "object: XYZ rms {:.1} µm", p[3]);
-}
-
-/// The issue: with a warped bed (25 µm rms), the bed mesh on top of the fit leaves
-/// ≤ 40 µm max and ≤ 10.5 µm rms on a 7×7 grid, where Klipper's fit leaves ~54 / 14.
-/// Measured (medians of 24, bed over the whole print disc): on the square 7×7 grid
-/// inscribed in the disc, Klipper + mesh 54.1 / 13.0 and pkcal + mesh 54.2 / 13.0 (the mesh
-/// is clamped beyond the probed square, where most of the error is: inside the square both
-/// leave 21.7 / 7.8); on Klipper's round 7×7 mesh over the disc, 39.4 / 10.9 and
-/// 39.6 / 10.9. The issue's max is reached with the round mesh, its rms is not (by 0.4 µm).
-/// pkcal equals Klipper here because from heights at one level it holds tilt, scale and
-/// arms ([`data_locks`]); freeing all 21 under their priors gives 42.5 / 10.9 with the mesh
-/// on the square grid (38.8 / 11.0 without it) at the cost of the XYZ error the issue
-/// warns of.
-#[test]
-fn warped_bed_with_mesh() {
-    let round = warped_bed::study(&warped_bed::round());
-    warped_bed::print("warped, round 7x7 mesh", &round);
-    let square = warped_bed::study(&warped_bed::square());
-    warped_bed::print("warped, square 7x7", &square);
-    let [_, _, _, mesh] = round;
-    assert!(mesh[0] <= 40.0, "round mesh: pkcal + mesh bed max {:.1} µm", mesh[0]);
-    for (name, s) in [("round", round), ("square", square)] {
-        let [klipper, klipper_mesh, pkcal, pkcal_mesh] = s;
-        for k in 0..2 {
-            assert!(
-                pkcal_mesh[k] <= 1.05 * klipper_mesh[k],
-                "{name}: pkcal + mesh {:.1} µm against Klipper + mesh {:.1}",
-                pkcal_mesh[k],
-                klipper_mesh[k]
-            );
-        }
-        assert!(
-            pkcal_mesh[1] < 0.8 * pkcal[1] && klipper_mesh[1] < 0.8 * klipper[1],
-            "{name}: the mesh must take the warp's rms down: {s:?}"
-        );
-    }
 }
