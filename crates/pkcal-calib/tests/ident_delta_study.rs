@@ -15,7 +15,11 @@
 //! [`data_locks`] holds (from heights at one level: tilt, scale and arms held; with
 //! distances at one level, tilt and scale left to their priors). Run: `cargo test --release -p pkcal-calib --test ident_delta_study -- --nocapture`.
 
+#[path = "delta_study/bayes.rs"]
+mod bayes;
 mod ident_support;
+#[path = "delta_study/warped_bed.rs"]
+mod warped_bed;
 
 use ident_support::normal;
 use pkcal_calib::ident::{IdentOptions, Observation, Prior, data_locks, identify};
