@@ -123,7 +123,8 @@ fn rows_of<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
 }
 
 /// `bench-forward MACHINE.toml IN REPEATS`: the median wall time of the batch kernels
-/// `par_forward` and `forward` over the commands of IN, printed as JSON (seconds).
+/// `par_forward` and `forward` over the commands of IN (N per row, any kind), printed as JSON
+/// (seconds).
 fn bench_forward(args: &[String]) -> Result<(), String> {
     let [machine, input, repeats] = args else {
         return Err("usage: pkcal-py-reference bench-forward MACHINE.toml IN REPEATS".into());
@@ -132,21 +133,37 @@ fn bench_forward(args: &[String]) -> Result<(), String> {
     let repeats: usize = repeats
         .parse()
         .map_err(|_| format!("REPEATS {repeats:?}: a whole number"))?;
-    let AnyMachine::Scissor(m) = m else {
-        return Err("bench-forward times the scissor-2015 kind only".into());
-    };
     let values = read_f64s(input)?;
-    let d1: Vec<f64> = values.iter().step_by(2).copied().collect();
-    let d2: Vec<f64> = values.iter().skip(1).step_by(2).copied().collect();
-    let (mut x, mut y) = (vec![0.0; d1.len()], vec![0.0; d1.len()]);
+    let (par, seq, n) = with_machine!(&m, m => time_forward(m, &values, repeats))?;
+    println!(
+        "{{\"poses\": {n}, \"par_forward_s\": {par}, \"forward_s\": {seq}, \"threads\": {}}}",
+        rayon::current_num_threads()
+    );
+    Ok(())
+}
+
+/// The median times of `par_forward` and `forward` over row-major commands, and the count.
+fn time_forward<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    m: &Mech,
+    values: &[f64],
+    repeats: usize,
+) -> Result<(f64, f64, usize), String> {
+    let n = values.len() / N;
+    let columns: Vec<Vec<f64>> = (0..N)
+        .map(|j| values.iter().skip(j).step_by(N).copied().collect())
+        .collect();
+    let inputs: [&[f64]; N] = std::array::from_fn(|j| columns[j].as_slice());
+    let mut outputs = vec![vec![0.0; n]; M];
     let mut median = |parallel: bool| -> Result<f64, String> {
-        let mut times = Vec::with_capacity(repeats);
+        let mut times = Vec::with_capacity(repeats + 1);
         for _ in 0..repeats + 1 {
+            let poses: Vec<&mut [f64]> = outputs.iter_mut().map(Vec::as_mut_slice).collect();
+            let poses: [&mut [f64]; M] = poses.try_into().map_err(|_| "pose columns".to_string())?;
             let start = std::time::Instant::now();
             let r = if parallel {
-                pkcal_core::batch::par_forward(&m, [&d1, &d2], [&mut x, &mut y])
+                pkcal_core::batch::par_forward(m, inputs, poses)
             } else {
-                pkcal_core::batch::forward(&m, [&d1, &d2], [&mut x, &mut y])
+                pkcal_core::batch::forward(m, inputs, poses)
             };
             times.push(start.elapsed().as_secs_f64());
             r.map_err(|e| e.to_string())?;
@@ -157,12 +174,7 @@ fn bench_forward(args: &[String]) -> Result<(), String> {
     };
     let par = median(true)?;
     let seq = median(false)?;
-    println!(
-        "{{\"poses\": {}, \"par_forward_s\": {par}, \"forward_s\": {seq}, \"threads\": {}}}",
-        d1.len(),
-        rayon::current_num_threads()
-    );
-    Ok(())
+    Ok((par, seq, n))
 }
 
 fn run(args: &[String]) -> Result<(), String> {

@@ -6,10 +6,12 @@
 //! (`pkcal_core::KINDS`). Adding a kind is one arm in [`Machine`], in its conversions and in
 //! [`with_mechanism!`]; its axes, parameters, file format and default come from the
 //! registry. The scissor's maps and identification are the CLI's (`maps`, `identify`);
-//! the other kinds' are pkcal's generic layers (`nd_maps`, `nd_ident`); the simulation is
-//! the scissor's only (pkcal-sim has no generic entry point).
+//! the other kinds' are pkcal's generic layers (`nd_maps`, `nd_ident`); the simulation,
+//! plans and instrument are the scissor paper's (`sim`) and pkcal-sim's generic ones for
+//! every kind (`kind_sim`).
 
 pub mod identify;
+pub mod kind_sim;
 pub mod kinematics;
 pub mod machine;
 pub mod maps;
