@@ -337,21 +337,31 @@ def simulate(
     repeats: int | None = None,
     seed: int | None = None,
 ) -> dict[str, Any]:
-    """The paper's simulation, as `pkcal simulate --json` (errors in µm)."""
+    """A simulation, as `pkcal simulate --json`: the paper's (the built-in scenario, or a
+    scissor scenario file; errors in µm) or, for a scenario with a `kind` (linear-delta,
+    stewart, ...), the generic one: {"scenario", "kind", "method", "measured_poses",
+    "readings", "calibration_failure", "sets"}, errors per pose axis in µm (degrees for
+    angles) and of the position in µm. noise_um: µm per axis (on angles 1 µm counts as
+    0.001°). A kind scenario takes iterations=1 only. Raises FormatError, ValueError,
+    SimulationError."""
 
-def builtin_scenario() -> str:
-    """The built-in paper-2015 scenario file (TOML)."""
+def builtin_scenario(kind: str | None = None) -> str:
+    """A default scenario file (TOML), as `pkcal scenario [--kind KIND]`: the paper-2015
+    scenario of the scissor, or the default scenario of `kind`. Raises ValueError."""
 
 def plan(
     machine: Machine,
     *,
-    grid: tuple[int, int] | None = None,
+    grid: Sequence[int] | None = None,
     random: int | None = None,
-    region: tuple[float, float, float, float] | None = None,
+    region: Sequence[float] | None = None,
     margin: float = 0.0,
     seed: int = 1,
 ) -> _Array:
-    """Measurement poses (n, 2) mm inside the workspace, as `pkcal plan --grid | --random`."""
+    """Measurement poses (n, M) inside the workspace (pose axes' units: mm, degrees for
+    angles), as `pkcal plan --grid | --random`. grid: (nx, ny) or, for 3-D kinds,
+    (nx, ny, nz), x fastest; region: [min, max] of the leading pose axes, flat (the
+    scissor: x0, x1, y0, y1 mm); margin: mm inside the workspace. Raises ValueError."""
 
 def measure(
     machine: Machine,
@@ -361,5 +371,7 @@ def measure(
     repeats: int = 1,
     seed: int = 1,
 ) -> _Array:
-    """The virtual instrument, as `pkcal measure`: readings (n·repeats, 2) mm of the real
-    machine at commands (n, 2) mm, Gaussian noise of noise_um µm per axis."""
+    """The virtual instrument, as `pkcal measure`: readings (n·repeats, M) of the real
+    machine at commands (n, N) mm, Gaussian noise of noise_um µm per pose axis (on angles
+    1 µm counts as 0.001°), the readings of one command together. Raises KinematicsError
+    naming the first inadmissible row, ValueError."""

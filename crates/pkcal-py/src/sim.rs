@@ -75,7 +75,7 @@ pub fn builtin_scenario(py: Python<'_>, kind: Option<&str>) -> PyResult<String> 
 }
 
 /// Measurement poses inside the workspace, as `pkcal plan --grid | --random`: (n, M) in the
-/// pose axes' units (mm; rad for a Stewart platform's angles).
+/// pose axes' units (mm; degrees for a Stewart platform's angles).
 ///
 /// grid: counts along the first pose axes, (nx, ny) for the scissor, (nx, ny) or
 /// (nx, ny, nz) for the other kinds (the axes beyond the grid's at the centre of the
