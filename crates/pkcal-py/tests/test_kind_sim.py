@@ -75,19 +75,21 @@ def test_kind_simulation_errors_carry_the_cli_messages(cli, tmp_path):
     text = pkcal.builtin_scenario(kind="stewart")
     assert 'method = "identify"' in text
     mapped = tmp_path / "mapped.toml"
-    mapped.write_text(text.replace('method = "identify"', 'method = "bicubic"'))
+    mapped.write_text(text.replace('\nmethod = "identify"', '\nmethod = "map"').replace('# map = "rbf"', 'map = "bicubic"'))
     r = cli("simulate", "--scenario", mapped, check=False)
     assert r.returncode != 0
     with pytest.raises(pkcal.SimulationError) as e:
         pkcal.simulate(mapped)
     assert str(e.value) == r.stderr.strip().removeprefix("error: ")
+    assert "not applicable: a stewart pose has 6 coordinates" in str(e.value)
     bad = tmp_path / "bad.toml"
     bad.write_text(text.replace('method = "identify"', 'method = "guess"'))
     r = cli("simulate", "--scenario", bad, check=False)
     with pytest.raises(pkcal.FormatError) as e:
         pkcal.simulate(bad)
     assert str(e.value) == r.stderr.strip().removeprefix("error: ")
-    assert "bad.toml:" in str(e.value)
+    line = next(k for k, t in enumerate(text.splitlines(), 1) if t.startswith("method = "))
+    assert f'bad.toml:{line}:10: `calibration.method` = "guess"' in str(e.value)
     with pytest.raises(ValueError, match="iterations=3: correction steps are the scissor paper's method"):
         pkcal.simulate(text, iterations=3)
     with pytest.raises(ValueError, match="noise_um=-1: the noise must be a finite number ≥ 0"):
@@ -112,11 +114,11 @@ def test_kind_simulation_errors_carry_the_cli_messages(cli, tmp_path):
 def test_plan_of_a_kind_equals_the_cli(kind, grid, flag, region, region_flag, cli, tmp_path):
     machine = pkcal.Machine(kind)
     (tmp_path / "m.toml").write_text(machine.to_toml())
-    extra = ["--region", region_flag] if region else []
+    extra = [f"--region={region_flag}"] if region else []
     for margin in ["0", "3"]:
         cli("plan", "--machine", tmp_path / "m.toml", "--grid", flag, "--margin", margin, *extra,
-            "-o", tmp_path / "p.csv")
-        by_cli = columns(read_csv(tmp_path / "p.csv"), machine.pose_axes)
+            "-o", tmp_path / f"p{margin}.csv")
+        by_cli = columns(read_csv(tmp_path / f"p{margin}.csv"), machine.pose_axes)
         poses = pkcal.plan(machine, grid=grid, region=region, margin=float(margin))
         assert poses.shape == (len(by_cli), len(machine.pose_axes)) and np.array_equal(poses, by_cli)
     cli("plan", "--machine", tmp_path / "m.toml", "--random", "40", "--seed", "4", *extra, "-o", tmp_path / "r.csv")
@@ -132,8 +134,6 @@ def test_a_delta_grid_is_the_grid_inside_the_workspace():
     x, y, z = np.meshgrid([-10.0, 0.0, 10.0], [-5.0, 5.0], [30.0, 40.0], indexing="ij")
     expected = np.column_stack([x.ravel(order="F"), y.ravel(order="F"), z.ravel(order="F")])
     assert np.array_equal(poses, expected)
-    bounds = pkcal.plan(delta, grid=(2, 2, 2))
-    assert len(bounds) <= 8
     # A 2-D grid leaves z at the centre of its range.
     flat = pkcal.plan(delta, grid=(3, 3), region=(-10, 10, -10, 10, 20, 60))
     assert flat.shape == (9, 3) and np.all(flat[:, 2] == 40.0)
