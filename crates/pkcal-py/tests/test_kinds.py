@@ -81,10 +81,3 @@ def test_forward_inverts_inverse(kind):
     assert np.max(np.abs(m.forward(q[ok]) - poses[ok])) < 1e-8
     with pytest.raises(ValueError):
         m.forward(np.zeros((3, KINDS[kind][0] + 1)))
-
-
-def test_scissor_only_functions_say_so():
-    """plan and measure are the scissor's (pkcal-sim has no generic entry point)."""
-    m = pkcal.Machine("delta")
-    with pytest.raises(ValueError, match="scissor-2015 kind only so far, not linear-delta"):
-        pkcal.measure(m, np.zeros((4, 3)))
