@@ -25,7 +25,12 @@ pub const MAX_POSES: usize = 1_000_000;
 /// # Errors
 /// [`Failure::Format`] for a bad file, [`Failure::Argument`] for a bad override or
 /// `iterations` other than 1 (a kind scenario compensates by a Newton solve).
-pub fn load(file: &str, text: &str, o: &Overrides, iterations: usize) -> Result<Option<KindScenario>, Failure> {
+pub fn load(
+    file: &str,
+    text: &str,
+    o: &Overrides,
+    iterations: usize,
+) -> Result<Option<KindScenario>, Failure> {
     if pkcal_io::kind_scenario::scenario_kind(text).is_none() {
         return Ok(None);
     }
@@ -95,7 +100,12 @@ pub enum KindLayout {
 ///
 /// # Errors
 /// [`Failure::Argument`] for a bad layout, region or margin, or a plan without poses.
-pub fn plan(machine: &Machine, layout: &KindLayout, region: Option<&[f64]>, margin: f64) -> Result<Vec<f64>, Failure> {
+pub fn plan(
+    machine: &Machine,
+    layout: &KindLayout,
+    region: Option<&[f64]>,
+    margin: f64,
+) -> Result<Vec<f64>, Failure> {
     with_mechanism!(machine, m => plan_kind(m, layout, region, margin))
 }
 
@@ -103,7 +113,11 @@ fn positions<const M: usize>(info: &KindInfo) -> [bool; M] {
     core::array::from_fn(|k| info.pose_axes.get(k).is_some_and(|a| a.unit == Unit::Millimetre))
 }
 
-fn parse_region<const M: usize>(given: &[f64], bounds: PoseBox<M>, names: &[&str]) -> Result<PoseBox<M>, Failure> {
+fn parse_region<const M: usize>(
+    given: &[f64],
+    bounds: PoseBox<M>,
+    names: &[&str],
+) -> Result<PoseBox<M>, Failure> {
     let shown: Vec<String> = given.iter().map(f64::to_string).collect();
     let form: Vec<String> = names.iter().map(|n| format!("{n}0, {n}1")).collect();
     let bad = |why: &str| {
@@ -237,7 +251,12 @@ pub fn measure(
     with_mechanism!(machine, m => measure_kind(m, commands, noise_um, repeats, seed))
 }
 
-fn command_failure<const N: usize>(info: &KindInfo, k: usize, q: &Command<N>, e: &dyn std::error::Error) -> Failure {
+fn command_failure<const N: usize>(
+    info: &KindInfo,
+    k: usize,
+    q: &Command<N>,
+    e: &dyn std::error::Error,
+) -> Failure {
     let names: Vec<&str> = info.command_names().collect();
     let values: Vec<String> = q.iter().map(f64::to_string).collect();
     Failure::Kinematics {
@@ -265,7 +284,8 @@ fn measure_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         .map(|r| (Command::<N>::from_fn(|k, _| r[k]), None))
         .collect();
     for (k, (q, _)) in jobs.iter().enumerate() {
-        real.check_command(q).map_err(|e| command_failure(info, k, q, &e))?;
+        real.check_command(q)
+            .map_err(|e| command_failure(info, k, q, &e))?;
     }
     let mut instrument = PoseInstrument::new(&Pose::<M>::repeat(noise_um * 1e-3), seed);
     let readings = read_all(real, &jobs, &mut instrument, repeats)
