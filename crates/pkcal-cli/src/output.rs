@@ -15,7 +15,7 @@ use anyhow::{Context, Result, bail};
 
 mod atomic;
 
-pub use atomic::write_atomic;
+pub use atomic::{write_atomic, write_atomic_with};
 
 /// Prints to standard output through [`emit`] (never panics).
 macro_rules! out {

@@ -487,3 +487,102 @@ fn a_slicer_file_goes_through_the_cli() {
         "{flat} points, {worst_z} mm off their layer"
     );
 }
+
+/// The library's rewrite of `program` for `real_machine()` at `tolerance_um`, as the CLI
+/// must write it.
+fn library_rewrite(program: &str, tolerance_um: f64) -> String {
+    let real = real_machine();
+    let fw = real.to_nominal();
+    let zero = Command::<3>::zeros();
+    let options = pkcal_firmware::Options {
+        tolerance: tolerance_um * 1e-3,
+        home: Some(pkcal_firmware::Home {
+            intended: real.forward(&zero).expect("homes").into(),
+            told: fw.ideal_forward(&zero).expect("homes").into(),
+        }),
+        ..pkcal_firmware::Options::default()
+    };
+    pkcal_firmware::precompensate(program, &options, |p: [f64; 3]| {
+        real.geometry()
+            .check_position(&Pose::<3>::from(p), 1e-9)?;
+        let q = real.inverse(&Pose::<3>::from(p))?;
+        fw.ideal_forward(&q).map(<[f64; 3]>::from)
+    })
+    .expect("rewrites")
+    .text
+}
+
+/// A program of several MiB (the slicer file twelve times over, each copy homing again)
+/// is read and written in blocks: the output is the library's, byte for byte, whatever
+/// the blocks; a move outside the print radius on its last line is refused with that
+/// line, and nothing is written, neither a new file nor over an old one with --force.
+#[test]
+fn a_program_of_several_blocks_streams_through_and_a_late_refusal_writes_nothing() {
+    let dir = folder("gcode-blocks");
+    ok(&dir, &["import", "klipper", "printer.cfg", "-o", "delta.toml"]);
+    let nominal = std::fs::read_to_string(dir.join("delta.toml")).expect("written");
+    write(&dir, "real.toml", &real_toml(&nominal));
+    let program = slicer_program(40).repeat(12);
+    assert!(program.len() > 1_300_000, "{} bytes", program.len());
+    write(&dir, "big.gcode", &program);
+    let args = |input: &'static str, out: &'static str| {
+        [
+            "gcode",
+            input,
+            "--machine",
+            "real.toml",
+            "--tolerance-um",
+            "5",
+            "-o",
+            out,
+        ]
+    };
+    ok(&dir, &args("big.gcode", "out.gcode"));
+    let out = std::fs::read_to_string(dir.join("out.gcode")).expect("written");
+    assert!(out.len() > 2 << 20, "{} bytes: more than two blocks", out.len());
+    assert!(out == library_rewrite(&program, 5.0), "the CLI writes the library's text");
+    // The same program with a BOM and CRLF line ends: the BOM dropped, the lines alike.
+    write(&dir, "crlf.gcode", &format!("\u{feff}{}", program.replace('\n', "\r\n")));
+    ok(&dir, &args("crlf.gcode", "crlf.out.gcode"));
+    assert!(std::fs::read_to_string(dir.join("crlf.out.gcode")).expect("written") == out);
+
+    let lines = program.lines().count();
+    write(&dir, "late.gcode", &format!("{program}G1 X120 Y0 Z5\n"));
+    let line = format!("line {}", lines + 1);
+    refused(&dir, &args("late.gcode", "late.out.gcode"), &["late.gcode", &line, "r_xy", "120"]);
+    let mut force = args("late.gcode", "out.gcode").to_vec();
+    force.push("--force");
+    refused(&dir, &force, &["late.gcode", &line]);
+}
+
+/// Invalid UTF-8 far into the file is refused with its line and byte; UTF-16 with a
+/// byte-order mark is decoded; standard output (`-o -`) receives the same text.
+#[test]
+fn encodings_and_standard_output() {
+    let dir = folder("gcode-encodings");
+    ok(&dir, &["import", "klipper", "printer.cfg", "-o", "delta.toml"]);
+    let nominal = std::fs::read_to_string(dir.join("delta.toml")).expect("written");
+    write(&dir, "real.toml", &real_toml(&nominal));
+    let program = slicer_program(40).repeat(12);
+    let mut bytes = program.clone().into_bytes();
+    let at = bytes.len() - 10;
+    bytes[at] = 0xFF;
+    std::fs::write(dir.join("bad.gcode"), &bytes).expect("write");
+    let line = format!("line {}", program[..at].matches('\n').count() + 1);
+    let byte = format!("byte {}", at + 1);
+    refused(
+        &dir,
+        &["gcode", "bad.gcode", "--machine", "real.toml", "-o", "bad.out.gcode"],
+        &["bad.gcode", "not UTF-8", &line, &byte],
+    );
+    let small = slicer_program(3);
+    let mut utf16 = vec![0xFF, 0xFE];
+    utf16.extend(small.encode_utf16().flat_map(u16::to_le_bytes));
+    std::fs::write(dir.join("utf16.gcode"), &utf16).expect("write");
+    ok(&dir, &["gcode", "utf16.gcode", "--machine", "real.toml", "-o", "utf16.out.gcode"]);
+    let expected = library_rewrite(&small, 1.0);
+    assert!(std::fs::read_to_string(dir.join("utf16.out.gcode")).expect("written") == expected);
+    write(&dir, "small.gcode", &small);
+    let printed = ok(&dir, &["gcode", "small.gcode", "--machine", "real.toml", "-o", "-"]);
+    assert!(printed == expected, "standard output receives the rewrite");
+}

@@ -1,6 +1,9 @@
 //! Cost of G-code pre-compensation per move: a slicer-style program of 10,000 extruding
 //! moves (circles and zig-zags over 25 layers), rewritten with the identity map (the
-//! parsing and writing alone) and with a real delta's pre-compensation at 1 µm.
+//! parsing and writing alone) and with a real delta's pre-compensation at 1 µm; and 10⁶
+//! such moves (2,500 layers) streamed as `pkcal gcode` does: fed in blocks of 1 MiB of
+//! whole lines, each block's output written to a sink (here: counted and dropped) once
+//! it holds 1 MiB.
 
 use std::fmt::Write;
 use std::hint::black_box;
@@ -8,13 +11,17 @@ use std::hint::black_box;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use pkcal_core::delta::{ErrorParams, Geometry};
 use pkcal_core::{Command, KinematicsError, LinearDelta, Mechanism, Pose};
+use pkcal_firmware::precompensate::Rewriter;
 use pkcal_firmware::{Home, Options, precompensate};
 
-fn program() -> (String, usize) {
+/// Bytes fed at a time and written at a time, as the CLI.
+const BLOCK: usize = 1 << 20;
+
+fn program(layers: u32) -> (String, usize) {
     let mut g = String::from("G28\nG90\nM82\nG92 E0\n");
     let (mut e, mut moves) = (0.0, 0);
-    for layer in 0..25 {
-        let z = 0.2 + 0.2 * f64::from(layer);
+    for layer in 0..layers {
+        let z = 0.2 + 0.2 * f64::from(layer % 200);
         let _ = writeln!(g, ";LAYER:{layer}\nG0 X90 Y0 Z{z:.2} F9000");
         moves += 1;
         for k in 1..=399 {
@@ -41,8 +48,40 @@ fn real_printer() -> LinearDelta {
     LinearDelta::new(Geometry::kossel_plus_2017(), errors).unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// The program cut after the last line break of every block of `BLOCK` bytes.
+fn blocks(text: &str) -> Vec<&str> {
+    let mut blocks = Vec::new();
+    let mut rest = text;
+    while rest.len() > BLOCK {
+        let cut = rest[..BLOCK].rfind('\n').map_or(rest.len(), |i| i + 1);
+        let (block, tail) = rest.split_at(cut);
+        blocks.push(block);
+        rest = tail;
+    }
+    blocks.push(rest);
+    blocks
+}
+
+/// The streamed rewrite of `blocks`; returns the bytes written.
+fn stream<F, E>(blocks: &[&str], options: &Options, map: F) -> Result<usize, pkcal_firmware::GcodeError>
+where
+    F: FnMut([f64; 3]) -> Result<[f64; 3], E>,
+    E: core::fmt::Display,
+{
+    let mut rewriter = Rewriter::new(options, map);
+    let (mut out, mut written) = (Vec::with_capacity(2 * BLOCK), 0);
+    for block in blocks {
+        rewriter.rewrite(block, &mut out)?;
+        if out.len() >= BLOCK {
+            written += black_box(&out).len();
+            out.clear();
+        }
+    }
+    Ok(written + black_box(&out).len())
+}
+
 fn bench(c: &mut Criterion) {
-    let (text, moves) = program();
+    let (text, moves) = program(25);
     let real = real_printer();
     let zero = Command::<3>::zeros();
     let at_switches = |p: Result<Pose<3>, _>| {
@@ -85,6 +124,16 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function("delta_precompensation", |b| {
         b.iter(|| precompensate(black_box(&text), &options, delta_map).map(|r| r.pieces));
+    });
+    g.finish();
+
+    let (million, moves) = program(2_500);
+    let cut = blocks(&million);
+    let mut g = c.benchmark_group("gcode_million");
+    g.throughput(Throughput::Elements(moves as u64));
+    g.sample_size(10);
+    g.bench_function("delta_precompensation_streamed", |b| {
+        b.iter(|| stream(black_box(&cut), &options, delta_map));
     });
     g.finish();
 }

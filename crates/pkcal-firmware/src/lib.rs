@@ -29,4 +29,4 @@ pub use error::{ConfigError, ExportError, GcodeError, GcodeErrorKind};
 pub use export::{Firmware, export_machine};
 pub use fit::{FirmwareFit, FitOptions, fit_firmware};
 pub use klipper::{DistanceRecord, KlipperDelta, ProbeRecord, parse_klipper_delta};
-pub use precompensate::{Home, Options, Rewrite, precompensate};
+pub use precompensate::{Counts, Home, Options, Rewrite, Rewriter, precompensate};

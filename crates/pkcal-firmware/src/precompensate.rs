@@ -18,6 +18,7 @@
 //! whose end is off their circle or whose form is incomplete, a move on a line with an N
 //! number or other commands, a move whose position is unknown, a malformed move.
 
+use core::convert::Infallible;
 use core::fmt::Display;
 
 use crate::{GcodeError, GcodeErrorKind};
@@ -122,80 +123,237 @@ struct Line<'a> {
     compound: bool,
 }
 
+/// What a rewrite did: moves rewritten and the move lines written for them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Counts {
+    /// Moves (G0/G1 with X, Y or Z, G2/G3) rewritten.
+    pub moves: usize,
+    /// Move lines written for them.
+    pub pieces: usize,
+    /// The most pieces one move needed.
+    pub most_pieces: usize,
+}
+
+impl Counts {
+    fn add(&mut self, pieces: usize) {
+        self.moves += 1;
+        self.pieces += pieces;
+        self.most_pieces = self.most_pieces.max(pieces);
+    }
+}
+
 /// Rewrites `input` so that the firmware, told the image of every intended point under
-/// `map`, reaches the intended path within `options.tolerance`.
+/// `map`, reaches the intended path within `options.tolerance`: a [`Rewriter`] fed the
+/// whole text at once.
 ///
 /// # Errors
 /// [`GcodeError`] with the 1-based line: an arc, a compound or malformed move, a move
 /// whose start or end is unknown, a point the map refuses, a move that `max_pieces`
 /// pieces do not bring within tolerance.
-pub fn precompensate<F, E>(input: &str, options: &Options, mut map: F) -> Result<Rewrite, GcodeError>
+pub fn precompensate<F, E>(input: &str, options: &Options, map: F) -> Result<Rewrite, GcodeError>
 where
     F: FnMut([f64; 3]) -> Result<[f64; 3], E>,
     E: Display,
 {
-    let mut state = State::new();
-    let mut scan = Scan::default();
-    let mut out = Rewrite::default();
-    let mut bufs = Buffers {
-        text: Vec::with_capacity(input.len() + input.len() / 4),
-        ..Buffers::default()
-    };
-    let mut spare_words = Vec::new();
-    for (index, raw) in input.lines().enumerate() {
-        let fail = |kind| GcodeError {
-            line: index + 1,
-            kind,
-        };
-        let line = parse_line(raw, &mut scan, core::mem::take(&mut spare_words)).map_err(fail)?;
-        let moved =
-            handle_line(&line, raw, &mut state, options, &mut map, &mut bufs, &mut out).map_err(fail)?;
-        if !moved {
-            bufs.text.extend_from_slice(raw.as_bytes());
-            bufs.text.push(b'\n');
-        }
-        spare_words = line.words;
-        spare_words.clear();
+    let mut rewriter = Rewriter::new(options, map);
+    let mut text = Vec::with_capacity(input.len() + input.len() / 4);
+    rewriter.rewrite(input, &mut text)?;
+    let counts = rewriter.counts();
+    Ok(Rewrite {
+        // Every byte written is ASCII or copied whole lines of `input`: valid UTF-8.
+        text: String::from_utf8(text).unwrap_or_else(|e| String::from_utf8_lossy(e.as_bytes()).into_owned()),
+        moves: counts.moves,
+        pieces: counts.pieces,
+        most_pieces: counts.most_pieces,
+    })
+}
+
+/// The streaming form of [`precompensate`]: the program fed in pieces of whole lines
+/// (of any size: the output does not depend on where the text is cut), each rewritten
+/// into the caller's buffer, which the caller writes out and clears as it likes. The
+/// modal state, the position and the line count carry over from piece to piece.
+///
+/// With [`Rewriter::with_check`], a limit check (the workspace, say) is applied to every
+/// point the firmware is sent to: each move's end first, then the other ends of its
+/// pieces; the midpoints that only measure a piece's deviation are mapped, not checked.
+///
+/// ```
+/// use pkcal_firmware::precompensate::{Options, Rewriter};
+/// let mut rewriter = Rewriter::new(&Options::default(), Ok::<_, String>);
+/// let mut out = Vec::new();
+/// rewriter.rewrite("G90\nG1 X1 Y2 Z3 F600\n", &mut out)?;
+/// rewriter.rewrite("G1 X2.5 ; next\n", &mut out)?;
+/// assert_eq!(out, b"G90\nG1 X1 Y2 Z3 F600\nG1 X2.5 Y2 Z3 ; next\n");
+/// assert_eq!((rewriter.counts().moves, rewriter.lines()), (2, 3));
+/// # Ok::<(), pkcal_firmware::GcodeError>(())
+/// ```
+pub struct Rewriter<F, C = NoCheck> {
+    options: Options,
+    route: Maps<F, C>,
+    state: State,
+    scan: Scan,
+    bufs: Buffers,
+    counts: Counts,
+    lines: usize,
+}
+
+/// No limit check: the check of [`Rewriter::new`].
+pub type NoCheck = fn([f64; 3]) -> Result<(), Infallible>;
+
+fn no_check(_: [f64; 3]) -> Result<(), Infallible> {
+    Ok(())
+}
+
+impl<F, E> Rewriter<F>
+where
+    F: FnMut([f64; 3]) -> Result<[f64; 3], E>,
+    E: Display,
+{
+    /// A rewrite at the start of a program (G90, M82, mm, position as `options.home`
+    /// says after G28, unknown before), mapping intended points through `map`.
+    pub fn new(options: &Options, map: F) -> Self {
+        Rewriter::with_check(options, map, no_check as NoCheck)
     }
-    out.text =
-        String::from_utf8(bufs.text).unwrap_or_else(|e| String::from_utf8_lossy(e.as_bytes()).into_owned());
-    Ok(out)
+}
+
+impl<F, C, E, K> Rewriter<F, C>
+where
+    F: FnMut([f64; 3]) -> Result<[f64; 3], E>,
+    E: Display,
+    C: FnMut([f64; 3]) -> Result<(), K>,
+    K: Display,
+{
+    /// [`Rewriter::new`] with `check` refusing the points the firmware must not be sent
+    /// to (see the type's doc for which points are checked).
+    pub fn with_check(options: &Options, map: F, check: C) -> Self {
+        Self {
+            options: *options,
+            route: Maps { map, check },
+            state: State::new(),
+            scan: Scan::default(),
+            bufs: Buffers::default(),
+            counts: Counts::default(),
+            lines: 0,
+        }
+    }
+
+    /// Rewrites the lines of `text` (whole lines: it ends with a line break, or the
+    /// program does), appending them to `out`.
+    ///
+    /// # Errors
+    /// As [`precompensate`], with the line counted from the program's start. After an
+    /// error the rewrite is not to be continued (`out` holds the lines before it).
+    pub fn rewrite(&mut self, text: &str, out: &mut Vec<u8>) -> Result<(), GcodeError> {
+        // The move writers append to `bufs.text`: the caller's buffer, for this call.
+        core::mem::swap(&mut self.bufs.text, out);
+        let result = self.rewrite_lines(text);
+        core::mem::swap(&mut self.bufs.text, out);
+        result
+    }
+
+    fn rewrite_lines(&mut self, text: &str) -> Result<(), GcodeError> {
+        let mut spare_words = Vec::new();
+        for raw in text.lines() {
+            self.lines += 1;
+            let fail = |kind| GcodeError {
+                line: self.lines,
+                kind,
+            };
+            let line = parse_line(raw, &mut self.scan, core::mem::take(&mut spare_words)).map_err(fail)?;
+            let moved = handle_line(
+                &line,
+                raw,
+                &mut self.state,
+                &self.options,
+                &mut self.route,
+                &mut self.bufs,
+                &mut self.counts,
+            )
+            .map_err(fail)?;
+            if !moved {
+                self.bufs.text.extend_from_slice(raw.as_bytes());
+                self.bufs.text.push(b'\n');
+            }
+            spare_words = line.words;
+            spare_words.clear();
+        }
+        Ok(())
+    }
+
+    /// Moves and pieces so far.
+    #[must_use]
+    pub fn counts(&self) -> Counts {
+        self.counts
+    }
+
+    /// Lines read so far.
+    #[must_use]
+    pub fn lines(&self) -> usize {
+        self.lines
+    }
+}
+
+/// Where intended points go: the point the firmware is told, and the limit check of the
+/// points it is sent to.
+trait Route {
+    fn told(&mut self, p: [f64; 3]) -> Result<[f64; 3], GcodeErrorKind>;
+    fn check(&mut self, p: [f64; 3]) -> Result<(), GcodeErrorKind>;
+}
+
+/// The caller's map and check.
+struct Maps<F, C> {
+    map: F,
+    check: C,
+}
+
+impl<F, C, E, K> Route for Maps<F, C>
+where
+    F: FnMut([f64; 3]) -> Result<[f64; 3], E>,
+    E: Display,
+    C: FnMut([f64; 3]) -> Result<(), K>,
+    K: Display,
+{
+    fn told(&mut self, p: [f64; 3]) -> Result<[f64; 3], GcodeErrorKind> {
+        (self.map)(p).map_err(|e| refused(p, &e))
+    }
+    fn check(&mut self, p: [f64; 3]) -> Result<(), GcodeErrorKind> {
+        (self.check)(p).map_err(|e| refused(p, &e))
+    }
+}
+
+fn refused(p: [f64; 3], reason: &impl Display) -> GcodeErrorKind {
+    GcodeErrorKind::Map {
+        x: p[0],
+        y: p[1],
+        z: p[2],
+        reason: reason.to_string(),
+    }
 }
 
 /// Rewrites a move (true) or applies a line's modal effect (false: the line passes
 /// through).
-fn handle_line<'a, F, E>(
-    line: &Line<'a>,
+fn handle_line(
+    line: &Line<'_>,
     raw: &str,
     state: &mut State,
     options: &Options,
-    map: &mut F,
+    route: &mut impl Route,
     bufs: &mut Buffers,
-    out: &mut Rewrite,
-) -> Result<bool, GcodeErrorKind>
-where
-    F: FnMut([f64; 3]) -> Result<[f64; 3], E>,
-    E: Display,
-{
+    counts: &mut Counts,
+) -> Result<bool, GcodeErrorKind> {
     match line.code {
         Some(('G', 0 | 1)) if line.words.iter().any(|w| matches!(w.letter, 'X' | 'Y' | 'Z')) => {
             if line.compound {
                 return Err(GcodeErrorKind::Compound(raw.trim().to_string()));
             }
-            let pieces = rewrite_move(line, state, options, map, bufs)?;
-            out.moves += 1;
-            out.pieces += pieces;
-            out.most_pieces = out.most_pieces.max(pieces);
+            counts.add(rewrite_move(line, state, options, route, bufs)?);
             return Ok(true);
         }
         Some(('G', code @ (2 | 3))) => {
             if line.compound {
                 return Err(GcodeErrorKind::Compound(raw.trim().to_string()));
             }
-            let pieces = arc::rewrite_arc(line, code, state, options, map, bufs)?;
-            out.moves += 1;
-            out.pieces += pieces;
-            out.most_pieces = out.most_pieces.max(pieces);
+            counts.add(arc::rewrite_arc(line, code, state, options, route, bufs)?);
             return Ok(true);
         }
         Some(code) => apply_modal(code, line, state, options)?,
@@ -205,9 +363,8 @@ where
 }
 
 /// Buffers reused from move to move: the told points of the pieces, the images of their
-/// intended midpoints, the next level's told points; and the output, as bytes turned into
-/// the String once at the end (the input is UTF-8 and every byte written is ASCII or
-/// copied from the input).
+/// intended midpoints, the next level's told points; and the output (the caller's buffer
+/// during [`Rewriter::rewrite`]).
 #[derive(Default)]
 struct Buffers {
     text: Vec<u8>,
@@ -381,36 +538,20 @@ fn target(line: &Line<'_>, state: &State) -> Result<[f64; 3], GcodeErrorKind> {
     Ok(out)
 }
 
-fn mapped<F, E>(map: &mut F, p: [f64; 3]) -> Result<[f64; 3], GcodeErrorKind>
-where
-    F: FnMut([f64; 3]) -> Result<[f64; 3], E>,
-    E: Display,
-{
-    map(p).map_err(|e| GcodeErrorKind::Map {
-        x: p[0],
-        y: p[1],
-        z: p[2],
-        reason: e.to_string(),
-    })
-}
-
-fn rewrite_move<F, E>(
+fn rewrite_move(
     line: &Line<'_>,
     state: &mut State,
     options: &Options,
-    map: &mut F,
+    route: &mut impl Route,
     bufs: &mut Buffers,
-) -> Result<usize, GcodeErrorKind>
-where
-    F: FnMut([f64; 3]) -> Result<[f64; 3], E>,
-    E: Display,
-{
+) -> Result<usize, GcodeErrorKind> {
     let end = target(line, state)?;
     match (known(state.intended), state.told) {
-        (Some(start), Some(told_start)) => split(start, end, told_start, options, map, bufs)?,
+        (Some(start), Some(told_start)) => split(start, end, told_start, options, route, bufs)?,
         // Start unknown (no home given): the end point alone, as one piece.
         _ => {
-            let told_end = mapped(map, end)?;
+            route.check(end)?;
+            let told_end = route.told(end)?;
             bufs.told.clear();
             bufs.told.extend([told_end, told_end]);
         }

@@ -13,18 +13,18 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use pkcal_core::compensation::{Outside, compensate};
 use pkcal_core::delta::Geometry;
-use pkcal_core::field::Field;
-use pkcal_core::{AnyMachine, Command, LinearDelta, Mechanism, Pose};
+use pkcal_core::{AnyMachine, LinearDelta, Mechanism};
 use pkcal_firmware::{
-    DistanceRecord, Firmware, FitOptions, Home, KlipperDelta, Options, ProbeRecord, export_machine,
-    parse_klipper_delta, precompensate,
+    DistanceRecord, Firmware, FitOptions, KlipperDelta, ProbeRecord, export_machine, parse_klipper_delta,
 };
 
 use super::read_text;
 use crate::cli::parse;
 use crate::output::{ensure_distinct, write_atomic};
+
+mod gcode;
+pub use gcode::gcode;
 
 /// Options of `import`.
 #[derive(Debug, Args)]
@@ -278,141 +278,4 @@ fn bed_mesh(real: &LinearDelta, path: &Path, args: &ExportArgs) -> Result<String
     let mesh = pkcal_firmware::grid_mesh(&probes, args.grid_tolerance_mm)
         .map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
     Ok(pkcal_firmware::klipper_profile(&mesh, &args.mesh_name))
-}
-
-/// `pkcal gcode`: every move rewritten so that the real machine, driven by the firmware's
-/// kinematics, follows the intended path; G28 homes both to their switches.
-pub fn gcode(args: &GcodeArgs) -> Result<()> {
-    let mut inputs: Vec<&Path> = vec![&args.input, &args.machine];
-    inputs.extend(args.firmware.as_deref());
-    inputs.extend(args.map.as_deref());
-    ensure_distinct(&args.output, &inputs)?;
-    let real = load_delta(&args.machine, "`pkcal gcode --machine`")?;
-    let firmware = match &args.firmware {
-        None => real.to_nominal(),
-        Some(path) => {
-            let fw = load_delta(path, "`pkcal gcode --firmware`")?;
-            if !fw.is_nominal() {
-                bail!(
-                    "{}: the firmware's geometry has [errors]: the firmware computes with a nominal model; give its geometry without errors",
-                    path.display()
-                );
-            }
-            fw
-        }
-    };
-    let field = match &args.map {
-        None => None,
-        Some(path) => {
-            let machine = AnyMachine::LinearDelta(real);
-            Some(pkcal_io::survey::load_map::<3>(
-                &path.display().to_string(),
-                &read_text(path)?,
-                &machine,
-            )?)
-        }
-    };
-    let text = read_text(&args.input)?;
-    let outside = match args.outside.as_str() {
-        "refuse" => Outside::Refuse,
-        "extrapolate" => Outside::Extrapolate,
-        _ => Outside::Clamp,
-    };
-    let route = Route {
-        real: &real,
-        firmware: &firmware,
-        field: field.as_ref(),
-        outside,
-    };
-    let options = Options {
-        tolerance: args.tolerance_um * 1e-3,
-        home: Some(route.home()?),
-        ..Options::default()
-    };
-    let outside_count = core::cell::Cell::new(0usize);
-    let map = |p: [f64; 3]| route.told(p, &outside_count);
-    let rewrite =
-        precompensate(&text, &options, map).map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?;
-    write_atomic(&args.output, rewrite.text.as_bytes(), args.force)?;
-    eprintln!(
-        "rewrote {} moves as {} (at most {} pieces per move) to {}",
-        rewrite.moves,
-        rewrite.pieces,
-        rewrite.most_pieces,
-        args.output.display()
-    );
-    if outside_count.get() > 0 {
-        eprintln!(
-            "note: {} points (ends and midpoints of pieces) lay outside the map's region ({} there)",
-            outside_count.get(),
-            args.outside
-        );
-    }
-    Ok(())
-}
-
-/// How an intended point becomes the point the firmware is told: through the real
-/// machine's inverse kinematics, or (with a map) through the command the map gives; then
-/// the firmware's forward kinematics.
-struct Route<'a> {
-    real: &'a LinearDelta,
-    firmware: &'a LinearDelta,
-    field: Option<&'a Field<3>>,
-    outside: Outside,
-}
-
-impl Route<'_> {
-    /// Both positions after G28 (every carriage at its switch): the real machine's, by
-    /// its model (and the map's error there, clamped to its region unless extrapolating),
-    /// and the firmware's.
-    fn home(&self) -> Result<Home> {
-        let zero = Command::<3>::zeros();
-        let mut intended: [f64; 3] = self
-            .real
-            .forward(&zero)
-            .context("the real machine at its switches")?
-            .into();
-        if let Some(field) = self.field {
-            let u = self
-                .real
-                .ideal_forward(&zero)
-                .context("the model at its switches")?;
-            let u = if matches!(self.outside, Outside::Extrapolate) {
-                u
-            } else {
-                field.clamp(&u)
-            };
-            let e = field.error(&u);
-            for (i, v) in intended.iter_mut().enumerate() {
-                *v += e[i];
-            }
-        }
-        let told = self
-            .firmware
-            .ideal_forward(&zero)
-            .context("the firmware at its switches")?
-            .into();
-        Ok(Home { intended, told })
-    }
-
-    fn told(&self, p: [f64; 3], outside: &core::cell::Cell<usize>) -> Result<[f64; 3], String> {
-        let pose = Pose::<3>::from(p);
-        self.real
-            .geometry()
-            .check_position(&pose, 1e-9)
-            .map_err(|e| e.to_string())?;
-        let q = match self.field {
-            None => self.real.inverse(&pose).map_err(|e| e.to_string())?,
-            Some(field) => {
-                if !field.contains(&pose) {
-                    outside.set(outside.get() + 1);
-                }
-                compensate(self.real, field, &pose, self.outside).map_err(|e| e.to_string())?
-            }
-        };
-        self.firmware
-            .ideal_forward(&q)
-            .map(Into::into)
-            .map_err(|e| e.to_string())
-    }
 }

@@ -13,12 +13,17 @@
 //! SIGKILL during the write can leave behind.
 
 use std::fs;
+use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use tempfile::Builder;
 
-use super::{emit, folder_of, sync_folder, write_synced};
+use super::{emit, folder_of, stdout_failed, sync_folder, write_synced};
+
+/// What writes an output's contents: called once, with the (temporary) file or standard
+/// output; an error leaves no output at all.
+pub type Produce<'a> = dyn FnMut(&mut dyn Write) -> Result<()> + 'a;
 
 /// Symbolic links followed before giving up (Linux's own limit).
 const MAX_LINKS: usize = 40;
@@ -37,14 +42,54 @@ pub fn write_atomic(path: &Path, contents: &[u8], force: bool) -> Result<()> {
         emit(contents);
         return Ok(());
     }
+    write_atomic_with(path, force, &mut |w| Ok(w.write_all(contents)?))
+}
+
+/// [`write_atomic`] for contents written as they are made: `produce` writes them (in
+/// large writes: it is given the file itself) into the temporary file, which becomes the
+/// output only once `produce` has returned and the file is synced. If `produce` fails,
+/// its error is returned and nothing is written: no output, the old file kept. `-` gives
+/// `produce` standard output (a closed pipe ends the run quietly, as [`emit`]).
+///
+/// # Errors
+/// What `produce` returns; an output that is not a regular file, or exists without
+/// `force`; a file that cannot be created, written, synced or linked in.
+pub fn write_atomic_with(path: &Path, force: bool, produce: &mut Produce<'_>) -> Result<()> {
+    if path.as_os_str() == "-" {
+        let mut stdout = Stdout(std::io::stdout().lock());
+        produce(&mut stdout)?;
+        return Ok(stdout.flush()?);
+    }
     let target = resolve(path, force)?;
     let dir = folder_of(&target.path);
     match &target.replaces {
-        None => create_new(path, &target.path, &dir, contents)?,
-        Some(permissions) => replace(&target.path, &dir, contents, permissions)?,
+        None => create_new(path, &target.path, &dir, produce)?,
+        Some(permissions) => replace(&target.path, &dir, produce, permissions)?,
     }
     sync_folder(&dir);
     Ok(())
+}
+
+/// Standard output for [`write_atomic_with`]: a failed write ends the run as [`emit`]'s.
+struct Stdout<'a>(std::io::StdoutLock<'a>);
+
+impl Write for Stdout<'_> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.write(buf).or_else(|e| closed(&e))
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.flush().or_else(|e| closed(&e))
+    }
+}
+
+fn closed<T>(err: &std::io::Error) -> std::io::Result<T> {
+    stdout_failed(&err.to_string(), err.kind() == std::io::ErrorKind::BrokenPipe)
+}
+
+/// Fills an open file with what `produce` writes, then syncs it.
+fn fill(file: &mut fs::File, produce: &mut Produce<'_>, shown: &Path) -> Result<()> {
+    produce(file)?;
+    write_synced(file, &[], shown)
 }
 
 /// Follows symbolic links from `path` to the file to write, refusing what is not a regular
@@ -133,23 +178,25 @@ fn kind_of(t: &fs::FileType) -> &'static str {
 }
 
 /// Creates `target` with the contents; fails if the name appeared meanwhile.
-fn create_new(path: &Path, target: &Path, dir: &Path, contents: &[u8]) -> Result<()> {
+fn create_new(path: &Path, target: &Path, dir: &Path, produce: &mut Produce<'_>) -> Result<()> {
     let raced = || {
         format!(
             "{} was created meanwhile (by another run?): pass --force to overwrite it",
             path.display()
         )
     };
-    if let Some(mut file) = unnamed::create(dir) {
-        write_synced(&mut file, contents, target)?;
-        match unnamed::link(&file, target) {
-            Ok(()) => return Ok(()),
-            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => bail!(raced()),
-            // No /proc to link through: a named temporary below.
-            Err(_) => {}
+    let tmp = match unnamed::create(dir) {
+        Some(mut file) => {
+            fill(&mut file, produce, target)?;
+            match unnamed::link(&file, target) {
+                Ok(()) => return Ok(()),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => bail!(raced()),
+                // No /proc to link through: the contents copied into a named temporary.
+                Err(_) => named_temporary(dir, &mut |w| copy_back(&mut file, w))?,
+            }
         }
-    }
-    let tmp = named_temporary(dir, contents)?;
+        None => named_temporary(dir, produce)?,
+    };
     tmp.persist_noclobber(target).map_err(|e| {
         if e.error.kind() == std::io::ErrorKind::AlreadyExists {
             anyhow::anyhow!(raced())
@@ -160,25 +207,36 @@ fn create_new(path: &Path, target: &Path, dir: &Path, contents: &[u8]) -> Result
     Ok(())
 }
 
+/// Copies an unnamed file's contents, written already, to `w`.
+fn copy_back(file: &mut fs::File, w: &mut dyn Write) -> Result<()> {
+    file.rewind()?;
+    std::io::copy(file, w)?;
+    Ok(())
+}
+
 /// Replaces the regular file `target`, keeping its permissions.
-fn replace(target: &Path, dir: &Path, contents: &[u8], permissions: &fs::Permissions) -> Result<()> {
+fn replace(target: &Path, dir: &Path, produce: &mut Produce<'_>, permissions: &fs::Permissions) -> Result<()> {
     let cannot = || format!("cannot replace {}", target.display());
-    let linked = match unnamed::create(dir) {
+    let (linked, written) = match unnamed::create(dir) {
         Some(mut file) => {
             file.set_permissions(permissions.clone()).with_context(cannot)?;
-            write_synced(&mut file, contents, target)?;
+            fill(&mut file, produce, target)?;
             // Named for the moment of the rename only (no /proc to link through: `None`).
-            temporary_name()
+            let linked = temporary_name()
                 .make_in(dir, |name| unnamed::link(&file, name))
                 .ok()
-                .map(tempfile::NamedTempFile::into_temp_path)
+                .map(tempfile::NamedTempFile::into_temp_path);
+            (linked, Some(file))
         }
-        None => None,
+        None => (None, None),
     };
-    let tmp = match linked {
-        Some(tmp) => tmp,
-        None => {
-            let tmp = named_temporary(dir, contents)?;
+    let tmp = match (linked, written) {
+        (Some(tmp), _) => tmp,
+        (None, written) => {
+            let tmp = match written {
+                Some(mut file) => named_temporary(dir, &mut |w| copy_back(&mut file, w))?,
+                None => named_temporary(dir, produce)?,
+            };
             tmp.as_file()
                 .set_permissions(permissions.clone())
                 .with_context(cannot)?;
@@ -203,13 +261,14 @@ fn temporary_name() -> Builder<'static, 'static> {
     b
 }
 
-/// A named temporary file in `dir` holding `contents`, synced.
-fn named_temporary(dir: &Path, contents: &[u8]) -> Result<tempfile::NamedTempFile> {
+/// A named temporary file in `dir` holding what `produce` writes, synced; removed again if
+/// `produce` fails.
+fn named_temporary(dir: &Path, produce: &mut Produce<'_>) -> Result<tempfile::NamedTempFile> {
     let mut tmp = temporary_name()
         .tempfile_in(dir)
         .with_context(|| format!("cannot create a temporary file in {}", dir.display()))?;
     let shown = tmp.path().to_path_buf();
-    write_synced(tmp.as_file_mut(), contents, &shown)?;
+    fill(tmp.as_file_mut(), produce, &shown)?;
     Ok(tmp)
 }
 
@@ -222,9 +281,10 @@ mod unnamed {
 
     use rustix::fs::{AtFlags, CWD, Mode, OFlags};
 
-    /// A file with no name in `dir`, or `None` where the file system cannot hold one.
+    /// A file with no name in `dir` (readable too, to copy it to a named file where it
+    /// cannot be linked in), or `None` where the file system cannot hold one.
     pub fn create(dir: &Path) -> Option<File> {
-        let flags = OFlags::TMPFILE | OFlags::WRONLY | OFlags::CLOEXEC;
+        let flags = OFlags::TMPFILE | OFlags::RDWR | OFlags::CLOEXEC;
         // 0666 less the umask, as a plain create would.
         let fd = rustix::fs::openat(CWD, dir, flags, Mode::from_bits_truncate(0o666)).ok()?;
         Some(File::from(fd))

@@ -11,9 +11,8 @@
 //! shared over the pieces in proportion to their intended length.
 
 use core::f64::consts::TAU;
-use core::fmt::Display;
 
-use super::{Buffers, Line, Options, State, distance, finish_move, known, split, target};
+use super::{Buffers, Line, Options, Route, State, distance, finish_move, known, split, target};
 use crate::GcodeErrorKind;
 
 /// An I/J arc's start and end may lie at radii that differ by this much, mm, or by this
@@ -189,18 +188,14 @@ fn known_start(state: &State) -> Result<([f64; 3], [f64; 3]), GcodeErrorKind> {
 }
 
 /// Rewrites an arc as pre-compensated straight pieces; returns their count.
-pub(super) fn rewrite_arc<F, E>(
+pub(super) fn rewrite_arc(
     line: &Line<'_>,
     code: u32,
     state: &mut State,
     options: &Options,
-    map: &mut F,
+    route: &mut impl Route,
     bufs: &mut Buffers,
-) -> Result<usize, GcodeErrorKind>
-where
-    F: FnMut([f64; 3]) -> Result<[f64; 3], E>,
-    E: Display,
-{
+) -> Result<usize, GcodeErrorKind> {
     if state.plane != 17 {
         return Err(GcodeErrorKind::ArcPlane {
             code,
@@ -229,7 +224,7 @@ where
         } else {
             circle.at(k as f64 / chords as f64, start, end)
         };
-        split(from, to, told_from, &half, map, bufs)?;
+        split(from, to, told_from, &half, route, bufs)?;
         let pieces = bufs.told.len() - 1;
         let length = distance(from, to) / pieces as f64;
         for p in 1..=pieces {

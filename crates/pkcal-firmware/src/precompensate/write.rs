@@ -36,6 +36,49 @@ fn firmware_coordinate(told: [f64; 3], state: &State) -> [f64; 3] {
     core::array::from_fn(|i| round_to((told[i] - state.firmware_offset[i]) / state.unit(), XYZ_DECIMALS))
 }
 
+/// Longest line start a piece needs: a code, three coordinates and E, each at most
+/// [`NUMBER_MAX`] bytes with its letter and space.
+const HEAD_MAX: usize = 2 + 4 * (2 + NUMBER_MAX);
+
+/// Longest number [`put_number`] writes: a sign and 15 digits with a point; longer ones go
+/// through [`push_number_slow`].
+const NUMBER_MAX: usize = 17;
+
+/// A line being written on the stack: the code, coordinates and E of one piece, copied
+/// to the output in one go.
+struct Head {
+    bytes: [u8; HEAD_MAX],
+    len: usize,
+}
+
+impl Head {
+    fn new(code: &[u8; 2]) -> Self {
+        let mut bytes = [0; HEAD_MAX];
+        bytes[..2].copy_from_slice(code);
+        Self { bytes, len: 2 }
+    }
+
+    /// Appends ` L` and the number (the slow path, rare, through `out` directly after
+    /// what is written so far).
+    fn word(&mut self, letter: u8, x: f64, decimals: usize, out: &mut Vec<u8>) {
+        self.bytes[self.len] = b' ';
+        self.bytes[self.len + 1] = letter;
+        self.len += 2;
+        match put_number(&mut self.bytes, self.len, x, decimals) {
+            Some(end) => self.len = end,
+            None => {
+                self.flush(out);
+                push_number_slow(out, x, decimals);
+            }
+        }
+    }
+
+    fn flush(&mut self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.bytes[..self.len]);
+        self.len = 0;
+    }
+}
+
 pub(super) fn write_pieces(
     line: &Line<'_>,
     state: &State,
@@ -47,26 +90,26 @@ pub(super) fn write_pieces(
     let n = told.len() - 1;
     let arc = matches!(line.code, Some(('G', 2 | 3)));
     let code = match line.code {
-        Some((_, 0)) => "G0",
-        _ => "G1",
+        Some((_, 0)) => b"G0",
+        _ => b"G1",
     };
+    let mut before = firmware_coordinate(told[0], state);
     for k in 1..=n {
         let at = firmware_coordinate(told[k], state);
         let xyz = if state.absolute {
             at
         } else {
-            let before = firmware_coordinate(told[k - 1], state);
             core::array::from_fn(|i| at[i] - before[i])
         };
-        out.extend_from_slice(code.as_bytes());
-        for (letter, value) in [" X", " Y", " Z"].into_iter().zip(xyz) {
-            out.extend_from_slice(letter.as_bytes());
-            push_number(out, value, XYZ_DECIMALS);
+        before = at;
+        let mut head = Head::new(code);
+        for (letter, value) in [b'X', b'Y', b'Z'].into_iter().zip(xyz) {
+            head.word(letter, value, XYZ_DECIMALS, out);
         }
         if let Some(de) = e_delta {
-            out.extend_from_slice(b" E");
-            write_e(out, line, state, de, (k, n), along);
+            write_e(&mut head, out, line, state, de, (k, n), along);
         }
+        head.flush(out);
         for w in line
             .words
             .iter()
@@ -91,6 +134,7 @@ pub(super) fn write_pieces(
 /// absolute mode; otherwise the share k/n (or `along[k]`) of the move's extrusion,
 /// rounded so that the written relative pieces add up to the whole rounded to 5 decimals.
 fn write_e(
+    head: &mut Head,
     out: &mut Vec<u8>,
     line: &Line<'_>,
     state: &State,
@@ -104,6 +148,8 @@ fn write_e(
             .iter()
             .find(|w| w.letter == 'E')
             .map_or("", |w| &w.text[1..]);
+        head.flush(out);
+        out.extend_from_slice(b" E");
         out.extend_from_slice(original.as_bytes());
         return;
     }
@@ -116,51 +162,68 @@ fn write_e(
     } else {
         state.e + share(k)
     };
-    push_number(out, value, E_DECIMALS);
+    head.word(b'E', value, E_DECIMALS, out);
 }
 
-/// Writes a number with at most `decimals` decimals, trailing zeros dropped, never `-0`:
-/// the integer round(x·10^decimals) (half away from zero) written with a decimal point, no
-/// float formatting (the values written are already rounded to these decimals, so this is
-/// the shortest decimal of the rounded value). Numbers too large for that go through
-/// `{:.decimals$}`.
-#[inline(always)]
+/// Writes a number with at most `decimals` decimals, trailing zeros dropped, never `-0`
+/// (as [`put_number`], or [`push_number_slow`] for numbers too long for it).
+#[cfg(test)]
 fn push_number(out: &mut Vec<u8>, x: f64, decimals: usize) {
+    let mut buf = [0u8; NUMBER_MAX];
+    match put_number(&mut buf, 0, x, decimals) {
+        Some(end) => out.extend_from_slice(&buf[..end]),
+        None => push_number_slow(out, x, decimals),
+    }
+}
+
+/// Writes a number with at most `decimals` decimals, trailing zeros dropped, never `-0`,
+/// into `buf` at `pos`; returns the end, or `None` (nothing written) when |x|·10^decimals
+/// ≥ 10¹⁵. The integer round(x·10^decimals) (half away from zero) is written with a
+/// decimal point, no float formatting (the values written are already rounded to these
+/// decimals, so this is the shortest decimal of the rounded value).
+#[inline(always)]
+fn put_number<const N: usize>(buf: &mut [u8; N], pos: usize, x: f64, decimals: usize) -> Option<usize> {
     let scaled = round_half_away(x * POW10[decimals]);
-    if !(scaled.abs() < 1e15) {
-        return push_number_slow(out, x, decimals);
+    if !(scaled.abs() < 1e15) || pos + NUMBER_MAX > N {
+        return None;
     }
     // |scaled| < 1e15 < 2^63: the cast is exact.
     let k = scaled as i64;
     let n = k.unsigned_abs();
     let unit = POW10_INT[decimals];
-    let (mut int, mut fraction) = (n / unit, n % unit);
+    let (int, mut fraction) = (n / unit, n % unit);
     let mut fraction_digits = decimals;
     while fraction != 0 && fraction % 10 == 0 {
         fraction /= 10;
         fraction_digits -= 1;
     }
-    // Written right to left into a stack buffer: fraction, point, integer part, sign.
-    let mut buf = [0u8; 24];
-    let mut pos = buf.len();
+    let sign = usize::from(k < 0);
+    let point = if fraction == 0 { 0 } else { 1 + fraction_digits };
+    let end = pos + sign + digit_count(int) + point;
+    // Written right to left: fraction, point, integer part, then the sign at `pos`.
+    let mut at = end;
     if fraction != 0 {
-        pos = write_digits(&mut buf, pos, fraction, fraction_digits);
-        pos -= 1;
-        buf[pos] = b'.';
+        at = write_digits(buf, at, fraction, fraction_digits);
+        at -= 1;
+        buf[at] = b'.';
     }
-    loop {
-        pos -= 1;
-        buf[pos] = b'0' + (int % 10) as u8;
-        int /= 10;
-        if int == 0 {
-            break;
-        }
-    }
-    if k < 0 {
-        pos -= 1;
+    write_digits(buf, at, int, at - pos - sign);
+    if sign == 1 {
         buf[pos] = b'-';
     }
-    out.extend_from_slice(&buf[pos..]);
+    Some(end)
+}
+
+/// Decimal digits of `n` (1 for 0).
+#[inline(always)]
+fn digit_count(n: u64) -> usize {
+    let mut digits = 1;
+    let mut bound = 10;
+    while digits < 20 && n >= bound {
+        digits += 1;
+        bound = bound.saturating_mul(10);
+    }
+    digits
 }
 
 /// Two decimal digits of 0..=99.
@@ -173,7 +236,7 @@ const PAIRS: &[u8; 200] = b"0001020304050607080910111213141516171819\
 /// Writes exactly `digits` digits of `value` (leading zeros kept) ending before `pos`,
 /// two at a time; returns the new start.
 #[inline(always)]
-fn write_digits(buf: &mut [u8; 24], mut pos: usize, mut value: u64, mut digits: usize) -> usize {
+fn write_digits<const N: usize>(buf: &mut [u8; N], mut pos: usize, mut value: u64, mut digits: usize) -> usize {
     while digits >= 2 {
         let pair = (value % 100) as usize * 2;
         value /= 100;
