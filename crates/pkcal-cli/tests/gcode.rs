@@ -503,8 +503,7 @@ fn library_rewrite(program: &str, tolerance_um: f64) -> String {
         ..pkcal_firmware::Options::default()
     };
     pkcal_firmware::precompensate(program, &options, |p: [f64; 3]| {
-        real.geometry()
-            .check_position(&Pose::<3>::from(p), 1e-9)?;
+        real.geometry().check_position(&Pose::<3>::from(p), 1e-9)?;
         let q = real.inverse(&Pose::<3>::from(p))?;
         fw.ideal_forward(&q).map(<[f64; 3]>::from)
     })
@@ -540,16 +539,27 @@ fn a_program_of_several_blocks_streams_through_and_a_late_refusal_writes_nothing
     ok(&dir, &args("big.gcode", "out.gcode"));
     let out = std::fs::read_to_string(dir.join("out.gcode")).expect("written");
     assert!(out.len() > 2 << 20, "{} bytes: more than two blocks", out.len());
-    assert!(out == library_rewrite(&program, 5.0), "the CLI writes the library's text");
+    assert!(
+        out == library_rewrite(&program, 5.0),
+        "the CLI writes the library's text"
+    );
     // The same program with a BOM and CRLF line ends: the BOM dropped, the lines alike.
-    write(&dir, "crlf.gcode", &format!("\u{feff}{}", program.replace('\n', "\r\n")));
+    write(
+        &dir,
+        "crlf.gcode",
+        &format!("\u{feff}{}", program.replace('\n', "\r\n")),
+    );
     ok(&dir, &args("crlf.gcode", "crlf.out.gcode"));
     assert!(std::fs::read_to_string(dir.join("crlf.out.gcode")).expect("written") == out);
 
     let lines = program.lines().count();
     write(&dir, "late.gcode", &format!("{program}G1 X120 Y0 Z5\n"));
     let line = format!("line {}", lines + 1);
-    refused(&dir, &args("late.gcode", "late.out.gcode"), &["late.gcode", &line, "r_xy", "120"]);
+    refused(
+        &dir,
+        &args("late.gcode", "late.out.gcode"),
+        &["late.gcode", &line, "r_xy", "120"],
+    );
     let mut force = args("late.gcode", "out.gcode").to_vec();
     force.push("--force");
     refused(&dir, &force, &["late.gcode", &line]);
@@ -572,17 +582,37 @@ fn encodings_and_standard_output() {
     let byte = format!("byte {}", at + 1);
     refused(
         &dir,
-        &["gcode", "bad.gcode", "--machine", "real.toml", "-o", "bad.out.gcode"],
+        &[
+            "gcode",
+            "bad.gcode",
+            "--machine",
+            "real.toml",
+            "-o",
+            "bad.out.gcode",
+        ],
         &["bad.gcode", "not UTF-8", &line, &byte],
     );
     let small = slicer_program(3);
     let mut utf16 = vec![0xFF, 0xFE];
     utf16.extend(small.encode_utf16().flat_map(u16::to_le_bytes));
     std::fs::write(dir.join("utf16.gcode"), &utf16).expect("write");
-    ok(&dir, &["gcode", "utf16.gcode", "--machine", "real.toml", "-o", "utf16.out.gcode"]);
+    ok(
+        &dir,
+        &[
+            "gcode",
+            "utf16.gcode",
+            "--machine",
+            "real.toml",
+            "-o",
+            "utf16.out.gcode",
+        ],
+    );
     let expected = library_rewrite(&small, 1.0);
     assert!(std::fs::read_to_string(dir.join("utf16.out.gcode")).expect("written") == expected);
     write(&dir, "small.gcode", &small);
-    let printed = ok(&dir, &["gcode", "small.gcode", "--machine", "real.toml", "-o", "-"]);
+    let printed = ok(
+        &dir,
+        &["gcode", "small.gcode", "--machine", "real.toml", "-o", "-"],
+    );
     assert!(printed == expected, "standard output receives the rewrite");
 }

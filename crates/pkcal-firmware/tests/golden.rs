@@ -81,7 +81,9 @@ fn layer_text(g: &mut String, layer: u32, layers: u32) {
         0.05 * r * pi,
         0.05 * r * pi
     );
-    g.push_str("G1 E-0.8 F2100 ; retract\nG91\nG1 Z0.4 F720 ; lift\nG1 X1.5 Y-0.5\nG1 X-1.5 Y0.5 Z-0.4\nG90\n");
+    g.push_str(
+        "G1 E-0.8 F2100 ; retract\nG91\nG1 Z0.4 F720 ; lift\nG1 X1.5 Y-0.5\nG1 X-1.5 Y0.5 Z-0.4\nG90\n",
+    );
     g.push_str(";TYPE:Solid infill\nG1 E0.8 F2100\nM106 S255\n");
     for k in 0..40 {
         let y = -0.9 * r + 0.045 * r * f64::from(k);
@@ -160,7 +162,11 @@ fn the_fine_rewrite_has_the_old_length_and_hash() {
     let out = precompensate(&input, &options(&real, 2e-3), |p| told_for(&real, p)).expect("rewritten");
     assert_eq!((out.moves, out.pieces, out.most_pieces), (5354, 43876, 249));
     assert_eq!(
-        (out.text.len(), out.text.lines().count(), fnv1a(out.text.as_bytes())),
+        (
+            out.text.len(),
+            out.text.lines().count(),
+            fnv1a(out.text.as_bytes())
+        ),
         (1_907_615, 44_829, 0x7fe5_d1b1_ab5a_c913)
     );
 }

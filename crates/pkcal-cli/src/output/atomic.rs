@@ -215,7 +215,12 @@ fn copy_back(file: &mut fs::File, w: &mut dyn Write) -> Result<()> {
 }
 
 /// Replaces the regular file `target`, keeping its permissions.
-fn replace(target: &Path, dir: &Path, produce: &mut Produce<'_>, permissions: &fs::Permissions) -> Result<()> {
+fn replace(
+    target: &Path,
+    dir: &Path,
+    produce: &mut Produce<'_>,
+    permissions: &fs::Permissions,
+) -> Result<()> {
     let cannot = || format!("cannot replace {}", target.display());
     let (linked, written) = match unnamed::create(dir) {
         Some(mut file) => {

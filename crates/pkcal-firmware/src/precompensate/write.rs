@@ -58,17 +58,18 @@ impl Head {
         Self { bytes, len: 2 }
     }
 
-    /// Appends ` L` and the number (the slow path, rare, through `out` directly after
-    /// what is written so far).
-    fn word(&mut self, letter: u8, x: f64, decimals: usize, out: &mut Vec<u8>) {
+    /// Appends ` L` and the number with at most `D` decimals (the slow path, rare,
+    /// through `out` directly after what is written so far).
+    #[inline(always)]
+    fn word<const D: usize>(&mut self, letter: u8, x: f64, out: &mut Vec<u8>) {
         self.bytes[self.len] = b' ';
         self.bytes[self.len + 1] = letter;
         self.len += 2;
-        match put_number(&mut self.bytes, self.len, x, decimals) {
+        match put_number::<D, HEAD_MAX>(&mut self.bytes, self.len, x) {
             Some(end) => self.len = end,
             None => {
                 self.flush(out);
-                push_number_slow(out, x, decimals);
+                push_number_slow(out, x, D);
             }
         }
     }
@@ -104,7 +105,7 @@ pub(super) fn write_pieces(
         before = at;
         let mut head = Head::new(code);
         for (letter, value) in [b'X', b'Y', b'Z'].into_iter().zip(xyz) {
-            head.word(letter, value, XYZ_DECIMALS, out);
+            head.word::<XYZ_DECIMALS>(letter, value, out);
         }
         if let Some(de) = e_delta {
             write_e(&mut head, out, line, state, de, (k, n), along);
@@ -162,63 +163,74 @@ fn write_e(
     } else {
         state.e + share(k)
     };
-    head.word(b'E', value, E_DECIMALS, out);
+    head.word::<E_DECIMALS>(b'E', value, out);
 }
 
-/// Writes a number with at most `decimals` decimals, trailing zeros dropped, never `-0`
-/// (as [`put_number`], or [`push_number_slow`] for numbers too long for it).
+/// Writes a number with at most `decimals` (5 or 6) decimals, trailing zeros dropped,
+/// never `-0` (as [`put_number`], or [`push_number_slow`] for numbers too long for it).
 #[cfg(test)]
 fn push_number(out: &mut Vec<u8>, x: f64, decimals: usize) {
     let mut buf = [0u8; NUMBER_MAX];
-    match put_number(&mut buf, 0, x, decimals) {
+    let end = if decimals == 5 {
+        put_number::<5, NUMBER_MAX>(&mut buf, 0, x)
+    } else {
+        put_number::<6, NUMBER_MAX>(&mut buf, 0, x)
+    };
+    match end {
         Some(end) => out.extend_from_slice(&buf[..end]),
         None => push_number_slow(out, x, decimals),
     }
 }
 
-/// Writes a number with at most `decimals` decimals, trailing zeros dropped, never `-0`,
-/// into `buf` at `pos`; returns the end, or `None` (nothing written) when |x|·10^decimals
-/// ≥ 10¹⁵. The integer round(x·10^decimals) (half away from zero) is written with a
-/// decimal point, no float formatting (the values written are already rounded to these
-/// decimals, so this is the shortest decimal of the rounded value).
+/// Writes a number with at most `D` decimals, trailing zeros dropped, never `-0`, into
+/// `buf` at `pos`; returns the end, or `None` (nothing written) when |x|·10^D ≥ 10¹⁵.
+/// The integer round(x·10^D) (half away from zero) is written with a decimal point, no
+/// float formatting (the values written are already rounded to these decimals, so this
+/// is the shortest decimal of the rounded value): the sign, the integer part, then all D
+/// decimals, and the trailing zeros taken back.
 #[inline(always)]
-fn put_number<const N: usize>(buf: &mut [u8; N], pos: usize, x: f64, decimals: usize) -> Option<usize> {
-    let scaled = round_half_away(x * POW10[decimals]);
+fn put_number<const D: usize, const N: usize>(buf: &mut [u8; N], pos: usize, x: f64) -> Option<usize> {
+    let scaled = round_half_away(x * POW10[D]);
     if !(scaled.abs() < 1e15) || pos + NUMBER_MAX > N {
         return None;
     }
     // |scaled| < 1e15 < 2^63: the cast is exact.
     let k = scaled as i64;
     let n = k.unsigned_abs();
-    let unit = POW10_INT[decimals];
-    let (int, mut fraction) = (n / unit, n % unit);
-    let mut fraction_digits = decimals;
-    while fraction != 0 && fraction % 10 == 0 {
-        fraction /= 10;
-        fraction_digits -= 1;
+    let (int, fraction) = (n / POW10_INT[D], n % POW10_INT[D]);
+    let mut at = pos;
+    if k < 0 {
+        buf[at] = b'-';
+        at += 1;
     }
-    let sign = usize::from(k < 0);
-    let point = if fraction == 0 { 0 } else { 1 + fraction_digits };
-    let end = pos + sign + digit_count(int) + point;
-    // Written right to left: fraction, point, integer part, then the sign at `pos`.
-    let mut at = end;
+    let digits = digit_count(int);
+    at = write_digits(buf, at + digits, int, digits) + digits;
     if fraction != 0 {
-        at = write_digits(buf, at, fraction, fraction_digits);
-        at -= 1;
         buf[at] = b'.';
+        at += 1 + D;
+        write_digits(buf, at, fraction, D);
+        // A nonzero fraction has a nonzero digit: the point stays.
+        while buf[at - 1] == b'0' {
+            at -= 1;
+        }
     }
-    write_digits(buf, at, int, at - pos - sign);
-    if sign == 1 {
-        buf[pos] = b'-';
-    }
-    Some(end)
+    Some(at)
 }
 
 /// Decimal digits of `n` (1 for 0).
 #[inline(always)]
 fn digit_count(n: u64) -> usize {
-    let mut digits = 1;
-    let mut bound = 10;
+    if n < 10 {
+        return 1;
+    }
+    if n < 100 {
+        return 2;
+    }
+    if n < 1000 {
+        return 3;
+    }
+    let mut digits = 4;
+    let mut bound = 10_000;
     while digits < 20 && n >= bound {
         digits += 1;
         bound = bound.saturating_mul(10);
@@ -236,7 +248,12 @@ const PAIRS: &[u8; 200] = b"0001020304050607080910111213141516171819\
 /// Writes exactly `digits` digits of `value` (leading zeros kept) ending before `pos`,
 /// two at a time; returns the new start.
 #[inline(always)]
-fn write_digits<const N: usize>(buf: &mut [u8; N], mut pos: usize, mut value: u64, mut digits: usize) -> usize {
+fn write_digits<const N: usize>(
+    buf: &mut [u8; N],
+    mut pos: usize,
+    mut value: u64,
+    mut digits: usize,
+) -> usize {
     while digits >= 2 {
         let pair = (value % 100) as usize * 2;
         value /= 100;
