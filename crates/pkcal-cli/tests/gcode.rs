@@ -511,7 +511,7 @@ fn library_rewrite(program: &str, tolerance_um: f64) -> String {
     .text
 }
 
-/// A program of several MiB (the slicer file twelve times over, each copy homing again)
+/// A program of 1.5 MB (the slicer file fourteen times over, each copy homing again)
 /// is read and written in blocks: the output is the library's, byte for byte, whatever
 /// the blocks; a move outside the print radius on its last line is refused with that
 /// line, and nothing is written, neither a new file nor over an old one with --force.
@@ -521,8 +521,8 @@ fn a_program_of_several_blocks_streams_through_and_a_late_refusal_writes_nothing
     ok(&dir, &["import", "klipper", "printer.cfg", "-o", "delta.toml"]);
     let nominal = std::fs::read_to_string(dir.join("delta.toml")).expect("written");
     write(&dir, "real.toml", &real_toml(&nominal));
-    let program = slicer_program(40).repeat(12);
-    assert!(program.len() > 1_300_000, "{} bytes", program.len());
+    let program = slicer_program(40).repeat(14);
+    assert!(program.len() > 1_400_000, "{} bytes", program.len());
     write(&dir, "big.gcode", &program);
     let args = |input: &'static str, out: &'static str| {
         [

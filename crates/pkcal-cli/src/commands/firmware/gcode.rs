@@ -190,7 +190,8 @@ impl<'a> Blocks<'a> {
     fn next(&mut self, lines_before: usize) -> Result<Option<&str>> {
         if self.whole.is_some() {
             self.buf = self.whole.take().map(String::into_bytes).unwrap_or_default();
-            self.start = 0;
+            // Handed out whole: the next call finds nothing left.
+            self.start = self.buf.len();
             return Ok(Some(self.check(self.buf.len(), lines_before)?));
         }
         self.buf.drain(..self.start);
