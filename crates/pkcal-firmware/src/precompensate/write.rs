@@ -95,8 +95,8 @@ pub(super) fn write_pieces(
         _ => b"G1",
     };
     let mut before = firmware_coordinate(told[0], state);
-    for k in 1..=n {
-        let at = firmware_coordinate(told[k], state);
+    for (k, &point) in told.iter().enumerate().skip(1) {
+        let at = firmware_coordinate(point, state);
         let xyz = if state.absolute {
             at
         } else {

@@ -116,7 +116,7 @@ where
     let mut lines = Blocks::open(input, BLOCK)?;
     let mut out = Vec::with_capacity(2 * BLOCK);
     let cannot_write = || format!("cannot write {}", output.display());
-    while let Some(text) = lines.next(rewriter.lines())? {
+    while let Some(text) = lines.next_lines(rewriter.lines())? {
         rewriter
             .rewrite(text, &mut out)
             .map_err(|e| anyhow::anyhow!("{}: {e}", input.display()))?;
@@ -187,7 +187,7 @@ impl<'a> Blocks<'a> {
 
     /// The next block of whole lines (the last may lack its line break), `None` at the
     /// end; `lines_before` (the lines handed out so far) places an encoding error.
-    fn next(&mut self, lines_before: usize) -> Result<Option<&str>> {
+    fn next_lines(&mut self, lines_before: usize) -> Result<Option<&str>> {
         if self.whole.is_some() {
             self.buf = self.whole.take().map(String::into_bytes).unwrap_or_default();
             // Handed out whole: the next call finds nothing left.
@@ -317,7 +317,7 @@ mod tests {
         for block in [1, 5, 12, 30, 1000] {
             let mut blocks = Blocks::open(&path, block).expect("opens");
             let (mut joined, mut lines) = (String::new(), 0);
-            while let Some(piece) = blocks.next(lines).expect("UTF-8") {
+            while let Some(piece) = blocks.next_lines(lines).expect("UTF-8") {
                 assert!(!piece.is_empty());
                 let body = piece.strip_suffix('\n').unwrap_or(piece);
                 assert!(block > 1 || !body.contains('\n'), "{block}: `{piece}`");
@@ -335,13 +335,13 @@ mod tests {
     fn a_bom_is_dropped_and_a_bad_byte_is_placed() {
         let path = file("bom", "\u{feff}G1 X1\nG1 X2\n".as_bytes());
         let mut blocks = Blocks::open(&path, 4).expect("opens");
-        assert_eq!(blocks.next(0).expect("text"), Some("G1 X1\n"));
+        assert_eq!(blocks.next_lines(0).expect("text"), Some("G1 X1\n"));
         std::fs::remove_file(&path).expect("removed");
         let path = file("bad", b"G1 X1\nG1 X2\nG1 \xff X3\n");
         let mut blocks = Blocks::open(&path, 4).expect("opens");
         let mut lines = 0;
         let err = loop {
-            match blocks.next(lines) {
+            match blocks.next_lines(lines) {
                 Ok(Some(piece)) => lines += piece.lines().count(),
                 Ok(None) => panic!("the bad byte was not found"),
                 Err(e) => break e.to_string(),
