@@ -33,4 +33,4 @@ pub use fit::{FirmwareFit, FitOptions, fit_firmware};
 pub use klipper::{DistanceRecord, KlipperDelta, ProbeRecord, parse_klipper_delta};
 pub use mesh_eval::ZMesh;
 pub use parity::{KlipperWeights, klipper_fit_options, klipper_geometry, klipper_observations};
-pub use precompensate::{Home, Options, Rewrite, precompensate};
+pub use precompensate::{Counts, Home, Options, Rewrite, Rewriter, precompensate};
