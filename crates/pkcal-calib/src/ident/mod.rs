@@ -17,9 +17,13 @@
 //!   Parameters outside the base set are not moved: they stay at their prior value.
 //! * [`data_locks`]: what a linear delta's data cannot support whatever the rank says
 //!   (tilt and scale from one height, arm lengths from heights alone), to hold.
+//! * [`identify_with_frame`]: the instrument's frame ([`RigidFrame`]) fitted jointly, the
+//!   gauge it shares with the machine ([`frame_gauge`]) given to the frame.
 
 mod advice;
 mod analysis;
+mod frame;
+mod frame_fit;
 mod holdout;
 mod locks;
 mod observation;
@@ -28,6 +32,8 @@ mod problem;
 mod solve;
 
 pub use analysis::{Combination, Identifiability, WEAK, analyse};
+pub use frame::{FRAME_PARAMS, FrameKind, Framed, RigidFrame};
+pub use frame_fit::{FrameFit, GaugeOverlap, frame_gauge, frame_std_errors, identify_with_frame};
 pub use holdout::{HOLDOUT_MIN_TRAIN, HeldOut, held_out_check};
 pub use locks::{DataLocks, ONE_HEIGHT_MM, data_locks};
 pub use observation::Observation;
