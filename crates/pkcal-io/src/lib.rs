@@ -6,7 +6,7 @@
 //!
 //! Features (both on by default): `sim`, the scenario and tolerance files
 //! ([`scenario`], [`tolerances`]; they build `pkcal-sim` types), and `calib`, the frame
-//! file ([`frame`]), writing a version-1 map from a fit and rebuilding its field on
+//! files ([`frame`], [`rigid_frame`]), writing a version-1 map from a fit and rebuilding its field on
 //! loading ([`map::load_map`]; they need `pkcal-calib`). Without them the crate reads and
 //! writes the other formats with `pkcal-core` alone, and pulls in neither the simulator,
 //! the calibration code nor rayon.
@@ -24,6 +24,8 @@ pub mod machine;
 pub mod machine_file;
 pub mod map;
 pub mod points;
+#[cfg(feature = "calib")]
+pub mod rigid_frame;
 pub mod samples;
 #[cfg(feature = "sim")]
 pub mod scenario;

@@ -85,7 +85,8 @@ impl RigidFrame {
 
     /// A machine pose seen in the instrument's frame. Poses of fewer than three coordinates
     /// are returned unchanged (no 3-D kind has them); the angles 3..6 of a 6-D pose are
-    /// rotated (LinuxCNC's degrees).
+    /// rotated (LinuxCNC's degrees), each angle
+    /// kept within half a turn of the input's.
     #[must_use]
     pub fn to_instrument<const M: usize>(&self, p: &Pose<M>) -> Pose<M> {
         transform(&self.rotation(), &Vector3::from(self.translation_mm), p)
@@ -169,10 +170,17 @@ fn transform<const M: usize>(r: &Matrix3<f64>, t: &Vector3<f64>, p: &Pose<M>) ->
         let [a, b, c] = [p[3], p[4], p[5]].map(f64::to_radians);
         let angles = rpy_of(&(r * rpy_matrix(a, b, c)));
         for k in 0..3 {
-            out[3 + k] = angles[k].to_degrees();
+            out[3 + k] = nearest_turn(angles[k].to_degrees(), p[3 + k]);
         }
     }
     out
+}
+
+/// `angle` (degrees) plus the whole turns that bring it nearest `reference`: a pose
+/// beyond ±180° stays beyond (and is refused by the workspace as such).
+fn nearest_turn(angle: f64, reference: f64) -> f64 {
+    let turns = ((reference - angle) / 360.0).round();
+    if turns.is_finite() { angle + 360.0 * turns } else { angle }
 }
 
 /// A kind whose measurements can be taken in an instrument's frame: its description with

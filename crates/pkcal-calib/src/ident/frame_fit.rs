@@ -14,6 +14,7 @@
 //! remaining parameters.
 
 use nalgebra::DMatrix;
+use pkcal_core::Kind;
 
 use super::analysis::{Combination, analyse, analyse_with};
 use super::frame::{FRAME_PARAMS, FrameKind, Framed, RigidFrame};
@@ -93,6 +94,30 @@ fn check_frame_data<const N: usize, const M: usize>(
     })
 }
 
+/// `o` with the pose the model predicts in place of the one measured: the gauge depends on
+/// where the data were taken, not on what was read (so that the same commands always hold
+/// the same parameters, whatever the rounding of the readings).
+fn as_predicted<K: Kind<N, M>, const N: usize, const M: usize>(
+    model: &K,
+    o: &Observation<N, M>,
+) -> Observation<N, M> {
+    let mut o = o.clone();
+    match &mut o {
+        Observation::Pose {
+            command, measured, ..
+        }
+        | Observation::Inverse {
+            command, measured, ..
+        } => {
+            if let Ok(p) = model.forward(command) {
+                *measured = p;
+            }
+        }
+        Observation::Distance { .. } => {}
+    }
+    o
+}
+
 /// `options` with the frame's parameters free too (when `free` lists names).
 fn with_frame_free(options: &IdentOptions) -> IdentOptions {
     let mut o = options.clone();
@@ -123,7 +148,8 @@ pub fn frame_gauge<K: FrameKind<N, M>, const N: usize, const M: usize>(
         machine: start.clone(),
         frame,
     };
-    let sj = weighted_jacobian(&framed, observations, &with_frame_free(options))?;
+    let at_model: Vec<_> = observations.iter().map(|o| as_predicted(&framed, o)).collect();
+    let sj = weighted_jacobian(&framed, &at_model, &with_frame_free(options))?;
     let is_frame = |n: &String| FRAME_PARAMS.contains(&n.as_str());
     let frame_cols: Vec<usize> = (0..sj.names.len()).filter(|&j| is_frame(&sj.names[j])).collect();
     let own_cols: Vec<usize> = (0..sj.names.len()).filter(|&j| !is_frame(&sj.names[j])).collect();
