@@ -364,7 +364,8 @@ pub struct IdentifyArgs {
     /// against the command given, in command units; full poses only; not for the scissor).
     #[arg(long, default_value = "pose", value_parser = ["pose", "ik"], conflicts_with = "analyze")]
     pub residuals: String,
-    /// Identify the instrument's frame too (tx, ty, rotation); written to FILE.frame.toml.
+    /// Identify the instrument's frame too, written to FILE.frame.toml: tx, ty, rotation
+    /// for the scissor; tx, ty, tz (mm), rx, ry, rz (degrees) for the 3-D kinds (full poses).
     #[arg(long)]
     pub frame: bool,
     /// Leave gross errors out of the fit (found by a robust residual test); without it
@@ -549,7 +550,8 @@ pub struct CalibrateArgs {
     /// (from `identify`); the map then belongs to it.
     #[arg(long, value_name = "FILE")]
     pub base: Option<PathBuf>,
-    /// The instrument's frame (`[frame] tx, ty, rotation`, as `identify --frame` writes):
+    /// The instrument's frame (as `identify --frame` writes: `[frame] tx, ty, rotation` for
+    /// the scissor; `kind`, `[frame] tx, ty, tz, rx, ry, rz` for the 3-D kinds):
     /// measurements are brought into the machine's frame first.
     #[arg(long, value_name = "FILE")]
     pub frame: Option<PathBuf>,

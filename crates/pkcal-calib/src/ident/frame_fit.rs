@@ -207,6 +207,17 @@ fn hold(options: &mut IdentOptions, name: &str) {
     }
 }
 
+/// `options` with the frame free and what `gauge` holds fixed: the options of the joint
+/// fit of [`identify_with_frame`] (for a held-out check of the same fit).
+#[must_use]
+pub fn held_options(options: &IdentOptions, gauge: &GaugeOverlap) -> IdentOptions {
+    let mut o = with_frame_free(options);
+    for n in &gauge.held {
+        hold(&mut o, n);
+    }
+    o
+}
+
 /// Identifies the machine's parameters and the instrument's frame jointly from full
 /// poses measured in the instrument's frame (distances may be added), starting from
 /// `start` and `frame`; the gauge they share ([`frame_gauge`]) is given to the frame.
@@ -220,10 +231,7 @@ pub fn identify_with_frame<K: FrameKind<N, M>, const N: usize, const M: usize>(
     options: &IdentOptions,
 ) -> Result<FrameFit<K>, IdentError> {
     let gauge = frame_gauge(start, frame, observations, options)?;
-    let mut o = with_frame_free(options);
-    for n in &gauge.held {
-        hold(&mut o, n);
-    }
+    let o = held_options(options, &gauge);
     let framed = Framed {
         machine: start.clone(),
         frame,

@@ -688,7 +688,7 @@ pub fn compare_cmd(args: &CompareArgs) -> Result<()> {
 
 /// `FILE.frame.toml` beside `FILE.toml`, built from the path's bytes (a lossy `display()`
 /// would rename a non-UTF-8 name).
-fn frame_file_name(output: &Path) -> PathBuf {
+pub(crate) fn frame_file_name(output: &Path) -> PathBuf {
     let mut name = output.with_extension("").into_os_string();
     name.push(".frame.toml");
     PathBuf::from(name)

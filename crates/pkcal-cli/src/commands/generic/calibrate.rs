@@ -8,6 +8,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail, ensure};
 use pkcal_calib::fit::{FitError, Smoothing};
+use pkcal_calib::ident::RigidFrame;
 use pkcal_calib::mapping::{MapFit, MapMethod, error_samples, fit_map, unit_groups};
 use pkcal_core::compensation::compensate as solve;
 use pkcal_core::field::MAX_GRID_DIMENSION;
@@ -60,10 +61,7 @@ fn load_base(path: &Path, machine: &AnyMachine) -> Result<AnyMachine> {
 /// `calibrate` on a machine of another kind than the scissor.
 pub fn calibrate(args: &CalibrateArgs, machine: &AnyMachine) -> Result<()> {
     let kind = machine.info().name;
-    for (given, flag) in [
-        (args.frame.is_some(), "--frame"),
-        (args.drop_outliers, "--drop-outliers"),
-    ] {
+    for (given, flag) in [(args.drop_outliers, "--drop-outliers")] {
         ensure!(
             !given,
             "`pkcal calibrate {flag}` supports only scissor-2015 machines so far; this machine is {kind}"
@@ -76,6 +74,7 @@ pub fn calibrate(args: &CalibrateArgs, machine: &AnyMachine) -> Result<()> {
         args.machine.as_deref(),
         args.base.as_deref(),
         Some(args.measurements.as_path()),
+        args.frame.as_deref(),
     ]
     .into_iter()
     .flatten()
@@ -86,7 +85,12 @@ pub fn calibrate(args: &CalibrateArgs, machine: &AnyMachine) -> Result<()> {
         None => machine.clone(),
         Some(path) => load_base(path, machine)?,
     };
-    with_machine!(&model, m => calibrate_kind(args, &model, m))
+    // Measurements in the instrument's frame are brought into the machine's first.
+    let frame = match &args.frame {
+        Some(path) => Some(super::frame::load_frame(path, machine.info())?),
+        None => None,
+    };
+    with_machine!(&model, m => calibrate_kind(args, &model, m, frame.as_ref()))
 }
 
 fn smoothing_of<const M: usize>(text: &str) -> Result<Smoothing<M>> {
@@ -108,15 +112,21 @@ fn measurements_of<K: Kind<N, M>, const N: usize, const M: usize>(
     file: &str,
     text: &str,
     m: &K,
+    frame: Option<&RigidFrame>,
 ) -> Result<Measured<N, M>> {
     let info = K::INFO;
-    let set = parse_measurement_set::<N, M>(info, file, text).map_err(|e| with_kind_hint(e, info, text))?;
+    let mut set = parse_measurement_set::<N, M>(info, file, text).map_err(|e| with_kind_hint(e, info, text))?;
     if let Some(k) = set.measured_axes.iter().position(|m| !m) {
         bail!(
             "{file}:1: the file does not measure {} (a map needs every pose coordinate, {}); partial measurements such as bed probes calibrate parametrically: `pkcal identify`",
             info.pose_axes[k].name,
             info.pose_names().collect::<Vec<_>>().join(",")
         );
+    }
+    if let Some(f) = frame {
+        for r in &mut set.rows {
+            r.measured = f.to_machine(&r.measured);
+        }
     }
     super::check_plausible(m, file, &set)?;
     let mut data = Vec::with_capacity(set.rows.len());
@@ -162,6 +172,7 @@ fn calibrate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     args: &CalibrateArgs,
     machine: &AnyMachine,
     m: &K,
+    frame: Option<&RigidFrame>,
 ) -> Result<()> {
     // `--method rbf` arrives as `scattered` (cli.rs).
     let method = if args.method == "scattered" {
@@ -171,7 +182,7 @@ fn calibrate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     };
     let smoothing = smoothing_of::<M>(&args.smoothing)?;
     let (file, text) = (name(&args.measurements), read_text(&args.measurements)?);
-    let (data, lines, readings) = measurements_of(&file, &text, m)?;
+    let (data, lines, readings) = measurements_of(&file, &text, m, frame)?;
     let samples = error_samples(m, &data).map_err(|(i, e)| {
         anyhow::Error::new(e).context(format!(
             "{file}:{}: the model cannot place this command",

@@ -29,7 +29,6 @@ pub const SIGMA: f64 = 0.01;
 pub fn identify(args: &IdentifyArgs, machine: &AnyMachine) -> Result<()> {
     let kind = machine.info().name;
     for (given, flag) in [
-        (args.frame, "--frame"),
         (args.loss != "l2", "--loss huber"),
         (args.drop_outliers, "--drop-outliers"),
     ] {
@@ -49,10 +48,13 @@ pub fn identify(args: &IdentifyArgs, machine: &AnyMachine) -> Result<()> {
         fix: args.fix.as_deref().map(list).unwrap_or_default(),
         ..IdentOptions::default()
     };
+    if args.frame {
+        return super::frame::identify(args, machine, &options);
+    }
     with_machine!(machine, m => identify_kind(args, machine, m, &options))
 }
 
-fn ident_error<const N: usize, const M: usize>(loaded: &Loaded<N, M>, e: IdentError) -> anyhow::Error {
+pub(super) fn ident_error<const N: usize, const M: usize>(loaded: &Loaded<N, M>, e: IdentError) -> anyhow::Error {
     match e {
         IdentError::Kinematics { index, source } => anyhow::Error::new(source).context(format!(
             "{}: the model cannot place this command during identification",
@@ -221,7 +223,7 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     Ok(())
 }
 
-fn print_noise(args: &IdentifyArgs, residual_rms: f64, sigma: f64, factor: Option<f64>, angles: bool) {
+pub(super) fn print_noise(args: &IdentifyArgs, residual_rms: f64, sigma: f64, factor: Option<f64>, angles: bool) {
     let ik = args.residuals == "ik";
     let per = if ik {
         "command (IK residuals: the commands the model needs for the measured poses)"
@@ -251,7 +253,7 @@ fn print_noise(args: &IdentifyArgs, residual_rms: f64, sigma: f64, factor: Optio
 
 /// With `--residuals ik`, the measured poses compared in command space (σ `sigma` in
 /// command units: mm of leg or carriage); distances stay distances.
-fn to_inverse<const N: usize, const M: usize>(loaded: &mut Loaded<N, M>, sigma: f64) -> Result<()> {
+pub(super) fn to_inverse<const N: usize, const M: usize>(loaded: &mut Loaded<N, M>, sigma: f64) -> Result<()> {
     if loaded.measured_axes.is_some_and(|a| a.contains(&false)) {
         let file = loaded.origin.first().map_or("?", |(f, _)| f.as_str());
         bail!(
@@ -273,7 +275,7 @@ fn to_inverse<const N: usize, const M: usize>(loaded: &mut Loaded<N, M>, sigma: 
 /// sqrt(χ² / (rows − rank)), the a-posteriori variance factor, so that they are those of
 /// the data's actual noise; returns that factor. `None` (no scaling) when the data leave
 /// no degree of freedom.
-fn scale_by_residuals(report: &mut Identifiability, chi_square: f64, rows: usize) -> Option<f64> {
+pub(super) fn scale_by_residuals(report: &mut Identifiability, chi_square: f64, rows: usize) -> Option<f64> {
     let dof = rows.checked_sub(report.rank).filter(|d| *d > 0)?;
     let factor = (chi_square / dof as f64).sqrt();
     for s in report.standard_errors.iter_mut().flatten() {
@@ -334,7 +336,7 @@ fn combination_json(c: &Combination) -> Value {
     })
 }
 
-fn report_json(r: &Identifiability) -> Value {
+pub(super) fn report_json(r: &Identifiability) -> Value {
     json!({
         "unknowns": r.names,
         "singular_values": r.singular_values,
@@ -360,7 +362,7 @@ fn std_errors(info: &pkcal_core::KindInfo, r: &Identifiability) -> Vec<Option<f6
         .collect()
 }
 
-fn parameters_json(info: &pkcal_core::KindInfo, values: &[f64], r: &Identifiability) -> Value {
+pub(super) fn parameters_json(info: &pkcal_core::KindInfo, values: &[f64], r: &Identifiability) -> Value {
     let errors = std_errors(info, r);
     let map: serde_json::Map<String, Value> = info
         .params
@@ -371,7 +373,7 @@ fn parameters_json(info: &pkcal_core::KindInfo, values: &[f64], r: &Identifiabil
     Value::Object(map)
 }
 
-fn print_parameters(info: &pkcal_core::KindInfo, values: &[f64], r: &Identifiability) {
+pub(super) fn print_parameters(info: &pkcal_core::KindInfo, values: &[f64], r: &Identifiability) {
     outln!("  {:<22}{:>20}{:>16}", "parameter", "value", "std error");
     for (p, (v, e)) in info.params.iter().zip(values.iter().zip(std_errors(info, r))) {
         match e {
@@ -381,7 +383,7 @@ fn print_parameters(info: &pkcal_core::KindInfo, values: &[f64], r: &Identifiabi
     }
 }
 
-fn print_report(r: &Identifiability) {
+pub(super) fn print_report(r: &Identifiability) {
     outln!(
         "  rank {} of {} unknowns; base set: {}",
         r.rank,

@@ -3,6 +3,7 @@
 //! scissor path stays as it was and hands a machine of another kind to these.
 
 mod calibrate;
+mod frame;
 mod identify;
 mod measure;
 pub mod montecarlo;
