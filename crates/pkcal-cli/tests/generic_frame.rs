@@ -44,16 +44,18 @@ fn angles(r: &M3) -> [f64; 3] {
     [r[2][1].atan2(r[2][2]), b, r[1][0].atan2(r[0][0])].map(f64::to_degrees)
 }
 
-/// The measurement file `from` (machine frame: commands, then x,y,z[,a,b,c]) as the
-/// tracker sees it, written to `to`.
-fn to_tracker(dir: &Path, from: &str, to: &str, commands: usize) {
+/// The measurement file `from` (machine frame: `commands` commands, then `pose` pose
+/// coordinates x,y,z[,a,b,c]; the targets after them left out) as the tracker sees it,
+/// written to `to`.
+fn to_tracker(dir: &Path, from: &str, to: &str, commands: usize, pose: usize) {
     let text = std::fs::read_to_string(dir.join(from)).expect("read");
     let mut lines = text.lines();
-    let mut out = format!("{}\n", lines.next().expect("header"));
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let mut out = format!("{}\n", header[..commands + pose].join(","));
     let rf = rpy(R_DEG[0], R_DEG[1], R_DEG[2]);
     for line in lines {
         let v: Vec<f64> = line.split(',').map(|x| x.parse().expect("number")).collect();
-        let p = &v[commands..];
+        let p = &v[commands..commands + pose];
         let mut row: Vec<f64> = v[..commands].to_vec();
         row.extend((0..3).map(|i| (0..3).map(|k| rf[i][k] * p[k]).sum::<f64>() + T[i]));
         if p.len() == 6 {
@@ -113,7 +115,7 @@ fn a_deltas_tracker_frame_is_identified_and_applied() {
     // Errors outside the frame's gauge: arms, a scale, a radial tilt.
     let errors = [("arm_c", -0.25), ("scale_a", 2e-3), ("tilt_radial_b", 1e-3)];
     measured(&dir, "linear-delta", &errors, "80");
-    to_tracker(&dir, "measured.csv", "tracker.csv", 3);
+    to_tracker(&dir, "measured.csv", "tracker.csv", 3, 3);
     identify_frame(&dir, "linear-delta", 1e-5);
     // The text report names the frame and what it holds.
     let text = ok(
@@ -150,7 +152,7 @@ fn a_stewart_platforms_tracker_frame_is_identified_with_its_orientation() {
     let dir = folder("frame-stewart");
     let errors = [("platform_3_z", -0.2), ("leg_2", 0.5), ("scale_4", 1e-3)];
     measured(&dir, "stewart", &errors, "60");
-    to_tracker(&dir, "measured.csv", "tracker.csv", 6);
+    to_tracker(&dir, "measured.csv", "tracker.csv", 6, 6);
     identify_frame(&dir, "stewart", 1e-5);
 }
 
