@@ -77,9 +77,15 @@ fn a_stewart_frame_composes_on_the_left_in_linuxcncs_convention() {
 }
 
 /// The observation at the machine's own pose (the frame's identity).
-fn in_machine_frame<K: Kind<N, M>, const N: usize, const M: usize>(m: &K, o: &Observation<N, M>) -> Observation<N, M> {
+fn in_machine_frame<K: Kind<N, M>, const N: usize, const M: usize>(
+    m: &K,
+    o: &Observation<N, M>,
+) -> Observation<N, M> {
     let mut o = o.clone();
-    if let Observation::Pose { command, measured, .. } = &mut o {
+    if let Observation::Pose {
+        command, measured, ..
+    } = &mut o
+    {
         *measured = m.forward(command).expect("forward");
     }
     o
@@ -112,9 +118,20 @@ fn recover<K: FrameKind<N, M>, const N: usize, const M: usize>(
     // What full poses in the machine's own frame leave undetermined stays at 0 too.
     let own: Vec<_> = plan.iter().map(|o| in_machine_frame(&nominal, o)).collect();
     let alone = assess(&nominal, &own, &options).expect("report");
-    eprintln!("{}: rank {} of {} alone; held by the frame {:?}", K::INFO.name, alone.rank, alone.names.len(), gauge.held);
+    eprintln!(
+        "{}: rank {} of {} alone; held by the frame {:?}",
+        K::INFO.name,
+        alone.rank,
+        alone.names.len(),
+        gauge.held
+    );
     let mut params: Vec<f64> = random_machine::<K, N, M>(&mut rng, 1.0).params();
-    let unseen = alone.names.iter().zip(&alone.in_base).filter(|(_, b)| !**b).map(|(n, _)| n);
+    let unseen = alone
+        .names
+        .iter()
+        .zip(&alone.in_base)
+        .filter(|(_, b)| !**b)
+        .map(|(n, _)| n);
     for n in gauge.held.iter().chain(unseen) {
         params[K::INFO.param_index(n).expect("a parameter")] = 0.0;
     }
@@ -127,13 +144,25 @@ fn recover<K: FrameKind<N, M>, const N: usize, const M: usize>(
     let (id, report) = (&fit.identified, &fit.identified.report);
     let chi2_per_row = id.chi_square / id.residual_count as f64;
     assert!(chi2_per_row < 1.5, "{}: χ²/rows {chi2_per_row}", K::INFO.name);
-    eprintln!("{}: {} evaluations, {}, χ² {:.3} over {} rows, rank {}, weak {:?}", K::INFO.name, id.evaluations, id.termination, id.chi_square, id.residual_count, report.rank, report.weak.iter().map(|c| &c.text).collect::<Vec<_>>());
+    eprintln!(
+        "{}: {} evaluations, {}, χ² {:.3} over {} rows, rank {}, weak {:?}",
+        K::INFO.name,
+        id.evaluations,
+        id.termination,
+        id.chi_square,
+        id.residual_count,
+        report.rank,
+        report.weak.iter().map(|c| &c.text).collect::<Vec<_>>()
+    );
     let se = frame_std_errors(id);
     for (k, name) in FRAME_PARAMS.iter().enumerate() {
         let (got, want) = (fit.frame.params()[k], FRAME.params()[k]);
         let s = se[k].expect("the frame is determined");
         assert!((got - want).abs() <= 4.5 * s, "{name}: {got} vs {want} (σ {s:e})");
-        assert!(s < 0.05 * want.abs(), "{name}: σ {s:e} is not small against {want}");
+        assert!(
+            s < 0.05 * want.abs(),
+            "{name}: σ {s:e} is not small against {want}"
+        );
     }
     for (i, p) in K::INFO.params.iter().enumerate() {
         let got = fit.machine.params()[i];
@@ -144,7 +173,12 @@ fn recover<K: FrameKind<N, M>, const N: usize, const M: usize>(
             }
             Some(j) => {
                 let s = report.standard_errors[j].expect("determined");
-                assert!((got - params[i]).abs() <= 4.5 * s, "{}: {got} vs {} (σ {s:e})", p.name, params[i]);
+                assert!(
+                    (got - params[i]).abs() <= 4.5 * s,
+                    "{}: {got} vs {} (σ {s:e})",
+                    p.name,
+                    params[i]
+                );
             }
         }
     }
@@ -183,7 +217,10 @@ fn the_gauge_names_the_frame_and_says_why_nothing_is_reported_for_what_it_holds(
         assert!(c.singular_value < 1e-6, "{}: {}", c.text, c.singular_value);
     }
     let text = gauge.explain().expect("an overlap");
-    assert!(text.contains("frame") && text.contains("no standard error"), "{text}");
+    assert!(
+        text.contains("frame") && text.contains("no standard error"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -191,8 +228,15 @@ fn data_without_a_frame_are_refused_with_the_reason() {
     let mut rng = SplitMix::new(5);
     let nominal = LinearDelta::default_machine();
     let poses = admissible_poses(&nominal, &mut rng, 20);
-    let probes = partial_poses(&nominal, &poses, &[false, false, true], &Pose::<3>::repeat(0.01), &mut rng);
-    let e = frame_gauge(&nominal, RigidFrame::default(), &probes, &IdentOptions::default()).expect_err("z only");
+    let probes = partial_poses(
+        &nominal,
+        &poses,
+        &[false, false, true],
+        &Pose::<3>::repeat(0.01),
+        &mut rng,
+    );
+    let e =
+        frame_gauge(&nominal, RigidFrame::default(), &probes, &IdentOptions::default()).expect_err("z only");
     assert!(
         matches!(&e, IdentError::Observation { index: 0, reason } if reason.contains("x or y")),
         "{e}"
@@ -207,14 +251,20 @@ fn data_without_a_frame_are_refused_with_the_reason() {
             sigma: 0.01,
         })
         .collect();
-    let e = identify_with_frame(&nominal, RigidFrame::default(), &distances, &IdentOptions::default())
-        .expect_err("distances only");
+    let e = identify_with_frame(
+        &nominal,
+        RigidFrame::default(),
+        &distances,
+        &IdentOptions::default(),
+    )
+    .expect_err("distances only");
     assert!(
         matches!(&e, IdentError::Option { option: "frame", reason } if reason.contains("same in every frame")),
         "{e}"
     );
     // Poses all at one point cannot place a frame.
     let one = full_poses(&nominal, &vec![poses[0]; 10], &Pose::<3>::repeat(0.01), &mut rng);
-    let e = frame_gauge(&nominal, RigidFrame::default(), &one, &IdentOptions::default()).expect_err("one point");
+    let e =
+        frame_gauge(&nominal, RigidFrame::default(), &one, &IdentOptions::default()).expect_err("one point");
     assert!(matches!(&e, IdentError::Option { option: "frame", .. }), "{e}");
 }

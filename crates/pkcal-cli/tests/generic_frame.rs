@@ -71,11 +71,22 @@ fn to_tracker(dir: &Path, from: &str, to: &str, commands: usize, pose: usize) {
 fn measured(dir: &Path, kind: &str, errors: &[(&str, f64)], count: &str) {
     with_errors(dir, kind, "real.toml", errors);
     let machine = format!("{kind}.toml");
-    let plan = ok(dir, &["plan", "--machine", &machine, "--random", count, "--seed", "5"]);
+    let plan = ok(
+        dir,
+        &["plan", "--machine", &machine, "--random", count, "--seed", "5"],
+    );
     write(dir, "plan.csv", &plan);
     ok(
         dir,
-        &["measure", "--machine", "real.toml", "--poses", "plan.csv", "-o", "measured.csv"],
+        &[
+            "measure",
+            "--machine",
+            "real.toml",
+            "--poses",
+            "plan.csv",
+            "-o",
+            "measured.csv",
+        ],
     );
 }
 
@@ -83,21 +94,35 @@ fn measured(dir: &Path, kind: &str, errors: &[(&str, f64)], count: &str) {
 fn identify_frame(dir: &Path, kind: &str, tolerance: f64) -> serde_json::Value {
     let machine = format!("{kind}.toml");
     let args = [
-        "identify", "--machine", &machine, "--measurements", "tracker.csv", "--frame", "-o", "id.toml", "--json",
+        "identify",
+        "--machine",
+        &machine,
+        "--measurements",
+        "tracker.csv",
+        "--frame",
+        "-o",
+        "id.toml",
+        "--json",
     ];
     let v = json(dir, &args);
     let truth = [T[0], T[1], T[2], R_DEG[0], R_DEG[1], R_DEG[2]];
     for (key, want) in ["tx", "ty", "tz", "rx", "ry", "rz"].iter().zip(truth) {
         let got = v["frame"][key]["value"].as_f64().expect("a value");
         assert!((got - want).abs() < tolerance, "{kind} {key}: {got} vs {want}");
-        assert!(v["frame"][key]["std_error"].is_number(), "{kind} {key}: a standard error");
+        assert!(
+            v["frame"][key]["std_error"].is_number(),
+            "{kind} {key}: a standard error"
+        );
     }
     // The frame takes the gauge: six machine parameters held, none with a standard error.
     let held = v["gauge_held"].as_array().expect("held");
     assert_eq!(held.len(), 6, "{kind}: {held:?}");
     for h in held {
         let name = h.as_str().expect("a name");
-        assert!(v["parameters"][name]["std_error"].is_null(), "{kind}: {name} has a standard error");
+        assert!(
+            v["parameters"][name]["std_error"].is_null(),
+            "{kind}: {name} has a standard error"
+        );
     }
     assert!(
         v["advice"].to_string().contains("the frame takes it"),
@@ -121,17 +146,38 @@ fn a_deltas_tracker_frame_is_identified_and_applied() {
     let text = ok(
         &dir,
         &[
-            "identify", "--machine", "linear-delta.toml", "--measurements", "tracker.csv", "--frame", "-o",
-            "id.toml", "--force",
+            "identify",
+            "--machine",
+            "linear-delta.toml",
+            "--measurements",
+            "tracker.csv",
+            "--frame",
+            "-o",
+            "id.toml",
+            "--force",
         ],
     );
-    assert!(text.contains("frame: tx 3.2") && text.contains("id.frame.toml"), "{text}");
-    assert!(text.contains("held:") && text.contains("not determined"), "{text}");
+    assert!(
+        text.contains("frame: tx 3.2") && text.contains("id.frame.toml"),
+        "{text}"
+    );
+    assert!(
+        text.contains("held:") && text.contains("not determined"),
+        "{text}"
+    );
     // calibrate --frame: the tracker's poses brought back give the machine-frame map.
     let map = |measurements: &str, out: &str, frame: &[&str]| {
         let mut args = vec![
-            "calibrate", "--machine", "linear-delta.toml", "--measurements", measurements, "--method", "rbf",
-            "-o", out, "--json",
+            "calibrate",
+            "--machine",
+            "linear-delta.toml",
+            "--measurements",
+            measurements,
+            "--method",
+            "rbf",
+            "-o",
+            out,
+            "--json",
         ];
         args.extend(frame);
         json(&dir, &args)
@@ -173,7 +219,14 @@ fn data_and_files_that_cannot_carry_the_frame_are_refused() {
     refused(
         &dir,
         &[
-            "identify", "--machine", "linear-delta.toml", "--measurements", "probes.csv", "--frame", "-o", "id.toml",
+            "identify",
+            "--machine",
+            "linear-delta.toml",
+            "--measurements",
+            "probes.csv",
+            "--frame",
+            "-o",
+            "id.toml",
         ],
         &["probes.csv:1", "full poses", "cannot see x or y"],
     );
@@ -186,15 +239,27 @@ fn data_and_files_that_cannot_carry_the_frame_are_refused() {
     );
     let calibrate = |frame: &str| {
         vec![
-            "calibrate".to_owned(), "--machine".into(), "linear-delta.toml".into(), "--measurements".into(),
-            "measured.csv".into(), "--method".into(), "rbf".into(), "-o".into(), "map.json".into(), "--frame".into(),
+            "calibrate".to_owned(),
+            "--machine".into(),
+            "linear-delta.toml".into(),
+            "--measurements".into(),
+            "measured.csv".into(),
+            "--method".into(),
+            "rbf".into(),
+            "-o".into(),
+            "map.json".into(),
+            "--frame".into(),
             frame.to_owned(),
         ]
     };
     let args = calibrate("stewart.frame.toml");
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     refused(&dir, &args, &["stewart.frame.toml:1", "`kind`", "linear-delta"]);
-    write(&dir, "planar.toml", "kind = \"linear-delta\"\n[frame]\ntx = 1.0\nty = 2.0\nrotation = 0.3\n");
+    write(
+        &dir,
+        "planar.toml",
+        "kind = \"linear-delta\"\n[frame]\ntx = 1.0\nty = 2.0\nrotation = 0.3\n",
+    );
     let args = calibrate("planar.toml");
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     refused(&dir, &args, &["planar.toml:5", "frame.rotation", "tz"]);

@@ -475,21 +475,23 @@ fn scissor_only_commands_refuse_another_kind_by_name() {
     // `plan`, `measure`, `calibrate`, `compensate` and `identify` work for every kind
     // (tests/generic_workflow.rs); what is still the scissor's alone is refused by name.
     let dir = folder("refuse");
-    // (`calibrate --base` works for every kind: tests/generic_stewart_map.rs.)
+    // (`calibrate --base` and `identify --frame` work for every kind:
+    // tests/generic_stewart_map.rs, tests/generic_frame.rs.)
     refused(
         &dir,
         &[
-            "identify",
+            "compensate",
             "--machine",
             "stewart.toml",
-            "--measurements",
-            "m.csv",
-            "--frame",
+            "--map",
+            "m.json",
+            "--path",
+            "p.csv",
             "-o",
-            "i.toml",
+            "c.csv",
         ],
         &[
-            "`pkcal identify --frame` supports only scissor-2015",
+            "`pkcal compensate --path` supports only scissor-2015",
             "is stewart",
         ],
     );

@@ -156,7 +156,10 @@ mod tests {
             translation_mm: [3.2, -0.1 - 0.2, 1e-17],
             rotation_deg: [0.8, -179.999, 1.0 / 3.0],
         };
-        assert_eq!(parse_rigid_frame("f.toml", &rigid_frame_to_toml(delta(), &f), delta()).expect("reads"), f);
+        assert_eq!(
+            parse_rigid_frame("f.toml", &rigid_frame_to_toml(delta(), &f), delta()).expect("reads"),
+            f
+        );
     }
 
     #[test]
@@ -164,23 +167,42 @@ mod tests {
         let good = rigid_frame_to_toml(delta(), &RigidFrame::default());
         let stewart = <Stewart as Kind<6, 6>>::INFO;
         let e = parse_rigid_frame("f.toml", &good, stewart).expect_err("a delta's frame");
-        assert!(matches!(&e, FormatError::Value { key, line: 1, .. } if key == "kind"), "{e}");
-        assert!(e.to_string().contains("stewart") && e.to_string().contains("f.toml"), "{e}");
+        assert!(
+            matches!(&e, FormatError::Value { key, line: 1, .. } if key == "kind"),
+            "{e}"
+        );
+        assert!(
+            e.to_string().contains("stewart") && e.to_string().contains("f.toml"),
+            "{e}"
+        );
         let planar = "kind = \"linear-delta\"\n[frame]\ntx = 1.0\nty = 2.0\nrotation = 0.3\n";
         let e = parse_rigid_frame("f.toml", planar, delta()).expect_err("planar");
-        assert!(matches!(&e, FormatError::Value { key, line: 5, .. } if key == "frame.rotation"), "{e}");
+        assert!(
+            matches!(&e, FormatError::Value { key, line: 5, .. } if key == "frame.rotation"),
+            "{e}"
+        );
         assert!(e.to_string().contains("tz"), "{e}");
         let e = parse_rigid_frame("f.toml", "[frame]\ntx = 1.0\nty = 2.0\nrotation = 0.3\n", delta())
             .expect_err("no kind");
         assert!(e.to_string().contains("`kind`: missing"), "{e}");
         let missing = good.replace("tz = 0.0", "");
         let e = parse_rigid_frame("f.toml", &missing, delta()).expect_err("no tz");
-        assert!(matches!(&e, FormatError::Value { key, .. } if key == "frame.tz"), "{e}");
-        let e = parse_rigid_frame("f.toml", &good.replace("ry = 0.0", "ry = 270.0"), delta()).expect_err("270°");
-        assert!(matches!(&e, FormatError::Value { key, line: 7, .. } if key == "frame.ry"), "{e}");
+        assert!(
+            matches!(&e, FormatError::Value { key, .. } if key == "frame.tz"),
+            "{e}"
+        );
+        let e =
+            parse_rigid_frame("f.toml", &good.replace("ry = 0.0", "ry = 270.0"), delta()).expect_err("270°");
+        assert!(
+            matches!(&e, FormatError::Value { key, line: 7, .. } if key == "frame.ry"),
+            "{e}"
+        );
         assert!(e.to_string().contains("180"), "{e}");
         let e = parse_rigid_frame("f.toml", &good.replace("tx = 0.0", "tx = nan"), delta()).expect_err("nan");
-        assert!(matches!(&e, FormatError::Value { key, line: 3, .. } if key == "frame.tx"), "{e}");
+        assert!(
+            matches!(&e, FormatError::Value { key, line: 3, .. } if key == "frame.tx"),
+            "{e}"
+        );
         let e = parse_rigid_frame("f.toml", &format!("{good}tw = 1.0\n"), delta()).expect_err("unknown");
         assert!(matches!(&e, FormatError::Syntax { line: 9, .. }), "{e}");
     }

@@ -25,12 +25,42 @@ pub const FRAME_PARAMS: [&str; 6] = [
 ];
 
 const FRAME_TABLE: [Param; 6] = [
-    Param::new("frame_tx", Unit::Millimetre, 1.0, "instrument frame: translation along x"),
-    Param::new("frame_ty", Unit::Millimetre, 1.0, "instrument frame: translation along y"),
-    Param::new("frame_tz", Unit::Millimetre, 1.0, "instrument frame: translation along z"),
-    Param::new("frame_rx", Unit::Degree, 0.1, "instrument frame: rotation about x (first)"),
-    Param::new("frame_ry", Unit::Degree, 0.1, "instrument frame: rotation about y"),
-    Param::new("frame_rz", Unit::Degree, 0.1, "instrument frame: rotation about z (last)"),
+    Param::new(
+        "frame_tx",
+        Unit::Millimetre,
+        1.0,
+        "instrument frame: translation along x",
+    ),
+    Param::new(
+        "frame_ty",
+        Unit::Millimetre,
+        1.0,
+        "instrument frame: translation along y",
+    ),
+    Param::new(
+        "frame_tz",
+        Unit::Millimetre,
+        1.0,
+        "instrument frame: translation along z",
+    ),
+    Param::new(
+        "frame_rx",
+        Unit::Degree,
+        0.1,
+        "instrument frame: rotation about x (first)",
+    ),
+    Param::new(
+        "frame_ry",
+        Unit::Degree,
+        0.1,
+        "instrument frame: rotation about y",
+    ),
+    Param::new(
+        "frame_rz",
+        Unit::Degree,
+        0.1,
+        "instrument frame: rotation about z (last)",
+    ),
 ];
 
 /// A rigid transform from the machine's frame to the instrument's (see the module's doc).
@@ -180,7 +210,11 @@ fn transform<const M: usize>(r: &Matrix3<f64>, t: &Vector3<f64>, p: &Pose<M>) ->
 /// beyond ±180° stays beyond (and is refused by the workspace as such).
 fn nearest_turn(angle: f64, reference: f64) -> f64 {
     let turns = ((reference - angle) / 360.0).round();
-    if turns.is_finite() { angle + 360.0 * turns } else { angle }
+    if turns.is_finite() {
+        angle + 360.0 * turns
+    } else {
+        angle
+    }
 }
 
 /// A kind whose measurements can be taken in an instrument's frame: its description with

@@ -16,12 +16,12 @@
 use nalgebra::DMatrix;
 use pkcal_core::Kind;
 
+use super::IdentError;
 use super::analysis::{Combination, analyse, analyse_with};
 use super::frame::{FRAME_PARAMS, FrameKind, Framed, RigidFrame};
 use super::observation::Observation;
 use super::options::IdentOptions;
 use super::solve::{Identified, identify, weighted_jacobian};
-use super::IdentError;
 
 /// Where the frame and the machine overlap.
 #[derive(Debug, Clone, PartialEq)]
@@ -156,7 +156,11 @@ pub fn frame_gauge<K: FrameKind<N, M>, const N: usize, const M: usize>(
     let tol = options.rank_tolerance;
     let pick = |cols: &[usize]| -> (DMatrix<f64>, Vec<String>, Vec<f64>) {
         let names = cols.iter().map(|&j| sj.names[j].clone()).collect();
-        (sj.matrix.select_columns(cols), names, cols.iter().map(|&j| sj.typical[j]).collect())
+        (
+            sj.matrix.select_columns(cols),
+            names,
+            cols.iter().map(|&j| sj.typical[j]).collect(),
+        )
     };
     let (jf, nf, tf) = pick(&frame_cols);
     let alone = analyse(&jf, &nf, &tf, None, tol);
@@ -168,7 +172,12 @@ pub fn frame_gauge<K: FrameKind<N, M>, const N: usize, const M: usize>(
                  measure full poses spread in x, y and z (not all on one line)",
                 alone.rank,
                 frame_cols.len(),
-                alone.unseen.iter().map(|c| c.text.clone()).collect::<Vec<_>>().join("; ")
+                alone
+                    .unseen
+                    .iter()
+                    .map(|c| c.text.clone())
+                    .collect::<Vec<_>>()
+                    .join("; ")
             ),
         });
     }

@@ -33,7 +33,9 @@ mod solve;
 
 pub use analysis::{Combination, Identifiability, WEAK, analyse};
 pub use frame::{FRAME_PARAMS, FrameKind, Framed, RigidFrame};
-pub use frame_fit::{FrameFit, GaugeOverlap, frame_gauge, frame_std_errors, held_options, identify_with_frame};
+pub use frame_fit::{
+    FrameFit, GaugeOverlap, frame_gauge, frame_std_errors, held_options, identify_with_frame,
+};
 pub use holdout::{HOLDOUT_MIN_TRAIN, HeldOut, held_out_check};
 pub use locks::{DataLocks, ONE_HEIGHT_MM, data_locks};
 pub use observation::Observation;

@@ -61,12 +61,10 @@ fn load_base(path: &Path, machine: &AnyMachine) -> Result<AnyMachine> {
 /// `calibrate` on a machine of another kind than the scissor.
 pub fn calibrate(args: &CalibrateArgs, machine: &AnyMachine) -> Result<()> {
     let kind = machine.info().name;
-    for (given, flag) in [(args.drop_outliers, "--drop-outliers")] {
-        ensure!(
-            !given,
-            "`pkcal calibrate {flag}` supports only scissor-2015 machines so far; this machine is {kind}"
-        );
-    }
+    ensure!(
+        !args.drop_outliers,
+        "`pkcal calibrate --drop-outliers` supports only scissor-2015 machines so far; this machine is {kind}"
+    );
     if args.method == "bicubic" {
         check_grid(machine.info())?;
     }
@@ -115,7 +113,8 @@ fn measurements_of<K: Kind<N, M>, const N: usize, const M: usize>(
     frame: Option<&RigidFrame>,
 ) -> Result<Measured<N, M>> {
     let info = K::INFO;
-    let mut set = parse_measurement_set::<N, M>(info, file, text).map_err(|e| with_kind_hint(e, info, text))?;
+    let mut set =
+        parse_measurement_set::<N, M>(info, file, text).map_err(|e| with_kind_hint(e, info, text))?;
     if let Some(k) = set.measured_axes.iter().position(|m| !m) {
         bail!(
             "{file}:1: the file does not measure {} (a map needs every pose coordinate, {}); partial measurements such as bed probes calibrate parametrically: `pkcal identify`",

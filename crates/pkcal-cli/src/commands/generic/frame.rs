@@ -18,8 +18,8 @@ use pkcal_io::rigid_frame::{parse_rigid_frame, rigid_frame_to_toml};
 use serde_json::json;
 
 use super::identify::{
-    ident_error, parameters_json, print_noise, print_parameters, print_report, report_json, scale_by_residuals,
-    to_inverse,
+    ident_error, parameters_json, print_noise, print_parameters, print_report, report_json,
+    scale_by_residuals, to_inverse,
 };
 use super::name;
 use super::observations::{Loaded, load, pose_sigma, sigma_deg, sigma_mm};

@@ -54,7 +54,10 @@ pub fn identify(args: &IdentifyArgs, machine: &AnyMachine) -> Result<()> {
     with_machine!(machine, m => identify_kind(args, machine, m, &options))
 }
 
-pub(super) fn ident_error<const N: usize, const M: usize>(loaded: &Loaded<N, M>, e: IdentError) -> anyhow::Error {
+pub(super) fn ident_error<const N: usize, const M: usize>(
+    loaded: &Loaded<N, M>,
+    e: IdentError,
+) -> anyhow::Error {
     match e {
         IdentError::Kinematics { index, source } => anyhow::Error::new(source).context(format!(
             "{}: the model cannot place this command during identification",
@@ -223,7 +226,13 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     Ok(())
 }
 
-pub(super) fn print_noise(args: &IdentifyArgs, residual_rms: f64, sigma: f64, factor: Option<f64>, angles: bool) {
+pub(super) fn print_noise(
+    args: &IdentifyArgs,
+    residual_rms: f64,
+    sigma: f64,
+    factor: Option<f64>,
+    angles: bool,
+) {
     let ik = args.residuals == "ik";
     let per = if ik {
         "command (IK residuals: the commands the model needs for the measured poses)"
@@ -253,7 +262,10 @@ pub(super) fn print_noise(args: &IdentifyArgs, residual_rms: f64, sigma: f64, fa
 
 /// With `--residuals ik`, the measured poses compared in command space (σ `sigma` in
 /// command units: mm of leg or carriage); distances stay distances.
-pub(super) fn to_inverse<const N: usize, const M: usize>(loaded: &mut Loaded<N, M>, sigma: f64) -> Result<()> {
+pub(super) fn to_inverse<const N: usize, const M: usize>(
+    loaded: &mut Loaded<N, M>,
+    sigma: f64,
+) -> Result<()> {
     if loaded.measured_axes.is_some_and(|a| a.contains(&false)) {
         let file = loaded.origin.first().map_or("?", |(f, _)| f.as_str());
         bail!(
