@@ -10,6 +10,7 @@ pub mod compare;
 pub mod generic;
 pub mod instrument;
 pub mod montecarlo;
+pub mod path_split;
 pub mod paths;
 pub mod physical;
 pub mod reach;

@@ -1,5 +1,5 @@
-//! `calibrate` and `compensate` for the kinds other than the scissor: a version-2 map
-//! (N-D field) and the commands it gives. A grid (`--method bicubic`) has at most 3 pose
+//! `calibrate` for the kinds other than the scissor: a version-2 map (N-D field); its
+//! commands come from `compensate` (compensate.rs). A grid (`--method bicubic`) has at most 3 pose
 //! coordinates; the Stewart platform's six take `--method rbf` (a polyharmonic RBF on
 //! scattered poses). `--base IDENTIFIED.toml` is the hybrid, as for the scissor: the map
 //! is fitted to the residuals of the identified machine and belongs to it.
@@ -17,7 +17,7 @@ use pkcal_io::survey::{load_map, map_to_json, with_kind_hint, write_command_set}
 use serde_json::json;
 
 use super::{name, pose_text};
-use crate::cli::{CalibrateArgs, CompensateArgs, MachineArg};
+use crate::cli::{CalibrateArgs, MachineArg};
 use crate::commands::read_text;
 use crate::output::{ensure_distinct, finite, print_json, write_atomic};
 
@@ -275,67 +275,4 @@ fn print_summary<const M: usize>(args: &CalibrateArgs, fit: &MapFit<M>, readings
             "  leave-out check: not made (a grid with poses left out is no grid, or fewer than 20 poses)"
         ),
     }
-}
-
-/// `compensate` on a machine of another kind than the scissor.
-pub fn compensate(args: &CompensateArgs, machine: &AnyMachine) -> Result<()> {
-    let kind = machine.info().name;
-    ensure!(
-        args.path.is_none(),
-        "`pkcal compensate --path` supports only scissor-2015 machines so far; this machine is {kind}: pass the path's points with --targets"
-    );
-    let inputs: Vec<&Path> = [
-        args.machine.as_deref(),
-        Some(args.map.as_path()),
-        args.targets.as_deref(),
-    ]
-    .into_iter()
-    .flatten()
-    .collect();
-    ensure_distinct(&args.output, &inputs)?;
-    with_machine!(machine, m => compensate_kind(args, machine, m))
-}
-
-fn compensate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
-    args: &CompensateArgs,
-    machine: &AnyMachine,
-    m: &K,
-) -> Result<()> {
-    let info = K::INFO;
-    let outside = match args.outside.as_str() {
-        "clamp" => Outside::Clamp,
-        "extrapolate" => Outside::Extrapolate,
-        _ => Outside::Refuse,
-    };
-    let map = load_map::<M>(&name(&args.map), &read_text(&args.map)?, machine)?;
-    let input = args.targets.as_ref().context("--targets is needed")?;
-    let (file, text) = (name(input), read_text(input)?);
-    let targets = parse_pose_set::<M>(info, &file, &text).map_err(|e| with_kind_hint(e, info, &text))?;
-    let mut rows: Vec<(Pose<M>, Command<N>)> = Vec::with_capacity(targets.len());
-    for (line, p) in &targets {
-        let at = || {
-            format!(
-                "{file}:{line}: target {}",
-                pose_text(info.pose_names(), p.as_slice())
-            )
-        };
-        m.check_pose(p).with_context(at)?;
-        let q = solve(m, &map, p, outside).with_context(at)?;
-        m.check_command(&q).with_context(at)?;
-        for v in q.iter() {
-            finite("a command", *v)?;
-        }
-        rows.push((*p, q));
-    }
-    write_atomic(
-        &args.output,
-        write_command_set(info, &rows)?.as_bytes(),
-        args.force,
-    )?;
-    eprintln!(
-        "compensate: wrote {} commands to {}",
-        rows.len(),
-        args.output.display()
-    );
-    Ok(())
 }

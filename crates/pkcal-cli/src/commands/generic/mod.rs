@@ -3,6 +3,7 @@
 //! scissor path stays as it was and hands a machine of another kind to these.
 
 mod calibrate;
+mod compensate;
 mod identify;
 mod measure;
 pub mod montecarlo;
@@ -23,7 +24,8 @@ use pkcal_core::{AnyMachine, KindInfo, Pose};
 
 use crate::cli::MachineArg;
 
-pub use calibrate::{calibrate, compensate};
+pub use calibrate::calibrate;
+pub use compensate::compensate;
 pub use identify::identify;
 pub use measure::measure;
 pub use plan::plan;
