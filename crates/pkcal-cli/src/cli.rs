@@ -199,8 +199,10 @@ pub struct MonteCarloArgs {
     /// The accuracy a machine must reach (its largest error after calibration), µm.
     #[arg(long, value_name = "UM", value_parser = parse::positive_um)]
     pub spec_um: Option<f64>,
-    /// "How many poses do I need": the after-calibration P95 for each grid size N (N×N).
-    #[arg(long, value_name = "N,N,...", value_parser = parse::sweep_grid)]
+    /// "How many poses do I need": the after-calibration P95 for each grid size: N (N×N)
+    /// for the scissor; per-axis counts (`3x3x2,5x5x3,7x7x3`) or N (N on every axis, at
+    /// most 3) for other kinds.
+    #[arg(long, value_name = "N,N,...|NXxNYxNZ,...", value_parser = parse::sweep_grid)]
     pub sweep_grid: Option<String>,
     /// Worker threads (default: all cores; at most 1024).
     #[arg(long, value_name = "N", value_parser = parse::thread_count)]

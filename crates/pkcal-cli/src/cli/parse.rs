@@ -102,13 +102,19 @@ pub fn spline_grid(text: &str) -> Result<String, String> {
     grid_dims(text, 4).map(|_| text.to_owned())
 }
 
-/// `--sweep-grid N,N,...`: sizes of 4 to [`MAX_GRID_SIDE`] (N × N each); kept as given.
+/// `--sweep-grid N,N,...`: sizes of 4 to [`MAX_GRID_SIDE`] (N × N each), or grids of
+/// per-axis counts (`3x3x2,5x5x3`, each count at least 2, as `--grid` of other kinds);
+/// kept as given. The command checks what fits the kind.
 pub fn sweep_grid(text: &str) -> Result<String, String> {
     let sizes: Vec<&str> = text.split(',').collect();
     if sizes.len() > MAX_SWEEP {
         return Err(format!("at most {MAX_SWEEP} sizes (this is {})", sizes.len()));
     }
     for size in sizes {
+        if size.contains(['x', 'X', '×']) {
+            grid_counts(size, 2).map_err(|e| format!("{size:?}: {e}"))?;
+            continue;
+        }
         let n = count_in(size, 4..=MAX_GRID_SIDE).map_err(|e| format!("{size:?}: {e}"))?;
         grid_dims(&format!("{n}x{n}"), 4)?;
     }

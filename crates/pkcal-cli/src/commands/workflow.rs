@@ -7,12 +7,13 @@ use pkcal_calib::ComponentStats;
 use pkcal_calib::maps::{MapError, Method, Sample, Smoothing, fit_map};
 use pkcal_calib::outliers::{Outlier, OutlierError};
 use pkcal_core::compensation::{Outside, compensate, predict};
-use pkcal_core::{Command, ErrorField, Mechanism, Pose, Scissor};
+use pkcal_core::{Command, Mechanism, Pose, Scissor};
 use pkcal_io::map::{MapFile, load_map};
 use pkcal_io::points::{
     Measurement, Reading, parse_commands, parse_measurements, parse_poses, write_commands,
     write_measurements, write_poses,
 };
+use pkcal_sim::path_split::{PathTolerance, split_path};
 use pkcal_sim::paths::{grid, random_targets_where};
 use pkcal_sim::{Instrument, PhysicalMachine, Unmodelled, VirtualInstrument};
 use serde_json::json;
@@ -576,18 +577,6 @@ pub fn calibrate(args: &CalibrateArgs) -> Result<()> {
     Ok(())
 }
 
-/// Distance from p to the segment a–b.
-fn distance_to_segment(p: &Pose<2>, a: &Pose<2>, b: &Pose<2>) -> f64 {
-    let ab = b - a;
-    let len_sq = ab.norm_squared();
-    let t = if len_sq > 0.0 {
-        ((p - a).dot(&ab) / len_sq).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p - (a + ab * t)).norm()
-}
-
 pub fn compensate_cmd(args: &CompensateArgs) -> Result<()> {
     if let Some(other) = super::generic::other_kind(args.machine.as_deref())? {
         return super::generic::compensate(args, &other);
@@ -664,33 +653,23 @@ pub fn compensate_cmd(args: &CompensateArgs) -> Result<()> {
         rows.push((pt.value, q));
     }
     if args.path.is_some() {
-        let tol = args.tolerance_um;
-        ensure!(
-            tol.is_finite() && tol > 0.0,
-            "--tolerance-um {tol}: must be a finite number > 0 (µm)"
-        );
-        ensure!(rows.len() >= 2, "{file}: a path needs at least two points");
-        let mut out = vec![rows[0]];
-        for (k, w) in rows.windows(2).enumerate() {
-            let line = points[k + 1].line;
-            split_segment(
-                model,
-                field,
-                w[0],
-                w[1],
-                tol * 1e-3,
-                0,
-                &mut out,
-                &|p: &Pose<2>| {
-                    let at = || format!("{file}:{line}: path point (x, y) = ({}, {})", p.x, p.y);
-                    solve(p, &at)
-                },
-            )?;
-        }
+        let tol = PathTolerance {
+            tolerance_mm: args.tolerance_um * 1e-3,
+            lever_mm: 0.0,
+        };
+        let mut solve_at = |segment: usize, p: &Pose<2>| {
+            let line = points.get(segment + 1).map_or(0, |pt| pt.line);
+            let at = || format!("{file}:{line}: path point (x, y) = ({}, {})", p.x, p.y);
+            solve(p, &at)
+        };
+        let real = |q: &Command<2>| -> Result<Pose<2>> { Ok(predict(model, field, q)?) };
+        let out =
+            split_path(model, &rows, tol, &mut solve_at, &real).with_context(|| format!("{file}: --path"))?;
         eprintln!(
-            "compensate: {} path points split into {} commands (tolerance {tol} µm)",
+            "compensate: {} path points split into {} commands (tolerance {} µm)",
             rows.len(),
-            out.len()
+            out.len(),
+            args.tolerance_um
         );
         rows = out;
     }
@@ -703,42 +682,4 @@ pub fn compensate_cmd(args: &CompensateArgs) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// Splits the segment a → b at its midpoint until the motion the controller makes between
-/// the commands (linear in slider space) stays within `tol` (mm) of the straight line, as
-/// predicted by the model and the map; appends the commands after `a`.
-#[allow(clippy::too_many_arguments)]
-fn split_segment(
-    model: &Scissor,
-    field: &dyn ErrorField<2>,
-    a: (Pose<2>, Command<2>),
-    b: (Pose<2>, Command<2>),
-    tol: f64,
-    depth: usize,
-    out: &mut Vec<(Pose<2>, Command<2>)>,
-    solve: &dyn Fn(&Pose<2>) -> Result<Command<2>>,
-) -> Result<()> {
-    let mut worst = 0.0f64;
-    for k in 1..8 {
-        let t = f64::from(k) / 8.0;
-        let q = a.1 + (b.1 - a.1) * t;
-        worst = worst.max(distance_to_segment(&predict(model, field, &q)?, &a.0, &b.0));
-    }
-    if worst <= tol {
-        out.push(b);
-        return Ok(());
-    }
-    ensure!(
-        depth < 30,
-        "cannot keep the path between ({}, {}) and ({}, {}) within the tolerance",
-        a.0.x,
-        a.0.y,
-        b.0.x,
-        b.0.y
-    );
-    let mid = (a.0 + b.0) / 2.0;
-    let m = (mid, solve(&mid)?);
-    split_segment(model, field, a, m, tol, depth + 1, out, solve)?;
-    split_segment(model, field, m, b, tol, depth + 1, out, solve)
 }

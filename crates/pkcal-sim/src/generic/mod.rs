@@ -15,7 +15,8 @@ mod run;
 use pkcal_core::{AnyMachine, KindInfo};
 
 pub use montecarlo::{
-    KindMonteCarlo, KindMonteCarloResult, KindTolerances, MachinePercentiles, run_montecarlo,
+    KindMonteCarlo, KindMonteCarloResult, KindTolerances, MachinePercentiles, SweepRow, run_montecarlo,
+    run_sweep,
 };
 pub use result::{AxisStats, ErrorSummary, Failures, KindResult, SetResult};
 pub use run::{KindSimError, MethodOutcome, compare_methods, run};

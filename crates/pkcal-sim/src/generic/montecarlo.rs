@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::{KindScenario, KindSimError, run};
+use super::{KindScenario, KindSimError, Layout, Method, run};
 use crate::montecarlo::{Percentiles, Tolerance};
 
 /// A batch of machines: a nominal machine and a tolerance per error parameter (in the
@@ -87,6 +87,64 @@ pub struct KindMonteCarloResult {
     pub after_max_um: MachinePercentiles,
     /// Per machine, the rms held-out position error after calibration, µm.
     pub after_rms_um: MachinePercentiles,
+    /// Per machine (in draw order), the largest held-out position error after calibration,
+    /// µm; `None` for a machine that failed (see the counts above).
+    #[serde(skip)]
+    pub machine_after_max_um: Vec<Option<f64>>,
+}
+
+impl KindMonteCarloResult {
+    /// The share (0..1) of ALL machines drawn whose largest held-out error after
+    /// calibration is within `spec_um`: a machine that failed (errors the model refuses,
+    /// not calibrated, a target not compensated) is out of spec. 0 for no machines.
+    #[must_use]
+    pub fn share_within(&self, spec_um: f64) -> f64 {
+        if self.machine_after_max_um.is_empty() {
+            return 0.0;
+        }
+        let within = self
+            .machine_after_max_um
+            .iter()
+            .filter(|m| m.is_some_and(|m| m <= spec_um))
+            .count();
+        within as f64 / self.machine_after_max_um.len() as f64
+    }
+}
+
+/// One grid of a sweep and its Monte Carlo result.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepRow {
+    /// Counts per pose axis.
+    pub grid: Vec<usize>,
+    /// Poses measured per machine (the product of the counts).
+    pub poses: usize,
+    /// The run on this grid.
+    pub result: KindMonteCarloResult,
+}
+
+/// [`run_montecarlo`] once per grid (each with its method), the same machines drawn for
+/// every grid (same seed): how the error after calibration falls with the poses measured.
+///
+/// # Errors
+/// The first error of [`run_montecarlo`].
+pub fn run_sweep(
+    t: &KindTolerances,
+    mc: &KindMonteCarlo,
+    grids: &[(Vec<usize>, Method)],
+) -> Result<Vec<SweepRow>, KindSimError> {
+    grids
+        .iter()
+        .map(|(counts, method)| {
+            let mut one = mc.clone();
+            one.scenario.plan.layout = Layout::Grid(counts.clone());
+            one.scenario.method = *method;
+            Ok(SweepRow {
+                grid: counts.clone(),
+                poses: counts.iter().product(),
+                result: run_montecarlo(t, &one)?,
+            })
+        })
+        .collect()
 }
 
 /// One machine: (before max, after max, after rms) µm, ∞ on failure, and its outcome.
@@ -159,5 +217,12 @@ pub fn run_montecarlo(t: &KindTolerances, mc: &KindMonteCarlo) -> Result<KindMon
         before_max_um: MachinePercentiles::of(&column(0)),
         after_max_um: MachinePercentiles::of(&column(1)),
         after_rms_um: MachinePercentiles::of(&column(2)),
+        machine_after_max_um: column(1)
+            .into_iter()
+            .map(|v| v.is_finite().then_some(v))
+            .collect(),
     })
 }
+
+#[cfg(test)]
+mod tests;

@@ -18,7 +18,7 @@ fn real_machine<K: Kind<N, M>, const N: usize, const M: usize>(scale: f64) -> K 
         .enumerate()
         .map(|(i, p)| if i % 2 == 0 { scale } else { -scale } * p.typical)
         .collect();
-    K::default_machine().try_with_params(&params).unwrap()
+    K::default_machine().try_with_params(&params).expect("ok")
 }
 
 /// A pose at fractions `f` (0..1, per axis) of the kind's pose box.
@@ -34,10 +34,10 @@ fn split<K: Kind<N, M>, const N: usize, const M: usize>(
     poses: &[Pose<M>],
     tol: PathTolerance,
 ) -> Vec<(Pose<M>, Command<N>)> {
-    let targets: Vec<(Pose<M>, Command<N>)> = poses.iter().map(|p| (*p, m.inverse(p).unwrap())).collect();
+    let targets: Vec<(Pose<M>, Command<N>)> = poses.iter().map(|p| (*p, m.inverse(p).expect("ok"))).collect();
     let mut solve = |_: usize, p: &Pose<M>| -> Result<Command<N>, Error> { Ok(m.inverse(p)?) };
     let real = |q: &Command<N>| -> Result<Pose<M>, Error> { Ok(m.forward(q)?) };
-    split_path(m, &targets, tol, &mut solve, &real).unwrap()
+    split_path(m, &targets, tol, &mut solve, &real).expect("ok")
 }
 
 /// Independent distance (mm) of `p` from the segment a → b: the smallest of
@@ -45,17 +45,27 @@ fn split<K: Kind<N, M>, const N: usize, const M: usize>(
 /// roll-pitch-yaw quaternions (nalgebra: R = Rz(yaw)·Ry(pitch)·Rx(roll)) (for 6 coordinates; no angle for 2 or 3), found on 2001 points
 /// and refined by a ternary search around the best one.
 fn dense_distance<const M: usize>(p: &Pose<M>, a: &Pose<M>, b: &Pose<M>, lever_mm: f64) -> f64 {
-    let rot = |v: &Pose<M>| UnitQuaternion::from_euler_angles(v[3].to_radians(), v[4].to_radians(), v[5].to_radians());
+    let rot = |v: &Pose<M>| {
+        UnitQuaternion::from_euler_angles(v[3].to_radians(), v[4].to_radians(), v[5].to_radians())
+    };
     let at = |t: f64| {
         let s = a + (b - a) * t;
         let dp: f64 = (0..M.min(3)).map(|k| (p[k] - s[k]).powi(2)).sum::<f64>().sqrt();
-        let theta = if M == 6 { (rot(p) * rot(&s).inverse()).angle() } else { 0.0 };
+        let theta = if M == 6 {
+            (rot(p) * rot(&s).inverse()).angle()
+        } else {
+            0.0
+        };
         dp + lever_mm * theta
     };
     let n = 2000;
-    let best = (0..=n).min_by(|i, j| at(f64::from(*i) / f64::from(n)).total_cmp(&at(f64::from(*j) / f64::from(n))));
+    let best =
+        (0..=n).min_by(|i, j| at(f64::from(*i) / f64::from(n)).total_cmp(&at(f64::from(*j) / f64::from(n))));
     let t0 = f64::from(best.unwrap_or(0)) / f64::from(n);
-    let (mut lo, mut hi) = ((t0 - 1.0 / f64::from(n)).max(0.0), (t0 + 1.0 / f64::from(n)).min(1.0));
+    let (mut lo, mut hi) = (
+        (t0 - 1.0 / f64::from(n)).max(0.0),
+        (t0 + 1.0 / f64::from(n)).min(1.0),
+    );
     for _ in 0..100 {
         let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
         if at(m1) <= at(m2) {
@@ -79,14 +89,18 @@ fn dense_worst<K: Kind<N, M>, const N: usize, const M: usize>(
     for w in out.windows(2) {
         for i in 0..=400 {
             let q = w[0].1 + (w[1].1 - w[0].1) * (f64::from(i) / 400.0);
-            let p = m.forward(&q).unwrap();
+            let p = m.forward(&q).expect("ok");
             worst = worst.max(dense_distance(&p, &poses[segment], &poses[segment + 1], lever_mm));
         }
         if w[1].0 == poses[segment + 1] {
             segment += 1;
         }
     }
-    assert_eq!(segment, poses.len() - 1, "every given target is in the split path");
+    assert_eq!(
+        segment,
+        poses.len() - 1,
+        "every given target is in the split path"
+    );
     worst
 }
 
@@ -115,7 +129,13 @@ fn position_deviation_is_the_distance_to_the_segment() {
     assert!((deviation(&m, 0.0, &Pose::<3>::new(4.0, 3.0, 4.0), &a, &b) - 5.0).abs() < 1e-12);
     assert!((deviation(&m, 0.0, &Pose::<3>::new(13.0, 4.0, 0.0), &a, &b) - 5.0).abs() < 1e-12);
     let s = Scissor::paper_2015();
-    let d = deviation(&s, 0.0, &Pose::<2>::new(-3.0, -4.0), &Pose::<2>::new(0.0, 0.0), &Pose::<2>::new(0.0, 0.0));
+    let d = deviation(
+        &s,
+        0.0,
+        &Pose::<2>::new(-3.0, -4.0),
+        &Pose::<2>::new(0.0, 0.0),
+        &Pose::<2>::new(0.0, 0.0),
+    );
     assert!((d - 5.0).abs() < 1e-12);
 }
 
@@ -126,13 +146,20 @@ fn orientation_deviation_is_the_lever_times_the_rotation_angle() {
     let p = Pose::<6>::new(5.0, 0.0, 0.0, 0.0, 0.0, 2.0);
     assert!((deviation(&m, 100.0, &p, &a, &b) - 100.0 * 2f64.to_radians()).abs() < 1e-9);
     // A tilted orientation: the angle of the relative rotation, not of the angle difference.
-    let (a, p) = (Pose::<6>::new(0.0, 0.0, 0.0, 30.0, 20.0, 10.0), Pose::<6>::new(0.0, 0.0, 0.0, 33.0, 20.0, 10.0));
-    let rot = |v: &Pose<6>| UnitQuaternion::from_euler_angles(v[3].to_radians(), v[4].to_radians(), v[5].to_radians());
+    let (a, p) = (
+        Pose::<6>::new(0.0, 0.0, 0.0, 30.0, 20.0, 10.0),
+        Pose::<6>::new(0.0, 0.0, 0.0, 33.0, 20.0, 10.0),
+    );
+    let rot = |v: &Pose<6>| {
+        UnitQuaternion::from_euler_angles(v[3].to_radians(), v[4].to_radians(), v[5].to_radians())
+    };
     let theta = (rot(&p) * rot(&a).inverse()).angle();
     assert!((deviation(&m, 50.0, &p, &a, &a) - 50.0 * theta).abs() < 1e-9);
     // Position and orientation add.
     let p = Pose::<6>::new(5.0, 3.0, 0.0, 0.0, 0.0, 1.0);
-    assert!((deviation(&m, 10.0, &p, &Pose::<6>::zeros(), &b) - (3.0 + 10.0 * 1f64.to_radians())).abs() < 1e-9);
+    assert!(
+        (deviation(&m, 10.0, &p, &Pose::<6>::zeros(), &b) - (3.0 + 10.0 * 1f64.to_radians())).abs() < 1e-9
+    );
 }
 
 #[test]
@@ -141,31 +168,54 @@ fn delta_split_path_stays_within_tolerance_by_dense_sampling() {
     let poses = delta_path(&m);
     let mut pieces = Vec::new();
     for tol_um in [1.0, 10.0, 100.0] {
-        let tol = PathTolerance { tolerance_mm: tol_um * 1e-3, lever_mm: 0.0 };
+        let tol = PathTolerance {
+            tolerance_mm: tol_um * 1e-3,
+            lever_mm: 0.0,
+        };
         let out = split(&m, &poses, tol);
         let worst = dense_worst(&m, &poses, &out, 0.0);
-        assert!(worst <= tol.tolerance_mm, "{tol_um} µm: dense worst {} µm", worst * 1e3);
+        assert!(
+            worst <= tol.tolerance_mm,
+            "{tol_um} µm: dense worst {} µm",
+            worst * 1e3
+        );
         pieces.push(out.len() - 1);
     }
-    assert!(pieces[0] > pieces[1] && pieces[1] > pieces[2], "pieces {pieces:?}");
-    assert!(pieces[2] > poses.len() - 1, "the delta's motion is curved: {pieces:?}");
+    assert!(
+        pieces[0] > pieces[1] && pieces[1] > pieces[2],
+        "pieces {pieces:?}"
+    );
+    assert!(
+        pieces[2] > poses.len() - 1,
+        "the delta's motion is curved: {pieces:?}"
+    );
 }
 
 #[test]
 fn stewart_split_path_bounds_position_and_orientation_by_dense_sampling() {
     let m: Stewart = real_machine(1.0);
-    let lever = default_lever_mm(&pkcal_core::AnyMachine::Stewart(m.clone()));
+    let lever = default_lever_mm(&pkcal_core::AnyMachine::Stewart(m));
     assert!(lever > 10.0, "{lever}");
     let poses = stewart_path(&m);
     let mut pieces = Vec::new();
     for tol_um in [2.0, 20.0, 200.0] {
-        let tol = PathTolerance { tolerance_mm: tol_um * 1e-3, lever_mm: lever };
+        let tol = PathTolerance {
+            tolerance_mm: tol_um * 1e-3,
+            lever_mm: lever,
+        };
         let out = split(&m, &poses, tol);
         let worst = dense_worst(&m, &poses, &out, lever);
-        assert!(worst <= tol.tolerance_mm, "{tol_um} µm: dense worst {} µm", worst * 1e3);
+        assert!(
+            worst <= tol.tolerance_mm,
+            "{tol_um} µm: dense worst {} µm",
+            worst * 1e3
+        );
         pieces.push(out.len() - 1);
     }
-    assert!(pieces[0] > pieces[1] && pieces[1] > pieces[2], "pieces {pieces:?}");
+    assert!(
+        pieces[0] > pieces[1] && pieces[1] > pieces[2],
+        "pieces {pieces:?}"
+    );
 }
 
 #[test]
@@ -174,9 +224,15 @@ fn orientation_counts_in_the_split() {
     // the real motion is within the tolerance in position and orientation; the split
     // that ignores rotations (lever 0) is never finer and is bounded in position only.
     let m: Stewart = real_machine(1.0);
-    let lever = default_lever_mm(&pkcal_core::AnyMachine::Stewart(m.clone()));
-    let poses = [at(&m, [0.5, 0.5, 0.5, 0.2, 0.3, 0.1]), at(&m, [0.5, 0.5, 0.5, 0.8, 0.7, 0.9])];
-    let tol = |lever_mm| PathTolerance { tolerance_mm: 5e-3, lever_mm };
+    let lever = default_lever_mm(&pkcal_core::AnyMachine::Stewart(m));
+    let poses = [
+        at(&m, [0.5, 0.5, 0.5, 0.2, 0.3, 0.1]),
+        at(&m, [0.5, 0.5, 0.5, 0.8, 0.7, 0.9]),
+    ];
+    let tol = |lever_mm| PathTolerance {
+        tolerance_mm: 5e-3,
+        lever_mm,
+    };
     let with = split(&m, &poses, tol(lever));
     let without = split(&m, &poses, tol(0.0));
     assert!(with.len() >= without.len(), "{} vs {}", with.len(), without.len());
@@ -189,13 +245,17 @@ fn orientation_counts_in_the_split() {
 fn a_motion_that_never_meets_the_line_is_refused_with_its_segment() {
     let m = LinearDelta::default_machine();
     let poses = delta_path(&m);
-    let targets: Vec<(Pose<3>, Command<3>)> = poses.iter().map(|p| (*p, m.inverse(p).unwrap())).collect();
+    let targets: Vec<(Pose<3>, Command<3>)> = poses.iter().map(|p| (*p, m.inverse(p).expect("ok"))).collect();
     let mut solve = |_: usize, p: &Pose<3>| -> Result<Command<3>, Error> { Ok(m.inverse(p)?) };
     // A real machine 0.1 mm off in z wherever it is commanded.
-    let real = |q: &Command<3>| -> Result<Pose<3>, Error> { Ok(m.forward(q)? + Pose::<3>::new(0.0, 0.0, 0.1)) };
-    let tol = PathTolerance { tolerance_mm: 0.05, lever_mm: 0.0 };
-    let e = split_path(&m, &targets, tol, &mut solve, &real).unwrap_err();
-    let e = e.downcast::<OutOfTolerance>().unwrap();
+    let real =
+        |q: &Command<3>| -> Result<Pose<3>, Error> { Ok(m.forward(q)? + Pose::<3>::new(0.0, 0.0, 0.1)) };
+    let tol = PathTolerance {
+        tolerance_mm: 0.05,
+        lever_mm: 0.0,
+    };
+    let e = split_path(&m, &targets, tol, &mut solve, &real).expect_err("an error");
+    let e = e.downcast::<OutOfTolerance>().expect("ok");
     assert_eq!((e.from, e.to), (0, 1));
     // 100 µm up to the round trip of the inverse and forward kinematics.
     assert!((e.deviation_um - 100.0).abs() < 1e-3, "{}", e.deviation_um);
@@ -206,15 +266,24 @@ fn a_motion_that_never_meets_the_line_is_refused_with_its_segment() {
 fn short_paths_and_bad_tolerances_are_refused() {
     let m = LinearDelta::default_machine();
     let p = delta_path(&m);
-    let targets: Vec<(Pose<3>, Command<3>)> = p.iter().map(|p| (*p, m.inverse(p).unwrap())).collect();
+    let targets: Vec<(Pose<3>, Command<3>)> = p.iter().map(|p| (*p, m.inverse(p).expect("ok"))).collect();
     let mut solve = |_: usize, p: &Pose<3>| -> Result<Command<3>, Error> { Ok(m.inverse(p)?) };
     let real = |q: &Command<3>| -> Result<Pose<3>, Error> { Ok(m.forward(q)?) };
-    let ok = PathTolerance { tolerance_mm: 1e-3, lever_mm: 0.0 };
-    let e = split_path(&m, &targets[..1], ok, &mut solve, &real).unwrap_err();
-    assert_eq!(*e.downcast::<BadPath>().unwrap(), BadPath::TooShort { count: 1 });
+    let ok = PathTolerance {
+        tolerance_mm: 1e-3,
+        lever_mm: 0.0,
+    };
+    let e = split_path(&m, &targets[..1], ok, &mut solve, &real).expect_err("an error");
+    assert_eq!(
+        *e.downcast::<BadPath>().expect("ok"),
+        BadPath::TooShort { count: 1 }
+    );
     for (tolerance_mm, lever_mm) in [(0.0, 0.0), (f64::NAN, 0.0), (1e-3, -1.0), (1e-3, f64::INFINITY)] {
-        let tol = PathTolerance { tolerance_mm, lever_mm };
-        let e = split_path(&m, &targets, tol, &mut solve, &real).unwrap_err();
+        let tol = PathTolerance {
+            tolerance_mm,
+            lever_mm,
+        };
+        let e = split_path(&m, &targets, tol, &mut solve, &real).expect_err("an error");
         assert!(e.downcast::<BadPath>().is_ok());
     }
 }
@@ -225,7 +294,13 @@ fn a_straight_motion_is_not_split() {
     // repeated is already within any tolerance.
     let m = Scissor::paper_2015();
     let p = Pose::<2>::new(350.0, 300.0);
-    let out = split(&m, &[p, p], PathTolerance { tolerance_mm: 1e-6, lever_mm: 0.0 });
+    let out = split(
+        &m,
+        &[p, p],
+        PathTolerance {
+            tolerance_mm: 1e-6,
+            lever_mm: 0.0,
+        },
+    );
     assert_eq!(out.len(), 2);
 }
-

@@ -9,11 +9,10 @@ use std::path::Path;
 use anyhow::{Context, Result, bail, ensure};
 use pkcal_calib::fit::{FitError, Smoothing};
 use pkcal_calib::mapping::{MapFit, MapMethod, error_samples, fit_map, unit_groups};
-use pkcal_core::compensation::compensate as solve;
 use pkcal_core::field::MAX_GRID_DIMENSION;
-use pkcal_core::{AnyMachine, Command, Kind, KindInfo, Outside, Pose, with_machine};
-use pkcal_io::samples::{parse_measurement_set, parse_pose_set};
-use pkcal_io::survey::{load_map, map_to_json, with_kind_hint, write_command_set};
+use pkcal_core::{AnyMachine, Command, Kind, KindInfo, Pose, with_machine};
+use pkcal_io::samples::parse_measurement_set;
+use pkcal_io::survey::{map_to_json, with_kind_hint};
 use serde_json::json;
 
 use super::{name, pose_text};
