@@ -119,11 +119,20 @@ fn a_stewart_path_is_split_counting_rotations_and_refusals_name_the_line() {
         "real.toml",
         &nominal.replace("\nleg_3 = 0.0 ", "\nleg_3 = 0.4 "),
     );
+    // 120 poses about home within ±5 mm and ±1° (a fixed LCG), as tests/generic_stewart_map.rs.
+    let mut state = 1u64;
+    let mut next = move || {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    };
     let mut plan = String::from("x,y,z,a,b,c\n");
-    for i in 0..120u32 {
-        let f = |k: u32| f64::from((i * (7 + 2 * k) + 3 * k) % 11) / 5.0 - 1.0;
-        let p = [5.0 * f(0), 5.0 * f(1), 350.0 + 5.0 * f(2), f(3), f(4), f(5)];
-        let cells: Vec<String> = p.iter().map(|v| format!("{v:?}")).collect();
+    for _ in 0..120 {
+        let cells: Vec<String> = (0..6)
+            .map(|d| if d == 2 { 350.0 } else { 0.0 } + next() * if d < 3 { 5.0 } else { 1.0 })
+            .map(|v: f64| format!("{v:?}"))
+            .collect();
         plan.push_str(&(cells.join(",") + "\n"));
     }
     write(&dir, "plan.csv", &plan);
@@ -290,7 +299,7 @@ fn delta_montecarlo_gives_the_share_within_spec_and_sweeps_grids() {
         table.contains("5×5×4") && table.contains("within spec"),
         "{table}"
     );
-    refused(
+    let bad = pkcal(
         &dir,
         &[
             "montecarlo",
@@ -301,7 +310,11 @@ fn delta_montecarlo_gives_the_share_within_spec_and_sweeps_grids() {
             "--sweep-grid",
             "3x3x3x3",
         ],
-        &["--sweep-grid", "3x3x3x3"],
+    );
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        bad.status.code() == Some(2) && err.contains("\"3x3x3x3\""),
+        "{err}"
     );
 }
 
