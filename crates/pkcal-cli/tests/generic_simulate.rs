@@ -204,21 +204,12 @@ fn montecarlo_counts_failed_machines_in_its_percentiles() {
     assert_eq!(count("succeeded") + failed, 12, "{r}");
     // The largest after-calibration error is a failure, not the best of the survivors.
     assert!(r["after_max_um"]["max"].is_null(), "{r}");
-    refused(
-        &dir,
-        &[
-            "montecarlo",
-            "--kind",
-            "linear-delta",
-            "--tolerances",
-            "tol.toml",
-            "--machines",
-            "2",
-            "--spec-um",
-            "10",
-        ],
-        &["--spec-um", "scissor-2015"],
-    );
+    // Failed machines are out of spec: even a huge spec holds only the survivors.
+    let mut with_spec = args.to_vec();
+    with_spec.extend(["--spec-um", "1000000000"]);
+    let s = json(&dir, &with_spec);
+    let share = s["share_within_spec"].as_f64().expect("share");
+    assert_eq!(share, count("succeeded") as f64 / 12.0, "{s}");
     write(&dir, "wrong.toml", "[tolerances]\nh1 = { normal = 0.1 }\n");
     refused(
         &dir,
