@@ -15,6 +15,8 @@
 //!   unseen combinations named with the position error they can hide, standard errors on
 //!   the base set (`None`, never 0, outside it), correlations and plain-words advice.
 //!   Parameters outside the base set are not moved: they stay at their prior value.
+//! * [`robust`]: gross errors found by a leave-one-out residual test with a robust (MAD)
+//!   scale, refused, left out or down-weighted by Huber's loss.
 //! * [`data_locks`]: what a linear delta's data cannot support whatever the rank says
 //!   (tilt and scale from one height, arm lengths from heights alone), to hold.
 
@@ -25,6 +27,7 @@ mod locks;
 mod observation;
 mod options;
 mod problem;
+pub mod robust;
 mod solve;
 
 pub use analysis::{Combination, Identifiability, WEAK, analyse};

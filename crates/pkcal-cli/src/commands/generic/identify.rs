@@ -6,8 +6,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail, ensure};
 use pkcal_calib::ident::{
-    Combination, IdentError, IdentOptions, Identifiability, Observation, assess, data_locks, held_out_check,
-    identify as fit, weighted_jacobian,
+    Combination, IdentError, IdentOptions, Identifiability, Observation, assess, data_locks, held_out_check, weighted_jacobian,
 };
 use pkcal_core::{AnyMachine, Kind, with_machine};
 use pkcal_io::machine_file::any_machine_to_toml;
@@ -28,16 +27,10 @@ pub const SIGMA: f64 = 0.01;
 /// `identify` on a machine of another kind than the scissor.
 pub fn identify(args: &IdentifyArgs, machine: &AnyMachine) -> Result<()> {
     let kind = machine.info().name;
-    for (given, flag) in [
-        (args.frame, "--frame"),
-        (args.loss != "l2", "--loss huber"),
-        (args.drop_outliers, "--drop-outliers"),
-    ] {
-        ensure!(
-            !given,
-            "`pkcal identify {flag}` supports only scissor-2015 machines so far; this machine is {kind}"
-        );
-    }
+    ensure!(
+        !args.frame,
+        "`pkcal identify --frame` supports only scissor-2015 machines so far; this machine is {kind}"
+    );
     let list = |t: &str| -> Vec<String> {
         t.split(',')
             .map(|n| n.trim().to_owned())
@@ -139,9 +132,9 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     let mut options = options.clone();
     let locks = lock(m, &loaded, &mut options);
     check_count(m, &loaded, &options, &files)?;
-    let observations = &loaded.observations;
     let spin = crate::progress::spinner("identifying");
-    let mut id = fit(m, observations, &options).map_err(|e| ident_error(&loaded, e))?;
+    let (mut id, loaded, findings) = super::robust::fit(m, loaded, &options, args, ident_error)?;
+    let observations = &loaded.observations;
     let factor = scale_by_residuals(&mut id.report, id.chi_square, id.residual_count);
     let held = held_out_check(m, observations, &options).map_err(|e| ident_error(&loaded, e))?;
     spin.finish_and_clear();
@@ -185,6 +178,7 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         v["sigma_estimated"] = json!(factor.map(|f| f * sigma));
         v["residual_rms_over_sigma"] = json!(residual_rms);
         v["evaluations"] = json!(id.evaluations);
+        super::robust::add_json(&mut v, &findings);
         print_json(&v);
         return Ok(());
     }
@@ -216,6 +210,7 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         .iter()
         .any(|a| a.unit == pkcal_core::kind::Unit::Degree);
     print_noise(args, residual_rms, sigma, factor, angles);
+    super::robust::print(&findings);
     print_parameters(info, &id.params, &id.report);
     print_report(&id.report);
     Ok(())

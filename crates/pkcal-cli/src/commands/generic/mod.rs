@@ -13,6 +13,7 @@ mod plan;
 pub mod report;
 mod report_measured;
 mod report_truth;
+mod robust;
 pub mod simulate;
 
 use std::path::Path;
