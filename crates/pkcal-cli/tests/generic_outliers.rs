@@ -24,7 +24,12 @@ fn cells(text: &str) -> (Vec<String>, Vec<Vec<String>>) {
     let mut lines = text
         .lines()
         .filter(|l| !l.starts_with('#') && !l.trim().is_empty());
-    let header = lines.next().expect("header").split(',').map(str::to_owned).collect();
+    let header = lines
+        .next()
+        .expect("header")
+        .split(',')
+        .map(str::to_owned)
+        .collect();
     let rows = lines.map(|l| l.split(',').map(str::to_owned).collect()).collect();
     (header, rows)
 }
@@ -44,7 +49,7 @@ fn write_csv(dir: &Path, file: &str, header: &[String], rows: &[Vec<String>], co
     write(dir, file, &text);
 }
 
-/// Adds `by` to column `name` of data row `row` (line row + 2) of a CSV file.
+/// Adds `by` to column `name` of data row `row` (from 0; line row + 2) of a CSV file.
 fn offset(dir: &Path, file: &str, row: usize, name: &str, by: f64) {
     let text = std::fs::read_to_string(dir.join(file)).expect("file");
     let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
@@ -67,8 +72,19 @@ fn delta(name: &str) -> PathBuf {
     }
     write(&dir, "real.toml", &real);
     let plan = ["plan", "--machine", "delta.toml", "--grid", "7x7x2"];
-    ok(&dir, &[&plan[..], &["--region", "-80,80,-80,80,0,60", "-o", "plan.csv"]].concat());
-    let measure = ["measure", "--machine", "real.toml", "--poses", "plan.csv", "--noise-um", "2"];
+    ok(
+        &dir,
+        &[&plan[..], &["--region", "-80,80,-80,80,0,60", "-o", "plan.csv"]].concat(),
+    );
+    let measure = [
+        "measure",
+        "--machine",
+        "real.toml",
+        "--poses",
+        "plan.csv",
+        "--noise-um",
+        "2",
+    ];
     ok(&dir, &[&measure[..], &["-o", "meas.csv"]].concat());
     let (header, rows) = cells(&std::fs::read_to_string(dir.join("meas.csv")).expect("meas"));
     assert_eq!(rows.len(), 98);
@@ -77,7 +93,11 @@ fn delta(name: &str) -> PathBuf {
     let mut distances = String::from("a1,b1,c1,a2,b2,c2,distance\n");
     for k in 0..20 {
         let (p, q) = (&rows[(5 * k) % 98], &rows[(5 * k + 47) % 98]);
-        let d = ["x", "y", "z"].iter().map(|n| (at(p, n) - at(q, n)).powi(2)).sum::<f64>().sqrt();
+        let d = ["x", "y", "z"]
+            .iter()
+            .map(|n| (at(p, n) - at(q, n)).powi(2))
+            .sum::<f64>()
+            .sqrt();
         let ends: Vec<String> = [p, q]
             .iter()
             .flat_map(|r| ["a", "b", "c"].map(|n| r[col(&header, n)].clone()))
@@ -105,7 +125,11 @@ const DELTA_ID: [&str; 12] = [
 
 fn refused_with(dir: &Path, args: &[&str], output: &str, needles: &[&str]) {
     let out = pkcal(dir, &[args, &["-o", output]].concat());
-    assert!(!out.status.success(), "accepted: {}", String::from_utf8_lossy(&out.stdout));
+    assert!(
+        !out.status.success(),
+        "accepted: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
     let err = String::from_utf8_lossy(&out.stderr);
     for n in needles {
         assert!(err.contains(n), "`{n}` missing from: {err}");
@@ -124,39 +148,60 @@ fn clean_delta_data_pass_the_test() {
 #[test]
 fn a_probe_one_millimetre_off_is_refused_dropped_or_down_weighted() {
     let dir = delta("probe");
-    // Data row 30 of probes.csv: line 31.
-    offset(&dir, "probes.csv", 30, "z", 1.0);
+    // Data row 29 of probes.csv (from 0): line 31.
+    offset(&dir, "probes.csv", 29, "z", 1.0);
     refused_with(
         &dir,
         &DELTA_ID[..11],
         "refused.toml",
-        &["probes.csv:31", "residual z -1.0", "robust σ", "threshold", "--drop-outliers", "nothing was written"],
+        &[
+            "probes.csv:31",
+            "residual z -0.99",
+            "robust σ",
+            "threshold",
+            "--drop-outliers",
+            "nothing was written",
+        ],
     );
-    let dropped = json(&dir, &[&DELTA_ID[..], &["--drop-outliers", "-o", "dropped.toml"]].concat());
+    let dropped = json(
+        &dir,
+        &[&DELTA_ID[..], &["--drop-outliers", "-o", "dropped.toml"]].concat(),
+    );
     assert_eq!(dropped["dropped_lines"], serde_json::json!([31]), "{dropped}");
     assert_eq!(dropped["outlier_lines"], serde_json::json!([31]));
     assert_eq!(dropped["poses"], 97);
-    let residual = dropped["gross_errors"][0]["residual"][0].as_f64().expect("residual");
+    let residual = dropped["gross_errors"][0]["residual"][0]
+        .as_f64()
+        .expect("residual");
     assert!((residual + 1.0).abs() < 0.02, "{residual}");
-    let huber = json(&dir, &[&DELTA_ID[..], &["--loss", "huber", "-o", "huber.toml"]].concat());
+    let huber = json(
+        &dir,
+        &[&DELTA_ID[..], &["--loss", "huber", "-o", "huber.toml"]].concat(),
+    );
     assert_eq!(huber["outlier_lines"], serde_json::json!([31]), "{huber}");
     assert_eq!(huber["loss"], "huber");
     // The text report names the line too.
-    let text = ok(&dir, &[&DELTA_ID[..11], &["--drop-outliers", "-o", "t.toml"]].concat());
+    let text = ok(
+        &dir,
+        &[&DELTA_ID[..11], &["--drop-outliers", "-o", "t.toml"]].concat(),
+    );
     assert!(text.contains("left out (--drop-outliers), lines: [31]"), "{text}");
 }
 
 #[test]
 fn a_distance_half_a_millimetre_off_is_named_by_its_line() {
     let dir = delta("distance");
-    offset(&dir, "distances.csv", 7, "distance", 0.5);
+    offset(&dir, "distances.csv", 6, "distance", 0.5);
     refused_with(
         &dir,
         &DELTA_ID[..11],
         "refused.toml",
-        &["distances.csv:8", "residual distance -0.5", "threshold"],
+        &["distances.csv:8", "residual distance -0.49", "threshold"],
     );
-    let r = json(&dir, &[&DELTA_ID[..], &["--drop-outliers", "-o", "d.toml"]].concat());
+    let r = json(
+        &dir,
+        &[&DELTA_ID[..], &["--drop-outliers", "-o", "d.toml"]].concat(),
+    );
     assert_eq!(r["dropped_lines"], serde_json::json!([8]), "{r}");
     assert_eq!(r["distances"], 19);
 }
@@ -176,10 +221,29 @@ fn huber_and_drop_together_are_refused() {
 fn a_stewart_pose_half_a_degree_off_is_found() {
     let dir = common::kinds::folder("outliers-stewart");
     common::kinds::with_errors(&dir, "stewart", "real.toml", common::kinds::STEWART_ERRORS);
-    let plan = ok(&dir, &["plan", "--machine", "stewart.toml", "--random", "60", "--seed", "3"]);
+    let plan = ok(
+        &dir,
+        &[
+            "plan",
+            "--machine",
+            "stewart.toml",
+            "--random",
+            "60",
+            "--seed",
+            "3",
+        ],
+    );
     write(&dir, "plan.csv", &plan);
     // Measured with noise (2 µm, 2 mdeg): clean; then one reading's `b` is 0.5° off.
-    let measure = ["measure", "--machine", "real.toml", "--poses", "plan.csv", "--noise-um", "2"];
+    let measure = [
+        "measure",
+        "--machine",
+        "real.toml",
+        "--poses",
+        "plan.csv",
+        "--noise-um",
+        "2",
+    ];
     ok(&dir, &[&measure[..], &["-o", "meas.csv"]].concat());
     let (header, rows) = cells(&std::fs::read_to_string(dir.join("meas.csv")).expect("meas"));
     let columns = ["l1", "l2", "l3", "l4", "l5", "l6", "x", "y", "z", "a", "b", "c"];
@@ -197,10 +261,21 @@ fn a_stewart_pose_half_a_degree_off_is_found() {
     ];
     let clean = json(&dir, &[&id[..], &["--json", "-o", "clean.toml"]].concat());
     assert_eq!(clean["outlier_lines"], serde_json::json!([]), "{clean}");
-    offset(&dir, "poses.csv", 12, "b", 0.5);
-    refused_with(&dir, &id, "refused.toml", &["poses.csv:13", "b -0.5", "°", "threshold"]);
-    let r = json(&dir, &[&id[..], &["--drop-outliers", "--json", "-o", "d.toml"]].concat());
+    offset(&dir, "poses.csv", 11, "b", 0.5);
+    refused_with(
+        &dir,
+        &id,
+        "refused.toml",
+        &["poses.csv:13", "b -0.49", "°", "threshold"],
+    );
+    let r = json(
+        &dir,
+        &[&id[..], &["--drop-outliers", "--json", "-o", "d.toml"]].concat(),
+    );
     assert_eq!(r["dropped_lines"], serde_json::json!([13]), "{r}");
-    let h = json(&dir, &[&id[..], &["--loss", "huber", "--json", "-o", "h.toml"]].concat());
+    let h = json(
+        &dir,
+        &[&id[..], &["--loss", "huber", "--json", "-o", "h.toml"]].concat(),
+    );
     assert_eq!(h["outlier_lines"], serde_json::json!([13]), "{h}");
 }

@@ -8,8 +8,8 @@ use super::super::problem::residuals_and_jacobian;
 use super::super::solve::{Identified, identify};
 use super::super::{IdentError, IdentOptions};
 use super::{
-    Gross, MAX_DROPPED_FRACTION, HUBER_K, HUBER_PASSES, ResidualTest, SCALE_FLOOR, blocks_of, huber_weight, mad_scale,
-    residual_test, reweighted,
+    Gross, HUBER_K, HUBER_PASSES, MAX_DROPPED_FRACTION, ResidualTest, SCALE_FLOOR, blocks_of, huber_weight,
+    mad_scale, residual_test, reweighted,
 };
 
 /// What to do with gross errors.

@@ -155,7 +155,8 @@ fn column_basis(j: &DMatrix<f64>) -> DMatrix<f64> {
     let keep: Vec<usize> = (0..svd.singular_values.len())
         .filter(|i| svd.singular_values[*i] > 1e-12 * top)
         .collect();
-    svd.u.map_or_else(|| DMatrix::zeros(j.nrows(), 0), |u| u.select_columns(&keep))
+    svd.u
+        .map_or_else(|| DMatrix::zeros(j.nrows(), 0), |u| u.select_columns(&keep))
 }
 
 /// One observation's deleted statistic and its rows' studentized residuals.

@@ -51,7 +51,8 @@ fn erfc(x: f64) -> f64 {
                 + t * (0.096_784_18
                     + t * (-0.186_288_06
                         + t * (0.278_868_07
-                            + t * (-1.135_203_98 + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
+                            + t * (-1.135_203_98
+                                + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
     let r = t * poly.exp();
     if x >= 0.0 { r } else { 2.0 - r }
 }
@@ -134,7 +135,11 @@ mod tests {
     fn huber_weights_follow_the_formula() {
         for u in [-10.0, -1.345, -0.3, 0.0, 0.5, 1.345, 2.0, 50.0] {
             // ψ(u) = u for |u| ≤ k, k·sign(u) beyond; the weight is ψ(u)/u.
-            let psi: f64 = if f64::abs(u) <= HUBER_K { u } else { HUBER_K * f64::signum(u) };
+            let psi: f64 = if f64::abs(u) <= HUBER_K {
+                u
+            } else {
+                HUBER_K * f64::signum(u)
+            };
             let expected = if u == 0.0 { 1.0 } else { psi / u };
             assert!((huber_weight(u, HUBER_K) - expected).abs() < 1e-15, "{u}");
         }

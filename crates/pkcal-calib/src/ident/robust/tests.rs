@@ -79,7 +79,10 @@ fn add_to_pose<const N: usize, const M: usize>(o: &mut Observation<N, M>, k: usi
 }
 
 /// The observations found gross (one at a time, refitting in between), by index.
-fn flagged<K: Kind<N, M>, const N: usize, const M: usize>(start: &K, obs: &[Observation<N, M>]) -> Vec<usize> {
+fn flagged<K: Kind<N, M>, const N: usize, const M: usize>(
+    start: &K,
+    obs: &[Observation<N, M>],
+) -> Vec<usize> {
     let robust = identify_robust(start, obs, &IdentOptions::default(), Treatment::Test).expect("fits");
     assert!(robust.test.gross.is_empty(), "{:?}", robust.test);
     robust.dropped.iter().map(|g| g.index).collect()
@@ -121,12 +124,19 @@ fn a_probe_one_millimetre_off_is_found_by_index_and_dropped() {
     assert_eq!(dropped, vec![17]);
     // The reported residual is the deleted one: the −1 mm blunder (fit − measured) to a
     // few σ, where the fit's own residual there is smaller by its leverage.
-    assert!((robust.dropped[0].residual[0] + 1.0).abs() < 5.0 * SIGMA_MM, "{:?}", robust.dropped);
+    assert!(
+        (robust.dropped[0].residual[0] + 1.0).abs() < 5.0 * SIGMA_MM,
+        "{:?}",
+        robust.dropped
+    );
     assert!(robust.test.gross.is_empty(), "{:?}", robust.test);
     assert_eq!(robust.observations.len(), obs.len() - 1);
     assert_eq!(robust.weights[17], 0.0);
     // The refit is the fit of the clean observations.
-    let clean: Vec<Observation<3, 3>> = (0..obs.len()).filter(|i| *i != 17).map(|i| obs[i].clone()).collect();
+    let clean: Vec<Observation<3, 3>> = (0..obs.len())
+        .filter(|i| *i != 17)
+        .map(|i| obs[i].clone())
+        .collect();
     let reference = identify(&nominal, &clean, &options).expect("fits");
     for (a, b) in robust.identified.params.iter().zip(&reference.params) {
         assert!((a - b).abs() < 1e-9, "{a} against {b}");
@@ -170,7 +180,10 @@ fn huber_down_weights_the_gross_probe_and_fits_the_others() {
     assert!(robust.passes > 1);
     // The fit's height predictions are those of a fit without the blunder, to well under
     // the noise.
-    let clean: Vec<Observation<3, 3>> = (0..obs.len()).filter(|i| *i != 5).map(|i| obs[i].clone()).collect();
+    let clean: Vec<Observation<3, 3>> = (0..obs.len())
+        .filter(|i| *i != 5)
+        .map(|i| obs[i].clone())
+        .collect();
     let reference = identify(&nominal, &clean, &options).expect("fits");
     let worst = obs[..60]
         .iter()

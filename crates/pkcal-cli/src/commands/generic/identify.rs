@@ -6,7 +6,8 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail, ensure};
 use pkcal_calib::ident::{
-    Combination, IdentError, IdentOptions, Identifiability, Observation, assess, data_locks, held_out_check, weighted_jacobian,
+    Combination, IdentError, IdentOptions, Identifiability, Observation, assess, data_locks, held_out_check,
+    weighted_jacobian,
 };
 use pkcal_core::{AnyMachine, Kind, with_machine};
 use pkcal_io::machine_file::any_machine_to_toml;

@@ -61,22 +61,34 @@ pub fn fit<K: Kind<N, M>, const N: usize, const M: usize>(
     error: impl Fn(&Loaded<N, M>, IdentError) -> anyhow::Error,
 ) -> Result<(Identified<K>, Loaded<N, M>, Findings)> {
     let treatment = treatment(args)?;
-    let robust = identify_robust(m, &loaded.observations, options, treatment).map_err(|e| error(&loaded, e))?;
+    let robust =
+        identify_robust(m, &loaded.observations, options, treatment).map_err(|e| error(&loaded, e))?;
     let describe = |g: &Gross| describe(K::INFO, &loaded, g);
     let findings = Findings {
-        loss: if treatment == Treatment::Huber { "huber" } else { "l2" },
+        loss: if treatment == Treatment::Huber {
+            "huber"
+        } else {
+            "l2"
+        },
         scale: robust.test.scale,
         gross: robust.test.gross.iter().map(describe).collect(),
         dropped: robust.dropped.iter().map(describe).collect(),
         untestable: robust.test.untestable.iter().map(|i| loaded.at(*i)).collect(),
     };
-    if treatment != Treatment::Huber && !findings.gross.is_empty() {
-        let advice = if treatment == Treatment::Drop {
-            "they remain after the rounds of --drop-outliers: the data disagree more widely than a few blunders; check the machine file and the σ given"
-        } else {
-            "check those readings, pass --drop-outliers to leave them out, or --loss huber to down-weight them"
-        };
-        bail!("{}; {advice}; nothing was written", gross_list(&findings.gross, findings.scale));
+    if treatment == Treatment::Test && !(findings.dropped.is_empty() && findings.gross.is_empty()) {
+        let all: Vec<&Gross> = robust.dropped.iter().chain(&robust.test.gross).collect();
+        let found: Vec<Described> = all.into_iter().map(describe).collect();
+        bail!(
+            "{}; check those readings, pass --drop-outliers to leave them out, or --loss huber to down-weight them; nothing was written",
+            gross_list(&found, findings.scale)
+        );
+    }
+    if treatment == Treatment::Drop && !findings.gross.is_empty() {
+        bail!(
+            "{}; they remain after leaving out {} measurements (at most a fifth are): the data disagree more widely than a few blunders; check the machine file and the σ given; nothing was written",
+            gross_list(&findings.gross, findings.scale),
+            findings.dropped.len()
+        );
     }
     let used = kept(loaded, &robust);
     Ok((robust.identified, used, findings))
@@ -146,7 +158,11 @@ fn describe<const N: usize, const M: usize>(info: &KindInfo, loaded: &Loaded<N, 
 }
 
 fn unit(u: pkcal_core::kind::Unit) -> &'static str {
-    if u == pkcal_core::kind::Unit::Degree { "°" } else { "mm" }
+    if u == pkcal_core::kind::Unit::Degree {
+        "°"
+    } else {
+        "mm"
+    }
 }
 
 fn lines(list: &[Described]) -> Vec<usize> {
@@ -154,23 +170,28 @@ fn lines(list: &[Described]) -> Vec<usize> {
 }
 
 fn gross_json(list: &[Described]) -> Value {
-    json!(list
-        .iter()
-        .map(|d| json!({
-            "file": d.file,
-            "line": d.line,
-            "residual": d.gross.residual,
-            "statistic": d.gross.statistic,
-            "threshold": d.gross.threshold,
-        }))
-        .collect::<Vec<_>>())
+    json!(
+        list.iter()
+            .map(|d| json!({
+                "file": d.file,
+                "line": d.line,
+                "residual": d.gross.residual,
+                "statistic": d.gross.statistic,
+                "threshold": d.gross.threshold,
+            }))
+            .collect::<Vec<_>>()
+    )
 }
 
 /// The findings into the `--json` report: `outlier_lines` (the scissor's key: the lines
 /// dropped or down-weighted), `gross_errors`, `dropped_lines`, `loss`, `robust_scale`,
 /// `untestable`.
 pub fn add_json(v: &mut Value, f: &Findings) {
-    let outliers = if f.dropped.is_empty() { &f.gross } else { &f.dropped };
+    let outliers = if f.dropped.is_empty() {
+        &f.gross
+    } else {
+        &f.dropped
+    };
     v["outlier_lines"] = json!(lines(outliers));
     v["gross_errors"] = gross_json(outliers);
     v["dropped_lines"] = json!(lines(&f.dropped));
@@ -187,8 +208,14 @@ pub fn print(f: &Findings) {
         outln!("  left out (--drop-outliers), lines: {:?}", lines(&f.dropped));
     }
     if f.loss == "huber" && !f.gross.is_empty() {
-        eprintln!("warning: down-weighted by the Huber loss: {}", gross_list(&f.gross, f.scale));
-        outln!("  down-weighted by the Huber loss (gross errors), lines: {:?}", lines(&f.gross));
+        eprintln!(
+            "warning: down-weighted by the Huber loss: {}",
+            gross_list(&f.gross, f.scale)
+        );
+        outln!(
+            "  down-weighted by the Huber loss (gross errors), lines: {:?}",
+            lines(&f.gross)
+        );
     }
     if !f.untestable.is_empty() {
         outln!(
