@@ -171,7 +171,7 @@ struct Deleted {
 /// singular.
 fn deleted(r: &DVector<f64>, u: &DMatrix<f64>, row: usize, k: usize) -> Option<Deleted> {
     let ub = u.rows(row, k);
-    let a = DMatrix::<f64>::identity(k, k) - &ub * ub.transpose();
+    let a = DMatrix::<f64>::identity(k, k) - ub * ub.transpose();
     let eig = a.clone().symmetric_eigen();
     if eig.eigenvalues.iter().any(|e| *e < MIN_FREEDOM) {
         return None;
