@@ -8,10 +8,11 @@
 //! of the hat matrix J(JᵀJ)⁻¹Jᵀ of the fitted unknowns (priors included as rows). The
 //! deleted residual statistic Tᵢ = rᵢᵀ(I − Hᵢᵢ)⁻¹rᵢ is what observation i misses by when
 //! the fit is made without it (the leave-one-out identity), so a point of high leverage
-//! cannot hide its own error by pulling the fit onto itself. The scale s is the MAD of
-//! every row's studentized residual rⱼ/√(1 − hⱼⱼ) (the σ given times the data's actual
-//! noise ratio; one gross value cannot move it), floored at [`SCALE_FLOOR`]. Observation i
-//! is gross when Tᵢ/s² exceeds the χ²ₖ critical value at level [`FALSE_ALARM_RATE`]/n
+//! cannot hide its own error by pulling the fit onto itself. Each row is first divided by
+//! its group's scale s (a group: one pose axis, one command, the distances): the MAD of
+//! the group's studentized residuals rⱼ/√(1 − hⱼⱼ) (the data's actual noise over the σ
+//! given; one gross value cannot move it), floored at [`SCALE_FLOOR`]. Observation i is
+//! gross when Tᵢ (of the scaled rows) exceeds the χ²ₖ critical value at level [`FALSE_ALARM_RATE`]/n
 //! (Bonferroni over the n observations). An observation whose own rows alone determine a
 //! direction of the fit (an eigenvalue of I − Hᵢᵢ below [`MIN_FREEDOM`]) cannot be tested
 //! against the others: it is listed as untestable, never called gross.
@@ -72,7 +73,8 @@ pub struct Gross {
 /// The outcome of [`residual_test`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct ResidualTest {
-    /// The robust scale s of the studentized residuals, in units of the σ given.
+    /// The largest robust scale of the row groups (each pose axis, each command, the
+    /// distances), in units of the σ given.
     pub scale: f64,
     /// The gross observations, by index.
     pub gross: Vec<Gross>,
@@ -99,27 +101,36 @@ pub fn residual_test<K: Kind<N, M>, const N: usize, const M: usize>(
         .collect();
     let u = column_basis(&j.matrix.select_columns(&fitted));
     let blocks = blocks_of(observations);
-    let mut per = Vec::with_capacity(blocks.len());
-    for &(row, k) in &blocks {
-        per.push(deleted(&r, &u, row, k));
-    }
-    let studentized: Vec<f64> = per.iter().flatten().flat_map(|d| d.studentized.clone()).collect();
-    let scale = mad_scale(&studentized).max(SCALE_FLOOR);
+    let ones = vec![1.0; r.len()];
+    let first: Vec<Option<Deleted>> = blocks
+        .iter()
+        .map(|&(row, k)| deleted(&r, &u, row, k, &ones))
+        .collect();
+    let groups: Vec<usize> = observations.iter().flat_map(row_groups).collect();
+    let scales = group_scales(&first, &blocks, &groups);
+    let row_scale: Vec<f64> = groups.iter().map(|g| scales[*g]).collect();
+    let per: Vec<Option<Deleted>> = blocks
+        .iter()
+        .map(|&(row, k)| deleted(&r, &u, row, k, &row_scale))
+        .collect();
+    let scale = scales.iter().copied().fold(SCALE_FLOOR, f64::max);
     let level = FALSE_ALARM_RATE / observations.len().max(1) as f64;
     let mut test = ResidualTest {
         scale,
         gross: Vec::new(),
         untestable: Vec::new(),
     };
-    for (index, (d, &(_, k))) in per.iter().zip(&blocks).enumerate() {
+    for (index, (d, &(row, k))) in per.iter().zip(&blocks).enumerate() {
         let Some(d) = d else {
             test.untestable.push(index);
             continue;
         };
-        let (statistic, threshold) = ((d.t).sqrt() / scale, chi2_critical(k, level).sqrt());
+        let (statistic, threshold) = (d.t.sqrt(), chi2_critical(k, level).sqrt());
         if statistic > threshold {
             let sigma = row_sigmas(&observations[index]);
-            let residual = (0..k).map(|a| d.residual[a] * sigma[a]).collect();
+            let residual = (0..k)
+                .map(|a| d.residual[a] * sigma[a] * row_scale[row + a])
+                .collect();
             test.gross.push(Gross {
                 index,
                 residual,
@@ -167,16 +178,16 @@ struct Deleted {
     studentized: Vec<f64>,
 }
 
-/// Tᵢ = rᵢᵀ(I − Hᵢᵢ)⁻¹rᵢ for the k rows from `row`; `None` when I − Hᵢᵢ is (nearly)
-/// singular.
-fn deleted(r: &DVector<f64>, u: &DMatrix<f64>, row: usize, k: usize) -> Option<Deleted> {
+/// Tᵢ = r̃ᵢᵀ(I − Hᵢᵢ)⁻¹r̃ᵢ for the k rows from `row`, r̃ = r / `scale` row by row;
+/// `None` when I − Hᵢᵢ is (nearly) singular.
+fn deleted(r: &DVector<f64>, u: &DMatrix<f64>, row: usize, k: usize, scale: &[f64]) -> Option<Deleted> {
     let ub = u.rows(row, k);
     let a = DMatrix::<f64>::identity(k, k) - ub * ub.transpose();
     let eig = a.clone().symmetric_eigen();
     if eig.eigenvalues.iter().any(|e| *e < MIN_FREEDOM) {
         return None;
     }
-    let ri = r.rows(row, k).into_owned();
+    let ri = DVector::from_fn(k, |c, _| r[row + c] / scale[row + c]);
     let inv = &eig.eigenvectors
         * DMatrix::from_diagonal(&eig.eigenvalues.map(|e| 1.0 / e))
         * eig.eigenvectors.transpose();
@@ -189,6 +200,46 @@ fn deleted(r: &DVector<f64>, u: &DMatrix<f64>, row: usize, k: usize) -> Option<D
         studentized,
     })
 }
+
+/// The group of each residual row of `o`: its pose axis, its command (IK residuals) or
+/// "distance". Each group has its own robust scale: an instrument whose angles are
+/// noisier than the σ given, relative to its positions, must not make good angles gross.
+fn row_groups<const N: usize, const M: usize>(o: &Observation<N, M>) -> Vec<usize> {
+    match o {
+        Observation::Pose { mask, .. } => (0..M).filter(|k| mask[*k]).collect(),
+        Observation::Inverse { .. } => (M..M + N).collect(),
+        Observation::Distance { .. } => vec![M + N],
+    }
+}
+
+/// The MAD scale of each group's studentized rows (the pooled one below
+/// [`MIN_GROUP_ROWS`]), floored at [`SCALE_FLOOR`].
+fn group_scales(first: &[Option<Deleted>], blocks: &[(usize, usize)], groups: &[usize]) -> Vec<f64> {
+    let count = groups.iter().copied().max().map_or(0, |g| g + 1);
+    let mut values = vec![Vec::new(); count];
+    for (d, &(row, _)) in first.iter().zip(blocks) {
+        for (c, v) in d.iter().flat_map(|d| d.studentized.iter().enumerate()) {
+            values[groups[row + c]].push(*v);
+        }
+    }
+    let all: Vec<f64> = values.iter().flatten().copied().collect();
+    let pooled = mad_scale(&all).max(SCALE_FLOOR);
+    values
+        .iter()
+        .map(|v| {
+            if v.len() >= MIN_GROUP_ROWS {
+                mad_scale(v).max(SCALE_FLOOR)
+            } else {
+                pooled
+            }
+        })
+        .collect()
+}
+
+/// Fewest rows for a group's own scale; a smaller group (a dozen distances, which one
+/// blunder drags together through the parameters they share) takes the pooled MAD of
+/// every row.
+pub const MIN_GROUP_ROWS: usize = 30;
 
 /// σ of each residual row of `o`, in the rows' units.
 fn row_sigmas<const N: usize, const M: usize>(o: &Observation<N, M>) -> Vec<f64> {
