@@ -75,7 +75,10 @@ mod tests {
             else {
                 panic!("a distance");
             };
-            let (a, b) = (real.forward(from).expect("reached"), real.forward(to).expect("reached"));
+            let (a, b) = (
+                real.forward(from).expect("reached"),
+                real.forward(to).expect("reached"),
+            );
             assert!((distance - (a - b).norm()).abs() < 1e-12);
             // Commanded to nominal positions: not the real ones.
             let n = nominal.forward(from).expect("reached");
