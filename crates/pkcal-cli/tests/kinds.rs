@@ -475,24 +475,42 @@ fn scissor_only_commands_refuse_another_kind_by_name() {
     // `plan`, `measure`, `calibrate`, `compensate` and `identify` work for every kind
     // (tests/generic_workflow.rs); what is still the scissor's alone is refused by name.
     let dir = folder("refuse");
-    // (`calibrate --base` and `identify --frame` work for every kind:
-    // tests/generic_stewart_map.rs, tests/generic_frame.rs.)
+    // (`calibrate --base`, `--frame`, `identify --frame` and `compensate --path` work for
+    // every kind: tests/generic_stewart_map.rs, generic_frame.rs, generic_paths.rs.)
     refused(
         &dir,
         &[
-            "compensate",
+            "calibrate",
             "--machine",
             "stewart.toml",
-            "--map",
-            "m.json",
-            "--path",
-            "p.csv",
+            "--measurements",
+            "m.csv",
+            "--method",
+            "rbf",
+            "--drop-outliers",
             "-o",
-            "c.csv",
+            "map.json",
         ],
         &[
-            "`pkcal compensate --path` supports only scissor-2015",
+            "`pkcal calibrate --drop-outliers` supports only scissor-2015",
             "is stewart",
         ],
+    );
+    // The frame's joint fit has no gross-error treatment: the combination is refused.
+    refused(
+        &dir,
+        &[
+            "identify",
+            "--machine",
+            "stewart.toml",
+            "--measurements",
+            "m.csv",
+            "--frame",
+            "--loss",
+            "huber",
+            "-o",
+            "id.toml",
+        ],
+        &["`pkcal identify --frame` with `--loss huber`", "is stewart"],
     );
 }
