@@ -62,7 +62,7 @@ mod tests {
         let real = nominal.with_params(&errors);
         let plan = DistancePlan {
             count: 5,
-            sigma_mm: 1e-300,
+            sigma_mm: 0.0, // read exactly (the caliper draws no noise at σ = 0)
             seed: 9,
         };
         let region: PoseBox<3> = [[-60.0, 60.0], [-60.0, 60.0], [0.0, 100.0]];

@@ -91,14 +91,7 @@ fn run<K: FrameKind<N, M>, const N: usize, const M: usize>(
         .as_ref()
         .context("-o FILE is needed: where to write the identified machine")?;
     let frame_path = frame_file_name(output);
-    let inputs: Vec<&Path> = [
-        args.machine.as_deref(),
-        args.measurements.as_deref(),
-        args.distances.as_deref(),
-    ]
-    .into_iter()
-    .flatten()
-    .collect();
+    let inputs = super::identify::input_paths(args);
     ensure_distinct(output, &inputs)?;
     ensure_distinct(&frame_path, &inputs)?;
     for out in [output.as_path(), frame_path.as_path()] {

@@ -108,14 +108,7 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         .output
         .as_ref()
         .context("-o FILE is needed: where to write the identified machine")?;
-    let inputs: Vec<&Path> = [
-        args.machine.as_deref(),
-        args.measurements.as_deref(),
-        args.distances.as_deref(),
-    ]
-    .into_iter()
-    .flatten()
-    .collect();
+    let inputs = input_paths(args);
     ensure_distinct(output, &inputs)?;
     ensure!(
         args.force || !output.exists(),
@@ -420,4 +413,16 @@ pub(super) fn print_report(r: &Identifiability) {
     for a in &r.advice {
         outln!("  advice: {a}");
     }
+}
+
+/// The files `identify` reads (the machine, measurements, distances), which no output may be.
+pub(super) fn input_paths(args: &IdentifyArgs) -> Vec<&Path> {
+    [
+        args.machine.as_deref(),
+        args.measurements.as_deref(),
+        args.distances.as_deref(),
+    ]
+    .into_iter()
+    .flatten()
+    .collect()
 }
