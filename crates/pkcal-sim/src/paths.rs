@@ -10,13 +10,41 @@ pub fn line<const M: usize>(from: &Pose<M>, to: &Pose<M>, n: usize) -> Vec<Pose<
     match n {
         0 => Vec::new(),
         1 => vec![*from],
-        _ => (0..n)
-            .map(|i| {
-                let t = i as f64 / (n - 1) as f64;
-                from + (to - from) * t
-            })
-            .collect(),
+        _ => (0..n).map(|i| line_point(from, to, i, n)).collect(),
     }
+}
+
+/// Point `i` of [`line`]`(from, to, n)`, for `n ≥ 2`.
+fn line_point<const M: usize>(from: &Pose<M>, to: &Pose<M>, i: usize, n: usize) -> Pose<M> {
+    let t = i as f64 / (n - 1) as f64;
+    from + (to - from) * t
+}
+
+/// [`line`] computed on rayon's threads: the same points, bit for bit, each written (and
+/// its memory first touched) by the thread that computes it. For paths of 10⁶ points,
+/// where writing them on one thread is a serial step of the whole run.
+#[must_use]
+pub fn line_parallel<const M: usize>(from: &Pose<M>, to: &Pose<M>, n: usize) -> Vec<Pose<M>> {
+    use rayon::prelude::*;
+    if n < 2 {
+        return line(from, to, n);
+    }
+    let mut points = Vec::with_capacity(n);
+    (0..n)
+        .into_par_iter()
+        .map(|i| line_point(from, to, i, n))
+        .collect_into_vec(&mut points);
+    points
+}
+
+/// `n` copies of `value`, written on rayon's threads (so that the pages of a large output
+/// are first touched, and zeroed by the kernel, on both cores rather than on one).
+#[must_use]
+pub fn filled_parallel<T: Copy + Send + Sync>(value: T, n: usize) -> Vec<T> {
+    use rayon::prelude::*;
+    let mut out = Vec::with_capacity(n);
+    out.par_extend(rayon::iter::repeat_n(value, n));
+    out
 }
 
 /// An `nx` × `ny` grid over the rectangle [x0, x1] × [y0, y1], row by row (x fastest).
@@ -78,6 +106,34 @@ mod tests {
         assert_eq!(pts[40], Pose::<2>::new(550.0, 300.0));
         assert!((pts[1].x - 160.0).abs() < 1e-12);
         assert_eq!(line(&Pose::<2>::zeros(), &Pose::<2>::zeros(), 0).len(), 0);
+    }
+
+    #[test]
+    fn the_parallel_line_is_the_serial_line_bit_for_bit() {
+        let (from, to) = (
+            Pose::<3>::new(-1.5, 300.0, 7.25),
+            Pose::<3>::new(550.0, -2.0e-3, 1e6),
+        );
+        for n in [0, 1, 2, 3, 4097, 100_003] {
+            let (serial, parallel) = (line(&from, &to, n), line_parallel(&from, &to, n));
+            assert_eq!(serial.len(), n);
+            let same = serial
+                .iter()
+                .zip(&parallel)
+                .all(|(a, b)| a.iter().zip(b.iter()).all(|(u, v)| u.to_bits() == v.to_bits()));
+            assert!(same && parallel.len() == n, "n = {n}");
+        }
+    }
+
+    #[test]
+    fn filled_parallel_holds_n_copies() {
+        let v = filled_parallel(Pose::<2>::new(1.0, -0.0), 70_001);
+        assert_eq!(v.len(), 70_001);
+        assert!(
+            v.iter()
+                .all(|p| p.x == 1.0 && p.y.to_bits() == (-0.0f64).to_bits())
+        );
+        assert!(filled_parallel(0u8, 0).is_empty());
     }
 
     #[test]

@@ -5,7 +5,7 @@ use pkcal_calib::{ErrorStats, correct};
 use pkcal_core::{Command, KinematicsError, Mechanism, Pose, Scissor};
 
 use crate::instrument::{Instrument, VirtualInstrument};
-use crate::paths::line;
+use crate::paths::{filled_parallel, line, line_parallel};
 use crate::physical::{PhysicalMachine, Unmodelled};
 
 /// The error component that the paper reports for a path.
@@ -47,7 +47,11 @@ impl PathSpec {
     /// The targets of the path.
     #[must_use]
     pub fn targets(&self) -> Vec<Pose<2>> {
-        line(&self.from, &self.to, self.points)
+        if self.points <= CHUNK {
+            line(&self.from, &self.to, self.points)
+        } else {
+            line_parallel(&self.from, &self.to, self.points)
+        }
     }
 }
 
@@ -302,11 +306,19 @@ fn simulate_path(
     iterations: usize,
 ) -> Result<PathResult, SimulationError> {
     let n = targets.len();
-    let (mut commands, mut before, mut after) = (
-        vec![Command::<2>::zeros(); n],
-        vec![Pose::<2>::zeros(); n],
-        vec![Pose::<2>::zeros(); n],
-    );
+    let (mut commands, mut before, mut after) = if n <= CHUNK {
+        (
+            vec![Command::<2>::zeros(); n],
+            vec![Pose::<2>::zeros(); n],
+            vec![Pose::<2>::zeros(); n],
+        )
+    } else {
+        (
+            filled_parallel(Command::<2>::zeros(), n),
+            filled_parallel(Pose::<2>::zeros(), n),
+            filled_parallel(Pose::<2>::zeros(), n),
+        )
+    };
     let run_chunk = |chunk: usize, points: &[Pose<2>], out: RunOut<'_>| {
         let instrument = VirtualInstrument::new(scenario.instrument, chunk_seed(scenario.seed, path, chunk));
         run_points(scenario, instrument, points, iterations, out).map_err(|(offset, source)| {
