@@ -133,7 +133,7 @@ where
     F: ErrorField<M> + ?Sized,
 {
     /// The field's value at `u` as the outside policy applies it.
-    #[inline]
+    #[inline(always)]
     fn value_at(&self, u: &Pose<M>) -> Pose<M> {
         if self.outside == Outside::Clamp && !self.field.contains(u) {
             self.field.error(&self.field.clamp(u))
@@ -154,8 +154,9 @@ where
         }
     }
 
-    /// G(u) alone: the fixed-point steps need no derivative.
-    #[inline]
+    /// G(u) alone: the fixed-point steps need no derivative. Always inlined: it is the
+    /// inner loop's only call, and a call costs as much as the rest of a nominal step.
+    #[inline(always)]
     fn residual(&self, u: &Pose<M>) -> Result<Pose<M>, KinematicsError> {
         let e = self.value_at(u);
         if self.nominal {
@@ -268,13 +269,102 @@ where
     // 1e-12 mm relative: the rounding floor of coordinates of a few hundred mm. Compared
     // squared, so that no square root is taken per step.
     let tolerance = 1e-12 * (1.0 + target.norm());
-    let tolerance_sq = tolerance * tolerance;
-    let mut u = *target;
-    let mut r = g.residual(&u)?;
+    let start = State {
+        u: *target,
+        r: g.residual(target)?,
+        step_sq: f64::INFINITY,
+        previous_sq: f64::INFINITY,
+        iterations: 0,
+    };
+    let solved = match fixed_point(&g, start, tolerance * tolerance) {
+        Ok(u) => u,
+        Err(state) => damped_newton(&g, state, tolerance * tolerance)?,
+    };
+    if outside == Outside::Refuse && !field.contains(&solved) {
+        return Err(CompensationError::outside(&solved));
+    }
+    Ok(solved)
+}
+
+/// Where [`solve_model_pose`]'s iteration stands: ν, G(ν), the last two steps squared and
+/// the iterations taken.
+struct State<const M: usize> {
+    u: Pose<M>,
+    r: Pose<M>,
+    step_sq: f64,
+    previous_sq: f64,
+    iterations: usize,
+}
+
+/// Armijo's factor (1 − 10⁻⁴·t)² on |G|² for a full step (t = 1).
+const FULL_STEP_SHRINK_SQ: f64 = (1.0 - 1e-4) * (1.0 - 1e-4);
+
+/// The undamped fixed-point steps ν ← ν − G(ν), while each contracts by at least 100× and
+/// decreases |G| (Armijo's condition), as for any machine's map: exactly the steps
+/// [`damped_newton`] would take there, without its bookkeeping (which cost a quarter of a
+/// compensation). `Ok(ν)` once converged; `Err(state)` where the general loop takes over.
+#[inline]
+fn fixed_point<Mech, F, const N: usize, const M: usize>(
+    g: &Residual<'_, Mech, F, N, M>,
+    mut s: State<M>,
+    tolerance_sq: f64,
+) -> Result<Pose<M>, State<M>>
+where
+    Mech: Mechanism<N, M>,
+    F: ErrorField<M> + ?Sized,
+{
+    while s.iterations < MAX_NEWTON_ITERATIONS {
+        let step = -s.r;
+        let step_sq = step.norm_squared();
+        let rho_sq = if s.previous_sq.is_finite() {
+            step_sq / s.previous_sq
+        } else {
+            f64::NAN
+        };
+        if step_sq <= tolerance_sq || error_bound_sq(step_sq, rho_sq) <= tolerance_sq {
+            return Ok(s.u + step);
+        }
+        if rho_sq > 1e-4 {
+            return Err(s);
+        }
+        let trial = s.u + step;
+        match g.residual(&trial) {
+            Ok(r) if r.norm_squared() <= FULL_STEP_SHRINK_SQ * step_sq => {
+                s = State {
+                    u: trial,
+                    r,
+                    step_sq,
+                    previous_sq: step_sq,
+                    iterations: s.iterations + 1,
+                };
+            }
+            _ => return Err(s),
+        }
+    }
+    Err(s)
+}
+
+/// [`solve_model_pose`]'s general loop from `state`: fixed-point or Newton steps, each
+/// damped, with the derivative refreshed where a step contracts by less than 100×.
+fn damped_newton<Mech, F, const N: usize, const M: usize>(
+    g: &Residual<'_, Mech, F, N, M>,
+    state: State<M>,
+    tolerance_sq: f64,
+) -> Result<Pose<M>, CompensationError>
+where
+    Mech: Mechanism<N, M>,
+    F: ErrorField<M> + ?Sized,
+{
+    let State {
+        mut u,
+        mut r,
+        mut step_sq,
+        mut previous_sq,
+        iterations,
+    } = state;
     // None: the fixed point (the identity in place of the inverse derivative).
     let mut inverse: Option<PoseJacobian<M>> = None;
-    let (mut step_sq, mut previous_sq) = (f64::INFINITY, f64::INFINITY);
-    for _ in 0..MAX_NEWTON_ITERATIONS {
+    for _ in iterations..MAX_NEWTON_ITERATIONS {
         let step = inverse.map_or(-r, |inv| -(inv * r));
         step_sq = step.norm_squared();
         // Unknown (NaN) before two steps of one method.
@@ -284,15 +374,11 @@ where
             f64::NAN
         };
         if step_sq <= tolerance_sq || error_bound_sq(step_sq, rho_sq) <= tolerance_sq {
-            u += step;
-            if outside == Outside::Refuse && !field.contains(&u) {
-                return Err(CompensationError::outside(&u));
-            }
-            return Ok(u);
+            return Ok(u + step);
         }
         // Contracting by less than 100× a step: take a (fresh) derivative.
         let refresh = rho_sq > 1e-4;
-        let next = damped_step(&g, u, r.norm_squared(), step, refresh)?;
+        let next = damped_step(g, u, r.norm_squared(), step, refresh)?;
         (u, r, previous_sq) = (next.u, next.r, step_sq);
         if let Some(jac) = next.jacobian {
             inverse = Some(newton_inverse(jac));

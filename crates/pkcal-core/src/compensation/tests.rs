@@ -298,3 +298,49 @@ fn a_field_without_a_unique_solution_is_reported_not_looped() {
     );
     assert!(matches!(r, Err(CompensationError::NoConvergence { .. })), "{r:?}");
 }
+
+#[test]
+fn the_fixed_point_prefix_takes_exactly_the_general_loops_steps() {
+    // The general loop alone (from the start, no prefix) must give the same bits, on
+    // gentle fields (all prefix), steep ones (handed over at once) and in between, for the
+    // nominal model and a model of its own.
+    let real = Scissor::paper_2015();
+    let nominal = real.to_nominal();
+    for s in [
+        [[1e-3, -2e-3], [5e-4, 1e-3]],
+        [[0.011, 0.0], [0.0, 0.009]],
+        [[0.3, -0.1], [0.2, 0.4]],
+        [[-1.6, 0.3], [0.2, -1.7]],
+    ] {
+        let field = linear_field(s, [0.5, -0.7]);
+        for model in [&nominal, &real] {
+            for k in 0..40 {
+                let target = Pose::<2>::new(200.0 + 200.0 * weyl(k, 0.618), 220.0 + 160.0 * weyl(k, 0.414));
+                let g = Residual {
+                    model,
+                    commands: core::marker::PhantomData,
+                    field: &field,
+                    target,
+                    outside: Outside::Extrapolate,
+                    nominal: model.is_nominal(),
+                };
+                let tolerance = 1e-12 * (1.0 + target.norm());
+                let start = State {
+                    u: target,
+                    r: g.residual(&target).expect("inside"),
+                    step_sq: f64::INFINITY,
+                    previous_sq: f64::INFINITY,
+                    iterations: 0,
+                };
+                let general = damped_newton(&g, start, tolerance * tolerance).expect("converges");
+                let solved =
+                    solve_model_pose(model, &field, &target, Outside::Extrapolate).expect("converges");
+                assert_eq!(
+                    [solved.x.to_bits(), solved.y.to_bits()],
+                    [general.x.to_bits(), general.y.to_bits()],
+                    "slope {s:?}, target {target}"
+                );
+            }
+        }
+    }
+}
