@@ -17,6 +17,9 @@ use pkcal_firmware::{Home, Options};
 
 use super::{GcodeArgs, load_delta};
 use crate::commands::read_text;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc::{self, Receiver, Sender, SyncSender};
+
 use crate::output::{ensure_distinct, write_atomic_with};
 
 /// Bytes read from the input at a time, and the output written once it holds this many.
@@ -58,7 +61,7 @@ pub fn gcode(args: &GcodeArgs) -> Result<()> {
         home: Some(route.home()?),
         ..Options::default()
     };
-    let outside_count = core::cell::Cell::new(0usize);
+    let outside_count = AtomicUsize::new(0);
     let mut rewriter = Rewriter::with_check(
         &options,
         |p: [f64; 3]| route.told(p, &outside_count),
@@ -75,10 +78,11 @@ pub fn gcode(args: &GcodeArgs) -> Result<()> {
         counts.most_pieces,
         args.output.display()
     );
-    if outside_count.get() > 0 {
+    let outside_count = outside_count.into_inner();
+    if outside_count > 0 {
         eprintln!(
             "note: {} points (ends and midpoints of pieces) lay outside the map's region ({} there)",
-            outside_count.get(),
+            outside_count,
             args.outside
         );
     }
@@ -102,6 +106,11 @@ fn firmware_geometry(args: &GcodeArgs, real: &LinearDelta) -> Result<LinearDelta
 }
 
 /// Rewrites the file at `input` block by block into `sink` (the output's temporary file).
+///
+/// Reading and rewriting run on a second thread while this one writes the finished blocks,
+/// so the writes' system time (a rewrite is ~7× its input) overlaps the rewriting instead
+/// of adding to it; the bytes and their order are those of a serial run. A refused line
+/// stops the rewrite; a failed write stops both and is the error reported.
 fn rewrite_file<F, C, E>(
     input: &Path,
     output: &Path,
@@ -109,23 +118,66 @@ fn rewrite_file<F, C, E>(
     sink: &mut dyn Write,
 ) -> Result<()>
 where
+    F: FnMut([f64; 3]) -> Result<[f64; 3], E> + Send,
+    C: FnMut([f64; 3]) -> Result<(), E> + Send,
+    E: core::fmt::Display,
+{
+    // Two blocks in flight: one being written, one being filled.
+    let (full, filled) = mpsc::sync_channel::<Vec<u8>>(1);
+    let (recycle, spare) = mpsc::channel::<Vec<u8>>();
+    std::thread::scope(|scope| {
+        let producer = scope.spawn(move || rewrite_blocks(input, rewriter, &full, &spare));
+        let written = write_blocks(sink, &filled, &recycle)
+            .with_context(|| format!("cannot write {}", output.display()));
+        // A failed write drops the receiver, which stops the producer at its next block.
+        drop(filled);
+        let rewritten = producer
+            .join()
+            .unwrap_or_else(|_| Err(anyhow::anyhow!("the G-code rewrite stopped unexpectedly")));
+        written.and(rewritten.map(|_| ()))
+    })
+}
+
+/// The producer's side of [`rewrite_file`]: each block of whole lines rewritten into a
+/// buffer, sent once it holds [`BLOCK`] bytes (and the rest at the end). `Ok(false)` when
+/// the writer stopped taking blocks (its error is the one reported).
+fn rewrite_blocks<F, C, E>(
+    input: &Path,
+    rewriter: &mut Rewriter<F, C>,
+    full: &SyncSender<Vec<u8>>,
+    spare: &Receiver<Vec<u8>>,
+) -> Result<bool>
+where
     F: FnMut([f64; 3]) -> Result<[f64; 3], E>,
     C: FnMut([f64; 3]) -> Result<(), E>,
     E: core::fmt::Display,
 {
     let mut lines = Blocks::open(input, BLOCK)?;
     let mut out = Vec::with_capacity(2 * BLOCK);
-    let cannot_write = || format!("cannot write {}", output.display());
     while let Some(text) = lines.next_lines(rewriter.lines())? {
         rewriter
             .rewrite(text, &mut out)
             .map_err(|e| anyhow::anyhow!("{}: {e}", input.display()))?;
         if out.len() >= BLOCK {
-            sink.write_all(&out).with_context(cannot_write)?;
-            out.clear();
+            let next = spare.try_recv().unwrap_or_else(|_| Vec::with_capacity(2 * BLOCK));
+            if full.send(core::mem::replace(&mut out, next)).is_err() {
+                return Ok(false);
+            }
         }
     }
-    sink.write_all(&out).with_context(cannot_write)
+    Ok(full.send(out).is_ok())
+}
+
+/// The writer's side of [`rewrite_file`]: every block received written to `sink` in
+/// order, its buffer handed back for reuse.
+fn write_blocks(sink: &mut dyn Write, filled: &Receiver<Vec<u8>>, recycle: &Sender<Vec<u8>>) -> std::io::Result<()> {
+    for mut block in filled {
+        sink.write_all(&block)?;
+        block.clear();
+        // The producer may have finished; a buffer nobody takes is simply freed.
+        let _ = recycle.send(block);
+    }
+    Ok(())
 }
 
 /// A text file handed out in blocks of whole lines, each checked as UTF-8 (a leading
@@ -280,13 +332,13 @@ impl Route<'_> {
     }
 
     /// The point the firmware is told for an intended point.
-    fn told(&self, p: [f64; 3], outside: &core::cell::Cell<usize>) -> Result<[f64; 3], String> {
+    fn told(&self, p: [f64; 3], outside: &AtomicUsize) -> Result<[f64; 3], String> {
         let pose = Pose::<3>::from(p);
         let q = match self.field {
             None => self.real.inverse(&pose).map_err(|e| e.to_string())?,
             Some(field) => {
                 if !field.contains(&pose) {
-                    outside.set(outside.get() + 1);
+                    outside.fetch_add(1, Ordering::Relaxed);
                 }
                 compensate(self.real, field, &pose, self.outside).map_err(|e| e.to_string())?
             }
