@@ -3,9 +3,10 @@
 Three ways, on the same commands of each kind (the paper-2015 scissor with the paper's
 errors; the default linear delta and Stewart platform with random errors of typical size):
 
-1. pkcal from Python, `Machine.forward` (the batch kernels, without the GIL, on rayon's
-   threads), with check=False (the bare kinematics, as the kernel) and check=True (each
-   command checked against the workspace first, as `pkcal fk`);
+1. pkcal from Python, `Machine.forward` (the per-pose kernels, without the GIL, on
+   rayon's threads), with check=False (the bare kinematics, as the kernel), with
+   check=False into a reused `out=` array (as the kernel's timing reuses its output), and
+   check=True (each command checked against the workspace first, as `pkcal fk`);
 2. the Rust batch kernel itself, `pkcal_core::batch::par_forward` (and the sequential
    `forward`), timed by the reference binary on the same commands;
 3. the same forward kinematics written in vectorised NumPy below (the scissor: two circle
@@ -244,6 +245,8 @@ def bench(kind, n, repeats, reference):
     assert gap < tolerance, f"the NumPy version computes something else ({gap} mm)"
     python_nocheck = median_time(lambda: machine.forward(commands, check=False), repeats)
     python_check = median_time(lambda: machine.forward(commands), repeats)
+    buffer = np.empty_like(by_pkcal)
+    python_out = median_time(lambda: machine.forward(commands, check=False, out=buffer), repeats)
     numpy_time = median_time(lambda: numpy_version(machine, commands), repeats)
     rust = rust_kernel(reference, machine, commands, repeats)
 
@@ -256,6 +259,8 @@ def bench(kind, n, repeats, reference):
     print(f"  Rust batch kernel forward (1 thr)  {per(rust['forward_s'])}")
     print(f"  Python Machine.forward check=False {per(python_nocheck)}  "
           f"= {python_nocheck / rust['par_forward_s']:.2f}× the kernel")
+    print(f"  Python Machine.forward(out=buffer) {per(python_out)}  "
+          f"= {python_out / rust['par_forward_s']:.2f}× the kernel (check=False, a reused output)")
     print(f"  Python Machine.forward (checked)   {per(python_check)}  "
           f"= {python_check / rust['par_forward_s']:.2f}× the kernel")
     print(f"  vectorised NumPy                   {per(numpy_time)}  "

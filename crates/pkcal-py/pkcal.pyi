@@ -112,30 +112,36 @@ class Machine:
     def nominal(self) -> Machine:
         """The same machine without errors (the controller's model)."""
     @overload
-    def ideal_inverse(self, poses: _ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise") -> _Array:
-        """Nominal inverse kinematics: poses (n, M) mm → commands (n, N) mm."""
+    def ideal_inverse(self, poses: _ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise", out: _Array | None = None) -> _Array:
+        """Nominal inverse kinematics: poses (n, M) mm → commands (n, N) mm.
+
+        out: a float64, C-contiguous array of the result's shape ((n, N), or (N,) for one
+        pose) to write into and return instead of a new array (reuse it between calls to
+        save the allocation and its page faults); refused with TypeError/ValueError for
+        another dtype, shape or layout, or one sharing memory with the input. On an error
+        its contents are unspecified. The same `out` for every method of Machine."""
     @overload
-    def ideal_inverse(self, poses: _ArrayLike, *, check: bool = True, errors: Literal["nan"]) -> tuple[_Array, _Mask]: ...
+    def ideal_inverse(self, poses: _ArrayLike, *, check: bool = True, errors: Literal["nan"], out: _Array | None = None) -> tuple[_Array, _Mask]: ...
     @overload
-    def inverse(self, poses: _ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise") -> _Array:
+    def inverse(self, poses: _ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise", out: _Array | None = None) -> _Array:
         """Real inverse kinematics (Newton): poses (n, M) mm → commands (n, N) mm."""
     @overload
-    def inverse(self, poses: _ArrayLike, *, check: bool = True, errors: Literal["nan"]) -> tuple[_Array, _Mask]: ...
+    def inverse(self, poses: _ArrayLike, *, check: bool = True, errors: Literal["nan"], out: _Array | None = None) -> tuple[_Array, _Mask]: ...
     @overload
-    def ideal_forward(self, commands: _ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise") -> _Array:
+    def ideal_forward(self, commands: _ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise", out: _Array | None = None) -> _Array:
         """Nominal forward kinematics: commands (n, N) mm → poses (n, M) mm."""
     @overload
-    def ideal_forward(self, commands: _ArrayLike, *, check: bool = True, errors: Literal["nan"]) -> tuple[_Array, _Mask]: ...
+    def ideal_forward(self, commands: _ArrayLike, *, check: bool = True, errors: Literal["nan"], out: _Array | None = None) -> tuple[_Array, _Mask]: ...
     @overload
-    def forward(self, commands: _ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise") -> _Array:
+    def forward(self, commands: _ArrayLike, *, check: bool = True, errors: Literal["raise"] = "raise", out: _Array | None = None) -> _Array:
         """Real forward kinematics: commands (n, N) mm → poses (n, M) mm."""
     @overload
-    def forward(self, commands: _ArrayLike, *, check: bool = True, errors: Literal["nan"]) -> tuple[_Array, _Mask]: ...
-    def ideal_jacobian(self, commands: _ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
+    def forward(self, commands: _ArrayLike, *, check: bool = True, errors: Literal["nan"], out: _Array | None = None) -> tuple[_Array, _Mask]: ...
+    def ideal_jacobian(self, commands: _ArrayLike, *, check: bool = True, errors: str = "raise", out: _Array | None = None) -> Any:
         """∂pose/∂command of the nominal model: (n, M, N), mm/mm."""
-    def jacobian(self, commands: _ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
+    def jacobian(self, commands: _ArrayLike, *, check: bool = True, errors: str = "raise", out: _Array | None = None) -> Any:
         """∂pose/∂command of the real machine: (n, M, N), mm/mm."""
-    def param_jacobian(self, commands: _ArrayLike, *, check: bool = True, errors: str = "raise") -> Any:
+    def param_jacobian(self, commands: _ArrayLike, *, check: bool = True, errors: str = "raise", out: _Array | None = None) -> Any:
         """∂pose/∂params of the real machine: (n, M, P), columns in param_names order."""
     def __eq__(self, other: object, /) -> bool: ...
 
@@ -156,10 +162,10 @@ class Map:
     def version(self) -> int:
         """The map file's format version: 1 (the scissor's) or 2."""
     @overload
-    def compensate(self, machine: Machine, targets: _ArrayLike, outside: Literal["refuse", "clamp", "extrapolate"] = "refuse", *, errors: Literal["raise"] = "raise") -> _Array:
+    def compensate(self, machine: Machine, targets: _ArrayLike, outside: Literal["refuse", "clamp", "extrapolate"] = "refuse", *, errors: Literal["raise"] = "raise", out: _Array | None = None) -> _Array:
         """Commands (n, N) mm that reach targets (n, M) mm. Raises CompensationError, KinematicsError, MapFileError."""
     @overload
-    def compensate(self, machine: Machine, targets: _ArrayLike, outside: Literal["refuse", "clamp", "extrapolate"] = "refuse", *, errors: Literal["nan"]) -> tuple[_Array, _Mask]: ...
+    def compensate(self, machine: Machine, targets: _ArrayLike, outside: Literal["refuse", "clamp", "extrapolate"] = "refuse", *, errors: Literal["nan"], out: _Array | None = None) -> tuple[_Array, _Mask]: ...
     @property
     def machine(self) -> Machine: ...
     @property
@@ -296,7 +302,20 @@ class Identification:
     @property
     def evaluations(self) -> int: ...
     @property
-    def frame(self) -> dict[str, float] | None: ...
+    def frame(self) -> dict[str, float] | None:
+        """The frame fitted with frame=True: scissor {tx, ty: mm, rotation: rad}; 3-D kinds
+        {tx, ty, tz: mm, rx, ry, rz: degrees} (R = Rz·Ry·Rx); None without frame."""
+    @property
+    def frame_std_errors(self) -> dict[str, float | None] | None:
+        """The frame's standard errors (units of `frame`; None where held or not determined)."""
+    @property
+    def gross_errors(self) -> list[dict[str, Any]]:
+        """Other kinds: gross errors dropped (else down-weighted by Huber): {"row": 0-based,
+        "residual": fit − measured per measured coordinate (mm, degrees), "statistic",
+        "threshold" (robust σ)}. Empty for the scissor (see outlier_rows)."""
+    @property
+    def dropped_rows(self) -> list[int]:
+        """Other kinds: rows (0-based) left out with drop_outliers=True."""
     @property
     def warnings(self) -> list[str]: ...
     @property
@@ -322,13 +341,18 @@ def identify(
     sigma_urad: float | None = None,
 ) -> Identification:
     """Identifies error parameters from commands (n, N) mm and measured poses (n, M) mm
-    (rad for angles), as `pkcal identify`. Scissor: loss, frame, drop_outliers as the CLI.
-    Other kinds (pkcal's generic engine): NaN in `measured` marks a coordinate not
-    measured (a delta's z probe: x, y NaN); tie: groups moving together; bounds: {name:
-    (min, max)}; priors: {name: σ} (parameter units); sigma_um / sigma_urad: σ of a
-    measured length (µm, default 10) / angle (µrad, default 10); loss "l2" only. Only the
-    base set moves; the others are in not_identified with std_errors None (never 0).
-    Raises CalibrationError, ValueError."""
+    (degrees for the Stewart's angles a, b, c), as `pkcal identify`, with the same results.
+    Scissor: loss, frame ({tx, ty mm, rotation rad}), drop_outliers as the CLI. Other kinds
+    (pkcal's generic engine, as `pkcal identify` runs it: the data's locks, gross errors
+    refused unless drop_outliers=True leaves them out or loss="huber" down-weights them,
+    the held-out check, standard errors scaled by the residuals' variance factor): NaN in
+    `measured` marks a coordinate not measured (a delta's z probe: x, y NaN); frame=True
+    fits the instrument's frame {tx, ty, tz mm; rx, ry, rz degrees} jointly (full poses,
+    l2 only); tie: groups moving together; bounds: {name: (min, max)}; priors: {name: σ}
+    (parameter units); sigma_um / sigma_urad: σ of a measured length (µm, default 10) /
+    angle (µrad, default 10). Only the base set moves; the others are in not_identified
+    with std_errors None (never 0). Raises CalibrationError (gross errors, naming the row,
+    residual and threshold; a failed solve or check), ValueError (bad options)."""
 
 def simulate(
     scenario: _Source | None = None,

@@ -87,6 +87,74 @@ pub fn rows<'py>(obj: &Bound<'py, PyAny>, what: &str, axes: &[&str]) -> PyResult
     }
 }
 
+/// The shape of a batch's output: (n, *row_shape), or `row_shape` alone for a single input.
+#[must_use]
+pub fn output_shape(n: usize, row_shape: &[usize], single: bool) -> Vec<usize> {
+    let mut shape: Vec<usize> = if single { Vec::new() } else { vec![n] };
+    shape.extend_from_slice(row_shape);
+    shape
+}
+
+/// The array a batch writes into: `out` when given (float64, C-contiguous, writeable, of
+/// `shape`), else a new zeroed one.
+///
+/// # Errors
+/// `TypeError` for another type or dtype, `ValueError` for another shape, a non-contiguous
+/// or read-only array.
+pub fn output_array<'py>(
+    py: Python<'py>,
+    out: Option<&Bound<'py, PyAny>>,
+    shape: &[usize],
+    axes: &[&str],
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let Some(out) = out else {
+        // Zeroed by calloc: a large array's pages come fresh from the system and are first
+        // touched by the batch, on every core.
+        return Ok(PyArrayDyn::<f64>::zeros(py, IxDyn(shape), false));
+    };
+    let expected = format!("shape {} (values of {} per input row)", shape_text(shape), axes.join(", "));
+    let Ok(untyped) = out.cast::<PyUntypedArray>() else {
+        return Err(PyTypeError::new_err(format!(
+            "out must be a NumPy float64 array of {expected}, got {}",
+            out.get_type().name()?
+        )));
+    };
+    let dtype = untyped.dtype();
+    if !dtype.is_equiv_to(&numpy::dtype::<f64>(py)) {
+        return Err(PyTypeError::new_err(format!(
+            "out has dtype {dtype}, not float64: create it with numpy.empty({}, dtype=float)",
+            shape_text(shape)
+        )));
+    }
+    if untyped.shape() != shape {
+        return Err(PyValueError::new_err(format!(
+            "out must have {expected}, got shape {}",
+            shape_text(untyped.shape())
+        )));
+    }
+    if !untyped.is_c_contiguous() {
+        return Err(PyValueError::new_err(
+            "out must be C-contiguous (as numpy.empty makes it), got a strided view; pass a contiguous array or no out",
+        ));
+    }
+    Ok(out.cast::<PyArrayDyn<f64>>()?.clone())
+}
+
+/// What a batch written into an [`output_array`] returns: the array, or with a mask
+/// (errors="nan") the tuple (array, ok).
+pub fn array_or_pair<'py>(
+    py: Python<'py>,
+    values: Bound<'py, PyArrayDyn<f64>>,
+    ok: Option<Vec<bool>>,
+    single: bool,
+) -> PyResult<Bound<'py, PyAny>> {
+    let values = values.into_any();
+    match ok {
+        None => Ok(values),
+        Some(ok) => Ok(pyo3::types::PyTuple::new(py, [values, mask(py, ok, single)?])?.into_any()),
+    }
+}
+
 /// An output array of shape (n, *row_shape) from row-major values, or `row_shape` alone
 /// for a single input.
 pub fn output<'py>(
@@ -96,21 +164,9 @@ pub fn output<'py>(
     row_shape: &[usize],
     single: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let mut shape: Vec<usize> = if single { Vec::new() } else { vec![n] };
-    shape.extend_from_slice(row_shape);
-    let array = Array::from_shape_vec(IxDyn(&shape), values)
+    let array = Array::from_shape_vec(IxDyn(&output_shape(n, row_shape, single)), values)
         .map_err(|e| PyValueError::new_err(format!("internal error: output shape: {e}")))?;
     Ok(PyArrayDyn::from_owned_array(py, array).into_any())
-}
-
-/// The mask of rows that succeeded: a bool array (n,), or a bool for a single input.
-pub fn mask<'py>(py: Python<'py>, ok: Vec<bool>, single: bool) -> PyResult<Bound<'py, PyAny>> {
-    if single {
-        return Ok(pyo3::types::PyBool::new(py, ok.first().copied().unwrap_or(false))
-            .to_owned()
-            .into_any());
-    }
-    Ok(PyArray1::from_vec(py, ok).into_any())
 }
 
 /// What a batch returns: the values (as [`output`]), or with a mask (errors="nan") the
@@ -127,6 +183,16 @@ pub fn values_or_pair<'py>(
         None => Ok(values),
         Some(ok) => Ok(pyo3::types::PyTuple::new(py, [values, mask(py, ok, single)?])?.into_any()),
     }
+}
+
+/// The mask of rows that succeeded: a bool array (n,), or a bool for a single input.
+pub fn mask<'py>(py: Python<'py>, ok: Vec<bool>, single: bool) -> PyResult<Bound<'py, PyAny>> {
+    if single {
+        return Ok(pyo3::types::PyBool::new(py, ok.first().copied().unwrap_or(false))
+            .to_owned()
+            .into_any());
+    }
+    Ok(PyArray1::from_vec(py, ok).into_any())
 }
 
 /// `errors=`: false for "raise" (a failing row raises), true for "nan" (NaN rows and a

@@ -1,28 +1,29 @@
 //! `pkcal.identify`, `pkcal.analyze` and their result types.
 
-use numpy::ndarray::Array2;
-use numpy::{PyArray1, PyArray2};
+use numpy::PyArray1;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use crate::adapter::Machine;
 use crate::adapter::identify::{
-    self as adapter, AnalysisOut, Identified, IdentifyArgs, free_params, parse_loss,
+    self as adapter, AnalysisOut, IdentifyArgs, free_params, parse_loss,
 };
 use crate::adapter::nd_ident::{self, NdArgs};
+use crate::adapter::nd_robust::{self, Treat};
 use crate::arrays;
 use crate::errors::IntoPyResult;
 use crate::machine::PyMachine;
+use crate::identification::PyIdentification;
 use crate::maps::{json_loads, warn_all};
 
 /// The identifiability of a set of error parameters from a set of poses.
 #[pyclass(name = "Analysis", module = "pkcal", frozen)]
 pub struct PyAnalysis {
-    inner: AnalysisOut,
+    pub(crate) inner: AnalysisOut,
 }
 
-fn directions<'py>(py: Python<'py>, ds: &[Vec<(String, f64)>]) -> PyResult<Bound<'py, PyList>> {
+pub(crate) fn directions<'py>(py: Python<'py>, ds: &[Vec<(String, f64)>]) -> PyResult<Bound<'py, PyList>> {
     let list = PyList::empty(py);
     for d in ds {
         let dict = PyDict::new(py);
@@ -260,7 +261,7 @@ pub fn analyze(
     let view = rows.view();
     let m = &machine.inner;
     if !matches!(m, Machine::Scissor(_)) {
-        refuse_frame(m, frame, false)?;
+        refuse_frame(frame)?;
         let args = generic.args(params, fix)?;
         let inner = py.detach(|| nd_ident::analyze(m, view, &args)).py_err(py)?;
         return Ok(PyAnalysis { inner });
@@ -271,172 +272,21 @@ pub fn analyze(
     Ok(PyAnalysis { inner })
 }
 
-/// Refuses the scissor's options (frame, drop_outliers) for the other kinds.
-fn refuse_frame(m: &Machine, frame: bool, drop_outliers: bool) -> PyResult<()> {
-    for (name, on) in [("frame=True", frame), ("drop_outliers=True", drop_outliers)] {
-        if on {
-            return Err(PyValueError::new_err(format!(
-                "{name}: the {} kind is identified by pkcal's generic engine, which has no such option (the scissor's only)",
-                m.kind()
-            )));
-        }
+/// Refuses `frame=True` in the analysis of planned poses of the other kinds (the CLI's
+/// `identify --analyze --frame`).
+fn refuse_frame(frame: bool) -> PyResult<()> {
+    if !frame {
+        return Ok(());
     }
-    Ok(())
-}
-
-/// The result of `pkcal.identify`.
-#[pyclass(name = "Identification", module = "pkcal", frozen)]
-pub struct PyIdentification {
-    inner: Identified,
-}
-
-fn named<'py>(py: Python<'py>, names: &[String], values: &[f64]) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    for (n, v) in names.iter().zip(values) {
-        d.set_item(n, v)?;
-    }
-    Ok(d)
-}
-
-#[pymethods]
-impl PyIdentification {
-    /// The identified machine.
-    #[getter]
-    fn machine(&self) -> PyMachine {
-        PyMachine {
-            inner: self.inner.machine.clone(),
-        }
-    }
-    /// Names of the identified parameters (a base set, and the frame's when asked for).
-    #[getter]
-    fn names(&self) -> Vec<String> {
-        self.inner.names.clone()
-    }
-    /// Identified values, name → value (mm, rad or dimensionless).
-    #[getter]
-    fn values<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        named(py, &self.inner.names, &self.inner.values)
-    }
-    /// Standard errors, name → σ (units of the parameter), from σ²(JᵀJ)⁺; `None` for a
-    /// parameter the data do not determine (see `not_determined`).
-    #[getter]
-    fn std_errors<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(py);
-        for (n, e) in self.inner.names.iter().zip(&self.inner.std_errors) {
-            d.set_item(n, *e)?;
-        }
-        Ok(d)
-    }
-    /// The combinations of the identified parameters the data do not determine at the
-    /// estimate (dicts parameter → coefficient, largest ±1); empty when all are determined.
-    #[getter]
-    fn not_determined<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
-        directions(py, &self.inner.not_determined)
-    }
-    /// Correlation matrix of the identified parameters, (p, p), rows and columns in `names`
-    /// order.
-    #[getter]
-    fn correlation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let p = self.inner.names.len();
-        let array = Array2::from_shape_vec((p, p), self.inner.correlation.clone())
-            .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
-        Ok(PyArray2::from_owned_array(py, array))
-    }
-    /// Singular values of the column-scaled Jacobian at the identified machine.
-    #[getter]
-    fn singular_values<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_vec(py, self.inner.analysis.singular_values.clone())
-    }
-    /// Numerical rank at the identified machine.
-    #[getter]
-    fn rank(&self) -> usize {
-        self.inner.analysis.rank
-    }
-    /// Directions the poses cannot separate (dicts parameter → coefficient).
-    #[getter]
-    fn unidentifiable<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
-        directions(py, &self.inner.analysis.unidentifiable)
-    }
-    /// What to measure next, in plain words (the other kinds than the scissor).
-    #[getter]
-    fn advice(&self) -> Vec<String> {
-        self.inner.analysis.advice.clone()
-    }
-    /// The identifiability at the identified machine.
-    #[getter]
-    fn analysis(&self) -> PyAnalysis {
-        PyAnalysis {
-            inner: self.inner.analysis.clone(),
-        }
-    }
-    /// The identifiability at the starting machine.
-    #[getter]
-    fn analysis_at_start(&self) -> PyAnalysis {
-        PyAnalysis {
-            inner: self.inner.start_analysis.clone(),
-        }
-    }
-    /// Requested parameters kept at their start values (not separable here).
-    #[getter]
-    fn not_identified(&self) -> Vec<String> {
-        self.inner.not_identified.clone()
-    }
-    /// RMS of the Euclidean residual before the identification, µm.
-    #[getter]
-    fn rms_before_um(&self) -> f64 {
-        self.inner.rms_um[0]
-    }
-    /// RMS of the Euclidean residual after, µm.
-    #[getter]
-    fn rms_after_um(&self) -> f64 {
-        self.inner.rms_um[1]
-    }
-    /// Rows (0-based, of the given arrays) whose residual is a gross error.
-    #[getter]
-    fn outlier_rows(&self) -> Vec<usize> {
-        self.inner.outlier_rows.clone()
-    }
-    /// Function evaluations of the solver.
-    #[getter]
-    fn evaluations(&self) -> usize {
-        self.inner.evaluations
-    }
-    /// The instrument's frame {"tx": mm, "ty": mm, "rotation": rad}, or None.
-    #[getter]
-    fn frame<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let Some([tx, ty, r]) = self.inner.frame else {
-            return Ok(None);
-        };
-        let d = PyDict::new(py);
-        d.set_item("tx", tx)?;
-        d.set_item("ty", ty)?;
-        d.set_item("rotation", r)?;
-        Ok(Some(d))
-    }
-    /// Warnings (gross errors dropped or down-weighted), also issued as UserWarning.
-    #[getter]
-    fn warnings(&self) -> Vec<String> {
-        self.inner.warnings.clone()
-    }
-    /// The object `pkcal identify --json` prints (with `outlier_rows`, 0-based rows, in
-    /// place of `outlier_lines`).
-    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        json_loads(py, &self.inner.json.to_string())
-    }
-    fn __repr__(&self) -> String {
-        format!(
-            "pkcal.Identification({} parameters, residual {:.4} → {:.6} µm rms)",
-            self.inner.names.len(),
-            self.inner.rms_um[0],
-            self.inner.rms_um[1]
-        )
-    }
+    Err(PyValueError::new_err(
+        "frame=True: the analysis of planned poses is made in the machine's own frame (`pkcal identify --analyze --frame` is refused too); drop frame (identify(..., frame=True) reports the frame's overlap with the machine once measured)",
+    ))
 }
 
 /// Identifies the error parameters of a machine from measurements, as `pkcal identify`.
 ///
 /// machine: the starting machine (its errors are the start values). commands: (n, N)
-/// actuator inputs, mm; measured: (n, M) measured poses, mm (rad for the Stewart's
+/// actuator inputs, mm; measured: (n, M) measured poses, mm (degrees for the Stewart's
 /// angles). params: names to identify (None: all); fix: names kept at their start values.
 ///
 /// The scissor: as `pkcal identify`; loss: "l2" or "huber"; frame: identify the
@@ -444,19 +294,27 @@ impl PyIdentification {
 /// for gross errors (unless dropped or loss="huber"), a failed solve, or a model that
 /// predicts held-out poses worse than the start.
 ///
-/// The other kinds (the linear delta, the Stewart platform): pkcal-calib's generic
-/// engine. A NaN in `measured` marks a coordinate that was not measured (a delta's bed
-/// probe: x and y NaN, z measured); a row must measure at least one. tie: groups of names
-/// that move together by the same amount ([["radius_a", "radius_b", "radius_c"]]: Klipper's
-/// one delta_radius); bounds: {name: (min, max)} enforced, in parameter units; priors:
-/// {name: σ} in parameter units; sigma_um / sigma_urad: σ of a measured length (µm,
-/// default 10) / angle (µrad, default 10) coordinate. loss must be "l2"; frame and
-/// drop_outliers are the scissor's. Only the base set (`analysis.base`) is moved; the
-/// others stay at their start values, are listed in `not_identified`, and their standard
-/// error is None (never 0); `unidentifiable` names the combinations the data do not see.
-/// `values` of a tied group `a+b` is its first member's value. rms_before_um and
-/// rms_after_um are over the measured length coordinates. Raises ValueError for a bad
-/// option (naming it), CalibrationError for a solve that fails.
+/// The other kinds (the linear delta, the Stewart platform): pkcal-calib's generic engine
+/// as `pkcal identify` runs it, with the CLI's results bit for bit on the same data: the
+/// data's locks (held parameters, listed in `advice`), the count of measured values, the
+/// leave-one-out residual test for gross errors (refused by default, naming the row, its
+/// residual and the threshold; left out with drop_outliers=True, listed in `dropped_rows`
+/// and `gross_errors`; down-weighted with loss="huber"), the held-out check, and standard
+/// errors scaled by the residuals' variance factor. frame=True fits the instrument's frame
+/// jointly (`pkcal identify --frame`: full poses, loss "l2", no drop_outliers): `.frame`
+/// {tx, ty, tz: mm; rx, ry, rz: degrees, R = Rz·Ry·Rx} and `.frame_std_errors`. A NaN in
+/// `measured` marks a coordinate that was not measured (a delta's bed probe: x and y NaN,
+/// z measured); a row must measure at least one. Angles (the Stewart's a, b, c) are
+/// degrees. tie: groups of names that move together by the same amount ([["radius_a",
+/// "radius_b", "radius_c"]]: Klipper's one delta_radius); bounds: {name: (min, max)}
+/// enforced, in parameter units; priors: {name: σ} in parameter units; sigma_um /
+/// sigma_urad: σ of a measured length (µm, default 10) / angle (µrad, default 10)
+/// coordinate. Only the base set (`analysis.base`) is moved; the others stay at their
+/// start values, are listed in `not_identified`, and their standard error is None (never
+/// 0); `unidentifiable` names the combinations the data do not see. `values` of a tied
+/// group `a+b` is its first member's value. rms_before_um and rms_after_um are over the
+/// measured length coordinates. Raises ValueError for a bad option (naming it),
+/// CalibrationError for gross errors, a failed check or a solve that fails.
 #[pyfunction]
 #[pyo3(signature = (machine, commands, measured, params = None, loss = "l2", *, fix = None, frame = false, drop_outliers = false, tie = None, bounds = None, priors = None, sigma_um = None, sigma_urad = None))]
 #[allow(clippy::too_many_arguments)]
@@ -525,19 +383,17 @@ fn identify_generic(
     generic: &GenericOptions<'_, '_>,
 ) -> PyResult<PyIdentification> {
     let m = &machine.inner;
-    parse_loss(loss).py_err(py)?;
-    if loss != "l2" {
-        return Err(PyValueError::new_err(format!(
-            "loss={loss:?}: the {} kind is identified by pkcal's generic engine, which has the \"l2\" loss only",
-            m.kind()
-        )));
-    }
-    refuse_frame(m, frame, drop_outliers)?;
+    let treat = Treat {
+        frame,
+        huber: parse_loss(loss).py_err(py).map(|_| loss == "huber")?,
+        drop_outliers,
+    };
     let args = generic.args(params, fix)?;
     let q = arrays::rows(commands, "commands", &m.command_axes())?;
     let p = arrays::rows(measured, "measured", &m.pose_axes())?;
     let (qv, pv) = (q.view(), p.view());
     arrays::same_rows(&qv, "commands", &pv, "measured")?;
-    let inner = py.detach(|| nd_ident::identify(m, qv, pv, &args)).py_err(py)?;
+    let inner = py.detach(|| nd_robust::identify(m, qv, pv, &args, treat)).py_err(py)?;
+    warn_all(py, &inner.warnings)?;
     Ok(PyIdentification { inner })
 }

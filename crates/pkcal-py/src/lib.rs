@@ -11,6 +11,7 @@
 pub mod adapter;
 pub mod arrays;
 pub mod errors;
+pub mod identification;
 pub mod identify;
 pub mod machine;
 pub mod maps;
@@ -31,7 +32,7 @@ fn pkcal(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<machine::PyMachine>()?;
     m.add_class::<maps::PyMap>()?;
     m.add_class::<identify::PyAnalysis>()?;
-    m.add_class::<identify::PyIdentification>()?;
+    m.add_class::<identification::PyIdentification>()?;
     m.add_function(wrap_pyfunction!(maps::fit_map, m)?)?;
     m.add_function(wrap_pyfunction!(identify::identify, m)?)?;
     m.add_function(wrap_pyfunction!(identify::analyze, m)?)?;

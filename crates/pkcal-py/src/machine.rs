@@ -1,11 +1,12 @@
 //! `pkcal.Machine`: a mechanism of a registered kind, its files, its error parameters and
 //! its vectorised kinematics.
 
+use numpy::PyArrayMethods;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::adapter::kinematics::{Op, Options, output_width, run};
+use crate::adapter::kinematics::{Op, Options, output_width, run_into};
 use crate::adapter::machine::{Value, default_machine, from_keywords, from_toml};
 use crate::adapter::{Machine, read_text};
 use crate::arrays;
@@ -115,23 +116,37 @@ impl PyMachine {
         py: Python<'py>,
         op: Op,
         input: &Bound<'py, PyAny>,
-        check: bool,
-        errors: &str,
+        (check, errors): (bool, &str),
+        out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let nan = arrays::parse_errors_mode(errors)?;
+        let machine = &self.inner;
         let (what, axes) = if op.takes_poses() {
-            ("poses", self.inner.pose_axes())
+            ("poses", machine.pose_axes())
         } else {
-            ("commands", self.inner.command_axes())
+            ("commands", machine.command_axes())
         };
         let rows = arrays::rows(input, what, &axes)?;
         let view = rows.view();
-        let machine = &self.inner;
-        let out = py
-            .detach(|| run(machine, op, view, Options { check, nan }))
-            .py_err(py)?;
         let (_, row_shape) = output_width(machine, op);
-        arrays::values_or_pair(py, (out.values, out.ok), view.nrows(), &row_shape, rows.single())
+        let shape = arrays::output_shape(view.nrows(), &row_shape, rows.single());
+        let out_axes = if op.takes_poses() {
+            machine.command_axes()
+        } else {
+            machine.pose_axes()
+        };
+        let array = arrays::output_array(py, out, &shape, &out_axes)?;
+        let mut written = array.try_readwrite().map_err(|e| {
+            PyValueError::new_err(format!(
+                "out must be writeable and share no memory with the {what} ({e})"
+            ))
+        })?;
+        let values = written.as_slice_mut().map_err(|e| PyValueError::new_err(format!("out: {e}")))?;
+        let ok = py
+            .detach(|| run_into(machine, op, view, Options { check, nan }, values))
+            .py_err(py)?;
+        drop(written);
+        arrays::array_or_pair(py, array, ok, rows.single())
     }
 }
 
@@ -282,99 +297,108 @@ impl PyMachine {
     /// With check=True (the default) every pose is checked against the workspace and every
     /// command against the strokes, as `pkcal ik` does; check=False gives the bare formula.
     /// errors="raise" raises KinematicsError naming the first failing row (`.row`);
-    /// errors="nan" returns (commands, ok) with NaN rows where ok is False. Runs without
+    /// errors="nan" returns (commands, ok) with NaN rows where ok is False. out: a float64,
+    /// C-contiguous array of the result's shape to write into (and return) instead of a new
+    /// one, e.g. reused between calls; on an error its contents are unspecified. Runs without
     /// the GIL, in parallel for large n.
-    #[pyo3(signature = (poses, *, check = true, errors = "raise"))]
+    #[pyo3(signature = (poses, *, check = true, errors = "raise", out = None))]
     fn ideal_inverse<'py>(
         &self,
         py: Python<'py>,
         poses: &Bound<'py, PyAny>,
         check: bool,
         errors: &str,
+        out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        self.kinematics(py, Op::IdealInverse, poses, check, errors)
+        self.kinematics(py, Op::IdealInverse, poses, (check, errors), out)
     }
 
     /// Inverse kinematics of the real machine (Newton's method on `forward`): poses (n, M)
-    /// in mm → commands (n, N) in mm. Checks and errors as `ideal_inverse` (`pkcal ik
+    /// in mm → commands (n, N) in mm. Checks, errors and out as `ideal_inverse` (`pkcal ik
     /// --real`).
-    #[pyo3(signature = (poses, *, check = true, errors = "raise"))]
+    #[pyo3(signature = (poses, *, check = true, errors = "raise", out = None))]
     fn inverse<'py>(
         &self,
         py: Python<'py>,
         poses: &Bound<'py, PyAny>,
         check: bool,
         errors: &str,
+        out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        self.kinematics(py, Op::Inverse, poses, check, errors)
+        self.kinematics(py, Op::Inverse, poses, (check, errors), out)
     }
 
     /// Ideal (nominal-model) forward kinematics: commands (n, N) or (N,) in mm → poses
     /// (n, M) or (M,) in mm. With check=True every command is checked against the strokes
-    /// and the gap limits; errors as `ideal_inverse`.
-    #[pyo3(signature = (commands, *, check = true, errors = "raise"))]
+    /// and the gap limits; errors and out as `ideal_inverse`.
+    #[pyo3(signature = (commands, *, check = true, errors = "raise", out = None))]
     fn ideal_forward<'py>(
         &self,
         py: Python<'py>,
         commands: &Bound<'py, PyAny>,
         check: bool,
         errors: &str,
+        out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        self.kinematics(py, Op::IdealForward, commands, check, errors)
+        self.kinematics(py, Op::IdealForward, commands, (check, errors), out)
     }
 
     /// Forward kinematics of the real machine (its error parameters): commands (n, N) in
     /// mm → poses (n, M) in mm, as `pkcal fk`. The batch kernel, without the GIL, in
-    /// parallel. Checks and errors as `ideal_forward`.
-    #[pyo3(signature = (commands, *, check = true, errors = "raise"))]
+    /// parallel. Checks, errors and out as `ideal_forward`.
+    #[pyo3(signature = (commands, *, check = true, errors = "raise", out = None))]
     fn forward<'py>(
         &self,
         py: Python<'py>,
         commands: &Bound<'py, PyAny>,
         check: bool,
         errors: &str,
+        out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        self.kinematics(py, Op::Forward, commands, check, errors)
+        self.kinematics(py, Op::Forward, commands, (check, errors), out)
     }
 
     /// ∂pose/∂command of the ideal model at commands (n, N) in mm: (n, M, N),
-    /// dimensionless (mm/mm). Checks and errors as `ideal_forward`.
-    #[pyo3(signature = (commands, *, check = true, errors = "raise"))]
+    /// dimensionless (mm/mm). Checks, errors and out as `ideal_forward`.
+    #[pyo3(signature = (commands, *, check = true, errors = "raise", out = None))]
     fn ideal_jacobian<'py>(
         &self,
         py: Python<'py>,
         commands: &Bound<'py, PyAny>,
         check: bool,
         errors: &str,
+        out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        self.kinematics(py, Op::IdealJacobian, commands, check, errors)
+        self.kinematics(py, Op::IdealJacobian, commands, (check, errors), out)
     }
 
     /// ∂pose/∂command of the real machine at commands (n, N) in mm: (n, M, N),
-    /// dimensionless (mm/mm). Checks and errors as `ideal_forward`.
-    #[pyo3(signature = (commands, *, check = true, errors = "raise"))]
+    /// dimensionless (mm/mm). Checks, errors and out as `ideal_forward`.
+    #[pyo3(signature = (commands, *, check = true, errors = "raise", out = None))]
     fn jacobian<'py>(
         &self,
         py: Python<'py>,
         commands: &Bound<'py, PyAny>,
         check: bool,
         errors: &str,
+        out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        self.kinematics(py, Op::Jacobian, commands, check, errors)
+        self.kinematics(py, Op::Jacobian, commands, (check, errors), out)
     }
 
     /// ∂pose/∂(error parameters) of the real machine at commands (n, N) in mm: (n, M, P),
     /// columns in `param_names` order (mm per the parameter's unit: mm/mm, mm/rad, mm).
-    /// Checks and errors as `ideal_forward`.
-    #[pyo3(signature = (commands, *, check = true, errors = "raise"))]
+    /// Checks, errors and out as `ideal_forward`.
+    #[pyo3(signature = (commands, *, check = true, errors = "raise", out = None))]
     fn param_jacobian<'py>(
         &self,
         py: Python<'py>,
         commands: &Bound<'py, PyAny>,
         check: bool,
         errors: &str,
+        out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        self.kinematics(py, Op::ParamJacobian, commands, check, errors)
+        self.kinematics(py, Op::ParamJacobian, commands, (check, errors), out)
     }
 
     fn __repr__(&self) -> String {

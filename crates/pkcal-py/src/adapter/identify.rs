@@ -190,16 +190,38 @@ pub struct Identified {
     pub not_identified: Vec<String>,
     /// Residual RMS before and after, µm.
     pub rms_um: [f64; 2],
-    /// Rows (of the given arrays) whose residual is a gross error.
+    /// Rows (of the given arrays) whose residual is a gross error: those dropped, else
+    /// those down-weighted (the CLI's `outlier_lines`).
     pub outlier_rows: Vec<usize>,
+    /// The other kinds' gross errors as the residual test found them (the dropped ones,
+    /// else those the Huber loss down-weighted); empty for the scissor.
+    pub gross_errors: Vec<GrossRow>,
+    /// The other kinds' rows left out by `drop_outliers`.
+    pub dropped_rows: Vec<usize>,
     /// Solver evaluations.
     pub evaluations: usize,
-    /// The identified frame (tx mm, ty mm, rotation rad) when asked for.
-    pub frame: Option<[f64; 3]>,
+    /// The identified frame when asked for: (name, value, standard error) of tx, ty
+    /// (mm), rotation (rad) for the scissor; tx, ty, tz (mm), rx, ry, rz (degrees) for the
+    /// 3-D kinds.
+    pub frame: Option<Vec<(String, f64, Option<f64>)>>,
     /// Warnings (dropped or down-weighted gross errors), as the CLI prints them.
     pub warnings: Vec<String>,
     /// `pkcal identify --json`'s object (with `outlier_rows` for `outlier_lines`).
     pub json: Value,
+}
+
+/// A gross error of the residual test (the other kinds than the scissor).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GrossRow {
+    /// Its row in the given arrays, from 0.
+    pub row: usize,
+    /// Its deleted residual (fit − measured, the fit made without it) per measured
+    /// coordinate, in the pose axes' units (mm; degrees for the Stewart's angles).
+    pub residual: Vec<f64>,
+    /// Its leave-one-out statistic, robust σ.
+    pub statistic: f64,
+    /// The threshold it exceeds, robust σ.
+    pub threshold: f64,
 }
 
 /// Identifies error parameters as `pkcal identify` does: gross errors refused unless
@@ -313,7 +335,17 @@ fn identified(
         rms_um: [id.rms_before_um, id.rms_after_um],
         outlier_rows,
         evaluations: id.evaluations,
-        frame: frame.then_some([id.frame.tx, id.frame.ty, id.frame.rotation]),
+        frame: frame.then(|| {
+            let se = |n: &str| id.names.iter().position(|m| m == n).and_then(|j| id.std_errors[j]);
+            let frame = [id.frame.tx, id.frame.ty, id.frame.rotation];
+            ["tx", "ty", "rotation"]
+                .iter()
+                .zip(pkcal_calib::identify::FRAME_NAMES.iter().zip(frame))
+                .map(|(n, (key, v))| ((*n).to_owned(), v, se(key)))
+                .collect()
+        }),
+        gross_errors: Vec::new(),
+        dropped_rows: Vec::new(),
         warnings,
         json,
     }

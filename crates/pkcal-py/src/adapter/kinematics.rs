@@ -1,10 +1,11 @@
-//! Vectorised kinematics over rows of an (n, width) array: the batch kernels of
-//! `pkcal_core::batch` where the mechanism has them, otherwise the scalar trait methods row
-//! by row, over rayon's threads in fixed chunks. Either way every row equals the scalar
-//! call bit for bit, and a failure names the lowest failing row.
+//! Vectorised kinematics over rows of an (n, width) array, written straight into the
+//! caller's row-major output: the per-pose kernels (`Mechanism::forward`, `ideal_inverse`,
+//! … — what `pkcal_core::batch` loops over, column by column) row by row, over rayon's
+//! threads in the batch kernels' chunks of [`CHUNK`] rows. Every row equals the scalar call
+//! bit for bit, and a failure names the lowest failing row.
 
 use numpy::ndarray::ArrayView2;
-use pkcal_core::batch::{BatchError, CHUNK};
+use pkcal_core::batch::CHUNK;
 use pkcal_core::nalgebra::SVector;
 use pkcal_core::{KinematicsError, Mechanism};
 use rayon::prelude::*;
@@ -72,77 +73,50 @@ pub fn output_width(machine: &Machine, op: Op) -> (usize, Vec<usize>) {
     (shape.iter().product(), shape)
 }
 
-/// Runs `op` on every row of `input`, whose width the caller has checked.
+/// Runs `op` on every row of `input` (whose width the caller has checked) into `out`, row
+/// after row (`input.nrows()` × [`output_width`] values, row-major): the results are
+/// written straight into the caller's buffer (the NumPy output array), in parallel chunks
+/// of [`CHUNK`] rows, so that no intermediate copy is made and the pages of a fresh array
+/// are first touched on every core. Returns `ok` per row under [`Options::nan`].
+///
+/// On an error, `out` holds the rows computed before it (and unspecified values after).
 ///
 /// # Errors
-/// [`Failure::Kinematics`] naming the lowest failing row (unless `options.nan`).
-pub fn run(
+/// [`Failure::Kinematics`] naming the lowest failing row (unless `options.nan`), or
+/// [`Failure::Argument`] when `out` has another length (a programming error).
+pub fn run_into(
     machine: &Machine,
     op: Op,
     input: ArrayView2<'_, f64>,
     options: Options,
-) -> Result<Output, Failure> {
-    with_mechanism!(machine, m => run_on(m, machine, op, input, options))
+    out: &mut [f64],
+) -> Result<Option<Vec<bool>>, Failure> {
+    let (width, _) = output_width(machine, op);
+    if out.len() != input.nrows() * width {
+        return Err(Failure::Argument(format!(
+            "internal error: an output of {} values for {} rows of {width}",
+            out.len(),
+            input.nrows()
+        )));
+    }
+    with_mechanism!(machine, m => run_on(m, machine, op, input, options, out))
 }
 
-fn run_on<Mech: Kernels<N, M> + RealInverse<N, M>, const N: usize, const M: usize>(
+fn run_on<Mech: RealInverse<N, M>, const N: usize, const M: usize>(
     mech: &Mech,
     machine: &Machine,
     op: Op,
     input: ArrayView2<'_, f64>,
     options: Options,
-) -> Result<Output, Failure> {
+    out: &mut [f64],
+) -> Result<Option<Vec<bool>>, Failure> {
     let names = Names {
         pose: machine.pose_axes(),
         command: machine.command_axes(),
     };
     let (width, _) = output_width(machine, op);
-    if !options.nan
-        && let Some(values) = kernel_path(mech, op, input, options.check)
-    {
-        return Ok(Output { values, ok: None });
-    }
-    let row = |k: usize, out: &mut [f64]| one_row(mech, &names, op, options.check, input, k, out);
-    rows(input.nrows(), width, options.nan, row)
-}
-
-/// The batch kernels of `pkcal_core::batch` (over columns), for every mechanism: `None`
-/// when the column counts do not match the mechanism's (a programming error; the rows are
-/// then computed one by one, which gives the same values).
-pub trait Kernels<const N: usize, const M: usize>: Mechanism<N, M> {
-    /// Real forward kinematics of commands in N columns, into M pose columns.
-    fn forward_columns(
-        &self,
-        input: &[Vec<f64>],
-        output: &mut [Vec<f64>],
-    ) -> Option<Result<(), BatchError<KinematicsError>>> {
-        let (commands, poses) = column_arrays::<N, M>(input, output)?;
-        Some(pkcal_core::batch::forward(self, commands, poses))
-    }
-    /// Ideal inverse kinematics of poses in M columns, into N command columns.
-    fn ideal_inverse_columns(
-        &self,
-        input: &[Vec<f64>],
-        output: &mut [Vec<f64>],
-    ) -> Option<Result<(), BatchError<KinematicsError>>> {
-        let (poses, commands) = column_arrays::<M, N>(input, output)?;
-        Some(pkcal_core::batch::ideal_inverse(self, poses, commands))
-    }
-}
-
-impl<T: Mechanism<N, M>, const N: usize, const M: usize> Kernels<N, M> for T {}
-
-/// The columns as the arrays of slices the batch kernels take; `None` for a wrong count.
-type Columns<'a, const I: usize, const O: usize> = ([&'a [f64]; I], [&'a mut [f64]; O]);
-
-fn column_arrays<'a, const I: usize, const O: usize>(
-    input: &'a [Vec<f64>],
-    output: &'a mut [Vec<f64>],
-) -> Option<Columns<'a, I, O>> {
-    let inputs: [&[f64]; I] = std::array::from_fn(|j| input.get(j).map_or(&[][..], Vec::as_slice));
-    let outputs: Vec<&mut [f64]> = output.iter_mut().map(Vec::as_mut_slice).collect();
-    let outputs: [&mut [f64]; O] = outputs.try_into().ok()?;
-    (input.len() == I).then_some((inputs, outputs))
+    let row = |k: usize, o: &mut [f64]| one_row(mech, &names, op, options.check, input, k, o);
+    rows(out, width, options.nan, row)
 }
 
 /// The real inverse kinematics of `pkcal ik --real`, where a kind has its own.
@@ -203,79 +177,6 @@ fn fail(row: usize, message: String) -> Failure {
         row: Some(row),
         message: format!("row {row}: {message}"),
     }
-}
-
-/// The batch-kernel path: the kernel over chunks of [`CHUNK`] rows on rayon's threads (as
-/// the kernels' `par_` variants split them), each chunk gathered into columns that stay in
-/// cache and scattered into the output, with the checks before and after. `None` when the
-/// mechanism has no kernel for `op`, and when any row fails: the row path then finds the
-/// first failure in row order (check, compute, check of the result) and words it.
-fn kernel_path<Mech: Kernels<N, M>, const N: usize, const M: usize>(
-    mech: &Mech,
-    op: Op,
-    input: ArrayView2<'_, f64>,
-    check: bool,
-) -> Option<Vec<f64>> {
-    if !matches!(op, Op::Forward | Op::IdealInverse) || (check && !inputs_pass(mech, op, &input)) {
-        return None;
-    }
-    let (width_in, width_out) = if op.takes_poses() { (M, N) } else { (N, M) };
-    let kernel = |columns: &[Vec<f64>], result: &mut [Vec<f64>]| match op {
-        Op::Forward => mech.forward_columns(columns, result),
-        _ => mech.ideal_inverse_columns(columns, result),
-    };
-    // Whether the mechanism has this kernel at all: a probe on no rows.
-    kernel(&vec![Vec::new(); width_in], &mut vec![Vec::new(); width_out])?.ok()?;
-    let mut values = vec![0.0; input.nrows() * width_out];
-    let all_ok = values
-        .par_chunks_mut(CHUNK * width_out)
-        .enumerate()
-        .map(|(c, out)| {
-            let rows = c * CHUNK..c * CHUNK + out.len() / width_out;
-            let columns: Vec<Vec<f64>> = (0..width_in)
-                .map(|j| rows.clone().map(|k| input[[k, j]]).collect())
-                .collect();
-            let mut result = vec![vec![0.0; rows.len()]; width_out];
-            let done = kernel(&columns, &mut result);
-            for (i, row) in out.chunks_mut(width_out).enumerate() {
-                for (j, v) in row.iter_mut().enumerate() {
-                    *v = result[j][i];
-                }
-            }
-            done.is_some_and(|r| r.is_ok())
-        })
-        .reduce(|| true, |a, b| a && b);
-    if !all_ok || (check && op.takes_poses() && !commands_pass(mech, &values)) {
-        return None;
-    }
-    Some(values)
-}
-
-/// Whether every input row lies in the workspace (checked in parallel).
-fn inputs_pass<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
-    mech: &Mech,
-    op: Op,
-    input: &ArrayView2<'_, f64>,
-) -> bool {
-    let poses = op.takes_poses();
-    (0..input.nrows()).into_par_iter().with_min_len(CHUNK).all(|k| {
-        if poses {
-            mech.check_pose(&row_vector::<M>(input, k)).is_ok()
-        } else {
-            mech.check_command(&row_vector::<N>(input, k)).is_ok()
-        }
-    })
-}
-
-/// Whether every command an inverse kinematics produced is admissible, as `pkcal ik`
-/// requires.
-fn commands_pass<Mech: Mechanism<N, M>, const N: usize, const M: usize>(mech: &Mech, values: &[f64]) -> bool {
-    values.par_chunks(N * CHUNK).all(|chunk| {
-        chunk.chunks(N).all(|q| {
-            mech.check_command(&SVector::<f64, N>::from_column_slice(q))
-                .is_ok()
-        })
-    })
 }
 
 /// Computes one row into `out` (width values), with the CLI's checks when `check`.
@@ -365,15 +266,14 @@ fn row_major<R: pkcal_core::nalgebra::Dim, C: pkcal_core::nalgebra::Dim, S>(
     }
 }
 
-/// Computes every row with `f` (over rayon's threads in chunks of [`CHUNK`] rows): the
-/// lowest failing row, or with `nan` NaN rows and a mask.
+/// Computes every row with `f` into `values` (over rayon's threads in chunks of [`CHUNK`]
+/// rows): the lowest failing row, or with `nan` NaN rows and the mask.
 fn rows(
-    n: usize,
+    values: &mut [f64],
     width: usize,
     nan: bool,
     f: impl Fn(usize, &mut [f64]) -> Result<(), Failure> + Sync,
-) -> Result<Output, Failure> {
-    let mut values = vec![0.0; n * width];
+) -> Result<Option<Vec<bool>>, Failure> {
     let step = CHUNK * width.max(1);
     if !nan {
         let results: Vec<Result<(), Failure>> = values
@@ -386,12 +286,9 @@ fn rows(
                     .try_for_each(|(i, out)| f(c * CHUNK + i, out))
             })
             .collect();
-        return results
-            .into_iter()
-            .collect::<Result<(), _>>()
-            .map(|()| Output { values, ok: None });
+        return results.into_iter().collect::<Result<(), _>>().map(|()| None);
     }
-    let mut ok = vec![true; n];
+    let mut ok = vec![true; values.len() / width.max(1)];
     values
         .par_chunks_mut(step)
         .zip(ok.par_chunks_mut(CHUNK))
@@ -404,5 +301,5 @@ fn rows(
                 }
             }
         });
-    Ok(Output { values, ok: Some(ok) })
+    Ok(Some(ok))
 }

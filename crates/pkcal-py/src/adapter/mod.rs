@@ -6,7 +6,8 @@
 //! (`pkcal_core::KINDS`). Adding a kind is one arm in [`Machine`], in its conversions and in
 //! [`with_mechanism!`]; its axes, parameters, file format and default come from the
 //! registry. The scissor's maps and identification are the CLI's (`maps`, `identify`);
-//! the other kinds' are pkcal's generic layers (`nd_maps`, `nd_ident`); the simulation,
+//! the other kinds' are pkcal's generic layers (`nd_maps`, `nd_ident`, and `nd_robust`
+//! for `identify` as the CLI runs it); the simulation,
 //! plans and instrument are the scissor paper's (`sim`) and pkcal-sim's generic ones for
 //! every kind (`kind_sim`).
 
@@ -17,6 +18,7 @@ pub mod machine;
 pub mod maps;
 pub mod nd_ident;
 pub mod nd_maps;
+pub mod nd_robust;
 pub mod sim;
 
 use pkcal_core::{AnyMachine, LinearDelta, Scissor, Stewart};

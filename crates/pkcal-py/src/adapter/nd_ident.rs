@@ -7,7 +7,7 @@
 
 use numpy::ndarray::ArrayView2;
 use pkcal_calib::ident::{
-    Bound, Combination, IdentOptions, Identifiability, Observation, Prior, assess, identify as run,
+    Bound, Combination, IdentOptions, Identifiability, Identified as Fit, Observation, Prior, assess,
 };
 use pkcal_core::kind::Unit;
 use pkcal_core::{Command, Kind, Pose};
@@ -38,7 +38,8 @@ pub struct NdArgs {
 }
 
 impl NdArgs {
-    fn options(&self) -> IdentOptions {
+    /// The options as pkcal-calib's.
+    pub(super) fn options(&self) -> IdentOptions {
         IdentOptions {
             free: self.free.clone(),
             fix: self.fix.clone(),
@@ -65,12 +66,12 @@ impl NdArgs {
     }
 }
 
-fn ident_failure(what: &str, e: &dyn std::error::Error) -> Failure {
+pub(super) fn ident_failure(what: &str, e: &dyn std::error::Error) -> Failure {
     Failure::Calibration(format!("{what}: {}", chain(e)))
 }
 
 /// σ per pose coordinate, in the axis' unit.
-fn sigmas<K: Kind<N, M>, const N: usize, const M: usize>(args: &NdArgs) -> Result<Pose<M>, Failure> {
+pub(super) fn sigmas<K: Kind<N, M>, const N: usize, const M: usize>(args: &NdArgs) -> Result<Pose<M>, Failure> {
     for (name, v) in [("sigma_um", args.sigma_um), ("sigma_urad", args.sigma_urad)] {
         if !(v > 0.0 && v.is_finite()) {
             return Err(Failure::Argument(format!("{name}={v}: must be a number > 0")));
@@ -84,7 +85,7 @@ fn sigmas<K: Kind<N, M>, const N: usize, const M: usize>(args: &NdArgs) -> Resul
 }
 
 /// The observations of the rows: the finite coordinates of each measured row.
-fn observations<K: Kind<N, M>, const N: usize, const M: usize>(
+pub(super) fn observations<K: Kind<N, M>, const N: usize, const M: usize>(
     commands: &ArrayView2<'_, f64>,
     measured: &ArrayView2<'_, f64>,
     sigma: Pose<M>,
@@ -119,7 +120,7 @@ fn observations<K: Kind<N, M>, const N: usize, const M: usize>(
 
 /// RMS over the observations of the residual's length coordinates (µm): the position
 /// error the data show.
-fn position_rms_um<K: Kind<N, M>, const N: usize, const M: usize>(
+pub(super) fn position_rms_um<K: Kind<N, M>, const N: usize, const M: usize>(
     machine: &K,
     observations: &[Observation<N, M>],
 ) -> Result<f64, Failure> {
@@ -280,41 +281,20 @@ fn analyze_generic<K: Kind<N, M>, const N: usize, const M: usize>(
     Ok(analysis_out(&report))
 }
 
-/// Identifies the error parameters from commands (n, N) and measured poses (n, M), mm and
-/// rad: NaN marks a coordinate not measured. Parameters outside the base set stay at their
-/// start values and have no standard error.
+/// The binding's result of a fit `id` of `start` (a kind, or a kind with the instrument's
+/// frame) on `observations`: the values of `id.report`'s unknowns, the correlations of the
+/// base set, the residual rms before and after, `machine` the identified machine.
 ///
 /// # Errors
-/// [`Failure::Argument`] for a bad option or row, [`Failure::Calibration`] for an
-/// identification that fails, [`Failure::Kinematics`] for a command the model cannot reach.
-pub fn identify(
-    machine: &Machine,
-    commands: ArrayView2<'_, f64>,
-    measured: ArrayView2<'_, f64>,
-    args: &NdArgs,
-) -> Result<Identified, Failure> {
-    with_mechanism!(machine, m => identify_generic(m, machine, &commands, &measured, args))
-}
-
-fn option_failure(e: &pkcal_calib::ident::IdentError) -> Failure {
-    match e {
-        pkcal_calib::ident::IdentError::Option { .. } => Failure::Argument(chain(e)),
-        _ => ident_failure("identification failed", e),
-    }
-}
-
-fn identify_generic<K: Kind<N, M>, const N: usize, const M: usize>(
+/// [`Failure::Calibration`] for a value that is not finite, [`Failure::Kinematics`] for a
+/// command the model cannot place.
+pub(super) fn result_of<K: Kind<N, M>, const N: usize, const M: usize>(
     start: &K,
-    machine: &Machine,
-    commands: &ArrayView2<'_, f64>,
-    measured: &ArrayView2<'_, f64>,
-    args: &NdArgs,
+    machine: Machine,
+    observations: &[Observation<N, M>],
+    id: &Fit<K>,
+    at_start: &Identifiability,
 ) -> Result<Identified, Failure> {
-    let sigma = sigmas::<K, N, M>(args)?;
-    let observations = observations::<K, N, M>(commands, measured, sigma)?;
-    let options = args.options();
-    let at_start = assess(start, &observations, &options).map_err(|e| option_failure(&e))?;
-    let id = run(start, &observations, &options).map_err(|e| option_failure(&e))?;
     for v in &id.params {
         finite("an identified value", *v)?;
     }
@@ -341,34 +321,17 @@ fn identify_generic<K: Kind<N, M>, const N: usize, const M: usize>(
         .map(|(n, _)| n.clone())
         .collect();
     let rms_um = [
-        position_rms_um(start, &observations)?,
-        position_rms_um(&id.machine, &observations)?,
+        position_rms_um(start, observations)?,
+        position_rms_um(&id.machine, observations)?,
     ];
     let analysis = analysis_out(report);
     let mut json = analysis.json.clone();
     if let Value::Object(o) = &mut json {
-        o.insert(
-            "values".into(),
-            Value::Object(
-                report
-                    .names
-                    .iter()
-                    .zip(&values)
-                    .map(|(n, v)| (n.clone(), json!(v)))
-                    .collect(),
-            ),
-        );
-        o.insert(
-            "machine_params".into(),
-            Value::Object(
-                K::INFO
-                    .params
-                    .iter()
-                    .zip(&id.params)
-                    .map(|(d, v)| (d.name.to_owned(), json!(v)))
-                    .collect(),
-            ),
-        );
+        let values_json = report.names.iter().zip(&values).map(|(n, v)| (n.clone(), json!(v)));
+        o.insert("values".into(), Value::Object(values_json.collect()));
+        let params = K::INFO.params.iter().zip(&id.params);
+        let params_json = params.map(|(d, v)| (d.name.to_owned(), json!(v)));
+        o.insert("machine_params".into(), Value::Object(params_json.collect()));
         o.insert("not_identified".into(), json!(not_identified));
         o.insert("rms_before_um".into(), json!(rms_um[0]));
         o.insert("rms_after_um".into(), json!(rms_um[1]));
@@ -377,17 +340,19 @@ fn identify_generic<K: Kind<N, M>, const N: usize, const M: usize>(
         o.insert("termination".into(), json!(id.termination));
     }
     Ok(Identified {
-        machine: machine.with_params(&id.params)?,
+        machine,
         names: report.names.clone(),
         values,
         std_errors: report.standard_errors.clone(),
         not_determined: terms(&report.unseen),
         correlation,
         analysis,
-        start_analysis: analysis_out(&at_start),
+        start_analysis: analysis_out(at_start),
         not_identified,
         rms_um,
         outlier_rows: Vec::new(),
+        gross_errors: Vec::new(),
+        dropped_rows: Vec::new(),
         evaluations: id.evaluations,
         frame: None,
         warnings: Vec::new(),
