@@ -192,15 +192,20 @@ def test_delta_identify_full_poses_recovers_every_parameter():
 
 
 def test_delta_probe_data_name_what_they_cannot_see():
-    """z only (x, y NaN): 18 of 21 seen; the unseen ones have no standard error, stay at
-    their start values, and the z residual vanishes."""
+    """z only (x, y NaN): the arm lengths are held, as `pkcal identify` holds them (probe
+    heights alone cannot fix them; said in `advice`); 15 of the other 18 seen; the unseen
+    ones have no standard error, stay at their start values, and the z residual vanishes
+    (the real arms are the nominal ones here, so that the data can tell the truth)."""
     rng = np.random.default_rng(27)
     nominal, real = delta_real(rng)
+    real = real.with_params(arm_a=0.0, arm_b=0.0, arm_c=0.0)
     q = nominal.ideal_inverse(delta_grid())
     probe = real.forward(q)
     probe[:, :2] = np.nan
     r = pkcal.identify(nominal, q, probe)
-    assert r.rank == 18 and len(r.unidentifiable) == 3 and len(r.not_identified) == 3
+    assert not {"arm_a", "arm_b", "arm_c"} & set(r.names) and len(r.names) == 18
+    assert any(a.startswith("arm_* held at their prior value") for a in r.advice)
+    assert r.rank == 15 and len(r.unidentifiable) == 3 and len(r.not_identified) == 3
     for name in r.not_identified:
         assert r.std_errors[name] is None
         assert r.machine.params[name] == 0.0
@@ -211,7 +216,7 @@ def test_delta_probe_data_name_what_they_cannot_see():
     assert np.max(np.abs(z - probe[:, 2])) < 1e-8
     assert any("XY" in a for a in r.advice)
     assert_base_set_recovered(nominal, real, q, lambda p: np.column_stack([np.full((len(p), 2), np.nan), p[:, 2]]), r)
-    # The same set as the analysis of the plan with axes=["z"] says.
+    # The analysis of the plan with axes=["z"] (no locks: the rank alone) sees the arms too.
     a = pkcal.analyze(nominal, delta_grid(), axes=["z"])
     assert a.rank == 18 and len(a.unidentifiable) == 3
 
@@ -221,14 +226,19 @@ def test_delta_identify_options_fix_tie_bounds_priors():
     nominal, real = delta_real(rng)
     q = nominal.ideal_inverse(delta_grid())
     measured = real.forward(q)
-    fixed = pkcal.identify(nominal, q, measured, fix=["scale_a"])
+    # Data the constrained model can explain (otherwise its misfit is refused as gross
+    # errors, as `pkcal identify` refuses it), with 2 µm of noise.
+    def seen(machine):
+        return machine.forward(q) + rng.normal(0.0, 0.002, (len(q), 3))
+    fixed = pkcal.identify(nominal, q, seen(real.with_params(scale_a=0.0)), fix=["scale_a"])
     assert "scale_a" not in fixed.names and fixed.machine.params["scale_a"] == 0.0
-    tied = pkcal.identify(nominal, q, measured, params=["radius_a", "radius_b", "radius_c", "endstop_a"],
+    common = nominal.with_params(radius_a=0.2, radius_b=0.2, radius_c=0.2, endstop_a=0.3)
+    tied = pkcal.identify(nominal, q, seen(common), params=["radius_a", "radius_b", "radius_c", "endstop_a"],
                           tie=[["radius_a", "radius_b", "radius_c"]])
     assert tied.names[0] == "radius_a+radius_b+radius_c"
     p = tied.machine.params
-    assert p["radius_a"] == p["radius_b"] == p["radius_c"] != 0.0
-    bounded = pkcal.identify(nominal, q, measured, bounds={"arm_a": (-0.001, 0.001)})
+    assert p["radius_a"] == p["radius_b"] == p["radius_c"] == pytest.approx(0.2, abs=0.01)
+    bounded = pkcal.identify(nominal, q, seen(real.with_params(arm_a=0.0008)), bounds={"arm_a": (-0.001, 0.001)})
     assert -0.001 <= bounded.machine.params["arm_a"] <= 0.001
     with pytest.raises(ValueError, match="`nope` is not a parameter of a linear-delta machine"):
         pkcal.identify(nominal, q, measured, params=["nope"])
@@ -236,10 +246,8 @@ def test_delta_identify_options_fix_tie_bounds_priors():
         pkcal.identify(nominal, q, measured, bounds={"arm_a": (0.1, 0.2)})
     with pytest.raises(ValueError, match="prior.*must be > 0"):
         pkcal.identify(nominal, q, measured, priors={"arm_a": -1.0})
-    with pytest.raises(ValueError, match="generic engine, which has the \"l2\" loss only"):
-        pkcal.identify(nominal, q, measured, loss="huber")
-    with pytest.raises(ValueError, match="frame=True"):
-        pkcal.identify(nominal, q, measured, frame=True)
+    with pytest.raises(ValueError, match="frame=True: the analysis of planned poses"):
+        pkcal.analyze(nominal, delta_grid(), frame=True)
     with pytest.raises(ValueError, match="sigma_um=0"):
         pkcal.identify(nominal, q, measured, sigma_um=0.0)
     empty = measured.copy()
@@ -252,16 +260,21 @@ def test_delta_identify_options_fix_tie_bounds_priors():
         pkcal.identify(nominal, q, inf)
 
 
-def test_standard_errors_scale_with_sigma():
-    """σ² (JᵀWJ)⁻¹: ten times the σ, ten times the standard errors."""
+def test_standard_errors_are_the_datas_own_whatever_sigma():
+    """As `pkcal identify`: σ² (JᵀWJ)⁻¹ scaled by the variance factor χ²/(rows − rank), so
+    the standard errors follow the residuals, not the σ given (ten times the σ, the same
+    standard errors), and the σ they imply is the noise put in."""
     rng = np.random.default_rng(29)
     nominal, real = delta_real(rng)
     q = nominal.ideal_inverse(delta_grid())
-    measured = real.forward(q)
+    measured = real.forward(q) + rng.normal(0.0, 0.003, (len(q), 3))
     a = pkcal.identify(nominal, q, measured, sigma_um=1.0)
     b = pkcal.identify(nominal, q, measured, sigma_um=10.0)
     for n in a.names:
-        assert b.std_errors[n] == pytest.approx(10 * a.std_errors[n], rel=1e-6)
+        assert b.std_errors[n] == pytest.approx(a.std_errors[n], rel=1e-6)
+    fa, fb = a.to_dict()["variance_factor"], b.to_dict()["variance_factor"]
+    assert fa == pytest.approx(10 * fb, rel=1e-6)
+    assert 2.5 < fa < 3.5  # 3 µm of noise over σ = 1 µm
 
 
 def test_scissor_maps_stay_the_cli_version_1(real):
