@@ -272,3 +272,52 @@ def test_results_do_not_depend_on_the_thread_count(real, tmp_path):
                        check=True, env=env)
         outputs.append(np.load(out))
     assert all(np.array_equal(bits(o), bits(outputs[0])) for o in outputs)
+
+
+@pytest.mark.parametrize("kind", ["scissor", "linear-delta", "stewart"])
+def test_out_gets_the_same_bits_and_is_returned(kind, reference, tmp_path):
+    """out=: the array given is filled and returned, with the values of a call without it
+    (and of pkcal's scalar APIs), for every method; errors="nan" returns (out, ok)."""
+    machine = pkcal.Machine(kind)
+    real = machine.with_params({n: 0.01 for n in machine.param_names if not n.startswith(("scale", "s1", "s2", "gamma"))})
+    poses = pkcal.plan(machine, random=500, seed=3)
+    q = machine.ideal_inverse(poses)
+    for method, rows in [("ideal_inverse", poses), ("forward", q), ("jacobian", q), ("param_jacobian", q)]:
+        plain = getattr(real, method)(rows, check=False)
+        out = np.full_like(plain, 7.0)
+        assert getattr(real, method)(rows, check=False, out=out) is out
+        assert np.array_equal(out, plain), method
+    if kind == "scissor":
+        assert np.array_equal(real.forward(q, check=False), reference("forward", real, q, tmp_path))
+    bad = q.copy()
+    bad[3] = 1e6
+    out = np.empty((len(q), len(machine.pose_axes)))
+    values, ok = real.forward(bad, errors="nan", out=out)
+    assert values is out and not ok[3] and ok.sum() == len(q) - 1 and np.isnan(out[3]).all()
+    one = np.empty(len(machine.pose_axes))
+    assert real.forward(q[0], out=one) is one and np.array_equal(one, real.forward(q[:1])[0])
+
+
+def test_out_is_refused_with_clear_messages(real):
+    q = real.nominal().ideal_inverse(np.array([[300.0, 300.0]] * 4))
+    with pytest.raises(ValueError, match=r"out must have shape \(4, 2\) \(values of x, y per input row\), got shape \(3, 2\)"):
+        real.forward(q, out=np.empty((3, 2)))
+    with pytest.raises(TypeError, match=r"out has dtype float32, not float64: create it with numpy.empty\(\(4, 2\), dtype=float\)"):
+        real.forward(q, out=np.empty((4, 2), dtype=np.float32))
+    with pytest.raises(ValueError, match="out must be C-contiguous"):
+        real.forward(q, out=np.empty((2, 4)).T)
+    with pytest.raises(TypeError, match=r"out must be a NumPy float64 array of shape \(4, 2\).*got list"):
+        real.forward(q, out=[[0.0, 0.0]] * 4)
+    with pytest.raises(ValueError, match="out must be writeable and share no memory with the commands"):
+        real.forward(q, out=q)
+    frozen = np.empty((4, 2))
+    frozen.flags.writeable = False
+    with pytest.raises(ValueError, match="out must be writeable"):
+        real.forward(q, out=frozen)
+    with pytest.raises(ValueError, match=r"out must have shape \(2,\)"):
+        real.forward(q[0], out=np.empty((1, 2)))
+    # On an error the exception names the row, as without out.
+    bad = q.copy()
+    bad[2] = 1e6
+    with pytest.raises(pkcal.KinematicsError, match="row 2"):
+        real.forward(bad, out=np.empty((4, 2)))
