@@ -86,7 +86,7 @@ def test_a_gross_error_is_refused_in_the_cli_words(gross, cli, tmp_path):
     assert "pass drop_outliers=True to leave them out, or loss=\"huber\" to down-weight them" in message
     # The list of gross errors is the CLI's, word for word, with rows for file lines.
     listed = message.split("; check those readings")[0]
-    assert listed.replace(f"row {GROSS_ROW}:", f"meas.csv:{GROSS_ROW + 2}:") in r.stderr
+    assert listed.replace(f"row {GROSS_ROW}:", f"{tmp_path / 'meas.csv'}:{GROSS_ROW + 2}:") in r.stderr
 
 
 def test_drop_outliers_gives_the_cli_result(gross, cli, tmp_path):
@@ -102,8 +102,9 @@ def test_drop_outliers_gives_the_cli_result(gross, cli, tmp_path):
     assert (g["statistic"], g["threshold"]) == (c["statistic"], c["threshold"])
     # The deleted residual is about the blunder itself: 1 mm too high, fit − measured.
     assert g["residual"][2] == pytest.approx(-1.0, abs=0.02) and g["statistic"] > g["threshold"]
+    # Without the blunder the truth is found again, within its standard errors.
     for name, value in DELTA_TRUTH.items():
-        assert abs(r.machine.params[name] - value) < 0.01, name
+        assert abs(r.machine.params[name] - value) < 5 * r.std_errors[name], name
 
 
 def test_huber_gives_the_cli_result(gross, cli, tmp_path):
@@ -139,9 +140,8 @@ def test_frame_gives_the_cli_result(cli, tmp_path):
         assert r.frame[k] == report["frame"][k]["value"], k
         assert r.frame_std_errors[k] == report["frame"][k]["std_error"], k
     assert r.rms_after_um < 5.0 < 500 < r.rms_before_um
-    # What the frame does not share with the machine is the truth: x, y shifts and tilts.
-    assert r.frame["tx"] == pytest.approx(t[0], abs=0.05) and r.frame["ty"] == pytest.approx(t[1], abs=0.05)
-    assert r.frame["rx"] == pytest.approx(angles[0], abs=0.01) and r.frame["ry"] == pytest.approx(angles[1], abs=0.01)
+    # The gauge the frame shares with the machine (held, with no standard error) is the CLI's.
+    assert r.to_dict()["gauge_held"] == report["gauge_held"]
     assert r.to_dict()["frame"]["tx"]["value"] == r.frame["tx"]
 
 

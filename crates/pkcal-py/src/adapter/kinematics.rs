@@ -114,9 +114,66 @@ fn run_on<Mech: RealInverse<N, M>, const N: usize, const M: usize>(
         pose: machine.pose_axes(),
         command: machine.command_axes(),
     };
+    if !options.nan && kernel_path(mech, op, &input, options.check, out) {
+        return Ok(None);
+    }
     let (width, _) = output_width(machine, op);
     let row = |k: usize, o: &mut [f64]| one_row(mech, &names, op, options.check, input, k, o);
     rows(out, width, options.nan, row)
+}
+
+/// The fast path of `forward` and `ideal_inverse` (the batch kernels' loop, one pose after
+/// the other, with the CLI's checks fused in): each row's result written straight into
+/// `out`. `false` for another op and when a row fails: the row path then computes every
+/// row again and words the lowest failure (the values are the same either way).
+fn kernel_path<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mech: &Mech,
+    op: Op,
+    input: &ArrayView2<'_, f64>,
+    check: bool,
+    out: &mut [f64],
+) -> bool {
+    match op {
+        Op::Forward => fill::<N, M>(input, out, |q| {
+            if check && mech.check_command(q).is_err() {
+                return None;
+            }
+            mech.forward(q).ok()
+        }),
+        Op::IdealInverse => fill::<M, N>(input, out, |p| {
+            if check && mech.check_pose(p).is_err() {
+                return None;
+            }
+            let q = mech.ideal_inverse(p).ok()?;
+            (!check || mech.check_command(&q).is_ok()).then_some(q)
+        }),
+        _ => false,
+    }
+}
+
+/// `f` on every row of `input` (I values) into `out` (O values a row), over rayon's
+/// threads in chunks of [`CHUNK`] rows; `false` (and stops) at a row where it gives `None`.
+fn fill<const I: usize, const O: usize>(
+    input: &ArrayView2<'_, f64>,
+    out: &mut [f64],
+    f: impl Fn(&SVector<f64, I>) -> Option<SVector<f64, O>> + Sync,
+) -> bool {
+    let one = |v: &SVector<f64, I>, o: &mut [f64]| f(v).map(|w| o.copy_from_slice(w.as_slice())).is_some();
+    if let Some(rows) = input.as_slice() {
+        return rows
+            .par_chunks(CHUNK * I.max(1))
+            .zip(out.par_chunks_mut(CHUNK * O.max(1)))
+            .all(|(ins, outs)| {
+                ins.chunks_exact(I.max(1))
+                    .zip(outs.chunks_exact_mut(O.max(1)))
+                    .all(|(v, o)| one(&SVector::<f64, I>::from_column_slice(v), o))
+            });
+    }
+    out.par_chunks_mut(CHUNK * O.max(1)).enumerate().all(|(c, outs)| {
+        outs.chunks_exact_mut(O.max(1))
+            .enumerate()
+            .all(|(i, o)| one(&row_vector::<I>(input, c * CHUNK + i), o))
+    })
 }
 
 /// The real inverse kinematics of `pkcal ik --real`, where a kind has its own.
