@@ -96,7 +96,7 @@ pub fn output_shape(n: usize, row_shape: &[usize], single: bool) -> Vec<usize> {
 }
 
 /// The array a batch writes into: `out` when given (float64, C-contiguous, writeable, of
-/// `shape`), else a new zeroed one.
+/// `shape`), else a new one from `numpy.empty`, every element of which the caller writes.
 ///
 /// # Errors
 /// `TypeError` for another type or dtype, `ValueError` for another shape, a non-contiguous
@@ -108,9 +108,11 @@ pub fn output_array<'py>(
     axes: &[&str],
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
     let Some(out) = out else {
-        // Zeroed by calloc: a large array's pages come fresh from the system and are first
-        // touched by the batch, on every core.
-        return Ok(PyArrayDyn::<f64>::zeros(py, IxDyn(shape), false));
+        // numpy.empty, as a caller's own `out` would be: no zeroing pass (a memset of the
+        // whole array, one core); the batch writes every element (a value or NaN) before
+        // the array is returned, and drops it on an error.
+        let empty = py.import("numpy")?.call_method1("empty", (shape.to_vec(),))?;
+        return Ok(empty.cast_into::<PyArrayDyn<f64>>()?);
     };
     let expected = format!("shape {} (values of {} per input row)", shape_text(shape), axes.join(", "));
     let Ok(untyped) = out.cast::<PyUntypedArray>() else {

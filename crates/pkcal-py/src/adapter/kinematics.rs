@@ -133,19 +133,18 @@ fn kernel_path<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
     check: bool,
     out: &mut [f64],
 ) -> bool {
-    match op {
-        Op::Forward => fill::<N, M>(input, out, |q| {
-            if check && mech.check_command(q).is_err() {
-                return None;
-            }
+    // One loop with the checks and one without: no test of `check` per pose.
+    match (op, check) {
+        (Op::Forward, false) => fill::<N, M>(input, out, |q| mech.forward(q).ok()),
+        (Op::Forward, true) => fill::<N, M>(input, out, |q| {
+            mech.check_command(q).ok()?;
             mech.forward(q).ok()
         }),
-        Op::IdealInverse => fill::<M, N>(input, out, |p| {
-            if check && mech.check_pose(p).is_err() {
-                return None;
-            }
+        (Op::IdealInverse, false) => fill::<M, N>(input, out, |p| mech.ideal_inverse(p).ok()),
+        (Op::IdealInverse, true) => fill::<M, N>(input, out, |p| {
+            mech.check_pose(p).ok()?;
             let q = mech.ideal_inverse(p).ok()?;
-            (!check || mech.check_command(&q).is_ok()).then_some(q)
+            mech.check_command(&q).ok().map(|()| q)
         }),
         _ => false,
     }
