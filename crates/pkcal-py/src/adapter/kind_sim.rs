@@ -238,6 +238,15 @@ pub fn measure(
     repeats: u32,
     seed: u64,
 ) -> Result<Vec<f64>, Failure> {
+    check_measure_args(noise_um, repeats)?;
+    with_mechanism!(machine, m => measure_kind(m, commands, noise_um, repeats, seed))
+}
+
+/// Refuses a noise or a repeat count the virtual instruments cannot use (every kind's).
+///
+/// # Errors
+/// [`Failure::Argument`] naming the value.
+pub(super) fn check_measure_args(noise_um: f64, repeats: u32) -> Result<(), Failure> {
     if !(noise_um.is_finite() && noise_um >= 0.0) {
         return Err(Failure::Argument(format!(
             "noise_um={noise_um}: must be a finite number ≥ 0 (µm)"
@@ -248,10 +257,11 @@ pub fn measure(
             "repeats={repeats}: at least one reading is needed"
         )));
     }
-    with_mechanism!(machine, m => measure_kind(m, commands, noise_um, repeats, seed))
+    Ok(())
 }
 
-fn command_failure<const N: usize>(
+/// Row `k`'s command `q` that cannot be run, named with its axes (every kind's message).
+pub(super) fn command_failure<const N: usize>(
     info: &KindInfo,
     k: usize,
     q: &Command<N>,

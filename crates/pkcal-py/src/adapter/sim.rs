@@ -186,27 +186,12 @@ pub fn measure(
     repeats: u32,
     seed: u64,
 ) -> Result<Vec<f64>, Failure> {
-    use pkcal_core::{Command, Mechanism};
+    use pkcal_core::{Command, Kind, Mechanism, Scissor};
     use pkcal_sim::{Instrument, PhysicalMachine, Unmodelled, VirtualInstrument};
-    if !(noise_um.is_finite() && noise_um >= 0.0) {
-        return Err(Failure::Argument(format!(
-            "noise_um={noise_um}: must be a finite number ≥ 0 (µm)"
-        )));
-    }
-    if repeats < 1 {
-        return Err(Failure::Argument(format!(
-            "repeats={repeats}: at least one reading is needed"
-        )));
-    }
+    super::kind_sim::check_measure_args(noise_um, repeats)?;
     let real = super::maps::two_d(machine)?;
-    let fail = |k: usize, q: &Command<2>, e: &dyn std::error::Error| Failure::Kinematics {
-        row: Some(k),
-        message: format!(
-            "row {k}: command (d1, d2) = ({}, {}): {}",
-            q.x,
-            q.y,
-            super::chain(e)
-        ),
+    let fail = |k: usize, q: &Command<2>, e: &dyn std::error::Error| {
+        super::kind_sim::command_failure(<Scissor as Kind<2, 2>>::INFO, k, q, e)
     };
     let jobs: Vec<Command<2>> = (0..commands.nrows())
         .map(|k| Command::<2>::new(commands[[k, 0]], commands[[k, 1]]))
