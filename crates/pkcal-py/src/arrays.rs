@@ -114,7 +114,11 @@ pub fn output_array<'py>(
         let empty = py.import("numpy")?.call_method1("empty", (shape.to_vec(),))?;
         return Ok(empty.cast_into::<PyArrayDyn<f64>>()?);
     };
-    let expected = format!("shape {} (values of {} per input row)", shape_text(shape), axes.join(", "));
+    let expected = format!(
+        "shape {} (values of {} per input row)",
+        shape_text(shape),
+        axes.join(", ")
+    );
     let Ok(untyped) = out.cast::<PyUntypedArray>() else {
         return Err(PyTypeError::new_err(format!(
             "out must be a NumPy float64 array of {expected}, got {}",

@@ -6,15 +6,13 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use crate::adapter::Machine;
-use crate::adapter::identify::{
-    self as adapter, AnalysisOut, IdentifyArgs, free_params, parse_loss,
-};
+use crate::adapter::identify::{self as adapter, AnalysisOut, IdentifyArgs, free_params, parse_loss};
 use crate::adapter::nd_ident::{self, NdArgs};
 use crate::adapter::nd_robust::{self, Treat};
 use crate::arrays;
 use crate::errors::IntoPyResult;
-use crate::machine::PyMachine;
 use crate::identification::PyIdentification;
+use crate::machine::PyMachine;
 use crate::maps::{json_loads, warn_all};
 
 /// The identifiability of a set of error parameters from a set of poses.
@@ -393,7 +391,9 @@ fn identify_generic(
     let p = arrays::rows(measured, "measured", &m.pose_axes())?;
     let (qv, pv) = (q.view(), p.view());
     arrays::same_rows(&qv, "commands", &pv, "measured")?;
-    let inner = py.detach(|| nd_robust::identify(m, qv, pv, &args, treat)).py_err(py)?;
+    let inner = py
+        .detach(|| nd_robust::identify(m, qv, pv, &args, treat))
+        .py_err(py)?;
     warn_all(py, &inner.warnings)?;
     Ok(PyIdentification { inner })
 }

@@ -141,7 +141,9 @@ impl PyMachine {
                 "out must be writeable and share no memory with the {what} ({e})"
             ))
         })?;
-        let values = written.as_slice_mut().map_err(|e| PyValueError::new_err(format!("out: {e}")))?;
+        let values = written
+            .as_slice_mut()
+            .map_err(|e| PyValueError::new_err(format!("out: {e}")))?;
         let ok = py
             .detach(|| run_into(machine, op, view, Options { check, nan }, values))
             .py_err(py)?;

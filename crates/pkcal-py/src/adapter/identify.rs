@@ -336,7 +336,12 @@ fn identified(
         outlier_rows,
         evaluations: id.evaluations,
         frame: frame.then(|| {
-            let se = |n: &str| id.names.iter().position(|m| m == n).and_then(|j| id.std_errors[j]);
+            let se = |n: &str| {
+                id.names
+                    .iter()
+                    .position(|m| m == n)
+                    .and_then(|j| id.std_errors[j])
+            };
             let frame = [id.frame.tx, id.frame.ty, id.frame.rotation];
             ["tx", "ty", "rotation"]
                 .iter()

@@ -71,7 +71,9 @@ pub(super) fn ident_failure(what: &str, e: &dyn std::error::Error) -> Failure {
 }
 
 /// σ per pose coordinate, in the axis' unit.
-pub(super) fn sigmas<K: Kind<N, M>, const N: usize, const M: usize>(args: &NdArgs) -> Result<Pose<M>, Failure> {
+pub(super) fn sigmas<K: Kind<N, M>, const N: usize, const M: usize>(
+    args: &NdArgs,
+) -> Result<Pose<M>, Failure> {
     for (name, v) in [("sigma_um", args.sigma_um), ("sigma_urad", args.sigma_urad)] {
         if !(v > 0.0 && v.is_finite()) {
             return Err(Failure::Argument(format!("{name}={v}: must be a number > 0")));
@@ -327,7 +329,11 @@ pub(super) fn result_of<K: Kind<N, M>, const N: usize, const M: usize>(
     let analysis = analysis_out(report);
     let mut json = analysis.json.clone();
     if let Value::Object(o) = &mut json {
-        let values_json = report.names.iter().zip(&values).map(|(n, v)| (n.clone(), json!(v)));
+        let values_json = report
+            .names
+            .iter()
+            .zip(&values)
+            .map(|(n, v)| (n.clone(), json!(v)));
         o.insert("values".into(), Value::Object(values_json.collect()));
         let params = K::INFO.params.iter().zip(&id.params);
         let params_json = params.map(|(d, v)| (d.name.to_owned(), json!(v)));

@@ -10,8 +10,8 @@
 use numpy::ndarray::ArrayView2;
 use pkcal_calib::ident::robust::{Gross, Robust, Treatment, identify_robust};
 use pkcal_calib::ident::{
-    FrameKind, Framed, IdentError, IdentOptions, Identifiability, Observation, RigidFrame, assess, data_locks,
-    frame_std_errors, held_options, held_out_check, identify_with_frame, weighted_jacobian,
+    FrameKind, Framed, IdentError, IdentOptions, Identifiability, Observation, RigidFrame, assess,
+    data_locks, frame_std_errors, held_options, held_out_check, identify_with_frame, weighted_jacobian,
 };
 use pkcal_core::kind::Unit;
 use pkcal_core::{Kind, LinearDelta, Stewart};
@@ -214,7 +214,10 @@ fn gross_list<K: Kind<N, M>, const N: usize, const M: usize>(
     )
 }
 
-fn residual_text<K: Kind<N, M>, const N: usize, const M: usize>(obs: &[Observation<N, M>], g: &Gross) -> String {
+fn residual_text<K: Kind<N, M>, const N: usize, const M: usize>(
+    obs: &[Observation<N, M>],
+    g: &Gross,
+) -> String {
     let unit = |u: Unit| if u == Unit::Degree { "°" } else { "mm" };
     let parts: Vec<String> = match obs.get(g.index) {
         Some(Observation::Pose { mask, .. }) => K::INFO
@@ -267,7 +270,8 @@ fn add_findings<K: Kind<N, M>, const N: usize, const M: usize>(
     let scale = robust.test.scale;
     if !robust.dropped.is_empty() {
         let all: Vec<&Gross> = robust.dropped.iter().collect();
-        out.warnings.push(format!("left out: {}", gross_list::<K, N, M>(obs, &all, scale)));
+        out.warnings
+            .push(format!("left out: {}", gross_list::<K, N, M>(obs, &all, scale)));
     }
     if treatment == Treatment::Huber && !robust.test.gross.is_empty() {
         let all: Vec<&Gross> = robust.test.gross.iter().collect();
@@ -285,7 +289,11 @@ fn add_findings<K: Kind<N, M>, const N: usize, const M: usize>(
         o.insert("outlier_rows".into(), json!(out.outlier_rows));
         o.insert("gross_errors".into(), json!(gross));
         o.insert("dropped_rows".into(), json!(out.dropped_rows));
-        let loss = if treatment == Treatment::Huber { "huber" } else { "l2" };
+        let loss = if treatment == Treatment::Huber {
+            "huber"
+        } else {
+            "l2"
+        };
         o.insert("loss".into(), json!(loss));
         o.insert("robust_scale".into(), json!(scale));
         o.insert("untestable_rows".into(), json!(robust.test.untestable));
@@ -362,7 +370,9 @@ fn framed<K: FrameKind<N, M>, const N: usize, const M: usize>(
 }
 
 /// Refuses a row that does not measure every pose coordinate (the CLI's words).
-fn full_poses<K: Kind<N, M>, const N: usize, const M: usize>(obs: &[Observation<N, M>]) -> Result<(), Failure> {
+fn full_poses<K: Kind<N, M>, const N: usize, const M: usize>(
+    obs: &[Observation<N, M>],
+) -> Result<(), Failure> {
     let names: Vec<&str> = K::INFO.pose_names().collect();
     for (k, o) in obs.iter().enumerate() {
         let Observation::Pose { mask, .. } = o else {
