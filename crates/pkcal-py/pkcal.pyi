@@ -162,10 +162,10 @@ class Map:
     def version(self) -> int:
         """The map file's format version: 1 (the scissor's) or 2."""
     @overload
-    def compensate(self, machine: Machine, targets: _ArrayLike, outside: Literal["refuse", "clamp", "extrapolate"] = "refuse", *, errors: Literal["raise"] = "raise", out: _Array | None = None) -> _Array:
+    def compensate(self, machine: Machine, targets: _ArrayLike, outside: Literal["refuse", "clamp", "extrapolate"] = "refuse", *, errors: Literal["raise"] = "raise") -> _Array:
         """Commands (n, N) mm that reach targets (n, M) mm. Raises CompensationError, KinematicsError, MapFileError."""
     @overload
-    def compensate(self, machine: Machine, targets: _ArrayLike, outside: Literal["refuse", "clamp", "extrapolate"] = "refuse", *, errors: Literal["nan"], out: _Array | None = None) -> tuple[_Array, _Mask]: ...
+    def compensate(self, machine: Machine, targets: _ArrayLike, outside: Literal["refuse", "clamp", "extrapolate"] = "refuse", *, errors: Literal["nan"]) -> tuple[_Array, _Mask]: ...
     @property
     def machine(self) -> Machine: ...
     @property
