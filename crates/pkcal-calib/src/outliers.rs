@@ -7,11 +7,23 @@
 //!
 //! Cost: O(n log n) for n measurements (bucketed neighbour search and a fixed-size fit per
 //! measurement), memory O(n).
+//!
+//! [`find_outliers`] is the scissor's (2-D commands, 2-D poses); [`find_pose_outliers`]
+//! is the same test for any kind (N-D commands, M-D poses, angles compared in the kind's
+//! pose-error chart), used by `calibrate` for the linear delta and the Stewart platform.
 
+mod fdist;
+mod kdtree;
 mod local_fit;
+mod local_nd;
 mod neighbours;
+mod poses;
+#[cfg(test)]
+mod poses_tests;
 #[cfg(test)]
 mod tests;
+
+pub use poses::{ANGLE_RESOLUTION_DEG, PoseOutlier, QUADRATIC_DOF, find_pose_outliers};
 
 use crate::maps::Sample;
 use local_fit::{f2_critical, predict};

@@ -66,6 +66,43 @@ pub fn identify_robust<K: Kind<N, M>, const N: usize, const M: usize>(
     }
 }
 
+/// The scissor's `--drop-outliers --loss huber`: the gross errors left out one at a time
+/// as under [`Treatment::Drop`], then the observations kept fitted under Huber's loss as
+/// under [`Treatment::Huber`] (what remains gross at that fit is down-weighted, not
+/// refused). The same as [`identify_robust`] with [`Treatment::Huber`] on the observations
+/// without the dropped ones, bit for bit, with indices of the list given.
+///
+/// # Errors
+/// As [`identify`], with indices of the list given.
+pub fn identify_drop_then_huber<K: Kind<N, M>, const N: usize, const M: usize>(
+    start: &K,
+    observations: &[Observation<N, M>],
+    options: &IdentOptions,
+) -> Result<Robust<K, N, M>, IdentError> {
+    let dropped = drop_gross(start, observations, options)?;
+    let kept: Vec<usize> = (0..observations.len())
+        .filter(|i| dropped.weights[*i] > 0.0)
+        .collect();
+    let subset: Vec<Observation<N, M>> = kept.iter().map(|i| observations[*i].clone()).collect();
+    let mut fit = huber(start, &subset, options).map_err(|e| renumber(e, &kept))?;
+    for g in &mut fit.test.gross {
+        g.index = kept[g.index];
+    }
+    for u in &mut fit.test.untestable {
+        *u = kept[*u];
+    }
+    let mut weights = vec![0.0; observations.len()];
+    for (i, w) in kept.iter().zip(&fit.weights) {
+        weights[*i] = *w;
+    }
+    Ok(Robust {
+        dropped: dropped.dropped,
+        weights,
+        passes: dropped.passes + fit.passes,
+        ..fit
+    })
+}
+
 /// An error's observation index mapped through `kept` (indices of the list given).
 fn renumber(e: IdentError, kept: &[usize]) -> IdentError {
     match e {

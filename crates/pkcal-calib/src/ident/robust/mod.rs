@@ -22,7 +22,7 @@ mod stats;
 #[cfg(test)]
 mod tests;
 
-pub use fit::{Robust, Treatment, identify_robust};
+pub use fit::{Robust, Treatment, identify_drop_then_huber, identify_robust};
 
 pub use stats::{HUBER_K, MAD_TO_SIGMA, chi2_critical, chi2_survival, huber_weight, mad_scale};
 

@@ -4,7 +4,7 @@
 use pkcal_core::testing::{SplitMix, admissible_poses, random_machine};
 use pkcal_core::{Command, Kind, LinearDelta, Mechanism, Pose, Stewart};
 
-use super::{Treatment, identify_robust, residual_test};
+use super::{Treatment, identify_drop_then_huber, identify_robust, residual_test};
 
 use crate::ident::{IdentOptions, Observation, identify};
 
@@ -216,4 +216,31 @@ fn without_redundancy_no_observation_is_testable_and_none_is_called_gross() {
     let test = residual_test(&id, &obs, &options).expect("tests");
     assert!(test.gross.is_empty(), "{test:?}");
     assert_eq!(test.untestable, (0..7).collect::<Vec<_>>());
+}
+
+#[test]
+fn drop_then_huber_is_huber_on_the_observations_without_the_dropped_ones() {
+    let mut rng = SplitMix::new(26);
+    let nominal = <LinearDelta as Kind<3, 3>>::default_machine();
+    let real: LinearDelta = random_machine(&mut rng, 1.0);
+    let mut obs = delta_data(&real, &mut rng, 60, 12);
+    add_to_pose(&mut obs[8], 2, 1.0);
+    add_to_pose(&mut obs[64], 0, 0.5);
+    let options = IdentOptions::default();
+    let both = identify_drop_then_huber(&nominal, &obs, &options).expect("fits");
+    let dropped: Vec<usize> = both.dropped.iter().map(|g| g.index).collect();
+    assert_eq!(dropped, vec![8, 64]);
+    let rest: Vec<Observation<3, 3>> = (0..obs.len())
+        .filter(|i| !dropped.contains(i))
+        .map(|i| obs[i].clone())
+        .collect();
+    let reference = identify_robust(&nominal, &rest, &options, Treatment::Huber).expect("fits");
+    assert_eq!(both.identified.params, reference.identified.params, "bit for bit");
+    assert_eq!(both.observations, reference.observations);
+    assert_eq!((both.weights[8], both.weights[64]), (0.0, 0.0));
+    let kept: Vec<f64> = (0..obs.len())
+        .filter(|i| !dropped.contains(i))
+        .map(|i| both.weights[i])
+        .collect();
+    assert_eq!(kept, reference.weights);
 }

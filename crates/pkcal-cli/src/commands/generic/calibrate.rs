@@ -2,7 +2,9 @@
 //! commands come from `compensate` (compensate.rs). A grid (`--method bicubic`) has at most 3 pose
 //! coordinates; the Stewart platform's six take `--method rbf` (a polyharmonic RBF on
 //! scattered poses). `--base IDENTIFIED.toml` is the hybrid, as for the scissor: the map
-//! is fitted to the residuals of the identified machine and belongs to it.
+//! is fitted to the residuals of the identified machine and belongs to it. Gross errors
+//! are tested first, against the other measurements (`calibrate/outliers.rs`), and refused
+//! unless `--drop-outliers`, as for the scissor.
 
 use std::path::Path;
 
@@ -10,6 +12,7 @@ use anyhow::{Context, Result, bail, ensure};
 use pkcal_calib::fit::{FitError, Smoothing};
 use pkcal_calib::ident::RigidFrame;
 use pkcal_calib::mapping::{MapFit, MapMethod, error_samples, fit_map, unit_groups};
+use pkcal_calib::outliers::find_pose_outliers;
 use pkcal_core::field::MAX_GRID_DIMENSION;
 use pkcal_core::{AnyMachine, Command, Kind, KindInfo, Pose, with_machine};
 use pkcal_io::samples::parse_measurement_set;
@@ -20,6 +23,9 @@ use super::{name, pose_text};
 use crate::cli::{CalibrateArgs, MachineArg};
 use crate::commands::read_text;
 use crate::output::{ensure_distinct, finite, print_json, write_atomic};
+
+mod outliers;
+use outliers::{Dropped, outlier_error, outlier_list};
 
 /// An error unless a kind's pose fits a grid map (at most [`MAX_GRID_DIMENSION`]
 /// coordinates), saying why and what to use instead.
@@ -59,11 +65,6 @@ fn load_base(path: &Path, machine: &AnyMachine) -> Result<AnyMachine> {
 
 /// `calibrate` on a machine of another kind than the scissor.
 pub fn calibrate(args: &CalibrateArgs, machine: &AnyMachine) -> Result<()> {
-    let kind = machine.info().name;
-    ensure!(
-        !args.drop_outliers,
-        "`pkcal calibrate --drop-outliers` supports only scissor-2015 machines so far; this machine is {kind}"
-    );
     if args.method == "bicubic" {
         check_grid(machine.info())?;
     }
@@ -101,8 +102,9 @@ fn smoothing_of<const M: usize>(text: &str) -> Result<Smoothing<M>> {
     })
 }
 
-/// Measured (command, pose) pairs, the first line of each, and the count of readings.
-type Measured<const N: usize, const M: usize> = (Vec<(Command<N>, Pose<M>)>, Vec<usize>, usize);
+/// Measured (command, pose) pairs, the lines of each (a repeated command's readings are
+/// averaged into one pose), and the count of readings.
+type Measured<const N: usize, const M: usize> = (Vec<(Command<N>, Pose<M>)>, Vec<Vec<usize>>, usize);
 
 /// The measured (command, pose) pairs of a file, each with its first line, checked.
 fn measurements_of<K: Kind<N, M>, const N: usize, const M: usize>(
@@ -139,7 +141,7 @@ fn measurements_of<K: Kind<N, M>, const N: usize, const M: usize>(
             )
         })?;
         data.push((r.command, r.measured));
-        lines.push(r.lines[0]);
+        lines.push(r.lines.clone());
         readings += r.lines.len();
     }
     Ok((data, lines, readings))
@@ -180,13 +182,24 @@ fn calibrate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     };
     let smoothing = smoothing_of::<M>(&args.smoothing)?;
     let (file, text) = (name(&args.measurements), read_text(&args.measurements)?);
-    let (data, lines, readings) = measurements_of(&file, &text, m, frame)?;
-    let samples = error_samples(m, &data).map_err(|(i, e)| {
+    let (data, groups, readings) = measurements_of(&file, &text, m, frame)?;
+    let outliers = find_pose_outliers(m, &data).map_err(|e| outlier_error(&file, &groups, e))?;
+    if let Some(list) = outlier_list(&file, &groups, &outliers) {
+        ensure!(
+            args.drop_outliers,
+            "{list}; check those readings, or pass --drop-outliers to leave them out; nothing was written"
+        );
+        eprintln!("warning: left out: {list}");
+    }
+    let dropped = Dropped::new(&outliers, method, &data, &groups);
+    let (data, lines) = dropped.kept(&data, &groups);
+    let mut samples = error_samples(m, &data).map_err(|(i, e)| {
         anyhow::Error::new(e).context(format!(
             "{file}:{}: the model cannot place this command",
             lines[i]
         ))
     })?;
+    dropped.stand_in(&mut samples);
     let fit = fit_map(&samples, method, smoothing, unit_groups::<M>(K::INFO))
         .map_err(|e| fit_error(&file, &lines, method, e))?;
     check_held_out(&file, &fit)?;
@@ -201,6 +214,7 @@ fn calibrate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         "residual_rms_um": fit.residual_rms_um, "before_rms_um": fit.before_rms_um,
         "leave_out_rms_um": fit.leave_out_rms_um,
         "hybrid": args.base.is_some(),
+        "dropped_lines": dropped.lines,
     });
     if let (Some(o), Some(map)) = (orientation, report.as_object_mut()) {
         map.insert("orientation".into(), o);
@@ -209,7 +223,10 @@ fn calibrate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         .iter()
         .map(|(q, p)| json!({"command": q.as_slice(), "measured": p.as_slice()}))
         .collect();
-    let audit = json!({"measurements": measured, "fit": report});
+    let mut audit = json!({"measurements": measured, "fit": report});
+    if !dropped.rows.is_empty() {
+        audit["dropped_outliers"] = json!(dropped.rows);
+    }
     write_atomic(
         &args.output,
         map_to_json(machine, &fit.field, audit).as_bytes(),

@@ -3,14 +3,15 @@
 //! fixed-axis order) identified jointly with the machine's parameters and written to
 //! `FILE.frame.toml`; a frame file brings measurements into the machine's frame before a
 //! map is fitted. Full poses only: distances are frame-invariant, and a probe's z alone
-//! cannot see x or y.
+//! cannot see x or y. Gross errors are tested, left out (`--drop-outliers`) or
+//! down-weighted (`--loss huber`) in the joint fit as in the plain one.
 
 use std::path::Path;
 
 use anyhow::{Context, Result, bail, ensure};
 use pkcal_calib::ident::{
-    FrameKind, Framed, IdentOptions, RigidFrame, data_locks, frame_std_errors, held_options, held_out_check,
-    identify_with_frame,
+    FrameFit, FrameKind, Framed, IdentOptions, RigidFrame, data_locks, frame_gauge, frame_std_errors,
+    held_options, held_out_check, weighted_jacobian,
 };
 use pkcal_core::{AnyMachine, Kind, KindInfo, LinearDelta, Stewart};
 use pkcal_io::machine_file::any_machine_to_toml;
@@ -105,18 +106,10 @@ fn run<K: FrameKind<N, M>, const N: usize, const M: usize>(
     let mut options = options.clone();
     let locks = data_locks(m, &loaded.observations).apply(&mut options);
     let spin = crate::progress::spinner("identifying the machine and the instrument's frame");
-    let start = RigidFrame::default();
-    let mut fit =
-        identify_with_frame(m, start, &loaded.observations, &options).map_err(|e| ident_error(&loaded, e))?;
-    let unknowns = fit.identified.report.names.len();
-    ensure!(
-        loaded.rows() >= unknowns,
-        "{} measured values for {unknowns} free unknowns (the machine's and the frame's six): measure more points, or hold some with --fix; nothing was written",
-        loaded.rows()
-    );
+    let (mut fit, loaded, findings) = joint_fit(args, m, loaded, &options)?;
     let framed = Framed {
         machine: m.clone(),
-        frame: start,
+        frame: RigidFrame::default(),
     };
     let held = held_out_check(&framed, &loaded.observations, &held_options(&options, &fit.gauge))
         .map_err(|e| ident_error(&loaded, e))?;
@@ -150,9 +143,46 @@ fn run<K: FrameKind<N, M>, const N: usize, const M: usize>(
         reasons: &reasons,
         sigma,
         factor,
+        findings: &findings,
     };
     report::<K, N, M>(args, &loaded, &fit, &summary);
     Ok(())
+}
+
+/// The joint fit of the machine and the frame ([`identify_with_frame`]'s), its gross
+/// errors tested, left out or down-weighted as for the plain fit (`super::robust`): the
+/// gauge is that of every measurement (it depends on where they were taken, not on what
+/// was read), the observations that come back those the final fit used.
+fn joint_fit<K: FrameKind<N, M>, const N: usize, const M: usize>(
+    args: &IdentifyArgs,
+    m: &K,
+    loaded: Loaded<N, M>,
+    options: &IdentOptions,
+) -> Result<(FrameFit<K>, Loaded<N, M>, super::robust::Findings)> {
+    let start = RigidFrame::default();
+    let gauge = frame_gauge(m, start, &loaded.observations, options).map_err(|e| ident_error(&loaded, e))?;
+    let joint = held_options(options, &gauge);
+    let framed = Framed {
+        machine: m.clone(),
+        frame: start,
+    };
+    let unknowns = weighted_jacobian(&framed, &loaded.observations, &joint)
+        .map_err(|e| ident_error(&loaded, e))?
+        .names
+        .len();
+    ensure!(
+        loaded.rows() >= unknowns,
+        "{} measured values for {unknowns} free unknowns (the machine's and the frame's six): measure more points, or hold some with --fix; nothing was written",
+        loaded.rows()
+    );
+    let (identified, used, findings) = super::robust::fit(&framed, loaded, &joint, args, ident_error)?;
+    let fit = FrameFit {
+        machine: identified.machine.machine.clone(),
+        frame: identified.machine.frame,
+        identified,
+        gauge,
+    };
+    Ok((fit, used, findings))
 }
 
 /// What the report prints besides the fit.
@@ -162,6 +192,7 @@ struct Summary<'a> {
     reasons: &'a [String],
     sigma: f64,
     factor: Option<f64>,
+    findings: &'a super::robust::Findings,
 }
 
 fn report<K: FrameKind<N, M>, const N: usize, const M: usize>(
@@ -193,6 +224,7 @@ fn report<K: FrameKind<N, M>, const N: usize, const M: usize>(
         v["variance_factor"] = json!(s.factor);
         v["residual_rms_over_sigma"] = json!(rms);
         v["evaluations"] = json!(id.evaluations);
+        super::robust::add_json(&mut v, s.findings);
         print_json(&v);
         return;
     }
@@ -213,6 +245,7 @@ fn report<K: FrameKind<N, M>, const N: usize, const M: usize>(
         s.frame_path.display()
     );
     print_noise(args, rms, s.sigma, s.factor, M > 3);
+    super::robust::print(s.findings);
     print_parameters(info, &id.params, &id.report);
     print_report(&id.report);
 }

@@ -39,12 +39,6 @@ pub fn identify(args: &IdentifyArgs, machine: &AnyMachine) -> Result<()> {
         ..IdentOptions::default()
     };
     if args.frame {
-        // The frame's joint fit has no gross-error treatment yet: refused, never ignored.
-        ensure!(
-            args.loss == "l2" && !args.drop_outliers,
-            "`pkcal identify --frame` with `--loss huber` or `--drop-outliers` supports only scissor-2015 machines so far; this machine is {}",
-            machine.info().name
-        );
         return super::frame::identify(args, machine, &options);
     }
     with_machine!(machine, m => identify_kind(args, machine, m, &options))

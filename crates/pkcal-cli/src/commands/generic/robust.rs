@@ -1,10 +1,12 @@
 //! Gross errors in `identify` for the kinds other than the scissor: the residual test
 //! after the fit (`pkcal_calib::ident::robust`), refused by default, left out with
-//! `--drop-outliers`, down-weighted with `--loss huber`. Lines are named as the files
+//! `--drop-outliers`, down-weighted with `--loss huber`, both: left out, then the rest
+//! fitted under Huber's loss (as for the scissor). The frame's joint fit (`--frame`) is
+//! treated the same way. Lines are named as the files
 //! have them (1-based), residuals in the measurement's own units.
 
 use anyhow::{Result, bail};
-use pkcal_calib::ident::robust::{Gross, Robust, Treatment, identify_robust};
+use pkcal_calib::ident::robust::{Gross, Robust, Treatment, identify_drop_then_huber, identify_robust};
 use pkcal_calib::ident::{IdentError, IdentOptions, Identified, Observation};
 use pkcal_core::{Kind, KindInfo};
 use serde_json::{Value, json};
@@ -35,15 +37,14 @@ struct Described {
     gross: Gross,
 }
 
-/// The treatment `--loss` and `--drop-outliers` ask for.
-fn treatment(args: &IdentifyArgs) -> Result<Treatment> {
+/// The treatment `--loss` and `--drop-outliers` ask for; both together (as for the
+/// scissor): the gross errors left out, then the rest fitted under Huber's loss.
+fn treatment(args: &IdentifyArgs) -> (Treatment, bool) {
     match (args.loss.as_str(), args.drop_outliers) {
-        ("huber", true) => bail!(
-            "--loss huber and --drop-outliers: choose one (Huber's loss down-weights the gross errors, --drop-outliers leaves them out)"
-        ),
-        ("huber", false) => Ok(Treatment::Huber),
-        (_, true) => Ok(Treatment::Drop),
-        _ => Ok(Treatment::Test),
+        ("huber", true) => (Treatment::Drop, true),
+        ("huber", false) => (Treatment::Huber, false),
+        (_, true) => (Treatment::Drop, false),
+        _ => (Treatment::Test, false),
     }
 }
 
@@ -60,12 +61,16 @@ pub fn fit<K: Kind<N, M>, const N: usize, const M: usize>(
     args: &IdentifyArgs,
     error: impl Fn(&Loaded<N, M>, IdentError) -> anyhow::Error,
 ) -> Result<(Identified<K>, Loaded<N, M>, Findings)> {
-    let treatment = treatment(args)?;
-    let robust =
-        identify_robust(m, &loaded.observations, options, treatment).map_err(|e| error(&loaded, e))?;
+    let (treatment, then_huber) = treatment(args);
+    let robust = if then_huber {
+        identify_drop_then_huber(m, &loaded.observations, options)
+    } else {
+        identify_robust(m, &loaded.observations, options, treatment)
+    }
+    .map_err(|e| error(&loaded, e))?;
     let describe = |g: &Gross| describe(K::INFO, &loaded, g);
     let findings = Findings {
-        loss: if treatment == Treatment::Huber {
+        loss: if treatment == Treatment::Huber || then_huber {
             "huber"
         } else {
             "l2"
@@ -83,7 +88,7 @@ pub fn fit<K: Kind<N, M>, const N: usize, const M: usize>(
             gross_list(&found, findings.scale)
         );
     }
-    if treatment == Treatment::Drop && !findings.gross.is_empty() {
+    if treatment == Treatment::Drop && !then_huber && !findings.gross.is_empty() {
         bail!(
             "{}; they remain after leaving out {} measurements (at most a fifth are): the data disagree more widely than a few blunders; check the machine file and the σ given; nothing was written",
             gross_list(&findings.gross, findings.scale),
