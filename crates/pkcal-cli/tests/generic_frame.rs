@@ -265,3 +265,83 @@ fn data_and_files_that_cannot_carry_the_frame_are_refused() {
     refused(&dir, &args, &["planar.toml:5", "frame.rotation", "tz"]);
     assert!(!dir.join("map.json").exists());
 }
+
+/// Adds `by` to column `name` of data row `row` (from 0; line row + 2) of a CSV file.
+fn offset(dir: &Path, file: &str, row: usize, name: &str, by: f64) {
+    let text = std::fs::read_to_string(dir.join(file)).expect("file");
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let k = lines[0].split(',').position(|h| h == name).expect("column");
+    let mut v: Vec<String> = lines[row + 1].split(',').map(str::to_owned).collect();
+    v[k] = format!("{:?}", v[k].parse::<f64>().expect("number") + by);
+    lines[row + 1] = v.join(",");
+    write(dir, file, &(lines.join("\n") + "\n"));
+}
+
+/// `identify --frame` of the delta on `file` with `extra` flags, writing `out`.
+fn frame_args<'a>(file: &'a str, out: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec![
+        "identify",
+        "--machine",
+        "linear-delta.toml",
+        "--measurements",
+        file,
+        "--frame",
+        "-o",
+        out,
+    ];
+    args.extend_from_slice(extra);
+    args
+}
+
+/// The frame's six values from an `identify --frame --json` report.
+fn frame_values(v: &serde_json::Value) -> Vec<f64> {
+    ["tx", "ty", "tz", "rx", "ry", "rz"]
+        .iter()
+        .map(|k| v["frame"][k]["value"].as_f64().expect("a value"))
+        .collect()
+}
+
+#[test]
+fn the_frame_fit_finds_a_gross_error_and_drops_or_down_weights_it() {
+    let dir = folder("frame-gross");
+    let errors = [("arm_c", -0.25), ("scale_a", 2e-3), ("tilt_radial_b", 1e-3)];
+    measured(&dir, "linear-delta", &errors, "80");
+    to_tracker(&dir, "measured.csv", "tracker.csv", 3, 3);
+    // Data row 20 (line 22) 0.5 mm off in y.
+    offset(&dir, "tracker.csv", 20, "y", 0.5);
+    let o = common::pkcal(&dir, &frame_args("tracker.csv", "id.toml", &[]));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "accepted");
+    for needle in ["tracker.csv:22", "residual y", "threshold", "--drop-outliers", "nothing was written"] {
+        assert!(err.contains(needle), "`{needle}` missing from: {err}");
+    }
+    assert!(!dir.join("id.toml").exists() && !dir.join("id.frame.toml").exists());
+    let truth = [T[0], T[1], T[2], R_DEG[0], R_DEG[1], R_DEG[2]];
+    let close = |v: &serde_json::Value, tol: f64| {
+        for (got, want) in frame_values(v).iter().zip(truth) {
+            assert!((got - want).abs() < tol, "{got} vs {want}: {v}");
+        }
+    };
+    let dropped = json(&dir, &frame_args("tracker.csv", "drop.toml", &["--drop-outliers", "--json"]));
+    assert_eq!(dropped["dropped_lines"], serde_json::json!([22]), "{dropped}");
+    assert_eq!(dropped["poses"], 79);
+    close(&dropped, 1e-5);
+    let huber = json(&dir, &frame_args("tracker.csv", "huber.toml", &["--loss", "huber", "--json"]));
+    assert_eq!(huber["outlier_lines"], serde_json::json!([22]), "{huber}");
+    assert_eq!(huber["loss"], "huber");
+    close(&huber, 1e-2);
+    let both = ["--loss", "huber", "--drop-outliers", "--json"];
+    let both = json(&dir, &frame_args("tracker.csv", "both.toml", &both));
+    assert_eq!((both["dropped_lines"].clone(), both["loss"].clone()), (serde_json::json!([22]), "huber".into()));
+    // Dropped: the machine and the frame of the file without that line, bit for bit.
+    let text = std::fs::read_to_string(dir.join("tracker.csv")).expect("tracker");
+    let kept: Vec<&str> = text.lines().enumerate().filter(|(i, _)| *i != 21).map(|(_, l)| l).collect();
+    write(&dir, "rest.csv", &(kept.join("\n") + "\n"));
+    json(&dir, &frame_args("rest.csv", "rest.toml", &["--json"]));
+    let read = |f: &str| std::fs::read_to_string(dir.join(f)).expect("file");
+    assert_eq!(read("drop.toml"), read("rest.toml"));
+    assert_eq!(read("drop.frame.toml"), read("rest.frame.toml"));
+    // The text report names the line left out.
+    let text = ok(&dir, &frame_args("tracker.csv", "t.toml", &["--drop-outliers"]));
+    assert!(text.contains("left out (--drop-outliers), lines: [22]"), "{text}");
+}

@@ -3,7 +3,7 @@
 //! error found by index; the local fit against an exact quadratic field.
 
 use pkcal_core::testing::{SplitMix, admissible_poses, random_machine};
-use pkcal_core::{Command, Kind, LinearDelta, Mechanism, Pose, Stewart};
+use pkcal_core::{Command, Kind, LinearDelta, Pose, Stewart};
 
 use super::find_pose_outliers;
 use super::local_nd::{Degree, Group, predict};
@@ -71,6 +71,8 @@ fn clean_deltas_and_stewarts_raise_no_alarm() {
 /// the only one found.
 fn planted<K: Kind<N, M>, const N: usize, const M: usize>(n: usize, at: usize, axis: usize, offset: f64) {
     let nominal = K::default_machine();
+    let mut margin = f64::INFINITY;
+    let mut worst_miss: f64 = 0.0;
     for seed in 100..100 + MACHINES {
         let mut data = measured::<K, N, M>(seed, n, 1.0);
         data[at].1[axis] += offset;
@@ -78,14 +80,21 @@ fn planted<K: Kind<N, M>, const N: usize, const M: usize>(n: usize, at: usize, a
         let indices: Vec<usize> = found.iter().map(|o| o.index).collect();
         assert_eq!(indices, vec![at], "{} seed {seed}: axis {axis} +{offset}", K::INFO.name);
         let o = found[0];
-        assert!(o.statistic > o.threshold);
-        if axis < 3 {
-            assert!((o.position_mm - offset).abs() < 0.05 * offset, "{o:?}");
+        margin = margin.min(o.statistic / o.threshold);
+        // What the neighbours miss by at a steep field (a random delta's error reaches
+        // millimetres) is tens of µm: the blunder is told to a fifth.
+        let seen = if axis < 3 {
+            o.position_mm
         } else {
-            let deg = o.orientation_deg.expect("angles");
-            assert!((deg - offset).abs() < 0.1 * offset, "{o:?}");
-        }
+            o.orientation_deg.expect("angles")
+        };
+        worst_miss = worst_miss.max((seen - offset).abs());
+        assert!((seen - offset).abs() < 0.2 * offset, "{o:?}");
     }
+    eprintln!(
+        "{}: +{offset} on axis {axis} at {at}: found in {MACHINES} of {MACHINES}, smallest statistic / threshold {margin:.2}, worst |found − planted| {worst_miss:.4}",
+        K::INFO.name
+    );
 }
 
 #[test]

@@ -149,7 +149,7 @@ fn run<K: FrameKind<N, M>, const N: usize, const M: usize>(
     Ok(())
 }
 
-/// The joint fit of the machine and the frame ([`identify_with_frame`]'s), its gross
+/// The joint fit of the machine and the frame (`pkcal_calib::ident::identify_with_frame`'s), its gross
 /// errors tested, left out or down-weighted as for the plain fit (`super::robust`): the
 /// gauge is that of every measurement (it depends on where they were taken, not on what
 /// was read), the observations that come back those the final fit used.
