@@ -312,7 +312,7 @@ fn the_frame_fit_finds_a_gross_error_and_drops_or_down_weights_it() {
     let o = common::pkcal(&dir, &frame_args("tracker.csv", "id.toml", &[]));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "accepted");
-    for needle in ["tracker.csv:22", "residual y", "threshold", "--drop-outliers", "nothing was written"] {
+    for needle in ["tracker.csv:22", "y -0.49", "threshold", "--drop-outliers", "nothing was written"] {
         assert!(err.contains(needle), "`{needle}` missing from: {err}");
     }
     assert!(!dir.join("id.toml").exists() && !dir.join("id.frame.toml").exists());

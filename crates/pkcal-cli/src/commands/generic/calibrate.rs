@@ -168,6 +168,28 @@ fn fit_error(file: &str, lines: &[usize], method: MapMethod, e: FitError) -> any
     }
 }
 
+/// The gross errors among the measurements, against the other measurements (before any
+/// fit, as for the scissor): an error naming each unless `--drop-outliers`, then what it
+/// does to them.
+fn gross_errors<K: Kind<N, M>, const N: usize, const M: usize>(
+    args: &CalibrateArgs,
+    m: &K,
+    file: &str,
+    data: &[(Command<N>, Pose<M>)],
+    groups: &[Vec<usize>],
+    method: MapMethod,
+) -> Result<Dropped<M>> {
+    let outliers = find_pose_outliers(m, data).map_err(|e| outlier_error(file, groups, e))?;
+    if let Some(list) = outlier_list(file, groups, &outliers) {
+        ensure!(
+            args.drop_outliers,
+            "{list}; check those readings, or pass --drop-outliers to leave them out; nothing was written"
+        );
+        eprintln!("warning: left out: {list}");
+    }
+    Ok(Dropped::new(&outliers, method, data, groups))
+}
+
 fn calibrate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     args: &CalibrateArgs,
     machine: &AnyMachine,
@@ -183,15 +205,7 @@ fn calibrate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     let smoothing = smoothing_of::<M>(&args.smoothing)?;
     let (file, text) = (name(&args.measurements), read_text(&args.measurements)?);
     let (data, groups, readings) = measurements_of(&file, &text, m, frame)?;
-    let outliers = find_pose_outliers(m, &data).map_err(|e| outlier_error(&file, &groups, e))?;
-    if let Some(list) = outlier_list(&file, &groups, &outliers) {
-        ensure!(
-            args.drop_outliers,
-            "{list}; check those readings, or pass --drop-outliers to leave them out; nothing was written"
-        );
-        eprintln!("warning: left out: {list}");
-    }
-    let dropped = Dropped::new(&outliers, method, &data, &groups);
+    let dropped = gross_errors(args, m, &file, &data, &groups, method)?;
     let (data, lines) = dropped.kept(&data, &groups);
     let mut samples = error_samples(m, &data).map_err(|(i, e)| {
         anyhow::Error::new(e).context(format!(
