@@ -312,7 +312,13 @@ fn the_frame_fit_finds_a_gross_error_and_drops_or_down_weights_it() {
     let o = common::pkcal(&dir, &frame_args("tracker.csv", "id.toml", &[]));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "accepted");
-    for needle in ["tracker.csv:22", "y -0.49", "threshold", "--drop-outliers", "nothing was written"] {
+    for needle in [
+        "tracker.csv:22",
+        "y -0.49",
+        "threshold",
+        "--drop-outliers",
+        "nothing was written",
+    ] {
         assert!(err.contains(needle), "`{needle}` missing from: {err}");
     }
     assert!(!dir.join("id.toml").exists() && !dir.join("id.frame.toml").exists());
@@ -322,20 +328,34 @@ fn the_frame_fit_finds_a_gross_error_and_drops_or_down_weights_it() {
             assert!((got - want).abs() < tol, "{got} vs {want}: {v}");
         }
     };
-    let dropped = json(&dir, &frame_args("tracker.csv", "drop.toml", &["--drop-outliers", "--json"]));
+    let dropped = json(
+        &dir,
+        &frame_args("tracker.csv", "drop.toml", &["--drop-outliers", "--json"]),
+    );
     assert_eq!(dropped["dropped_lines"], serde_json::json!([22]), "{dropped}");
     assert_eq!(dropped["poses"], 79);
     close(&dropped, 1e-5);
-    let huber = json(&dir, &frame_args("tracker.csv", "huber.toml", &["--loss", "huber", "--json"]));
+    let huber = json(
+        &dir,
+        &frame_args("tracker.csv", "huber.toml", &["--loss", "huber", "--json"]),
+    );
     assert_eq!(huber["outlier_lines"], serde_json::json!([22]), "{huber}");
     assert_eq!(huber["loss"], "huber");
     close(&huber, 1e-2);
     let both = ["--loss", "huber", "--drop-outliers", "--json"];
     let both = json(&dir, &frame_args("tracker.csv", "both.toml", &both));
-    assert_eq!((both["dropped_lines"].clone(), both["loss"].clone()), (serde_json::json!([22]), "huber".into()));
+    assert_eq!(
+        (both["dropped_lines"].clone(), both["loss"].clone()),
+        (serde_json::json!([22]), "huber".into())
+    );
     // Dropped: the machine and the frame of the file without that line, bit for bit.
     let text = std::fs::read_to_string(dir.join("tracker.csv")).expect("tracker");
-    let kept: Vec<&str> = text.lines().enumerate().filter(|(i, _)| *i != 21).map(|(_, l)| l).collect();
+    let kept: Vec<&str> = text
+        .lines()
+        .enumerate()
+        .filter(|(i, _)| *i != 21)
+        .map(|(_, l)| l)
+        .collect();
     write(&dir, "rest.csv", &(kept.join("\n") + "\n"));
     json(&dir, &frame_args("rest.csv", "rest.toml", &["--json"]));
     let read = |f: &str| std::fs::read_to_string(dir.join(f)).expect("file");

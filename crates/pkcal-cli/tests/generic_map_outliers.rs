@@ -52,7 +52,11 @@ fn calibrate<'a>(machine: &'a str, measurements: &'a str, out: &'a str, extra: &
 /// The refusal of `args`: its stderr holds every needle, `out` is not written.
 fn refused_naming(dir: &Path, args: &[&str], out: &str, needles: &[&str]) {
     let o = pkcal(dir, args);
-    assert!(!o.status.success(), "accepted: {}", String::from_utf8_lossy(&o.stdout));
+    assert!(
+        !o.status.success(),
+        "accepted: {}",
+        String::from_utf8_lossy(&o.stdout)
+    );
     let err = String::from_utf8_lossy(&o.stderr);
     for n in needles {
         assert!(err.contains(n), "`{n}` missing from: {err}");
@@ -73,7 +77,15 @@ fn a_delta_pose_half_a_millimetre_off_is_refused_then_dropped_bit_for_bit() {
     let m = "linear-delta.toml";
     // Clean (noise-free) measurements pass on the grid and the RBF.
     json(&dir, &calibrate(m, "measured.csv", "clean.json", &["--json"]));
-    let clean = json(&dir, &calibrate(m, "measured.csv", "clean-rbf.json", &["--method", "rbf", "--json"]));
+    let clean = json(
+        &dir,
+        &calibrate(
+            m,
+            "measured.csv",
+            "clean-rbf.json",
+            &["--method", "rbf", "--json"],
+        ),
+    );
     assert_eq!(clean["dropped_lines"], serde_json::json!([]), "{clean}");
     // Data row 40 (line 42) 0.5 mm off in x.
     offset(&dir, "measured.csv", 40, "x", 0.5);
@@ -91,7 +103,12 @@ fn a_delta_pose_half_a_millimetre_off_is_refused_then_dropped_bit_for_bit() {
             "nothing was written",
         ],
     );
-    let args = calibrate(m, "measured.csv", "dropped.json", &["--method", "rbf", "--drop-outliers", "--json"]);
+    let args = calibrate(
+        m,
+        "measured.csv",
+        "dropped.json",
+        &["--method", "rbf", "--drop-outliers", "--json"],
+    );
     let o = pkcal(&dir, &args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains("warning: left out: 1 gross error(s)"));
@@ -99,18 +116,34 @@ fn a_delta_pose_half_a_millimetre_off_is_refused_then_dropped_bit_for_bit() {
     assert_eq!(dropped["dropped_lines"], serde_json::json!([42]), "{dropped}");
     assert_eq!(dropped["samples"], 244);
     without(&dir, "measured.csv", 40, "without.csv");
-    json(&dir, &calibrate(m, "without.csv", "without.json", &["--method", "rbf", "--json"]));
-    assert_eq!(field(&dir, "dropped.json"), field(&dir, "without.json"), "bit for bit");
+    json(
+        &dir,
+        &calibrate(m, "without.csv", "without.json", &["--method", "rbf", "--json"]),
+    );
+    assert_eq!(
+        field(&dir, "dropped.json"),
+        field(&dir, "without.json"),
+        "bit for bit"
+    );
     // A grid needs every node: the neighbours' prediction stands in, and the map file
     // keeps the reading left out for audit.
-    let grid = json(&dir, &calibrate(m, "measured.csv", "grid.json", &["--drop-outliers", "--json"]));
-    assert_eq!((grid["samples"].clone(), grid["dropped_lines"].clone()), (245.into(), serde_json::json!([42])));
+    let grid = json(
+        &dir,
+        &calibrate(m, "measured.csv", "grid.json", &["--drop-outliers", "--json"]),
+    );
+    assert_eq!(
+        (grid["samples"].clone(), grid["dropped_lines"].clone()),
+        (245.into(), serde_json::json!([42]))
+    );
     let text = std::fs::read_to_string(dir.join("grid.json")).expect("map");
     let audit = &serde_json::from_str::<serde_json::Value>(&text).expect("json")["audit"];
     assert_eq!(audit["dropped_outliers"][0]["line"], 42, "{audit}");
     // The stand-in is about the clean error there: the error without a map is the clean data's.
     let before = |v: &serde_json::Value| v["before_rms_um"].as_f64().expect("before");
-    assert!((before(&grid) - before(&clean)).abs() < 0.01 * before(&clean), "{grid} {clean}");
+    assert!(
+        (before(&grid) - before(&clean)).abs() < 0.01 * before(&clean),
+        "{grid} {clean}"
+    );
 }
 
 /// stewart.toml, real.toml with [`STEWART_ERRORS`], and `measured.csv`: 150 random poses
@@ -119,13 +152,28 @@ fn stewart_measured(dir: &Path) {
     with_errors(dir, "stewart", "real.toml", STEWART_ERRORS);
     let plan = ok(
         dir,
-        &["plan", "--machine", "stewart.toml", "--random", "150", "--seed", "9"],
+        &[
+            "plan",
+            "--machine",
+            "stewart.toml",
+            "--random",
+            "150",
+            "--seed",
+            "9",
+        ],
     );
     write(dir, "plan.csv", &plan);
     ok(
         dir,
         &[
-            "measure", "--machine", "real.toml", "--poses", "plan.csv", "--noise-um", "2", "-o",
+            "measure",
+            "--machine",
+            "real.toml",
+            "--poses",
+            "plan.csv",
+            "--noise-um",
+            "2",
+            "-o",
             "measured.csv",
         ],
     );
@@ -146,12 +194,26 @@ fn a_stewart_pose_half_a_degree_or_millimetre_off_is_found_and_dropped_bit_for_b
         &dir,
         &calibrate(m, "measured.csv", "map.json", &["--method", "rbf"]),
         "map.json",
-        &["measured.csv:13 (", "mdeg off", "threshold", "nothing was written"],
+        &[
+            "measured.csv:13 (",
+            "mdeg off",
+            "threshold",
+            "nothing was written",
+        ],
     );
     offset(&dir, "measured.csv", 70, "y", 0.5);
-    let text = String::from_utf8_lossy(&pkcal(&dir, &calibrate(m, "measured.csv", "map.json", &["--method", "rbf"])).stderr)
-        .into_owned();
-    assert!(text.contains("2 gross error(s)") && text.contains("measured.csv:72 ("), "{text}");
+    let text = String::from_utf8_lossy(
+        &pkcal(
+            &dir,
+            &calibrate(m, "measured.csv", "map.json", &["--method", "rbf"]),
+        )
+        .stderr,
+    )
+    .into_owned();
+    assert!(
+        text.contains("2 gross error(s)") && text.contains("measured.csv:72 ("),
+        "{text}"
+    );
     let with = [&rbf[..], &["--drop-outliers"]].concat();
     let dropped = json(&dir, &calibrate(m, "measured.csv", "dropped.json", &with));
     assert_eq!(dropped["dropped_lines"], serde_json::json!([13, 72]), "{dropped}");
@@ -159,5 +221,9 @@ fn a_stewart_pose_half_a_degree_or_millimetre_off_is_found_and_dropped_bit_for_b
     without(&dir, "measured.csv", 70, "w1.csv");
     without(&dir, "w1.csv", 11, "without.csv");
     json(&dir, &calibrate(m, "without.csv", "without.json", &rbf));
-    assert_eq!(field(&dir, "dropped.json"), field(&dir, "without.json"), "bit for bit");
+    assert_eq!(
+        field(&dir, "dropped.json"),
+        field(&dir, "without.json"),
+        "bit for bit"
+    );
 }

@@ -212,7 +212,11 @@ fn huber_and_drop_together_drop_then_fit_the_rest_with_huber() {
     offset(&dir, "probes.csv", 29, "z", 1.0);
     let both = json(
         &dir,
-        &[&DELTA_ID[..], &["--loss", "huber", "--drop-outliers", "-o", "both.toml"]].concat(),
+        &[
+            &DELTA_ID[..],
+            &["--loss", "huber", "--drop-outliers", "-o", "both.toml"],
+        ]
+        .concat(),
     );
     assert_eq!(both["dropped_lines"], serde_json::json!([31]), "{both}");
     assert_eq!(both["outlier_lines"], serde_json::json!([31]));
@@ -220,16 +224,31 @@ fn huber_and_drop_together_drop_then_fit_the_rest_with_huber() {
     assert_eq!(both["poses"], 97);
     // The same machine, bit for bit, as Huber's fit of the file without that line.
     let text = std::fs::read_to_string(dir.join("probes.csv")).expect("probes");
-    let kept: Vec<&str> = text.lines().enumerate().filter(|(i, _)| *i != 30).map(|(_, l)| l).collect();
+    let kept: Vec<&str> = text
+        .lines()
+        .enumerate()
+        .filter(|(i, _)| *i != 30)
+        .map(|(_, l)| l)
+        .collect();
     write(&dir, "rest.csv", &(kept.join("\n") + "\n"));
-    let rest: Vec<&str> = DELTA_ID.iter().map(|a| if *a == "probes.csv" { "rest.csv" } else { a }).collect();
-    json(&dir, &[&rest[..], &["--loss", "huber", "-o", "rest.toml"]].concat());
+    let rest: Vec<&str> = DELTA_ID
+        .iter()
+        .map(|a| if *a == "probes.csv" { "rest.csv" } else { a })
+        .collect();
+    json(
+        &dir,
+        &[&rest[..], &["--loss", "huber", "-o", "rest.toml"]].concat(),
+    );
     let read = |f: &str| std::fs::read_to_string(dir.join(f)).expect("machine");
     assert_eq!(read("both.toml"), read("rest.toml"));
     // The text report says both.
     let text = ok(
         &dir,
-        &[&DELTA_ID[..11], &["--loss", "huber", "--drop-outliers", "-o", "t.toml"]].concat(),
+        &[
+            &DELTA_ID[..11],
+            &["--loss", "huber", "--drop-outliers", "-o", "t.toml"],
+        ]
+        .concat(),
     );
     assert!(text.contains("left out (--drop-outliers), lines: [31]"), "{text}");
 }

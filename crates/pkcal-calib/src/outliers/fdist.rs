@@ -95,7 +95,10 @@ mod tests {
         ];
         let x = x - 1.0;
         let t = x + 7.5;
-        let s = C[1..].iter().enumerate().fold(C[0], |s, (i, c)| s + c / (x + i as f64 + 1.0));
+        let s = C[1..]
+            .iter()
+            .enumerate()
+            .fold(C[0], |s, (i, c)| s + c / (x + i as f64 + 1.0));
         0.5 * (2.0 * core::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + s.ln()
     }
 
@@ -138,7 +141,10 @@ mod tests {
             let p: f64 = 1e-8;
             let scissor = d as f64 / 2.0 * (p.powf(-2.0 / d as f64) - 1.0);
             let here = f_critical(2, d, p);
-            assert!((here - scissor).abs() < 1e-9 * scissor, "d {d}: {here} against {scissor}");
+            assert!(
+                (here - scissor).abs() < 1e-9 * scissor,
+                "d {d}: {here} against {scissor}"
+            );
         }
     }
 
@@ -147,7 +153,10 @@ mod tests {
         for (d1, d2, p) in [(3, 60, 1e-8), (3, 42, 1e-3), (6, 96, 1e-9), (3, 33, 1e-6)] {
             let f = f_critical(d1, d2, p);
             let tail = f_survival(d1, d2, f);
-            assert!((tail - p).abs() < 1e-6 * p, "F({d1}, {d2}): tail {tail} at {f}, level {p}");
+            assert!(
+                (tail - p).abs() < 1e-6 * p,
+                "F({d1}, {d2}): tail {tail} at {f}, level {p}"
+            );
         }
     }
 }

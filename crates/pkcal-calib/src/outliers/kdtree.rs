@@ -43,10 +43,14 @@ impl<const D: usize> KdTree<D> {
     fn widest(&self, lo: usize, hi: usize) -> usize {
         let spread = |d: usize| {
             let values = self.order[lo..hi].iter().map(|i| self.points[*i][d]);
-            let (min, max) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+            let (min, max) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
             max - min
         };
-        (0..D).max_by(|a, b| spread(*a).total_cmp(&spread(*b))).unwrap_or(0)
+        (0..D)
+            .max_by(|a, b| spread(*a).total_cmp(&spread(*b)))
+            .unwrap_or(0)
     }
 
     /// The `k` points nearest to point `of` (itself excluded), nearest first; ties by index.

@@ -209,7 +209,11 @@ fn unit_cube<const N: usize, const M: usize>(data: &[(Command<N>, Pose<M>)]) -> 
         .map(|(q, _)| {
             core::array::from_fn(|d| {
                 let extent = hi[d] - lo[d];
-                if extent > 0.0 { (q[d] - lo[d]) / extent } else { 0.0 }
+                if extent > 0.0 {
+                    (q[d] - lo[d]) / extent
+                } else {
+                    0.0
+                }
             })
         })
         .collect()

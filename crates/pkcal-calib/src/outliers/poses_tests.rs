@@ -78,7 +78,12 @@ fn planted<K: Kind<N, M>, const N: usize, const M: usize>(n: usize, at: usize, a
         data[at].1[axis] += offset;
         let found = find_pose_outliers(&nominal, &data).expect("testable");
         let indices: Vec<usize> = found.iter().map(|o| o.index).collect();
-        assert_eq!(indices, vec![at], "{} seed {seed}: axis {axis} +{offset}", K::INFO.name);
+        assert_eq!(
+            indices,
+            vec![at],
+            "{} seed {seed}: axis {axis} +{offset}",
+            K::INFO.name
+        );
         let o = found[0];
         margin = margin.min(o.statistic / o.threshold);
         // What the neighbours miss by at a steep field (a random delta's error reaches
@@ -132,7 +137,9 @@ fn the_local_fit_reproduces_an_exact_quadratic_field() {
     let mut rng = SplitMix::new(11);
     // e(d) = 0.3 + 0.2 d₀ − 0.1 d₁d₂ + 0.05 d₂² (mm), the same on three axes scaled.
     let field = |d: &[f64]| 0.3 + 0.2 * d[0] - 0.1 * d[1] * d[2] + 0.05 * d[2] * d[2];
-    let offsets: Vec<Vec<f64>> = (0..30).map(|_| (0..3).map(|_| rng.range(-1.0, 1.0)).collect()).collect();
+    let offsets: Vec<Vec<f64>> = (0..30)
+        .map(|_| (0..3).map(|_| rng.range(-1.0, 1.0)).collect())
+        .collect();
     let errors: Vec<Vec<f64>> = offsets
         .iter()
         .map(|d| (1..=3).map(|a| a as f64 * field(d)).collect())
@@ -145,7 +152,11 @@ fn the_local_fit_reproduces_an_exact_quadratic_field() {
     let j = predict(&offsets, &errors, &own, &groups, Degree::Quadratic, 1e-8).expect("fit");
     for a in 0..3 {
         let exact = (a + 1) as f64 * 0.3;
-        assert!((j.error[a] - exact).abs() < 1e-10, "axis {a}: {} against {exact}", j.error[a]);
+        assert!(
+            (j.error[a] - exact).abs() < 1e-10,
+            "axis {a}: {} against {exact}",
+            j.error[a]
+        );
     }
     // No misfit: s² is the floor alone, h₀ that of the centre; the statistic is 0.5²/(3·floor·(1+h₀)).
     assert!(j.statistics[0] > 0.25 / (3.0 * 1e-8 * 2.0), "{:?}", j.statistics);
