@@ -2,8 +2,9 @@
 //! and the Stewart platform (full poses), end to end on noisy data from `pkcal measure`:
 //! clean data pass; one probe 1 mm off, one distance 0.5 mm off, one pose 0.5° off is
 //! refused with file, line, residual and threshold (nothing written), left out by
-//! `--drop-outliers` and down-weighted by `--loss huber`, its line reported in text and
-//! `--json` (`outlier_lines`, the scissor's key).
+//! `--drop-outliers` and down-weighted by `--loss huber` (both together: left out, then the
+//! rest fitted with Huber's loss, the same machine as Huber's fit of the file without it),
+//! its line reported in text and `--json` (`outlier_lines`, the scissor's key).
 
 mod common;
 
