@@ -365,3 +365,39 @@ fn the_frame_fit_finds_a_gross_error_and_drops_or_down_weights_it() {
     let text = ok(&dir, &frame_args("tracker.csv", "t.toml", &["--drop-outliers"]));
     assert!(text.contains("left out (--drop-outliers), lines: [22]"), "{text}");
 }
+
+#[test]
+fn the_stewart_frame_fit_finds_a_pose_half_a_degree_off() {
+    let dir = folder("frame-gross-stewart");
+    let errors = [("platform_3_z", -0.2), ("leg_2", 0.5), ("scale_4", 1e-3)];
+    measured(&dir, "stewart", &errors, "60");
+    to_tracker(&dir, "measured.csv", "tracker.csv", 6, 6);
+    // Data row 10 (line 12) 0.5° off in b.
+    offset(&dir, "tracker.csv", 10, "b", 0.5);
+    let args = |out: &'static str, extra: &[&'static str]| {
+        let mut a = vec![
+            "identify",
+            "--machine",
+            "stewart.toml",
+            "--measurements",
+            "tracker.csv",
+            "--frame",
+            "-o",
+            out,
+        ];
+        a.extend_from_slice(extra);
+        a
+    };
+    let o = common::pkcal(&dir, &args("id.toml", &[]));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "accepted");
+    for needle in ["tracker.csv:12", "°", "threshold", "nothing was written"] {
+        assert!(err.contains(needle), "`{needle}` missing from: {err}");
+    }
+    let dropped = json(&dir, &args("drop.toml", &["--drop-outliers", "--json"]));
+    assert_eq!(dropped["dropped_lines"], serde_json::json!([12]), "{dropped}");
+    let truth = [T[0], T[1], T[2], R_DEG[0], R_DEG[1], R_DEG[2]];
+    for (got, want) in frame_values(&dropped).iter().zip(truth) {
+        assert!((got - want).abs() < 1e-5, "{got} vs {want}");
+    }
+}

@@ -1,7 +1,9 @@
 //! Gross errors among the observations of a generic identification (a tracker reading
 //! 2 mm off, a probe that triggered on dust, a caliper misread): found after the fit by a
 //! studentized, leave-one-out residual test with a robust scale, then left out
-//! ([`Treatment::Drop`]) or down-weighted by Huber's loss ([`Treatment::Huber`]).
+//! ([`Treatment::Drop`]) or down-weighted by Huber's loss ([`Treatment::Huber`]), or both:
+//! left out, then the rest fitted under Huber's loss ([`identify_drop_then_huber`], the
+//! scissor's `--drop-outliers --loss huber`).
 //!
 //! The test, per observation i with k rows (a probe: 1; a full Stewart pose: 6; a
 //! distance: 1): rᵢ are its weighted residuals r/σ at the fit, Hᵢᵢ the k×k diagonal block
