@@ -374,6 +374,11 @@ pub struct IdentifyArgs {
     /// they are an error (under `--loss huber` they are reported and down-weighted).
     #[arg(long, conflicts_with = "analyze")]
     pub drop_outliers: bool,
+    /// The fit's weights: `sigma` (each measurement by its own σ) or `klipper` (linear
+    /// delta only: Klipper's own 6 parameters, or 9 with --distances, at DELTA_CALIBRATE's
+    /// and DELTA_ANALYZE's weights; prints Klipper's objective to compare with the firmware).
+    #[arg(long, default_value = "sigma", value_parser = ["sigma", "klipper"], conflicts_with = "analyze")]
+    pub weights: String,
     /// The identified machine file to write.
     #[arg(short = 'o', long, value_name = "FILE", conflicts_with = "analyze")]
     pub output: Option<PathBuf>,

@@ -100,6 +100,14 @@ pub enum MeshError {
         /// The missing cell's x, mm.
         x: f64,
     },
+    /// Probes on one line: no smooth surface through them is determined.
+    #[error(
+        "the {probes} probes lie on one line in XY: a smoothed mesh needs probes that span the bed (use --mesh-smoothing none)"
+    )]
+    Collinear {
+        /// The number of probes.
+        probes: usize,
+    },
 }
 
 /// Groups sorted coordinates: a new group where the gap exceeds `tolerance`. Returns the
@@ -157,12 +165,46 @@ fn even(centres: &[f64], tolerance: f64) -> Result<(f64, f64), (usize, f64)> {
     Ok((first, last))
 }
 
+/// The probes sorted into the cells of their grid.
+pub(crate) struct Cells<'a> {
+    /// The first column's and row's coordinates, mm.
+    pub(crate) min: [f64; 2],
+    /// The last column's and row's coordinates, mm.
+    pub(crate) max: [f64; 2],
+    /// The columns' x, mm.
+    pub(crate) xs: Vec<f64>,
+    /// The rows' y, mm.
+    pub(crate) ys: Vec<f64>,
+    /// `cells[row][column]`: the probe there, if any.
+    pub(crate) cells: Vec<Vec<Option<&'a MeshProbe>>>,
+}
+
 /// The probes as a grid, within `tolerance_mm`.
 ///
 /// # Errors
 /// [`MeshError`] naming the probe's line: not a grid, too few rows or columns, two probes
 /// in a cell, a hole inside a row.
 pub fn grid_mesh(probes: &[MeshProbe], tolerance_mm: f64) -> Result<BedMesh, MeshError> {
+    let grid = grid_cells(probes, tolerance_mm)?;
+    let points = grid
+        .cells
+        .iter()
+        .zip(&grid.ys)
+        .map(|(row, &y)| fill_row(row, &grid.xs, y))
+        .collect::<Result<_, _>>()?;
+    Ok(BedMesh {
+        min: grid.min,
+        max: grid.max,
+        points,
+    })
+}
+
+/// The probes sorted into grid cells, within `tolerance_mm` (no check for holes).
+///
+/// # Errors
+/// [`MeshError`] naming the probe's line: not a grid, too few rows or columns, two probes
+/// in a cell.
+pub(crate) fn grid_cells(probes: &[MeshProbe], tolerance_mm: f64) -> Result<Cells<'_>, MeshError> {
     let x_groups = clusters(probes.iter().map(|p| p.x).collect(), tolerance_mm);
     let y_groups = clusters(probes.iter().map(|p| p.y).collect(), tolerance_mm);
     let xs: Vec<f64> = x_groups.iter().map(|g| g.0).collect();
@@ -220,15 +262,12 @@ pub fn grid_mesh(probes: &[MeshProbe], tolerance_mm: f64) -> Result<BedMesh, Mes
         let p = at(1, culprit(&y_groups, j)).unwrap_or(probes[0]);
         off(&p, "evenly spaced rows", d)
     })?;
-    let points = cells
-        .iter()
-        .zip(&ys)
-        .map(|(row, &y)| fill_row(row, &xs, y))
-        .collect::<Result<_, _>>()?;
-    Ok(BedMesh {
+    Ok(Cells {
         min: [min_x, min_y],
         max: [max_x, max_y],
-        points,
+        xs,
+        ys,
+        cells,
     })
 }
 

@@ -23,6 +23,7 @@ pub mod export;
 pub mod fit;
 pub mod klipper;
 pub mod mesh_eval;
+pub mod mesh_smooth;
 pub mod parity;
 pub mod precompensate;
 
@@ -32,5 +33,6 @@ pub use export::{Firmware, export_machine};
 pub use fit::{FirmwareFit, FitOptions, fit_firmware};
 pub use klipper::{DistanceRecord, KlipperDelta, ProbeRecord, parse_klipper_delta};
 pub use mesh_eval::ZMesh;
+pub use mesh_smooth::{SmoothMesh, smooth_mesh};
 pub use parity::{KlipperWeights, klipper_fit_options, klipper_geometry, klipper_observations};
 pub use precompensate::{Counts, Home, Options, Rewrite, Rewriter, precompensate};

@@ -7,7 +7,7 @@
 use pkcal_calib::ident::{IdentOptions, Observation, identify};
 use pkcal_core::testing::SplitMix;
 use pkcal_core::{Command, Kind, LinearDelta, Mechanism, Pose};
-use pkcal_firmware::{MeshProbe, ZMesh, grid_mesh};
+use pkcal_firmware::{MeshProbe, ZMesh, grid_mesh, smooth_mesh};
 
 use super::{
     CALIBRATE_RADIUS, PRINTERS, PROBE_SIGMA, draw, grid, klipper_options, median, normal, pkcal_options,
@@ -103,8 +103,9 @@ fn probes(
 }
 
 /// The mesh from the probe residuals after `model`: at each commanded grid point, the
-/// model's z at the trigger minus the measured z.
-fn mesh(model: &LinearDelta, points: &[(f64, f64)], data: &[Observation<3, 3>]) -> ZMesh {
+/// model's z at the trigger minus the measured z; interpolated (Klipper's) or, if
+/// `smoothed`, pkcal's GCV-smoothed surface of them.
+fn mesh(model: &LinearDelta, points: &[(f64, f64)], data: &[Observation<3, 3>], smoothed: bool) -> ZMesh {
     let probes: Vec<MeshProbe> = points
         .iter()
         .zip(data)
@@ -120,7 +121,12 @@ fn mesh(model: &LinearDelta, points: &[(f64, f64)], data: &[Observation<3, 3>]) 
             Some(MeshProbe { x, y, z, line: k + 2 })
         })
         .collect();
-    ZMesh::new(&grid_mesh(&probes, 1e-6).expect("a grid")).expect("7×7")
+    let grid = if smoothed {
+        smooth_mesh(&probes, 1e-6).expect("a grid").mesh
+    } else {
+        grid_mesh(&probes, 1e-6).expect("a grid")
+    };
+    ZMesh::new(&grid).expect("7×7")
 }
 
 /// (max, rms) µm of the bed error where `model` (with `mesh` added to z, if any) is told
@@ -140,11 +146,12 @@ fn bed_error(model: &LinearDelta, truth: &LinearDelta, warp: &Warp, mesh: Option
     [max * 1e3, rms * 1e3]
 }
 
-/// Medians over the printers: [bed max, bed rms] without and with the mesh, for Klipper's
-/// fit and pkcal's: `[klipper, klipper + mesh, pkcal, pkcal + mesh]`.
-pub(super) fn study(points: &[(f64, f64)]) -> [[f64; 2]; 4] {
+/// Medians over the printers: [bed max, bed rms] without a mesh, with the interpolating
+/// mesh and with the smoothed mesh, for Klipper's fit and pkcal's: `[klipper, klipper +
+/// mesh, klipper + smoothed mesh, pkcal, pkcal + mesh, pkcal + smoothed mesh]`.
+pub(super) fn study(points: &[(f64, f64)]) -> [[f64; 2]; 6] {
     let nominal = LinearDelta::default_machine();
-    let mut all = vec![Vec::new(); 8];
+    let mut all = vec![Vec::new(); 12];
     for seed in 0..PRINTERS {
         let mut rng = SplitMix::new(9000 + seed);
         let truth = draw(&mut rng);
@@ -152,24 +159,27 @@ pub(super) fn study(points: &[(f64, f64)]) -> [[f64; 2]; 4] {
         let data = probes(&truth, &warp, points, &mut rng);
         let fit = |options: &IdentOptions| identify(&nominal, &data, options).expect("fit").machine;
         let (k, p) = (fit(&klipper_options(false)), fit(&pkcal_options(&nominal, &data)));
-        let rows = [
-            bed_error(&k, &truth, &warp, None),
-            bed_error(&k, &truth, &warp, Some(&mesh(&k, points, &data))),
-            bed_error(&p, &truth, &warp, None),
-            bed_error(&p, &truth, &warp, Some(&mesh(&p, points, &data))),
-        ];
-        for (i, v) in rows.iter().flatten().enumerate() {
+        let rows = [&k, &p].map(|m| {
+            [
+                bed_error(m, &truth, &warp, None),
+                bed_error(m, &truth, &warp, Some(&mesh(m, points, &data, false))),
+                bed_error(m, &truth, &warp, Some(&mesh(m, points, &data, true))),
+            ]
+        });
+        for (i, v) in rows.iter().flatten().flatten().enumerate() {
             all[i].push(*v);
         }
     }
     core::array::from_fn(|r| core::array::from_fn(|c| median(all[2 * r + c].clone())))
 }
 
-pub(super) fn print(name: &str, s: &[[f64; 2]; 4]) {
-    eprintln!(
-        "{name:<24} bed max/rms µm, medians of {PRINTERS}: Klipper {:5.1}/{:5.1}, + mesh {:5.1}/{:5.1} | pkcal {:5.1}/{:5.1}, + mesh {:5.1}/{:5.1}",
-        s[0][0], s[0][1], s[1][0], s[1][1], s[2][0], s[2][1], s[3][0], s[3][1]
-    );
+pub(super) fn print(name: &str, s: &[[f64; 2]; 6]) {
+    for (fit, r) in [("Klipper", &s[..3]), ("pkcal", &s[3..])] {
+        eprintln!(
+            "{name:<24} {fit:<8} bed max/rms µm, medians of {PRINTERS}: fit {:5.1}/{:5.1}, + mesh {:5.1}/{:5.1}, + smoothed mesh {:5.1}/{:5.1}",
+            r[0][0], r[0][1], r[1][0], r[1][1], r[2][0], r[2][1]
+        );
+    }
 }
 
 /// The square 7×7 grid inscribed in the disc (the study's calibration grid).
@@ -199,14 +209,16 @@ fn warped_bed_with_mesh() {
     print("warped, round 7x7 mesh", &round);
     let square = study(&square());
     print("warped, square 7x7", &square);
-    let [_, _, _, mesh] = round;
+    let [_, _, _, _, mesh, smoothed] = round;
     assert!(
-        mesh[0] <= 40.0,
-        "round mesh: pkcal + mesh bed max {:.1} µm",
-        mesh[0]
+        smoothed[0] <= 40.0 && smoothed[1] <= 10.5,
+        "round mesh: pkcal + smoothed mesh bed max/rms {:.1} / {:.1} µm",
+        smoothed[0],
+        smoothed[1]
     );
+    assert!(mesh[0] <= 40.0, "round mesh: pkcal + mesh bed max {:.1} µm", mesh[0]);
     for (name, s) in [("round", round), ("square", square)] {
-        let [klipper, klipper_mesh, pkcal, pkcal_mesh] = s;
+        let [klipper, klipper_mesh, klipper_smoothed, pkcal, pkcal_mesh, pkcal_smoothed] = s;
         for k in 0..2 {
             assert!(
                 pkcal_mesh[k] <= 1.05 * klipper_mesh[k],
@@ -215,6 +227,10 @@ fn warped_bed_with_mesh() {
                 klipper_mesh[k]
             );
         }
+        assert!(
+            pkcal_smoothed[1] < pkcal_mesh[1] && klipper_smoothed[1] < klipper_mesh[1],
+            "{name}: the smoothed mesh must beat the interpolating one held out: {s:?}"
+        );
         assert!(
             pkcal_mesh[1] < 0.8 * pkcal[1] && klipper_mesh[1] < 0.8 * klipper[1],
             "{name}: the mesh must take the warp's rms down: {s:?}"

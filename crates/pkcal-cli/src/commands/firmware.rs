@@ -66,6 +66,12 @@ pub struct ExportArgs {
     /// How far a probe may lie from its grid column or row, mm.
     #[arg(long, value_name = "MM", default_value_t = 1.0, requires = "bed_mesh", value_parser = positive_mm)]
     pub grid_tolerance_mm: f64,
+    /// The mesh values: `auto`, a smooth surface of the probe heights, its smoothing chosen
+    /// by generalised cross-validation (the probe noise is not copied into the mesh, and
+    /// nodes outside the probed area get the surface's value); `none`, through every probe,
+    /// the nodes outside the probed area copied from their row's end, as Klipper's own mesh.
+    #[arg(long, value_name = "MODE", default_value = "auto", value_parser = ["auto", "none"], requires = "bed_mesh")]
+    pub mesh_smoothing: String,
 }
 
 fn positive_mm(text: &str) -> Result<f64, String> {
@@ -275,7 +281,20 @@ fn bed_mesh(real: &LinearDelta, path: &Path, args: &ExportArgs) -> Result<String
             line,
         });
     }
-    let mesh = pkcal_firmware::grid_mesh(&probes, args.grid_tolerance_mm)
-        .map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
+    let mesh = if args.mesh_smoothing == "none" {
+        pkcal_firmware::grid_mesh(&probes, args.grid_tolerance_mm)
+    } else {
+        pkcal_firmware::smooth_mesh(&probes, args.grid_tolerance_mm).map(|s| {
+            eprintln!(
+                "bed mesh: smoothed by GCV ({:.1} effective parameters of {} probes, probes {:.1} µm rms about the surface, λ {:.3e} mm⁴)",
+                s.effective_parameters,
+                s.probes,
+                s.residual_rms_mm * 1e3,
+                s.lambda_mm4
+            );
+            s.mesh
+        })
+    }
+    .map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
     Ok(pkcal_firmware::klipper_profile(&mesh, &args.mesh_name))
 }

@@ -117,6 +117,7 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
     if let Some(other) = super::generic::other_kind(args.machine.as_deref())? {
         return super::generic::identify(args, &other);
     }
+    super::generic::klipper_weights::refuse_kind(args, "scissor-2015")?;
     anyhow::ensure!(
         args.residuals == "pose",
         "`pkcal identify --residuals ik` is for the linear delta and the Stewart platform; the scissor-2015 identification compares poses"

@@ -33,6 +33,9 @@ pub fn identify(args: &IdentifyArgs, machine: &AnyMachine) -> Result<()> {
             .filter(|n| !n.is_empty())
             .collect()
     };
+    if args.weights == "klipper" {
+        return super::klipper_weights::identify(args, machine);
+    }
     let options = IdentOptions {
         free: (args.params.trim() != "all").then(|| list(&args.params)),
         fix: args.fix.as_deref().map(list).unwrap_or_default(),
