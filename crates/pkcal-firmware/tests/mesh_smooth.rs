@@ -15,7 +15,7 @@ fn round_nodes(n: usize, radius: f64) -> Vec<(f64, f64)> {
         .collect()
 }
 
-fn probes(nodes: &[(f64, f64)], z: impl Fn(f64, f64) -> f64) -> Vec<MeshProbe> {
+fn probes(nodes: &[(f64, f64)], mut z: impl FnMut(f64, f64) -> f64) -> Vec<MeshProbe> {
     nodes
         .iter()
         .enumerate()
@@ -72,7 +72,7 @@ fn held_out(mesh: &ZMesh, radius: f64) -> f64 {
 fn a_plane_is_reproduced_at_every_node_even_the_unprobed_corners() {
     let plane = |x: f64, y: f64| 0.01 + 2e-4 * x - 1.5e-4 * y;
     let nodes = round_nodes(7, 100.0);
-    assert_eq!(nodes.len(), 37, "Klipper's round 7×7 mesh");
+    assert_eq!(nodes.len(), 29, "Klipper's round 7×7 mesh (round_probe_count 7)");
     let smooth = smooth_mesh(&probes(&nodes, plane), 1e-6).expect("a grid");
     let m = &smooth.mesh;
     for (j, row) in m.points.iter().enumerate() {
