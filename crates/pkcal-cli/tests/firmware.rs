@@ -249,8 +249,8 @@ fn outputs_never_replace_an_input_or_a_non_regular_file() {
     );
 }
 
-/// `pkcal export klipper --bed-mesh`: the profile's points are the bed's heights at the
-/// probes (re-parsed from the printed block), after the SAVE_CONFIG values; probes off a
+/// `pkcal export klipper --bed-mesh --mesh-smoothing none`: the profile's points are the
+/// bed's heights at the probes (re-parsed from the printed block), after the SAVE_CONFIG values; probes off a
 /// grid are refused with the file and line; other firmwares are refused.
 #[test]
 fn export_klipper_writes_the_bed_mesh_of_the_probe_residuals() {
@@ -271,6 +271,8 @@ fn export_klipper_writes_the_bed_mesh_of_the_probe_residuals() {
             "probes.csv",
             "--mesh-name",
             "pkcal",
+            "--mesh-smoothing",
+            "none",
         ],
     );
     let block = &out[out.find("#*# [bed_mesh pkcal]").expect("the profile")..];
@@ -338,4 +340,63 @@ fn export_klipper_writes_the_bed_mesh_of_the_probe_residuals() {
         ],
         &["Klipper", "--bed-mesh"],
     );
+}
+
+/// The probes of `csv` (`a,b,c,z`) as mesh probes after `real`, as the export reads them.
+fn mesh_probes(real: &pkcal_core::LinearDelta, csv: &str) -> Vec<pkcal_firmware::MeshProbe> {
+    use pkcal_core::Mechanism;
+    csv.lines()
+        .enumerate()
+        .skip(1)
+        .map(|(k, l)| {
+            let v: Vec<f64> = l.split(',').map(|t| t.parse().expect("number")).collect();
+            let at = real
+                .forward(&pkcal_core::Command::<3>::from([v[0], v[1], v[2]]))
+                .expect("reachable");
+            pkcal_firmware::MeshProbe {
+                x: at[0],
+                y: at[1],
+                z: at[2] - v[3],
+                line: k + 1,
+            }
+        })
+        .collect()
+}
+
+/// `--mesh-smoothing`: `none` is the interpolating mesh (`grid_mesh`, the old output) bit
+/// for bit; the default is `auto`, the GCV-smoothed surface (`smooth_mesh`), which on this
+/// noise-free bowl stays within 1 µm of the bed at every probe.
+#[test]
+fn export_mesh_smoothing_none_is_the_interpolating_mesh_and_auto_the_default() {
+    let dir = folder("mesh-smoothing");
+    ok(&dir, &["import", "klipper", "printer.cfg", "-o", "delta.toml"]);
+    let nominal = std::fs::read_to_string(dir.join("delta.toml")).expect("written");
+    write(&dir, "real.toml", &real_toml(&nominal));
+    let real = real_machine();
+    let csv = probe_rows(&real, None);
+    write(&dir, "probes.csv", &csv);
+    let export = |extra: &[&str]| {
+        let mut args = vec!["export", "klipper", "--machine", "real.toml", "--bed-mesh", "probes.csv"];
+        args.extend(extra);
+        let out = ok(&dir, &args);
+        out[out.find("#*# [bed_mesh default]").expect("the profile")..].to_owned()
+    };
+    let probes = mesh_probes(&real, &csv);
+    let interpolated = pkcal_firmware::grid_mesh(&probes, 1.0).expect("a grid");
+    assert_eq!(
+        export(&["--mesh-smoothing", "none"]),
+        pkcal_firmware::klipper_profile(&interpolated, "default")
+    );
+    let smooth = pkcal_firmware::smooth_mesh(&probes, 1.0).expect("a grid");
+    let auto = pkcal_firmware::klipper_profile(&smooth.mesh, "default");
+    assert_eq!(export(&["--mesh-smoothing", "auto"]), auto);
+    assert_eq!(export(&[]), auto, "auto is the default");
+    for (row, want) in smooth.mesh.points.iter().flatten().zip(interpolated.points.iter().flatten()) {
+        assert!((row - want).abs() < 1e-3, "{row} against the probe's {want}");
+    }
+    let o = pkcal(
+        &dir,
+        &["export", "klipper", "--machine", "real.toml", "--bed-mesh", "probes.csv", "--mesh-smoothing", "gcv"],
+    );
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("gcv"));
 }

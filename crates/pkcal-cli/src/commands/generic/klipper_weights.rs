@@ -14,7 +14,7 @@
 
 use anyhow::{Context, Result, bail, ensure};
 use pkcal_calib::ident::{Observation, identify as fit};
-use pkcal_core::{AnyMachine, LinearDelta, Pose};
+use pkcal_core::{AnyMachine, Pose};
 use pkcal_firmware::{KlipperWeights, klipper_fit_options, klipper_geometry};
 use pkcal_io::machine_file::any_machine_to_toml;
 use serde_json::json;
