@@ -376,7 +376,14 @@ fn export_mesh_smoothing_none_is_the_interpolating_mesh_and_auto_the_default() {
     let csv = probe_rows(&real, None);
     write(&dir, "probes.csv", &csv);
     let export = |extra: &[&str]| {
-        let mut args = vec!["export", "klipper", "--machine", "real.toml", "--bed-mesh", "probes.csv"];
+        let mut args = vec![
+            "export",
+            "klipper",
+            "--machine",
+            "real.toml",
+            "--bed-mesh",
+            "probes.csv",
+        ];
         args.extend(extra);
         let out = ok(&dir, &args);
         out[out.find("#*# [bed_mesh default]").expect("the profile")..].to_owned()
@@ -391,12 +398,27 @@ fn export_mesh_smoothing_none_is_the_interpolating_mesh_and_auto_the_default() {
     let auto = pkcal_firmware::klipper_profile(&smooth.mesh, "default");
     assert_eq!(export(&["--mesh-smoothing", "auto"]), auto);
     assert_eq!(export(&[]), auto, "auto is the default");
-    for (row, want) in smooth.mesh.points.iter().flatten().zip(interpolated.points.iter().flatten()) {
+    for (row, want) in smooth
+        .mesh
+        .points
+        .iter()
+        .flatten()
+        .zip(interpolated.points.iter().flatten())
+    {
         assert!((row - want).abs() < 1e-3, "{row} against the probe's {want}");
     }
     let o = pkcal(
         &dir,
-        &["export", "klipper", "--machine", "real.toml", "--bed-mesh", "probes.csv", "--mesh-smoothing", "gcv"],
+        &[
+            "export",
+            "klipper",
+            "--machine",
+            "real.toml",
+            "--bed-mesh",
+            "probes.csv",
+            "--mesh-smoothing",
+            "gcv",
+        ],
     );
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("gcv"));
 }

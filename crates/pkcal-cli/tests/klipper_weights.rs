@@ -54,7 +54,10 @@ fn compare(cli: &serde_json::Value, printer: &KlipperDelta, probes: usize, dista
         g.arm_length.to_vec(),
         g.position_endstop.to_vec(),
     ];
-    for (key, want) in ["delta_radius", "angle", "arm_length", "position_endstop"].iter().zip(want) {
+    for (key, want) in ["delta_radius", "angle", "arm_length", "position_endstop"]
+        .iter()
+        .zip(want)
+    {
         for (a, b) in values(&k[*key]).iter().zip(&want) {
             assert!((a - b).abs() <= 1e-6, "{key}: {a} against the parity fit's {b}");
         }
@@ -78,8 +81,11 @@ fn identify_weights_klipper_reaches_the_parity_objective() {
         "m.probes.csv",
         "--json",
     ];
-    let with = |extra: &[&str]| [&base[..], extra].concat();
-    let analyze = json(&dir, &with(&["--distances", "m.distances.csv", "-o", "fit9.toml"]));
+    let with = |extra: &[&'static str]| -> Vec<&'static str> { [&base[..], extra].concat() };
+    let analyze = json(
+        &dir,
+        &with(&["--distances", "m.distances.csv", "-o", "fit9.toml"]),
+    );
     compare(&analyze, &printer, 7, 12);
     assert!(dir.join("fit9.toml").is_file());
     let mut heights = printer.clone();
@@ -104,9 +110,21 @@ fn weights_klipper_is_refused_for_other_kinds_and_changed_fits() {
         a.extend(extra);
         a
     };
-    refused(&dir, &fit("stewart.toml", &[]), &["--weights klipper", "linear-delta", "stewart"]);
-    refused(&dir, &fit("scissor-2015.toml", &[]), &["--weights klipper", "scissor-2015"]);
-    refused(&dir, &fit("m.toml", &["--fix", "arm_a"]), &["--weights klipper", "--fix"]);
+    refused(
+        &dir,
+        &fit("stewart.toml", &[]),
+        &["--weights klipper", "linear-delta", "stewart"],
+    );
+    refused(
+        &dir,
+        &fit("scissor-2015.toml", &[]),
+        &["--weights klipper", "scissor-2015"],
+    );
+    refused(
+        &dir,
+        &fit("m.toml", &["--fix", "arm_a"]),
+        &["--weights klipper", "--fix"],
+    );
     refused(&dir, &fit("m.toml", &["--params", "endstop_a"]), &["--params"]);
     let o = common::pkcal(&dir, &["identify", "--weights", "equal", "--machine", "m.toml"]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("equal"));

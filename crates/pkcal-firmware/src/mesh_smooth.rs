@@ -65,9 +65,7 @@ struct Candidate {
 pub fn smooth_mesh(probes: &[MeshProbe], tolerance_mm: f64) -> Result<SmoothMesh, MeshError> {
     let grid = grid_cells(probes, tolerance_mm)?;
     if collinear(probes) {
-        return Err(MeshError::Collinear {
-            probes: probes.len(),
-        });
+        return Err(MeshError::Collinear { probes: probes.len() });
     }
     let (nx, ny) = (grid.xs.len(), grid.ys.len());
     let h = [
@@ -80,9 +78,7 @@ pub fn smooth_mesh(probes: &[MeshProbe], tolerance_mm: f64) -> Result<SmoothMesh
     let best = QUARTER_DECADES
         .filter_map(|k| candidate(&penalty, &w, &y, 10f64.powf(f64::from(k) / 4.0) / scale))
         .min_by(|a, b| a.score.total_cmp(&b.score))
-        .ok_or(MeshError::Collinear {
-            probes: probes.len(),
-        })?;
+        .ok_or(MeshError::Collinear { probes: probes.len() })?;
     let points = (0..ny)
         .map(|j| (0..nx).map(|i| best.z[j * nx + i]).collect())
         .collect();
@@ -121,7 +117,10 @@ fn collinear(probes: &[MeshProbe]) -> bool {
 fn data(grid: &Cells<'_>) -> (DVector<f64>, DVector<f64>) {
     let nodes: Vec<Option<f64>> = grid.cells.iter().flatten().map(|c| c.map(|p| p.z)).collect();
     (
-        DVector::from_iterator(nodes.len(), nodes.iter().map(|z| f64::from(u8::from(z.is_some())))),
+        DVector::from_iterator(
+            nodes.len(),
+            nodes.iter().map(|z| f64::from(u8::from(z.is_some()))),
+        ),
         DVector::from_iterator(nodes.len(), nodes.iter().map(|z| z.unwrap_or(0.0))),
     )
 }
@@ -130,15 +129,27 @@ fn data(grid: &Cells<'_>) -> (DVector<f64>, DVector<f64>) {
 fn roughness(nx: usize, ny: usize, h: [f64; 2]) -> DMatrix<f64> {
     let node = |i: usize, j: usize| j * nx + i;
     let mut rows: Vec<Vec<(usize, f64)>> = Vec::new();
-    let (cx, cy, cxy) = (1.0 / (h[0] * h[0]), 1.0 / (h[1] * h[1]), 2f64.sqrt() / (h[0] * h[1]));
+    let (cx, cy, cxy) = (
+        1.0 / (h[0] * h[0]),
+        1.0 / (h[1] * h[1]),
+        2f64.sqrt() / (h[0] * h[1]),
+    );
     for j in 0..ny {
         for i in 1..nx - 1 {
-            rows.push(vec![(node(i - 1, j), cx), (node(i, j), -2.0 * cx), (node(i + 1, j), cx)]);
+            rows.push(vec![
+                (node(i - 1, j), cx),
+                (node(i, j), -2.0 * cx),
+                (node(i + 1, j), cx),
+            ]);
         }
     }
     for i in 0..nx {
         for j in 1..ny - 1 {
-            rows.push(vec![(node(i, j - 1), cy), (node(i, j), -2.0 * cy), (node(i, j + 1), cy)]);
+            rows.push(vec![
+                (node(i, j - 1), cy),
+                (node(i, j), -2.0 * cy),
+                (node(i, j + 1), cy),
+            ]);
         }
     }
     for j in 0..ny - 1 {

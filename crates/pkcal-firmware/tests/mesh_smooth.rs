@@ -79,7 +79,11 @@ fn a_plane_is_reproduced_at_every_node_even_the_unprobed_corners() {
         for (i, z) in row.iter().enumerate() {
             let x = m.min[0] + (m.max[0] - m.min[0]) * i as f64 / 6.0;
             let y = m.min[1] + (m.max[1] - m.min[1]) * j as f64 / 6.0;
-            assert!((z - plane(x, y)).abs() < 1e-9, "node ({x}, {y}): {z} against {}", plane(x, y));
+            assert!(
+                (z - plane(x, y)).abs() < 1e-9,
+                "node ({x}, {y}): {z} against {}",
+                plane(x, y)
+            );
         }
     }
     // The interpolating mesh copies the row's end into the corner instead.
@@ -107,7 +111,12 @@ fn a_noise_free_smooth_bed_is_reproduced() {
         s * 1e3,
         i * 1e3
     );
-    assert!(s <= i + 2e-4, "held out: {:.3} µm against {:.3}", s * 1e3, i * 1e3);
+    assert!(
+        s <= i + 2e-4,
+        "held out: {:.3} µm against {:.3}",
+        s * 1e3,
+        i * 1e3
+    );
 }
 
 #[test]
@@ -140,5 +149,8 @@ fn probes_on_one_line_are_refused_and_a_grid_is_still_checked() {
     let mut stray = probes(&round_nodes(5, 50.0), bed);
     stray[4].x += 0.5;
     let err = smooth_mesh(&stray, 0.01).expect_err("off the grid");
-    assert!(err.to_string().contains(&format!("line {}", stray[4].line)), "{err}");
+    assert!(
+        err.to_string().contains(&format!("line {}", stray[4].line)),
+        "{err}"
+    );
 }

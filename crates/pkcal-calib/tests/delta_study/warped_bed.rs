@@ -216,9 +216,20 @@ fn warped_bed_with_mesh() {
         smoothed[0],
         smoothed[1]
     );
-    assert!(mesh[0] <= 40.0, "round mesh: pkcal + mesh bed max {:.1} µm", mesh[0]);
+    assert!(
+        mesh[0] <= 40.0,
+        "round mesh: pkcal + mesh bed max {:.1} µm",
+        mesh[0]
+    );
     for (name, s) in [("round", round), ("square", square)] {
-        let [klipper, klipper_mesh, klipper_smoothed, pkcal, pkcal_mesh, pkcal_smoothed] = s;
+        let [
+            klipper,
+            klipper_mesh,
+            klipper_smoothed,
+            pkcal,
+            pkcal_mesh,
+            pkcal_smoothed,
+        ] = s;
         for k in 0..2 {
             assert!(
                 pkcal_mesh[k] <= 1.05 * klipper_mesh[k],

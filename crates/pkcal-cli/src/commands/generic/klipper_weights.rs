@@ -80,7 +80,13 @@ pub fn identify(args: &IdentifyArgs, machine: &AnyMachine) -> Result<()> {
         .measurements
         .as_deref()
         .context("--weights klipper needs --measurements: the probe heights (a,b,c,z) Klipper fits")?;
-    let mut loaded = load(delta, Some(path), args.distances.as_deref(), Pose::<3>::repeat(1.0), 1.0)?;
+    let mut loaded = load(
+        delta,
+        Some(path),
+        args.distances.as_deref(),
+        Pose::<3>::repeat(1.0),
+        1.0,
+    )?;
     ensure!(
         loaded.measured_axes == Some([false, false, true]),
         "{}: Klipper's fit takes probe heights: the columns a,b,c,z (z alone measured)",
