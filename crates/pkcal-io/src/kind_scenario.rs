@@ -40,6 +40,7 @@ use toml::Spanned;
 use crate::FormatError;
 use crate::machine_file::{DEFAULT_KIND, parse_any_machine};
 use crate::spans::{toml_error, value_error};
+mod bed;
 mod tables;
 mod text;
 
@@ -90,6 +91,7 @@ struct Raw {
     calibration: Option<CalibrationToml>,
     targets: Option<TargetsToml>,
     distances: Option<DistancesToml>,
+    bed: Option<Spanned<bed::BedToml>>,
     #[serde(default)]
     path: Vec<PathToml>,
 }
@@ -239,6 +241,11 @@ pub fn parse_kind_scenario(file: &str, text: &str) -> Result<KindScenario, Forma
         .as_ref()
         .map(|d| distances_of(&src, d))
         .transpose()?;
+    let bed = raw
+        .bed
+        .as_ref()
+        .map(|b| bed::bed_of(&src, b.span(), b.get_ref(), info))
+        .transpose()?;
     Ok(KindScenario {
         name: raw.name.unwrap_or_else(|| format!("{}-scenario", info.name)),
         machine,
@@ -249,6 +256,7 @@ pub fn parse_kind_scenario(file: &str, text: &str) -> Result<KindScenario, Forma
         target_seed,
         paths,
         distances,
+        bed,
     })
 }
 

@@ -152,6 +152,27 @@ fn write_distances(out: &mut String, s: &KindScenario) {
     }
 }
 
+/// The linear delta's `[bed]`: a warped bed under the probes (commented out when flat).
+fn write_bed(out: &mut String, s: &KindScenario) {
+    let note = "a warped bed under the probes, each reading its height above the bed (with measure = [\"z\"], a grid [7, 7], identify): simulate reports the bed error after the fit and after the fit + a bed mesh";
+    match &s.bed {
+        Some(b) => {
+            let _ = writeln!(
+                out,
+                "\n[bed]   # {note}\nwarp_rms_um = {:?}   # the bed's rms height (µm): six plane waves of 120–400 mm\nseed = {}   # seed of the waves",
+                b.warp_rms_um, b.seed
+            );
+        }
+        None if s.machine.info().name == "linear-delta" => {
+            let _ = writeln!(
+                out,
+                "\n# [bed]   # {note}\n# warp_rms_um = 25.0   # the bed's rms height (µm): six plane waves of 120–400 mm\n# seed = 7   # seed of the waves"
+            );
+        }
+        None => {}
+    }
+}
+
 /// A scenario as a commented scenario file.
 #[must_use]
 pub fn kind_scenario_to_toml(s: &KindScenario) -> String {
@@ -167,6 +188,7 @@ pub fn kind_scenario_to_toml(s: &KindScenario) -> String {
     write_plan(&mut out, s);
     write_method(&mut out, s.method);
     write_distances(&mut out, s);
+    write_bed(&mut out, s);
     let _ = writeln!(out, "\n[targets]   # held-out poses, inside the measured region");
     let _ = writeln!(out, "count = {}\nseed = {}", s.targets, s.target_seed);
     for p in &s.paths {

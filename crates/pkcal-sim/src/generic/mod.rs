@@ -8,6 +8,7 @@
 //!
 //! The scissor's own simulation ([`crate::scenario`]) is the paper's and stays as it is.
 
+mod bed;
 mod distances;
 mod montecarlo;
 mod result;
@@ -15,6 +16,7 @@ mod run;
 
 use pkcal_core::{AnyMachine, KindInfo};
 
+pub use bed::{BedResult, BedWarp};
 pub use montecarlo::{
     KindMonteCarlo, KindMonteCarloResult, KindTolerances, MachinePercentiles, SweepRow, run_montecarlo,
     run_sweep,
@@ -164,6 +166,8 @@ pub struct KindScenario {
     /// Distances measured between pairs of effector positions (a caliper on a printed
     /// object, a gauge block), used by identification; `None`: none.
     pub distances: Option<DistancePlan>,
+    /// A warped bed under the probes (`None`: the bed is the plane z = 0).
+    pub bed: Option<BedWarp>,
 }
 
 /// Distances between pairs of effector positions, each measured with σ `sigma_mm`.
@@ -205,6 +209,7 @@ impl KindScenario {
             target_seed: 3,
             paths: Vec::new(),
             distances: None,
+            bed: None,
         })
     }
 }

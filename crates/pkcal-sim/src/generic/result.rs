@@ -152,4 +152,7 @@ pub struct KindResult {
     pub calibration_failure: Option<String>,
     /// The held-out targets, then each path.
     pub sets: Vec<SetResult>,
+    /// The bed error of a scenario with a warped `[bed]`, after an identification.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bed: Option<super::BedResult>,
 }

@@ -7,6 +7,7 @@ use pkcal_core::compensation::compensate;
 use pkcal_core::field::{Field, MAX_DIMENSION, MAX_GRID_DIMENSION};
 use pkcal_core::{Command, CompensationError, Kind, Outside, Pose, with_machine};
 
+use super::bed::{Warp, lattice, report};
 use super::distances::measure_distances;
 use super::result::{ErrorSummary, Failures, KindResult, SetResult};
 use super::{KindScenario, Layout, MapKind, Method, PosePath};
@@ -207,6 +208,7 @@ fn measure<K: Kind<N, M>, const N: usize, const M: usize>(
     let repeats = s.sensor.repeats.max(1);
     let mut data = Vec::with_capacity(poses.len());
     let mut missed = 0;
+    let warp = s.bed.as_ref().map(Warp::new);
     for p in poses {
         let Some((q, truth)) = nominal
             .ideal_inverse(p)
@@ -216,6 +218,7 @@ fn measure<K: Kind<N, M>, const N: usize, const M: usize>(
             missed += 1;
             continue;
         };
+        let truth = warp.as_ref().map_or(truth, |w| w.relative(truth));
         let sum = (0..repeats).fold(Pose::<M>::zeros(), |a, _| a + instrument.read(&truth));
         data.push((q, sum / f64::from(repeats)));
     }
@@ -239,6 +242,14 @@ impl<K, const M: usize> Calibrated<K, M> {
             Calibrated::Model(k) => Ok(k.inverse(target)?),
             Calibrated::Hybrid(k, f) => compensate(k, f, target, Outside::Clamp),
         }
+    }
+}
+
+/// The fitted model of an identification (alone or under a map).
+fn fitted<K, const M: usize>(c: &Result<Calibrated<K, M>, String>) -> Option<&K> {
+    match c {
+        Ok(Calibrated::Model(k) | Calibrated::Hybrid(k, _)) => Some(k),
+        _ => None,
     }
 }
 
@@ -396,6 +407,10 @@ fn run_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         calibrate(s, &nominal, &data, &distances)
     };
     let inner = shrink(&region, 0.9);
+    let bed = s.bed.as_ref().zip(fitted(&calibrated)).and_then(|(b, model)| {
+        let points: Vec<Pose<M>> = lattice(&inner).into_iter().filter(|p| admissible(&nominal, p)).collect();
+        report(&Warp::new(b), (real, &nominal, model), &data, &points)
+    });
     let targets = random(&inner, s.targets, s.target_seed, |p| inside(&nominal, p));
     let machines = (real, &nominal);
     let mut sets = vec![evaluate("held-out", &targets, machines, &calibrated)];
@@ -414,5 +429,6 @@ fn run_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         readings: data.len() * s.sensor.repeats.max(1) as usize,
         calibration_failure: calibrated.err(),
         sets,
+        bed,
     })
 }

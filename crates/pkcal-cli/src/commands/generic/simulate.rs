@@ -165,7 +165,28 @@ pub fn table(r: &KindResult) -> String {
         let _ = writeln!(out);
         write_set(&mut out, set);
     }
+    if let Some(b) = &r.bed {
+        write_bed(&mut out, b);
+    }
     out
+}
+
+/// The warped bed's error (`[bed]`): after the fit, and after the fit + a bed mesh.
+fn write_bed(out: &mut String, b: &pkcal_sim::generic::BedResult) {
+    let pair = |v: [f64; 2]| format!("{} / {}", um(v[0]), um(v[1]));
+    let _ = writeln!(
+        out,
+        "\nwarped bed ({} points at z = 0): |nozzle z − bed| max / rms µm where z = 0 is commanded",
+        b.points
+    );
+    let _ = writeln!(out, "  after the fit: {}", pair(b.fit));
+    if let (Some(i), Some(s)) = (b.interpolated_mesh, b.smoothed_mesh) {
+        let _ = writeln!(out, "  after the fit + the bed mesh (smoothed, pkcal export's default): {}", pair(s));
+        let _ = writeln!(out, "  after the fit + the bed mesh (interpolated, --mesh-smoothing none): {}", pair(i));
+    }
+    if let Some(why) = &b.mesh_failure {
+        let _ = writeln!(out, "  {why}");
+    }
 }
 
 /// `compare` of a scenario with a `kind`: every method on the same data.
