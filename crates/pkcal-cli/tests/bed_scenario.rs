@@ -7,8 +7,8 @@ mod common;
 
 use common::{json, ok, refused, write};
 
-/// A linear delta probed on a 7×7 grid (at the region's mid-height, z = 10 mm: a probe reads
-/// its height above the bed), z read alone, identified; `bed` appended.
+/// A linear delta probed on a 7×7 grid (at the region's mid-height, z = 10 mm: the bed's
+/// plane), z read alone, identified; `bed` appended.
 fn scenario(bed: &str) -> String {
     format!(
         "name = \"bed\"\nkind = \"linear-delta\"\n\

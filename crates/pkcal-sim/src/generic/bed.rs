@@ -1,11 +1,12 @@
 //! A warped bed under a probing delta (issue 13): the scenario's `[bed]` table. The bed is
-//! the plane z = 0 bent by a smooth random surface (six plane waves of wavelength
+//! the plane of the probes' commanded height (the mean nominal z of the measured poses:
+//! the layer of a `grid = [7, 7]` plan) bent by a smooth random surface (six plane waves of wavelength
 //! 120–400 mm, seeded random direction and phase, N(0, 1) amplitudes), scaled to
 //! `warp_rms_um` (the rms of a sum of waves of distinct wave vectors over a large area,
-//! √(Σ aᵢ²/2)). A probe reads the nozzle's height above the bed: the truth's z minus the
-//! bed's height at the truth's XY. After the fit, the bed error is |nozzle z − bed| where
-//! z = 0 is commanded through the fitted model, on a lattice over the plan's XY inside the
-//! workspace, without a mesh and with a Klipper bed mesh of the probe residuals (the
+//! √(Σ aᵢ²/2)). A probe touches the bed: it reads the truth's z minus the warp at the
+//! truth's XY. After the fit, the bed error is |nozzle z − bed| where the bed's plane is
+//! commanded through the fitted model, on a 21 × 21 lattice over the plan's XY (shrunk to
+//! 90 %) inside the workspace, without a mesh and with a Klipper bed mesh of the probe residuals (the
 //! model's z at each probe minus the z read, at the probe's commanded XY), interpolated
 //! (`pkcal_firmware::grid_mesh`, Klipper's own) and smoothed (`pkcal_firmware::smooth_mesh`,
 //! the default of `pkcal export klipper --bed-mesh`), both evaluated as Klipper's ZMesh.
@@ -117,7 +118,8 @@ fn mesh_probes<K: Kind<N, M>, const N: usize, const M: usize>(
         .collect()
 }
 
-/// The bed error where `model` (with `mesh` added to z) is told z = 0 at each of `points`.
+/// The bed error where `model` (with `mesh` added to z) is told the bed's plane (z of
+/// `points`) at each of `points`.
 fn errors<K: Kind<N, M>, const N: usize, const M: usize>(
     (real, model): (&K, &K),
     warp: &Warp,
@@ -128,25 +130,30 @@ fn errors<K: Kind<N, M>, const N: usize, const M: usize>(
         .iter()
         .filter_map(|p| {
             let mut target = *p;
-            target[2] = mesh.map_or(0.0, |m| m.z_at(p[0], p[1]));
+            target[2] += mesh.map_or(0.0, |m| m.z_at(p[0], p[1]));
             let q = model.inverse(&target).ok()?;
             let t = real.forward(&q).ok()?;
-            Some(t[2] - warp.z(t[0], t[1]))
+            Some(t[2] - p[2] - warp.z(t[0], t[1]))
         })
         .collect()
 }
 
-/// The bed report of a fitted `model` from the probe `data`, over the bed `points` (poses
-/// at z = 0); `None` for a kind with fewer than 3 pose axes.
+/// The bed report of a fitted `model` from the probe `data`, over the lattice of `region`
+/// at the probes' mean height (the points `keep` admits); `None` for a kind with fewer than
+/// 3 pose axes or no probe.
 pub(crate) fn report<K: Kind<N, M>, const N: usize, const M: usize>(
     warp: &Warp,
     (real, nominal, model): (&K, &K, &K),
     data: &[(Command<N>, Pose<M>)],
-    points: &[Pose<M>],
+    (region, keep): (&[[f64; 2]; M], impl Fn(&Pose<M>) -> bool),
 ) -> Option<BedResult> {
-    if M < 3 {
+    if M < 3 || data.is_empty() {
         return None;
     }
+    let heights: Option<Vec<f64>> = data.iter().map(|(q, _)| nominal.forward(q).ok().map(|p| p[2])).collect();
+    let height = heights?.iter().sum::<f64>() / data.len() as f64;
+    let points: Vec<Pose<M>> = lattice(region, height).into_iter().filter(|p| keep(p)).collect();
+    let points = &points[..];
     let fit = max_rms(&errors((real, model), warp, points, None));
     let probes = mesh_probes(nominal, model, data);
     let meshes = probes
@@ -173,16 +180,16 @@ pub(crate) fn report<K: Kind<N, M>, const N: usize, const M: usize>(
     })
 }
 
-/// The bed lattice: 21 × 21 poses over `region`'s x and y at z = 0 (further axes at the
-/// region's centre).
-pub(crate) fn lattice<const M: usize>(region: &[[f64; 2]; M]) -> Vec<Pose<M>> {
+/// The bed lattice: 21 × 21 poses over `region`'s x and y at z = `height` mm (further axes
+/// at the region's centre).
+fn lattice<const M: usize>(region: &[[f64; 2]; M], height: f64) -> Vec<Pose<M>> {
     let at = |[lo, hi]: [f64; 2], i: usize| lo + (hi - lo) * i as f64 / 20.0;
     (0..21 * 21)
         .map(|k| {
             Pose::<M>::from_fn(|d, _| match d {
                 0 => at(region[0], k % 21),
                 1 => at(region[1], k / 21),
-                2 => 0.0,
+                2 => height,
                 _ => 0.5 * (region[d][0] + region[d][1]),
             })
         })

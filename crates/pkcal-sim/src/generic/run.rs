@@ -7,7 +7,7 @@ use pkcal_core::compensation::compensate;
 use pkcal_core::field::{Field, MAX_DIMENSION, MAX_GRID_DIMENSION};
 use pkcal_core::{Command, CompensationError, Kind, Outside, Pose, with_machine};
 
-use super::bed::{Warp, lattice, report};
+use super::bed::{Warp, report};
 use super::distances::measure_distances;
 use super::result::{ErrorSummary, Failures, KindResult, SetResult};
 use super::{KindScenario, Layout, MapKind, Method, PosePath};
@@ -408,8 +408,8 @@ fn run_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     };
     let inner = shrink(&region, 0.9);
     let bed = s.bed.as_ref().zip(fitted(&calibrated)).and_then(|(b, model)| {
-        let points: Vec<Pose<M>> = lattice(&inner).into_iter().filter(|p| admissible(&nominal, p)).collect();
-        report(&Warp::new(b), (real, &nominal, model), &data, &points)
+        let keep = |p: &Pose<M>| admissible(&nominal, p);
+        report(&Warp::new(b), (real, &nominal, model), &data, (&inner, keep))
     });
     let targets = random(&inner, s.targets, s.target_seed, |p| inside(&nominal, p));
     let machines = (real, &nominal);
