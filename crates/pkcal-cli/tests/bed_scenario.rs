@@ -66,8 +66,10 @@ fn simulate_reports_the_bed_error_after_the_fit_and_the_mesh() {
     assert!(pair(&flat["bed"]["fit"])[1] < 0.5 * fit[1], "{}", flat["bed"]);
     let none = json(&d, &["simulate", "--scenario", "none.toml", "--json"]);
     assert!(none.get("bed").is_none(), "no [bed], no bed report");
-    // The flat bed probes the same plan, noise and machine as no [bed] at all.
-    assert_eq!(flat["sets"], none["sets"]);
+    // With a [bed] the fit holds what heights at one level cannot see (as `pkcal identify`):
+    // the held-out XYZ is far better than the all-free fit of the same probes without it.
+    let xyz = |r: &serde_json::Value| r["sets"][0]["after"]["position"]["rms"].as_f64().expect("rms");
+    assert!(xyz(&flat) < 0.5 * xyz(&none), "{} against {}", xyz(&flat), xyz(&none));
     let table = ok(&d, &["simulate", "--scenario", "warped.toml"]);
     assert!(table.contains("warped bed ("), "{table}");
     assert!(table.contains("after the fit + the bed mesh (smoothed"), "{table}");

@@ -1,7 +1,7 @@
 //! The run of a [`KindScenario`]: plan, measure, calibrate, evaluate.
 
 use pkcal_calib::fit::Smoothing;
-use pkcal_calib::ident::{IdentOptions, Observation, identify};
+use pkcal_calib::ident::{IdentOptions, Observation, data_locks, identify};
 use pkcal_calib::mapping::{MapMethod, error_samples, fit_map, unit_groups};
 use pkcal_core::compensation::compensate;
 use pkcal_core::field::{Field, MAX_DIMENSION, MAX_GRID_DIMENSION};
@@ -296,7 +296,12 @@ fn identified<K: Kind<N, M>, const N: usize, const M: usize>(
         })
         .chain(distances.iter().cloned())
         .collect();
-    identify(nominal, &observations, &IdentOptions::default())
+    let mut options = IdentOptions::default();
+    if s.bed.is_some() {
+        // A probed bed: hold what heights at one level cannot determine, as `pkcal identify`.
+        let _ = data_locks(nominal, &observations).apply(&mut options);
+    }
+    identify(nominal, &observations, &options)
         .map(|r| r.machine)
         .map_err(|e| format!("identification: {e}"))
 }
