@@ -46,7 +46,11 @@ fn the_default_delta_scenario_documents_the_bed() {
 #[test]
 fn simulate_reports_the_bed_error_after_the_fit_and_the_mesh() {
     let d = dir("simulate");
-    write(&d, "warped.toml", &scenario("[bed]\nwarp_rms_um = 25.0\nseed = 7\n"));
+    write(
+        &d,
+        "warped.toml",
+        &scenario("[bed]\nwarp_rms_um = 25.0\nseed = 7\n"),
+    );
     write(&d, "flat.toml", &scenario("[bed]\nwarp_rms_um = 0.0\n"));
     write(&d, "none.toml", &scenario(""));
     let warped = json(&d, &["simulate", "--scenario", "warped.toml", "--json"]);
@@ -61,7 +65,10 @@ fn simulate_reports_the_bed_error_after_the_fit_and_the_mesh() {
     // A 25 µm rms bed: the fit (planes and bowls) takes some; the mesh takes most of the rest.
     assert!(fit[1] > 8.0, "the warp shows after the fit: {fit:?}");
     assert!(smooth[1] < 0.7 * fit[1] && interp[1] < 0.8 * fit[1], "{bed}");
-    assert!(smooth[1] < interp[1], "the smoothed mesh beats the interpolated one: {bed}");
+    assert!(
+        smooth[1] < interp[1],
+        "the smoothed mesh beats the interpolated one: {bed}"
+    );
     let flat = json(&d, &["simulate", "--scenario", "flat.toml", "--json"]);
     assert!(pair(&flat["bed"]["fit"])[1] < 0.5 * fit[1], "{}", flat["bed"]);
     let none = json(&d, &["simulate", "--scenario", "none.toml", "--json"]);
@@ -69,17 +76,29 @@ fn simulate_reports_the_bed_error_after_the_fit_and_the_mesh() {
     // With a [bed] the fit holds what heights at one level cannot see (as `pkcal identify`):
     // the held-out XYZ is far better than the all-free fit of the same probes without it.
     let xyz = |r: &serde_json::Value| r["sets"][0]["after"]["position"]["rms"].as_f64().expect("rms");
-    assert!(xyz(&flat) < 0.5 * xyz(&none), "{} against {}", xyz(&flat), xyz(&none));
+    assert!(
+        xyz(&flat) < 0.5 * xyz(&none),
+        "{} against {}",
+        xyz(&flat),
+        xyz(&none)
+    );
     let table = ok(&d, &["simulate", "--scenario", "warped.toml"]);
     assert!(table.contains("warped bed ("), "{table}");
-    assert!(table.contains("after the fit + the bed mesh (smoothed"), "{table}");
+    assert!(
+        table.contains("after the fit + the bed mesh (smoothed"),
+        "{table}"
+    );
 }
 
 #[test]
 fn a_bad_bed_is_refused_with_file_line_and_key() {
     let d = dir("bad");
     let text = scenario("[bed]\nwarp_rms_um = -3.0\n");
-    let line = text.lines().position(|l| l.starts_with("warp_rms_um")).expect("line") + 1;
+    let line = text
+        .lines()
+        .position(|l| l.starts_with("warp_rms_um"))
+        .expect("line")
+        + 1;
     write(&d, "s.toml", &text);
     refused(
         &d,
@@ -90,5 +109,9 @@ fn a_bad_bed_is_refused_with_file_line_and_key() {
     refused(&d, &["simulate", "--scenario", "k.toml"], &["k.toml", "warp_rms"]);
     let stewart = ok(&d, &["scenario", "--kind", "stewart"]);
     write(&d, "st.toml", &format!("{stewart}\n[bed]\nwarp_rms_um = 5.0\n"));
-    refused(&d, &["simulate", "--scenario", "st.toml"], &["st.toml", "bed", "stewart"]);
+    refused(
+        &d,
+        &["simulate", "--scenario", "st.toml"],
+        &["st.toml", "bed", "stewart"],
+    );
 }

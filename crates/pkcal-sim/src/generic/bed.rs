@@ -67,7 +67,11 @@ impl Warp {
             })
             .collect();
         let rms = (modes.iter().map(|m| m[3] * m[3] / 2.0).sum::<f64>()).sqrt();
-        let scale = if rms > 0.0 { bed.warp_rms_um * 1e-3 / rms } else { 0.0 };
+        let scale = if rms > 0.0 {
+            bed.warp_rms_um * 1e-3 / rms
+        } else {
+            0.0
+        };
         modes.iter_mut().for_each(|m| m[3] *= scale);
         Self(modes)
     }
@@ -150,7 +154,10 @@ pub(crate) fn report<K: Kind<N, M>, const N: usize, const M: usize>(
     if M < 3 || data.is_empty() {
         return None;
     }
-    let heights: Option<Vec<f64>> = data.iter().map(|(q, _)| nominal.forward(q).ok().map(|p| p[2])).collect();
+    let heights: Option<Vec<f64>> = data
+        .iter()
+        .map(|(q, _)| nominal.forward(q).ok().map(|p| p[2]))
+        .collect();
     let height = heights?.iter().sum::<f64>() / data.len() as f64;
     let points: Vec<Pose<M>> = lattice(region, height).into_iter().filter(|p| keep(p)).collect();
     let points = &points[..];
@@ -161,7 +168,9 @@ pub(crate) fn report<K: Kind<N, M>, const N: usize, const M: usize>(
         .and_then(|p| {
             let interpolated = grid_mesh(&p, 1e-3).and_then(|m| ZMesh::new(&m));
             let smoothed = smooth_mesh(&p, 1e-3).and_then(|m| ZMesh::new(&m.mesh));
-            interpolated.and_then(|i| smoothed.map(|s| (i, s))).map_err(|e| e.to_string())
+            interpolated
+                .and_then(|i| smoothed.map(|s| (i, s)))
+                .map_err(|e| e.to_string())
         });
     let (interpolated_mesh, smoothed_mesh, mesh_failure) = match meshes {
         Ok((i, s)) => (

@@ -181,8 +181,16 @@ fn write_bed(out: &mut String, b: &pkcal_sim::generic::BedResult) {
     );
     let _ = writeln!(out, "  after the fit: {}", pair(b.fit));
     if let (Some(i), Some(s)) = (b.interpolated_mesh, b.smoothed_mesh) {
-        let _ = writeln!(out, "  after the fit + the bed mesh (smoothed, pkcal export's default): {}", pair(s));
-        let _ = writeln!(out, "  after the fit + the bed mesh (interpolated, --mesh-smoothing none): {}", pair(i));
+        let _ = writeln!(
+            out,
+            "  after the fit + the bed mesh (smoothed, pkcal export's default): {}",
+            pair(s)
+        );
+        let _ = writeln!(
+            out,
+            "  after the fit + the bed mesh (interpolated, --mesh-smoothing none): {}",
+            pair(i)
+        );
     }
     if let Some(why) = &b.mesh_failure {
         let _ = writeln!(out, "  {why}");
