@@ -194,15 +194,16 @@ pub(super) fn round() -> Vec<(f64, f64)> {
 
 /// The issue: with a warped bed (25 µm rms), the bed mesh on top of the fit leaves
 /// ≤ 40 µm max and ≤ 10.5 µm rms on a 7×7 grid, where Klipper's fit leaves ~54 / 14.
-/// Measured (medians of 24, bed over the whole print disc): on the square 7×7 grid
-/// inscribed in the disc, Klipper + mesh 54.1 / 13.0 and pkcal + mesh 54.2 / 13.0 (the mesh
-/// is clamped beyond the probed square, where most of the error is: inside the square both
-/// leave 21.7 / 7.8); on Klipper's round 7×7 mesh over the disc, 39.4 / 10.9 and
-/// 39.6 / 10.9. The issue's max is reached with the round mesh, its rms is not (by 0.4 µm).
-/// pkcal equals Klipper here because from heights at one level it holds tilt, scale and
-/// arms (`data_locks`); freeing all 21 under their priors gives 42.5 / 10.9 with the mesh
-/// on the square grid (38.8 / 11.0 without it) at the cost of the XYZ error the issue
-/// warns of.
+/// Measured (medians of 24, bed over the whole print disc), fit + interpolated mesh →
+/// fit + smoothed mesh (`smooth_mesh`, GCV): on Klipper's round 7×7 mesh over the disc,
+/// Klipper 39.4 / 10.9 → 26.7 / 8.9 and pkcal 39.6 / 10.9 → 27.2 / 8.8 (the issue's aim
+/// reached by the smoothed mesh); on the square 7×7 grid inscribed in the disc, Klipper
+/// 54.1 / 13.0 → 47.8 / 12.3 and pkcal 54.2 / 13.0 → 48.2 / 12.3 (the mesh is clamped
+/// beyond the probed square, where most of the error is: inside the square the interpolated
+/// mesh leaves 21.7 / 7.8). pkcal equals Klipper here because from heights at one level it
+/// holds tilt, scale and arms (`data_locks`); freeing all 21 under their priors gives
+/// 42.5 / 10.9 with the interpolated mesh on the square grid (38.8 / 11.0 without it) at the
+/// cost of the XYZ error the issue warns of.
 #[test]
 fn warped_bed_with_mesh() {
     let round = study(&round());
