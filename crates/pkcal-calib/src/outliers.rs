@@ -16,6 +16,7 @@ mod fdist;
 mod kdtree;
 mod local_fit;
 mod local_nd;
+mod lstsq;
 mod neighbours;
 mod poses;
 #[cfg(test)]

@@ -73,11 +73,12 @@ fn simulate_reports_the_bed_error_after_the_fit_and_the_mesh() {
     assert!(pair(&flat["bed"]["fit"])[1] < 0.5 * fit[1], "{}", flat["bed"]);
     let none = json(&d, &["simulate", "--scenario", "none.toml", "--json"]);
     assert!(none.get("bed").is_none(), "no [bed], no bed report");
-    // With a [bed] the fit holds what heights at one level cannot see (as `pkcal identify`):
-    // the held-out XYZ is far better than the all-free fit of the same probes without it.
+    // A flat [bed] is no bed: the fit (which holds what heights at one level cannot see, as
+    // `pkcal identify`, with or without a [bed]) and its held-out errors are the same bits.
     let xyz = |r: &serde_json::Value| r["sets"][0]["after"]["position"]["rms"].as_f64().expect("rms");
-    assert!(
-        xyz(&flat) < 0.5 * xyz(&none),
+    assert_eq!(
+        xyz(&flat).to_bits(),
+        xyz(&none).to_bits(),
         "{} against {}",
         xyz(&flat),
         xyz(&none)

@@ -183,9 +183,11 @@ fn distances_between_effector_positions_enter_the_identification_and_fix_what_he
     assert_eq!(both.calibration_failure, None);
     let rms = |r: &pkcal_sim::generic::KindResult| r.sets[0].after.position.rms;
     assert_eq!(both.sets[0].after.failures.total(), 0);
-    // Heights cannot see the lengths in x and y (the arms, a common scale); distances can.
+    // Heights cannot see the lengths in x and y (the arms, a common scale): from heights
+    // alone the arms are held at nominal (`data_locks`, as `pkcal identify`); distances let
+    // them be fitted, and the held-out error falls (393 → 360 µm rms on this printer).
     assert!(
-        rms(&both) < 0.8 * rms(&heights),
+        rms(&both) < 0.95 * rms(&heights),
         "with distances {} µm rms, heights alone {} µm",
         rms(&both),
         rms(&heights)

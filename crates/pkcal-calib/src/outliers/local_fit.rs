@@ -9,6 +9,8 @@
 use pkcal_core::Pose;
 use pkcal_core::nalgebra::DMatrix;
 
+use super::lstsq::{Fit, fit};
+
 /// Terms of the local polynomial: complete of degree 2 in the local coordinates.
 const TERMS: usize = 6;
 
@@ -38,53 +40,9 @@ pub(crate) struct Prediction {
     pub dof: usize,
 }
 
-/// A least-squares fit through chosen neighbours.
-struct Fit {
-    coefficients: DMatrix<f64>,
-    residuals: DMatrix<f64>,
-    hat: Vec<f64>,
-    /// h₀ of the centre (the left-out point).
-    centre_leverage: f64,
-    rank: usize,
-}
-
 /// The polynomial terms at a local offset (already scaled).
 fn terms(d: Pose<2>) -> [f64; TERMS] {
     [1.0, d.x, d.y, d.x * d.x, d.x * d.y, d.y * d.y]
-}
-
-/// Least squares by SVD (rank-revealing: neighbours on a line fit a lower-dimensional
-/// polynomial instead of failing).
-fn fit(x: &DMatrix<f64>, z: &DMatrix<f64>) -> Option<Fit> {
-    let svd = x.clone().svd(true, true);
-    let (u, v_t) = (svd.u?, svd.v_t?);
-    let tol = svd.singular_values.max() * 1e-10 * x.nrows() as f64;
-    let keep: Vec<usize> = (0..svd.singular_values.len())
-        .filter(|&j| svd.singular_values[j] > tol)
-        .collect();
-    let rank = keep.len();
-    let mut coefficients = DMatrix::zeros(x.ncols(), 2);
-    let mut centre_leverage = 0.0;
-    let mut hat = vec![0.0; x.nrows()];
-    for &j in &keep {
-        let uj = u.column(j);
-        let vj = v_t.row(j).transpose();
-        let s = svd.singular_values[j];
-        coefficients += &vj * ((uj.transpose() * z) / s);
-        // x₀ = e₀ (the centre is the origin): its component along vⱼ is vⱼ[0].
-        centre_leverage += (vj[0] / s).powi(2);
-        for (r, h) in hat.iter_mut().enumerate() {
-            *h += uj[r] * uj[r];
-        }
-    }
-    let residuals = z - x * &coefficients;
-    Some(Fit {
-        coefficients,
-        residuals,
-        hat,
-        centre_leverage,
-        rank,
-    })
 }
 
 /// The design matrix and data of the chosen neighbours.

@@ -12,6 +12,7 @@
 use pkcal_core::nalgebra::{DMatrix, DVector};
 
 use super::fdist::f_critical;
+use super::lstsq::{Fit, fit};
 
 /// The fewest residual degrees of freedom a trimmed fit keeps.
 const MIN_DOF: usize = 6;
@@ -67,46 +68,6 @@ pub(crate) struct Judged {
     pub statistics: Vec<f64>,
     /// The residual degrees of freedom per axis ν.
     pub dof: usize,
-}
-
-/// A least-squares fit through chosen neighbours.
-struct Fit {
-    coefficients: DMatrix<f64>,
-    residuals: DMatrix<f64>,
-    hat: Vec<f64>,
-    centre_leverage: f64,
-    rank: usize,
-}
-
-/// Least squares by SVD, rank-revealing (neighbours in a lower-dimensional set fit a
-/// lower-dimensional polynomial instead of failing).
-fn fit(x: &DMatrix<f64>, z: &DMatrix<f64>) -> Option<Fit> {
-    let svd = x.clone().svd(true, true);
-    let (u, v_t) = (svd.u?, svd.v_t?);
-    let tol = svd.singular_values.max() * 1e-10 * x.nrows() as f64;
-    let keep: Vec<usize> = (0..svd.singular_values.len())
-        .filter(|&j| svd.singular_values[j] > tol)
-        .collect();
-    let mut coefficients = DMatrix::zeros(x.ncols(), z.ncols());
-    let mut centre_leverage = 0.0;
-    let mut hat = vec![0.0; x.nrows()];
-    for &j in &keep {
-        let (uj, vj, s) = (u.column(j), v_t.row(j).transpose(), svd.singular_values[j]);
-        coefficients += &vj * ((uj.transpose() * z) / s);
-        // The centre is the origin, x₀ = e₀: its component along vⱼ is vⱼ[0].
-        centre_leverage += (vj[0] / s).powi(2);
-        for (r, h) in hat.iter_mut().enumerate() {
-            *h += uj[r] * uj[r];
-        }
-    }
-    let residuals = z - x * &coefficients;
-    Some(Fit {
-        coefficients,
-        residuals,
-        hat,
-        centre_leverage,
-        rank: keep.len(),
-    })
 }
 
 /// Σ of the squares of row `r`'s entries in the group's axes.

@@ -296,11 +296,11 @@ fn identified<K: Kind<N, M>, const N: usize, const M: usize>(
         })
         .chain(distances.iter().cloned())
         .collect();
+    // Hold what the data cannot determine (a delta's rail tilts and scales from heights at
+    // one level, its arms from heights alone), as `pkcal identify` does; the reasons are
+    // `identify`'s to print, the simulation reports the errors that result.
     let mut options = IdentOptions::default();
-    if s.bed.is_some() {
-        // A probed bed: hold what heights at one level cannot determine, as `pkcal identify`.
-        let _ = data_locks(nominal, &observations).apply(&mut options);
-    }
+    data_locks(nominal, &observations).apply(&mut options);
     identify(nominal, &observations, &options)
         .map(|r| r.machine)
         .map_err(|e| format!("identification: {e}"))

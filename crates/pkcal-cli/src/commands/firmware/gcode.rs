@@ -82,8 +82,7 @@ pub fn gcode(args: &GcodeArgs) -> Result<()> {
     if outside_count > 0 {
         eprintln!(
             "note: {} points (ends and midpoints of pieces) lay outside the map's region ({} there)",
-            outside_count,
-            args.outside
+            outside_count, args.outside
         );
     }
     Ok(())
@@ -170,7 +169,11 @@ where
 
 /// The writer's side of [`rewrite_file`]: every block received written to `sink` in
 /// order, its buffer handed back for reuse.
-fn write_blocks(sink: &mut dyn Write, filled: &Receiver<Vec<u8>>, recycle: &Sender<Vec<u8>>) -> std::io::Result<()> {
+fn write_blocks(
+    sink: &mut dyn Write,
+    filled: &Receiver<Vec<u8>>,
+    recycle: &Sender<Vec<u8>>,
+) -> std::io::Result<()> {
     for mut block in filled {
         sink.write_all(&block)?;
         block.clear();
