@@ -345,10 +345,11 @@ def identify(
     Scissor: loss, frame ({tx, ty mm, rotation rad}), drop_outliers as the CLI. Other kinds
     (pkcal's generic engine, as `pkcal identify` runs it: the data's locks, gross errors
     refused unless drop_outliers=True leaves them out or loss="huber" down-weights them,
-    the held-out check, standard errors scaled by the residuals' variance factor): NaN in
-    `measured` marks a coordinate not measured (a delta's z probe: x, y NaN); frame=True
-    fits the instrument's frame {tx, ty, tz mm; rx, ry, rz degrees} jointly (full poses,
-    l2 only); tie: groups moving together; bounds: {name: (min, max)}; priors: {name: σ}
+    both: left out, then the rest fitted under Huber's loss; the held-out check, standard
+    errors scaled by the residuals' variance factor): NaN in `measured` marks a coordinate
+    not measured (a delta's z probe: x, y NaN); frame=True fits the instrument's frame
+    {tx, ty, tz mm; rx, ry, rz degrees} jointly (full poses; gross errors tested and
+    treated as in the plain fit); tie: groups moving together; bounds: {name: (min, max)}; priors: {name: σ}
     (parameter units); sigma_um / sigma_urad: σ of a measured length (µm, default 10) /
     angle (µrad, default 10). Only the base set moves; the others are in not_identified
     with std_errors None (never 0). Raises CalibrationError (gross errors, naming the row,

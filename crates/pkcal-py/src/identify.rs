@@ -297,9 +297,10 @@ fn refuse_frame(frame: bool) -> PyResult<()> {
 /// data's locks (held parameters, listed in `advice`), the count of measured values, the
 /// leave-one-out residual test for gross errors (refused by default, naming the row, its
 /// residual and the threshold; left out with drop_outliers=True, listed in `dropped_rows`
-/// and `gross_errors`; down-weighted with loss="huber"), the held-out check, and standard
-/// errors scaled by the residuals' variance factor. frame=True fits the instrument's frame
-/// jointly (`pkcal identify --frame`: full poses, loss "l2", no drop_outliers): `.frame`
+/// and `gross_errors`; down-weighted with loss="huber"; both: left out, then the rest
+/// fitted under Huber's loss), the held-out check, and standard errors scaled by the
+/// residuals' variance factor. frame=True fits the instrument's frame jointly (`pkcal
+/// identify --frame`: full poses; gross errors treated as in the plain fit): `.frame`
 /// {tx, ty, tz: mm; rx, ry, rz: degrees, R = Rz·Ry·Rx} and `.frame_std_errors`. A NaN in
 /// `measured` marks a coordinate that was not measured (a delta's bed probe: x and y NaN,
 /// z measured); a row must measure at least one. Angles (the Stewart's a, b, c) are

@@ -8,10 +8,10 @@
 //! from 0 where the CLI names `file:line`, options by their Python names.
 
 use numpy::ndarray::ArrayView2;
-use pkcal_calib::ident::robust::{Gross, Robust, Treatment, identify_robust};
+use pkcal_calib::ident::robust::{Gross, Robust, Treatment, identify_drop_then_huber, identify_robust};
 use pkcal_calib::ident::{
-    FrameKind, Framed, IdentError, IdentOptions, Identifiability, Observation, RigidFrame, assess,
-    data_locks, frame_std_errors, held_options, held_out_check, identify_with_frame, weighted_jacobian,
+    FrameKind, Framed, GaugeOverlap, IdentError, IdentOptions, Identifiability, Observation, RigidFrame, assess,
+    data_locks, frame_gauge, frame_std_errors, held_options, held_out_check, weighted_jacobian,
 };
 use pkcal_core::kind::Unit;
 use pkcal_core::{Kind, LinearDelta, Stewart};
@@ -75,24 +75,16 @@ fn run<K: FrameKind<N, M>, const N: usize, const M: usize>(
     data: &Data<'_, '_>,
     treat: Treat,
 ) -> Result<Identified, Failure> {
-    if treat.frame && (treat.huber || treat.drop_outliers) {
-        return Err(Failure::Argument(format!(
-            "frame=True with loss=\"huber\" or drop_outliers=True (`pkcal identify --frame` with `--loss huber` or `--drop-outliers`) supports only scissor-2015 machines so far; this machine is {}",
-            K::INFO.name
-        )));
-    }
-    let treatment = treatment(treat)?;
     let sigma = sigmas::<K, N, M>(data.args)?;
     let obs = observations::<K, N, M>(data.commands, data.measured, sigma)?;
     let mut options = data.args.options();
     let locks = data_locks(start, &obs).apply(&mut options);
     if treat.frame {
-        return framed(start, data.machine, &obs, &options, locks);
+        return framed(start, data.machine, &obs, &options, locks, treat);
     }
     check_count(start, &obs, &options)?;
     let at_start = assess(start, &obs, &options).map_err(|e| ident_error(&e))?;
-    let robust = identify_robust(start, &obs, &options, treatment).map_err(|e| ident_error(&e))?;
-    refuse_gross::<K, N, M>(&obs, &robust, treatment)?;
+    let robust = robust_fit(start, &obs, &options, treat)?;
     let held = held_out_check(start, &robust.observations, &options).map_err(|e| ident_error(&e))?;
     if let Some(h) = held.filter(|h| h.fitted_rms >= h.start_rms) {
         return Err(Failure::Calibration(format!(
@@ -104,21 +96,41 @@ fn run<K: FrameKind<N, M>, const N: usize, const M: usize>(
     let factor = scale_by_residuals(&mut id.report, id.chi_square, id.residual_count);
     let machine = data.machine.with_params(&id.params)?;
     let mut out = result_of(start, machine, &obs, &id, &at_start)?;
-    add_findings::<K, N, M>(&mut out, &obs, &robust, treatment);
+    add_findings::<K, N, M>(&mut out, &obs, &robust, treat.huber);
     add_common(&mut out, &locks, factor);
     Ok(out)
 }
 
-/// The treatment `loss` and `drop_outliers` ask for (the CLI's words for the refusal).
-fn treatment(treat: Treat) -> Result<Treatment, Failure> {
+/// The treatment `loss` and `drop_outliers` ask for, and whether the rest is then fitted
+/// under Huber's loss (both together, as the CLI's `robust::treatment`: the gross errors
+/// left out, then the rest fitted under Huber's loss).
+fn treatment(treat: Treat) -> (Treatment, bool) {
     match (treat.huber, treat.drop_outliers) {
-        (true, true) => Err(Failure::Argument(
-            "loss=\"huber\" and drop_outliers=True: choose one (Huber's loss down-weights the gross errors, drop_outliers leaves them out)".into(),
-        )),
-        (true, false) => Ok(Treatment::Huber),
-        (false, true) => Ok(Treatment::Drop),
-        (false, false) => Ok(Treatment::Test),
+        (true, true) => (Treatment::Drop, true),
+        (true, false) => (Treatment::Huber, false),
+        (false, true) => (Treatment::Drop, false),
+        (false, false) => (Treatment::Test, false),
     }
+}
+
+/// The fit with its gross errors treated as `treat` says (pkcal-calib's
+/// `identify_robust`, or `identify_drop_then_huber` for both), the ones not treated
+/// refused in the CLI's words: the CLI's `robust::fit`, for the plain and the joint fit.
+fn robust_fit<K: Kind<N, M>, const N: usize, const M: usize>(
+    start: &K,
+    obs: &[Observation<N, M>],
+    options: &IdentOptions,
+    treat: Treat,
+) -> Result<Robust<K, N, M>, Failure> {
+    let (treatment, then_huber) = treatment(treat);
+    let robust = if then_huber {
+        identify_drop_then_huber(start, obs, options)
+    } else {
+        identify_robust(start, obs, options, treatment)
+    }
+    .map_err(|e| ident_error(&e))?;
+    refuse_gross::<K, N, M>(obs, &robust, treatment, then_huber)?;
+    Ok(robust)
 }
 
 /// pkcal-calib's error, with the row (from 0) of the observation it names.
@@ -163,11 +175,13 @@ fn check_count<K: Kind<N, M>, const N: usize, const M: usize>(
 }
 
 /// The gross errors the CLI refuses: any under the plain least squares, those that
-/// remain after leaving out a fifth under `drop_outliers`.
+/// remain after leaving out a fifth under `drop_outliers` alone (with `loss="huber"` too
+/// they are down-weighted).
 fn refuse_gross<K: Kind<N, M>, const N: usize, const M: usize>(
     obs: &[Observation<N, M>],
     robust: &Robust<K, N, M>,
     treatment: Treatment,
+    then_huber: bool,
 ) -> Result<(), Failure> {
     let scale = robust.test.scale;
     let found: Vec<&Gross> = robust.dropped.iter().chain(&robust.test.gross).collect();
@@ -177,7 +191,7 @@ fn refuse_gross<K: Kind<N, M>, const N: usize, const M: usize>(
             gross_list::<K, N, M>(obs, &found, scale)
         )));
     }
-    if treatment == Treatment::Drop && !robust.test.gross.is_empty() {
+    if treatment == Treatment::Drop && !then_huber && !robust.test.gross.is_empty() {
         let remaining: Vec<&Gross> = robust.test.gross.iter().collect();
         return Err(Failure::Calibration(format!(
             "{}; they remain after leaving out {} measurements (at most a fifth are): the data disagree more widely than a few blunders; check the machine and the σ given",
@@ -249,7 +263,7 @@ fn add_findings<K: Kind<N, M>, const N: usize, const M: usize>(
     out: &mut Identified,
     obs: &[Observation<N, M>],
     robust: &Robust<K, N, M>,
-    treatment: Treatment,
+    huber: bool,
 ) {
     let shown = if robust.dropped.is_empty() {
         &robust.test.gross
@@ -273,7 +287,7 @@ fn add_findings<K: Kind<N, M>, const N: usize, const M: usize>(
         out.warnings
             .push(format!("left out: {}", gross_list::<K, N, M>(obs, &all, scale)));
     }
-    if treatment == Treatment::Huber && !robust.test.gross.is_empty() {
+    if huber && !robust.test.gross.is_empty() {
         let all: Vec<&Gross> = robust.test.gross.iter().collect();
         out.warnings.push(format!(
             "down-weighted by the Huber loss: {}",
@@ -289,12 +303,7 @@ fn add_findings<K: Kind<N, M>, const N: usize, const M: usize>(
         o.insert("outlier_rows".into(), json!(out.outlier_rows));
         o.insert("gross_errors".into(), json!(gross));
         o.insert("dropped_rows".into(), json!(out.dropped_rows));
-        let loss = if treatment == Treatment::Huber {
-            "huber"
-        } else {
-            "l2"
-        };
-        o.insert("loss".into(), json!(loss));
+        o.insert("loss".into(), json!(if huber { "huber" } else { "l2" }));
         o.insert("robust_scale".into(), json!(scale));
         o.insert("untestable_rows".into(), json!(robust.test.untestable));
     }
@@ -313,60 +322,83 @@ fn add_common(out: &mut Identified, locks: &[String], factor: Option<f64>) {
 }
 
 /// `frame=True`: the machine and the instrument's frame jointly, as `pkcal identify
-/// --frame` (full poses only).
+/// --frame` (full poses only), its gross errors tested, left out or down-weighted as in
+/// the plain fit; the held-out check over the observations the final fit used.
 fn framed<K: FrameKind<N, M>, const N: usize, const M: usize>(
     start: &K,
     machine: &Machine,
     obs: &[Observation<N, M>],
     options: &IdentOptions,
     mut reasons: Vec<String>,
+    treat: Treat,
 ) -> Result<Identified, Failure> {
-    full_poses::<K, N, M>(obs)?;
-    let frame = RigidFrame::default();
-    let mut fit = identify_with_frame(start, frame, obs, options).map_err(|e| ident_error(&e))?;
-    let unknowns = fit.identified.report.names.len();
-    let values = value_count(obs);
-    if values < unknowns {
-        return Err(Failure::Calibration(format!(
-            "{values} measured values for {unknowns} free unknowns (the machine's and the frame's six): measure more points, or hold some with fix"
-        )));
-    }
-    let framed = Framed {
-        machine: start.clone(),
-        frame,
-    };
-    let joint = held_options(options, &fit.gauge);
-    let held = held_out_check(&framed, obs, &joint).map_err(|e| ident_error(&e))?;
+    let (framed, joint, gauge, robust) = joint_fit(start, obs, options, treat)?;
+    let held = held_out_check(&framed, &robust.observations, &joint).map_err(|e| ident_error(&e))?;
     if let Some(h) = held.filter(|h| h.fitted_rms >= h.start_rms) {
         return Err(Failure::Calibration(format!(
             "refused: the identified model and frame predict the {} measurements held out of the fit worse than the start ({:.4} against {:.4}, rms of residual/σ)",
             h.held, h.fitted_rms, h.start_rms
         )));
     }
-    let id = &mut fit.identified;
+    let mut id = robust.identified.clone();
     let factor = scale_by_residuals(&mut id.report, id.chi_square, id.residual_count);
     let at_start = assess(&framed, obs, &joint).map_err(|e| ident_error(&e))?;
-    let identified = machine.with_params(&pkcal_core::Mechanism::params(&fit.machine))?;
-    let mut out = result_of(&framed, identified, obs, &fit.identified, &at_start)?;
-    let se = frame_std_errors(&fit.identified);
+    let identified = machine.with_params(&pkcal_core::Mechanism::params(&id.machine.machine))?;
+    let mut out = result_of(&framed, identified, obs, &id, &at_start)?;
+    let se = frame_std_errors(&id);
     let names = ["tx", "ty", "tz", "rx", "ry", "rz"];
     let terms: Vec<(String, f64, Option<f64>)> = names
         .iter()
-        .zip(fit.frame.params().iter().zip(se))
+        .zip(id.machine.frame.params().iter().zip(se))
         .map(|(n, (v, e))| ((*n).to_owned(), *v, e))
         .collect();
-    reasons.extend(fit.gauge.explain());
+    reasons.extend(gauge.explain());
     if let Value::Object(o) = &mut out.json {
         let frame_json: serde_json::Map<String, Value> = terms
             .iter()
             .map(|(n, v, e)| (n.clone(), json!({"value": v, "std_error": e})))
             .collect();
         o.insert("frame".into(), Value::Object(frame_json));
-        o.insert("gauge_held".into(), json!(fit.gauge.held));
+        o.insert("gauge_held".into(), json!(gauge.held));
     }
     out.frame = Some(terms);
+    add_findings::<Framed<K>, N, M>(&mut out, obs, &robust, treat.huber);
     add_common(&mut out, &reasons, factor);
     Ok(out)
+}
+
+/// The joint fit's pieces: the framed start, the joint options, the gauge and the robust fit.
+type JointFit<K, const N: usize, const M: usize> = (Framed<K>, IdentOptions, GaugeOverlap, Robust<Framed<K>, N, M>);
+
+/// The joint fit as the CLI's `frame::joint_fit`: the gauge the frame shares with the
+/// machine (from every measurement: it depends on where they were taken, not on what was
+/// read), the count of values against the free unknowns, then the robust fit.
+fn joint_fit<K: FrameKind<N, M>, const N: usize, const M: usize>(
+    start: &K,
+    obs: &[Observation<N, M>],
+    options: &IdentOptions,
+    treat: Treat,
+) -> Result<JointFit<K, N, M>, Failure> {
+    full_poses::<K, N, M>(obs)?;
+    let frame = RigidFrame::default();
+    let gauge = frame_gauge(start, frame, obs, options).map_err(|e| ident_error(&e))?;
+    let joint = held_options(options, &gauge);
+    let framed = Framed {
+        machine: start.clone(),
+        frame,
+    };
+    let unknowns = weighted_jacobian(&framed, obs, &joint)
+        .map_err(|e| ident_error(&e))?
+        .names
+        .len();
+    let values = value_count(obs);
+    if values < unknowns {
+        return Err(Failure::Calibration(format!(
+            "{values} measured values for {unknowns} free unknowns (the machine's and the frame's six): measure more points, or hold some with fix"
+        )));
+    }
+    let robust = robust_fit(&framed, obs, &joint, treat)?;
+    Ok((framed, joint, gauge, robust))
 }
 
 /// Refuses a row that does not measure every pose coordinate (the CLI's words).
