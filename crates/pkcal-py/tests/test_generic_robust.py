@@ -1,7 +1,8 @@
 """`pkcal.identify` of the 3-D kinds as `pkcal identify` runs it: the gross-error test
-(refused, `drop_outliers=True`, `loss="huber"`) and the instrument's frame (`frame=True`),
-each compared bit for bit with the CLI built from this tree on the same files (the machine
-file, the measurements written with every digit), and the refusals in the CLI's words."""
+(refused, `drop_outliers=True`, `loss="huber"`, both) and the instrument's frame
+(`frame=True`, with the same treatments), each compared bit for bit with the CLI built from
+this tree on the same files (the machine file, the measurements written with every digit),
+and the refusals in the CLI's words."""
 
 import json
 
@@ -145,18 +146,71 @@ def test_frame_gives_the_cli_result(cli, tmp_path):
     assert r.to_dict()["frame"]["tx"]["value"] == r.frame["tx"]
 
 
-def test_combinations_the_cli_refuses_are_refused_in_its_words(gross, cli, tmp_path):
+def test_huber_and_drop_outliers_give_the_cli_result(gross, cli, tmp_path):
+    """Both: the blunder left out, then the rest fitted under Huber's loss, as the CLI's
+    `--drop-outliers --loss huber`, and bit for bit the Huber fit of the data without it."""
     nominal, q, measured = gross
-    r, _ = cli_identify(cli, tmp_path, "--frame", "--loss", "huber", check=False)
-    assert "supports only scissor-2015 machines so far; this machine is linear-delta" in r.stderr
-    with pytest.raises(ValueError, match="supports only scissor-2015 machines so far; this machine is linear-delta"):
-        pkcal.identify(nominal, q, measured, frame=True, loss="huber")
-    with pytest.raises(ValueError, match="supports only scissor-2015 machines so far"):
-        pkcal.identify(nominal, q, measured, frame=True, drop_outliers=True)
-    r, _ = cli_identify(cli, tmp_path, "--drop-outliers", "--loss", "huber", check=False)
-    assert "choose one (Huber's loss down-weights the gross errors" in r.stderr
-    with pytest.raises(ValueError, match="choose one \\(Huber's loss down-weights the gross errors"):
-        pkcal.identify(nominal, q, measured, loss="huber", drop_outliers=True)
+    report, machine = cli_identify(cli, tmp_path, "--drop-outliers", "--loss", "huber")
+    with pytest.warns(UserWarning, match=f"left out: 1 gross error.*row {GROSS_ROW}: residual"):
+        r = pkcal.identify(nominal, q, measured, loss="huber", drop_outliers=True)
+    assert_same_as_cli(r, report, machine)
+    assert r.dropped_rows == [GROSS_ROW] and report["dropped_lines"] == [GROSS_ROW + 2]
+    assert r.to_dict()["loss"] == "huber" == report["loss"]
+    [g], [c] = r.gross_errors, report["gross_errors"]
+    assert list(g["residual"]) == c["residual"] and g["statistic"] == c["statistic"]
+    keep = np.arange(len(q)) != GROSS_ROW
+    alone = pkcal.identify(nominal, q[keep], measured[keep], loss="huber")
+    assert alone.dropped_rows == [] and r.machine.params == alone.machine.params
+    for name in r.names:
+        assert r.std_errors[name] == alone.std_errors[name], name
+
+
+@pytest.fixture()
+def gross_framed(tmp_path):
+    """Delta poses seen in a tracker's frame (R·p + t) with z of row GROSS_ROW 1 mm off,
+    and their files."""
+    nominal, real, q, measured = delta_data(np.random.default_rng(44))
+    seen = measured @ rpy(np.array([0.05, -0.04, 0.1])).T + np.array([0.8, -1.2, 0.5])
+    seen[GROSS_ROW, 2] += 1.0
+    write_inputs(tmp_path, nominal, q, seen)
+    return nominal, q, seen
+
+
+def test_frame_refuses_a_gross_error_as_the_cli(gross_framed, cli, tmp_path):
+    nominal, q, seen = gross_framed
+    r, _ = cli_identify(cli, tmp_path, "--frame", check=False)
+    assert r.returncode != 0 and "gross error(s)" in r.stderr
+    with pytest.raises(pkcal.CalibrationError) as e:
+        pkcal.identify(nominal, q, seen, frame=True)
+    listed = str(e.value).split("; check those readings")[0]
+    assert f"row {GROSS_ROW}: residual x " in listed
+    assert listed.replace(f"row {GROSS_ROW}:", f"{tmp_path / 'meas.csv'}:{GROSS_ROW + 2}:") in r.stderr
+
+
+@pytest.mark.parametrize("loss, drop", [("l2", True), ("huber", False), ("huber", True)])
+def test_frame_with_gross_errors_treated_gives_the_cli_result(gross_framed, cli, tmp_path, loss, drop):
+    """frame=True with drop_outliers, loss="huber" or both: the machine, the frame, their
+    standard errors and the rows found are the CLI's, bit for bit."""
+    nominal, q, seen = gross_framed
+    flags = ["--frame", "--loss", loss] + (["--drop-outliers"] if drop else [])
+    report, machine = cli_identify(cli, tmp_path, *flags)
+    with pytest.warns(UserWarning, match="left out" if drop else "down-weighted by the Huber loss"):
+        r = pkcal.identify(nominal, q, seen, loss=loss, frame=True, drop_outliers=drop)
+    assert_same_as_cli(r, report, machine)
+    for k in ["tx", "ty", "tz", "rx", "ry", "rz"]:
+        assert r.frame[k] == report["frame"][k]["value"], k
+        assert r.frame_std_errors[k] == report["frame"][k]["std_error"], k
+    assert r.outlier_rows == [GROSS_ROW] and report["outlier_lines"] == [GROSS_ROW + 2]
+    assert r.dropped_rows == ([GROSS_ROW] if drop else []) and report["dropped_lines"] == [l + 2 for l in r.dropped_rows]
+    assert r.to_dict()["loss"] == loss == report["loss"]
+    assert r.to_dict()["gauge_held"] == report["gauge_held"]
+    # The frame put in is found again (1e-3 mm, 1e-3° against a 1 mm blunder).
+    assert np.allclose([r.frame[k] for k in ["tx", "ty", "tz"]], [0.8, -1.2, 0.5], atol=1e-2)
+    assert np.allclose([r.frame[k] for k in ["rx", "ry", "rz"]], [0.05, -0.04, 0.1], atol=1e-2)
+
+
+def test_bad_options_are_refused_in_the_cli_words(gross):
+    nominal, q, measured = gross
     probe = measured.copy()
     probe[:, :2] = np.nan
     with pytest.raises(ValueError, match="measured row 0: .*needs full poses: the row does not measure x"):
@@ -190,3 +244,12 @@ def test_stewart_drop_outliers_and_frame():
     f = pkcal.identify(nominal, q, seen, frame=True)
     assert f.frame is not None and set(f.frame) == {"tx", "ty", "tz", "rx", "ry", "rz"}
     assert f.rms_after_um < 5.0
+    # The same poses with the 0.5° blunder back: refused with frame=True, dropped with
+    # drop_outliers=True, and the frame found again without it.
+    seen[11, 3] += 0.5
+    with pytest.raises(pkcal.CalibrationError, match="row 11: residual x "):
+        pkcal.identify(nominal, q, seen, frame=True, sigma_urad=10.0)
+    with pytest.warns(UserWarning, match="left out: 1 gross error.*row 11: residual"):
+        d = pkcal.identify(nominal, q, seen, frame=True, drop_outliers=True)
+    assert d.dropped_rows == [11] and d.gross_errors[0]["residual"][3] == pytest.approx(-0.5, abs=0.05)
+    assert abs(d.frame["rz"] - f.frame["rz"]) < 0.01 and abs(d.frame["tx"] - f.frame["tx"]) < 0.01

@@ -1,9 +1,11 @@
 //! `pkcal.identify` of the other kinds than the scissor (the linear delta, the Stewart
 //! platform) as `pkcal identify` runs it (pkcal-cli's `commands::generic::identify`,
 //! `robust` and `frame`), step for step so that the results are the CLI's bit for bit on
-//! the same data: the data's locks, the count of measured values, the fit with its gross
-//! errors treated (refused by default, left out with `drop_outliers`, down-weighted with
-//! `loss="huber"`) or the instrument's frame fitted jointly (`frame`), the held-out
+//! the same data: the data's locks, the count of measured values, the fit (or the joint
+//! fit of the machine and the instrument's frame, `frame`) with its gross errors treated
+//! (refused by default, left out with `drop_outliers`, down-weighted with `loss="huber"`,
+//! both: left out, then the rest fitted under Huber's loss; pkcal-calib's
+//! `identify_robust` and `identify_drop_then_huber`, as the CLI calls them), the held-out
 //! check, and the standard errors scaled by the residuals' variance factor. Rows are named
 //! from 0 where the CLI names `file:line`, options by their Python names.
 
