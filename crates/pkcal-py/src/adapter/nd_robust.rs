@@ -12,8 +12,8 @@
 use numpy::ndarray::ArrayView2;
 use pkcal_calib::ident::robust::{Gross, Robust, Treatment, identify_drop_then_huber, identify_robust};
 use pkcal_calib::ident::{
-    FrameKind, Framed, GaugeOverlap, IdentError, IdentOptions, Identifiability, Observation, RigidFrame, assess,
-    data_locks, frame_gauge, frame_std_errors, held_options, held_out_check, weighted_jacobian,
+    FrameKind, Framed, GaugeOverlap, IdentError, IdentOptions, Identifiability, Observation, RigidFrame,
+    assess, data_locks, frame_gauge, frame_std_errors, held_options, held_out_check, weighted_jacobian,
 };
 use pkcal_core::kind::Unit;
 use pkcal_core::{Kind, LinearDelta, Stewart};
@@ -370,7 +370,8 @@ fn framed<K: FrameKind<N, M>, const N: usize, const M: usize>(
 }
 
 /// The joint fit's pieces: the framed start, the joint options, the gauge and the robust fit.
-type JointFit<K, const N: usize, const M: usize> = (Framed<K>, IdentOptions, GaugeOverlap, Robust<Framed<K>, N, M>);
+type JointFit<K, const N: usize, const M: usize> =
+    (Framed<K>, IdentOptions, GaugeOverlap, Robust<Framed<K>, N, M>);
 
 /// The joint fit as the CLI's `frame::joint_fit`: the gauge the frame shares with the
 /// machine (from every measurement: it depends on where they were taken, not on what was
