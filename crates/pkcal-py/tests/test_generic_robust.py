@@ -204,9 +204,18 @@ def test_frame_with_gross_errors_treated_gives_the_cli_result(gross_framed, cli,
     assert r.dropped_rows == ([GROSS_ROW] if drop else []) and report["dropped_lines"] == [l + 2 for l in r.dropped_rows]
     assert r.to_dict()["loss"] == loss == report["loss"]
     assert r.to_dict()["gauge_held"] == report["gauge_held"]
-    # The frame put in is found again (1e-3 mm, 1e-3° against a 1 mm blunder).
-    assert np.allclose([r.frame[k] for k in ["tx", "ty", "tz"]], [0.8, -1.2, 0.5], atol=1e-2)
-    assert np.allclose([r.frame[k] for k in ["rx", "ry", "rz"]], [0.05, -0.04, 0.1], atol=1e-2)
+    # The machine and the frame are those fitted to the data without the blunder, within
+    # their standard errors (the frame shares a gauge with the machine: compare fits, not
+    # the frame put in); a held term is held (0, no standard error) in both.
+    clean = seen.copy()
+    clean[GROSS_ROW, 2] -= 1.0
+    c = pkcal.identify(nominal, q, clean, frame=True)
+    for k, v in c.frame.items():
+        se = r.frame_std_errors[k]
+        assert (se is None and r.frame[k] == v) or abs(r.frame[k] - v) < 5 * se, k
+    for name, se in r.std_errors.items():
+        if name in c.machine.params:
+            assert se is None or abs(r.machine.params[name] - c.machine.params[name]) < 5 * se, name
 
 
 def test_bad_options_are_refused_in_the_cli_words(gross):
