@@ -28,7 +28,9 @@ step "virtual environment $VENV"
 export PYO3_PYTHON="$VENV/bin/python"
 
 step "fmt and clippy of crates/pkcal-py (its own workspace)"
-(cd "$CRATE" && cargo fmt --all -- --check)
+# The binding's own packages only: `--all` would also check the root crates it depends on
+# by path, whose formatting is the root workspace's CI's to check.
+(cd "$CRATE" && cargo fmt -p pkcal-py -p pkcal-py-reference -- --check)
 (cd "$CRATE" && CARGO_TARGET_DIR="$PY_TARGET" cargo clippy --release --all-targets -- -D warnings)
 
 step "wheel (maturin build --release)"

@@ -212,10 +212,10 @@ def test_frame_with_gross_errors_treated_gives_the_cli_result(gross_framed, cli,
     c = pkcal.identify(nominal, q, clean, frame=True)
     for k, v in c.frame.items():
         se = r.frame_std_errors[k]
-        assert (se is None and r.frame[k] == v) or abs(r.frame[k] - v) < 5 * se, k
+        assert (se is None and r.frame[k] == v) or abs(r.frame[k] - v) < 2 * se, k
     for name, se in r.std_errors.items():
         if name in c.machine.params:
-            assert se is None or abs(r.machine.params[name] - c.machine.params[name]) < 5 * se, name
+            assert se is None or abs(r.machine.params[name] - c.machine.params[name]) < 2 * se, name
 
 
 def test_bad_options_are_refused_in_the_cli_words(gross):
