@@ -9,7 +9,7 @@ mod common;
 use std::path::Path;
 
 use common::kinds::*;
-use common::{json, ok, refused, write};
+use common::{json, offset, ok, refused, write};
 
 /// The tracker's frame: mm, then degrees about the fixed x, y, z axes (x first).
 const T: [f64; 3] = [3.2, -1.7, 2.5];
@@ -264,17 +264,6 @@ fn data_and_files_that_cannot_carry_the_frame_are_refused() {
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     refused(&dir, &args, &["planar.toml:5", "frame.rotation", "tz"]);
     assert!(!dir.join("map.json").exists());
-}
-
-/// Adds `by` to column `name` of data row `row` (from 0; line row + 2) of a CSV file.
-fn offset(dir: &Path, file: &str, row: usize, name: &str, by: f64) {
-    let text = std::fs::read_to_string(dir.join(file)).expect("file");
-    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
-    let k = lines[0].split(',').position(|h| h == name).expect("column");
-    let mut v: Vec<String> = lines[row + 1].split(',').map(str::to_owned).collect();
-    v[k] = format!("{:?}", v[k].parse::<f64>().expect("number") + by);
-    lines[row + 1] = v.join(",");
-    write(dir, file, &(lines.join("\n") + "\n"));
 }
 
 /// `identify --frame` of the delta on `file` with `extra` flags, writing `out`.

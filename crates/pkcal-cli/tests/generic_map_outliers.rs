@@ -10,18 +10,7 @@ mod common;
 use std::path::Path;
 
 use common::kinds::*;
-use common::{json, ok, pkcal, write};
-
-/// Adds `by` to column `name` of data row `row` (from 0; line row + 2) of a CSV file.
-fn offset(dir: &Path, file: &str, row: usize, name: &str, by: f64) {
-    let text = std::fs::read_to_string(dir.join(file)).expect("file");
-    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
-    let k = lines[0].split(',').position(|h| h == name).expect("column");
-    let mut v: Vec<String> = lines[row + 1].split(',').map(str::to_owned).collect();
-    v[k] = format!("{:?}", v[k].parse::<f64>().expect("number") + by);
-    lines[row + 1] = v.join(",");
-    write(dir, file, &(lines.join("\n") + "\n"));
-}
+use common::{json, offset, ok, pkcal, refused_naming, write};
 
 /// `from` without data row `row` (line row + 2), written to `to`.
 fn without(dir: &Path, from: &str, row: usize, to: &str) {
@@ -47,21 +36,6 @@ fn calibrate<'a>(machine: &'a str, measurements: &'a str, out: &'a str, extra: &
     ];
     args.extend_from_slice(extra);
     args
-}
-
-/// The refusal of `args`: its stderr holds every needle, `out` is not written.
-fn refused_naming(dir: &Path, args: &[&str], out: &str, needles: &[&str]) {
-    let o = pkcal(dir, args);
-    assert!(
-        !o.status.success(),
-        "accepted: {}",
-        String::from_utf8_lossy(&o.stdout)
-    );
-    let err = String::from_utf8_lossy(&o.stderr);
-    for n in needles {
-        assert!(err.contains(n), "`{n}` missing from: {err}");
-    }
-    assert!(!dir.join(out).exists(), "{out} written");
 }
 
 /// The `field` of a map file (its coefficients: what compensation evaluates).

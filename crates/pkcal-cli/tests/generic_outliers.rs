@@ -10,7 +10,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{json, ok, pkcal, write};
+use common::{json, offset, ok, refused_naming, write};
 
 /// The real delta: a tower out, an arm short, switches off.
 const DELTA_TRUTH: [(&str, f64); 4] = [
@@ -48,17 +48,6 @@ fn write_csv(dir: &Path, file: &str, header: &[String], rows: &[Vec<String>], co
         text += &(v.join(",") + "\n");
     }
     write(dir, file, &text);
-}
-
-/// Adds `by` to column `name` of data row `row` (from 0; line row + 2) of a CSV file.
-fn offset(dir: &Path, file: &str, row: usize, name: &str, by: f64) {
-    let text = std::fs::read_to_string(dir.join(file)).expect("file");
-    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
-    let k = lines[0].split(',').position(|h| h == name).expect("column");
-    let mut v: Vec<String> = lines[row + 1].split(',').map(str::to_owned).collect();
-    v[k] = format!("{:?}", v[k].parse::<f64>().expect("number") + by);
-    lines[row + 1] = v.join(",");
-    write(dir, file, &(lines.join("\n") + "\n"));
 }
 
 /// delta.toml and real.toml; probes.csv (7×7 at two heights, 2 µm noise) and
@@ -124,18 +113,9 @@ const DELTA_ID: [&str; 12] = [
     "--json",
 ];
 
+/// The refusal of `args -o output`: its stderr holds every needle, `output` is not written.
 fn refused_with(dir: &Path, args: &[&str], output: &str, needles: &[&str]) {
-    let out = pkcal(dir, &[args, &["-o", output]].concat());
-    assert!(
-        !out.status.success(),
-        "accepted: {}",
-        String::from_utf8_lossy(&out.stdout)
-    );
-    let err = String::from_utf8_lossy(&out.stderr);
-    for n in needles {
-        assert!(err.contains(n), "`{n}` missing from: {err}");
-    }
-    assert!(!dir.join(output).exists(), "{output} written");
+    refused_naming(dir, &[args, &["-o", output]].concat(), output, needles);
 }
 
 #[test]

@@ -112,3 +112,29 @@ pub fn grid_measured(dir: &Path, grid: &str, noise_um: &str) {
 }
 pub mod delta_printer;
 pub mod kinds;
+
+/// The refusal of `args`: its stderr holds every needle, `out` is not written.
+pub fn refused_naming(dir: &Path, args: &[&str], out: &str, needles: &[&str]) {
+    let o = pkcal(dir, args);
+    assert!(
+        !o.status.success(),
+        "accepted: {}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    for n in needles {
+        assert!(err.contains(n), "`{n}` missing from: {err}");
+    }
+    assert!(!dir.join(out).exists(), "{out} written");
+}
+
+/// Adds `by` to column `name` of data row `row` (from 0; line row + 2) of a CSV file.
+pub fn offset(dir: &Path, file: &str, row: usize, name: &str, by: f64) {
+    let text = std::fs::read_to_string(dir.join(file)).expect("file");
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let k = lines[0].split(',').position(|h| h == name).expect("column");
+    let mut v: Vec<String> = lines[row + 1].split(',').map(str::to_owned).collect();
+    v[k] = format!("{:?}", v[k].parse::<f64>().expect("number") + by);
+    lines[row + 1] = v.join(",");
+    write(dir, file, &(lines.join("\n") + "\n"));
+}
