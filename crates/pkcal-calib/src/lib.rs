@@ -17,4 +17,4 @@ pub mod plausibility;
 pub mod stats;
 
 pub use nonparametric::{Iteration, IterationOptions, Stop, correct, iterate};
-pub use stats::{ComponentStats, ErrorStats};
+pub use stats::{ComponentStats, ComponentSummary, ErrorMoments, ErrorStats, ErrorSummary};

@@ -22,10 +22,9 @@ fn main() -> ExitCode {
     match commands::run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            // One line: the error and its causes.
-            let chain: Vec<String> = err.chain().map(ToString::to_string).collect();
+            let line = output::one_line(err.chain().map(ToString::to_string));
             // Values echoed from files and arguments cannot drive the terminal.
-            eprintln!("error: {}", pkcal_io::escape_controls(&chain.join(": ")));
+            eprintln!("error: {}", pkcal_io::escape_controls(&line));
             // A command line that does not fit the machine's kind is a usage error.
             let usage = err.chain().any(|e| e.is::<solve::UsageError>());
             ExitCode::from(if usage { 2 } else { 1 })

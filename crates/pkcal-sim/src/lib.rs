@@ -20,6 +20,6 @@ pub mod survey;
 pub use instrument::{Instrument, VirtualInstrument};
 pub use physical::{PhysicalMachine, Unmodelled};
 pub use scenario::{
-    Axis, PAPER_TABLE_1, PaperRow, PathResult, PathSpec, Scenario, SimulationError, SimulationResult,
-    simulate,
+    Axis, PAPER_TABLE_1, PaperRow, PathResult, PathSpec, PathSummary, Scenario, SimulationError,
+    SimulationResult, SimulationSummary, simulate, simulate_summary,
 };

@@ -15,7 +15,7 @@ pub fn line<const M: usize>(from: &Pose<M>, to: &Pose<M>, n: usize) -> Vec<Pose<
 }
 
 /// Point `i` of [`line`]`(from, to, n)`, for `n ≥ 2`.
-fn line_point<const M: usize>(from: &Pose<M>, to: &Pose<M>, i: usize, n: usize) -> Pose<M> {
+pub(crate) fn line_point<const M: usize>(from: &Pose<M>, to: &Pose<M>, i: usize, n: usize) -> Pose<M> {
     let t = i as f64 / (n - 1) as f64;
     from + (to - from) * t
 }

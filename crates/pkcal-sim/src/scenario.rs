@@ -392,9 +392,14 @@ fn run_points(
     let nominal = real.to_nominal();
     let mut physical = PhysicalMachine::new(*real, scenario.unmodelled);
     for (offset, target) in targets.iter().enumerate() {
-        let (command, before, after) =
-            run_point(&nominal, &mut physical, &mut instrument, target, iterations)
-                .map_err(|e| (offset, e))?;
+        let (command, before, after) = run_point(
+            (&nominal, real),
+            &mut physical,
+            &mut instrument,
+            target,
+            iterations,
+        )
+        .map_err(|e| (offset, e))?;
         out.commands[offset] = command;
         out.before[offset] = before - target;
         out.after[offset] = after - target;
@@ -403,15 +408,15 @@ fn run_points(
 }
 
 /// One target: the ideal command, `iterations` corrections (each measured first), and the
-/// true poses at the ideal command and at the final one.
+/// true poses at the ideal command and at the final one. The two models are the nominal model (what the controller computes with) and the real one (that
+/// of `physical`, for its limits). Shared with [`simulate_summary`].
 fn run_point(
-    nominal: &Scissor,
+    (nominal, real): (&Scissor, &Scissor),
     physical: &mut PhysicalMachine,
     instrument: &mut VirtualInstrument,
     target: &Pose<2>,
     iterations: usize,
 ) -> Result<(Command<2>, Pose<2>, Pose<2>), KinematicsError> {
-    let real = *physical.machine();
     let ideal = nominal.ideal_inverse(target)?;
     let (mut command, mut before) = (ideal, None);
     for _ in 0..iterations {
@@ -427,6 +432,9 @@ fn run_point(
     };
     Ok((command, before, physical.move_to(&command)?))
 }
+
+mod summary;
+pub use summary::{PathSummary, SimulationSummary, simulate_summary};
 
 #[cfg(test)]
 mod tests;

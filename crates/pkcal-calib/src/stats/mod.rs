@@ -5,6 +5,9 @@ use pkcal_core::Pose;
 
 mod chunks;
 mod quantile;
+mod summary;
+
+pub use summary::{ComponentSummary, ErrorMoments, ErrorSummary};
 
 /// Per component: the largest and smallest value, the sum and the sum of squares.
 #[derive(Debug, Clone, Copy)]
@@ -21,11 +24,17 @@ impl<const K: usize> Moments<K> {
     fn of<T>(items: &[T], values: &impl Fn(&T) -> [f64; K]) -> Self {
         let mut m = Self::default();
         for v in items.iter().map(values) {
-            for (a, v) in m.0.iter_mut().zip(v) {
-                *a = (a.0.max(v), a.1.min(v), a.2 + v, a.3 + v * v);
-            }
+            m.push(v);
         }
         m
+    }
+
+    /// Adds one value per component.
+    #[inline]
+    fn push(&mut self, v: [f64; K]) {
+        for (a, v) in self.0.iter_mut().zip(v) {
+            *a = (a.0.max(v), a.1.min(v), a.2 + v, a.3 + v * v);
+        }
     }
 
     /// These moments followed by those of the next chunk.
@@ -106,6 +115,23 @@ impl ComponentStats {
             p95: self.p95 * factor,
         }
     }
+
+    /// The statistics without the percentile.
+    #[must_use]
+    pub fn summary(&self) -> ComponentSummary {
+        ComponentSummary {
+            max: self.max,
+            min: self.min,
+            mean: self.mean,
+            rms: self.rms,
+        }
+    }
+}
+
+/// The components whose statistics [`ErrorStats`] reports: x, y and the Euclidean norm.
+#[inline]
+fn error_components(e: &Pose<2>) -> [f64; 3] {
+    [e.x, e.y, e.norm()]
 }
 
 /// Statistics of planar position errors: each component and the Euclidean norm.
@@ -123,8 +149,18 @@ impl ErrorStats {
     /// Statistics of a set of error vectors.
     #[must_use]
     pub fn of(errors: &[Pose<2>]) -> Self {
-        let [x, y, norm] = ComponentStats::of_components(errors, |e| [e.x, e.y, e.norm()]);
+        let [x, y, norm] = ComponentStats::of_components(errors, error_components);
         Self { x, y, norm }
+    }
+
+    /// The statistics without the percentile.
+    #[must_use]
+    pub fn summary(&self) -> ErrorSummary {
+        ErrorSummary {
+            x: self.x.summary(),
+            y: self.y.summary(),
+            norm: self.norm.summary(),
+        }
     }
 
     /// The same statistics multiplied by `factor` (1000: mm to µm).

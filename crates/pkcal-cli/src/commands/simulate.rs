@@ -1,8 +1,8 @@
 //! `simulate`: the paper's simulation, printed like its Table 1.
 
 use anyhow::{Context, Result, ensure};
-use pkcal_calib::{ComponentStats, ErrorStats};
-use pkcal_sim::{Axis, PAPER_TABLE_1, Scenario, SimulationResult};
+use pkcal_calib::{ComponentSummary, ErrorSummary};
+use pkcal_sim::{Axis, PAPER_TABLE_1, Scenario, SimulationSummary};
 use serde_json::{Value, json};
 
 use super::read_text;
@@ -52,7 +52,7 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
         return super::generic::simulate::simulate(&s, args.json.json);
     }
     let scenario = load_scenario(args.scenario.as_deref(), &args.sim)?;
-    let result = pkcal_sim::simulate(&scenario, args.sim.iterations)
+    let result = pkcal_sim::simulate_summary(&scenario, args.sim.iterations)
         .with_context(|| format!("scenario `{}`", scenario.name))?;
     if args.json.json {
         print_json(&to_json(&result)?);
@@ -62,24 +62,24 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
     Ok(())
 }
 
-fn stats_json(s: &ComponentStats) -> Result<Value> {
+fn stats_json(s: &ComponentSummary) -> Result<Value> {
     Ok(json!({
         "max": finite("max", s.max)?, "min": finite("min", s.min)?,
         "mean": finite("mean", s.mean)?, "rms": finite("rms", s.rms)?,
     }))
 }
 
-fn error_stats_json(s: &ErrorStats) -> Result<Value> {
+fn error_stats_json(s: &ErrorSummary) -> Result<Value> {
     Ok(json!({ "x": stats_json(&s.x)?, "y": stats_json(&s.y)?, "norm": stats_json(&s.norm)? }))
 }
 
-fn to_json(r: &SimulationResult) -> Result<Value> {
+fn to_json(r: &SimulationSummary) -> Result<Value> {
     let paths = r
         .paths
         .iter()
         .map(|p| {
             Ok(json!({
-                "name": p.name, "axis": p.axis.name(), "points": p.targets.len(),
+                "name": p.name, "axis": p.axis.name(), "points": p.points,
                 "before_um": error_stats_json(&p.before_um)?, "after_um": error_stats_json(&p.after_um)?,
             }))
         })
@@ -100,11 +100,11 @@ pub(crate) fn um(v: f64) -> String {
     format!("{v:.decimals$}")
 }
 
-fn row3(s: &ComponentStats) -> [String; 3] {
+fn row3(s: &ComponentSummary) -> [String; 3] {
     [um(s.max), um(s.min), um(s.mean)]
 }
 
-fn table(r: &SimulationResult) -> String {
+fn table(r: &SimulationSummary) -> String {
     use std::fmt::Write as _;
     let mut out = String::new();
     let inst = &r.instrument;
@@ -149,7 +149,7 @@ fn table(r: &SimulationResult) -> String {
         };
         let [b0, b1, b2] = row3(b);
         let [a0, a1, a2] = row3(a);
-        let label = format!("{} ({}), {} pts", p.name, p.axis.name(), p.targets.len());
+        let label = format!("{} ({}), {} pts", p.name, p.axis.name(), p.points);
         let _ = writeln!(
             out,
             "{label:<22}{b0:>11}{b1:>11}{b2:>11}  |{a0:>12}{a1:>12}{a2:>12}"
