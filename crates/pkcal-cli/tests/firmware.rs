@@ -395,9 +395,20 @@ fn export_mesh_smoothing_none_is_the_interpolating_mesh_and_auto_the_default() {
         pkcal_firmware::klipper_profile(&interpolated, "default")
     );
     let smooth = pkcal_firmware::smooth_mesh(&probes, 1.0).expect("a grid");
-    let auto = pkcal_firmware::klipper_profile(&smooth.mesh, "default");
+    let disc = pkcal_firmware::Cover::disc(110.0);
+    let continued = pkcal_firmware::extend_mesh(&smooth.mesh, disc).expect("within reach");
+    let auto = pkcal_firmware::klipper_profile(&continued.mesh, "default");
     assert_eq!(export(&["--mesh-smoothing", "auto"]), auto);
-    assert_eq!(export(&[]), auto, "auto is the default");
+    assert_eq!(export(&[]), auto, "auto, continued over the print disc, is the default");
+    assert_eq!(
+        export(&["--mesh-extent", "probes"]),
+        pkcal_firmware::klipper_profile(&smooth.mesh, "default")
+    );
+    let interpolated_continued = pkcal_firmware::extend_mesh(&interpolated, disc).expect("within reach");
+    assert_eq!(
+        export(&["--mesh-smoothing", "none", "--mesh-extent", "print-radius"]),
+        pkcal_firmware::klipper_profile(&interpolated_continued.mesh, "default")
+    );
     for (row, want) in smooth
         .mesh
         .points
@@ -421,4 +432,42 @@ fn export_mesh_smoothing_none_is_the_interpolating_mesh_and_auto_the_default() {
         ],
     );
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("gcv"));
+}
+
+/// The default mesh spans the print disc's square: probes over ±60 mm (20 mm apart) and
+/// print_radius 110 mm give 13 × 13 nodes over ±120 mm, the note on stderr states the
+/// extrapolation (50 mm beyond the probes), and a print radius more than half the probed
+/// span beyond the probes is refused with the file and the limit.
+#[test]
+fn export_continues_the_mesh_over_the_print_disc() {
+    let dir = folder("mesh-extent");
+    ok(&dir, &["import", "klipper", "printer.cfg", "-o", "delta.toml"]);
+    let nominal = std::fs::read_to_string(dir.join("delta.toml")).expect("written");
+    write(&dir, "real.toml", &real_toml(&nominal));
+    let real = real_machine();
+    write(&dir, "probes.csv", &probe_rows(&real, None));
+    let args = ["export", "klipper", "--machine", "real.toml", "--bed-mesh", "probes.csv"];
+    let o = pkcal(&dir, &args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(
+        err.contains("13 × 13 nodes") && err.contains("50.0 mm (x)") && err.contains("--mesh-extent probes"),
+        "{err}"
+    );
+    let value = |key: &str| -> f64 {
+        let line = out.lines().find(|l| l.starts_with(&format!("#*# {key} = "))).expect(key);
+        line.rsplit(' ').next().and_then(|v| v.parse().ok()).expect(key)
+    };
+    assert_eq!([value("x_count"), value("y_count")], [13.0, 13.0]);
+    assert_eq!([value("min_x"), value("max_x"), value("min_y"), value("max_y")], [-120.0, 120.0, -120.0, 120.0]);
+    let far = std::fs::read_to_string(dir.join("real.toml"))
+        .expect("written")
+        .replace("print_radius = 110.0", "print_radius = 125.0");
+    assert!(far.contains("print_radius = 125.0"), "the machine file names print_radius");
+    write(&dir, "far.toml", &far);
+    refused(
+        &dir,
+        &["export", "klipper", "--machine", "far.toml", "--bed-mesh", "probes.csv"],
+        &["probes.csv", "65.0 mm beyond", "limit of 60.0 mm", "--mesh-extent probes"],
+    );
 }

@@ -108,6 +108,19 @@ pub enum MeshError {
         /// The number of probes.
         probes: usize,
     },
+    /// The rectangle a mesh is to be continued to is not a finite rectangle, or reaches too
+    /// far beyond the mesh.
+    #[error(
+        "the mesh would be continued {reach_mm:.1} mm beyond its nodes along {axis}, more than the limit of {limit_mm:.1} mm (half the probed span): probe closer to the print area's edge (or give --mesh-extent probes)"
+    )]
+    Extent {
+        /// `x` or `y`.
+        axis: &'static str,
+        /// How far beyond the mesh's rectangle, mm (infinite for a cover that is not finite).
+        reach_mm: f64,
+        /// The limit, mm: half the mesh's span on that axis.
+        limit_mm: f64,
+    },
 }
 
 /// Groups sorted coordinates: a new group where the gap exceeds `tolerance`. Returns the

@@ -126,7 +126,7 @@ fn data(grid: &Cells<'_>) -> (DVector<f64>, DVector<f64>) {
 }
 
 /// P = DᵀD, D's rows the scaled second differences of the module docs.
-fn roughness(nx: usize, ny: usize, h: [f64; 2]) -> DMatrix<f64> {
+pub(crate) fn roughness(nx: usize, ny: usize, h: [f64; 2]) -> DMatrix<f64> {
     let node = |i: usize, j: usize| j * nx + i;
     let mut rows: Vec<Vec<(usize, f64)>> = Vec::new();
     let (cx, cy, cxy) = (

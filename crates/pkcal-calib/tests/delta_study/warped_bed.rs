@@ -7,7 +7,7 @@
 use pkcal_calib::ident::{IdentOptions, Observation, identify};
 use pkcal_core::testing::SplitMix;
 use pkcal_core::{Command, Kind, LinearDelta, Mechanism, Pose};
-use pkcal_firmware::{MeshProbe, ZMesh, grid_mesh, smooth_mesh};
+use pkcal_firmware::{BedMesh, Cover, MeshProbe, ZMesh, extend_mesh, grid_mesh, smooth_mesh};
 
 use super::{
     CALIBRATE_RADIUS, PRINTERS, PROBE_SIGMA, draw, grid, klipper_options, median, normal, pkcal_options,
@@ -102,11 +102,10 @@ fn probes(
         .collect()
 }
 
-/// The mesh from the probe residuals after `model`: at each commanded grid point, the
-/// model's z at the trigger minus the measured z; interpolated (Klipper's) or, if
-/// `smoothed`, pkcal's GCV-smoothed surface of them.
-fn mesh(model: &LinearDelta, points: &[(f64, f64)], data: &[Observation<3, 3>], smoothed: bool) -> ZMesh {
-    let probes: Vec<MeshProbe> = points
+/// The probe residuals after `model` as mesh probes: at each commanded grid point, the
+/// model's z at the trigger minus the measured z.
+fn residuals(model: &LinearDelta, points: &[(f64, f64)], data: &[Observation<3, 3>]) -> Vec<MeshProbe> {
+    points
         .iter()
         .zip(data)
         .enumerate()
@@ -120,66 +119,187 @@ fn mesh(model: &LinearDelta, points: &[(f64, f64)], data: &[Observation<3, 3>], 
             let z = model.forward(command).expect("model")[2] - measured[2];
             Some(MeshProbe { x, y, z, line: k + 2 })
         })
-        .collect();
-    let grid = if smoothed {
-        smooth_mesh(&probes, 1e-6).expect("a grid").mesh
-    } else {
-        grid_mesh(&probes, 1e-6).expect("a grid")
-    };
-    ZMesh::new(&grid).expect("7×7")
+        .collect()
 }
 
-/// (max, rms) µm of the bed error where `model` (with `mesh` added to z, if any) is told
-/// z = 0: the nozzle's height above the warped bed.
-fn bed_error(model: &LinearDelta, truth: &LinearDelta, warp: &Warp, mesh: Option<&ZMesh>) -> [f64; 2] {
-    let errors: Vec<f64> = bed_points()
-        .iter()
-        .map(|&(x, y)| {
-            let z = mesh.map_or(0.0, |m| m.z_at(x, y));
-            let q = model.inverse(&Pose::<3>::new(x, y, z)).expect("model IK");
-            let p = truth.forward(&q).expect("truth");
-            (p.z - warp.z(p.x, p.y)).abs()
+/// The data without probe noise: the same triggers, measured z = 0.
+fn noise_free(data: &[Observation<3, 3>]) -> Vec<Observation<3, 3>> {
+    data.iter()
+        .filter_map(|o| match o {
+            Observation::Pose { command, .. } => Some(Observation::partial_pose(
+                *command,
+                Pose::<3>::new(0.0, 0.0, 0.0),
+                &[2],
+                PROBE_SIGMA,
+            )),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The meshes of the study: how the nodes are made and whether the mesh is continued over
+/// the print disc's bounding square.
+#[derive(Clone, Copy)]
+enum Mesh {
+    /// Through every probe (Klipper's own), clamped at the probes' edge.
+    Interpolated,
+    /// GCV-smoothed, clamped at the probes' edge.
+    Smoothed,
+    /// Through every probe, continued over the disc (`extend_mesh`).
+    InterpolatedContinued,
+    /// GCV-smoothed, continued over the disc (`pkcal export klipper`'s default).
+    SmoothedContinued,
+}
+
+/// The Klipper mesh of kind `kind` from mesh probes.
+fn mesh(probes: &[MeshProbe], kind: Mesh) -> BedMesh {
+    let grid = match kind {
+        Mesh::Interpolated | Mesh::InterpolatedContinued => grid_mesh(probes, 1e-6).expect("a grid"),
+        Mesh::Smoothed | Mesh::SmoothedContinued => smooth_mesh(probes, 1e-6).expect("a grid").mesh,
+    };
+    match kind {
+        Mesh::InterpolatedContinued | Mesh::SmoothedContinued => {
+            extend_mesh(&grid, Cover::disc(CALIBRATE_RADIUS))
+                .expect("within reach")
+                .mesh
+        }
+        _ => grid,
+    }
+}
+
+/// The floor: the square grid's mesh continued over the disc, every node (probed or
+/// continued) given the exact height to add there, noise-free: what the best possible
+/// extrapolation of a noise-free mesh leaves (Klipper's bicubic between the nodes).
+fn exact_mesh(model: &LinearDelta, truth: &LinearDelta, warp: &Warp, like: &BedMesh) -> BedMesh {
+    let (nx, ny) = (like.points[0].len(), like.points.len());
+    let h = [0, 1].map(|a| (like.max[a] - like.min[a]) / ([nx, ny][a] - 1) as f64);
+    let points = (0..ny)
+        .map(|j| {
+            (0..nx)
+                .map(|i| exact_height(model, truth, warp, like.min[0] + h[0] * i as f64, like.min[1] + h[1] * j as f64))
+                .collect()
         })
         .collect();
-    let max = errors.iter().fold(0.0_f64, |a, b| a.max(*b));
-    let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
-    [max * 1e3, rms * 1e3]
+    BedMesh {
+        min: like.min,
+        max: like.max,
+        points,
+    }
 }
 
-/// Medians over the printers: [bed max, bed rms] without a mesh, with the interpolating
-/// mesh and with the smoothed mesh, for Klipper's fit and pkcal's: `[klipper, klipper +
-/// mesh, klipper + smoothed mesh, pkcal, pkcal + mesh, pkcal + smoothed mesh]`.
-pub(super) fn study(points: &[(f64, f64)]) -> [[f64; 2]; 6] {
+/// The z to command at (x, y) for the nozzle to touch the warped bed, mm. Beyond the print
+/// disc (the corner nodes, out of the printer's reach) the warp itself continues, the fit's
+/// part taken at the disc's edge on the same ray.
+fn exact_height(model: &LinearDelta, truth: &LinearDelta, warp: &Warp, x: f64, y: f64) -> f64 {
+    let r = x.hypot(y);
+    if r > CALIBRATE_RADIUS {
+        let (xr, yr) = (x * CALIBRATE_RADIUS / r, y * CALIBRATE_RADIUS / r);
+        return warp.z(x, y) - warp.z(xr, yr) + exact_height(model, truth, warp, xr, yr);
+    }
+    let mut z = 0.0;
+    for _ in 0..8 {
+        let q = model.inverse(&Pose::<3>::new(x, y, z)).expect("model IK");
+        let p = truth.forward(&q).expect("truth");
+        z += warp.z(p.x, p.y) - p.z;
+    }
+    z
+}
+
+/// The held-out figures, µm: [max and rms over the disc, max over the band of the disc
+/// outside the probes' rectangle (0 when there is none), rms inside that rectangle].
+type Figures = [f64; 4];
+
+/// The figures where `model` (with `mesh` added to z, if any) is told z = 0: the nozzle's
+/// height above the warped bed, the probes' rectangle being ±`half` mm.
+fn bed_error(model: &LinearDelta, truth: &LinearDelta, warp: &Warp, mesh: Option<&BedMesh>, half: f64) -> Figures {
+    let zmesh = mesh.map(|m| ZMesh::new(m).expect("3×3 at least"));
+    let (mut inside, mut band) = (Vec::new(), Vec::new());
+    for (x, y) in bed_points() {
+        let z = zmesh.as_ref().map_or(0.0, |m| m.z_at(x, y));
+        let q = model.inverse(&Pose::<3>::new(x, y, z)).expect("model IK");
+        let p = truth.forward(&q).expect("truth");
+        let e = (p.z - warp.z(p.x, p.y)).abs() * 1e3;
+        if x.abs().max(y.abs()) > half + 1e-9 { band.push(e) } else { inside.push(e) }
+    }
+    let max = |v: &[f64]| v.iter().fold(0.0_f64, |a, b| a.max(*b));
+    let rms = |v: &[f64]| (v.iter().map(|e| e * e).sum::<f64>() / v.len().max(1) as f64).sqrt();
+    let all: Vec<f64> = inside.iter().chain(&band).copied().collect();
+    [max(&all), rms(&all), max(&band), rms(&inside)]
+}
+
+/// The meshes in the study's order.
+const MESHES: [Mesh; 4] = [
+    Mesh::Interpolated,
+    Mesh::Smoothed,
+    Mesh::InterpolatedContinued,
+    Mesh::SmoothedContinued,
+];
+
+/// Medians over the printers, per fit (`[Klipper's, pkcal's]`): the fit alone, then each of
+/// [`MESHES`] on top of it; and for pkcal's fit the floors: the interpolated continued
+/// mesh from noise-free probes, and the exact continued mesh ([`exact_mesh`]).
+pub(super) struct Study {
+    pub(super) fits: [[Figures; 5]; 2],
+    pub(super) floors: [Figures; 2],
+}
+
+/// One printer's figures, in [`Study`]'s order, flattened.
+fn printer(points: &[(f64, f64)], seed: u64) -> Vec<Figures> {
     let nominal = LinearDelta::default_machine();
-    let mut all = vec![Vec::new(); 12];
-    for seed in 0..PRINTERS {
-        let mut rng = SplitMix::new(9000 + seed);
-        let truth = draw(&mut rng);
-        let warp = Warp::draw(&mut rng);
-        let data = probes(&truth, &warp, points, &mut rng);
-        let fit = |options: &IdentOptions| identify(&nominal, &data, options).expect("fit").machine;
-        let (k, p) = (fit(&klipper_options(false)), fit(&pkcal_options(&nominal, &data)));
-        let rows = [&k, &p].map(|m| {
-            [
-                bed_error(m, &truth, &warp, None),
-                bed_error(m, &truth, &warp, Some(&mesh(m, points, &data, false))),
-                bed_error(m, &truth, &warp, Some(&mesh(m, points, &data, true))),
-            ]
-        });
-        for (i, v) in rows.iter().flatten().flatten().enumerate() {
-            all[i].push(*v);
+    let half = points.iter().map(|p| p.0.abs().max(p.1.abs())).fold(0.0, f64::max);
+    let mut rng = SplitMix::new(9000 + seed);
+    let truth = draw(&mut rng);
+    let warp = Warp::draw(&mut rng);
+    let data = probes(&truth, &warp, points, &mut rng);
+    let fit = |options: &IdentOptions| identify(&nominal, &data, options).expect("fit").machine;
+    let (k, p) = (fit(&klipper_options(false)), fit(&pkcal_options(&nominal, &data)));
+    let mut out = Vec::new();
+    for m in [&k, &p] {
+        let probes = residuals(m, points, &data);
+        out.push(bed_error(m, &truth, &warp, None, half));
+        for kind in MESHES {
+            out.push(bed_error(m, &truth, &warp, Some(&mesh(&probes, kind)), half));
         }
     }
-    core::array::from_fn(|r| core::array::from_fn(|c| median(all[2 * r + c].clone())))
+    let clean = mesh(&residuals(&p, points, &noise_free(&data)), Mesh::InterpolatedContinued);
+    out.push(bed_error(&p, &truth, &warp, Some(&clean), half));
+    let exact = exact_mesh(&p, &truth, &warp, &clean);
+    out.push(bed_error(&p, &truth, &warp, Some(&exact), half));
+    out
 }
 
-pub(super) fn print(name: &str, s: &[[f64; 2]; 6]) {
-    for (fit, r) in [("Klipper", &s[..3]), ("pkcal", &s[3..])] {
-        eprintln!(
-            "{name:<24} {fit:<8} bed max/rms µm, medians of {PRINTERS}: fit {:5.1}/{:5.1}, + mesh {:5.1}/{:5.1}, + smoothed mesh {:5.1}/{:5.1}",
-            r[0][0], r[0][1], r[1][0], r[1][1], r[2][0], r[2][1]
-        );
+/// The study on the probe grid `points`: medians over [`PRINTERS`] printers.
+pub(super) fn study(points: &[(f64, f64)]) -> Study {
+    let all: Vec<Vec<Figures>> = (0..PRINTERS).map(|seed| printer(points, seed)).collect();
+    let med = |r: usize| -> Figures { core::array::from_fn(|c| median(all.iter().map(|p| p[r][c]).collect())) };
+    Study {
+        fits: [0, 1].map(|f| core::array::from_fn(|m| med(5 * f + m))),
+        floors: [med(10), med(11)],
     }
+}
+
+/// Prints the study's medians.
+pub(super) fn print(name: &str, s: &Study) {
+    const ROWS: [&str; 5] = [
+        "fit alone",
+        "+ interpolated mesh, clamped (Klipper's)",
+        "+ smoothed mesh, clamped",
+        "+ interpolated mesh, continued",
+        "+ smoothed mesh, continued",
+    ];
+    let line = |fit: &str, row: &str, f: &Figures| {
+        eprintln!(
+            "{name:<22} {fit:<8} {row:<44} disc max/rms {:5.1}/{:5.1} µm, band max {:5.1}, inside rms {:5.1} (medians of {PRINTERS})",
+            f[0], f[1], f[2], f[3]
+        );
+    };
+    for (fit, rows) in ["Klipper", "pkcal"].iter().zip(&s.fits) {
+        for (row, f) in ROWS.iter().zip(rows) {
+            line(fit, row, f);
+        }
+    }
+    line("pkcal", "floor: noise-free probes, interp. continued", &s.floors[0]);
+    line("pkcal", "floor: exact nodes, continued", &s.floors[1]);
 }
 
 /// The square 7×7 grid inscribed in the disc (the study's calibration grid).
@@ -210,27 +330,17 @@ fn warped_bed_with_mesh() {
     print("warped, round 7x7 mesh", &round);
     let square = study(&square());
     print("warped, square 7x7", &square);
-    let [_, _, _, _, mesh, smoothed] = round;
+    let [_, mesh, smoothed, _, continued] = round.fits[1];
     assert!(
         smoothed[0] <= 40.0 && smoothed[1] <= 10.5,
         "round mesh: pkcal + smoothed mesh bed max/rms {:.1} / {:.1} µm",
         smoothed[0],
         smoothed[1]
     );
-    assert!(
-        mesh[0] <= 40.0,
-        "round mesh: pkcal + mesh bed max {:.1} µm",
-        mesh[0]
-    );
-    for (name, s) in [("round", round), ("square", square)] {
-        let [
-            klipper,
-            klipper_mesh,
-            klipper_smoothed,
-            pkcal,
-            pkcal_mesh,
-            pkcal_smoothed,
-        ] = s;
+    assert!(mesh[0] <= 40.0, "round mesh: pkcal + mesh bed max {:.1} µm", mesh[0]);
+    assert_eq!(continued, smoothed, "the round mesh covers the disc: nothing to continue");
+    for (name, s) in [("round", &round), ("square", &square)] {
+        let [[klipper, klipper_mesh, klipper_smoothed, ..], [pkcal, pkcal_mesh, pkcal_smoothed, ..]] = s.fits;
         for k in 0..2 {
             assert!(
                 pkcal_mesh[k] <= 1.05 * klipper_mesh[k],
@@ -241,11 +351,11 @@ fn warped_bed_with_mesh() {
         }
         assert!(
             pkcal_smoothed[1] < pkcal_mesh[1] && klipper_smoothed[1] < klipper_mesh[1],
-            "{name}: the smoothed mesh must beat the interpolating one held out: {s:?}"
+            "{name}: the smoothed mesh must beat the interpolating one held out"
         );
         assert!(
             pkcal_mesh[1] < 0.8 * pkcal[1] && klipper_mesh[1] < 0.8 * klipper[1],
-            "{name}: the mesh must take the warp's rms down: {s:?}"
+            "{name}: the mesh must take the warp's rms down"
         );
     }
 }

@@ -72,6 +72,14 @@ pub struct ExportArgs {
     /// the nodes outside the probed area copied from their row's end, as Klipper's own mesh.
     #[arg(long, value_name = "MODE", default_value = "auto", value_parser = ["auto", "none"], requires = "bed_mesh")]
     pub mesh_smoothing: String,
+    /// The mesh's rectangle: `print-radius`, the probes' mesh continued by whole rows and
+    /// columns of nodes until it covers the square around --machine's print disc (the added
+    /// nodes are the thin-plate continuation of the mesh: an extrapolation beyond the
+    /// probes, limited to half the probed span); `probes`, the probes' own rectangle, beyond
+    /// which Klipper repeats the edge's value. Default: `print-radius` with
+    /// `--mesh-smoothing auto`, `probes` with `none`.
+    #[arg(long, value_name = "EXTENT", value_parser = ["print-radius", "probes"], requires = "bed_mesh")]
+    pub mesh_extent: Option<String>,
 }
 
 fn positive_mm(text: &str) -> Result<f64, String> {
@@ -296,5 +304,30 @@ fn bed_mesh(real: &LinearDelta, path: &Path, args: &ExportArgs) -> Result<String
         })
     }
     .map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
+    let mesh = continued(mesh, real, args).map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
     Ok(pkcal_firmware::klipper_profile(&mesh, &args.mesh_name))
+}
+
+/// The mesh continued over the print disc's square, unless `--mesh-extent probes` (or
+/// `--mesh-smoothing none` without `--mesh-extent`).
+fn continued(
+    mesh: pkcal_firmware::BedMesh,
+    real: &LinearDelta,
+    args: &ExportArgs,
+) -> Result<pkcal_firmware::BedMesh, pkcal_firmware::MeshError> {
+    let default = if args.mesh_smoothing == "none" { "probes" } else { "print-radius" };
+    if args.mesh_extent.as_deref().unwrap_or(default) == "probes" {
+        return Ok(mesh);
+    }
+    let radius = real.geometry().spec().print_radius;
+    let e = pkcal_firmware::extend_mesh(&mesh, pkcal_firmware::Cover::disc(radius))?;
+    if e.added != [[0, 0], [0, 0]] {
+        let [x, y] = e.reach_mm;
+        eprintln!(
+            "bed mesh: continued over the print disc (radius {radius} mm) to {} × {} nodes: an extrapolation up to {x:.1} mm (x) and {y:.1} mm (y) beyond the probes (--mesh-extent probes to stop at them)",
+            e.mesh.points[0].len(),
+            e.mesh.points.len(),
+        );
+    }
+    Ok(e.mesh)
 }
