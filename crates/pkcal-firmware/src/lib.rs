@@ -34,7 +34,7 @@ pub use export::{Firmware, export_machine};
 pub use fit::{FirmwareFit, FitOptions, fit_firmware};
 pub use klipper::{DistanceRecord, KlipperDelta, ProbeRecord, parse_klipper_delta};
 pub use mesh_eval::ZMesh;
-pub use mesh_extend::{Cover, ExtendedMesh, extend_mesh};
+pub use mesh_extend::{Continuation, Cover, ExtendedMesh, extend_mesh};
 pub use mesh_smooth::{SmoothMesh, smooth_mesh};
 pub use parity::{KlipperWeights, klipper_fit_options, klipper_geometry, klipper_observations};
 pub use precompensate::{Counts, Home, Options, Rewrite, Rewriter, precompensate};

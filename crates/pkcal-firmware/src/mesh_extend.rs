@@ -9,21 +9,27 @@
 //! the mesh can be given whole node rows and columns beyond its edges, at the same
 //! spacing, until it covers a rectangle (the print disc's bounding square).
 //!
-//! The added nodes are the *thin-plate continuation* of the mesh: with the mesh's own
-//! nodes held, they minimise the discrete thin-plate energy of the enlarged grid, the
-//! penalty of [`crate::smooth_mesh`]
+//! The added nodes are a *minimum-energy continuation* of the mesh: with the mesh's own
+//! nodes held, they minimise a discrete roughness energy of the enlarged grid (the linear
+//! system P_uu z_u = −P_uf z_f over the added (u) and held (f) nodes), of one of two orders
+//! ([`Continuation`]):
 //!
 //! ```text
-//! Σ [ (δ²ₓz / hₓ²)² + 2 (δₓδ_y z / hₓh_y)² + (δ²_y z / h_y²)² ]
+//! linear:    Σ [ (δ²ₓz/hₓ²)² + 2 (δₓδ_y z/hₓh_y)² + (δ²_y z/h_y²)² ]                 (thin plate)
+//! quadratic: Σ [ (δ³ₓz/hₓ³)² + 3 (δ²ₓδ_y z/hₓ²h_y)² + 3 (δₓδ²_y z/hₓh_y²)² + (δ³_y z/h_y³)² ]
 //! ```
 //!
-//! (second differences along rows and columns, mixed differences of each cell, hₓ, h_y
-//! the node spacing, mm), i.e. the linear system P_uu z_u = −P_uf z_f over the added (u)
-//! and held (f) nodes. Its null space is the planes, so a plane is continued exactly; a
-//! surface that varies along one axis only is continued linearly from its last two nodes
-//! along that axis (its second differences there are then zero); in general the
-//! continuation is close to linear beyond the edge and carries no curvature outwards. The
-//! mesh inside the original rectangle is unchanged, node for node.
+//! (differences along rows and columns and their products over each cell, hₓ, h_y the node
+//! spacing, mm). The null space of the first is the planes, of the second the polynomials of
+//! degree ≤ 2: those are continued exactly. A surface that varies along one axis only is
+//! continued along it by the line through its last two nodes (linear) or the parabola
+//! through its last three (quadratic), whose errors for a quadratic (cubic) bed are the
+//! closed forms c·d·(d + h) (c·d·(d + h)·(d + 2h)) at d beyond the last node. The quadratic
+//! continuation carries the bed's curvature outwards, the linear one does not; the
+//! quadratic's noise gain is about twice the linear's (at 1.24 spacings beyond the edge, 5.6
+//! against 2.6 for independent node errors), so it suits smoothed nodes
+//! ([`crate::smooth_mesh`]) and the linear one nodes through raw probes. The mesh inside its
+//! original rectangle is unchanged, node for node.
 //!
 //! **The risk.** Beyond the probes the mesh is an extrapolation: a bed that bends within a
 //! node spacing of the edge (a clip, a raised rim) is not seen, and the error of a linear
@@ -45,6 +51,24 @@ pub struct ExtendedMesh {
     /// How far the covered rectangle reaches beyond the original mesh's rectangle along x
     /// and y (the larger side), mm: the distance over which Klipper would otherwise clamp.
     pub reach_mm: [f64; 2],
+}
+
+/// How the added nodes continue the mesh (the module docs give the energies).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Continuation {
+    /// Minimum thin-plate energy: planes exact, no curvature carried outwards.
+    Linear,
+    /// Minimum third-order energy: quadratics exact, curvature carried outwards.
+    Quadratic,
+}
+
+/// The order of the differences of `how`'s energy.
+fn continuation_order(how: Continuation) -> usize {
+    match how {
+        Continuation::Linear => 2,
+        Continuation::Quadratic => 3,
+    }
 }
 
 /// The rectangle a mesh is to cover, mm.
@@ -77,13 +101,13 @@ fn pads(lo: f64, hi: f64, h: f64, want_lo: f64, want_hi: f64) -> ([usize; 2], f6
 }
 
 /// `mesh` continued by whole node rows and columns until it covers `cover` (unchanged when
-/// it already does).
+/// it already does), the added nodes by `how`.
 ///
 /// # Errors
 /// [`MeshError::Extent`] when `cover` is not a finite rectangle, or reaches beyond the
 /// mesh by more than half the mesh's span on an axis (an extrapolation too far to trust);
 /// [`MeshError::TooFew`] when the mesh has fewer than 3 rows or columns.
-pub fn extend_mesh(mesh: &BedMesh, cover: Cover) -> Result<ExtendedMesh, MeshError> {
+pub fn extend_mesh(mesh: &BedMesh, cover: Cover, how: Continuation) -> Result<ExtendedMesh, MeshError> {
     let (nx, ny) = (mesh.points[0].len(), mesh.points.len());
     if nx < 3 || ny < 3 || mesh.points.iter().any(|r| r.len() != nx) {
         return Err(MeshError::TooFew {
@@ -108,7 +132,7 @@ pub fn extend_mesh(mesh: &BedMesh, cover: Cover) -> Result<ExtendedMesh, MeshErr
         }
         (added[a], reach_mm[a]) = (p, reach);
     }
-    let points = continuation(&mesh.points, added, h);
+    let points = continuation(&mesh.points, added, h, continuation_order(how));
     let min = [0, 1].map(|a| mesh.min[a] - h[a] * added[a][0] as f64);
     let max = [0, 1].map(|a| mesh.max[a] + h[a] * added[a][1] as f64);
     Ok(ExtendedMesh {
@@ -137,7 +161,7 @@ fn check_cover(mesh: &BedMesh, cover: Cover, axis: usize) -> Result<(), MeshErro
 
 /// The enlarged grid's heights: `points` held at their place, the added nodes the
 /// minimiser of the thin-plate energy.
-fn continuation(points: &[Vec<f64>], added: [[usize; 2]; 2], h: [f64; 2]) -> Vec<Vec<f64>> {
+fn continuation(points: &[Vec<f64>], added: [[usize; 2]; 2], h: [f64; 2], order: usize) -> Vec<Vec<f64>> {
     let (nx, ny) = (points[0].len(), points.len());
     let (mx, my) = (nx + added[0][0] + added[0][1], ny + added[1][0] + added[1][1]);
     let held = |i: usize, j: usize| {
@@ -151,7 +175,7 @@ fn continuation(points: &[Vec<f64>], added: [[usize; 2]; 2], h: [f64; 2]) -> Vec
     let free: Vec<usize> = (0..nodes.len()).filter(|&k| nodes[k].is_none()).collect();
     let mut z: Vec<f64> = nodes.iter().map(|v| v.unwrap_or(0.0)).collect();
     if !free.is_empty() {
-        for (&k, v) in free.iter().zip(solve_free(&roughness(mx, my, h), &z, &free).iter()) {
+        for (&k, v) in free.iter().zip(solve_free(&roughness(mx, my, h, order), &z, &free).iter()) {
             z[k] = *v;
         }
     }
@@ -159,7 +183,8 @@ fn continuation(points: &[Vec<f64>], added: [[usize; 2]; 2], h: [f64; 2]) -> Vec
 }
 
 /// z_u from P_uu z_u = −P_uf z_f (z holding 0 at the free nodes). P_uu is positive
-/// definite as long as the held nodes span a plane (3 × 3 of them at least); should
+/// definite as long as the held nodes determine the energy's null space (3 × 3 of them
+/// at least for either order); should
 /// Cholesky fail, a pseudo-inverse gives the minimum-norm minimiser.
 fn solve_free(p: &DMatrix<f64>, z: &[f64], free: &[usize]) -> DVector<f64> {
     let zv = DVector::from_column_slice(z);
@@ -174,3 +199,4 @@ fn solve_free(p: &DMatrix<f64>, z: &[f64], free: &[usize]) -> DVector<f64> {
             .unwrap_or_else(|_| DVector::zeros(free.len())),
     }
 }
+

@@ -72,7 +72,7 @@ pub fn smooth_mesh(probes: &[MeshProbe], tolerance_mm: f64) -> Result<SmoothMesh
         (grid.max[0] - grid.min[0]) / (nx - 1) as f64,
         (grid.max[1] - grid.min[1]) / (ny - 1) as f64,
     ];
-    let penalty = roughness(nx, ny, h);
+    let penalty = roughness(nx, ny, h, 2);
     let (w, y) = data(&grid);
     let scale = penalty.trace() / (nx * ny) as f64;
     let best = QUARTER_DECADES
@@ -125,50 +125,50 @@ fn data(grid: &Cells<'_>) -> (DVector<f64>, DVector<f64>) {
     )
 }
 
-/// P = DᵀD, D's rows the scaled second differences of the module docs.
-pub(crate) fn roughness(nx: usize, ny: usize, h: [f64; 2]) -> DMatrix<f64> {
-    let node = |i: usize, j: usize| j * nx + i;
-    let mut rows: Vec<Vec<(usize, f64)>> = Vec::new();
-    let (cx, cy, cxy) = (
-        1.0 / (h[0] * h[0]),
-        1.0 / (h[1] * h[1]),
-        2f64.sqrt() / (h[0] * h[1]),
-    );
-    for j in 0..ny {
-        for i in 1..nx - 1 {
-            rows.push(vec![
-                (node(i - 1, j), cx),
-                (node(i, j), -2.0 * cx),
-                (node(i + 1, j), cx),
-            ]);
+/// The 1-D difference of `order` (binomial coefficients with alternating signs).
+fn difference(order: usize) -> Vec<f64> {
+    let mut c = vec![1.0];
+    for _ in 0..order {
+        let mut next = vec![0.0; c.len() + 1];
+        for (k, v) in c.iter().enumerate() {
+            next[k] -= v;
+            next[k + 1] += v;
+        }
+        c = next;
+    }
+    c
+}
+
+/// P = DᵀD of the discrete energy of `order`: Σ over a + b = order of C(order, a) times the
+/// squared scaled differences δₓᵃ δ_yᵇ z / (hₓᵃ h_yᵇ) at every place they fit (order 2: the
+/// thin-plate energy of the module docs; its null space the polynomials of degree < order).
+pub(crate) fn roughness(nx: usize, ny: usize, h: [f64; 2], order: usize) -> DMatrix<f64> {
+    let mut p = DMatrix::zeros(nx * ny, nx * ny);
+    for a in 0..=order {
+        let b = order - a;
+        let weight = (1..=order).product::<usize>() as f64
+            / ((1..=a).product::<usize>() * (1..=b).product::<usize>()) as f64;
+        let scale = weight.sqrt() / (h[0].powi(a as i32) * h[1].powi(b as i32));
+        let (dx, dy) = (difference(a), difference(b));
+        if dx.len() > nx || dy.len() > ny {
+            continue;
+        }
+        for j in 0..=ny - dy.len() {
+            for i in 0..=nx - dx.len() {
+                let row: Vec<(usize, f64)> = dy
+                    .iter()
+                    .enumerate()
+                    .flat_map(|(q, cy)| dx.iter().enumerate().map(move |(r, cx)| ((j + q) * nx + i + r, scale * cx * cy)))
+                    .collect();
+                for &(k, u) in &row {
+                    for &(l, v) in &row {
+                        p[(k, l)] += u * v;
+                    }
+                }
+            }
         }
     }
-    for i in 0..nx {
-        for j in 1..ny - 1 {
-            rows.push(vec![
-                (node(i, j - 1), cy),
-                (node(i, j), -2.0 * cy),
-                (node(i, j + 1), cy),
-            ]);
-        }
-    }
-    for j in 0..ny - 1 {
-        for i in 0..nx - 1 {
-            rows.push(vec![
-                (node(i, j), cxy),
-                (node(i + 1, j), -cxy),
-                (node(i, j + 1), -cxy),
-                (node(i + 1, j + 1), cxy),
-            ]);
-        }
-    }
-    let mut d = DMatrix::zeros(rows.len(), nx * ny);
-    for (r, row) in rows.iter().enumerate() {
-        for &(k, v) in row {
-            d[(r, k)] = v;
-        }
-    }
-    d.tr_mul(&d)
+    p
 }
 
 /// The fit and GCV score at `lambda`; `None` when the system is singular or the fit

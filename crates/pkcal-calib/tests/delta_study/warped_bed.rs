@@ -7,7 +7,7 @@
 use pkcal_calib::ident::{IdentOptions, Observation, identify};
 use pkcal_core::testing::SplitMix;
 use pkcal_core::{Command, Kind, LinearDelta, Mechanism, Pose};
-use pkcal_firmware::{BedMesh, Cover, MeshProbe, ZMesh, extend_mesh, grid_mesh, smooth_mesh};
+use pkcal_firmware::{BedMesh, Continuation, Cover, MeshProbe, ZMesh, extend_mesh, grid_mesh, smooth_mesh};
 
 use super::{
     CALIBRATE_RADIUS, PRINTERS, PROBE_SIGMA, draw, grid, klipper_options, median, normal, pkcal_options,
@@ -137,33 +137,52 @@ fn noise_free(data: &[Observation<3, 3>]) -> Vec<Observation<3, 3>> {
         .collect()
 }
 
-/// The meshes of the study: how the nodes are made and whether the mesh is continued over
-/// the print disc's bounding square.
+/// The meshes of the study: how the nodes are made, and whether and how the mesh is
+/// continued over the print disc's bounding square (`extend_mesh`).
 #[derive(Clone, Copy)]
 enum Mesh {
     /// Through every probe (Klipper's own), clamped at the probes' edge.
     Interpolated,
     /// GCV-smoothed, clamped at the probes' edge.
     Smoothed,
-    /// Through every probe, continued over the disc (`extend_mesh`).
-    InterpolatedContinued,
-    /// GCV-smoothed, continued over the disc (`pkcal export klipper`'s default).
-    SmoothedContinued,
+    /// Nodes through every probe or smoothed, continued over the disc.
+    Continued { smoothed: bool, how: Continuation },
 }
+
+/// The meshes in the study's order (the last: `pkcal export klipper`'s default).
+const MESHES: [Mesh; 6] = [
+    Mesh::Interpolated,
+    Mesh::Smoothed,
+    Mesh::Continued { smoothed: false, how: Continuation::Linear },
+    Mesh::Continued { smoothed: false, how: Continuation::Quadratic },
+    Mesh::Continued { smoothed: true, how: Continuation::Linear },
+    Mesh::Continued { smoothed: true, how: Continuation::Quadratic },
+];
+
+/// The rows of [`print`], one per [`MESHES`] after the fit alone.
+const ROWS: [&str; 7] = [
+    "fit alone",
+    "+ interpolated mesh, clamped (Klipper's)",
+    "+ smoothed mesh, clamped",
+    "+ interpolated mesh, continued linearly",
+    "+ interpolated mesh, continued quadratically",
+    "+ smoothed mesh, continued linearly",
+    "+ smoothed mesh, continued quadratically",
+];
 
 /// The Klipper mesh of kind `kind` from mesh probes.
 fn mesh(probes: &[MeshProbe], kind: Mesh) -> BedMesh {
-    let grid = match kind {
-        Mesh::Interpolated | Mesh::InterpolatedContinued => grid_mesh(probes, 1e-6).expect("a grid"),
-        Mesh::Smoothed | Mesh::SmoothedContinued => smooth_mesh(probes, 1e-6).expect("a grid").mesh,
-    };
+    let smooth = |p: &[MeshProbe]| smooth_mesh(p, 1e-6).expect("a grid").mesh;
+    let interpolate = |p: &[MeshProbe]| grid_mesh(p, 1e-6).expect("a grid");
     match kind {
-        Mesh::InterpolatedContinued | Mesh::SmoothedContinued => {
-            extend_mesh(&grid, Cover::disc(CALIBRATE_RADIUS))
+        Mesh::Interpolated => interpolate(probes),
+        Mesh::Smoothed => smooth(probes),
+        Mesh::Continued { smoothed, how } => {
+            let grid = if smoothed { smooth(probes) } else { interpolate(probes) };
+            extend_mesh(&grid, Cover::disc(CALIBRATE_RADIUS), how)
                 .expect("within reach")
                 .mesh
         }
-        _ => grid,
     }
 }
 
@@ -227,27 +246,21 @@ fn bed_error(model: &LinearDelta, truth: &LinearDelta, warp: &Warp, mesh: Option
     [max(&all), rms(&all), max(&band), rms(&inside)]
 }
 
-/// The meshes in the study's order.
-const MESHES: [Mesh; 4] = [
-    Mesh::Interpolated,
-    Mesh::Smoothed,
-    Mesh::InterpolatedContinued,
-    Mesh::SmoothedContinued,
-];
-
 /// Medians over the printers, per fit (`[Klipper's, pkcal's]`): the fit alone, then each of
-/// [`MESHES`] on top of it; and for pkcal's fit the floors: the interpolated continued
-/// mesh from noise-free probes, and the exact continued mesh ([`exact_mesh`]).
+/// [`MESHES`] on top of it; and for pkcal's fit the floors: the interpolated mesh from
+/// noise-free probes continued linearly and quadratically (the extrapolation's own error),
+/// and the exact continued mesh ([`exact_mesh`]: a perfect extrapolation of a noise-free
+/// mesh).
 pub(super) struct Study {
-    pub(super) fits: [[Figures; 5]; 2],
-    pub(super) floors: [Figures; 2],
+    pub(super) fits: [[Figures; 7]; 2],
+    pub(super) floors: [Figures; 3],
 }
 
 /// One printer's figures, in [`Study`]'s order, flattened.
 fn printer(points: &[(f64, f64)], seed: u64) -> Vec<Figures> {
     let nominal = LinearDelta::default_machine();
     let half = points.iter().map(|p| p.0.abs().max(p.1.abs())).fold(0.0, f64::max);
-    let mut rng = SplitMix::new(9000 + seed);
+    let mut rng = SplitMix::new(seed);
     let truth = draw(&mut rng);
     let warp = Warp::draw(&mut rng);
     let data = probes(&truth, &warp, points, &mut rng);
@@ -261,35 +274,32 @@ fn printer(points: &[(f64, f64)], seed: u64) -> Vec<Figures> {
             out.push(bed_error(m, &truth, &warp, Some(&mesh(&probes, kind)), half));
         }
     }
-    let clean = mesh(&residuals(&p, points, &noise_free(&data)), Mesh::InterpolatedContinued);
-    out.push(bed_error(&p, &truth, &warp, Some(&clean), half));
-    let exact = exact_mesh(&p, &truth, &warp, &clean);
-    out.push(bed_error(&p, &truth, &warp, Some(&exact), half));
+    let clean = residuals(&p, points, &noise_free(&data));
+    for how in [Continuation::Linear, Continuation::Quadratic] {
+        let m = mesh(&clean, Mesh::Continued { smoothed: false, how });
+        out.push(bed_error(&p, &truth, &warp, Some(&m), half));
+    }
+    let like = mesh(&clean, Mesh::Continued { smoothed: false, how: Continuation::Linear });
+    out.push(bed_error(&p, &truth, &warp, Some(&exact_mesh(&p, &truth, &warp, &like)), half));
     out
 }
 
-/// The study on the probe grid `points`: medians over [`PRINTERS`] printers.
-pub(super) fn study(points: &[(f64, f64)]) -> Study {
-    let all: Vec<Vec<Figures>> = (0..PRINTERS).map(|seed| printer(points, seed)).collect();
+/// The study on the probe grid `points`: medians over [`PRINTERS`] printers, seeds
+/// `first_seed`…
+pub(super) fn study(points: &[(f64, f64)], first_seed: u64) -> Study {
+    let all: Vec<Vec<Figures>> = (0..PRINTERS).map(|k| printer(points, first_seed + k)).collect();
     let med = |r: usize| -> Figures { core::array::from_fn(|c| median(all.iter().map(|p| p[r][c]).collect())) };
     Study {
-        fits: [0, 1].map(|f| core::array::from_fn(|m| med(5 * f + m))),
-        floors: [med(10), med(11)],
+        fits: [0, 1].map(|f| core::array::from_fn(|m| med(7 * f + m))),
+        floors: [med(14), med(15), med(16)],
     }
 }
 
 /// Prints the study's medians.
 pub(super) fn print(name: &str, s: &Study) {
-    const ROWS: [&str; 5] = [
-        "fit alone",
-        "+ interpolated mesh, clamped (Klipper's)",
-        "+ smoothed mesh, clamped",
-        "+ interpolated mesh, continued",
-        "+ smoothed mesh, continued",
-    ];
     let line = |fit: &str, row: &str, f: &Figures| {
         eprintln!(
-            "{name:<22} {fit:<8} {row:<44} disc max/rms {:5.1}/{:5.1} µm, band max {:5.1}, inside rms {:5.1} (medians of {PRINTERS})",
+            "{name:<28} {fit:<8} {row:<52} disc max/rms {:5.1}/{:5.1} µm, band max {:5.1}, inside rms {:5.1}",
             f[0], f[1], f[2], f[3]
         );
     };
@@ -298,8 +308,14 @@ pub(super) fn print(name: &str, s: &Study) {
             line(fit, row, f);
         }
     }
-    line("pkcal", "floor: noise-free probes, interp. continued", &s.floors[0]);
-    line("pkcal", "floor: exact nodes, continued", &s.floors[1]);
+    let floors = [
+        "floor: noise-free probes, continued linearly",
+        "floor: noise-free probes, continued quadratically",
+        "floor: exact nodes, continued",
+    ];
+    for (row, f) in floors.iter().zip(&s.floors) {
+        line("pkcal", row, f);
+    }
 }
 
 /// The square 7×7 grid inscribed in the disc (the study's calibration grid).
@@ -326,11 +342,13 @@ pub(super) fn round() -> Vec<(f64, f64)> {
 /// cost of the XYZ error the issue warns of.
 #[test]
 fn warped_bed_with_mesh() {
-    let round = study(&round());
+    let round = study(&round(), 9000);
     print("warped, round 7x7 mesh", &round);
-    let square = study(&square());
+    let held_out = study(&square(), 19000);
+    let square = study(&square(), 9000);
     print("warped, square 7x7", &square);
-    let [_, mesh, smoothed, _, continued] = round.fits[1];
+    print("warped, square 7x7, seeds 19000+", &held_out);
+    let [_, mesh, smoothed, .., continued] = round.fits[1];
     assert!(
         smoothed[0] <= 40.0 && smoothed[1] <= 10.5,
         "round mesh: pkcal + smoothed mesh bed max/rms {:.1} / {:.1} µm",
@@ -339,6 +357,21 @@ fn warped_bed_with_mesh() {
     );
     assert!(mesh[0] <= 40.0, "round mesh: pkcal + mesh bed max {:.1} µm", mesh[0]);
     assert_eq!(continued, smoothed, "the round mesh covers the disc: nothing to continue");
+    for (name, s) in [("square", &square), ("square, seeds 19000+", &held_out)] {
+        let [_, clamped, smoothed_clamped, .., shipped] = s.fits[1];
+        assert!(
+            shipped[0] <= 40.0 && shipped[1] <= 10.5,
+            "{name}: pkcal + smoothed mesh continued quadratically {:.1} / {:.1} µm (the aim: 40 / 10.5)",
+            shipped[0],
+            shipped[1]
+        );
+        assert!(
+            shipped[1] < smoothed_clamped[1] && shipped[1] < clamped[1] && shipped[2] < clamped[2],
+            "{name}: the continued mesh beats the clamped ones over the disc and in the band"
+        );
+        let [_, _, exact] = s.floors;
+        assert!(exact[0] < shipped[0] && exact[1] < shipped[1], "{name}: the floor lies below");
+    }
     for (name, s) in [("round", &round), ("square", &square)] {
         let [[klipper, klipper_mesh, klipper_smoothed, ..], [pkcal, pkcal_mesh, pkcal_smoothed, ..]] = s.fits;
         for k in 0..2 {
