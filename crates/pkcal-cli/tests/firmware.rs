@@ -396,15 +396,22 @@ fn export_mesh_smoothing_none_is_the_interpolating_mesh_and_auto_the_default() {
     );
     let smooth = pkcal_firmware::smooth_mesh(&probes, 1.0).expect("a grid");
     let disc = pkcal_firmware::Cover::disc(110.0);
-    let continued = pkcal_firmware::extend_mesh(&smooth.mesh, disc).expect("within reach");
+    let continued = pkcal_firmware::extend_mesh(&smooth.mesh, disc, pkcal_firmware::Continuation::Quadratic)
+        .expect("within reach");
     let auto = pkcal_firmware::klipper_profile(&continued.mesh, "default");
     assert_eq!(export(&["--mesh-smoothing", "auto"]), auto);
-    assert_eq!(export(&[]), auto, "auto, continued over the print disc, is the default");
+    assert_eq!(
+        export(&[]),
+        auto,
+        "auto, continued over the print disc, is the default"
+    );
     assert_eq!(
         export(&["--mesh-extent", "probes"]),
         pkcal_firmware::klipper_profile(&smooth.mesh, "default")
     );
-    let interpolated_continued = pkcal_firmware::extend_mesh(&interpolated, disc).expect("within reach");
+    let interpolated_continued =
+        pkcal_firmware::extend_mesh(&interpolated, disc, pkcal_firmware::Continuation::Linear)
+            .expect("within reach");
     assert_eq!(
         export(&["--mesh-smoothing", "none", "--mesh-extent", "print-radius"]),
         pkcal_firmware::klipper_profile(&interpolated_continued.mesh, "default")
@@ -446,28 +453,62 @@ fn export_continues_the_mesh_over_the_print_disc() {
     write(&dir, "real.toml", &real_toml(&nominal));
     let real = real_machine();
     write(&dir, "probes.csv", &probe_rows(&real, None));
-    let args = ["export", "klipper", "--machine", "real.toml", "--bed-mesh", "probes.csv"];
+    let args = [
+        "export",
+        "klipper",
+        "--machine",
+        "real.toml",
+        "--bed-mesh",
+        "probes.csv",
+    ];
     let o = pkcal(&dir, &args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    let (out, err) = (
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr),
+    );
     assert!(
-        err.contains("13 × 13 nodes") && err.contains("50.0 mm (x)") && err.contains("--mesh-extent probes"),
+        err.contains("continued quadratically")
+            && err.contains("13 × 13 nodes")
+            && err.contains("50.0 mm (x)")
+            && err.contains("--mesh-extent probes"),
         "{err}"
     );
     let value = |key: &str| -> f64 {
-        let line = out.lines().find(|l| l.starts_with(&format!("#*# {key} = "))).expect(key);
+        let line = out
+            .lines()
+            .find(|l| l.starts_with(&format!("#*# {key} = ")))
+            .expect(key);
         line.rsplit(' ').next().and_then(|v| v.parse().ok()).expect(key)
     };
     assert_eq!([value("x_count"), value("y_count")], [13.0, 13.0]);
-    assert_eq!([value("min_x"), value("max_x"), value("min_y"), value("max_y")], [-120.0, 120.0, -120.0, 120.0]);
+    assert_eq!(
+        [value("min_x"), value("max_x"), value("min_y"), value("max_y")],
+        [-120.0, 120.0, -120.0, 120.0]
+    );
     let far = std::fs::read_to_string(dir.join("real.toml"))
         .expect("written")
         .replace("print_radius = 110.0", "print_radius = 125.0");
-    assert!(far.contains("print_radius = 125.0"), "the machine file names print_radius");
+    assert!(
+        far.contains("print_radius = 125.0"),
+        "the machine file names print_radius"
+    );
     write(&dir, "far.toml", &far);
     refused(
         &dir,
-        &["export", "klipper", "--machine", "far.toml", "--bed-mesh", "probes.csv"],
-        &["probes.csv", "65.0 mm beyond", "limit of 60.0 mm", "--mesh-extent probes"],
+        &[
+            "export",
+            "klipper",
+            "--machine",
+            "far.toml",
+            "--bed-mesh",
+            "probes.csv",
+        ],
+        &[
+            "probes.csv",
+            "65.0 mm beyond",
+            "limit of 60.0 mm",
+            "--mesh-extent probes",
+        ],
     );
 }

@@ -175,7 +175,10 @@ fn continuation(points: &[Vec<f64>], added: [[usize; 2]; 2], h: [f64; 2], order:
     let free: Vec<usize> = (0..nodes.len()).filter(|&k| nodes[k].is_none()).collect();
     let mut z: Vec<f64> = nodes.iter().map(|v| v.unwrap_or(0.0)).collect();
     if !free.is_empty() {
-        for (&k, v) in free.iter().zip(solve_free(&roughness(mx, my, h, order), &z, &free).iter()) {
+        for (&k, v) in free
+            .iter()
+            .zip(solve_free(&roughness(mx, my, h, order), &z, &free).iter())
+        {
             z[k] = *v;
         }
     }
@@ -199,4 +202,3 @@ fn solve_free(p: &DMatrix<f64>, z: &[f64], free: &[usize]) -> DVector<f64> {
             .unwrap_or_else(|_| DVector::zeros(free.len())),
     }
 }
-

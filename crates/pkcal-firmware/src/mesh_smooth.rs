@@ -158,7 +158,11 @@ pub(crate) fn roughness(nx: usize, ny: usize, h: [f64; 2], order: usize) -> DMat
                 let row: Vec<(usize, f64)> = dy
                     .iter()
                     .enumerate()
-                    .flat_map(|(q, cy)| dx.iter().enumerate().map(move |(r, cx)| ((j + q) * nx + i + r, scale * cx * cy)))
+                    .flat_map(|(q, cy)| {
+                        dx.iter()
+                            .enumerate()
+                            .map(move |(r, cx)| ((j + q) * nx + i + r, scale * cx * cy))
+                    })
                     .collect();
                 for &(k, u) in &row {
                     for &(l, v) in &row {

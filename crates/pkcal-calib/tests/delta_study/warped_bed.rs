@@ -153,10 +153,22 @@ enum Mesh {
 const MESHES: [Mesh; 6] = [
     Mesh::Interpolated,
     Mesh::Smoothed,
-    Mesh::Continued { smoothed: false, how: Continuation::Linear },
-    Mesh::Continued { smoothed: false, how: Continuation::Quadratic },
-    Mesh::Continued { smoothed: true, how: Continuation::Linear },
-    Mesh::Continued { smoothed: true, how: Continuation::Quadratic },
+    Mesh::Continued {
+        smoothed: false,
+        how: Continuation::Linear,
+    },
+    Mesh::Continued {
+        smoothed: false,
+        how: Continuation::Quadratic,
+    },
+    Mesh::Continued {
+        smoothed: true,
+        how: Continuation::Linear,
+    },
+    Mesh::Continued {
+        smoothed: true,
+        how: Continuation::Quadratic,
+    },
 ];
 
 /// The rows of [`print`], one per [`MESHES`] after the fit alone.
@@ -178,7 +190,11 @@ fn mesh(probes: &[MeshProbe], kind: Mesh) -> BedMesh {
         Mesh::Interpolated => interpolate(probes),
         Mesh::Smoothed => smooth(probes),
         Mesh::Continued { smoothed, how } => {
-            let grid = if smoothed { smooth(probes) } else { interpolate(probes) };
+            let grid = if smoothed {
+                smooth(probes)
+            } else {
+                interpolate(probes)
+            };
             extend_mesh(&grid, Cover::disc(CALIBRATE_RADIUS), how)
                 .expect("within reach")
                 .mesh
@@ -195,7 +211,15 @@ fn exact_mesh(model: &LinearDelta, truth: &LinearDelta, warp: &Warp, like: &BedM
     let points = (0..ny)
         .map(|j| {
             (0..nx)
-                .map(|i| exact_height(model, truth, warp, like.min[0] + h[0] * i as f64, like.min[1] + h[1] * j as f64))
+                .map(|i| {
+                    exact_height(
+                        model,
+                        truth,
+                        warp,
+                        like.min[0] + h[0] * i as f64,
+                        like.min[1] + h[1] * j as f64,
+                    )
+                })
                 .collect()
         })
         .collect();
@@ -230,7 +254,13 @@ type Figures = [f64; 4];
 
 /// The figures where `model` (with `mesh` added to z, if any) is told z = 0: the nozzle's
 /// height above the warped bed, the probes' rectangle being ±`half` mm.
-fn bed_error(model: &LinearDelta, truth: &LinearDelta, warp: &Warp, mesh: Option<&BedMesh>, half: f64) -> Figures {
+fn bed_error(
+    model: &LinearDelta,
+    truth: &LinearDelta,
+    warp: &Warp,
+    mesh: Option<&BedMesh>,
+    half: f64,
+) -> Figures {
     let zmesh = mesh.map(|m| ZMesh::new(m).expect("3×3 at least"));
     let (mut inside, mut band) = (Vec::new(), Vec::new());
     for (x, y) in bed_points() {
@@ -238,7 +268,11 @@ fn bed_error(model: &LinearDelta, truth: &LinearDelta, warp: &Warp, mesh: Option
         let q = model.inverse(&Pose::<3>::new(x, y, z)).expect("model IK");
         let p = truth.forward(&q).expect("truth");
         let e = (p.z - warp.z(p.x, p.y)).abs() * 1e3;
-        if x.abs().max(y.abs()) > half + 1e-9 { band.push(e) } else { inside.push(e) }
+        if x.abs().max(y.abs()) > half + 1e-9 {
+            band.push(e)
+        } else {
+            inside.push(e)
+        }
     }
     let max = |v: &[f64]| v.iter().fold(0.0_f64, |a, b| a.max(*b));
     let rms = |v: &[f64]| (v.iter().map(|e| e * e).sum::<f64>() / v.len().max(1) as f64).sqrt();
@@ -259,7 +293,10 @@ pub(super) struct Study {
 /// One printer's figures, in [`Study`]'s order, flattened.
 fn printer(points: &[(f64, f64)], seed: u64) -> Vec<Figures> {
     let nominal = LinearDelta::default_machine();
-    let half = points.iter().map(|p| p.0.abs().max(p.1.abs())).fold(0.0, f64::max);
+    let half = points
+        .iter()
+        .map(|p| p.0.abs().max(p.1.abs()))
+        .fold(0.0, f64::max);
     let mut rng = SplitMix::new(seed);
     let truth = draw(&mut rng);
     let warp = Warp::draw(&mut rng);
@@ -279,8 +316,20 @@ fn printer(points: &[(f64, f64)], seed: u64) -> Vec<Figures> {
         let m = mesh(&clean, Mesh::Continued { smoothed: false, how });
         out.push(bed_error(&p, &truth, &warp, Some(&m), half));
     }
-    let like = mesh(&clean, Mesh::Continued { smoothed: false, how: Continuation::Linear });
-    out.push(bed_error(&p, &truth, &warp, Some(&exact_mesh(&p, &truth, &warp, &like)), half));
+    let like = mesh(
+        &clean,
+        Mesh::Continued {
+            smoothed: false,
+            how: Continuation::Linear,
+        },
+    );
+    out.push(bed_error(
+        &p,
+        &truth,
+        &warp,
+        Some(&exact_mesh(&p, &truth, &warp, &like)),
+        half,
+    ));
     out
 }
 
@@ -288,7 +337,8 @@ fn printer(points: &[(f64, f64)], seed: u64) -> Vec<Figures> {
 /// `first_seed`…
 pub(super) fn study(points: &[(f64, f64)], first_seed: u64) -> Study {
     let all: Vec<Vec<Figures>> = (0..PRINTERS).map(|k| printer(points, first_seed + k)).collect();
-    let med = |r: usize| -> Figures { core::array::from_fn(|c| median(all.iter().map(|p| p[r][c]).collect())) };
+    let med =
+        |r: usize| -> Figures { core::array::from_fn(|c| median(all.iter().map(|p| p[r][c]).collect())) };
     Study {
         fits: [0, 1].map(|f| core::array::from_fn(|m| med(7 * f + m))),
         floors: [med(14), med(15), med(16)],
@@ -355,8 +405,15 @@ fn warped_bed_with_mesh() {
         smoothed[0],
         smoothed[1]
     );
-    assert!(mesh[0] <= 40.0, "round mesh: pkcal + mesh bed max {:.1} µm", mesh[0]);
-    assert_eq!(continued, smoothed, "the round mesh covers the disc: nothing to continue");
+    assert!(
+        mesh[0] <= 40.0,
+        "round mesh: pkcal + mesh bed max {:.1} µm",
+        mesh[0]
+    );
+    assert_eq!(
+        continued, smoothed,
+        "the round mesh covers the disc: nothing to continue"
+    );
     for (name, s) in [("square", &square), ("square, seeds 19000+", &held_out)] {
         let [_, clamped, smoothed_clamped, .., shipped] = s.fits[1];
         assert!(
@@ -370,10 +427,16 @@ fn warped_bed_with_mesh() {
             "{name}: the continued mesh beats the clamped ones over the disc and in the band"
         );
         let [_, _, exact] = s.floors;
-        assert!(exact[0] < shipped[0] && exact[1] < shipped[1], "{name}: the floor lies below");
+        assert!(
+            exact[0] < shipped[0] && exact[1] < shipped[1],
+            "{name}: the floor lies below"
+        );
     }
     for (name, s) in [("round", &round), ("square", &square)] {
-        let [[klipper, klipper_mesh, klipper_smoothed, ..], [pkcal, pkcal_mesh, pkcal_smoothed, ..]] = s.fits;
+        let [
+            [klipper, klipper_mesh, klipper_smoothed, ..],
+            [pkcal, pkcal_mesh, pkcal_smoothed, ..],
+        ] = s.fits;
         for k in 0..2 {
             assert!(
                 pkcal_mesh[k] <= 1.05 * klipper_mesh[k],

@@ -16,7 +16,8 @@ use clap::Args;
 use pkcal_core::delta::Geometry;
 use pkcal_core::{AnyMachine, LinearDelta, Mechanism};
 use pkcal_firmware::{
-    DistanceRecord, Firmware, FitOptions, KlipperDelta, ProbeRecord, export_machine, parse_klipper_delta,
+    Continuation, DistanceRecord, Firmware, FitOptions, KlipperDelta, ProbeRecord, export_machine,
+    parse_klipper_delta,
 };
 
 use super::read_text;
@@ -74,10 +75,11 @@ pub struct ExportArgs {
     pub mesh_smoothing: String,
     /// The mesh's rectangle: `print-radius`, the probes' mesh continued by whole rows and
     /// columns of nodes until it covers the square around --machine's print disc (the added
-    /// nodes are the thin-plate continuation of the mesh: an extrapolation beyond the
-    /// probes, limited to half the probed span); `probes`, the probes' own rectangle, beyond
-    /// which Klipper repeats the edge's value. Default: `print-radius` with
-    /// `--mesh-smoothing auto`, `probes` with `none`.
+    /// nodes continue the mesh's surface, quadratically when smoothed, linearly with
+    /// `--mesh-smoothing none`: an extrapolation beyond the probes, limited to half the
+    /// probed span); `probes`, the probes' own rectangle, beyond which Klipper repeats the
+    /// edge's value. Default: `print-radius` with `--mesh-smoothing auto`, `probes` with
+    /// `none`.
     #[arg(long, value_name = "EXTENT", value_parser = ["print-radius", "probes"], requires = "bed_mesh")]
     pub mesh_extent: Option<String>,
 }
@@ -309,22 +311,33 @@ fn bed_mesh(real: &LinearDelta, path: &Path, args: &ExportArgs) -> Result<String
 }
 
 /// The mesh continued over the print disc's square, unless `--mesh-extent probes` (or
-/// `--mesh-smoothing none` without `--mesh-extent`).
+/// `--mesh-smoothing none` without `--mesh-extent`): quadratically when smoothed (the
+/// curvature carried outwards), linearly through raw probes (the quadratic's noise gain
+/// is about twice the linear's).
 fn continued(
     mesh: pkcal_firmware::BedMesh,
     real: &LinearDelta,
     args: &ExportArgs,
 ) -> Result<pkcal_firmware::BedMesh, pkcal_firmware::MeshError> {
-    let default = if args.mesh_smoothing == "none" { "probes" } else { "print-radius" };
+    let default = if args.mesh_smoothing == "none" {
+        "probes"
+    } else {
+        "print-radius"
+    };
     if args.mesh_extent.as_deref().unwrap_or(default) == "probes" {
         return Ok(mesh);
     }
+    let (how, name) = if args.mesh_smoothing == "none" {
+        (Continuation::Linear, "linearly")
+    } else {
+        (Continuation::Quadratic, "quadratically")
+    };
     let radius = real.geometry().spec().print_radius;
-    let e = pkcal_firmware::extend_mesh(&mesh, pkcal_firmware::Cover::disc(radius))?;
+    let e = pkcal_firmware::extend_mesh(&mesh, pkcal_firmware::Cover::disc(radius), how)?;
     if e.added != [[0, 0], [0, 0]] {
         let [x, y] = e.reach_mm;
         eprintln!(
-            "bed mesh: continued over the print disc (radius {radius} mm) to {} × {} nodes: an extrapolation up to {x:.1} mm (x) and {y:.1} mm (y) beyond the probes (--mesh-extent probes to stop at them)",
+            "bed mesh: continued {name} over the print disc (radius {radius} mm) to {} × {} nodes: an extrapolation up to {x:.1} mm (x) and {y:.1} mm (y) beyond the probes (--mesh-extent probes to stop at them)",
             e.mesh.points[0].len(),
             e.mesh.points.len(),
         );
