@@ -1,8 +1,10 @@
 //! The warped bed (issue 13): a smooth random surface of 25 µm rms over the print disc
 //! under every probe, the fit from a 7×7 probe grid, then Klipper's bed mesh from the
-//! probe residuals (pkcal-firmware's `grid_mesh`, evaluated as Klipper's ZMesh does),
+//! probe residuals (pkcal-firmware's `grid_mesh` or `smooth_mesh`, clamped at the probes'
+//! edge or continued over the disc by `extend_mesh`, evaluated as Klipper's ZMesh does),
 //! and the bed error left where the nozzle is told z = 0 (Klipper adds the mesh height to
-//! every commanded z), held out over the print disc.
+//! every commanded z), held out over the whole print disc, with the band of the disc outside
+//! the probes' rectangle reported apart.
 
 use pkcal_calib::ident::{IdentOptions, Observation, identify};
 use pkcal_core::testing::SplitMix;
@@ -380,16 +382,17 @@ pub(super) fn round() -> Vec<(f64, f64)> {
 
 /// The issue: with a warped bed (25 µm rms), the bed mesh on top of the fit leaves
 /// ≤ 40 µm max and ≤ 10.5 µm rms on a 7×7 grid, where Klipper's fit leaves ~54 / 14.
-/// Measured (medians of 24, bed over the whole print disc), fit + interpolated mesh →
-/// fit + smoothed mesh (`smooth_mesh`, GCV): on Klipper's round 7×7 mesh over the disc,
-/// Klipper 39.4 / 10.9 → 26.7 / 8.9 and pkcal 39.6 / 10.9 → 27.2 / 8.8 (the issue's aim
-/// reached by the smoothed mesh); on the square 7×7 grid inscribed in the disc, Klipper
-/// 54.1 / 13.0 → 47.8 / 12.3 and pkcal 54.2 / 13.0 → 48.2 / 12.3 (the mesh is clamped
-/// beyond the probed square, where most of the error is: inside the square the interpolated
-/// mesh leaves 21.7 / 7.8). pkcal equals Klipper here because from heights at one level it
-/// holds tilt, scale and arms (`data_locks`); freeing all 21 under their priors gives
-/// 42.5 / 10.9 with the interpolated mesh on the square grid (38.8 / 11.0 without it) at the
-/// cost of the XYZ error the issue warns of.
+/// Measured (medians of 24, bed over the whole print disc, µm max / rms), pkcal's fit: on
+/// Klipper's round 7×7 mesh over the disc, + interpolated mesh 39.6 / 10.9, + smoothed
+/// mesh 27.2 / 8.8 (the mesh covers the disc: continuing it changes nothing); on the square
+/// 7×7 grid inscribed in the disc (±81.3 mm), + interpolated mesh clamped at the square
+/// (Klipper's) 54.2 / 13.0, + smoothed mesh clamped 48.2 / 12.3, + smoothed mesh continued
+/// quadratically over the disc (`pkcal export klipper`'s default) 39.8 / 9.5 (on 24 other
+/// printers, seeds 19000+: 52.6 / 12.7 → 39.2 / 9.5): the aim met, its max narrowly. The
+/// floors: the same mesh from noise-free probes 18.9 / 3.9, every node exact 9.3 / 2.2, so
+/// the probe noise carried outwards by the extrapolation, not the extrapolation itself,
+/// sets the figure. pkcal equals Klipper here because from heights at one level it holds
+/// tilt, scale and arms (`data_locks`).
 #[test]
 fn warped_bed_with_mesh() {
     let round = study(&round(), 9000);
