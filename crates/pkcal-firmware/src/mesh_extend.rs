@@ -106,9 +106,10 @@ fn pads(lo: f64, hi: f64, h: f64, want_lo: f64, want_hi: f64) -> ([usize; 2], f6
 /// # Errors
 /// [`MeshError::Extent`] when `cover` is not a finite rectangle, or reaches beyond the
 /// mesh by more than half the mesh's span on an axis (an extrapolation too far to trust);
-/// [`MeshError::TooFew`] when the mesh has fewer than 3 rows or columns.
+/// [`MeshError::TooFew`] when the mesh has fewer than 3 rows or columns, or rows of
+/// unequal length (its first row's length counts as the columns).
 pub fn extend_mesh(mesh: &BedMesh, cover: Cover, how: Continuation) -> Result<ExtendedMesh, MeshError> {
-    let (nx, ny) = (mesh.points[0].len(), mesh.points.len());
+    let (nx, ny) = (mesh.points.first().map_or(0, Vec::len), mesh.points.len());
     if nx < 3 || ny < 3 || mesh.points.iter().any(|r| r.len() != nx) {
         return Err(MeshError::TooFew {
             columns: nx,

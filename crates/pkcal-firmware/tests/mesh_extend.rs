@@ -276,3 +276,33 @@ fn too_far_or_not_finite_is_refused() {
         Err(MeshError::Extent { axis: "x", .. })
     ));
 }
+
+/// A mesh without rows, with two rows or with a short row is refused, not indexed.
+#[test]
+fn a_mesh_too_small_or_ragged_is_refused() {
+    let mut mesh = square(7, 60.0, plane);
+    for broken in [
+        BedMesh {
+            points: Vec::new(),
+            ..mesh.clone()
+        },
+        BedMesh {
+            points: mesh.points[..2].to_vec(),
+            ..mesh.clone()
+        },
+    ] {
+        assert!(matches!(
+            extend_mesh(&broken, Cover::disc(80.0), Continuation::Linear),
+            Err(MeshError::TooFew { .. })
+        ));
+    }
+    mesh.points[3].pop();
+    assert!(matches!(
+        extend_mesh(&mesh, Cover::disc(80.0), Continuation::Quadratic),
+        Err(MeshError::TooFew {
+            columns: 7,
+            rows: 7,
+            ..
+        })
+    ));
+}
