@@ -485,10 +485,12 @@ fn simulate_refuses_a_path_outside_and_bad_options() {
     let dir = temp_dir("simbad");
     let text = ok(&["scenario"]).replacen("to = [350.0, 400.0]", "to = [350.0, 590.0]", 1);
     let file = write(&dir, "out.toml", &text);
-    refused(
+    let err = refused(
         &["simulate", "--scenario", &file],
         &["path `y`", "point 25", "stroke_max"],
     );
+    // The reason once, not again as the error's cause.
+    assert_eq!(err.matches("stroke_max").count(), 1, "{err}");
     // Bad values of flags are usage errors (exit code 2) naming the flag and the limit.
     for (args, needle) in [
         (&["simulate", "--noise-um", "-1"][..], "from 0 to"),
