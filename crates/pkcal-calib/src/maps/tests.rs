@@ -1,6 +1,7 @@
 //! Maps against closed forms and the real machine.
 
 use super::*;
+use pkcal_core::nalgebra::{DMatrix, DVector};
 use pkcal_core::Scissor;
 use pkcal_core::compensation::{Outside, compensate};
 
