@@ -4,9 +4,12 @@
 //!
 //! The residual of measured pose i is R(φ)·FK(q_i; θ) + t − p_i, where θ are the mechanism's
 //! error parameters and (t, φ) the optional frame of the instrument.
+//!
+//! The least-squares problem (residuals, Jacobian) is in `problem`, the Levenberg–Marquardt
+//! solve with Huber's reweighting in `solve`; this file holds the options, the result and
+//! the staged identification that frees what becomes identifiable at the estimate.
 
-use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
-use pkcal_core::nalgebra::{DMatrix, DVector, Dyn, Owned, Vector2};
+use pkcal_core::nalgebra::{DMatrix, DVector, Vector2};
 use pkcal_core::{Command, KinematicsError, Mechanism, Pose};
 
 use crate::maps::Sample;
@@ -14,10 +17,15 @@ use crate::maps::Sample;
 mod analysis;
 mod covariance;
 mod frame;
+mod problem;
+mod solve;
 
 use analysis::greedy_base;
 pub use analysis::{Analysis, RANK_TOLERANCE, WEAK_TOLERANCE, analyze};
 pub use frame::Frame;
+pub use problem::residual_jacobian;
+use problem::{Problem, names_of, problem_for, rms_um};
+use solve::{huber_threshold, huber_weights, robust_sigma, solve};
 
 /// The names of the frame's parameters in reports.
 pub const FRAME_NAMES: [&str; 3] = ["frame_tx", "frame_ty", "frame_rotation"];
@@ -125,160 +133,6 @@ pub enum IdentifyError {
     },
 }
 
-/// Parameters of the least-squares problem: the free mechanism parameters, then the frame.
-struct Problem<'a, Mech> {
-    start: Mech,
-    base: Vec<f64>,
-    free: Vec<usize>,
-    frame: bool,
-    samples: &'a [Sample],
-    weights: Vec<f64>,
-    // The frame's parameters are solved as corrections to this estimate, so that LM's
-    // step bound (relative to |x|) is not inflated by a translation of a metre.
-    frame0: Frame,
-    x: DVector<f64>,
-}
-
-impl<Mech: Mechanism<2, 2>> Problem<'_, Mech> {
-    fn split(&self, x: &DVector<f64>) -> (Mech, Frame) {
-        let mut theta = self.base.clone();
-        for (k, &i) in self.free.iter().enumerate() {
-            theta[i] = x[k];
-        }
-        let f = self.free.len();
-        let frame = if self.frame {
-            Frame {
-                tx: self.frame0.tx + x[f],
-                ty: self.frame0.ty + x[f + 1],
-                rotation: self.frame0.rotation + x[f + 2],
-            }
-        } else {
-            Frame::default()
-        };
-        (self.start.with_params(&theta), frame)
-    }
-
-    fn residuals_at(&self, x: &DVector<f64>) -> Result<DVector<f64>, IdentifyError> {
-        let (m, frame) = self.split(x);
-        let mut r = DVector::zeros(2 * self.samples.len());
-        for (i, s) in self.samples.iter().enumerate() {
-            let p = m
-                .forward(&s.command)
-                .map_err(|source| IdentifyError::Kinematics { index: i, source })?;
-            let d = (frame.to_instrument(&p) - s.measured) * self.weights[i];
-            r[2 * i] = d.x;
-            r[2 * i + 1] = d.y;
-        }
-        Ok(r)
-    }
-
-    fn jacobian_at(&self, x: &DVector<f64>) -> Result<DMatrix<f64>, IdentifyError> {
-        let (m, frame) = self.split(x);
-        let cols = self.free.len() + if self.frame { 3 } else { 0 };
-        let mut j = DMatrix::zeros(2 * self.samples.len(), cols);
-        let (s, c) = frame.rotation.sin_cos();
-        for (i, sample) in self.samples.iter().enumerate() {
-            let err = |source| IdentifyError::Kinematics { index: i, source };
-            let jp = m.param_jacobian(&sample.command).map_err(err)?;
-            let w = self.weights[i];
-            for (k, &pi) in self.free.iter().enumerate() {
-                let (dx, dy) = (jp[(0, pi)], jp[(1, pi)]);
-                j[(2 * i, k)] = (c * dx - s * dy) * w;
-                j[(2 * i + 1, k)] = (s * dx + c * dy) * w;
-            }
-            if self.frame {
-                let p = m.forward(&sample.command).map_err(err)?;
-                let f = self.free.len();
-                j[(2 * i, f)] = w;
-                j[(2 * i + 1, f + 1)] = w;
-                j[(2 * i, f + 2)] = (-s * p.x - c * p.y) * w;
-                j[(2 * i + 1, f + 2)] = (c * p.x - s * p.y) * w;
-            }
-        }
-        Ok(j)
-    }
-}
-
-impl<Mech: Mechanism<2, 2>> LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_, Mech> {
-    type ResidualStorage = Owned<f64, Dyn>;
-    type JacobianStorage = Owned<f64, Dyn, Dyn>;
-    type ParameterStorage = Owned<f64, Dyn>;
-
-    fn set_params(&mut self, x: &DVector<f64>) {
-        self.x.copy_from(x);
-    }
-    fn params(&self) -> DVector<f64> {
-        self.x.clone()
-    }
-    fn residuals(&self) -> Option<DVector<f64>> {
-        self.residuals_at(&self.x).ok()
-    }
-    fn jacobian(&self) -> Option<DMatrix<f64>> {
-        self.jacobian_at(&self.x).ok()
-    }
-}
-
-fn rms_um(r: &DVector<f64>) -> f64 {
-    let n = r.len() / 2;
-    if n == 0 {
-        0.0
-    } else {
-        (r.norm_squared() / n as f64).sqrt() * 1e3
-    }
-}
-
-/// The Jacobian of the forward residuals with respect to the mechanism's parameters
-/// `free` (and the frame) at `machine`, for the commands of `samples`, with its column
-/// names: the input of [`analyze`] before anything is measured.
-///
-/// # Errors
-/// A kinematics failure at a command.
-pub fn residual_jacobian<Mech: Mechanism<2, 2>>(
-    machine: &Mech,
-    commands: &[Command<2>],
-    free: &[usize],
-    frame: bool,
-) -> Result<(DMatrix<f64>, Vec<String>), IdentifyError> {
-    let samples: Vec<Sample> = commands
-        .iter()
-        .map(|q| Sample {
-            command: *q,
-            measured: Pose::<2>::zeros(),
-        })
-        .collect();
-    let problem = Problem {
-        start: machine.clone(),
-        base: machine.params(),
-        free: free.to_vec(),
-        frame,
-        samples: &samples,
-        weights: vec![1.0; samples.len()],
-        frame0: Frame::default(),
-        x: DVector::zeros(free.len() + if frame { 3 } else { 0 }),
-    };
-    let x = initial(machine, free, frame);
-    let names = names_of(machine, free, frame);
-    Ok((problem.jacobian_at(&x)?, names))
-}
-
-fn initial<Mech: Mechanism<2, 2>>(machine: &Mech, free: &[usize], frame: bool) -> DVector<f64> {
-    let theta = machine.params();
-    let mut x: Vec<f64> = free.iter().map(|i| theta[*i]).collect();
-    if frame {
-        x.extend([0.0; 3]);
-    }
-    DVector::from_vec(x)
-}
-
-fn names_of<Mech: Mechanism<2, 2>>(machine: &Mech, free: &[usize], frame: bool) -> Vec<String> {
-    let all = machine.param_names();
-    let mut names: Vec<String> = free.iter().map(|i| all[*i].to_owned()).collect();
-    if frame {
-        names.extend(FRAME_NAMES.iter().map(|s| (*s).to_owned()));
-    }
-    names
-}
-
 /// Identifies the error parameters `options.free` of `start` (and the instrument's frame)
 /// from measured poses. Parameters that the poses cannot separate are left at their
 /// starting values and named in [`Identification::fixed_unidentifiable`]: the solve is
@@ -294,62 +148,92 @@ pub fn identify<Mech: Mechanism<2, 2>>(
     let commands: Vec<Command<2>> = samples.iter().map(|s| s.command).collect();
     let (j0, names) = residual_jacobian(start, &commands, &options.free, options.frame)?;
     let start_analysis = analyze(&j0, &names);
-    let first = start_analysis.clone();
     if start_analysis.rank == 0 {
         return Err(IdentifyError::NothingIdentifiable);
     }
-    let all = start.param_names();
-    let mut current = start.clone();
-    // Locate the instrument first, in closed form from the model's poses: LM then starts
-    // next to the solution instead of a rotation away from it.
-    let mut current_frame = if options.frame {
-        let model: Vec<Pose<2>> = commands
-            .iter()
-            .enumerate()
-            .map(|(index, q)| {
-                start
-                    .forward(q)
-                    .map_err(|source| IdentifyError::Kinematics { index, source })
-            })
-            .collect::<Result<_, _>>()?;
-        let measured: Vec<Pose<2>> = samples.iter().map(|s| s.measured).collect();
-        Frame::fit(&model, &measured)
+    let frame0 = if options.frame {
+        locate_frame(start, &commands, samples)?
     } else {
         Frame::default()
     };
-    let mut analysis = first;
-    let mut evaluations = 0;
     let r0 = {
         let p0 = problem_for(start, &[], false, samples, Frame::default());
         p0.residuals_at(&p0.x)?
     };
     let rms_before_um = rms_um(&r0);
-    // A degeneracy of the nominal point (all links equal, say) need not hold at the real
-    // machine: solve on the base set, re-analyse at the estimate, and free what has become
-    // identifiable, until the base set stops growing.
-    let mut solved: Option<Problem<'_, Mech>> = None;
-    let mut jacobian = j0;
+    let first = Stage {
+        machine: start.clone(),
+        frame: frame0,
+        analysis: start_analysis.clone(),
+        jacobian: j0,
+    };
+    let staged = solve_in_stages(first, samples, options, &commands, &names)?;
+    finish(
+        start,
+        samples,
+        options,
+        &names,
+        staged,
+        start_analysis,
+        rms_before_um,
+    )
+}
+
+/// Locates the instrument in closed form from the model's poses: LM then starts next to
+/// the solution instead of a rotation away from it.
+fn locate_frame<Mech: Mechanism<2, 2>>(
+    start: &Mech,
+    commands: &[Command<2>],
+    samples: &[Sample],
+) -> Result<Frame, IdentifyError> {
+    let model: Vec<Pose<2>> = commands
+        .iter()
+        .enumerate()
+        .map(|(index, q)| {
+            start
+                .forward(q)
+                .map_err(|source| IdentifyError::Kinematics { index, source })
+        })
+        .collect::<Result<_, _>>()?;
+    let measured: Vec<Pose<2>> = samples.iter().map(|s| s.measured).collect();
+    Ok(Frame::fit(&model, &measured))
+}
+
+/// The estimate between two stages: the machine and frame, their identifiability and the
+/// residual Jacobian there.
+struct Stage<Mech> {
+    machine: Mech,
+    frame: Frame,
+    analysis: Analysis,
+    jacobian: DMatrix<f64>,
+}
+
+/// The last converged stage: its solved problem, its estimate and the evaluations of all
+/// stages.
+struct Staged<'a, Mech> {
+    problem: Problem<'a, Mech>,
+    stage: Stage<Mech>,
+    evaluations: usize,
+}
+
+/// A degeneracy of the nominal point (all links equal, say) need not hold at the real
+/// machine: solves on the base set, re-analyses at the estimate, and frees what has become
+/// identifiable, until the base set stops growing.
+fn solve_in_stages<'a, Mech: Mechanism<2, 2>>(
+    first: Stage<Mech>,
+    samples: &'a [Sample],
+    options: &IdentifyOptions,
+    commands: &[Command<2>],
+    names: &[String],
+) -> Result<Staged<'a, Mech>, IdentifyError> {
+    let all = first.machine.param_names();
+    let mut stage = first;
+    let mut evaluations = 0;
+    let mut solved: Option<Problem<'a, Mech>> = None;
     for _stage in 0..4 {
-        // The frame first (an instrument must be located), then the parameters in pivot
-        // order, each kept when it raises the rank.
-        let keep = greedy_base(&jacobian, &names, &analysis.base, options.frame);
-        let free: Vec<usize> = options
-            .free
-            .iter()
-            .copied()
-            .filter(|i| keep.iter().any(|b| b == all[*i]))
-            .collect();
-        let frame = options.frame && FRAME_NAMES.iter().all(|n| keep.iter().any(|b| b == n));
-        let p = free.len() + if frame { 3 } else { 0 };
-        if 2 * samples.len() < p {
-            return Err(IdentifyError::TooFew {
-                samples: samples.len(),
-                residuals: 2 * samples.len(),
-                params: p,
-            });
-        }
+        let (free, frame) = base_set(&stage, all, samples.len(), options, names)?;
         let (problem, evals) = match solve(
-            problem_for(&current, &free, frame, samples, current_frame),
+            problem_for(&stage.machine, &free, frame, samples, stage.frame),
             options.loss,
             samples.len(),
         ) {
@@ -364,67 +248,106 @@ pub fn identify<Mech: Mechanism<2, 2>>(
         };
         evaluations += evals;
         let (machine, frame_id) = problem.split(&problem.x);
-        let (j, _) = residual_jacobian(&machine, &commands, &options.free, options.frame)?;
-        let next = analyze(&j, &names);
-        let grew = next.rank > analysis.rank;
-        jacobian = j;
-        (current, current_frame, analysis) = (machine, frame_id, next);
+        let (j, _) = residual_jacobian(&machine, commands, &options.free, options.frame)?;
+        let next = analyze(&j, names);
+        let grew = next.rank > stage.analysis.rank;
+        stage = Stage {
+            machine,
+            frame: frame_id,
+            analysis: next,
+            jacobian: j,
+        };
         solved = Some(problem);
         if !grew {
             break;
         }
     }
-    let Some(mut problem) = solved else {
+    let Some(problem) = solved else {
         return Err(IdentifyError::NothingIdentifiable);
     };
+    Ok(Staged {
+        problem,
+        stage,
+        evaluations,
+    })
+}
+
+/// The parameters to solve for at `stage` (and whether the frame is among them): the frame
+/// first (an instrument must be located), then the parameters in pivot order, each kept
+/// when it raises the rank.
+///
+/// # Errors
+/// [`IdentifyError::TooFew`] when the poses give fewer residuals than that.
+fn base_set<Mech: Mechanism<2, 2>>(
+    stage: &Stage<Mech>,
+    all: &[&str],
+    samples: usize,
+    options: &IdentifyOptions,
+    names: &[String],
+) -> Result<(Vec<usize>, bool), IdentifyError> {
+    let keep = greedy_base(&stage.jacobian, names, &stage.analysis.base, options.frame);
+    let free: Vec<usize> = options
+        .free
+        .iter()
+        .copied()
+        .filter(|i| keep.iter().any(|b| b == all[*i]))
+        .collect();
+    let frame = options.frame && FRAME_NAMES.iter().all(|n| keep.iter().any(|b| b == n));
+    let p = free.len() + if frame { 3 } else { 0 };
+    if 2 * samples < p {
+        return Err(IdentifyError::TooFew {
+            samples,
+            residuals: 2 * samples,
+            params: p,
+        });
+    }
+    Ok((free, frame))
+}
+
+/// The identification from the last stage: the unweighted residuals, the gross errors,
+/// the uncertainty of the identified parameters and the ones left fixed; `start_analysis`
+/// and `rms_before_um` are passed through.
+fn finish<Mech: Mechanism<2, 2>>(
+    start: &Mech,
+    samples: &[Sample],
+    options: &IdentifyOptions,
+    names: &[String],
+    staged: Staged<'_, Mech>,
+    start_analysis: Analysis,
+    rms_before_um: f64,
+) -> Result<Identification<Mech>, IdentifyError> {
+    let Staged {
+        mut problem,
+        stage,
+        evaluations,
+    } = staged;
     let (free, frame) = (problem.free.clone(), problem.frame);
     let p = free.len() + if frame { 3 } else { 0 };
     problem.weights = vec![1.0; samples.len()];
     let r = problem.residuals_at(&problem.x)?;
     let rms_after_um = rms_um(&r);
-    let norms: Vec<f64> = (0..samples.len())
-        .map(|i| Vector2::new(r[2 * i], r[2 * i + 1]).norm())
-        .collect();
-    let sigma = robust_sigma(&r);
-    let outliers: Vec<usize> = (0..samples.len())
-        .filter(|i| norms[*i] > 5.0 * sigma.max(1e-9))
-        .collect();
-    let huber = (options.loss == Loss::Huber).then(|| huber_threshold(sigma));
-    let s2 = covariance::residual_variance(&norms, p, huber);
-    // Over all the requested parameters at the estimate: a reported parameter that trades
-    // against one left at its start value is not determined either.
-    let full = problem_for(&current, &options.free, options.frame, samples, current_frame);
+    let (outliers, s2) = gross_errors_and_variance(&r, p, options.loss);
     let identified = names_of(start, &free, frame);
-    let mut full = full;
-    if options.loss == Loss::Huber {
-        full.weights = huber_weights(&full.residuals_at(&full.x)?);
-    }
-    let rss = |x: &DVector<f64>| full.residuals_at(x).ok().map(|r| r.norm_squared());
-    let at = rss(&full.x).unwrap_or(f64::NAN);
-    let rise = |d: &[f64]| rss(&(&full.x + DVector::from_column_slice(d))).map(|r| r - at);
-    let uncertainty =
-        covariance::uncertainty(&full.jacobian_at(&full.x)?, s2, &names, rise).select(&names, &identified);
+    let uncertainty = uncertainty_at(&stage, samples, options, s2, names)?.select(names, &identified);
     let fixed_unidentifiable: Vec<String> = names
         .iter()
         .filter(|n| !identified.contains(n))
         .cloned()
         .collect();
+    let mut values: Vec<f64> = problem.x.iter().copied().collect();
+    if frame {
+        let f = free.len();
+        (values[f], values[f + 1], values[f + 2]) = (stage.frame.tx, stage.frame.ty, stage.frame.rotation);
+    }
     Ok(Identification {
-        machine: current,
-        frame: current_frame,
+        machine: stage.machine,
+        frame: stage.frame,
         names: identified,
-        values: {
-            let mut v: Vec<f64> = problem.x.iter().copied().collect();
-            if frame {
-                let f = free.len();
-                (v[f], v[f + 1], v[f + 2]) = (current_frame.tx, current_frame.ty, current_frame.rotation);
-            }
-            v
-        },
+        values,
         std_errors: uncertainty.std_errors,
         correlation: uncertainty.correlation,
         undetermined: uncertainty.undetermined,
-        analysis,
+        analysis: stage.analysis,
         start_analysis,
         fixed_unidentifiable,
         rms_before_um,
@@ -434,87 +357,41 @@ pub fn identify<Mech: Mechanism<2, 2>>(
     })
 }
 
-fn problem_for<'a, Mech: Mechanism<2, 2>>(
-    start: &Mech,
-    free: &[usize],
-    frame: bool,
-    samples: &'a [Sample],
-    frame_start: Frame,
-) -> Problem<'a, Mech> {
-    Problem {
-        start: start.clone(),
-        base: start.params(),
-        free: free.to_vec(),
-        frame,
-        samples,
-        weights: vec![1.0; samples.len()],
-        frame0: frame_start,
-        x: initial(start, free, frame),
+/// The samples whose unweighted residual `r` is a gross error (more than 5 robust σ), and
+/// the residual variance s² for `p` parameters under `loss`.
+fn gross_errors_and_variance(r: &DVector<f64>, p: usize, loss: Loss) -> (Vec<usize>, f64) {
+    let n = r.len() / 2;
+    let norms: Vec<f64> = (0..n)
+        .map(|i| Vector2::new(r[2 * i], r[2 * i + 1]).norm())
+        .collect();
+    let sigma = robust_sigma(r);
+    let outliers: Vec<usize> = (0..n).filter(|i| norms[*i] > 5.0 * sigma.max(1e-9)).collect();
+    let huber = (loss == Loss::Huber).then(|| huber_threshold(sigma));
+    (outliers, covariance::residual_variance(&norms, p, huber))
+}
+
+/// The uncertainty of all the requested parameters at the estimate: a reported parameter
+/// that trades against one left at its start value is not determined either.
+fn uncertainty_at<Mech: Mechanism<2, 2>>(
+    stage: &Stage<Mech>,
+    samples: &[Sample],
+    options: &IdentifyOptions,
+    s2: f64,
+    names: &[String],
+) -> Result<covariance::Uncertainty, IdentifyError> {
+    let mut full = problem_for(&stage.machine, &options.free, options.frame, samples, stage.frame);
+    if options.loss == Loss::Huber {
+        full.weights = huber_weights(&full.residuals_at(&full.x)?);
     }
-}
-
-/// Levenberg–Marquardt, reweighted for Huber's loss; returns the solved problem and the
-/// evaluations used.
-fn solve<Mech: Mechanism<2, 2>>(
-    mut problem: Problem<'_, Mech>,
-    loss: Loss,
-    n: usize,
-) -> Result<(Problem<'_, Mech>, usize), IdentifyError> {
-    let passes = if loss == Loss::Huber { 8 } else { 1 };
-    let mut evaluations = 0;
-    if loss == Loss::Huber {
-        // Weights from the start already: a first unweighted pass would let one reading
-        // off by metres pull the model wherever it likes.
-        problem.weights = huber_weights(&problem.residuals_at(&problem.x)?);
-    }
-    for _ in 0..passes {
-        let solver = LevenbergMarquardt::new().with_patience(50).with_stepbound(1.0);
-        let (solved, report) = solver.minimize(problem);
-        problem = solved;
-        evaluations += report.number_of_evaluations;
-        if !report.termination.was_successful() {
-            let r = problem.residuals_at(&problem.x)?;
-            return Err(IdentifyError::NoConvergence {
-                reason: format!("{:?}", report.termination),
-                evaluations,
-                rms_um: rms_um(&r),
-            });
-        }
-        if loss == Loss::Huber {
-            problem.weights = vec![1.0; n];
-            let r = problem.residuals_at(&problem.x)?;
-            problem.weights = huber_weights(&r);
-        }
-    }
-    Ok((problem, evaluations))
-}
-
-/// Huber's threshold for residuals of robust σ `sigma` per axis, mm: 1.345 σ (95 %
-/// efficiency under Gaussian noise), floored at 1 nm so that exact data keep weight 1.
-fn huber_threshold(sigma: f64) -> f64 {
-    (1.345 * sigma).max(1e-6)
-}
-
-/// Square-root weights of iteratively reweighted least squares for Huber's loss,
-/// w = sqrt(min(1, k/|r|)), from the unweighted residuals `r`.
-fn huber_weights(r: &DVector<f64>) -> Vec<f64> {
-    let k = huber_threshold(robust_sigma(r));
-    (0..r.len() / 2)
-        .map(|i| {
-            let norm = Vector2::new(r[2 * i], r[2 * i + 1]).norm();
-            if norm > k { (k / norm).sqrt() } else { 1.0 }
-        })
-        .collect()
-}
-
-/// σ per axis from the median Euclidean residual: for 2-D Gaussian noise the median of
-/// |r| is σ·sqrt(2 ln 2).
-fn robust_sigma(r: &DVector<f64>) -> f64 {
-    crate::stats::median_sigma(
-        (0..r.len() / 2)
-            .map(|i| Vector2::new(r[2 * i], r[2 * i + 1]).norm())
-            .collect(),
-    )
+    let rss = |x: &DVector<f64>| full.residuals_at(x).ok().map(|r| r.norm_squared());
+    let at = rss(&full.x).unwrap_or(f64::NAN);
+    let rise = |d: &[f64]| rss(&(&full.x + DVector::from_column_slice(d))).map(|r| r - at);
+    Ok(covariance::uncertainty(
+        &full.jacobian_at(&full.x)?,
+        s2,
+        names,
+        rise,
+    ))
 }
 
 #[cfg(test)]

@@ -1,9 +1,9 @@
 //! Maps against closed forms and the real machine.
 
 use super::*;
-use pkcal_core::nalgebra::{DMatrix, DVector};
 use pkcal_core::Scissor;
 use pkcal_core::compensation::{Outside, compensate};
+use pkcal_core::nalgebra::{DMatrix, DVector};
 
 #[test]
 fn not_a_knot_slopes_are_exact_for_cubics() {
