@@ -99,7 +99,8 @@ fn number(bytes: &[u8], start: usize) -> Option<(f64, usize)> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::{Line, Scan, parse_line_gcode};
+    use super::super::parse::parse_line_gcode;
+    use super::super::{Line, Scan};
     use super::plain_move;
 
     /// What a parsed line says, comparable: code, words (letter, value bits, text),
