@@ -1,7 +1,9 @@
 //! `montecarlo`: tolerance analysis of a batch of machines.
 
 use anyhow::{Context, Result, bail, ensure};
-use pkcal_sim::montecarlo::{MonteCarloOptions, MonteCarloResult, Percentiles, TargetFailures, run};
+use pkcal_sim::montecarlo::{
+    MonteCarloOptions, MonteCarloResult, Percentiles, TargetFailures, Tolerances, run,
+};
 use serde_json::{Value, json};
 
 use super::read_text;
@@ -69,6 +71,31 @@ pub fn montecarlo(args: &MonteCarloArgs) -> Result<()> {
     );
     let path = &args.tolerances;
     let tolerances = pkcal_io::tolerances::parse_tolerances(&path.display().to_string(), &read_text(path)?)?;
+    check_counts(args)?;
+    let grids = grids_of(args)?;
+    let results = run_grids(args, &tolerances, &grids)?;
+    if args.json.json {
+        print_json_results(args, &results);
+        return Ok(());
+    }
+    println!(
+        "pkcal montecarlo: {} machines from {}, {} held-out targets each, instrument σ = {} µm, seed {}",
+        args.machines,
+        path.display(),
+        args.targets,
+        args.noise_um,
+        args.seed
+    );
+    if args.sweep_grid.is_some() {
+        print_sweep(args, &results);
+    } else {
+        print_single(args, &results[0]);
+    }
+    Ok(())
+}
+
+/// The machine and target counts, the noise and the spec, checked.
+fn check_counts(args: &MonteCarloArgs) -> Result<()> {
     ensure!(
         args.machines >= 1,
         "--machines {}: at least one machine is needed",
@@ -90,7 +117,12 @@ pub fn montecarlo(args: &MonteCarloArgs) -> Result<()> {
             "--spec-um {s}: must be a finite number > 0 (µm)"
         );
     }
-    let grids: Vec<(usize, usize)> = match &args.sweep_grid {
+    Ok(())
+}
+
+/// The measured grids: `--grid`, or each size of `--sweep-grid` (N×N).
+fn grids_of(args: &MonteCarloArgs) -> Result<Vec<(usize, usize)>> {
+    Ok(match &args.sweep_grid {
         None => vec![super::parse_grid(&args.grid, 4)?],
         Some(list) => list
             .split(',')
@@ -99,7 +131,16 @@ pub fn montecarlo(args: &MonteCarloArgs) -> Result<()> {
                 _ => bail!("--sweep-grid {list:?}: expected sizes of at least 4, e.g. 5,7,11,15,21"),
             })
             .collect::<Result<_>>()?,
-    };
+    })
+}
+
+/// One Monte Carlo batch per grid, on `--threads` workers, with a progress bar each.
+fn run_grids(
+    args: &MonteCarloArgs,
+    tolerances: &Tolerances,
+    grids: &[(usize, usize)],
+) -> Result<Vec<((usize, usize), MonteCarloResult)>> {
+    let path = &args.tolerances;
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(t) = args.threads {
         ensure!(t >= 1, "--threads {t}: at least one thread");
@@ -107,7 +148,7 @@ pub fn montecarlo(args: &MonteCarloArgs) -> Result<()> {
     }
     let pool = builder.build().context("cannot start the worker threads")?;
     let mut results: Vec<((usize, usize), MonteCarloResult)> = Vec::new();
-    for g in &grids {
+    for g in grids {
         let options = MonteCarloOptions {
             machines: args.machines,
             grid: *g,
@@ -117,54 +158,53 @@ pub fn montecarlo(args: &MonteCarloArgs) -> Result<()> {
             ..MonteCarloOptions::default()
         };
         let bar = crate::progress::bar(args.machines as u64, &format!("{}×{} grid", g.0, g.1));
-        let r = pool.install(|| run(&tolerances, &options, &|| bar.inc(1)));
+        let r = pool.install(|| run(tolerances, &options, &|| bar.inc(1)));
         bar.finish_and_clear();
         let r = r.with_context(|| format!("{}: {}×{} grid", path.display(), g.0, g.1))?;
         results.push((*g, r));
     }
-    if args.json.json {
-        let rows: Vec<Value> = results
-            .iter()
-            .map(|(g, r)| result_json(*g, r, args.spec_um))
-            .collect();
-        if args.sweep_grid.is_some() {
-            print_json(&json!({ "sweep": rows }));
-        } else {
-            print_json(&rows[0]);
-        }
-        return Ok(());
-    }
-    println!(
-        "pkcal montecarlo: {} machines from {}, {} held-out targets each, instrument σ = {} µm, seed {}",
-        args.machines,
-        path.display(),
-        args.targets,
-        args.noise_um,
-        args.seed
-    );
+    Ok(results)
+}
+
+/// `--json`: one object, or `{ "sweep": [...] }` for a sweep.
+fn print_json_results(args: &MonteCarloArgs, results: &[((usize, usize), MonteCarloResult)]) {
+    let rows: Vec<Value> = results
+        .iter()
+        .map(|(g, r)| result_json(*g, r, args.spec_um))
+        .collect();
     if args.sweep_grid.is_some() {
-        println!(
-            "  {:<8}{:>10}{:>14}{:>14}{:>12}{:>12}{:>12}",
-            "grid", "poses", "after P95", "after max", "within spec", "machines ✗", "targets ✗"
-        );
-        for ((nx, ny), r) in &results {
-            let share = args.spec_um.map_or("—".to_owned(), |s| {
-                format!("{:.1} %", 100.0 * r.share_within(s))
-            });
-            println!(
-                "  {:<8}{:>10}{:>12.4} µm{:>11.4} µm{:>12}{:>12}{:>12}",
-                format!("{nx}×{ny}"),
-                nx * ny,
-                r.after.p95,
-                r.after.max,
-                share,
-                r.machine_failures.total(),
-                r.target_failures.total()
-            );
-        }
-        return Ok(());
+        print_json(&json!({ "sweep": rows }));
+    } else {
+        print_json(&rows[0]);
     }
-    let ((nx, ny), r) = &results[0];
+}
+
+/// The sweep table: one row per grid size.
+fn print_sweep(args: &MonteCarloArgs, results: &[((usize, usize), MonteCarloResult)]) {
+    println!(
+        "  {:<8}{:>10}{:>14}{:>14}{:>12}{:>12}{:>12}",
+        "grid", "poses", "after P95", "after max", "within spec", "machines ✗", "targets ✗"
+    );
+    for ((nx, ny), r) in results {
+        let share = args.spec_um.map_or("—".to_owned(), |s| {
+            format!("{:.1} %", 100.0 * r.share_within(s))
+        });
+        println!(
+            "  {:<8}{:>10}{:>12.4} µm{:>11.4} µm{:>12}{:>12}{:>12}",
+            format!("{nx}×{ny}"),
+            nx * ny,
+            r.after.p95,
+            r.after.max,
+            share,
+            r.machine_failures.total(),
+            r.target_failures.total()
+        );
+    }
+}
+
+/// The result of one grid: the failures, the percentiles before and after, the spec.
+fn print_single(args: &MonteCarloArgs, result: &((usize, usize), MonteCarloResult)) {
+    let ((nx, ny), r) = result;
     let [machines, targets] = failure_lines(r);
     println!("  measured on a {nx}×{ny} grid; {machines}");
     println!("  {targets}");
@@ -185,5 +225,4 @@ pub fn montecarlo(args: &MonteCarloArgs) -> Result<()> {
             r.machines
         );
     }
-    Ok(())
 }

@@ -2,12 +2,12 @@
 //! full or partial poses (a bed probe's `z` alone), the kind's own parameters, standard
 //! errors `null` ("not determined") where the data cannot determine them.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail, ensure};
 use pkcal_calib::ident::{
-    Combination, IdentError, IdentOptions, Identifiability, Observation, assess, data_locks, held_out_check,
-    weighted_jacobian,
+    Combination, IdentError, IdentOptions, Identifiability, Identified, Observation, assess, data_locks,
+    held_out_check, weighted_jacobian,
 };
 use pkcal_core::{AnyMachine, Kind, with_machine};
 use pkcal_io::machine_file::any_machine_to_toml;
@@ -16,6 +16,7 @@ use pkcal_io::survey::with_kind_hint;
 use serde_json::{Value, json};
 
 use super::observations::{Loaded, load, pose_sigma, sigma_deg, sigma_mm};
+use super::robust::Findings;
 use super::{name, pose_text};
 use crate::cli::IdentifyArgs;
 use crate::commands::read_text;
@@ -100,41 +101,95 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     if let Some(path) = &args.analyze {
         return analyze(path, m, options, args.json.json);
     }
-    let info = K::INFO;
-    let output = args
-        .output
-        .as_ref()
-        .context("-o FILE is needed: where to write the identified machine")?;
     let inputs = input_paths(args);
-    ensure_distinct(output, &inputs)?;
-    ensure!(
-        args.force || !output.exists(),
-        "{} exists already: pass --force to overwrite it; nothing was written",
-        output.display()
-    );
-    let sigma = sigma_mm("--sigma-um", args.sigma_um)?;
-    let angle_sigma = sigma_deg(args.sigma_deg)?;
-    let distance_sigma = sigma_mm("--distance-sigma-um", args.distance_sigma_um)?;
+    let output = checked_output(args, &inputs)?;
+    let sigmas = Sigmas::of(args)?;
     let mut loaded = load(
         m,
         args.measurements.as_deref(),
         args.distances.as_deref(),
-        pose_sigma::<K, N, M>(sigma, angle_sigma),
-        distance_sigma,
+        pose_sigma::<K, N, M>(sigmas.pose, sigmas.angle),
+        sigmas.distance,
     )?;
     if args.residuals == "ik" {
-        to_inverse(&mut loaded, sigma)?;
+        to_inverse(&mut loaded, sigmas.pose)?;
     }
     let files: Vec<String> = inputs[1..].iter().map(|p| name(p)).collect();
     let files = files.join(" + ");
     let mut options = options.clone();
     let locks = lock(m, &loaded, &mut options);
     check_count(m, &loaded, &options, &files)?;
+    let (id, loaded, findings, factor) = fit_guarded(m, loaded, &options, args, &files)?;
+    for v in &id.params {
+        finite("an identified value", *v)?;
+    }
+    let identified = machine.try_with_params(&id.params)?;
+    write_atomic(output, any_machine_to_toml(&identified).as_bytes(), args.force)?;
+    let outcome = Outcome {
+        info: K::INFO,
+        residual_rms: (id.chi_square / id.residual_count.max(1) as f64).sqrt(),
+        id,
+        loaded,
+        findings,
+        locks,
+        sigmas,
+        factor,
+    };
+    if args.json.json {
+        print_outcome_json(args, &outcome);
+    } else {
+        print_outcome_text(args, &outcome, output);
+    }
+    Ok(())
+}
+
+/// `-o`, which must not be an input, and not exist unless `--force`.
+fn checked_output<'a>(args: &'a IdentifyArgs, inputs: &[&Path]) -> Result<&'a PathBuf> {
+    let output = args
+        .output
+        .as_ref()
+        .context("-o FILE is needed: where to write the identified machine")?;
+    ensure_distinct(output, inputs)?;
+    ensure!(
+        args.force || !output.exists(),
+        "{} exists already: pass --force to overwrite it; nothing was written",
+        output.display()
+    );
+    Ok(output)
+}
+
+/// The σ of the observations: pose coordinates and distances in mm, angles in degrees.
+#[derive(Debug, Clone, Copy)]
+struct Sigmas {
+    pose: f64,
+    angle: f64,
+    distance: f64,
+}
+
+impl Sigmas {
+    fn of(args: &IdentifyArgs) -> Result<Self> {
+        Ok(Self {
+            pose: sigma_mm("--sigma-um", args.sigma_um)?,
+            angle: sigma_deg(args.sigma_deg)?,
+            distance: sigma_mm("--distance-sigma-um", args.distance_sigma_um)?,
+        })
+    }
+}
+
+/// The robust fit, its covariance scaled by the residuals (the factor returned), refused
+/// when the identified model predicts held-out measurements worse than the start.
+fn fit_guarded<K: Kind<N, M>, const N: usize, const M: usize>(
+    m: &K,
+    loaded: Loaded<N, M>,
+    options: &IdentOptions,
+    args: &IdentifyArgs,
+    files: &str,
+) -> Result<(Identified<K>, Loaded<N, M>, Findings, Option<f64>)> {
     let spin = crate::progress::spinner("identifying");
-    let (mut id, loaded, findings) = super::robust::fit(m, loaded, &options, args, ident_error)?;
+    let (mut id, loaded, findings) = super::robust::fit(m, loaded, options, args, ident_error)?;
     let observations = &loaded.observations;
     let factor = scale_by_residuals(&mut id.report, id.chi_square, id.residual_count);
-    let held = held_out_check(m, observations, &options).map_err(|e| ident_error(&loaded, e))?;
+    let held = held_out_check(m, observations, options).map_err(|e| ident_error(&loaded, e))?;
     spin.finish_and_clear();
     if let Some(h) = held {
         ensure!(
@@ -145,48 +200,79 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
             h.start_rms
         );
     }
-    for v in &id.params {
-        finite("an identified value", *v)?;
+    Ok((id, loaded, findings, factor))
+}
+
+/// What an identification found, for printing.
+struct Outcome<K, const N: usize, const M: usize> {
+    info: &'static pkcal_core::KindInfo,
+    id: Identified<K>,
+    loaded: Loaded<N, M>,
+    findings: Findings,
+    locks: Vec<String>,
+    sigmas: Sigmas,
+    factor: Option<f64>,
+    residual_rms: f64,
+}
+
+impl<K, const N: usize, const M: usize> Outcome<K, N, M> {
+    /// The names of the pose axes the pose file measured.
+    fn axes(&self) -> Vec<&'static str> {
+        self.loaded.measured_axes.map_or_else(Vec::new, |axes| {
+            self.info
+                .pose_names()
+                .zip(axes)
+                .filter(|(_, m)| *m)
+                .map(|(n, _)| n)
+                .collect()
+        })
     }
-    let identified = machine.try_with_params(&id.params)?;
-    write_atomic(output, any_machine_to_toml(&identified).as_bytes(), args.force)?;
-    let residual_rms = (id.chi_square / id.residual_count.max(1) as f64).sqrt();
-    let axes: Vec<&str> = loaded.measured_axes.map_or_else(Vec::new, |axes| {
-        info.pose_names()
-            .zip(axes)
-            .filter(|(_, m)| *m)
-            .map(|(n, _)| n)
-            .collect()
-    });
-    let poses = loaded.observations.len() - loaded.distances;
-    if args.json.json {
-        let mut v = report_json(&id.report);
-        // What the data cannot support is advice too: what to measure to free it.
-        v["advice"] = json!(locks.iter().chain(&id.report.advice).collect::<Vec<_>>());
-        v["parameters"] = parameters_json(info, &id.params, &id.report);
-        v["measured_axes"] = json!(axes);
-        v["poses"] = json!(poses);
-        v["distances"] = json!(loaded.distances);
-        v["sigma"] = json!(sigma);
-        v["sigma_deg"] = json!(angle_sigma);
-        v["distance_sigma"] = json!(distance_sigma);
-        v["locked"] = json!(locks);
-        v["residuals"] = json!(args.residuals);
-        v["variance_factor"] = json!(factor);
-        v["sigma_estimated"] = json!(factor.map(|f| f * sigma));
-        v["residual_rms_over_sigma"] = json!(residual_rms);
-        v["evaluations"] = json!(id.evaluations);
-        super::robust::add_json(&mut v, &findings);
-        print_json(&v);
-        return Ok(());
+
+    /// The measured poses (the observations that are not distances).
+    fn poses(&self) -> usize {
+        self.loaded.observations.len() - self.loaded.distances
     }
-    let dist = if loaded.distances == 0 {
+}
+
+/// The `--json` result of an identification.
+fn print_outcome_json<K, const N: usize, const M: usize>(args: &IdentifyArgs, o: &Outcome<K, N, M>) {
+    let (id, locks, factor, sigma) = (&o.id, &o.locks, o.factor, o.sigmas.pose);
+    let mut v = report_json(&id.report);
+    // What the data cannot support is advice too: what to measure to free it.
+    v["advice"] = json!(locks.iter().chain(&id.report.advice).collect::<Vec<_>>());
+    v["parameters"] = parameters_json(o.info, &id.params, &id.report);
+    v["measured_axes"] = json!(o.axes());
+    v["poses"] = json!(o.poses());
+    v["distances"] = json!(o.loaded.distances);
+    v["sigma"] = json!(sigma);
+    v["sigma_deg"] = json!(o.sigmas.angle);
+    v["distance_sigma"] = json!(o.sigmas.distance);
+    v["locked"] = json!(locks);
+    v["residuals"] = json!(args.residuals);
+    v["variance_factor"] = json!(factor);
+    v["sigma_estimated"] = json!(factor.map(|f| f * sigma));
+    v["residual_rms_over_sigma"] = json!(o.residual_rms);
+    v["evaluations"] = json!(id.evaluations);
+    super::robust::add_json(&mut v, &o.findings);
+    print_json(&v);
+}
+
+/// The text result of an identification written to `output`.
+fn print_outcome_text<K, const N: usize, const M: usize>(
+    args: &IdentifyArgs,
+    o: &Outcome<K, N, M>,
+    output: &Path,
+) {
+    let (id, info, sigma) = (&o.id, o.info, o.sigmas.pose);
+    let axes = o.axes();
+    let poses = o.poses();
+    let dist = if o.loaded.distances == 0 {
         String::new()
     } else {
         format!(
             " and {} distances (σ {} µm)",
-            loaded.distances,
-            distance_sigma * 1e3
+            o.loaded.distances,
+            o.sigmas.distance * 1e3
         )
     };
     outln!(
@@ -200,18 +286,17 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         id.evaluations,
         output.display()
     );
-    for l in &locks {
+    for l in &o.locks {
         outln!("  held: {l}");
     }
     let angles = info
         .pose_axes
         .iter()
         .any(|a| a.unit == pkcal_core::kind::Unit::Degree);
-    print_noise(args, residual_rms, sigma, factor, angles);
-    super::robust::print(&findings);
+    print_noise(args, o.residual_rms, sigma, o.factor, angles);
+    super::robust::print(&o.findings);
     print_parameters(info, &id.params, &id.report);
     print_report(&id.report);
-    Ok(())
 }
 
 pub(super) fn print_noise(
