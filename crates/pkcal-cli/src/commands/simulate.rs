@@ -1,5 +1,7 @@
 //! `simulate`: the paper's simulation, printed like its Table 1.
 
+use std::fmt::Write as _;
+
 use anyhow::{Context, Result, ensure};
 use pkcal_calib::{ComponentStats, ErrorStats};
 use pkcal_sim::{Axis, PAPER_TABLE_1, Scenario, SimulationResult};
@@ -105,8 +107,18 @@ fn row3(s: &ComponentStats) -> [String; 3] {
 }
 
 fn table(r: &SimulationResult) -> String {
-    use std::fmt::Write as _;
     let mut out = String::new();
+    write_heading(&mut out, r);
+    write_components(&mut out, r);
+    write_euclidean(&mut out, r);
+    if r.scenario == "paper-2015" {
+        write_paper_note(&mut out);
+    }
+    out
+}
+
+/// The scenario, the correction steps and the instrument.
+fn write_heading(out: &mut String, r: &SimulationResult) {
     let inst = &r.instrument;
     let instrument = if inst.noise_um > 0.0 {
         format!(
@@ -128,6 +140,10 @@ fn table(r: &SimulationResult) -> String {
         r.scenario
     );
     let _ = writeln!(out);
+}
+
+/// Each path's own component before and after calibration, with the paper's Table 1 rows.
+fn write_components(out: &mut String, r: &SimulationResult) {
     let _ = writeln!(
         out,
         "Position error of the end effector, µm: the path's own component, as in the paper's Table 1"
@@ -166,6 +182,10 @@ fn table(r: &SimulationResult) -> String {
             );
         }
     }
+}
+
+/// The Euclidean error per path before and after calibration.
+fn write_euclidean(out: &mut String, r: &SimulationResult) {
     let _ = writeln!(out);
     let _ = writeln!(out, "Euclidean error, µm");
     let _ = writeln!(
@@ -187,16 +207,17 @@ fn table(r: &SimulationResult) -> String {
             um(a.rms)
         );
     }
-    if r.scenario == "paper-2015" {
-        let _ = writeln!(out);
-        let _ = writeln!(
-            out,
-            "The paper publishes neither its link length, nor its error values, nor its paths: ours\n\
-             (spec section 5) give \"before\" errors of its size; the \"after\" errors depend on them.\n\
-             `pkcal scenario` prints the scenario; --iterations, --noise-um, --repeats change the run."
-        );
-    }
-    out
+}
+
+/// What the paper leaves out, and how to change the run.
+fn write_paper_note(out: &mut String) {
+    let _ = writeln!(out);
+    let _ = writeln!(
+        out,
+        "The paper publishes neither its link length, nor its error values, nor its paths: ours\n\
+         (spec section 5) give \"before\" errors of its size; the \"after\" errors depend on them.\n\
+         `pkcal scenario` prints the scenario; --iterations, --noise-um, --repeats change the run."
+    );
 }
 
 #[cfg(test)]

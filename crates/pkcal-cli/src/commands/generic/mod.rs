@@ -6,6 +6,7 @@ mod calibrate;
 mod compensate;
 mod frame;
 mod identify;
+mod identify_print;
 pub mod klipper_weights;
 mod measure;
 pub mod montecarlo;

@@ -96,39 +96,8 @@ pub fn plan_object<K: Kind<N, M>, const N: usize, const M: usize>(
             .and_then(|()| m.ideal_inverse(&p))
             .map_err(|e| anyhow::anyhow!("--object: pillar {} at z = {z} mm is out of reach: {e}", k + 1))
     };
-    let mut distances = String::from(
-        "# fill in `distance` (mm): outside distance between the two collars minus one collar diameter\n\
-         a1,b1,c1,a2,b2,c2,distance\n",
-    );
-    for z in HEIGHTS_MM {
-        for (i, j) in pairs() {
-            let (p, q) = (pillar(r, i), pillar(r, j));
-            let nominal = ((p.0 - q.0).powi(2) + (p.1 - q.1).powi(2)).sqrt();
-            let (a, b) = (at(i, z)?, at(j, z)?);
-            let a3 = Command::<3>::from_fn(|k, _| a[k]);
-            let b3 = Command::<3>::from_fn(|k, _| b[k]);
-            let _ = writeln!(
-                distances,
-                "# pillars {} and {} at z = {z} mm (nominal {nominal:.3} mm)\n{},{},",
-                i + 1,
-                j + 1,
-                command_text(&a3),
-                command_text(&b3)
-            );
-        }
-    }
-    let mut heights = String::from("# fill in `z` (mm): each pillar's height above the bed\na,b,c,z\n");
-    for k in 0..6 {
-        let q = at(k, HEIGHTS_MM[2])?;
-        let q3 = Command::<3>::from_fn(|i, _| q[i]);
-        let _ = writeln!(
-            heights,
-            "# pillar {} (nominal {} mm)\n{},",
-            k + 1,
-            HEIGHTS_MM[2],
-            command_text(&q3)
-        );
-    }
+    let distances = distances_template(r, &at)?;
+    let heights = heights_template(&at)?;
     let stem = path.with_extension("");
     let beside = |suffix: &str| PathBuf::from(format!("{}{suffix}", stem.display()));
     let (dfile, hfile) = (beside(".distances.csv"), beside(".heights.csv"));
@@ -160,4 +129,51 @@ pub fn plan_object<K: Kind<N, M>, const N: usize, const M: usize>(
         dfile.display()
     );
     Ok(())
+}
+
+/// The distance template: one row per pair of pillars and collar height, with the
+/// commands of both collars and the distance left to fill in.
+fn distances_template<const N: usize>(
+    r: f64,
+    at: &impl Fn(usize, f64) -> Result<Command<N>>,
+) -> Result<String> {
+    let mut distances = String::from(
+        "# fill in `distance` (mm): outside distance between the two collars minus one collar diameter\n\
+         a1,b1,c1,a2,b2,c2,distance\n",
+    );
+    for z in HEIGHTS_MM {
+        for (i, j) in pairs() {
+            let (p, q) = (pillar(r, i), pillar(r, j));
+            let nominal = ((p.0 - q.0).powi(2) + (p.1 - q.1).powi(2)).sqrt();
+            let (a, b) = (at(i, z)?, at(j, z)?);
+            let a3 = Command::<3>::from_fn(|k, _| a[k]);
+            let b3 = Command::<3>::from_fn(|k, _| b[k]);
+            let _ = writeln!(
+                distances,
+                "# pillars {} and {} at z = {z} mm (nominal {nominal:.3} mm)\n{},{},",
+                i + 1,
+                j + 1,
+                command_text(&a3),
+                command_text(&b3)
+            );
+        }
+    }
+    Ok(distances)
+}
+
+/// The height template: each pillar's top command, with its height left to fill in.
+fn heights_template<const N: usize>(at: &impl Fn(usize, f64) -> Result<Command<N>>) -> Result<String> {
+    let mut heights = String::from("# fill in `z` (mm): each pillar's height above the bed\na,b,c,z\n");
+    for k in 0..6 {
+        let q = at(k, HEIGHTS_MM[2])?;
+        let q3 = Command::<3>::from_fn(|i, _| q[i]);
+        let _ = writeln!(
+            heights,
+            "# pillar {} (nominal {} mm)\n{},",
+            k + 1,
+            HEIGHTS_MM[2],
+            command_text(&q3)
+        );
+    }
+    Ok(heights)
 }
