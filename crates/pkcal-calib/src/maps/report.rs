@@ -92,6 +92,26 @@ pub enum MapError {
 }
 
 impl FitReport {
+    /// The report of a fit made without diagnostics (a map rebuilt from its file): the
+    /// method, λ and the residual only; no leave-out estimate (NaN), noise or gaps.
+    pub(super) fn without_diagnostics(
+        method: Method,
+        lambda: [f64; 2],
+        samples: usize,
+        residual_rms_um: f64,
+    ) -> Self {
+        Self {
+            method,
+            lambda,
+            samples,
+            residual_rms_um,
+            leave_out_rms_um: f64::NAN,
+            leave_out: String::new(),
+            noise_um: None,
+            gaps: Vec::new(),
+        }
+    }
+
     /// The expected error of the map between measured poses, µm: the leave-out RMS with
     /// the measurement noise it contains (2σ̂² for the Euclidean error) taken out.
     #[must_use]

@@ -143,6 +143,7 @@ pub fn convex_hull(points: &[Pose<2>]) -> Vec<Pose<2>> {
     hull
 }
 
+/// The thin-plate fit of the forward errors `data` (model pose, error) on any layout.
 pub(super) fn fit_scattered(
     data: &[(Pose<2>, Pose<2>)],
     smoothing: Smoothing,
@@ -156,13 +157,7 @@ pub(super) fn fit_scattered(
         });
     }
     let us: Vec<Pose<2>> = data.iter().map(|(u, _)| *u).collect();
-    for i in 0..us.len() {
-        for j in i + 1..us.len() {
-            if (us[i] - us[j]).norm() < 1e-9 {
-                return Err(MapError::Duplicate { first: i, second: j });
-            }
-        }
-    }
+    check_distinct(&us)?;
     check_spread(&us)?;
     let (centre, scale) = scaling(&us);
     let xi: Vec<Pose<2>> = us.iter().map(|u| (u - centre) / scale).collect();
@@ -177,12 +172,9 @@ pub(super) fn fit_scattered(
         }
     };
     let (w, a) = tps_solve(&sys, &z, lambda)?;
-    // tr A = n − nλ tr W, with W the kernel weights for the identity as data (the residual
-    // of a fit is nλ w).
     let n = data.len();
     let trace = if diagnostics && lambda > 0.0 {
-        let (w_id, _) = tps_solve(&sys, &DMatrix::identity(n, n), lambda)?;
-        n as f64 - n as f64 * lambda * w_id.trace()
+        smoother_trace(&sys, lambda)?
     } else {
         n as f64
     };
@@ -190,21 +182,56 @@ pub(super) fn fit_scattered(
     let hull = convex_hull(&us);
     let field = tps_field(centre, scale, &xi, &w, &a, hull.clone())?;
     let residual_rms_um = rms_um(data.iter().map(|(u, e)| field.error(u) - e));
-
     if !diagnostics {
-        let report = FitReport {
-            method: Method::Scattered,
-            lambda: [lambda, lambda],
-            samples: data.len(),
-            residual_rms_um,
-            leave_out_rms_um: f64::NAN,
-            leave_out: String::new(),
-            noise_um: None,
-            gaps: Vec::new(),
-        };
+        let report = FitReport::without_diagnostics(Method::Scattered, [lambda, lambda], n, residual_rms_um);
         return Ok((FittedField::ThinPlate(field), report));
     }
-    // Leave-out: 5-fold cross-validation (every fifth pose out), refit with the same λ.
+    let leave_out_rms_um = five_fold_rms_um(data, &xi, &z, lambda, (centre, scale), &hull)?;
+    let report = FitReport {
+        method: Method::Scattered,
+        lambda: [lambda, lambda],
+        samples: data.len(),
+        residual_rms_um,
+        leave_out_rms_um,
+        leave_out: "5-fold cross-validation: refit without every fifth pose, error at the poses left out"
+            .into(),
+        noise_um: noise_estimate(rss, n, trace),
+        gaps: scattered_gaps(&us, &field),
+    };
+    Ok((FittedField::ThinPlate(field), report))
+}
+
+/// Refuses two model poses closer than 1 nm: one pose of the map, measured twice.
+fn check_distinct(us: &[Pose<2>]) -> Result<(), MapError> {
+    for i in 0..us.len() {
+        for j in i + 1..us.len() {
+            if (us[i] - us[j]).norm() < 1e-9 {
+                return Err(MapError::Duplicate { first: i, second: j });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The trace of the smoother, tr A = n − nλ tr W, with W the kernel weights for the
+/// identity as data (the residual of a fit is nλ w).
+fn smoother_trace(sys: &TpsSystem, lambda: f64) -> Result<f64, MapError> {
+    let n = sys.k.nrows();
+    let (w_id, _) = tps_solve(sys, &DMatrix::identity(n, n), lambda)?;
+    Ok(n as f64 - n as f64 * lambda * w_id.trace())
+}
+
+/// Leave-out: 5-fold cross-validation (every fifth pose out), refit with the same λ on
+/// the scaled poses `xi` (centre and scale as given); the RMS error at the poses left
+/// out, µm.
+fn five_fold_rms_um(
+    data: &[(Pose<2>, Pose<2>)],
+    xi: &[Pose<2>],
+    z: &DMatrix<f64>,
+    lambda: f64,
+    (centre, scale): (Pose<2>, f64),
+    hull: &[Pose<2>],
+) -> Result<f64, MapError> {
     let folds = 5;
     let mut diffs = Vec::with_capacity(data.len());
     for f in 0..folds {
@@ -212,25 +239,14 @@ pub(super) fn fit_scattered(
         let xi_t: Vec<Pose<2>> = train.iter().map(|i| xi[*i]).collect();
         let z_t = DMatrix::from_fn(train.len(), 2, |r, c| z[(train[r], c)]);
         let (w_t, a_t) = tps_solve(&tps_system(&xi_t), &z_t, lambda)?;
-        let fold_field = tps_field(centre, scale, &xi_t, &w_t, &a_t, hull.clone())?;
+        let fold_field = tps_field(centre, scale, &xi_t, &w_t, &a_t, hull.to_vec())?;
         diffs.extend(
             (0..data.len())
                 .filter(|i| i % folds == f)
                 .map(|i| fold_field.error(&data[i].0) - data[i].1),
         );
     }
-    let report = FitReport {
-        method: Method::Scattered,
-        lambda: [lambda, lambda],
-        samples: data.len(),
-        residual_rms_um,
-        leave_out_rms_um: rms_um(diffs.into_iter()),
-        leave_out: "5-fold cross-validation: refit without every fifth pose, error at the poses left out"
-            .into(),
-        noise_um: noise_estimate(rss, n, trace),
-        gaps: scattered_gaps(&us, &field),
-    };
-    Ok((FittedField::ThinPlate(field), report))
+    Ok(rms_um(diffs.into_iter()))
 }
 
 /// Across the principal direction of the poses, a spread below this fraction of the

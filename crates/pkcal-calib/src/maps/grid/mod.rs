@@ -26,6 +26,7 @@ fn distinct(mut v: Vec<f64>, tol: f64) -> Vec<f64> {
     out
 }
 
+/// The bicubic fit of the forward errors `data` (model pose, error) on their grid.
 pub(super) fn fit_bicubic(
     data: &[(Pose<2>, Pose<2>)],
     smoothing: Smoothing,
@@ -38,73 +39,104 @@ pub(super) fn fit_bicubic(
             got: data.len(),
         });
     }
-    let tol = 1e-6;
-    let xs = distinct(data.iter().map(|(u, _)| u.x).collect(), tol);
-    let ys = distinct(data.iter().map(|(u, _)| u.y).collect(), tol);
-    let (nx, ny) = (xs.len(), ys.len());
-    if nx < 4 || ny < 4 {
-        return Err(MapError::NotAGrid {
-            detail: format!("{nx} × {ny} distinct positions; at least 4 × 4 are needed"),
-        });
-    }
-    let mut z = [
-        DMatrix::from_element(ny, nx, f64::NAN),
-        DMatrix::from_element(ny, nx, f64::NAN),
-    ];
-    let mut owner = vec![usize::MAX; nx * ny];
-    for (index, (u, e)) in data.iter().enumerate() {
-        let i = xs.partition_point(|x| *x < u.x - tol);
-        let j = ys.partition_point(|y| *y < u.y - tol);
-        if owner[j * nx + i] != usize::MAX {
-            return Err(MapError::Duplicate {
-                first: owner[j * nx + i],
-                second: index,
-            });
-        }
-        owner[j * nx + i] = index;
-        z[0][(j, i)] = e.x;
-        z[1][(j, i)] = e.y;
-    }
-    if let Some(k) = owner.iter().position(|o| *o == usize::MAX) {
-        return Err(MapError::NotAGrid {
-            detail: format!(
-                "{} of the {nx} × {ny} nodes are not measured, the first at x = {}, y = {}",
-                owner.iter().filter(|o| **o == usize::MAX).count(),
-                xs[k % nx],
-                ys[k / nx]
-            ),
-        });
-    }
-    let fitter = GridFitter::new(&xs, &ys)?;
+    let grid = Grid::of(data)?;
+    let (xs, ys, z) = (&grid.xs, &grid.ys, &grid.z);
+    let fitter = GridFitter::new(xs, ys)?;
     let lambda = match smoothing {
         Smoothing::Off => GridLambda { x: 0.0, y: 0.0 },
         Smoothing::Value(v) => GridLambda { x: v, y: v },
         Smoothing::Axes([x, y]) => GridLambda { x, y },
-        Smoothing::Auto => fitter.choose(&z),
+        Smoothing::Auto => fitter.choose(z),
     };
-    let (smoothed, trace) = fitter.smooth(&z, lambda);
+    let (smoothed, trace) = fitter.smooth(z, lambda);
     let rss = (&smoothed[0] - &z[0]).norm_squared() + (&smoothed[1] - &z[1]).norm_squared();
     let field = fitter.field(&smoothed);
     let residual_rms_um = rms_um(data.iter().map(|(u, e)| field.error(u) - e));
+    let lambda_xy = [lambda.x, lambda.y];
     if !diagnostics {
-        let report = FitReport {
-            method: Method::Bicubic,
-            lambda: [lambda.x, lambda.y],
-            samples: data.len(),
-            residual_rms_um,
-            leave_out_rms_um: f64::NAN,
-            leave_out: String::new(),
-            noise_um: None,
-            gaps: Vec::new(),
-        };
+        let report = FitReport::without_diagnostics(Method::Bicubic, lambda_xy, data.len(), residual_rms_um);
         return Ok((FittedField::Bicubic(field), report));
     }
+    let (leave_out_rms_um, leave_out) = grid.leave_out(data, lambda)?;
+    let report = FitReport {
+        method: Method::Bicubic,
+        lambda: lambda_xy,
+        samples: data.len(),
+        residual_rms_um,
+        leave_out_rms_um,
+        leave_out,
+        noise_um: noise_estimate(rss, data.len(), trace),
+        gaps: uneven_spacing(xs, ys),
+    };
+    Ok((FittedField::Bicubic(field), report))
+}
 
-    // Leave-out: refit on every other grid column (x) and row (y), keeping the edges, and
-    // compare with the measurements left out.
-    let keep = |n: usize| -> Vec<usize> { (0..n).filter(|i| i % 2 == 0 || *i == n - 1).collect() };
-    let (kx, ky) = (keep(nx), keep(ny));
-    let (leave_out_rms_um, leave_out) = if kx.len() >= 4 && ky.len() >= 4 {
+/// Measurements placed on their grid: the grid lines, the error components at the nodes
+/// (rows: y, columns: x) and the measurement at each node (row-major, x fastest).
+struct Grid {
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    z: [DMatrix<f64>; 2],
+    owner: Vec<usize>,
+}
+
+impl Grid {
+    /// Positions closer than this are one grid line, mm.
+    const TOL: f64 = 1e-6;
+
+    /// The grid of `data`, refused unless every node of at least 4 × 4 lines is measured
+    /// exactly once.
+    fn of(data: &[(Pose<2>, Pose<2>)]) -> Result<Self, MapError> {
+        let tol = Self::TOL;
+        let xs = distinct(data.iter().map(|(u, _)| u.x).collect(), tol);
+        let ys = distinct(data.iter().map(|(u, _)| u.y).collect(), tol);
+        let (nx, ny) = (xs.len(), ys.len());
+        if nx < 4 || ny < 4 {
+            return Err(MapError::NotAGrid {
+                detail: format!("{nx} × {ny} distinct positions; at least 4 × 4 are needed"),
+            });
+        }
+        let mut z = [
+            DMatrix::from_element(ny, nx, f64::NAN),
+            DMatrix::from_element(ny, nx, f64::NAN),
+        ];
+        let mut owner = vec![usize::MAX; nx * ny];
+        for (index, (u, e)) in data.iter().enumerate() {
+            let i = xs.partition_point(|x| *x < u.x - tol);
+            let j = ys.partition_point(|y| *y < u.y - tol);
+            if owner[j * nx + i] != usize::MAX {
+                return Err(MapError::Duplicate {
+                    first: owner[j * nx + i],
+                    second: index,
+                });
+            }
+            owner[j * nx + i] = index;
+            z[0][(j, i)] = e.x;
+            z[1][(j, i)] = e.y;
+        }
+        if let Some(k) = owner.iter().position(|o| *o == usize::MAX) {
+            return Err(MapError::NotAGrid {
+                detail: format!(
+                    "{} of the {nx} × {ny} nodes are not measured, the first at x = {}, y = {}",
+                    owner.iter().filter(|o| **o == usize::MAX).count(),
+                    xs[k % nx],
+                    ys[k / nx]
+                ),
+            });
+        }
+        Ok(Self { xs, ys, z, owner })
+    }
+
+    /// Leave-out: refit on every other grid column (x) and row (y), keeping the edges, and
+    /// compare with the measurements left out. The RMS (µm) and how it was made.
+    fn leave_out(&self, data: &[(Pose<2>, Pose<2>)], lambda: GridLambda) -> Result<(f64, String), MapError> {
+        let (xs, ys, z, owner) = (&self.xs, &self.ys, &self.z, &self.owner);
+        let (nx, ny) = (xs.len(), ys.len());
+        let keep = |n: usize| -> Vec<usize> { (0..n).filter(|i| i % 2 == 0 || *i == n - 1).collect() };
+        let (kx, ky) = (keep(nx), keep(ny));
+        if kx.len() < 4 || ky.len() < 4 {
+            return Ok((f64::NAN, "grid too small to leave lines out".to_owned()));
+        }
         let sub = |m: &DMatrix<f64>| DMatrix::from_fn(ky.len(), kx.len(), |j, i| m[(ky[j], kx[i])]);
         let zs = [sub(&z[0]), sub(&z[1])];
         let sub = GridFitter::new(
@@ -116,28 +148,15 @@ pub(super) fn fit_bicubic(
             let o = owner.iter().position(|o| o == k).unwrap_or(0);
             !(kx.contains(&(o % nx)) && ky.contains(&(o / nx)))
         });
-        (
+        Ok((
             rms_um(left_out.map(|(_, (u, e))| sub_field.error(u) - e)),
             format!(
                 "refit on every other grid line ({} × {} of {nx} × {ny}), error at the poses left out",
                 kx.len(),
                 ky.len()
             ),
-        )
-    } else {
-        (f64::NAN, "grid too small to leave lines out".to_owned())
-    };
-    let report = FitReport {
-        method: Method::Bicubic,
-        lambda: [lambda.x, lambda.y],
-        samples: data.len(),
-        residual_rms_um,
-        leave_out_rms_um,
-        leave_out,
-        noise_um: noise_estimate(rss, data.len(), trace),
-        gaps: uneven_spacing(&xs, &ys),
-    };
-    Ok((FittedField::Bicubic(field), report))
+        ))
+    }
 }
 
 /// A grid whose spacing varies by more than 2× leaves a gap at its widest cell.
