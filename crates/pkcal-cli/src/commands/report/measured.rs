@@ -2,7 +2,7 @@
 //! and with a map or an identified machine the residual each leaves, with the
 //! identifiability of the parameters from the measured poses.
 
-use std::path::PathBuf;
+use std::path::Path;
 
 use anyhow::{Context, Result, ensure};
 use pkcal_calib::identify::{analyze, residual_jacobian};
@@ -76,7 +76,7 @@ pub(super) fn measured(inputs: &ReportInputs) -> Result<(Vec<Named>, Vec<Section
 /// the map's field over its region.
 fn map_figures(
     machine: &Scissor,
-    map_path: &PathBuf,
+    map_path: &Path,
     ms: &[Measurement],
     nominal_poses: &[Pose<2>],
 ) -> Result<(Vec<Named>, StatRow)> {
@@ -121,14 +121,14 @@ fn map_figures(
 /// identifiability at it, and the blocks of the identification section.
 fn identified_figures(
     machine: &Scissor,
-    id_path: &PathBuf,
+    id_path: &Path,
     ms: &[Measurement],
     nominal_poses: &[Pose<2>],
 ) -> Result<(Vec<Named>, StatRow, Vec<Block>)> {
     let g = *machine.geometry();
     let id = load_machine(
         &MachineArg {
-            machine: Some(id_path.clone()),
+            machine: Some(id_path.to_path_buf()),
         },
         "report",
     )?;
