@@ -2,20 +2,24 @@
 //! full or partial poses (a bed probe's `z` alone), the kind's own parameters, standard
 //! errors `null` ("not determined") where the data cannot determine them.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail, ensure};
 use pkcal_calib::ident::{
-    Combination, IdentError, IdentOptions, Identifiability, Observation, assess, data_locks, held_out_check,
+    IdentError, IdentOptions, Identifiability, Identified, Observation, assess, data_locks, held_out_check,
     weighted_jacobian,
 };
 use pkcal_core::{AnyMachine, Kind, with_machine};
 use pkcal_io::machine_file::any_machine_to_toml;
 use pkcal_io::samples::parse_pose_set;
 use pkcal_io::survey::with_kind_hint;
-use serde_json::{Value, json};
 
+pub(super) use super::identify_print::{
+    parameters_json, print_noise, print_parameters, print_report, report_json,
+};
+use super::identify_print::{print_outcome_json, print_outcome_text};
 use super::observations::{Loaded, load, pose_sigma, sigma_deg, sigma_mm};
+use super::robust::Findings;
 use super::{name, pose_text};
 use crate::cli::IdentifyArgs;
 use crate::commands::read_text;
@@ -100,41 +104,95 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     if let Some(path) = &args.analyze {
         return analyze(path, m, options, args.json.json);
     }
-    let info = K::INFO;
-    let output = args
-        .output
-        .as_ref()
-        .context("-o FILE is needed: where to write the identified machine")?;
     let inputs = input_paths(args);
-    ensure_distinct(output, &inputs)?;
-    ensure!(
-        args.force || !output.exists(),
-        "{} exists already: pass --force to overwrite it; nothing was written",
-        output.display()
-    );
-    let sigma = sigma_mm("--sigma-um", args.sigma_um)?;
-    let angle_sigma = sigma_deg(args.sigma_deg)?;
-    let distance_sigma = sigma_mm("--distance-sigma-um", args.distance_sigma_um)?;
+    let output = checked_output(args, &inputs)?;
+    let sigmas = Sigmas::of(args)?;
     let mut loaded = load(
         m,
         args.measurements.as_deref(),
         args.distances.as_deref(),
-        pose_sigma::<K, N, M>(sigma, angle_sigma),
-        distance_sigma,
+        pose_sigma::<K, N, M>(sigmas.pose, sigmas.angle),
+        sigmas.distance,
     )?;
     if args.residuals == "ik" {
-        to_inverse(&mut loaded, sigma)?;
+        to_inverse(&mut loaded, sigmas.pose)?;
     }
     let files: Vec<String> = inputs[1..].iter().map(|p| name(p)).collect();
     let files = files.join(" + ");
     let mut options = options.clone();
     let locks = lock(m, &loaded, &mut options);
     check_count(m, &loaded, &options, &files)?;
+    let (id, loaded, findings, factor) = fit_guarded(m, loaded, &options, args, &files)?;
+    for v in &id.params {
+        finite("an identified value", *v)?;
+    }
+    let identified = machine.try_with_params(&id.params)?;
+    write_atomic(output, any_machine_to_toml(&identified).as_bytes(), args.force)?;
+    let outcome = Outcome {
+        info: K::INFO,
+        residual_rms: (id.chi_square / id.residual_count.max(1) as f64).sqrt(),
+        id,
+        loaded,
+        findings,
+        locks,
+        sigmas,
+        factor,
+    };
+    if args.json.json {
+        print_outcome_json(args, &outcome);
+    } else {
+        print_outcome_text(args, &outcome, output);
+    }
+    Ok(())
+}
+
+/// `-o`, which must not be an input, and not exist unless `--force`.
+fn checked_output<'a>(args: &'a IdentifyArgs, inputs: &[&Path]) -> Result<&'a PathBuf> {
+    let output = args
+        .output
+        .as_ref()
+        .context("-o FILE is needed: where to write the identified machine")?;
+    ensure_distinct(output, inputs)?;
+    ensure!(
+        args.force || !output.exists(),
+        "{} exists already: pass --force to overwrite it; nothing was written",
+        output.display()
+    );
+    Ok(output)
+}
+
+/// The σ of the observations: pose coordinates and distances in mm, angles in degrees.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Sigmas {
+    pub(super) pose: f64,
+    pub(super) angle: f64,
+    pub(super) distance: f64,
+}
+
+impl Sigmas {
+    fn of(args: &IdentifyArgs) -> Result<Self> {
+        Ok(Self {
+            pose: sigma_mm("--sigma-um", args.sigma_um)?,
+            angle: sigma_deg(args.sigma_deg)?,
+            distance: sigma_mm("--distance-sigma-um", args.distance_sigma_um)?,
+        })
+    }
+}
+
+/// The robust fit, its covariance scaled by the residuals (the factor returned), refused
+/// when the identified model predicts held-out measurements worse than the start.
+fn fit_guarded<K: Kind<N, M>, const N: usize, const M: usize>(
+    m: &K,
+    loaded: Loaded<N, M>,
+    options: &IdentOptions,
+    args: &IdentifyArgs,
+    files: &str,
+) -> Result<(Identified<K>, Loaded<N, M>, Findings, Option<f64>)> {
     let spin = crate::progress::spinner("identifying");
-    let (mut id, loaded, findings) = super::robust::fit(m, loaded, &options, args, ident_error)?;
+    let (mut id, loaded, findings) = super::robust::fit(m, loaded, options, args, ident_error)?;
     let observations = &loaded.observations;
     let factor = scale_by_residuals(&mut id.report, id.chi_square, id.residual_count);
-    let held = held_out_check(m, observations, &options).map_err(|e| ident_error(&loaded, e))?;
+    let held = held_out_check(m, observations, options).map_err(|e| ident_error(&loaded, e))?;
     spin.finish_and_clear();
     if let Some(h) = held {
         ensure!(
@@ -145,106 +203,37 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
             h.start_rms
         );
     }
-    for v in &id.params {
-        finite("an identified value", *v)?;
-    }
-    let identified = machine.try_with_params(&id.params)?;
-    write_atomic(output, any_machine_to_toml(&identified).as_bytes(), args.force)?;
-    let residual_rms = (id.chi_square / id.residual_count.max(1) as f64).sqrt();
-    let axes: Vec<&str> = loaded.measured_axes.map_or_else(Vec::new, |axes| {
-        info.pose_names()
-            .zip(axes)
-            .filter(|(_, m)| *m)
-            .map(|(n, _)| n)
-            .collect()
-    });
-    let poses = loaded.observations.len() - loaded.distances;
-    if args.json.json {
-        let mut v = report_json(&id.report);
-        // What the data cannot support is advice too: what to measure to free it.
-        v["advice"] = json!(locks.iter().chain(&id.report.advice).collect::<Vec<_>>());
-        v["parameters"] = parameters_json(info, &id.params, &id.report);
-        v["measured_axes"] = json!(axes);
-        v["poses"] = json!(poses);
-        v["distances"] = json!(loaded.distances);
-        v["sigma"] = json!(sigma);
-        v["sigma_deg"] = json!(angle_sigma);
-        v["distance_sigma"] = json!(distance_sigma);
-        v["locked"] = json!(locks);
-        v["residuals"] = json!(args.residuals);
-        v["variance_factor"] = json!(factor);
-        v["sigma_estimated"] = json!(factor.map(|f| f * sigma));
-        v["residual_rms_over_sigma"] = json!(residual_rms);
-        v["evaluations"] = json!(id.evaluations);
-        super::robust::add_json(&mut v, &findings);
-        print_json(&v);
-        return Ok(());
-    }
-    let dist = if loaded.distances == 0 {
-        String::new()
-    } else {
-        format!(
-            " and {} distances (σ {} µm)",
-            loaded.distances,
-            distance_sigma * 1e3
-        )
-    };
-    outln!(
-        "identify: {poses} measured poses ({} measured, σ {} µm){dist}, Levenberg–Marquardt ({} evaluations) -> {}",
-        if axes.is_empty() {
-            "none".to_owned()
-        } else {
-            axes.join(",")
-        },
-        sigma * 1e3,
-        id.evaluations,
-        output.display()
-    );
-    for l in &locks {
-        outln!("  held: {l}");
-    }
-    let angles = info
-        .pose_axes
-        .iter()
-        .any(|a| a.unit == pkcal_core::kind::Unit::Degree);
-    print_noise(args, residual_rms, sigma, factor, angles);
-    super::robust::print(&findings);
-    print_parameters(info, &id.params, &id.report);
-    print_report(&id.report);
-    Ok(())
+    Ok((id, loaded, findings, factor))
 }
 
-pub(super) fn print_noise(
-    args: &IdentifyArgs,
-    residual_rms: f64,
-    sigma: f64,
-    factor: Option<f64>,
-    angles: bool,
-) {
-    let ik = args.residuals == "ik";
-    let per = if ik {
-        "command (IK residuals: the commands the model needs for the measured poses)"
-    } else {
-        "coordinate"
-    };
-    let deg = if angles && !ik {
-        format!(", {}° per angle", args.sigma_deg)
-    } else {
-        String::new()
-    };
-    outln!("  residual rms after: {residual_rms:.6} σ (σ = {sigma} mm per {per}{deg})");
-    match factor {
-        Some(f) => outln!(
-            "  σ estimated from the residuals: {:.6} mm per {}{} (variance factor {f:.4} over every σ given); the standard errors are scaled to it",
-            f * sigma,
-            per.split(' ').next().unwrap_or(per),
-            if angles && !ik {
-                format!(", {:.6}° per angle", f * args.sigma_deg)
-            } else {
-                String::new()
-            }
-        ),
-        None => outln!("  no residual degrees of freedom: the standard errors are for the σ given"),
+/// What an identification found, for printing.
+pub(super) struct Outcome<K, const N: usize, const M: usize> {
+    pub(super) info: &'static pkcal_core::KindInfo,
+    pub(super) id: Identified<K>,
+    pub(super) loaded: Loaded<N, M>,
+    pub(super) findings: Findings,
+    pub(super) locks: Vec<String>,
+    pub(super) sigmas: Sigmas,
+    pub(super) factor: Option<f64>,
+    pub(super) residual_rms: f64,
+}
+
+impl<K, const N: usize, const M: usize> Outcome<K, N, M> {
+    /// The names of the pose axes the pose file measured.
+    pub(super) fn axes(&self) -> Vec<&'static str> {
+        self.loaded.measured_axes.map_or_else(Vec::new, |axes| {
+            self.info
+                .pose_names()
+                .zip(axes)
+                .filter(|(_, m)| *m)
+                .map(|(n, _)| n)
+                .collect()
+        })
+    }
+
+    /// The measured poses (the observations that are not distances).
+    pub(super) fn poses(&self) -> usize {
+        self.loaded.observations.len() - self.loaded.distances
     }
 }
 
@@ -325,91 +314,6 @@ fn analyze<K: Kind<N, M>, const N: usize, const M: usize>(
         print_report(&report);
     }
     Ok(())
-}
-
-fn combination_json(c: &Combination) -> Value {
-    json!({
-        "text": c.text,
-        "terms": c.terms.iter().map(|(n, v)| (n.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
-        "singular_value": c.singular_value,
-        "hidden_position_um": c.hidden_position_um,
-    })
-}
-
-pub(super) fn report_json(r: &Identifiability) -> Value {
-    json!({
-        "unknowns": r.names,
-        "singular_values": r.singular_values,
-        "rank": r.rank,
-        "base_set": r.base_set,
-        "unseen": r.unseen.iter().map(combination_json).collect::<Vec<_>>(),
-        "weak": r.weak.iter().map(combination_json).collect::<Vec<_>>(),
-        "advice": r.advice,
-    })
-}
-
-/// The standard error of each parameter of the kind: that of its unknown, `None` for a
-/// fixed parameter or one the data do not determine.
-fn std_errors(info: &pkcal_core::KindInfo, r: &Identifiability) -> Vec<Option<f64>> {
-    info.params
-        .iter()
-        .map(|p| {
-            r.names
-                .iter()
-                .position(|n| n == p.name)
-                .and_then(|j| r.standard_errors[j])
-        })
-        .collect()
-}
-
-pub(super) fn parameters_json(info: &pkcal_core::KindInfo, values: &[f64], r: &Identifiability) -> Value {
-    let errors = std_errors(info, r);
-    let map: serde_json::Map<String, Value> = info
-        .params
-        .iter()
-        .zip(values.iter().zip(errors))
-        .map(|(p, (v, e))| (p.name.to_owned(), json!({"value": v, "std_error": e})))
-        .collect();
-    Value::Object(map)
-}
-
-pub(super) fn print_parameters(info: &pkcal_core::KindInfo, values: &[f64], r: &Identifiability) {
-    outln!("  {:<22}{:>20}{:>16}", "parameter", "value", "std error");
-    for (p, (v, e)) in info.params.iter().zip(values.iter().zip(std_errors(info, r))) {
-        match e {
-            Some(e) => outln!("  {:<22}{v:>20.10}{e:>16.3e}", p.name),
-            None => outln!("  {:<22}{v:>20.10}{:>16}", p.name, "not determined"),
-        }
-    }
-}
-
-pub(super) fn print_report(r: &Identifiability) {
-    outln!(
-        "  rank {} of {} unknowns; base set: {}",
-        r.rank,
-        r.names.len(),
-        r.base_set.join(", ")
-    );
-    let hidden = |c: &Combination| {
-        c.hidden_position_um.map_or(String::new(), |h| {
-            format!(" (hides up to {h:.3} µm per typical error)")
-        })
-    };
-    if !r.unseen.is_empty() {
-        outln!("  combinations the data cannot see (kept at their prior value):");
-        for c in &r.unseen {
-            outln!("    {}{}", c.text, hidden(c));
-        }
-    }
-    if !r.weak.is_empty() {
-        outln!("  combinations seen only weakly (worse than one typical error):");
-        for c in &r.weak {
-            outln!("    {}{}", c.text, hidden(c));
-        }
-    }
-    for a in &r.advice {
-        outln!("  advice: {a}");
-    }
 }
 
 /// The files `identify` reads (the machine, measurements, distances), which no output may be.
