@@ -249,16 +249,23 @@ fn outputs_never_replace_an_input_or_a_non_regular_file() {
     );
 }
 
+/// A folder with Klipper's config imported (`delta.toml`) and the real printer beside it
+/// (`real.toml`, the nominal file with the errors of [`real_machine`]).
+fn imported_with_real(name: &str) -> (std::path::PathBuf, pkcal_core::LinearDelta) {
+    let dir = folder(name);
+    ok(&dir, &["import", "klipper", "printer.cfg", "-o", "delta.toml"]);
+    let nominal = std::fs::read_to_string(dir.join("delta.toml")).expect("written");
+    write(&dir, "real.toml", &real_toml(&nominal));
+    let real = real_machine();
+    (dir, real)
+}
+
 /// `pkcal export klipper --bed-mesh --mesh-smoothing none`: the profile's points are the
 /// bed's heights at the probes (re-parsed from the printed block), after the SAVE_CONFIG values; probes off a
 /// grid are refused with the file and line; other firmwares are refused.
 #[test]
 fn export_klipper_writes_the_bed_mesh_of_the_probe_residuals() {
-    let dir = folder("bed-mesh");
-    ok(&dir, &["import", "klipper", "printer.cfg", "-o", "delta.toml"]);
-    let nominal = std::fs::read_to_string(dir.join("delta.toml")).expect("written");
-    write(&dir, "real.toml", &real_toml(&nominal));
-    let real = real_machine();
+    let (dir, real) = imported_with_real("bed-mesh");
     write(&dir, "probes.csv", &probe_rows(&real, None));
     let out = ok(
         &dir,
@@ -368,11 +375,7 @@ fn mesh_probes(real: &pkcal_core::LinearDelta, csv: &str) -> Vec<pkcal_firmware:
 /// noise-free bowl stays within 1 µm of the bed at every probe.
 #[test]
 fn export_mesh_smoothing_none_is_the_interpolating_mesh_and_auto_the_default() {
-    let dir = folder("mesh-smoothing");
-    ok(&dir, &["import", "klipper", "printer.cfg", "-o", "delta.toml"]);
-    let nominal = std::fs::read_to_string(dir.join("delta.toml")).expect("written");
-    write(&dir, "real.toml", &real_toml(&nominal));
-    let real = real_machine();
+    let (dir, real) = imported_with_real("mesh-smoothing");
     let csv = probe_rows(&real, None);
     write(&dir, "probes.csv", &csv);
     let export = |extra: &[&str]| {
@@ -447,11 +450,7 @@ fn export_mesh_smoothing_none_is_the_interpolating_mesh_and_auto_the_default() {
 /// span beyond the probes is refused with the file and the limit.
 #[test]
 fn export_continues_the_mesh_over_the_print_disc() {
-    let dir = folder("mesh-extent");
-    ok(&dir, &["import", "klipper", "printer.cfg", "-o", "delta.toml"]);
-    let nominal = std::fs::read_to_string(dir.join("delta.toml")).expect("written");
-    write(&dir, "real.toml", &real_toml(&nominal));
-    let real = real_machine();
+    let (dir, real) = imported_with_real("mesh-extent");
     write(&dir, "probes.csv", &probe_rows(&real, None));
     let args = [
         "export",

@@ -78,7 +78,7 @@ impl ComponentStats {
 
     /// Statistics of the absolute value of each of K components over `items`, in two
     /// passes over them: one for the extremes and sums, one for the percentiles. Sums run
-    /// in order within fixed chunks of [`chunks::CHUNK`] items and then over the chunks in
+    /// in order within fixed chunks of 16,384 items ([`ErrorMoments::CHUNK`]) and then over the chunks in
     /// order, so the bits do not depend on threads (up to a chunk: a plain sum).
     pub fn of_components<T: Sync, const K: usize>(
         items: &[T],
@@ -107,12 +107,14 @@ impl ComponentStats {
     /// The same statistics multiplied by `factor` (for a change of unit).
     #[must_use]
     pub fn scaled(&self, factor: f64) -> Self {
+        let ComponentSummary { max, min, mean, rms } = self.summary().scaled(factor);
+        let p95 = self.p95 * factor;
         Self {
-            max: self.max * factor,
-            min: self.min * factor,
-            mean: self.mean * factor,
-            rms: self.rms * factor,
-            p95: self.p95 * factor,
+            max,
+            min,
+            mean,
+            rms,
+            p95,
         }
     }
 
