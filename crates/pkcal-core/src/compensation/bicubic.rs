@@ -70,12 +70,16 @@ impl BicubicField {
 fn cell(nodes: &[f64], uniform: Option<(f64, f64)>, v: f64) -> (usize, f64, f64) {
     let n = nodes.len();
     let i = match uniform {
-        // The float-to-int cast saturates (NaN gives 0), so the index stays in range.
-        Some((x0, inv_h)) => (((v - x0) * inv_h).floor().max(0.0) as usize).min(n - 2),
+        // The float-to-int cast truncates towards zero and saturates (below 0 and NaN give
+        // 0), so it is the floor of the non-negative cell coordinates, the index stays in
+        // range, and no `floor` is called (a library call on x86-64 without SSE4.1).
+        Some((x0, inv_h)) => (((v - x0) * inv_h) as usize).min(n - 2),
         None => nodes.partition_point(|x| *x <= v).saturating_sub(1).min(n - 2),
     };
-    let h = nodes[i + 1] - nodes[i];
-    (i, (v - nodes[i]) / h, h)
+    // One bounds check for both ends of the cell.
+    let ends = &nodes[i..i + 2];
+    let h = ends[1] - ends[0];
+    (i, (v - ends[0]) / h, h)
 }
 
 /// Cubic Hermite basis at t: (h00, h10, h01, h11).
@@ -104,15 +108,21 @@ fn hermite_slope(t: f64) -> [f64; 4] {
 }
 
 impl BicubicField {
+    /// The node data at (xs[i], ys[j]) and (xs[i + 1], ys[j]), with one bounds check.
+    #[inline]
+    fn corners(&self, i: usize, j: usize) -> &[[[f64; 4]; 2]] {
+        let first = j * self.xs.len() + i;
+        &self.nodes[first..first + 2]
+    }
+
     /// Σ over the cell's four corners of wx ⊗ wy · node data, for the value weights given
     /// (the basis or its derivative along an axis).
     #[inline]
     fn combine(&self, i: usize, j: usize, wx: &[[f64; 2]; 2], wy: &[[f64; 2]; 2]) -> Vector2<f64> {
-        let nx = self.xs.len();
         let mut out = Vector2::zeros();
         for (b, wyb) in wy.iter().enumerate() {
-            for (a, wxa) in wx.iter().enumerate() {
-                let node = &self.nodes[(j + b) * nx + i + a];
+            let corners = self.corners(i, j + b);
+            for (wxa, node) in wx.iter().zip(corners) {
                 for (k, comp) in node.iter().enumerate() {
                     out[k] += wxa[0] * wyb[0] * comp[0]
                         + wxa[1] * wyb[0] * comp[1]
@@ -155,12 +165,11 @@ impl ErrorField<2> for BicubicField {
         let (j, s, hy) = cell(&self.ys, self.uniform_y, u.y);
         let (wx, dwx) = weights(t, hx);
         let (wy, dwy) = weights(s, hy);
-        let nx = self.xs.len();
         // Value, ∂/∂x and ∂/∂y in one pass over the cell's corners.
         let mut out = [Vector2::zeros(); 3];
         for b in 0..2 {
-            for a in 0..2 {
-                let node = &self.nodes[(j + b) * nx + i + a];
+            let corners = self.corners(i, j + b);
+            for (a, node) in corners.iter().enumerate() {
                 let tensor =
                     |x: &[f64; 2], y: &[f64; 2]| [x[0] * y[0], x[1] * y[0], x[0] * y[1], x[1] * y[1]];
                 let w = [
@@ -196,5 +205,43 @@ impl ErrorField<2> for BicubicField {
             Pose::<2>::new(u.x.clamp(x0, x1), u.y.clamp(y0, y1)),
             PoseJacobian::<2>::new(inside(u.x, x0, x1), 0.0, 0.0, inside(u.y, y0, y1)),
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::cell;
+
+    /// The cell by the formula the cast replaced: floor, then the clamps.
+    fn cell_by_floor(nodes: &[f64], x0: f64, inv_h: f64, v: f64) -> usize {
+        (((v - x0) * inv_h).floor().max(0.0) as usize).min(nodes.len() - 2)
+    }
+
+    #[test]
+    fn the_cast_finds_the_cells_that_floor_found() {
+        let nodes: Vec<f64> = (0..21).map(|k| 150.0 + 20.0 * f64::from(k)).collect();
+        let (x0, inv_h) = (150.0, 1.0 / 20.0);
+        let mut values = vec![
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            -0.0,
+            0.0,
+            149.999_999_999,
+            1e300,
+            -1e300,
+        ];
+        // Every node, its neighbours one ulp away, and points in between and beyond.
+        for &x in &nodes {
+            values.extend([x, f64::from_bits(x.to_bits() - 1), f64::from_bits(x.to_bits() + 1)]);
+        }
+        values.extend((0..2000).map(|k| 100.0 + 0.2537 * f64::from(k)));
+        for v in values {
+            let (i, t, h) = cell(&nodes, Some((x0, inv_h)), v);
+            assert_eq!(i, cell_by_floor(&nodes, x0, inv_h, v), "v = {v}");
+            let want_h = nodes[i + 1] - nodes[i];
+            assert_eq!(h.to_bits(), want_h.to_bits(), "v = {v}");
+            assert_eq!(t.to_bits(), ((v - nodes[i]) / want_h).to_bits(), "v = {v}");
+        }
     }
 }
