@@ -233,7 +233,11 @@ mod tests {
         ];
         // Every node, its neighbours one ulp away, and points in between and beyond.
         for &x in &nodes {
-            values.extend([x, f64::from_bits(x.to_bits() - 1), f64::from_bits(x.to_bits() + 1)]);
+            values.extend([
+                x,
+                f64::from_bits(x.to_bits() - 1),
+                f64::from_bits(x.to_bits() + 1),
+            ]);
         }
         values.extend((0..2000).map(|k| 100.0 + 0.2537 * f64::from(k)));
         for v in values {

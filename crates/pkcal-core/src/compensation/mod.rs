@@ -23,7 +23,9 @@ use crate::prelude::*;
 pub use bicubic::BicubicField;
 pub use thin_plate::{ThinPlateField, thin_plate_kernel};
 
-use newton::{State, damped_newton, fixed_point};
+use newton::iterate;
+#[cfg(test)]
+use newton::{State, damped_newton};
 
 use nalgebra::{SMatrix, SVector};
 
@@ -261,32 +263,47 @@ where
     Mech: Mechanism<N, M>,
     F: ErrorField<M> + ?Sized,
 {
-    let g = Residual {
-        model,
-        commands: core::marker::PhantomData,
-        field,
-        target: *target,
-        outside,
-        nominal: model.is_nominal(),
-    };
-    // 1e-12 mm relative: the rounding floor of coordinates of a few hundred mm. Compared
-    // squared, so that no square root is taken per step.
-    let tolerance = 1e-12 * (1.0 + target.norm());
-    let start = State {
-        u: *target,
-        r: g.residual(target)?,
-        step_sq: f64::INFINITY,
-        previous_sq: f64::INFINITY,
-        iterations: 0,
-    };
-    let solved = match fixed_point(&g, start, tolerance * tolerance) {
-        Ok(u) => u,
-        Err(state) => damped_newton(&g, state, tolerance * tolerance)?,
+    let solved = if model.is_nominal() {
+        // `nominal` a constant here, so that the model's kinematics drop out of the
+        // nominal solve (its loads were hoisted into every solve otherwise).
+        iterate(&Residual {
+            model,
+            commands: core::marker::PhantomData,
+            field,
+            target: *target,
+            outside,
+            nominal: true,
+        })?
+    } else {
+        iterate_with_model(model, field, target, outside)?
     };
     if outside == Outside::Refuse && !field.contains(&solved) {
         return Err(CompensationError::outside(&solved));
     }
     Ok(solved)
+}
+
+/// [`solve_model_pose`]'s iteration for a model with errors of its own (a hybrid
+/// calibration), out of line: its kinematics stay out of the nominal solve.
+#[inline(never)]
+fn iterate_with_model<Mech, F, const N: usize, const M: usize>(
+    model: &Mech,
+    field: &F,
+    target: &Pose<M>,
+    outside: Outside,
+) -> Result<Pose<M>, CompensationError>
+where
+    Mech: Mechanism<N, M>,
+    F: ErrorField<M> + ?Sized,
+{
+    iterate(&Residual {
+        model,
+        commands: core::marker::PhantomData,
+        field,
+        target: *target,
+        outside,
+        nominal: false,
+    })
 }
 
 /// The command that puts the real machine on `target` according to the map (see the

@@ -23,11 +23,38 @@ pub(super) struct State<const M: usize> {
 /// Armijo's factor (1 − 10⁻⁴·t)² on |G|² for a full step (t = 1).
 pub(super) const FULL_STEP_SHRINK_SQ: f64 = (1.0 - 1e-4) * (1.0 - 1e-4);
 
+/// [`super::solve_model_pose`]'s iteration from ν = p: the fixed-point prefix, then the
+/// general loop where the prefix hands over.
+#[inline(always)]
+pub(super) fn iterate<Mech, F, const N: usize, const M: usize>(
+    g: &Residual<'_, Mech, F, N, M>,
+) -> Result<Pose<M>, CompensationError>
+where
+    Mech: Mechanism<N, M>,
+    F: ErrorField<M> + ?Sized,
+{
+    // 1e-12 mm relative: the rounding floor of coordinates of a few hundred mm. Compared
+    // squared, so that no square root is taken per step.
+    let tolerance = 1e-12 * (1.0 + g.target.norm());
+    let start = State {
+        u: g.target,
+        r: g.residual(&g.target)?,
+        step_sq: f64::INFINITY,
+        previous_sq: f64::INFINITY,
+        iterations: 0,
+    };
+    match fixed_point(g, start, tolerance * tolerance) {
+        Ok(u) => Ok(u),
+        Err(state) => damped_newton(g, state, tolerance * tolerance),
+    }
+}
+
 /// The undamped fixed-point steps ν ← ν − G(ν), while each contracts by at least 100× and
 /// decreases |G| (Armijo's condition), as for any machine's map: exactly the steps
 /// [`damped_newton`] would take there, without its bookkeeping (which cost a quarter of a
 /// compensation). `Ok(ν)` once converged; `Err(state)` where the general loop takes over.
-#[inline]
+/// Always inlined into the solve, whose loop it is.
+#[inline(always)]
 pub(super) fn fixed_point<Mech, F, const N: usize, const M: usize>(
     g: &Residual<'_, Mech, F, N, M>,
     mut s: State<M>,

@@ -344,3 +344,67 @@ fn the_fixed_point_prefix_takes_exactly_the_general_loops_steps() {
         }
     }
 }
+
+#[test]
+fn every_outside_policy_takes_the_general_loops_steps() {
+    // The solve dispatches on the model (nominal or not) before iterating: under each
+    // policy, for targets inside and beyond the region, its bits are the general loop's.
+    let real = Scissor::paper_2015();
+    let nominal = real.to_nominal();
+    for s in [
+        [[1e-3, -2e-3], [5e-4, 1e-3]],
+        [[0.3, -0.1], [0.2, 0.4]],
+        [[-1.6, 0.3], [0.2, -1.7]],
+    ] {
+        let field = linear_field(s, [0.5, -0.7]);
+        for model in [&nominal, &real] {
+            for outside in [Outside::Refuse, Outside::Clamp, Outside::Extrapolate] {
+                for k in 0..30 {
+                    // [60, 540] × [110, 490]: beyond [100, 500] × [150, 450] on every side.
+                    let target =
+                        Pose::<2>::new(60.0 + 480.0 * weyl(k, 0.618), 110.0 + 380.0 * weyl(k, 0.414));
+                    let g = Residual {
+                        model,
+                        commands: core::marker::PhantomData,
+                        field: &field,
+                        target,
+                        outside,
+                        nominal: model.is_nominal(),
+                    };
+                    let tolerance = 1e-12 * (1.0 + target.norm());
+                    let general = g
+                        .residual(&target)
+                        .map_err(CompensationError::from)
+                        .and_then(|r| {
+                            let start = State {
+                                u: target,
+                                r,
+                                step_sq: f64::INFINITY,
+                                previous_sq: f64::INFINITY,
+                                iterations: 0,
+                            };
+                            damped_newton(&g, start, tolerance * tolerance)
+                        });
+                    let general = general.and_then(|u| {
+                        if outside == Outside::Refuse && !field.contains(&u) {
+                            Err(CompensationError::outside(&u))
+                        } else {
+                            Ok(u)
+                        }
+                    });
+                    let solved = solve_model_pose(model, &field, &target, outside);
+                    let bits = |r: &Result<Pose<2>, CompensationError>| {
+                        r.as_ref()
+                            .map(|u| [u.x.to_bits(), u.y.to_bits()])
+                            .map_err(Clone::clone)
+                    };
+                    assert_eq!(
+                        bits(&solved),
+                        bits(&general),
+                        "slope {s:?}, {outside:?}, target {target}"
+                    );
+                }
+            }
+        }
+    }
+}
