@@ -18,8 +18,10 @@ pub struct BicubicField {
     // that the cell is found by one multiplication instead of a binary search.
     uniform_x: Option<(f64, f64)>,
     uniform_y: Option<(f64, f64)>,
-    // nodes[j * nx + i] = [component][f, fx, fy, fxy] at (xs[i], ys[j]).
-    nodes: Vec<[[f64; 4]; 2]>,
+    // nodes[j * nx + i] = [f, fx, fy, fxy][component] at (xs[i], ys[j]): the two
+    // components of each datum side by side, so that a patch sums both in one vector
+    // operation per term (the layout `new` takes needed a shuffle for each).
+    nodes: Vec<[[f64; 2]; 4]>,
 }
 
 impl BicubicField {
@@ -47,7 +49,10 @@ impl BicubicField {
             uniform_y: uniform(&ys),
             xs,
             ys,
-            nodes,
+            nodes: nodes
+                .iter()
+                .map(|[x, y]| core::array::from_fn(|m| [x[m], y[m]]))
+                .collect(),
         })
     }
 
@@ -110,7 +115,7 @@ fn hermite_slope(t: f64) -> [f64; 4] {
 impl BicubicField {
     /// The node data at (xs[i], ys[j]) and (xs[i + 1], ys[j]), with one bounds check.
     #[inline]
-    fn corners(&self, i: usize, j: usize) -> &[[[f64; 4]; 2]] {
+    fn corners(&self, i: usize, j: usize) -> &[[[f64; 2]; 4]] {
         let first = j * self.xs.len() + i;
         &self.nodes[first..first + 2]
     }
@@ -123,11 +128,9 @@ impl BicubicField {
         for (b, wyb) in wy.iter().enumerate() {
             let corners = self.corners(i, j + b);
             for (wxa, node) in wx.iter().zip(corners) {
-                for (k, comp) in node.iter().enumerate() {
-                    out[k] += wxa[0] * wyb[0] * comp[0]
-                        + wxa[1] * wyb[0] * comp[1]
-                        + wxa[0] * wyb[1] * comp[2]
-                        + wxa[1] * wyb[1] * comp[3];
+                let w = [wxa[0] * wyb[0], wxa[1] * wyb[0], wxa[0] * wyb[1], wxa[1] * wyb[1]];
+                for k in 0..2 {
+                    out[k] += w[0] * node[0][k] + w[1] * node[1][k] + w[2] * node[2][k] + w[3] * node[3][k];
                 }
             }
         }
@@ -177,9 +180,10 @@ impl ErrorField<2> for BicubicField {
                     tensor(&dwx[a], &wy[b]),
                     tensor(&wx[a], &dwy[b]),
                 ];
-                for (k, comp) in node.iter().enumerate() {
-                    for (o, wk) in out.iter_mut().zip(&w) {
-                        o[k] += wk[0] * comp[0] + wk[1] * comp[1] + wk[2] * comp[2] + wk[3] * comp[3];
+                for (o, wk) in out.iter_mut().zip(&w) {
+                    for k in 0..2 {
+                        o[k] +=
+                            wk[0] * node[0][k] + wk[1] * node[1][k] + wk[2] * node[2][k] + wk[3] * node[3][k];
                     }
                 }
             }
@@ -210,7 +214,74 @@ impl ErrorField<2> for BicubicField {
 
 #[cfg(test)]
 mod tests {
-    use super::cell;
+    use super::{BicubicField, ErrorField, Pose, cell, hermite, weights};
+
+    /// The patch sums as written before the nodes were stored component by component:
+    /// value, ∂/∂x, ∂/∂y from the node data in the layout `new` takes.
+    fn reference(xs: &[f64], ys: &[f64], nodes: &[[[f64; 4]; 2]], u: Pose<2>) -> [[f64; 2]; 3] {
+        let locate = |v: &[f64], p: f64| {
+            let i = cell_by_floor(v, v[0], 1.0 / (v[1] - v[0]), p);
+            (i, (p - v[i]) / (v[i + 1] - v[i]), v[i + 1] - v[i])
+        };
+        let ((i, t, hx), (j, s, hy)) = (locate(xs, u.x), locate(ys, u.y));
+        let (bt, bs) = (hermite(t), hermite(s));
+        let wx = [[bt[0], bt[1] * hx], [bt[2], bt[3] * hx]];
+        let wy = [[bs[0], bs[1] * hy], [bs[2], bs[3] * hy]];
+        let ((wxj, dwx), (wyj, dwy)) = (weights(t, hx), weights(s, hy));
+        let mut out = [[0.0; 2]; 3];
+        for b in 0..2 {
+            for a in 0..2 {
+                let node = &nodes[(j + b) * xs.len() + i + a];
+                for (k, comp) in node.iter().enumerate() {
+                    let sum = |x: &[f64; 2], y: &[f64; 2]| {
+                        x[0] * y[0] * comp[0]
+                            + x[1] * y[0] * comp[1]
+                            + x[0] * y[1] * comp[2]
+                            + x[1] * y[1] * comp[3]
+                    };
+                    out[0][k] += sum(&wx[a], &wy[b]);
+                    out[1][k] += sum(&dwx[a], &wyj[b]);
+                    out[2][k] += sum(&wxj[a], &dwy[b]);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn patches_sum_to_the_bits_of_the_node_layout_given() {
+        let xs: Vec<f64> = (0..9).map(|k| 150.0 + 45.0 * f64::from(k)).collect();
+        let ys: Vec<f64> = (0..7).map(|k| 200.0 + 33.0 * f64::from(k)).collect();
+        let datum = |k: usize, m: usize| ((k * 4 + m) as f64 * 0.618_034).sin() * 10f64.powi(-(m as i32) - 2);
+        let nodes: Vec<[[f64; 4]; 2]> = (0..xs.len() * ys.len())
+            .map(|k| {
+                [
+                    core::array::from_fn(|m| datum(2 * k, m)),
+                    core::array::from_fn(|m| datum(2 * k + 1, m)),
+                ]
+            })
+            .collect();
+        let field = BicubicField::new(xs.clone(), ys.clone(), nodes.clone()).expect("valid");
+        for k in 0..500 {
+            // Inside and up to 60 mm beyond every edge.
+            let u = Pose::<2>::new(
+                90.0 + 480.0 * ((k as f64 * 0.618_034) % 1.0),
+                140.0 + 318.0 * ((k as f64 * 0.414_214) % 1.0),
+            );
+            let want = reference(&xs, &ys, &nodes, u);
+            let (value, jacobian) = field.error_and_jacobian(&u);
+            let bits = |v: [f64; 2]| v.map(f64::to_bits);
+            assert_eq!(bits([field.error(&u).x, field.error(&u).y]), bits(want[0]), "{u}");
+            assert_eq!(bits([value.x, value.y]), bits(want[0]), "{u}");
+            for (l, column) in want[1..].iter().enumerate() {
+                assert_eq!(
+                    bits([jacobian[(0, l)], jacobian[(1, l)]]),
+                    bits(*column),
+                    "{u}, d/du{l}"
+                );
+            }
+        }
+    }
 
     /// The cell by the formula the cast replaced: floor, then the clamps.
     fn cell_by_floor(nodes: &[f64], x0: f64, inv_h: f64, v: f64) -> usize {
