@@ -75,10 +75,12 @@ impl BicubicField {
 fn cell(nodes: &[f64], uniform: Option<(f64, f64)>, v: f64) -> (usize, f64, f64) {
     let n = nodes.len();
     let i = match uniform {
-        // The float-to-int cast truncates towards zero and saturates (below 0 and NaN give
-        // 0), so it is the floor of the non-negative cell coordinates, the index stays in
-        // range, and no `floor` is called (a library call on x86-64 without SSE4.1).
-        Some((x0, inv_h)) => (((v - x0) * inv_h) as usize).min(n - 2),
+        // The float-to-int cast truncates towards zero and saturates (NaN gives 0), so with
+        // the clamp below 0 it is the floor of the non-negative cell coordinates, the index
+        // stays in range, and no `floor` is called (a library call on x86-64 without
+        // SSE4.1). Through i64: one conversion instruction, where one to usize takes two
+        // and their selection (the index, at most n − 2 < 2⁶³, is the same).
+        Some((x0, inv_h)) => ((((v - x0) * inv_h) as i64).max(0) as usize).min(n - 2),
         None => nodes.partition_point(|x| *x <= v).saturating_sub(1).min(n - 2),
     };
     // One bounds check for both ends of the cell.
