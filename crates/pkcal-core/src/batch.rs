@@ -127,7 +127,8 @@ pub fn par_ideal_inverse<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
 }
 
 /// Real forward kinematics of commands (N actuator slices) into poses (M coordinate
-/// slices).
+/// slices): [`Mechanism::forward_batch`], the mechanism's batch kernel (the scalar loop,
+/// or a lane-parallel kernel with the same bits, as the scissor's).
 ///
 /// # Errors
 /// The first failing command, by index.
@@ -137,9 +138,9 @@ pub fn par_ideal_inverse<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
 pub fn forward<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
     mechanism: &Mech,
     commands: [&[f64]; N],
-    mut poses: [&mut [f64]; M],
+    poses: [&mut [f64]; M],
 ) -> Result<(), BatchError<KinematicsError>> {
-    each(&commands, &mut poses, |q| mechanism.forward(&q))
+    mechanism.forward_batch(commands, poses)
 }
 
 /// [`forward`] over rayon's threads, in chunks of [`CHUNK`] commands.
@@ -155,7 +156,55 @@ pub fn par_forward<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
     commands: [&[f64]; N],
     poses: [&mut [f64]; M],
 ) -> Result<(), BatchError<KinematicsError>> {
-    par_each(&commands, poses, |i, o| each(i, o, |q| mechanism.forward(&q)))
+    par_each(&commands, poses, |i, o| {
+        mechanism.forward_batch(*i, o.each_mut().map(|s| &mut **s))
+    })
+}
+
+/// Real forward kinematics of commands given row by row into poses row by row:
+/// [`Mechanism::forward_rows`], the layout of a row-major (n, N) array (NumPy's, C's):
+/// `commands` holds n·N values (N a row), `poses` receives n·M (M a row).
+///
+/// # Errors
+/// The first failing command, by row index.
+///
+/// # Panics
+/// When the lengths are not n·N and n·M for one n (a programming error).
+pub fn forward_rows<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mechanism: &Mech,
+    commands: &[f64],
+    poses: &mut [f64],
+) -> Result<(), BatchError<KinematicsError>> {
+    mechanism.forward_rows(commands, poses)
+}
+
+/// [`forward_rows`] over rayon's threads, in chunks of [`CHUNK`] rows.
+///
+/// # Errors
+/// The failing command of lowest row index.
+///
+/// # Panics
+/// When the lengths are not n·N and n·M for one n (a programming error).
+#[cfg(feature = "parallel")]
+pub fn par_forward_rows<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mechanism: &Mech,
+    commands: &[f64],
+    poses: &mut [f64],
+) -> Result<(), BatchError<KinematicsError>> {
+    use rayon::prelude::*;
+    check_rows::<N, M>(commands.len(), poses.len());
+    let results: Vec<Result<(), BatchError<KinematicsError>>> = commands
+        .par_chunks(CHUNK * N)
+        .zip(poses.par_chunks_mut(CHUNK * M))
+        .enumerate()
+        .map(|(c, (ins, outs))| {
+            mechanism.forward_rows(ins, outs).map_err(|e| BatchError {
+                index: c * CHUNK + e.index,
+                source: e.source,
+            })
+        })
+        .collect();
+    results.into_iter().collect()
 }
 
 /// Compensation of targets (M coordinate slices) into commands (N actuator slices) with a
@@ -204,6 +253,41 @@ where
     par_each(&targets, commands, |i, o| {
         each(i, o, |p| compensate_one(model, field, &p, outside))
     })
+}
+
+/// The scalar loop of [`Mechanism::forward_batch`]: [`Mechanism::forward`] pose after pose.
+pub(crate) fn forward_each<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mechanism: &Mech,
+    commands: [&[f64]; N],
+    mut poses: [&mut [f64]; M],
+) -> Result<(), BatchError<KinematicsError>> {
+    each(&commands, &mut poses, |q| mechanism.forward(&q))
+}
+
+/// The scalar loop of [`Mechanism::forward_rows`]: [`Mechanism::forward`] row after row.
+pub(crate) fn forward_rows_each<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mechanism: &Mech,
+    commands: &[f64],
+    poses: &mut [f64],
+) -> Result<(), BatchError<KinematicsError>> {
+    check_rows::<N, M>(commands.len(), poses.len());
+    let rows = commands.chunks_exact(N).zip(poses.chunks_exact_mut(M));
+    for (index, (q, p)) in rows.enumerate() {
+        let pose = mechanism
+            .forward(&nalgebra::SVector::<f64, N>::from_column_slice(q))
+            .map_err(|source| BatchError { index, source })?;
+        p.copy_from_slice(pose.as_slice());
+    }
+    Ok(())
+}
+
+/// Panics unless `inputs` and `outputs` values are n rows of N and of M values.
+pub(crate) fn check_rows<const N: usize, const M: usize>(inputs: usize, outputs: usize) {
+    const { assert!(N > 0 && M > 0, "a mechanism has actuators and pose coordinates") };
+    assert!(
+        inputs % N == 0 && outputs % M == 0 && inputs / N == outputs / M,
+        "batch rows: {inputs} input values in rows of {N} and {outputs} output values in rows of {M} are not one number of rows"
+    );
 }
 
 #[cfg(test)]

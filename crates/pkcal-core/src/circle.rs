@@ -45,6 +45,45 @@ pub fn intersect(
     ))
 }
 
+/// [`intersect`] on `L` independent pairs of centres with the same radii: lane `i` gives
+/// `intersect((u[0][i], u[1][i]), (v[0][i], v[1][i]), r1, r2)`. Each lane runs the same
+/// IEEE operations in the same order as [`intersect`] (no fused multiply-add), so a lane
+/// whose circles meet is bit-identical to it; the lanes are plain loops over arrays, which
+/// the compiler turns into vector instructions (two lanes to an SSE2 register).
+///
+/// The flag is whether every lane passes [`intersect`]'s two tests (L > 0, h² ≥ 0), i.e.
+/// whether [`intersect`] succeeds on every lane; where it is `false` the failing lanes'
+/// values are meaningless (NaN or not) and the caller must run [`intersect`] for the
+/// error.
+#[inline(always)]
+#[must_use]
+pub fn intersect_lanes<const L: usize>(
+    u: &[[f64; L]; 2],
+    v: &[[f64; L]; 2],
+    r1: f64,
+    r2: f64,
+) -> ([[f64; L]; 2], bool) {
+    // (r1² − r2²) + L², as `intersect` evaluates r1 * r1 - r2 * r2 + len_sq.
+    let radii = r1 * r1 - r2 * r2;
+    let mut out = [[0.0; L]; 2];
+    let mut ok = true;
+    for i in 0..L {
+        let (dx, dy) = (v[0][i] - u[0][i], v[1][i] - u[1][i]);
+        // nalgebra's norm_squared of a 2-vector: dx·dx + dy·dy.
+        let len_sq = dx * dx + dy * dy;
+        let len = len_sq.sqrt();
+        let a = (radii + len_sq) / (2.0 * len);
+        let h_sq = (r1 - a) * (r1 + a);
+        let h = h_sq.sqrt();
+        let inv = 1.0 / len;
+        out[0][i] = u[0][i] + (a * dx + h * dy) * inv;
+        out[1][i] = u[1][i] + (a * dy - h * dx) * inv;
+        // `&`, not `&&`: no branch per lane.
+        ok &= (len > 0.0) & (h_sq >= 0.0);
+    }
+    (out, ok)
+}
+
 /// Tangent of the intersection point `x = intersect(u, v, r1, r2)`: from
 /// |x − u|² = r1² and |x − v|² = r2², (x − u)ᵀ(dx − du) = r1 dr1 and
 /// (x − v)ᵀ(dx − dv) = r2 dr2, a 2×2 linear system for dx.

@@ -6,6 +6,7 @@ use crate::prelude::*;
 use nalgebra::{DMatrix, SMatrix, SVector};
 
 use crate::KinematicsError;
+use crate::batch::BatchError;
 
 /// Actuator inputs of a mechanism with N actuators, mm.
 pub type Command<const N: usize> = SVector<f64, N>;
@@ -80,6 +81,40 @@ pub trait Mechanism<const N: usize, const M: usize>: Clone + Send + Sync {
     /// # Errors
     /// [`KinematicsError::CannotAssemble`] when the links cannot close.
     fn forward(&self, command: &Command<N>) -> Result<Pose<M>, KinematicsError>;
+
+    /// [`Mechanism::forward`] of a batch: commands as N slices (one per actuator, structure
+    /// of arrays) into poses as M slices. Every pose is bit-identical to the scalar call's;
+    /// on a failure, the error is the scalar call's at the lowest failing index, and the
+    /// poses before that index are written (those after it are unspecified).
+    ///
+    /// The default is the scalar loop; a mechanism overrides it with a faster kernel that
+    /// keeps that contract (the scissor computes several poses at once, lane by lane).
+    ///
+    /// # Errors
+    /// The first failing command, by index, with the error of [`Mechanism::forward`].
+    ///
+    /// # Panics
+    /// When the slices differ in length (a programming error).
+    fn forward_batch(
+        &self,
+        commands: [&[f64]; N],
+        poses: [&mut [f64]; M],
+    ) -> Result<(), BatchError<KinematicsError>> {
+        crate::batch::forward_each(self, commands, poses)
+    }
+
+    /// [`Mechanism::forward_batch`] with commands and poses row by row, the layout of a
+    /// row-major (n, N) array: `commands` holds n·N values (N a row), `poses` receives n·M
+    /// (M a row); the same contract, with row indices.
+    ///
+    /// # Errors
+    /// The first failing command, by index, with the error of [`Mechanism::forward`].
+    ///
+    /// # Panics
+    /// When the lengths are not n·N and n·M for one n (a programming error).
+    fn forward_rows(&self, commands: &[f64], poses: &mut [f64]) -> Result<(), BatchError<KinematicsError>> {
+        crate::batch::forward_rows_each(self, commands, poses)
+    }
 
     /// ∂pose/∂command of the real machine, an M×N matrix.
     ///

@@ -4,6 +4,7 @@
 mod geometry;
 mod inverse;
 pub mod kind;
+mod lanes;
 
 #[cfg(not(feature = "std"))]
 use crate::prelude::*;
@@ -11,9 +12,11 @@ pub use geometry::COMMAND_TOLERANCE;
 
 pub use geometry::Geometry;
 pub use inverse::InverseSolutions;
+pub use lanes::LANES;
 
 use nalgebra::{DMatrix, Matrix2, SMatrix, Vector2};
 
+use crate::batch::BatchError;
 use crate::circle::{intersect, intersect_tangent};
 use crate::mechanism::{Command, Mechanism, NewtonOptions, Pose};
 use crate::{InvalidModel, KinematicsError};
@@ -359,6 +362,21 @@ impl Mechanism<2, 2> for Scissor {
     #[inline(always)]
     fn forward(&self, command: &Command<2>) -> Result<Pose<2>, KinematicsError> {
         Ok(self.pivots(command.x, command.y)?[5])
+    }
+
+    /// [`Scissor::forward_lanes`] on groups of [`LANES`] poses (bit-identical to the scalar
+    /// loop; a group with a failing lane runs the scalar loop for its error).
+    fn forward_batch(
+        &self,
+        commands: [&[f64]; 2],
+        poses: [&mut [f64]; 2],
+    ) -> Result<(), BatchError<KinematicsError>> {
+        self.forward_batch_lanes(commands, poses)
+    }
+
+    /// As [`Mechanism::forward_batch`], on rows.
+    fn forward_rows(&self, commands: &[f64], poses: &mut [f64]) -> Result<(), BatchError<KinematicsError>> {
+        self.forward_rows_lanes(commands, poses)
     }
 
     fn jacobian(&self, command: &Command<2>) -> Result<SMatrix<f64, 2, 2>, KinematicsError> {
