@@ -17,9 +17,11 @@ use crate::circle::intersect_lanes;
 
 use super::Scissor;
 
-/// Poses computed at once by the batch kernels: four, two SSE2 registers of two, so that
-/// two independent chains of packed square roots and divisions overlap.
-pub const LANES: usize = 4;
+/// Poses computed at once by the batch kernels: eight, four SSE2 registers of two, so that
+/// four independent chains of packed square roots and divisions overlap. (In the
+/// `batch4096` bench, alternated under load, 8 lanes took 47–67 µs per 4096 poses against
+/// 81–85 µs for 4 and 131–186 µs for the scalar loop.)
+pub const LANES: usize = 8;
 
 impl Scissor {
     /// The real forward kinematics of `L` commands at once: `Some([x, y])` (mm), lane `i`

@@ -1,8 +1,10 @@
 //! Vectorised kinematics over rows of an (n, width) array, written straight into the
-//! caller's row-major output: the per-pose kernels (`Mechanism::forward`, `ideal_inverse`,
-//! … — what `pkcal_core::batch` loops over, column by column) row by row, over rayon's
-//! threads in the batch kernels' chunks of [`CHUNK`] rows. Every row equals the scalar call
-//! bit for bit, and a failure names the lowest failing row.
+//! caller's row-major output: the real forward kinematics through the mechanism's batch
+//! kernel on rows (`Mechanism::forward_rows`, lane-parallel for the scissor), the other
+//! per-pose kernels (`ideal_inverse`, … — what `pkcal_core::batch` loops over, column by
+//! column) row by row; over rayon's threads in the batch kernels' chunks of [`CHUNK`] rows.
+//! Every row equals the scalar call bit for bit, and a failure names the lowest failing
+//! row.
 
 use numpy::ndarray::ArrayView2;
 use pkcal_core::batch::CHUNK;
@@ -122,10 +124,11 @@ fn run_on<Mech: RealInverse<N, M>, const N: usize, const M: usize>(
     rows(out, width, options.nan, row)
 }
 
-/// The fast path of `forward` and `ideal_inverse` (the batch kernels' loop, one pose after
-/// the other, with the CLI's checks fused in): each row's result written straight into
-/// `out`. `false` for another op and when a row fails: the row path then computes every
-/// row again and words the lowest failure (the values are the same either way).
+/// The fast path of `forward` (the mechanism's batch kernel on rows, after the CLI's checks
+/// of the chunk) and `ideal_inverse` (the batch kernels' loop, one pose after the other,
+/// with the CLI's checks fused in): each row's result written straight into `out`. `false`
+/// for another op and when a row fails: the row path then computes every row again and
+/// words the lowest failure (the values are the same either way).
 fn kernel_path<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
     mech: &Mech,
     op: Op,
@@ -135,11 +138,10 @@ fn kernel_path<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
 ) -> bool {
     // One loop with the checks and one without: no test of `check` per pose.
     match (op, check) {
-        (Op::Forward, false) => fill::<N, M>(input, out, |q| mech.forward(q).ok()),
-        (Op::Forward, true) => fill::<N, M>(input, out, |q| {
-            mech.check_command(q).ok()?;
-            mech.forward(q).ok()
-        }),
+        (Op::Forward, false) => forward_rows::<Mech, N, M>(mech, input, out, |_| true),
+        (Op::Forward, true) => {
+            forward_rows::<Mech, N, M>(mech, input, out, |q| mech.check_command(q).is_ok())
+        }
         (Op::IdealInverse, false) => fill::<M, N>(input, out, |p| mech.ideal_inverse(p).ok()),
         (Op::IdealInverse, true) => fill::<M, N>(input, out, |p| {
             mech.check_pose(p).ok()?;
@@ -148,6 +150,29 @@ fn kernel_path<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
         }),
         _ => false,
     }
+}
+
+/// The real forward kinematics of every row into `out` with the mechanism's batch kernel,
+/// [`Mechanism::forward_rows`] (the scissor's computes several rows at once, bit-identical
+/// to [`Mechanism::forward`]), over rayon's threads in chunks of [`CHUNK`] rows, once
+/// `admit` has accepted every row of the chunk; `false` where a row is refused or fails. A
+/// non-contiguous input goes row by row through [`Mechanism::forward`].
+fn forward_rows<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mech: &Mech,
+    input: &ArrayView2<'_, f64>,
+    out: &mut [f64],
+    admit: impl Fn(&SVector<f64, N>) -> bool + Sync,
+) -> bool {
+    let Some(rows) = input.as_slice() else {
+        return fill::<N, M>(input, out, |q| admit(q).then(|| mech.forward(q).ok()).flatten());
+    };
+    rows.par_chunks(CHUNK * N)
+        .zip(out.par_chunks_mut(CHUNK * M))
+        .all(|(ins, outs)| {
+            ins.chunks_exact(N)
+                .all(|q| admit(&SVector::<f64, N>::from_column_slice(q)))
+                && mech.forward_rows(ins, outs).is_ok()
+        })
 }
 
 /// `f` on every row of `input` (I values) into `out` (O values a row), over rayon's
