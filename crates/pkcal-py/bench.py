@@ -3,8 +3,9 @@
 Three ways, on the same commands of each kind (the paper-2015 scissor with the paper's
 errors; the default linear delta and Stewart platform with random errors of typical size):
 
-1. pkcal from Python, `Machine.forward` (the per-pose kernels, without the GIL, on
-   rayon's threads), with check=False (the bare kinematics, as the kernel), with
+1. pkcal from Python, `Machine.forward` (the batch kernel on rows,
+   `Mechanism::forward_rows`, lane-parallel for the scissor, without the GIL, on rayon's
+   threads), with check=False (the bare kinematics, as the kernel), with
    check=False into a reused `out=` array (as the kernel's timing reuses its output), and
    check=True (each command checked against the workspace first, as `pkcal fk`);
 2. the Rust batch kernel itself, `pkcal_core::batch::par_forward` (and the sequential
