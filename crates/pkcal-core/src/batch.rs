@@ -290,6 +290,94 @@ pub(crate) fn check_rows<const N: usize, const M: usize>(inputs: usize, outputs:
     );
 }
 
+/// The outcome of a forward batch: the bits of the poses before the first failure (row by
+/// row), and that failure's index and error (its `Debug` form, which prints every field).
+#[cfg(any(test, feature = "testing"))]
+type Outcome = (Vec<u64>, Option<(usize, String)>);
+
+/// Asserts that every forward batch entry point ([`Mechanism::forward_batch`],
+/// [`Mechanism::forward_rows`], [`forward`], [`forward_rows`], and with `parallel`
+/// [`par_forward`], [`par_forward_rows`]) gives on `commands` what the scalar loop of
+/// [`Mechanism::forward`] gives: the same bits for every pose before the first failure, and
+/// the same first failure (index and error). For the conformance suite (`testing`).
+///
+/// # Panics
+/// On the first entry point that differs, naming it, `what` and the batch size.
+#[cfg(any(test, feature = "testing"))]
+pub fn assert_forward_batches_equal_scalar<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mechanism: &Mech,
+    commands: &[crate::Command<N>],
+    what: &str,
+) {
+    let n = commands.len();
+    let mut expected: Outcome = (Vec::new(), None);
+    for (index, q) in commands.iter().enumerate() {
+        match mechanism.forward(q) {
+            Ok(p) => expected.0.extend(p.iter().map(|v| v.to_bits())),
+            Err(e) => {
+                expected.1 = Some((index, format!("{e:?}")));
+                break;
+            }
+        }
+    }
+    let columns: [Vec<f64>; N] = core::array::from_fn(|k| commands.iter().map(|q| q[k]).collect());
+    let rows: Vec<f64> = commands.iter().flat_map(|q| q.iter().copied()).collect();
+    let ins: [&[f64]; N] = core::array::from_fn(|k| columns[k].as_slice());
+    let mut outs: [Vec<f64>; M] = core::array::from_fn(|_| vec![0.0; n]);
+    let mut out_rows = vec![0.0; n * M];
+    let mut got: Vec<(&str, Outcome)> = Vec::new();
+    let r = mechanism.forward_batch(ins, outs.each_mut().map(Vec::as_mut_slice));
+    got.push(("Mechanism::forward_batch", column_outcome(r, n, &outs)));
+    let r = forward(mechanism, ins, outs.each_mut().map(Vec::as_mut_slice));
+    got.push(("batch::forward", column_outcome(r, n, &outs)));
+    let r = mechanism.forward_rows(&rows, &mut out_rows);
+    got.push(("Mechanism::forward_rows", row_outcome::<M>(r, n, &out_rows)));
+    let r = forward_rows(mechanism, &rows, &mut out_rows);
+    got.push(("batch::forward_rows", row_outcome::<M>(r, n, &out_rows)));
+    #[cfg(feature = "parallel")]
+    {
+        let r = par_forward(mechanism, ins, outs.each_mut().map(Vec::as_mut_slice));
+        got.push(("batch::par_forward", column_outcome(r, n, &outs)));
+        let r = par_forward_rows(mechanism, &rows, &mut out_rows);
+        got.push(("batch::par_forward_rows", row_outcome::<M>(r, n, &out_rows)));
+    }
+    for (name, outcome) in got {
+        assert_eq!(
+            outcome.1, expected.1,
+            "{what}, n = {n}: {name}: the first failure differs from the scalar loop's"
+        );
+        assert!(
+            outcome.0 == expected.0,
+            "{what}, n = {n}: {name}: the poses differ from the scalar calls' bits"
+        );
+    }
+}
+
+#[cfg(any(test, feature = "testing"))]
+fn column_outcome<const M: usize>(
+    result: Result<(), BatchError<KinematicsError>>,
+    n: usize,
+    outs: &[Vec<f64>; M],
+) -> Outcome {
+    let failure = result.err().map(|e| (e.index, format!("{:?}", e.source)));
+    let upto = failure.as_ref().map_or(n, |f| f.0);
+    let bits = (0..upto)
+        .flat_map(|i| outs.iter().map(move |c| c[i].to_bits()))
+        .collect();
+    (bits, failure)
+}
+
+#[cfg(any(test, feature = "testing"))]
+fn row_outcome<const M: usize>(
+    result: Result<(), BatchError<KinematicsError>>,
+    n: usize,
+    out: &[f64],
+) -> Outcome {
+    let failure = result.err().map(|e| (e.index, format!("{:?}", e.source)));
+    let upto = failure.as_ref().map_or(n, |f| f.0);
+    (out[..upto * M].iter().map(|v| v.to_bits()).collect(), failure)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -149,11 +149,8 @@ mod tests {
     use alloc::string::String;
     use alloc::vec::Vec;
 
-    /// The scalar loop, written out here (not `batch`'s): the bits of the poses computed
-    /// before the first failure, and that failure's index and error.
-    type Outcome = (Vec<u64>, Option<(usize, String)>);
-
-    fn scalar(m: &Scissor, d1: &[f64], d2: &[f64]) -> Outcome {
+    /// The bits and first failure of the scalar loop, written out here.
+    fn scalar(m: &Scissor, d1: &[f64], d2: &[f64]) -> (Vec<u64>, Option<(usize, String)>) {
         let mut bits = Vec::new();
         for (k, (a, b)) in d1.iter().zip(d2).enumerate() {
             match m.forward(&Command::<2>::new(*a, *b)) {
@@ -164,55 +161,15 @@ mod tests {
         (bits, None)
     }
 
-    /// What a batch entry point gave, as an [`Outcome`]: the rows before the failure.
-    fn outcome(result: Result<(), BatchError<KinematicsError>>, x: &[f64], y: &[f64]) -> Outcome {
-        let failure = result.err().map(|e| (e.index, alloc::format!("{:?}", e.source)));
-        let upto = failure.as_ref().map_or(x.len(), |f| f.0);
-        let bits = x[..upto]
-            .iter()
-            .zip(&y[..upto])
-            .flat_map(|(a, b)| [a.to_bits(), b.to_bits()])
-            .collect();
-        (bits, failure)
-    }
-
-    /// Every batch entry point against the scalar loop: the same bits, the same first
-    /// failure (index and error).
+    /// Every batch entry point against the scalar loop (`batch`'s check, which every kind
+    /// can run).
     fn assert_batches_equal_scalar(m: &Scissor, d1: &[f64], d2: &[f64], what: &str) {
-        let expected = scalar(m, d1, d2);
-        let n = d1.len();
-        let rows: Vec<f64> = d1.iter().zip(d2).flat_map(|(a, b)| [*a, *b]).collect();
-        let mut got: Vec<(&str, Outcome)> = Vec::new();
-        let (mut x, mut y) = (alloc::vec![0.0; n], alloc::vec![0.0; n]);
-        let r = m.forward_batch([d1, d2], [&mut x, &mut y]);
-        got.push(("forward_batch", outcome(r, &x, &y)));
-        let r = crate::batch::forward(m, [d1, d2], [&mut x, &mut y]);
-        got.push(("batch::forward", outcome(r, &x, &y)));
-        let mut out = alloc::vec![0.0; 2 * n];
-        let split = |out: &[f64]| -> (Vec<f64>, Vec<f64>) {
-            (
-                out.iter().step_by(2).copied().collect(),
-                out.iter().skip(1).step_by(2).copied().collect(),
-            )
-        };
-        let r = m.forward_rows(&rows, &mut out);
-        let (x2, y2) = split(&out);
-        got.push(("forward_rows", outcome(r, &x2, &y2)));
-        #[cfg(feature = "parallel")]
-        {
-            let r = crate::batch::par_forward(m, [d1, d2], [&mut x, &mut y]);
-            got.push(("par_forward", outcome(r, &x, &y)));
-            let r = crate::batch::par_forward_rows(m, &rows, &mut out);
-            let (x2, y2) = split(&out);
-            got.push(("par_forward_rows", outcome(r, &x2, &y2)));
-        }
-        for (name, o) in got {
-            assert_eq!(o.1, expected.1, "{what}, n = {n}: {name}: the first failure");
-            assert!(
-                o.0 == expected.0,
-                "{what}, n = {n}: {name}: the poses differ from the scalar calls"
-            );
-        }
+        let commands: Vec<Command<2>> = d1
+            .iter()
+            .zip(d2)
+            .map(|(a, b)| Command::<2>::new(*a, *b))
+            .collect();
+        crate::batch::assert_forward_batches_equal_scalar(m, &commands, what);
     }
 
     /// Commands across the workspace and beyond: strokes overshot by half their width, gaps
