@@ -102,7 +102,7 @@ impl Scissor {
 
     /// [`crate::Mechanism::forward_rows`] of the scissor: blocks of [`BLOCK`] rows split into
     /// columns, [`Scissor::forward_batch_lanes`] on them, and the poses joined into rows.
-    /// (Gathering each group's four commands from the rows straight into the kernel's
+    /// (Gathering each group's [`LANES`] commands from the rows straight into the kernel's
     /// registers would load what was just stored in halves, which stalls the load.)
     pub(super) fn forward_rows_lanes(
         &self,
