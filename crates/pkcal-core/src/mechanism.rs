@@ -135,6 +135,18 @@ pub trait Mechanism<const N: usize, const M: usize>: Clone + Send + Sync {
     /// [`KinematicsError::OutsideWorkspace`] naming the first limit broken and by how much.
     fn check_command(&self, command: &Command<N>) -> Result<(), KinematicsError>;
 
+    /// Whether every command of a batch given row by row (N values a row) passes
+    /// [`Mechanism::check_command`], for a batch that checks its commands before
+    /// [`Mechanism::forward_rows`]. The default checks row by row; a mechanism may
+    /// override it with a branch-free version of the same test (the scissor does). `false`
+    /// tells nothing of which row or limit: [`Mechanism::check_command`] words that.
+    fn admits_command_rows(&self, commands: &[f64]) -> bool {
+        commands.len() % N == 0
+            && commands
+                .chunks_exact(N)
+                .all(|q| self.check_command(&Command::<N>::from_column_slice(q)).is_ok())
+    }
+
     /// Whether a target pose lies in the nominal workspace.
     ///
     /// # Errors

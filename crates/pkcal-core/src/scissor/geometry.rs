@@ -280,6 +280,32 @@ impl Geometry {
         Ok(())
     }
 
+    /// Whether commands given row by row (d1, d2 a row) all pass
+    /// [`Geometry::check_command`]: the same comparisons, without a branch per command, so
+    /// that a batch checks its rows at the cost of a few vector compares. `false` says
+    /// nothing of which command or limit ([`Geometry::check_command`] words that), and for
+    /// an odd number of values.
+    #[must_use]
+    pub fn admits_command_rows(&self, rows: &[f64]) -> bool {
+        let tol = COMMAND_TOLERANCE;
+        let [s0, s1] = self.stroke;
+        let (lo, hi) = (s0 - tol, s1 + tol);
+        let (gap_lo, gap_hi) = (self.min_gap - tol, self.max_gap + tol);
+        let admits = |d1: f64, d2: f64| {
+            // With both finite, `!(d < lo)` is `d >= lo`: check_command's tests, negated.
+            let gap = d2 - d1;
+            d1.is_finite()
+                & d2.is_finite()
+                & (d1 >= lo)
+                & (d1 <= hi)
+                & (d2 >= lo)
+                & (d2 <= hi)
+                & (gap >= gap_lo)
+                & (gap <= gap_hi)
+        };
+        rows.len() % 2 == 0 && rows.chunks_exact(2).fold(true, |ok, q| ok & admits(q[0], q[1]))
+    }
+
     /// Whether a target (x, y) lies in the workspace (spec section 2).
     ///
     /// # Errors

@@ -287,6 +287,53 @@ mod tests {
         }
     }
 
+    #[test]
+    fn the_branch_free_row_check_agrees_with_check_command() {
+        let m = Scissor::paper_2015();
+        let g = m.geometry();
+        let tol = super::super::COMMAND_TOLERANCE;
+        let [s0, s1] = g.stroke();
+        // Every limit, exactly, and one ulp either side, paired with a value well inside.
+        let ulps = |v: f64| {
+            [
+                f64::from_bits(v.to_bits() - 1),
+                v,
+                f64::from_bits(v.to_bits() + 1),
+            ]
+        };
+        let mut rows: Vec<[f64; 2]> = Vec::new();
+        let mid = 0.5 * (s0 + s1);
+        for v in [s0 - tol, s1 + tol].into_iter().flat_map(ulps) {
+            rows.extend([[v, mid + 0.5 * g.min_gap()], [mid - 0.5 * g.min_gap(), v], [v, v]]);
+        }
+        for gap in [g.min_gap() - tol, g.max_gap() + tol].into_iter().flat_map(ulps) {
+            rows.extend([[mid - 0.5 * gap, mid - 0.5 * gap + gap], [s0, s0 + gap]]);
+        }
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, f64::MAX, -f64::MAX] {
+            rows.extend([[bad, mid], [mid, bad], [bad, bad]]);
+        }
+        let mut rng = SplitMix::new(7);
+        let (d1, d2) = commands(&m, &mut rng, 2000);
+        rows.extend(d1.iter().zip(&d2).map(|(a, b)| [*a, *b]));
+        let admitted = |q: &[f64; 2]| m.check_command(&Command::<2>::new(q[0], q[1])).is_ok();
+        let (mut yes, mut no) = (0, 0);
+        for q in &rows {
+            assert_eq!(m.admits_command_rows(q), admitted(q), "{q:?}");
+            if admitted(q) { yes += 1 } else { no += 1 }
+        }
+        assert!(yes > 20 && no > 20, "both verdicts drawn ({yes}, {no})");
+        // Batches: admitted as a whole exactly when every row is.
+        for batch in rows.chunks(7) {
+            let flat: Vec<f64> = batch.iter().flatten().copied().collect();
+            assert_eq!(m.admits_command_rows(&flat), batch.iter().all(admitted));
+        }
+        assert!(
+            !m.admits_command_rows(&[mid]),
+            "an odd number of values is no batch of rows"
+        );
+        assert!(m.admits_command_rows(&[]));
+    }
+
     fn m_geometry() -> crate::Geometry {
         crate::Geometry::paper_2015()
     }

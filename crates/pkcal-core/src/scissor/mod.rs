@@ -425,6 +425,11 @@ impl Mechanism<2, 2> for Scissor {
         self.geometry.check_command(command.x, command.y)
     }
 
+    /// [`Geometry::admits_command_rows`]: the same verdict, without a branch per row.
+    fn admits_command_rows(&self, commands: &[f64]) -> bool {
+        self.geometry.admits_command_rows(commands)
+    }
+
     fn check_pose(&self, pose: &Pose<2>) -> Result<(), KinematicsError> {
         self.geometry.check_pose(pose.x, pose.y)
     }

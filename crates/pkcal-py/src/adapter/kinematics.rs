@@ -125,8 +125,9 @@ fn run_on<Mech: RealInverse<N, M>, const N: usize, const M: usize>(
 }
 
 /// The fast path of `forward` (the mechanism's batch kernel on rows, after the CLI's checks
-/// of the chunk) and `ideal_inverse` (the batch kernels' loop, one pose after the other,
-/// with the CLI's checks fused in): each row's result written straight into `out`. `false`
+/// of the chunk, `Mechanism::admits_command_rows`) and `ideal_inverse` (the batch kernels'
+/// loop, one pose after the other, with the CLI's checks fused in): each row's result
+/// written straight into `out`. `false`
 /// for another op and when a row fails: the row path then computes every row again and
 /// words the lowest failure (the values are the same either way).
 fn kernel_path<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
@@ -138,10 +139,7 @@ fn kernel_path<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
 ) -> bool {
     // One loop with the checks and one without: no test of `check` per pose.
     match (op, check) {
-        (Op::Forward, false) => forward_rows::<Mech, N, M>(mech, input, out, |_| true),
-        (Op::Forward, true) => {
-            forward_rows::<Mech, N, M>(mech, input, out, |q| mech.check_command(q).is_ok())
-        }
+        (Op::Forward, check) => forward_rows::<Mech, N, M>(mech, input, out, check),
         (Op::IdealInverse, false) => fill::<M, N>(input, out, |p| mech.ideal_inverse(p).ok()),
         (Op::IdealInverse, true) => fill::<M, N>(input, out, |p| {
             mech.check_pose(p).ok()?;
@@ -154,25 +152,27 @@ fn kernel_path<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
 
 /// The real forward kinematics of every row into `out` with the mechanism's batch kernel,
 /// [`Mechanism::forward_rows`] (the scissor's computes several rows at once, bit-identical
-/// to [`Mechanism::forward`]), over rayon's threads in chunks of [`CHUNK`] rows, once
-/// `admit` has accepted every row of the chunk; `false` where a row is refused or fails. A
-/// non-contiguous input goes row by row through [`Mechanism::forward`].
+/// to [`Mechanism::forward`]), over rayon's threads in chunks of [`CHUNK`] rows, with
+/// `check` once [`Mechanism::admits_command_rows`] has accepted every row of the chunk;
+/// `false` where a row is refused or fails. A non-contiguous input goes row by row
+/// through [`Mechanism::check_command`] and [`Mechanism::forward`].
 fn forward_rows<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
     mech: &Mech,
     input: &ArrayView2<'_, f64>,
     out: &mut [f64],
-    admit: impl Fn(&SVector<f64, N>) -> bool + Sync,
+    check: bool,
 ) -> bool {
     let Some(rows) = input.as_slice() else {
-        return fill::<N, M>(input, out, |q| admit(q).then(|| mech.forward(q).ok()).flatten());
+        return fill::<N, M>(input, out, |q| {
+            if check {
+                mech.check_command(q).ok()?;
+            }
+            mech.forward(q).ok()
+        });
     };
     rows.par_chunks(CHUNK * N)
         .zip(out.par_chunks_mut(CHUNK * M))
-        .all(|(ins, outs)| {
-            ins.chunks_exact(N)
-                .all(|q| admit(&SVector::<f64, N>::from_column_slice(q)))
-                && mech.forward_rows(ins, outs).is_ok()
-        })
+        .all(|(ins, outs)| (!check || mech.admits_command_rows(ins)) && mech.forward_rows(ins, outs).is_ok())
 }
 
 /// `f` on every row of `input` (I values) into `out` (O values a row), over rayon's
