@@ -127,7 +127,8 @@ pub fn par_ideal_inverse<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
 }
 
 /// Real forward kinematics of commands (N actuator slices) into poses (M coordinate
-/// slices).
+/// slices): [`Mechanism::forward_batch`], the mechanism's batch kernel (the scalar loop,
+/// or a lane-parallel kernel with the same bits, as the scissor's).
 ///
 /// # Errors
 /// The first failing command, by index.
@@ -137,9 +138,9 @@ pub fn par_ideal_inverse<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
 pub fn forward<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
     mechanism: &Mech,
     commands: [&[f64]; N],
-    mut poses: [&mut [f64]; M],
+    poses: [&mut [f64]; M],
 ) -> Result<(), BatchError<KinematicsError>> {
-    each(&commands, &mut poses, |q| mechanism.forward(&q))
+    mechanism.forward_batch(commands, poses)
 }
 
 /// [`forward`] over rayon's threads, in chunks of [`CHUNK`] commands.
@@ -155,7 +156,55 @@ pub fn par_forward<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
     commands: [&[f64]; N],
     poses: [&mut [f64]; M],
 ) -> Result<(), BatchError<KinematicsError>> {
-    par_each(&commands, poses, |i, o| each(i, o, |q| mechanism.forward(&q)))
+    par_each(&commands, poses, |i, o| {
+        mechanism.forward_batch(*i, o.each_mut().map(|s| &mut **s))
+    })
+}
+
+/// Real forward kinematics of commands given row by row into poses row by row:
+/// [`Mechanism::forward_rows`], the layout of a row-major (n, N) array (NumPy's, C's):
+/// `commands` holds n·N values (N a row), `poses` receives n·M (M a row).
+///
+/// # Errors
+/// The first failing command, by row index.
+///
+/// # Panics
+/// When the lengths are not n·N and n·M for one n (a programming error).
+pub fn forward_rows<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mechanism: &Mech,
+    commands: &[f64],
+    poses: &mut [f64],
+) -> Result<(), BatchError<KinematicsError>> {
+    mechanism.forward_rows(commands, poses)
+}
+
+/// [`forward_rows`] over rayon's threads, in chunks of [`CHUNK`] rows.
+///
+/// # Errors
+/// The failing command of lowest row index.
+///
+/// # Panics
+/// When the lengths are not n·N and n·M for one n (a programming error).
+#[cfg(feature = "parallel")]
+pub fn par_forward_rows<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mechanism: &Mech,
+    commands: &[f64],
+    poses: &mut [f64],
+) -> Result<(), BatchError<KinematicsError>> {
+    use rayon::prelude::*;
+    check_rows::<N, M>(commands.len(), poses.len());
+    let results: Vec<Result<(), BatchError<KinematicsError>>> = commands
+        .par_chunks(CHUNK * N)
+        .zip(poses.par_chunks_mut(CHUNK * M))
+        .enumerate()
+        .map(|(c, (ins, outs))| {
+            mechanism.forward_rows(ins, outs).map_err(|e| BatchError {
+                index: c * CHUNK + e.index,
+                source: e.source,
+            })
+        })
+        .collect();
+    results.into_iter().collect()
 }
 
 /// Compensation of targets (M coordinate slices) into commands (N actuator slices) with a
@@ -204,6 +253,129 @@ where
     par_each(&targets, commands, |i, o| {
         each(i, o, |p| compensate_one(model, field, &p, outside))
     })
+}
+
+/// The scalar loop of [`Mechanism::forward_batch`]: [`Mechanism::forward`] pose after pose.
+pub(crate) fn forward_each<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mechanism: &Mech,
+    commands: [&[f64]; N],
+    mut poses: [&mut [f64]; M],
+) -> Result<(), BatchError<KinematicsError>> {
+    each(&commands, &mut poses, |q| mechanism.forward(&q))
+}
+
+/// The scalar loop of [`Mechanism::forward_rows`]: [`Mechanism::forward`] row after row.
+pub(crate) fn forward_rows_each<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mechanism: &Mech,
+    commands: &[f64],
+    poses: &mut [f64],
+) -> Result<(), BatchError<KinematicsError>> {
+    check_rows::<N, M>(commands.len(), poses.len());
+    let rows = commands.chunks_exact(N).zip(poses.chunks_exact_mut(M));
+    for (index, (q, p)) in rows.enumerate() {
+        let pose = mechanism
+            .forward(&nalgebra::SVector::<f64, N>::from_column_slice(q))
+            .map_err(|source| BatchError { index, source })?;
+        p.copy_from_slice(pose.as_slice());
+    }
+    Ok(())
+}
+
+/// Panics unless `inputs` and `outputs` values are n rows of N and of M values.
+pub(crate) fn check_rows<const N: usize, const M: usize>(inputs: usize, outputs: usize) {
+    const { assert!(N > 0 && M > 0, "a mechanism has actuators and pose coordinates") };
+    assert!(
+        inputs % N == 0 && outputs % M == 0 && inputs / N == outputs / M,
+        "batch rows: {inputs} input values in rows of {N} and {outputs} output values in rows of {M} are not one number of rows"
+    );
+}
+
+/// The outcome of a forward batch: the bits of the poses before the first failure (row by
+/// row), and that failure's index and error (its `Debug` form, which prints every field).
+#[cfg(any(test, feature = "testing"))]
+type Outcome = (Vec<u64>, Option<(usize, String)>);
+
+/// Asserts that every forward batch entry point ([`Mechanism::forward_batch`],
+/// [`Mechanism::forward_rows`], [`forward`], [`forward_rows`], and with `parallel`
+/// [`par_forward`], [`par_forward_rows`]) gives on `commands` what the scalar loop of
+/// [`Mechanism::forward`] gives: the same bits for every pose before the first failure, and
+/// the same first failure (index and error). For the conformance suite (`testing`).
+///
+/// # Panics
+/// On the first entry point that differs, naming it, `what` and the batch size.
+#[cfg(any(test, feature = "testing"))]
+pub fn assert_forward_batches_equal_scalar<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
+    mechanism: &Mech,
+    commands: &[crate::Command<N>],
+    what: &str,
+) {
+    let n = commands.len();
+    let mut expected: Outcome = (Vec::new(), None);
+    for (index, q) in commands.iter().enumerate() {
+        match mechanism.forward(q) {
+            Ok(p) => expected.0.extend(p.iter().map(|v| v.to_bits())),
+            Err(e) => {
+                expected.1 = Some((index, format!("{e:?}")));
+                break;
+            }
+        }
+    }
+    let columns: [Vec<f64>; N] = core::array::from_fn(|k| commands.iter().map(|q| q[k]).collect());
+    let rows: Vec<f64> = commands.iter().flat_map(|q| q.iter().copied()).collect();
+    let ins: [&[f64]; N] = core::array::from_fn(|k| columns[k].as_slice());
+    let mut outs: [Vec<f64>; M] = core::array::from_fn(|_| vec![0.0; n]);
+    let mut out_rows = vec![0.0; n * M];
+    let mut got: Vec<(&str, Outcome)> = Vec::new();
+    let r = mechanism.forward_batch(ins, outs.each_mut().map(Vec::as_mut_slice));
+    got.push(("Mechanism::forward_batch", column_outcome(r, n, &outs)));
+    let r = forward(mechanism, ins, outs.each_mut().map(Vec::as_mut_slice));
+    got.push(("batch::forward", column_outcome(r, n, &outs)));
+    let r = mechanism.forward_rows(&rows, &mut out_rows);
+    got.push(("Mechanism::forward_rows", row_outcome::<M>(r, n, &out_rows)));
+    let r = forward_rows(mechanism, &rows, &mut out_rows);
+    got.push(("batch::forward_rows", row_outcome::<M>(r, n, &out_rows)));
+    #[cfg(feature = "parallel")]
+    {
+        let r = par_forward(mechanism, ins, outs.each_mut().map(Vec::as_mut_slice));
+        got.push(("batch::par_forward", column_outcome(r, n, &outs)));
+        let r = par_forward_rows(mechanism, &rows, &mut out_rows);
+        got.push(("batch::par_forward_rows", row_outcome::<M>(r, n, &out_rows)));
+    }
+    for (name, outcome) in got {
+        assert_eq!(
+            outcome.1, expected.1,
+            "{what}, n = {n}: {name}: the first failure differs from the scalar loop's"
+        );
+        assert!(
+            outcome.0 == expected.0,
+            "{what}, n = {n}: {name}: the poses differ from the scalar calls' bits"
+        );
+    }
+}
+
+#[cfg(any(test, feature = "testing"))]
+fn column_outcome<const M: usize>(
+    result: Result<(), BatchError<KinematicsError>>,
+    n: usize,
+    outs: &[Vec<f64>; M],
+) -> Outcome {
+    let failure = result.err().map(|e| (e.index, format!("{:?}", e.source)));
+    let upto = failure.as_ref().map_or(n, |f| f.0);
+    let bits = (0..upto)
+        .flat_map(|i| outs.iter().map(move |c| c[i].to_bits()))
+        .collect();
+    (bits, failure)
+}
+
+#[cfg(any(test, feature = "testing"))]
+fn row_outcome<const M: usize>(
+    result: Result<(), BatchError<KinematicsError>>,
+    n: usize,
+    out: &[f64],
+) -> Outcome {
+    let failure = result.err().map(|e| (e.index, format!("{:?}", e.source)));
+    let upto = failure.as_ref().map_or(n, |f| f.0);
+    (out[..upto * M].iter().map(|v| v.to_bits()).collect(), failure)
 }
 
 #[cfg(test)]

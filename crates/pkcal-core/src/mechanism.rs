@@ -6,6 +6,7 @@ use crate::prelude::*;
 use nalgebra::{DMatrix, SMatrix, SVector};
 
 use crate::KinematicsError;
+use crate::batch::BatchError;
 
 /// Actuator inputs of a mechanism with N actuators, mm.
 pub type Command<const N: usize> = SVector<f64, N>;
@@ -81,6 +82,40 @@ pub trait Mechanism<const N: usize, const M: usize>: Clone + Send + Sync {
     /// [`KinematicsError::CannotAssemble`] when the links cannot close.
     fn forward(&self, command: &Command<N>) -> Result<Pose<M>, KinematicsError>;
 
+    /// [`Mechanism::forward`] of a batch: commands as N slices (one per actuator, structure
+    /// of arrays) into poses as M slices. Every pose is bit-identical to the scalar call's;
+    /// on a failure, the error is the scalar call's at the lowest failing index, and the
+    /// poses before that index are written (those after it are unspecified).
+    ///
+    /// The default is the scalar loop; a mechanism overrides it with a faster kernel that
+    /// keeps that contract (the scissor computes several poses at once, lane by lane).
+    ///
+    /// # Errors
+    /// The first failing command, by index, with the error of [`Mechanism::forward`].
+    ///
+    /// # Panics
+    /// When the slices differ in length (a programming error).
+    fn forward_batch(
+        &self,
+        commands: [&[f64]; N],
+        poses: [&mut [f64]; M],
+    ) -> Result<(), BatchError<KinematicsError>> {
+        crate::batch::forward_each(self, commands, poses)
+    }
+
+    /// [`Mechanism::forward_batch`] with commands and poses row by row, the layout of a
+    /// row-major (n, N) array: `commands` holds n·N values (N a row), `poses` receives n·M
+    /// (M a row); the same contract, with row indices.
+    ///
+    /// # Errors
+    /// The first failing command, by index, with the error of [`Mechanism::forward`].
+    ///
+    /// # Panics
+    /// When the lengths are not n·N and n·M for one n (a programming error).
+    fn forward_rows(&self, commands: &[f64], poses: &mut [f64]) -> Result<(), BatchError<KinematicsError>> {
+        crate::batch::forward_rows_each(self, commands, poses)
+    }
+
     /// ∂pose/∂command of the real machine, an M×N matrix.
     ///
     /// # Errors
@@ -99,6 +134,18 @@ pub trait Mechanism<const N: usize, const M: usize>: Clone + Send + Sync {
     /// # Errors
     /// [`KinematicsError::OutsideWorkspace`] naming the first limit broken and by how much.
     fn check_command(&self, command: &Command<N>) -> Result<(), KinematicsError>;
+
+    /// Whether every command of a batch given row by row (N values a row) passes
+    /// [`Mechanism::check_command`], for a batch that checks its commands before
+    /// [`Mechanism::forward_rows`]. The default checks row by row; a mechanism may
+    /// override it with a branch-free version of the same test (the scissor does). `false`
+    /// tells nothing of which row or limit: [`Mechanism::check_command`] words that.
+    fn admits_command_rows(&self, commands: &[f64]) -> bool {
+        commands.len() % N == 0
+            && commands
+                .chunks_exact(N)
+                .all(|q| self.check_command(&Command::<N>::from_column_slice(q)).is_ok())
+    }
 
     /// Whether a target pose lies in the nominal workspace.
     ///

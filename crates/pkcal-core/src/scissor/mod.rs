@@ -4,6 +4,7 @@
 mod geometry;
 mod inverse;
 pub mod kind;
+mod lanes;
 
 #[cfg(not(feature = "std"))]
 use crate::prelude::*;
@@ -11,9 +12,11 @@ pub use geometry::COMMAND_TOLERANCE;
 
 pub use geometry::Geometry;
 pub use inverse::InverseSolutions;
+pub use lanes::LANES;
 
 use nalgebra::{DMatrix, Matrix2, SMatrix, Vector2};
 
+use crate::batch::BatchError;
 use crate::circle::{intersect, intersect_tangent};
 use crate::mechanism::{Command, Mechanism, NewtonOptions, Pose};
 use crate::{InvalidModel, KinematicsError};
@@ -361,6 +364,21 @@ impl Mechanism<2, 2> for Scissor {
         Ok(self.pivots(command.x, command.y)?[5])
     }
 
+    /// [`Scissor::forward_lanes`] on groups of [`LANES`] poses (bit-identical to the scalar
+    /// loop; a group with a failing lane runs the scalar loop for its error).
+    fn forward_batch(
+        &self,
+        commands: [&[f64]; 2],
+        poses: [&mut [f64]; 2],
+    ) -> Result<(), BatchError<KinematicsError>> {
+        self.forward_batch_lanes(commands, poses)
+    }
+
+    /// As [`Mechanism::forward_batch`], on rows.
+    fn forward_rows(&self, commands: &[f64], poses: &mut [f64]) -> Result<(), BatchError<KinematicsError>> {
+        self.forward_rows_lanes(commands, poses)
+    }
+
     fn jacobian(&self, command: &Command<2>) -> Result<SMatrix<f64, 2, 2>, KinematicsError> {
         let mut seed = SMatrix::<f64, VARS, 2>::zeros();
         seed[(D1, 0)] = 1.0;
@@ -405,6 +423,11 @@ impl Mechanism<2, 2> for Scissor {
 
     fn check_command(&self, command: &Command<2>) -> Result<(), KinematicsError> {
         self.geometry.check_command(command.x, command.y)
+    }
+
+    /// [`Geometry::admits_command_rows`]: the same verdict, without a branch per row.
+    fn admits_command_rows(&self, commands: &[f64]) -> bool {
+        self.geometry.admits_command_rows(commands)
     }
 
     fn check_pose(&self, pose: &Pose<2>) -> Result<(), KinematicsError> {
