@@ -4,7 +4,8 @@
 //! real machines drawn from its parameters' typical errors: ideal IK/FK round trips, the
 //! real model at zero errors equal to the ideal one, Jacobians and the parameter Jacobian
 //! against central differences, real IK round trips, limits that refuse and name themselves,
-//! and the machine-file values round trip. A failed check panics with what and where, as a
+//! the machine-file values round trip, and the batch kernels equal to the scalar calls bit
+//! for bit (first failure included). A failed check panics with what and where, as a
 //! test should.
 
 #[cfg(not(feature = "std"))]
@@ -12,7 +13,7 @@ use crate::prelude::*;
 use nalgebra::{DMatrix, SVector};
 
 use crate::kind::Kind;
-use crate::{KinematicsError, Pose};
+use crate::{Command, KinematicsError, Pose};
 
 /// A small deterministic generator (SplitMix64): the core takes no `rand` dependency, and
 /// the suite needs only reproducible uniform draws.
@@ -105,12 +106,50 @@ pub fn conformance<K: Kind<N, M>, const N: usize, const M: usize>(seed: u64) {
     for _ in 0..5 {
         let real: K = random_machine(&mut rng, 1.0);
         values_round_trip(&real);
+        batches_equal_scalar(&real, &poses);
         for pose in poses.iter().take(10) {
             real_round_trip(&real, pose);
             jacobians_match_differences(&real, pose);
         }
     }
+    batches_equal_scalar(&nominal, &poses);
     limits_name_themselves(&nominal);
+}
+
+/// The batch kernels against the scalar calls, bit for bit: the forward kinematics at the
+/// ideal commands of `poses`, then with a command no machine reaches in the middle (the
+/// same first failure), and the ideal inverse kinematics at `poses`.
+fn batches_equal_scalar<K: Kind<N, M>, const N: usize, const M: usize>(m: &K, poses: &[Pose<M>]) {
+    let name = K::INFO.name;
+    let mut commands: Vec<Command<N>> = poses.iter().filter_map(|p| m.ideal_inverse(p).ok()).collect();
+    crate::batch::assert_forward_batches_equal_scalar(m, &commands, name);
+    commands.insert(commands.len() / 2, Command::<N>::from_element(1e6));
+    crate::batch::assert_forward_batches_equal_scalar(m, &commands, name);
+    let columns: [Vec<f64>; M] = core::array::from_fn(|k| poses.iter().map(|p| p[k]).collect());
+    let mut out: [Vec<f64>; N] = core::array::from_fn(|_| vec![0.0; poses.len()]);
+    let result = crate::batch::ideal_inverse(
+        m,
+        core::array::from_fn(|k| columns[k].as_slice()),
+        out.each_mut().map(Vec::as_mut_slice),
+    );
+    for (i, pose) in poses.iter().enumerate() {
+        let scalar = m.ideal_inverse(pose).map(|q| q.map(f64::to_bits));
+        let batch = result
+            .as_ref()
+            .map(|()| SVector::<u64, N>::from_fn(|k, _| out[k][i].to_bits()));
+        let same = match (&scalar, &batch) {
+            (Ok(a), Ok(b)) => a == b,
+            (Err(_), Err(e)) => e.index == i,
+            _ => false,
+        };
+        assert!(
+            same,
+            "{name}: batch ideal inverse at pose {i} differs from the scalar call"
+        );
+        if scalar.is_err() {
+            break;
+        }
+    }
 }
 
 fn describes_itself<K: Kind<N, M>, const N: usize, const M: usize>(m: &K) {
