@@ -22,7 +22,7 @@ fn main() -> ExitCode {
     match commands::run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            let line = output::one_line(err.chain().map(ToString::to_string));
+            let line = pkcal_io::error_line(err.chain().map(ToString::to_string));
             // Values echoed from files and arguments cannot drive the terminal.
             eprintln!("error: {}", pkcal_io::escape_controls(&line));
             // A command line that does not fit the machine's kind is a usage error.

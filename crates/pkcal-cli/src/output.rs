@@ -123,23 +123,6 @@ pub fn finite(what: &str, value: f64) -> Result<f64> {
 }
 
 /// Prints a JSON value on one line.
-/// An error and its causes on one line, joined by ": ". A cause whose text the line
-/// already ends with is left out: an error that quotes its source (thiserror's
-/// `"…: {source}"`) would otherwise print it twice.
-pub fn one_line(chain: impl IntoIterator<Item = String>) -> String {
-    let mut line = String::new();
-    for cause in chain {
-        if !line.is_empty() && line.ends_with(cause.as_str()) {
-            continue;
-        }
-        if !line.is_empty() {
-            line.push_str(": ");
-        }
-        line.push_str(&cause);
-    }
-    line
-}
-
 pub fn print_json(value: &serde_json::Value) {
     outln!("{value}");
 }
@@ -158,28 +141,4 @@ fn write_synced(file: &mut fs::File, contents: &[u8], shown: &Path) -> Result<()
         .with_context(|| format!("cannot write {}", shown.display()))?;
     file.sync_all()
         .with_context(|| format!("cannot sync {}", shown.display()))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::one_line;
-
-    fn line(parts: &[&str]) -> String {
-        one_line(parts.iter().map(|p| (*p).to_owned()))
-    }
-
-    #[test]
-    fn a_quoted_source_is_printed_once_and_distinct_causes_all() {
-        assert_eq!(
-            line(&["path `y`, point 3: too far", "too far"]),
-            "path `y`, point 3: too far"
-        );
-        assert_eq!(
-            line(&["reading a.csv", "line 4: not a number"]),
-            "reading a.csv: line 4: not a number"
-        );
-        assert_eq!(line(&["a: b: c", "b: c", "c"]), "a: b: c");
-        assert_eq!(line(&["only"]), "only");
-        assert_eq!(line(&[]), "");
-    }
 }

@@ -69,12 +69,50 @@ pub fn escape_controls(text: &str) -> String {
     out
 }
 
+/// An error and its causes on one line, joined by ": ", as the CLI prints it and the
+/// Python module raises it. A cause whose text the line already ends with is left out: an
+/// error that quotes its source (thiserror's `"…: {source}"`) would otherwise say it twice.
+#[must_use]
+pub fn error_line(chain: impl IntoIterator<Item = String>) -> String {
+    let mut line = String::new();
+    for cause in chain {
+        if !line.is_empty() && line.ends_with(cause.as_str()) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&cause);
+    }
+    line
+}
+
 fn shown(text: &str) -> String {
     escape_controls(text)
 }
 
 #[cfg(test)]
 mod tests {
+
+    fn line(parts: &[&str]) -> String {
+        error_line(parts.iter().map(|p| (*p).to_owned()))
+    }
+
+    #[test]
+    fn a_quoted_source_is_said_once_and_distinct_causes_all() {
+        assert_eq!(
+            line(&["path `y`, point 3: too far", "too far"]),
+            "path `y`, point 3: too far"
+        );
+        assert_eq!(
+            line(&["reading a.csv", "line 4: not a number"]),
+            "reading a.csv: line 4: not a number"
+        );
+        assert_eq!(line(&["a: b: c", "b: c", "c"]), "a: b: c");
+        assert_eq!(line(&["only"]), "only");
+        assert_eq!(line(&[]), "");
+    }
+
     use super::*;
 
     #[test]

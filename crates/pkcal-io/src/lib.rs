@@ -35,7 +35,7 @@ pub mod table;
 #[cfg(feature = "sim")]
 pub mod tolerances;
 
-pub use error::{FormatError, escape_controls};
+pub use error::{FormatError, error_line, escape_controls};
 pub use machine::{machine_to_toml, parse_machine};
 #[cfg(feature = "sim")]
 pub use scenario::{parse_scenario, scenario_to_toml};

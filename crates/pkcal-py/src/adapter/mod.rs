@@ -186,14 +186,8 @@ pub fn write_atomic(path: &str, contents: &[u8], overwrite: bool) -> Result<(), 
 /// An error with its causes, one line, as the CLI prints it (`error: a: b: c`).
 #[must_use]
 pub fn chain(e: &dyn std::error::Error) -> String {
-    let mut text = e.to_string();
-    let mut cause = e.source();
-    while let Some(c) = cause {
-        text.push_str(": ");
-        text.push_str(&c.to_string());
-        cause = c.source();
-    }
-    text
+    let causes = core::iter::successors(Some(e), |c| c.source());
+    pkcal_io::error_line(causes.map(ToString::to_string))
 }
 
 /// Refuses a number that is not finite at an output boundary, as the CLI does.

@@ -1,7 +1,7 @@
 //! Simulation: `pkcal simulate`, its scenario and overrides, and its `--json` object.
 
-use pkcal_calib::{ComponentStats, ErrorStats};
-use pkcal_sim::{Scenario, SimulationResult};
+use pkcal_calib::{ComponentSummary, ErrorSummary};
+use pkcal_sim::{Scenario, SimulationSummary};
 use serde_json::{Value, json};
 
 use super::{Failure, chain, finite};
@@ -54,7 +54,7 @@ pub fn load_scenario(source: Option<(&str, &str)>, o: &Overrides) -> Result<Scen
 /// # Errors
 /// [`Failure::Simulation`] naming the scenario and the failing point.
 pub fn simulate(scenario: &Scenario, iterations: usize) -> Result<Value, Failure> {
-    let result = pkcal_sim::simulate(scenario, iterations)
+    let result = pkcal_sim::simulate_summary(scenario, iterations)
         .map_err(|e| Failure::Simulation(format!("scenario `{}`: {}", scenario.name, chain(&e))))?;
     to_json(&result)
 }
@@ -65,24 +65,24 @@ pub fn builtin_scenario_toml() -> String {
     pkcal_io::scenario_to_toml(&Scenario::paper_2015())
 }
 
-fn stats_json(s: &ComponentStats) -> Result<Value, Failure> {
+fn stats_json(s: &ComponentSummary) -> Result<Value, Failure> {
     Ok(json!({
         "max": finite("max", s.max)?, "min": finite("min", s.min)?,
         "mean": finite("mean", s.mean)?, "rms": finite("rms", s.rms)?,
     }))
 }
 
-fn error_stats_json(s: &ErrorStats) -> Result<Value, Failure> {
+fn error_stats_json(s: &ErrorSummary) -> Result<Value, Failure> {
     Ok(json!({ "x": stats_json(&s.x)?, "y": stats_json(&s.y)?, "norm": stats_json(&s.norm)? }))
 }
 
-fn to_json(r: &SimulationResult) -> Result<Value, Failure> {
+fn to_json(r: &SimulationSummary) -> Result<Value, Failure> {
     let paths = r
         .paths
         .iter()
         .map(|p| {
             Ok(json!({
-                "name": p.name, "axis": p.axis.name(), "points": p.targets.len(),
+                "name": p.name, "axis": p.axis.name(), "points": p.points,
                 "before_um": error_stats_json(&p.before_um)?, "after_um": error_stats_json(&p.after_um)?,
             }))
         })
