@@ -80,17 +80,60 @@ struct ScenarioToml {
 pub fn parse_scenario(file: &str, text: &str) -> Result<Scenario, FormatError> {
     let raw: ScenarioToml = toml::from_str(text).map_err(|e| toml_error(file, text, &e))?;
     let machine = raw.machine.build(file, text, "machine.")?;
-    let bad = |span, key: &str, value: &dyn ToString, reason: &str| {
-        Err(value_error(file, text, span, key, value.to_string(), reason))
+    let src = Source { file, text };
+    let (instrument, seed) = match &raw.instrument {
+        Some(i) => src.instrument(i)?,
+        None => (Instrument::default(), 1),
     };
+    let unmodelled = match &raw.unmodelled {
+        Some(u) => src.unmodelled(u)?,
+        None => Unmodelled::default(),
+    };
+    let paths = src.paths(&raw.path)?;
+    Ok(Scenario {
+        name: raw.name,
+        machine,
+        unmodelled,
+        instrument,
+        seed,
+        paths,
+    })
+}
 
-    let mut instrument = Instrument::default();
-    let mut seed = 1u64;
-    if let Some(i) = &raw.instrument {
+/// The scenario file being read, for errors that name the file, line, column and key.
+#[derive(Clone, Copy)]
+struct Source<'a> {
+    file: &'a str,
+    text: &'a str,
+}
+
+impl Source<'_> {
+    /// The error for `value` of `key` at `span`.
+    fn bad<T>(
+        self,
+        span: core::ops::Range<usize>,
+        key: &str,
+        value: &dyn ToString,
+        reason: &str,
+    ) -> Result<T, FormatError> {
+        Err(value_error(
+            self.file,
+            self.text,
+            span,
+            key,
+            value.to_string(),
+            reason,
+        ))
+    }
+
+    /// `[instrument]`: the instrument and the seed of its noise.
+    fn instrument(self, i: &InstrumentToml) -> Result<(Instrument, u64), FormatError> {
+        let mut instrument = Instrument::default();
+        let mut seed = 1u64;
         if let Some(n) = &i.noise_um {
             let v = *n.get_ref();
             if !(v.is_finite() && v >= 0.0) {
-                return bad(
+                return self.bad(
                     n.span(),
                     "instrument.noise_um",
                     &v,
@@ -103,44 +146,46 @@ pub fn parse_scenario(file: &str, text: &str) -> Result<Scenario, FormatError> {
             let v = *r.get_ref();
             instrument.repeats = match u32::try_from(v) {
                 Ok(n) if n >= 1 => n,
-                _ => return bad(r.span(), "instrument.repeats", &v, "must be a whole number ≥ 1"),
+                _ => return self.bad(r.span(), "instrument.repeats", &v, "must be a whole number ≥ 1"),
             };
         }
         if let Some(s) = &i.seed {
             let v = *s.get_ref();
             seed = match u64::try_from(v) {
                 Ok(n) => n,
-                Err(_) => return bad(s.span(), "instrument.seed", &v, "must be a whole number ≥ 0"),
+                Err(_) => return self.bad(s.span(), "instrument.seed", &v, "must be a whole number ≥ 0"),
             };
         }
+        Ok((instrument, seed))
     }
 
-    let mut unmodelled = Unmodelled::default();
-    if let Some(u) = &raw.unmodelled {
-        let scalar = |v: &Option<Spanned<f64>>, key: &str, non_negative: bool| -> Result<f64, FormatError> {
-            let Some(v) = v else { return Ok(0.0) };
-            let x = *v.get_ref();
-            if !x.is_finite() || (non_negative && x < 0.0) {
-                let what = if non_negative {
-                    "must be a finite number ≥ 0"
-                } else {
-                    "must be a finite number"
-                };
-                return Err(value_error(
-                    file,
-                    text,
-                    v.span(),
-                    format!("unmodelled.{key}"),
-                    x,
-                    what,
-                ));
-            }
-            Ok(x)
-        };
+    /// `unmodelled.KEY`, 0 when absent; finite, and ≥ 0 where `non_negative`.
+    fn unmodelled_scalar(
+        self,
+        v: &Option<Spanned<f64>>,
+        key: &str,
+        non_negative: bool,
+    ) -> Result<f64, FormatError> {
+        let Some(v) = v else { return Ok(0.0) };
+        let x = *v.get_ref();
+        if !x.is_finite() || (non_negative && x < 0.0) {
+            let what = if non_negative {
+                "must be a finite number ≥ 0"
+            } else {
+                "must be a finite number"
+            };
+            return self.bad(v.span(), &format!("unmodelled.{key}"), &x, what);
+        }
+        Ok(x)
+    }
+
+    /// `[unmodelled]`: the errors no parameter describes.
+    fn unmodelled(self, u: &UnmodelledToml) -> Result<Unmodelled, FormatError> {
+        let mut unmodelled = Unmodelled::default();
         if let Some(b) = &u.backlash_mm {
             let v = b.get_ref().0;
             if v.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
-                return bad(
+                return self.bad(
                     b.span(),
                     "unmodelled.backlash_mm",
                     &format!("{v:?}"),
@@ -149,47 +194,57 @@ pub fn parse_scenario(file: &str, text: &str) -> Result<Scenario, FormatError> {
             }
             unmodelled.backlash_mm = v;
         }
-        unmodelled.sag_mm = scalar(&u.sag_mm, "sag_mm", true)?;
-        unmodelled.thermal_delta_t = scalar(&u.thermal_delta_t, "thermal_delta_t", false)?;
-        unmodelled.thermal_alpha = scalar(&u.thermal_alpha, "thermal_alpha", false)?;
+        unmodelled.sag_mm = self.unmodelled_scalar(&u.sag_mm, "sag_mm", true)?;
+        unmodelled.thermal_delta_t = self.unmodelled_scalar(&u.thermal_delta_t, "thermal_delta_t", false)?;
+        unmodelled.thermal_alpha = self.unmodelled_scalar(&u.thermal_alpha, "thermal_alpha", false)?;
         unmodelled.straightness_amplitude_mm =
-            scalar(&u.straightness_amplitude_mm, "straightness_amplitude_mm", true)?;
+            self.unmodelled_scalar(&u.straightness_amplitude_mm, "straightness_amplitude_mm", true)?;
         unmodelled.straightness_wavelength_mm =
-            scalar(&u.straightness_wavelength_mm, "straightness_wavelength_mm", true)?;
+            self.unmodelled_scalar(&u.straightness_wavelength_mm, "straightness_wavelength_mm", true)?;
         if unmodelled.straightness_amplitude_mm > 0.0 && unmodelled.straightness_wavelength_mm <= 0.0 {
             let span = u.straightness_wavelength_mm.as_ref().map_or(0..0, Spanned::span);
-            return bad(
+            return self.bad(
                 span,
                 "unmodelled.straightness_wavelength_mm",
                 &unmodelled.straightness_wavelength_mm,
                 "must be > 0 when the amplitude is not zero (mm)",
             );
         }
+        Ok(unmodelled)
     }
 
-    if raw.path.is_empty() {
-        return Err(FormatError::Syntax {
-            file: file.to_owned(),
-            line: 1,
-            column: 1,
-            message: "the scenario has no [[path]]: at least one is needed".into(),
-        });
-    }
-    let mut paths = Vec::with_capacity(raw.path.len());
-    for (k, p) in raw.path.iter().enumerate() {
-        let key = |field: &str| format!("path[{k}].{field}");
-        let name = p.name.get_ref().clone();
-        if paths.iter().any(|q: &PathSpec| q.name == name) {
-            return bad(
-                p.name.span(),
-                &key("name"),
-                &format!("{name:?}"),
-                "names another path already: names must be unique",
-            );
+    /// The `[[path]]`s: at least one, names unique.
+    fn paths(self, raw: &[PathToml]) -> Result<Vec<PathSpec>, FormatError> {
+        if raw.is_empty() {
+            return Err(FormatError::Syntax {
+                file: self.file.to_owned(),
+                line: 1,
+                column: 1,
+                message: "the scenario has no [[path]]: at least one is needed".into(),
+            });
         }
+        let mut paths: Vec<PathSpec> = Vec::with_capacity(raw.len());
+        for (k, p) in raw.iter().enumerate() {
+            let name = p.name.get_ref();
+            if paths.iter().any(|q| &q.name == name) {
+                return self.bad(
+                    p.name.span(),
+                    &format!("path[{k}].name"),
+                    &format!("{name:?}"),
+                    "names another path already: names must be unique",
+                );
+            }
+            paths.push(self.path(k, p)?);
+        }
+        Ok(paths)
+    }
+
+    /// `[[path]]` number `k` (from 0).
+    fn path(self, k: usize, p: &PathToml) -> Result<PathSpec, FormatError> {
+        let key = |field: &str| format!("path[{k}].{field}");
         for (field, point) in [("from", &p.from), ("to", &p.to)] {
             if point.get_ref().0.iter().any(|v| !v.is_finite()) {
-                return bad(
+                return self.bad(
                     point.span(),
                     &key(field),
                     &format!("{:?}", point.get_ref().0),
@@ -200,7 +255,7 @@ pub fn parse_scenario(file: &str, text: &str) -> Result<Scenario, FormatError> {
         let points = match usize::try_from(*p.points.get_ref()) {
             Ok(n) if n >= 1 => n,
             _ => {
-                return bad(
+                return self.bad(
                     p.points.span(),
                     &key("points"),
                     p.points.get_ref(),
@@ -212,7 +267,7 @@ pub fn parse_scenario(file: &str, text: &str) -> Result<Scenario, FormatError> {
             "x" => Axis::X,
             "y" => Axis::Y,
             other => {
-                return bad(
+                return self.bad(
                     p.axis.span(),
                     &key("axis"),
                     &format!("{other:?}"),
@@ -222,22 +277,14 @@ pub fn parse_scenario(file: &str, text: &str) -> Result<Scenario, FormatError> {
         };
         let [fx, fy] = p.from.get_ref().0;
         let [tx, ty] = p.to.get_ref().0;
-        paths.push(PathSpec {
-            name,
+        Ok(PathSpec {
+            name: p.name.get_ref().clone(),
             from: Pose::<2>::new(fx, fy),
             to: Pose::<2>::new(tx, ty),
             points,
             axis,
-        });
+        })
     }
-    Ok(Scenario {
-        name: raw.name,
-        machine,
-        unmodelled,
-        instrument,
-        seed,
-        paths,
-    })
 }
 
 /// Writes a scenario as a scenario file that [`parse_scenario`] reads back exactly.
@@ -376,6 +423,10 @@ mod tests {
         assert_eq!(key_of(refusal("points = 41", "points = 0")), "path[0].points");
         assert_eq!(key_of(refusal("axis = \"y\"", "axis = \"z\"")), "path[1].axis");
         assert_eq!(key_of(refusal("name = \"y\"", "name = \"x\"")), "path[1].name");
+        // The duplicate name is named before the path's other faults.
+        let both = refusal("name = \"y\"\nfrom = [350.0", "name = \"x\"\nfrom = [nan");
+        assert_eq!(key_of(both), "path[1].name");
+        assert_eq!(key_of(refusal("from = [350.0", "from = [nan")), "path[1].from");
         assert_eq!(
             key_of(refusal("link_length = 200.0", "link_length = 0.0")),
             "machine.geometry.link_length"
