@@ -67,77 +67,15 @@ pub fn read_table(
         ));
     };
     let header: Vec<&str> = header.split(',').map(str::trim).collect();
-    let wanted: Vec<&str> = required.iter().chain(optional).copied().collect();
-    let mut index = vec![None; wanted.len()];
-    for (col, name) in header.iter().enumerate() {
-        let Some(k) = wanted.iter().position(|w| w == name) else {
-            return Err(syntax(
-                file,
-                header_line,
-                col + 1,
-                format!("unknown column `{name}` in the header; expected `{expected}`"),
-            ));
-        };
-        if index[k].is_some() {
-            return Err(syntax(
-                file,
-                header_line,
-                col + 1,
-                format!("column `{name}` appears twice in the header"),
-            ));
-        }
-        index[k] = Some(col);
-    }
-    if let Some(k) = (0..required.len()).find(|k| index[*k].is_none()) {
-        return Err(syntax(
-            file,
-            header_line,
-            1,
-            format!(
-                "missing column `{}` in the header; expected `{expected}`",
-                required[k]
-            ),
-        ));
-    }
-    let width = header.len();
-    let mut rows = Vec::new();
-    for (line, text) in lines {
-        let fields: Vec<&str> = text.split(',').map(str::trim).collect();
-        if fields.len() != width {
-            return Err(syntax(
-                file,
-                line,
-                1,
-                format!("{} fields, the header has {width}", fields.len()),
-            ));
-        }
-        let mut values = Vec::with_capacity(wanted.len());
-        for (k, col) in index.iter().enumerate() {
-            let Some(col) = *col else {
-                values.push(None);
-                continue;
-            };
-            let raw = fields[col];
-            let value: f64 = raw.parse().map_err(|_| {
-                syntax(
-                    file,
-                    line,
-                    col + 1,
-                    format!("`{}` = `{raw}` is not a number", wanted[k]),
-                )
-            })?;
-            if !value.is_finite() {
-                return Err(syntax(
-                    file,
-                    line,
-                    col + 1,
-                    format!("`{}` = {raw} is not a finite number", wanted[k]),
-                ));
-            }
-            values.push(Some(value));
-        }
-        rows.push(Row { line, values });
-    }
+    let columns = Columns {
+        wanted: required.iter().chain(optional).copied().collect(),
+        index: Vec::new(),
+        width: header.len(),
+    };
+    let columns = columns.of_header(file, header_line, &header, required.len(), &expected)?;
+    let rows = lines
+        .map(|(line, text)| columns.row(file, line, text))
+        .collect::<Result<Vec<Row>, FormatError>>()?;
     if rows.is_empty() {
         return Err(syntax(
             file,
@@ -147,6 +85,101 @@ pub fn read_table(
         ));
     }
     Ok(rows)
+}
+
+/// The columns a table is read for, and where the header put them.
+struct Columns<'a> {
+    /// The required columns, then the optional ones.
+    wanted: Vec<&'a str>,
+    /// Per wanted column, its position in the header (`None`: an optional one left out).
+    index: Vec<Option<usize>>,
+    /// Fields per line, as in the header.
+    width: usize,
+}
+
+impl Columns<'_> {
+    /// Places the wanted columns in `header` (line `header_line`): every name known and
+    /// once, the first `required` present.
+    fn of_header(
+        mut self,
+        file: &str,
+        header_line: usize,
+        header: &[&str],
+        required: usize,
+        expected: &str,
+    ) -> Result<Self, FormatError> {
+        self.index = vec![None; self.wanted.len()];
+        for (col, name) in header.iter().enumerate() {
+            let Some(k) = self.wanted.iter().position(|w| w == name) else {
+                return Err(syntax(
+                    file,
+                    header_line,
+                    col + 1,
+                    format!("unknown column `{name}` in the header; expected `{expected}`"),
+                ));
+            };
+            if self.index[k].is_some() {
+                return Err(syntax(
+                    file,
+                    header_line,
+                    col + 1,
+                    format!("column `{name}` appears twice in the header"),
+                ));
+            }
+            self.index[k] = Some(col);
+        }
+        if let Some(k) = (0..required).find(|k| self.index[*k].is_none()) {
+            return Err(syntax(
+                file,
+                header_line,
+                1,
+                format!(
+                    "missing column `{}` in the header; expected `{expected}`",
+                    self.wanted[k]
+                ),
+            ));
+        }
+        Ok(self)
+    }
+
+    /// The values of data line `line` (its `text`), in the wanted columns' order.
+    fn row(&self, file: &str, line: usize, text: &str) -> Result<Row, FormatError> {
+        let fields: Vec<&str> = text.split(',').map(str::trim).collect();
+        if fields.len() != self.width {
+            return Err(syntax(
+                file,
+                line,
+                1,
+                format!("{} fields, the header has {}", fields.len(), self.width),
+            ));
+        }
+        let values = self
+            .index
+            .iter()
+            .zip(&self.wanted)
+            .map(|(col, name)| match *col {
+                None => Ok(None),
+                Some(col) => number(file, line, col, name, fields[col]).map(Some),
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Row { line, values })
+    }
+}
+
+/// The finite number `raw` of column `name` (0-based `col`) on line `line`.
+fn number(file: &str, line: usize, col: usize, name: &str, raw: &str) -> Result<f64, FormatError> {
+    let value: f64 = raw
+        .parse()
+        .map_err(|_| syntax(file, line, col + 1, format!("`{name}` = `{raw}` is not a number")))?;
+    if !value.is_finite() {
+        return Err(syntax(
+            file,
+            line,
+            col + 1,
+            format!("`{name}` = {raw} is not a finite number"),
+        ));
+    }
+    Ok(value)
 }
 
 /// A number that is not finite at an output boundary: nothing is written.
