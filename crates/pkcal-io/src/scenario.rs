@@ -252,15 +252,12 @@ impl Source<'_> {
                 );
             }
         }
+        let most = crate::kind_scenario::MAX_POINTS;
         let points = match usize::try_from(*p.points.get_ref()) {
-            Ok(n) if n >= 1 => n,
+            Ok(n) if n >= 1 && *p.points.get_ref() <= most => n,
             _ => {
-                return self.bad(
-                    p.points.span(),
-                    &key("points"),
-                    p.points.get_ref(),
-                    "must be a whole number ≥ 1",
-                );
+                let reason = format!("must be a whole number from 1 to {most}");
+                return self.bad(p.points.span(), &key("points"), p.points.get_ref(), &reason);
             }
         };
         let axis = match p.axis.get_ref().as_str() {
@@ -421,6 +418,10 @@ mod tests {
         );
         assert_eq!(key_of(refusal("seed = 1", "seed = -4")), "instrument.seed");
         assert_eq!(key_of(refusal("points = 41", "points = 0")), "path[0].points");
+        // Beyond the most a path may hold (its series alone would take 160 TB).
+        let huge = refusal("points = 41", "points = 10000000000000");
+        assert!(huge.to_string().contains("from 1 to 10000000"), "{huge}");
+        assert_eq!(key_of(huge), "path[0].points");
         assert_eq!(key_of(refusal("axis = \"y\"", "axis = \"z\"")), "path[1].axis");
         assert_eq!(key_of(refusal("name = \"y\"", "name = \"x\"")), "path[1].name");
         // The duplicate name is named before the path's other faults.
