@@ -446,8 +446,9 @@ fn export_mesh_smoothing_none_is_the_interpolating_mesh_and_auto_the_default() {
 
 /// The default mesh spans the print disc's square: probes over ±60 mm (20 mm apart) and
 /// print_radius 110 mm give 13 × 13 nodes over ±120 mm, the note on stderr states the
-/// extrapolation (50 mm beyond the probes), and a print radius more than half the probed
-/// span beyond the probes is refused with the file and the limit.
+/// extrapolation (50 mm beyond the probes); a print radius more than half the probed span
+/// beyond the probes leaves the mesh at the probes by default (with a note) and is refused
+/// with the file and the limit when `--mesh-extent print-radius` is given.
 #[test]
 fn export_continues_the_mesh_over_the_print_disc() {
     let (dir, real) = imported_with_real("mesh-extent");
@@ -493,16 +494,33 @@ fn export_continues_the_mesh_over_the_print_disc() {
         "the machine file names print_radius"
     );
     write(&dir, "far.toml", &far);
+    let far_args = [
+        "export",
+        "klipper",
+        "--machine",
+        "far.toml",
+        "--bed-mesh",
+        "probes.csv",
+    ];
+    // By default the mesh then stops at the probes, and stderr says why.
+    let o = pkcal(&dir, &far_args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("not continued") && err.contains("limit of 60.0 mm"),
+        "{err}"
+    );
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("#*# min_x = -60") && out.contains("#*# max_x = 60"),
+        "{out}"
+    );
+    // Asked for by name, the continuation is refused.
+    let mut named = far_args.to_vec();
+    named.extend(["--mesh-extent", "print-radius"]);
     refused(
         &dir,
-        &[
-            "export",
-            "klipper",
-            "--machine",
-            "far.toml",
-            "--bed-mesh",
-            "probes.csv",
-        ],
+        &named,
         &[
             "probes.csv",
             "65.0 mm beyond",

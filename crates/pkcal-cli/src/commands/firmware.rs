@@ -78,7 +78,8 @@ pub struct ExportArgs {
     /// nodes continue the mesh's surface, quadratically when smoothed, linearly with
     /// `--mesh-smoothing none`: an extrapolation beyond the probes, limited to half the
     /// probed span); `probes`, the probes' own rectangle, beyond which Klipper repeats the
-    /// edge's value. Default: `print-radius` with `--mesh-smoothing auto`, `probes` with
+    /// edge's value. Default: `print-radius` with `--mesh-smoothing auto` (where the disc
+    /// is within that limit; else the probes' rectangle, with a note), `probes` with
     /// `none`.
     #[arg(long, value_name = "EXTENT", value_parser = ["print-radius", "probes"], requires = "bed_mesh")]
     pub mesh_extent: Option<String>,
@@ -333,7 +334,16 @@ fn continued(
         (Continuation::Quadratic, "quadratically")
     };
     let radius = real.geometry().spec().print_radius;
-    let e = pkcal_firmware::extend_mesh(&mesh, pkcal_firmware::Cover::disc(radius), how)?;
+    let e = match pkcal_firmware::extend_mesh(&mesh, pkcal_firmware::Cover::disc(radius), how) {
+        Ok(e) => e,
+        // By default, a continuation too far for the probes leaves the mesh at them; asked
+        // for by name, it is refused.
+        Err(err @ pkcal_firmware::MeshError::Extent { .. }) if args.mesh_extent.is_none() => {
+            eprintln!("bed mesh: not continued over the print disc, the mesh stops at the probes: {err}");
+            return Ok(mesh);
+        }
+        Err(err) => return Err(err),
+    };
     if e.added != [[0, 0], [0, 0]] {
         let [x, y] = e.reach_mm;
         eprintln!(
