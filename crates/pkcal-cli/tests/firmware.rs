@@ -444,6 +444,19 @@ fn export_mesh_smoothing_none_is_the_interpolating_mesh_and_auto_the_default() {
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("gcv"));
 }
 
+/// `pkcal export klipper --bed-mesh probes.csv --machine`, the machine file to follow.
+const EXPORT_MESH: [&str; 5] = ["export", "klipper", "--bed-mesh", "probes.csv", "--machine"];
+
+/// Runs [`EXPORT_MESH`] on `machine` in `dir`, which must succeed: (stdout, stderr).
+fn export_mesh(dir: &std::path::Path, machine: &str) -> (String, String) {
+    let mut args = EXPORT_MESH.to_vec();
+    args.push(machine);
+    let o = pkcal(dir, &args);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "{err}");
+    (String::from_utf8_lossy(&o.stdout).into_owned(), err)
+}
+
 /// The default mesh spans the print disc's square: probes over ±60 mm (20 mm apart) and
 /// print_radius 110 mm give 13 × 13 nodes over ±120 mm, the note on stderr states the
 /// extrapolation (50 mm beyond the probes); a print radius more than half the probed span
@@ -453,20 +466,7 @@ fn export_mesh_smoothing_none_is_the_interpolating_mesh_and_auto_the_default() {
 fn export_continues_the_mesh_over_the_print_disc() {
     let (dir, real) = imported_with_real("mesh-extent");
     write(&dir, "probes.csv", &probe_rows(&real, None));
-    let args = [
-        "export",
-        "klipper",
-        "--machine",
-        "real.toml",
-        "--bed-mesh",
-        "probes.csv",
-    ];
-    let o = pkcal(&dir, &args);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let (out, err) = (
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr),
-    );
+    let (out, err) = export_mesh(&dir, "real.toml");
     assert!(
         err.contains("continued quadratically")
             && err.contains("13 × 13 nodes")
@@ -494,30 +494,19 @@ fn export_continues_the_mesh_over_the_print_disc() {
         "the machine file names print_radius"
     );
     write(&dir, "far.toml", &far);
-    let far_args = [
-        "export",
-        "klipper",
-        "--machine",
-        "far.toml",
-        "--bed-mesh",
-        "probes.csv",
-    ];
     // By default the mesh then stops at the probes, and stderr says why.
-    let o = pkcal(&dir, &far_args);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let err = String::from_utf8_lossy(&o.stderr);
+    let (out, err) = export_mesh(&dir, "far.toml");
     assert!(
         err.contains("not continued") && err.contains("limit of 60.0 mm"),
         "{err}"
     );
-    let out = String::from_utf8_lossy(&o.stdout);
     assert!(
         out.contains("#*# min_x = -60") && out.contains("#*# max_x = 60"),
         "{out}"
     );
     // Asked for by name, the continuation is refused.
-    let mut named = far_args.to_vec();
-    named.extend(["--mesh-extent", "print-radius"]);
+    let mut named = EXPORT_MESH.to_vec();
+    named.extend(["far.toml", "--mesh-extent", "print-radius"]);
     refused(
         &dir,
         &named,
