@@ -95,16 +95,41 @@ pub fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &Figure) -> 
     root.present().map_err(err(fig))
 }
 
-fn body<'a, DB, Y>(
-    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, Y>>,
-    fig: &Figure,
-) -> Result<(), RenderError>
-where
-    DB: DrawingBackend + 'a,
-    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
-    Y: AsRangedCoord<CoordDescType = Y, Value = f64>,
+/// The y axes a figure is drawn on: linear or logarithmic `f64` coordinates.
+trait YAxis:
+    Ranged<ValueType = f64> + ValueFormatter<f64> + AsRangedCoord<CoordDescType = Self, Value = f64>
 {
-    // Log axes label their decades as 1e-3, 1e0, ...; linear axes keep plotters' labels.
+}
+
+impl<Y> YAxis for Y where
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64> + AsRangedCoord<CoordDescType = Y, Value = f64>
+{
+}
+
+/// A figure's chart: linear x, linear or log y.
+type Chart<'a, DB, Y> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, Y>>;
+
+fn body<'a, DB: DrawingBackend + 'a, Y: YAxis>(
+    chart: &mut Chart<'a, DB, Y>,
+    fig: &Figure,
+) -> Result<(), RenderError> {
+    mesh(chart, fig)?;
+    if let Some(heat) = &fig.heat {
+        heat_map(chart, heat, fig)?;
+    }
+    for s in &fig.series {
+        series(chart, s, fig)?;
+    }
+    arrows(chart, fig)?;
+    legend(chart, fig)
+}
+
+/// The grid and the axes' labels: log axes label their decades as 1e-3, 1e0, ...; linear
+/// axes print up to three decimals without trailing zeros.
+fn mesh<'a, DB: DrawingBackend + 'a, Y: YAxis>(
+    chart: &mut Chart<'a, DB, Y>,
+    fig: &Figure,
+) -> Result<(), RenderError> {
     let log_label = |v: &f64| format!("{v:.0e}");
     let linear_label = |v: &f64| {
         let s = format!("{v:.3}");
@@ -121,104 +146,131 @@ where
         .axis_desc_style(("sans-serif", 15))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
-        .map_err(err(fig))?;
-    if let Some(heat) = &fig.heat {
-        let (lo, hi) = heat.range();
-        let span = if hi > lo { hi - lo } else { 1.0 };
-        let half = |v: &[f64], k: usize| {
-            let left = if k > 0 {
-                (v[k] - v[k - 1]) / 2.0
-            } else if v.len() > 1 {
-                (v[1] - v[0]) / 2.0
-            } else {
-                1.0
-            };
-            let right = if k + 1 < v.len() {
-                (v[k + 1] - v[k]) / 2.0
-            } else {
-                left
-            };
-            (v[k] - left, v[k] + right)
-        };
-        let nx = heat.xs.len();
-        let cells = heat.values.iter().enumerate().filter_map(|(k, v)| {
-            let v = (*v)?;
-            let (xa, xb) = half(&heat.xs, k % nx);
-            let (ya, yb) = half(&heat.ys, k / nx);
-            Some(Rectangle::new(
-                [(xa, ya), (xb, yb)],
-                colour((v - lo) / span).filled(),
-            ))
-        });
-        chart.draw_series(cells).map_err(err(fig))?;
-        let discs = heat
-            .points
-            .iter()
-            .map(|(p, v)| Circle::new(*p, 5, colour((v - lo) / span).filled()));
-        chart.draw_series(discs).map_err(err(fig))?;
-    }
-    for s in &fig.series {
-        let c = RGBColor(s.color.0, s.color.1, s.color.2);
-        let style = ShapeStyle::from(&c).stroke_width(2);
-        // A log axis cannot show zero: such points are left out, not moved.
-        let pts: Vec<(f64, f64)> = s
-            .points
-            .iter()
-            .copied()
-            .filter(|(_, y)| !fig.log_y || *y > 0.0)
-            .collect();
-        let anno = match s.style {
-            SeriesStyle::Line => chart.draw_series(LineSeries::new(pts, style)).map_err(err(fig))?,
-            SeriesStyle::Dashed => chart
-                .draw_series(DashedLineSeries::new(pts, 8, 5, style))
-                .map_err(err(fig))?,
-            SeriesStyle::Outline => {
-                let mut closed = pts.clone();
-                if let Some(first) = pts.first() {
-                    closed.push(*first);
-                }
-                chart
-                    .draw_series(LineSeries::new(closed, style))
-                    .map_err(err(fig))?
+        .map_err(err(fig))
+}
+
+/// The extent of cell `k` of a heat map's node coordinates `v`: halfway to each
+/// neighbour (an edge cell as wide as its inner half; a lone node 1 either side).
+fn cell_extent(v: &[f64], k: usize) -> (f64, f64) {
+    let left = if k > 0 {
+        (v[k] - v[k - 1]) / 2.0
+    } else if v.len() > 1 {
+        (v[1] - v[0]) / 2.0
+    } else {
+        1.0
+    };
+    let right = if k + 1 < v.len() {
+        (v[k + 1] - v[k]) / 2.0
+    } else {
+        left
+    };
+    (v[k] - left, v[k] + right)
+}
+
+/// The heat map's cells (left out where it has no value) and its measured points as discs.
+fn heat_map<'a, DB: DrawingBackend + 'a, Y: YAxis>(
+    chart: &mut Chart<'a, DB, Y>,
+    heat: &crate::figure::Heat,
+    fig: &Figure,
+) -> Result<(), RenderError> {
+    let (lo, hi) = heat.range();
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    let nx = heat.xs.len();
+    let cells = heat.values.iter().enumerate().filter_map(|(k, v)| {
+        let v = (*v)?;
+        let (xa, xb) = cell_extent(&heat.xs, k % nx);
+        let (ya, yb) = cell_extent(&heat.ys, k / nx);
+        Some(Rectangle::new(
+            [(xa, ya), (xb, yb)],
+            colour((v - lo) / span).filled(),
+        ))
+    });
+    chart.draw_series(cells).map_err(err(fig))?;
+    let discs = heat
+        .points
+        .iter()
+        .map(|(p, v)| Circle::new(*p, 5, colour((v - lo) / span).filled()));
+    chart.draw_series(discs).map_err(err(fig))?;
+    Ok(())
+}
+
+/// One series in its style, with its legend entry when it has a name (an unnamed
+/// outline stays out of the legend). A log axis cannot show zero: such points are left
+/// out, not moved.
+fn series<'a, DB: DrawingBackend + 'a, Y: YAxis>(
+    chart: &mut Chart<'a, DB, Y>,
+    s: &crate::figure::Series,
+    fig: &Figure,
+) -> Result<(), RenderError> {
+    let c = RGBColor(s.color.0, s.color.1, s.color.2);
+    let style = ShapeStyle::from(&c).stroke_width(2);
+    let mut pts: Vec<(f64, f64)> = s
+        .points
+        .iter()
+        .copied()
+        .filter(|(_, y)| !fig.log_y || *y > 0.0)
+        .collect();
+    let anno = match s.style {
+        SeriesStyle::Line => chart.draw_series(LineSeries::new(pts, style)),
+        SeriesStyle::Dashed => chart.draw_series(DashedLineSeries::new(pts, 8, 5, style)),
+        SeriesStyle::Outline => {
+            if let Some(&first) = pts.first() {
+                pts.push(first);
             }
-            SeriesStyle::Points => chart
-                .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))
-                .map_err(err(fig))?,
-        };
-        // Unnamed series (an outline) stay out of the legend.
-        if !s.name.is_empty() {
-            anno.label(&s.name).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], ShapeStyle::from(&c).stroke_width(2))
-            });
+            chart.draw_series(LineSeries::new(pts, style))
         }
+        SeriesStyle::Points => chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled()))),
     }
-    if !fig.arrows.is_empty() {
-        let (r, g, b) = fig.arrow_colour;
-        let arrow_colour = RGBColor(r, g, b);
-        let arrows = fig.arrows.iter().map(|((x, y), (dx, dy))| {
-            PathElement::new(
-                vec![(*x, *y), (x + dx, y + dy)],
-                ShapeStyle::from(&arrow_colour).stroke_width(1),
-            )
+    .map_err(err(fig))?;
+    if !s.name.is_empty() {
+        anno.label(&s.name).legend(move |(x, y)| {
+            PathElement::new(vec![(x, y), (x + 18, y)], ShapeStyle::from(&c).stroke_width(2))
         });
-        chart.draw_series(arrows).map_err(err(fig))?;
-        let heads = fig
-            .arrows
-            .iter()
-            .map(|((x, y), (dx, dy))| Circle::new((x + dx, y + dy), 2, arrow_colour.filled()));
-        chart.draw_series(heads).map_err(err(fig))?;
-    }
-    if fig.series.iter().any(|s| !s.name.is_empty()) {
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(err(fig))?;
     }
     Ok(())
+}
+
+/// The figure's error vectors: a line from each point with a dot at its head.
+fn arrows<'a, DB: DrawingBackend + 'a, Y: YAxis>(
+    chart: &mut Chart<'a, DB, Y>,
+    fig: &Figure,
+) -> Result<(), RenderError> {
+    if fig.arrows.is_empty() {
+        return Ok(());
+    }
+    let (r, g, b) = fig.arrow_colour;
+    let arrow_colour = RGBColor(r, g, b);
+    let lines = fig.arrows.iter().map(|((x, y), (dx, dy))| {
+        PathElement::new(
+            vec![(*x, *y), (x + dx, y + dy)],
+            ShapeStyle::from(&arrow_colour).stroke_width(1),
+        )
+    });
+    chart.draw_series(lines).map_err(err(fig))?;
+    let heads = fig
+        .arrows
+        .iter()
+        .map(|((x, y), (dx, dy))| Circle::new((x + dx, y + dy), 2, arrow_colour.filled()));
+    chart.draw_series(heads).map_err(err(fig))?;
+    Ok(())
+}
+
+/// The legend, upper right, when any series has a name.
+fn legend<'a, DB: DrawingBackend + 'a, Y: YAxis>(
+    chart: &mut Chart<'a, DB, Y>,
+    fig: &Figure,
+) -> Result<(), RenderError> {
+    if fig.series.iter().all(|s| s.name.is_empty()) {
+        return Ok(());
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(err(fig))
 }
 
 fn colour_bar<DB: DrawingBackend>(
@@ -385,5 +437,21 @@ mod tests {
         assert!(svg.matches("<rect").count() >= 5 + 64);
         assert_eq!(colour(0.0), RGBColor(68, 1, 84));
         assert_eq!(colour(1.0), RGBColor(253, 231, 37));
+    }
+
+    #[test]
+    fn heat_cells_tile_the_axis_halfway_between_nodes() {
+        let v = [0.0, 1.0, 3.0, 7.0];
+        let cells: Vec<(f64, f64)> = (0..v.len()).map(|k| cell_extent(&v, k)).collect();
+        for k in 0..v.len() {
+            assert!(cells[k].0 < v[k] && v[k] < cells[k].1, "{cells:?}");
+            if k + 1 < v.len() {
+                assert_eq!(cells[k].1, cells[k + 1].0, "no gap, no overlap");
+                assert_eq!(cells[k].1, 0.5 * (v[k] + v[k + 1]));
+            }
+        }
+        assert_eq!(cells[0], (-0.5, 0.5), "the first as wide as its inner half");
+        assert_eq!(cells[3], (5.0, 9.0), "the last as wide as its inner half");
+        assert_eq!(cell_extent(&[2.0], 0), (1.0, 3.0), "a lone node: 1 either side");
     }
 }
