@@ -46,12 +46,6 @@ fn vector(v: &[f64]) -> String {
 impl fmt::Display for Implausible {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let file = &self.file;
-        let limit = self.limit_mm;
-        let bound = format!(
-            "{limit:.3} mm, {} % of the workspace's {:.1} mm",
-            ERROR_SHARE * 100.0,
-            limit / ERROR_SHARE
-        );
         match &self.fault {
             Fault::NoMeasurement => write!(f, "{file}: no measurement to check"),
             Fault::Mismatch { commands, measured } => {
@@ -65,6 +59,22 @@ impl fmt::Display for Implausible {
                 f,
                 "{file}:{line}: the nominal model cannot place this command: {reason}"
             ),
+            // The other faults are worded by one of the two groups.
+            _ => self
+                .fmt_reading_fault(f)
+                .or_else(|| self.fmt_systematic_fault(f))
+                .unwrap_or(Ok(())),
+        }
+    }
+}
+
+impl Implausible {
+    /// Readings that are not measurements: no-reading codes, absurd values, a stuck
+    /// instrument.
+    /// `None` for a fault of another group.
+    fn fmt_reading_fault(&self, f: &mut fmt::Formatter<'_>) -> Option<fmt::Result> {
+        let file = &self.file;
+        Some(match &self.fault {
             Fault::NoReading { lines, axis, value } => {
                 let what = if value.is_finite() && value.abs() >= NO_READING {
                     "a \"no reading\" code (some tracker software writes 1.7e308 when it lost the target), not a measurement"
@@ -103,6 +113,22 @@ impl fmt::Display for Implausible {
                     lines[0], lines[1]
                 )
             }
+            _ => return None,
+        })
+    }
+
+    /// Readings of the machine that a systematic error moved: swapped columns, another
+    /// unit, another frame, another machine, an angle unit.
+    /// `None` for a fault of another group.
+    fn fmt_systematic_fault(&self, f: &mut fmt::Formatter<'_>) -> Option<fmt::Result> {
+        let file = &self.file;
+        let limit = self.limit_mm;
+        let bound = format!(
+            "{limit:.3} mm, {} % of the workspace's {:.1} mm",
+            ERROR_SHARE * 100.0,
+            limit / ERROR_SHARE
+        );
+        Some(match &self.fault {
             Fault::Swapped { axes, before, after } => write!(
                 f,
                 "{file}: the columns `{}` and `{}` look swapped: their median error is {before:.3} mm as read and {after:.4} mm with the two exchanged (the limit is {bound}); fix the column order of the file",
@@ -141,6 +167,7 @@ impl fmt::Display for Implausible {
                 f,
                 "{file}: implausible measurements: the orientation `{axis}` errs by a median {median_rad:.4} rad, more than {ANGLE_LIMIT_RAD} rad; check the angle unit and the instrument's frame"
             ),
-        }
+            _ => return None,
+        })
     }
 }

@@ -374,3 +374,81 @@ fn machines_with_larger_errors_than_tol_toml_pass() {
     eprintln!("±5 mm offsets: largest median error {worst:.3} mm");
     assert!(worst > 1.0, "the machines err by millimetres: {worst}");
 }
+
+/// Every fault is worded, starting with the file, and no two alike: a fault that fell
+/// through both groups of `Display` would print nothing after the file.
+#[test]
+fn every_fault_has_its_own_words_after_the_file() {
+    let faults = [
+        Fault::NoMeasurement,
+        Fault::Mismatch {
+            commands: 3,
+            measured: 2,
+        },
+        Fault::OnePose { count: 4 },
+        Fault::Kinematics {
+            line: 7,
+            reason: "out of reach".into(),
+        },
+        Fault::NoReading {
+            lines: vec![3, 5],
+            axis: "x",
+            value: f64::NAN,
+        },
+        Fault::Absurd {
+            lines: vec![9],
+            distance_mm: 1e6,
+            limit_mm: 1e4,
+        },
+        Fault::Stuck {
+            lines: [2, 40],
+            measured_mm: 0.0,
+            commanded_mm: 80.0,
+            reading: Some(vec![1.0, 2.0]),
+        },
+        Fault::Swapped {
+            axes: ["x", "y"],
+            before: 40.0,
+            after: 0.01,
+        },
+        Fault::Scale {
+            factor: 25.4,
+            before_mm: 900.0,
+            after_mm: 0.01,
+        },
+        Fault::Frame {
+            angle_deg: 5.0,
+            offset_mm: vec![1.0, 2.0],
+            before_mm: 9.0,
+            after_mm: 0.01,
+        },
+        Fault::Far {
+            median_mm: 9.0,
+            limit_mm: 2.0,
+            workspace_mm: 200.0,
+            worst_line: 12,
+            worst_mm: 15.0,
+        },
+        Fault::AngleFar {
+            axis: "rx",
+            median_rad: 0.3,
+        },
+    ];
+    let words: Vec<String> = faults
+        .into_iter()
+        .map(|fault| {
+            Implausible {
+                file: "m.csv".into(),
+                limit_mm: 2.0,
+                fault,
+            }
+            .to_string()
+        })
+        .collect();
+    for (k, w) in words.iter().enumerate() {
+        assert!(w.starts_with("m.csv") && w.len() > "m.csv: ".len() + 20, "{w}");
+        assert!(words[..k].iter().all(|other| other != w), "{w}");
+    }
+    assert!(words[7].contains("`x` and `y` look swapped") && words[7].contains("2.000 mm, "));
+    assert!(words[6].contains("lines 2 to 40") || words[6].contains("on lines 2 to 40"));
+}
