@@ -335,6 +335,61 @@ fn study(make: impl Fn(&LinearDelta, &mut SplitMix) -> Vec<Observation<3, 3>>, a
 
 type Medians = ([f64; 6], [f64; 6], [usize; 2]);
 
+/// `data` weighted as DELTA_ANALYZE weighs it, not by σ (delta_calibrate.py): the squared
+/// height errors × z_weight = distances / (MEASURE_WEIGHT · heights), MEASURE_WEIGHT = 0.5,
+/// the squared distance errors × 1, i.e. σ = 1/√z_weight mm on a height and 1 mm on a
+/// distance (re-derived here from Klipper's source, independently of pkcal-firmware's
+/// `KlipperWeights`).
+fn as_klipper_weighs(data: &[Observation<3, 3>]) -> Vec<Observation<3, 3>> {
+    let heights = data
+        .iter()
+        .filter(|o| matches!(o, Observation::Pose { .. }))
+        .count();
+    let z_weight = (data.len() - heights) as f64 / (0.5 * heights as f64);
+    let height_sigma = 1.0 / z_weight.sqrt();
+    data.iter()
+        .map(|o| match o.clone() {
+            Observation::Pose {
+                command,
+                measured,
+                mask,
+                ..
+            } => Observation::Pose {
+                command,
+                measured,
+                mask,
+                sigma: Pose::<3>::repeat(height_sigma),
+            },
+            Observation::Distance {
+                from, to, distance, ..
+            } => Observation::Distance {
+                from,
+                to,
+                distance,
+                sigma: 1.0,
+            },
+            other => other,
+        })
+        .collect()
+}
+
+/// Medians of [`held_out`] for Klipper's extended fit (its 9 parameters) weighted as
+/// Klipper weighs ([`as_klipper_weighs`]), on the printers and data of [`study`].
+fn klipper_as_it_weighs(make: impl Fn(&LinearDelta, &mut SplitMix) -> Vec<Observation<3, 3>>) -> [f64; 6] {
+    let nominal = LinearDelta::default_machine();
+    let mut columns = vec![Vec::new(); 6];
+    for seed in 0..PRINTERS {
+        let mut rng = SplitMix::new(7000 + seed);
+        let truth = draw(&mut rng);
+        let data = as_klipper_weighs(&make(&truth, &mut rng));
+        let fit = identify(&nominal, &data, &klipper_options(true)).expect("Klipper's fit");
+        for (column, value) in columns.iter_mut().zip(held_out(&fit.machine, &truth)) {
+            column.push(value);
+        }
+    }
+    core::array::from_fn(|i| median(columns[i].clone()))
+}
+
 fn print(name: &str, (k, p, worse): Medians) -> Medians {
     eprintln!(
         "{name:<20} Klipper bed {:6.1}/{:5.1} XYZ {:7.1}/{:6.1} | pkcal bed {:6.1}/{:5.1} XYZ {:7.1}/{:6.1} \
@@ -406,7 +461,8 @@ fn seven_by_seven_probe_grid() {
 /// drawing distribution's, so this is the MAP estimate and no reweighting of probes against
 /// distances moves it further. pkcal is worse than Klipper by more than 5 % on 2 printers
 /// in XYZ rms and 3 in XYZ max (of 24): with distances at z = 0 only, the regularised
-/// tilts still extrapolate on a few printers.
+/// tilts still extrapolate on a few printers. Klipper's fit weighted as Klipper weighs
+/// (not by σ) leaves 25.2 / 7.8 over the disc and 18.3 / 6.2 within nine tenths.
 #[test]
 fn grid_with_twelve_distances() {
     let s = print("7x7 + 12 distances", study(grid_and_distances, true));
@@ -438,6 +494,21 @@ fn grid_with_twelve_distances() {
         "printers worse than Klipper: {:?}",
         s.2
     );
+    // Klipper as it runs (its own weights, not σ): no better than the σ-weighted fit of
+    // its 9 parameters above, and pkcal below it on both discs.
+    let w = klipper_as_it_weighs(grid_and_distances);
+    eprintln!(
+        "{:<20} Klipper's own weights: bed {:6.1}/{:5.1}, within {INNER_RADIUS:.1} mm {:6.1}/{:5.1}",
+        "", w[0], w[1], w[4], w[5]
+    );
+    for i in [0, 1, 4, 5] {
+        assert!(
+            p[i] < w[i],
+            "pkcal {:.1} µm against Klipper's own weights' {:.1}",
+            p[i],
+            w[i]
+        );
+    }
 }
 #[test]
 fn xyz_grid_5x5x3() {
