@@ -17,6 +17,8 @@
 
 #[path = "delta_study/bayes.rs"]
 mod bayes;
+#[path = "delta_study/gcode_path.rs"]
+mod gcode_path;
 mod ident_support;
 #[path = "delta_study/warped_bed.rs"]
 mod warped_bed;
