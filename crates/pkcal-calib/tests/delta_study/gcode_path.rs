@@ -4,8 +4,9 @@
 //! on the true printer by a firmware with the nominal geometry, which moves straight
 //! between the points it is told (Klipper's straight Cartesian moves, its own inverse
 //! kinematics). Measured: the distance of the true effector, sampled along every told
-//! piece, from the intended path, after the rotation about z and the shift in x and y that
-//! no print shows ([`super::without_gauge`]).
+//! piece, from its intended point on the path (along the path as well as across it), after
+//! the rotation about z and the shift in x and y that no print shows
+//! ([`super::without_gauge`]).
 
 use pkcal_calib::ident::identify;
 use pkcal_core::testing::SplitMix;
@@ -93,7 +94,10 @@ fn path_rms_um(model: &LinearDelta, truth: &LinearDelta, tolerance_mm: f64) -> f
     })
     .expect("rewrites");
     let told = told_points(&rewrite.text);
-    let mut reached = Vec::new();
+    // Each sample's intended point: where the model puts the effector at the sample's
+    // command, moved onto the path (the rewrite keeps it within its tolerance); so errors
+    // along the path count as well as across it.
+    let (mut intended, mut reached) = (Vec::new(), Vec::new());
     for w in told.windows(2) {
         for k in 1..=4 {
             let s = f64::from(k) / 4.0;
@@ -101,16 +105,16 @@ fn path_rms_um(model: &LinearDelta, truth: &LinearDelta, tolerance_mm: f64) -> f
             let q = firmware
                 .ideal_inverse(&t)
                 .expect("the firmware reaches its point");
+            intended.push(foot(&path, &model.forward(&q).expect("the model places it")));
             reached.push(truth.forward(&q).expect("the printer reaches it"));
         }
     }
-    // Two rounds of nearest points and the best rotation and shift (the gauge).
-    let mut aligned = reached.clone();
-    for _ in 0..2 {
-        let feet: Vec<Pose<3>> = aligned.iter().map(|p| foot(&path, p)).collect();
-        aligned = without_gauge(&feet, &reached);
-    }
-    let sum: f64 = aligned.iter().map(|p| (p - foot(&path, p)).norm_squared()).sum();
+    let aligned = without_gauge(&intended, &reached);
+    let sum: f64 = aligned
+        .iter()
+        .zip(&intended)
+        .map(|(r, i)| (r - i).norm_squared())
+        .sum();
     (sum / aligned.len() as f64).sqrt() * 1e3
 }
 
@@ -136,12 +140,11 @@ fn study_path(
 
 /// The issue's "G-code pre-compensation with that model: the simulated printer, driven by
 /// the nominal kinematics on the rewritten file, follows the intended path within 10 µm
-/// rms". Measured (median of 8 printers): unrewritten 1,025 µm; rewritten through the true
-/// model 0.26 µm (the rewrite alone, tolerance 1 µm); through the model fitted to the
-/// 5×5×3 XYZ grid 3.0 µm; through the model fitted to the printable object 56 µm, bounded
-/// by that model's own error (the study's 30.7 µm XYZ rms over the volume; this path runs
-/// at 30–99 mm from the axis, up to 150 mm high), so the 10 µm holds for a model that
-/// good, and the rewrite adds a fraction of a micrometre to any model's error.
+/// rms". Measured (median of 8 printers): unrewritten 927 µm; rewritten through the true
+/// model 0.27 µm (the rewrite alone, tolerance 1 µm); through the model fitted to the
+/// 5×5×3 XYZ grid 3.5 µm; through the model fitted to the printable object 25.7 µm, that
+/// model's own error (the study's 30.7 µm XYZ rms over the volume, within its ≤ 36 µm): the
+/// rewrite adds a fraction of a micrometre to any model's error.
 #[test]
 fn gcode_rewritten_through_the_fitted_model_follows_the_path() {
     let [xyz, exact, nominal] = study_path(xyz_grid);
@@ -154,5 +157,5 @@ fn gcode_rewritten_through_the_fitted_model_follows_the_path() {
     assert!(nominal > 300.0, "unrewritten {nominal:.1} µm");
     assert!(exact <= 1.0, "the rewrite alone {exact:.2} µm");
     assert!(xyz <= 10.0, "XYZ 5x5x3 fit: path rms {xyz:.1} µm");
-    assert!(object <= nominal / 10.0, "object fit: path rms {object:.1} µm");
+    assert!(object <= 36.0, "object fit: path rms {object:.1} µm");
 }
