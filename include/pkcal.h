@@ -1,7 +1,7 @@
 /*
  * pkcal.h: the C interface of pkcal (calibration and compensation of parallel mechanisms).
  *
- * A machine of any registered kind (scissor-2015 today) is loaded from its machine file
+ * A machine of any registered kind (scissor-2015, linear-delta, stewart) is loaded from its machine file
  * (pkcal_machine_from_toml), a compensation map from the JSON that `pkcal calibrate`
  * writes (pkcal_map_from_json). Both are opaque handles, freed with pkcal_machine_free and
  * pkcal_map_free. The kinematics and the compensation work on plain double arrays whose
@@ -17,15 +17,22 @@
  *    freeing do allocate.
  *  - Handles are immutable after loading: a handle may be used by several threads at
  *    once, without synchronisation, until it is freed (by one thread, after the others are
- *    done with it). Free the maps before the machine they were loaded for.
+ *    done with it); threads on one handle and on several get the single-thread results
+ *    bit for bit. Free the maps before the machine they were loaded for.
  *  - No panic crosses the boundary: every entry point catches one and returns
  *    PKCAL_STATUS_PANIC (or NULL with err->code = PKCAL_STATUS_PANIC).
  *  - NULL pointers (PKCAL_STATUS_NULL_POINTER), buffer lengths that do not match the
- *    machine or n rows that do not fit in the length given (PKCAL_STATUS_BAD_LENGTH),
- *    NaN or infinite inputs (PKCAL_STATUS_NOT_FINITE), misaligned or overlapping buffers
- *    and unknown policies (PKCAL_STATUS_BAD_ARGUMENT) are error codes, never undefined
- *    behaviour. What cannot be checked is the caller's part: a length must not exceed the
- *    memory behind its pointer, and a handle must be live (not freed, not forged).
+ *    machine or n rows that do not fit in the length given, n * width overflowing
+ *    included (PKCAL_STATUS_BAD_LENGTH), NaN or infinite inputs (PKCAL_STATUS_NOT_FINITE),
+ *    overlapping buffers and unknown policies (PKCAL_STATUS_BAD_ARGUMENT) are error codes,
+ *    never undefined behaviour. Lengths are checked before any value is read or written:
+ *    a call uses exactly the N or M values of one row, or the first n rows of a batch.
+ *  - What cannot be checked is the caller's part: the values a call uses must be behind
+ *    its pointers, and a handle must be live and of its type. Using a freed handle,
+ *    freeing one twice, a forged pointer or a pkcal_map cast to a pkcal_machine is
+ *    undefined behaviour, as for free() (set the pointer to NULL after freeing: freeing
+ *    NULL is a no-op). A misaligned double pointer is undefined in C before the call;
+ *    pkcal refuses one it is given (PKCAL_STATUS_BAD_ARGUMENT) rather than read it.
  *  - Outputs are written only on success (a batch writes the rows before the first
  *    failure and reports their count in *done).
  *  - Results are bit-identical to pkcal's Rust API and to the pkcal command line.

@@ -79,17 +79,25 @@ fn format_error(e: &FormatError) -> LoadError {
     error(PkcalStatus::Parse, line, column, e)
 }
 
-/// Text from bytes, or a `Parse` error naming the first byte that is not UTF-8.
+/// Text from bytes, or an error naming the first byte that is not UTF-8: its 1-based line
+/// and column (in bytes) and its offset.
 ///
 /// # Errors
-/// `BadArgument` with the byte offset (from 0) of the first invalid sequence.
+/// `BadArgument` with the line, column and byte offset (from 0) of the first invalid
+/// sequence.
 pub fn utf8<'a>(file: &str, bytes: &'a [u8]) -> Result<&'a str, LoadError> {
     core::str::from_utf8(bytes).map_err(|e| {
+        let valid = &bytes[..e.valid_up_to()];
+        let line = 1 + valid.iter().filter(|b| **b == b'\n').count();
+        let column = 1 + valid.iter().rev().take_while(|b| **b != b'\n').count();
         error(
             PkcalStatus::BadArgument,
-            0,
-            0,
-            format_args!("{file}: not UTF-8 text (byte {} is invalid)", e.valid_up_to()),
+            line,
+            column,
+            format_args!(
+                "{file}:{line}:{column}: not UTF-8 text (byte {} is invalid)",
+                e.valid_up_to()
+            ),
         )
     })
 }
@@ -121,6 +129,19 @@ impl Machine {
     #[must_use]
     pub fn dims(&self) -> (usize, usize) {
         with_machine!(&self.machine, m => dims_of(m))
+    }
+
+    /// The (input, output) widths of a call from a pose to a command: (M, N).
+    #[must_use]
+    pub fn pose_to_command(&self) -> (usize, usize) {
+        let (n, m) = self.dims();
+        (m, n)
+    }
+
+    /// The (input, output) widths of a call from a command to a pose: (N, M).
+    #[must_use]
+    pub fn command_to_pose(&self) -> (usize, usize) {
+        self.dims()
     }
 
     /// Ideal inverse kinematics of one pose.
@@ -383,6 +404,16 @@ fn compensation(e: pkcal_core::CompensationError) -> PkcalStatus {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn text_that_is_not_utf8_is_refused_at_its_line_and_column() {
+        let e = utf8("(t)", b"a = 1\nbc = \xff\n").expect_err("not UTF-8");
+        assert_eq!((e.code, e.line, e.column), (PkcalStatus::BadArgument, 2, 6));
+        assert_eq!(e.message, "(t):2:6: not UTF-8 text (byte 11 is invalid)");
+        let e = utf8("(t)", b"\xc3").expect_err("a cut sequence");
+        assert_eq!((e.line, e.column), (1, 1));
+        assert_eq!(utf8("(t)", b"ok\n").map_err(|e| e.message), Ok("ok\n"));
+    }
 
     /// A row function that fails on rows whose first value is 13 and makes a non-finite
     /// output on rows whose first value is 17.

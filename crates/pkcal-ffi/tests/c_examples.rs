@@ -10,77 +10,20 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
+use common::cc::{self, cargo_build, fresh_dir, repo_root};
 use common::{Rng, random_errors};
 use pkcal_core::{Geometry, Mechanism, Scissor};
-
-/// The cargo profile folder of this test binary (target/debug or target/release).
-fn profile_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("the test binary's path");
-    exe.parent()
-        .and_then(Path::parent)
-        .expect("target/<profile>/deps/<test>")
-        .to_owned()
-}
-
-fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-/// Runs `cargo build --quiet ARGS` in this test's profile (cargo releases its lock while
-/// tests run) and returns `file` in the profile's folder, which must then exist.
-fn cargo_build(args: &[&str], file: &str) -> PathBuf {
-    let dir = profile_dir();
-    let mut cargo = Command::new(env!("CARGO"));
-    cargo.args(["build", "--quiet"]).args(args);
-    if dir.file_name().is_some_and(|n| n == "release") {
-        cargo.arg("--release");
-    }
-    let status = cargo.current_dir(repo_root()).status().expect("cargo runs");
-    assert!(status.success(), "cargo build {args:?} failed");
-    let path = dir.join(file);
-    assert!(
-        path.exists(),
-        "{} is missing after cargo build {args:?}",
-        path.display()
-    );
-    path
-}
 
 /// The `pkcal` binary of this profile.
 fn pkcal_binary() -> PathBuf {
     cargo_build(&["-p", "pkcal-cli", "--bin", "pkcal"], "pkcal")
 }
 
-/// The static library of this profile: `cargo test` builds the crate's rlib for its tests,
-/// not the `staticlib` a C program links. With `v1-maps`: the scissor's maps from `pkcal
-/// calibrate` are version 1.
-fn static_library() -> PathBuf {
-    cargo_build(
-        &["-p", "pkcal-ffi", "--lib", "--features", "v1-maps"],
-        "libpkcal_ffi.a",
-    )
-}
-
 /// Compiles an example (`examples/<source>`) with `compiler` against the static library of
 /// this profile.
 fn compile(compiler: &str, standard: &str, source: &str, out: &Path) {
-    let lib = static_library();
-    let o = Command::new(compiler)
-        .args(["-Wall", "-Wextra", "-Werror", standard, "-O2", "-I"])
-        .arg(repo_root().join("include"))
-        .arg("-I")
-        .arg(repo_root().join("examples/cpp"))
-        .arg(repo_root().join("examples").join(source))
-        .arg(&lib)
-        .args(["-lpthread", "-ldl", "-lm", "-o"])
-        .arg(out)
-        .output()
-        .unwrap_or_else(|e| panic!("{compiler} runs: {e}"));
-    assert!(
-        o.status.success(),
-        "{compiler} {source}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let source = repo_root().join("examples").join(source);
+    cc::compile(compiler, &[standard, "-O2"], &[source], out);
 }
 
 fn run(program: &Path, dir: &Path, args: &[&str], stdin: Option<&Path>) -> String {
@@ -113,13 +56,6 @@ fn table(text: &str) -> (String, Vec<Vec<f64>>) {
         })
         .collect();
     (header, rows)
-}
-
-fn fresh_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("pkcal-ffi-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    dir
 }
 
 struct Case {

@@ -13,7 +13,7 @@ use pkcal_core::{AnyMachine, Mechanism, with_machine};
 #[cfg(feature = "v1-maps")]
 use pkcal_io::map::{LoadedMap, MapFileError, load_map};
 
-use super::{BatchFailure, MAP_TEXT, Machine, batch, compensation, error, kinematics, map_one};
+use super::{BatchFailure, MAP_TEXT, Machine, batch, compensation, dims_of, error, kinematics, map_one};
 use crate::status::{LoadError, PkcalStatus};
 
 /// A loaded compensation map, with the machine it was loaded for.
@@ -216,6 +216,14 @@ impl Map {
             machine: machine.machine.clone(),
             machine_serial: machine.serial,
         })
+    }
+
+    /// The widths of a compensation with this map: (M pose values in, N command values out)
+    /// of the machine it was loaded for.
+    #[must_use]
+    pub fn target_to_command(&self) -> (usize, usize) {
+        let (n, m) = with_machine!(&self.machine, k => dims_of(k));
+        (m, n)
     }
 
     /// [`Map::compensate`] of `n` targets, row after row.

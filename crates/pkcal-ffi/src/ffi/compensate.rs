@@ -2,7 +2,7 @@
 
 use core::ffi::c_int;
 
-use super::raw::{buffers, guard, guard_batch, handle};
+use super::raw::{Need, buffers, guard, guard_batch, handle};
 use super::{PkcalMachine, PkcalMap};
 use crate::adapter;
 use crate::status::PkcalStatus;
@@ -36,8 +36,10 @@ pub unsafe extern "C" fn pkcal_compensate(
     guard(|| {
         // SAFETY: forwarded from this function's contract.
         let (map, machine) = unsafe { (handle(map)?, handle(machine)?) };
+        let (a, b) = map.0.target_to_command();
+        let (x, y) = ((target, target_len, Need::Row(a)), (command, command_len, Need::Row(b)));
         // SAFETY: forwarded from this function's contract.
-        let (x, y) = unsafe { buffers(target, target_len, command, command_len) }?;
+        let (x, y) = unsafe { buffers(x, y) }?;
         let outside = adapter::outside_policy(outside_policy).ok_or(PkcalStatus::BadArgument)?;
         map.0.compensate(&machine.0, x, y, outside)
     })
@@ -68,8 +70,10 @@ pub unsafe extern "C" fn pkcal_compensate_batch(
         // SAFETY: forwarded from this function's contract.
         let (map, machine) = unsafe { (handle(map), handle(machine)) };
         let (map, machine) = (map.map_err(at_start)?, machine.map_err(at_start)?);
+        let (a, b) = map.0.target_to_command();
+        let (x, y) = ((targets, targets_len, Need::Rows(n, a)), (commands, commands_len, Need::Rows(n, b)));
         // SAFETY: forwarded from this function's contract.
-        let (x, y) = unsafe { buffers(targets, targets_len, commands, commands_len) }.map_err(at_start)?;
+        let (x, y) = unsafe { buffers(x, y) }.map_err(at_start)?;
         let outside = adapter::outside_policy(outside_policy).ok_or((PkcalStatus::BadArgument, 0))?;
         map.0.compensate_batch(&machine.0, n, x, y, outside)
     })

@@ -1,12 +1,16 @@
 //! The kinematics entry points: single rows and batches of rows.
 
 use super::PkcalMachine;
-use super::raw::{buffers, guard, guard_batch, handle, input};
+use super::raw::{Need, buffers, guard, guard_batch, handle, input};
 use crate::adapter::{self, Machine};
 use crate::status::PkcalStatus;
 
 /// A machine method on one input row into one output row.
 type RowFn = fn(&Machine, &[f64], &mut [f64]) -> Result<(), PkcalStatus>;
+
+/// The (input, output) widths of a direction: [`Machine::pose_to_command`] or
+/// [`Machine::command_to_pose`].
+type Widths = fn(&Machine) -> (usize, usize);
 
 /// One row through `f`, every pointer checked.
 ///
@@ -19,13 +23,14 @@ unsafe fn single(
     x_len: usize,
     y: *mut f64,
     y_len: usize,
-    f: RowFn,
+    (f, widths): (RowFn, Widths),
 ) -> PkcalStatus {
     guard(|| {
         // SAFETY: forwarded from this function's contract.
         let m = unsafe { handle(machine) }?;
+        let (a, b) = widths(&m.0);
         // SAFETY: forwarded from this function's contract.
-        let (x, y) = unsafe { buffers(x, x_len, y, y_len) }?;
+        let (x, y) = unsafe { buffers((x, x_len, Need::Row(a)), (y, y_len, Need::Row(b))) }?;
         f(&m.0, x, y)
     })
 }
@@ -43,13 +48,15 @@ unsafe fn many(
     (x, x_len): (*const f64, usize),
     (y, y_len): (*mut f64, usize),
     done: *mut usize,
-    f: BatchFn,
+    (f, widths): (BatchFn, Widths),
 ) -> PkcalStatus {
     guard_batch(n, done, || {
         // SAFETY: forwarded from this function's contract.
         let m = unsafe { handle(machine) }.map_err(|s| (s, 0))?;
+        let (a, b) = widths(&m.0);
+        let (x, y) = ((x, x_len, Need::Rows(n, a)), (y, y_len, Need::Rows(n, b)));
         // SAFETY: forwarded from this function's contract.
-        let (x, y) = unsafe { buffers(x, x_len, y, y_len) }.map_err(|s| (s, 0))?;
+        let (x, y) = unsafe { buffers(x, y) }.map_err(|s| (s, 0))?;
         f(&m.0, n, x, y)
     })
 }
@@ -81,7 +88,7 @@ pub unsafe extern "C" fn pkcal_ideal_inverse(
             pose_len,
             command,
             command_len,
-            Machine::ideal_inverse,
+            (Machine::ideal_inverse, Machine::pose_to_command),
         )
     }
 }
@@ -102,7 +109,16 @@ pub unsafe extern "C" fn pkcal_forward(
     pose_len: usize,
 ) -> PkcalStatus {
     // SAFETY: forwarded from this function's contract.
-    unsafe { single(machine, command, command_len, pose, pose_len, Machine::forward) }
+    unsafe {
+        single(
+            machine,
+            command,
+            command_len,
+            pose,
+            pose_len,
+            (Machine::forward, Machine::command_to_pose),
+        )
+    }
 }
 
 /// Inverse kinematics of the real machine (Newton's method from the ideal inverse, to
@@ -121,7 +137,16 @@ pub unsafe extern "C" fn pkcal_inverse(
     command_len: usize,
 ) -> PkcalStatus {
     // SAFETY: forwarded from this function's contract.
-    unsafe { single(machine, pose, pose_len, command, command_len, Machine::inverse) }
+    unsafe {
+        single(
+            machine,
+            pose,
+            pose_len,
+            command,
+            command_len,
+            (Machine::inverse, Machine::pose_to_command),
+        )
+    }
 }
 
 /// `pkcal_ideal_inverse` of `n` poses, row after row: `poses` holds at least `n * M`
@@ -147,7 +172,7 @@ pub unsafe extern "C" fn pkcal_ideal_inverse_batch(
 ) -> PkcalStatus {
     let (x, y) = ((poses, poses_len), (commands, commands_len));
     // SAFETY: forwarded from this function's contract.
-    unsafe { many(machine, n, x, y, done, Machine::ideal_inverse_batch) }
+    unsafe { many(machine, n, x, y, done, (Machine::ideal_inverse_batch, Machine::pose_to_command)) }
 }
 
 /// `pkcal_forward` of `n` commands, row after row (`commands`: `n * N` values at least,
@@ -169,7 +194,7 @@ pub unsafe extern "C" fn pkcal_forward_batch(
 ) -> PkcalStatus {
     let (x, y) = ((commands, commands_len), (poses, poses_len));
     // SAFETY: forwarded from this function's contract.
-    unsafe { many(machine, n, x, y, done, Machine::forward_batch) }
+    unsafe { many(machine, n, x, y, done, (Machine::forward_batch, Machine::command_to_pose)) }
 }
 
 /// `pkcal_inverse` of `n` poses, row after row; buffers, failures and `done` as
@@ -191,7 +216,7 @@ pub unsafe extern "C" fn pkcal_inverse_batch(
 ) -> PkcalStatus {
     let (x, y) = ((poses, poses_len), (commands, commands_len));
     // SAFETY: forwarded from this function's contract.
-    unsafe { many(machine, n, x, y, done, Machine::inverse_batch) }
+    unsafe { many(machine, n, x, y, done, (Machine::inverse_batch, Machine::pose_to_command)) }
 }
 
 /// Whether `pose` (M values) lies in the machine's nominal workspace:
@@ -207,7 +232,9 @@ pub unsafe extern "C" fn pkcal_check_pose(
 ) -> PkcalStatus {
     guard(|| {
         // SAFETY: forwarded from this function's contract.
-        let (m, pose) = unsafe { (handle(machine)?, input(pose, pose_len)?) };
+        let m = unsafe { handle(machine) }?;
+        // SAFETY: forwarded from this function's contract.
+        let pose = unsafe { input(pose, pose_len, m.0.pose_to_command().0) }?;
         m.0.check_pose(pose)
     })
 }
@@ -225,7 +252,9 @@ pub unsafe extern "C" fn pkcal_check_command(
 ) -> PkcalStatus {
     guard(|| {
         // SAFETY: forwarded from this function's contract.
-        let (m, command) = unsafe { (handle(machine)?, input(command, command_len)?) };
+        let m = unsafe { handle(machine) }?;
+        // SAFETY: forwarded from this function's contract.
+        let command = unsafe { input(command, command_len, m.0.command_to_pose().0) }?;
         m.0.check_command(command)
     })
 }

@@ -80,64 +80,92 @@ pub(super) unsafe fn handle<'a, T>(p: *const T) -> Result<&'a T, PkcalStatus> {
     Ok(unsafe { &*p })
 }
 
-/// Checks a buffer pointer: not NULL, aligned, a length that fits in memory.
+/// How many values of a buffer a call uses, given its length: all of exactly `width`
+/// values (one row), or the first `rows` rows of `width` values (a batch; the buffer may be
+/// longer).
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Need {
+    /// One row: the length must be `width`.
+    Row(usize),
+    /// `rows` rows of `width` values: the length must be at least `rows * width`.
+    Rows(usize, usize),
+}
+
+impl Need {
+    /// The count of values used from a buffer of `len` values, or `BadLength`: a length
+    /// that is not the row's, `rows * width` that overflows or exceeds `len`, or more
+    /// bytes than the largest object.
+    #[inline]
+    fn used(self, len: usize) -> Result<usize, PkcalStatus> {
+        let used = match self {
+            Self::Row(width) => (len == width).then_some(width),
+            Self::Rows(rows, width) => rows.checked_mul(width).filter(|u| *u <= len),
+        };
+        used.filter(|u| *u <= isize::MAX as usize / size_of::<f64>())
+            .ok_or(PkcalStatus::BadLength)
+    }
+}
+
+/// Checks a buffer pointer: not NULL, aligned.
 #[inline]
-pub(super) fn check_buffer(p: *const f64, len: usize) -> Result<(), PkcalStatus> {
+pub(super) fn check_pointer(p: *const f64) -> Result<(), PkcalStatus> {
     if p.is_null() {
         return Err(PkcalStatus::NullPointer);
     }
     if !p.is_aligned() {
         return Err(PkcalStatus::BadArgument);
     }
-    if len > isize::MAX as usize / size_of::<f64>() {
-        return Err(PkcalStatus::BadLength);
-    }
     Ok(())
 }
 
 /// Whether two buffers share memory (then `&` and `&mut` slices of them may not coexist).
+/// The lengths are those of slices that fit in memory (at most `isize::MAX` bytes).
 #[inline]
 pub(super) fn overlap(a: *const f64, a_len: usize, b: *const f64, b_len: usize) -> bool {
     let (a0, b0) = (a as usize, b as usize);
-    let (a1, b1) = (a0 + a_len * size_of::<f64>(), b0 + b_len * size_of::<f64>());
+    let a1 = a0.saturating_add(a_len.saturating_mul(size_of::<f64>()));
+    let b1 = b0.saturating_add(b_len.saturating_mul(size_of::<f64>()));
     a0 < b1 && b0 < a1
 }
 
-/// An input slice and an output slice from C buffers, checked.
+/// An input slice and an output slice of the values a call uses from two C buffers: the
+/// pointers checked (NULL, alignment), then the lengths against what the call needs
+/// (nothing is read or written when they do not match, so a wrong length never reaches
+/// memory the caller does not have), then the used parts for overlap.
 ///
 /// # Safety
-/// When not NULL, `input` is valid for `input_len` reads and `output` for `output_len`
-/// writes of f64, for the duration of the call.
+/// When not NULL, `input` is valid for reads and `output` for writes of the values the
+/// call uses (`Need`), for the duration of the call.
 #[inline]
 pub(super) unsafe fn buffers<'a>(
-    input: *const f64,
-    input_len: usize,
-    output: *mut f64,
-    output_len: usize,
+    (input, input_len, input_need): (*const f64, usize, Need),
+    (output, output_len, output_need): (*mut f64, usize, Need),
 ) -> Result<(&'a [f64], &'a mut [f64]), PkcalStatus> {
-    check_buffer(input, input_len)?;
-    check_buffer(output, output_len)?;
-    if overlap(input, input_len, output, output_len) {
+    check_pointer(input)?;
+    check_pointer(output)?;
+    let (a, b) = (input_need.used(input_len)?, output_need.used(output_len)?);
+    if overlap(input, a, output, b) {
         return Err(PkcalStatus::BadArgument);
     }
-    // SAFETY: both pointers are non-NULL and aligned, the lengths fit in isize, the
+    // SAFETY: both pointers are non-NULL and aligned, the used lengths fit in isize, the
     // caller promises the memory behind them, and the two ranges do not overlap, so the
     // shared and the mutable slice do not alias.
     Ok(unsafe {
         (
-            core::slice::from_raw_parts(input, input_len),
-            core::slice::from_raw_parts_mut(output, output_len),
+            core::slice::from_raw_parts(input, a),
+            core::slice::from_raw_parts_mut(output, b),
         )
     })
 }
 
-/// An input slice from a C buffer, checked.
+/// An input slice of exactly one row of `width` values, checked.
 ///
 /// # Safety
-/// When not NULL, `input` is valid for `len` reads of f64 for the duration of the call.
+/// When not NULL, `input` is valid for `width` reads of f64 for the duration of the call.
 #[inline]
-pub(super) unsafe fn input<'a>(input: *const f64, len: usize) -> Result<&'a [f64], PkcalStatus> {
-    check_buffer(input, len)?;
+pub(super) unsafe fn input<'a>(input: *const f64, len: usize, width: usize) -> Result<&'a [f64], PkcalStatus> {
+    check_pointer(input)?;
+    let len = Need::Row(width).used(len)?;
     // SAFETY: non-NULL, aligned, a length that fits, memory promised by the caller.
     Ok(unsafe { core::slice::from_raw_parts(input, len) })
 }
@@ -193,5 +221,25 @@ mod tests {
         assert!(overlap(p, 2, p.wrapping_add(1), 2));
         assert!(!overlap(p, 2, p.wrapping_add(2), 2));
         assert!(!overlap(p, 0, p, 2));
+        // Lengths up to the largest, at the top of the address space: no overflow.
+        let top = ((usize::MAX & !7) - 8) as *const f64;
+        assert!(overlap(p, usize::MAX, top, 1));
+        assert!(!overlap(top, usize::MAX, p, 1));
+    }
+
+    #[test]
+    fn a_call_uses_exactly_a_row_or_the_first_rows() {
+        assert_eq!(Need::Row(3).used(3), Ok(3));
+        for len in [0, 2, 4, usize::MAX] {
+            assert_eq!(Need::Row(3).used(len), Err(PkcalStatus::BadLength), "{len}");
+        }
+        assert_eq!(Need::Rows(2, 3).used(7), Ok(6));
+        assert_eq!(Need::Rows(0, 3).used(0), Ok(0));
+        assert_eq!(Need::Rows(3, 3).used(8), Err(PkcalStatus::BadLength));
+        // n * width overflowing (wrapping to 2) and more bytes than an object may have.
+        assert_eq!(Need::Rows(usize::MAX / 2 + 1, 2).used(4), Err(PkcalStatus::BadLength));
+        let most = isize::MAX as usize / 8;
+        assert_eq!(Need::Rows(1, most).used(usize::MAX), Ok(most));
+        assert_eq!(Need::Rows(1, most + 1).used(usize::MAX), Err(PkcalStatus::BadLength));
     }
 }

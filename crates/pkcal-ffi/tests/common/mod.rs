@@ -12,6 +12,8 @@ use pkcal_ffi::{PkcalError, PkcalMachine, PkcalMap, PkcalStatus};
 use pkcal_io::machine_to_toml;
 use pkcal_io::map::MapFile;
 
+pub mod cc;
+
 /// A deterministic generator (SplitMix64) of uniform numbers in [0, 1).
 pub struct Rng(pub u64);
 

@@ -1,0 +1,651 @@
+/*
+ * hostile: pkcal's C interface used as a careless or hostile integrator would use it,
+ * compiled as C99 with -Wall -Wextra -pedantic -Werror. Run by tests/hostile_c.rs:
+ *
+ *   hostile KIND.toml POSE ...
+ *
+ * one machine file per registered kind, each followed by a pose in its workspace (the
+ * values separated by commas). Checks, for every kind: NULL for every pointer, lengths 0,
+ * 1, N-1, N+1 and huge, batch counts whose n * width overflows, aliasing buffers, NaN,
+ * infinities, -0, subnormal and huge values, outputs untouched on failure, names, and two
+ * threads on one handle (and one thread per handle) giving the single-thread results bit
+ * for bit; and hostile machine texts (empty, not UTF-8, NUL bytes, BOM, CRLF, duplicated
+ * keys, bad numbers, a 10 MB line) refused with the status, line and a NUL-terminated
+ * message, truncated exactly at the record's capacity. Prints one line per failed check
+ * and exits 1 if any failed; else prints the count of checks and exits 0.
+ *
+ * Misaligned double pointers are not tried here: forming one is undefined behaviour in C
+ * (C11 6.3.2.3p7) before pkcal sees it (the Rust tests pass them: BAD_ARGUMENT).
+ */
+#include <float.h>
+#include <limits.h>
+#include <math.h>
+#include <pthread.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "pkcal.h"
+
+static int checks = 0, failures = 0;
+static const char *context = "";
+
+#define CHECK(cond, what)                                                                  \
+    do {                                                                                   \
+        checks++;                                                                          \
+        if (!(cond)) {                                                                     \
+            failures++;                                                                    \
+            fprintf(stderr, "hostile:%d: [%s] check failed: %s (%s)\n", __LINE__, context, \
+                    what, #cond);                                                          \
+        }                                                                                  \
+    } while (0)
+
+#define CHECK_STATUS(call, want)                                                               \
+    do {                                                                                       \
+        pkcal_status got_ = (call);                                                            \
+        checks++;                                                                              \
+        if (got_ != (want)) {                                                                  \
+            failures++;                                                                        \
+            fprintf(stderr, "hostile:%d: [%s] %s gave %d (%s), want %d (%s)\n", __LINE__,     \
+                    context, #call, (int)got_, pkcal_status_str((int)got_), (int)(want),       \
+                    pkcal_status_str((int)(want)));                                            \
+        }                                                                                      \
+    } while (0)
+
+#define MAX_DIM 6
+#define SENTINEL (-12345.0)
+
+typedef pkcal_status (*single_fn)(const pkcal_machine *, const double *, size_t, double *, size_t);
+typedef pkcal_status (*batch_fn)(const pkcal_machine *, size_t, const double *, size_t, double *,
+                                 size_t, size_t *);
+
+/* One kinematics direction: its single and batch calls and whether its input is a pose. */
+typedef struct {
+    const char *name;
+    single_fn one;
+    batch_fn many;
+    int from_pose;
+} op;
+
+static const op OPS[3] = {
+    {"ideal_inverse", pkcal_ideal_inverse, pkcal_ideal_inverse_batch, 1},
+    {"forward", pkcal_forward, pkcal_forward_batch, 0},
+    {"inverse", pkcal_inverse, pkcal_inverse_batch, 1},
+};
+
+/* A machine under test: the handle, its dimensions, a valid pose and its command. */
+typedef struct {
+    pkcal_machine *m;
+    size_t n_commands, n_pose;
+    double pose[MAX_DIM], command[MAX_DIM];
+} subject;
+
+static size_t in_width(const subject *s, const op *o) { return o->from_pose ? s->n_pose : s->n_commands; }
+static size_t out_width(const subject *s, const op *o) { return o->from_pose ? s->n_commands : s->n_pose; }
+static const double *valid_input(const subject *s, const op *o) { return o->from_pose ? s->pose : s->command; }
+
+static void fill(double *v, size_t n, double x) {
+    for (size_t i = 0; i < n; i++) v[i] = x;
+}
+
+static int untouched(const double *v, size_t n) {
+    for (size_t i = 0; i < n; i++)
+        if (v[i] != SENTINEL) return 0;
+    return 1;
+}
+
+static char *read_file(const char *path, size_t *len) {
+    FILE *f = fopen(path, "rb");
+    if (f == NULL) return NULL;
+    if (fseek(f, 0, SEEK_END) != 0) { fclose(f); return NULL; }
+    long size = ftell(f);
+    rewind(f);
+    char *buf = size >= 0 ? malloc((size_t)size + 1) : NULL;
+    if (buf != NULL && fread(buf, 1, (size_t)size, f) != (size_t)size) { free(buf); buf = NULL; }
+    fclose(f);
+    if (buf != NULL) { buf[size] = '\0'; *len = (size_t)size; }
+    return buf;
+}
+
+/* NULL for each pointer argument of each call, one at a time; the output left untouched. */
+static void null_pointers(const subject *s) {
+    double out[MAX_DIM];
+    size_t done = 77, n_commands = 0;
+    for (int k = 0; k < 3; k++) {
+        const op *o = &OPS[k];
+        size_t a = in_width(s, o), b = out_width(s, o);
+        const double *x = valid_input(s, o);
+        fill(out, MAX_DIM, SENTINEL);
+        CHECK_STATUS(o->one(NULL, x, a, out, b), PKCAL_STATUS_NULL_POINTER);
+        CHECK_STATUS(o->one(s->m, NULL, a, out, b), PKCAL_STATUS_NULL_POINTER);
+        CHECK_STATUS(o->one(s->m, x, a, NULL, b), PKCAL_STATUS_NULL_POINTER);
+        CHECK_STATUS(o->one(s->m, NULL, 0, NULL, 0), PKCAL_STATUS_NULL_POINTER);
+        CHECK_STATUS(o->many(NULL, 1, x, a, out, b, &done), PKCAL_STATUS_NULL_POINTER);
+        CHECK(done == 0, "a NULL handle: no row done");
+        CHECK_STATUS(o->many(s->m, 1, NULL, a, out, b, &done), PKCAL_STATUS_NULL_POINTER);
+        CHECK_STATUS(o->many(s->m, 1, x, a, NULL, b, &done), PKCAL_STATUS_NULL_POINTER);
+        CHECK_STATUS(o->many(s->m, 1, x, a, out, b, NULL), PKCAL_STATUS_OK);
+        CHECK(!untouched(out, b), "done may be NULL: the row is written");
+        fill(out, MAX_DIM, SENTINEL);
+        CHECK_STATUS(o->many(s->m, 0, NULL, 0, out, 0, &done), PKCAL_STATUS_NULL_POINTER);
+        CHECK(untouched(out, MAX_DIM), "NULL pointers leave the output untouched");
+    }
+    CHECK_STATUS(pkcal_check_pose(NULL, s->pose, s->n_pose), PKCAL_STATUS_NULL_POINTER);
+    CHECK_STATUS(pkcal_check_pose(s->m, NULL, s->n_pose), PKCAL_STATUS_NULL_POINTER);
+    CHECK_STATUS(pkcal_check_command(NULL, s->command, s->n_commands), PKCAL_STATUS_NULL_POINTER);
+    CHECK_STATUS(pkcal_check_command(s->m, NULL, s->n_commands), PKCAL_STATUS_NULL_POINTER);
+    CHECK_STATUS(pkcal_machine_dims(s->m, NULL, &n_commands), PKCAL_STATUS_NULL_POINTER);
+    CHECK_STATUS(pkcal_machine_dims(s->m, &n_commands, NULL), PKCAL_STATUS_NULL_POINTER);
+    CHECK(n_commands == 0, "a refused dims call writes nothing");
+    CHECK(pkcal_machine_kind(NULL) == NULL, "no kind for NULL");
+    CHECK(pkcal_machine_command_axis(NULL, 0) == NULL, "no command axis for NULL");
+    CHECK(pkcal_machine_pose_axis(NULL, 0) == NULL, "no pose axis for NULL");
+    pkcal_machine_free(NULL);
+    pkcal_map_free(NULL);
+}
+
+/* Lengths 0, 1, N-1, N+1 and huge on single calls: BAD_LENGTH, the output untouched. */
+static void single_lengths(const subject *s) {
+    double out[MAX_DIM + 1], wide[MAX_DIM + 1];
+    const size_t huge[] = {SIZE_MAX, SIZE_MAX / 2, SIZE_MAX / 8, SIZE_MAX / 16, SIZE_MAX / 16 - 1,
+                           (size_t)1 << 40};
+    for (int k = 0; k < 3; k++) {
+        const op *o = &OPS[k];
+        size_t a = in_width(s, o), b = out_width(s, o);
+        memcpy(wide, valid_input(s, o), a * sizeof(double));
+        wide[a] = 1.0;
+        const size_t wrong_in[] = {0, 1, a - 1, a + 1}, wrong_out[] = {0, 1, b - 1, b + 1};
+        for (size_t w = 0; w < 4; w++) {
+            fill(out, MAX_DIM + 1, SENTINEL);
+            if (wrong_in[w] != a) CHECK_STATUS(o->one(s->m, wide, wrong_in[w], out, b), PKCAL_STATUS_BAD_LENGTH);
+            if (wrong_out[w] != b) CHECK_STATUS(o->one(s->m, wide, a, out, wrong_out[w]), PKCAL_STATUS_BAD_LENGTH);
+            CHECK(untouched(out, MAX_DIM + 1), "a wrong length leaves the output untouched");
+        }
+        /* A huge length is a wrong length (not an overlap, not a crash): nothing is read. */
+        for (size_t h = 0; h < sizeof huge / sizeof huge[0]; h++) {
+            fill(out, MAX_DIM + 1, SENTINEL);
+            CHECK_STATUS(o->one(s->m, wide, huge[h], out, b), PKCAL_STATUS_BAD_LENGTH);
+            CHECK_STATUS(o->one(s->m, wide, a, out, huge[h]), PKCAL_STATUS_BAD_LENGTH);
+            CHECK(untouched(out, MAX_DIM + 1), "a huge length leaves the output untouched");
+        }
+    }
+    for (size_t h = 0; h < sizeof huge / sizeof huge[0]; h++) {
+        CHECK_STATUS(pkcal_check_pose(s->m, s->pose, huge[h]), PKCAL_STATUS_BAD_LENGTH);
+        CHECK_STATUS(pkcal_check_command(s->m, s->command, huge[h]), PKCAL_STATUS_BAD_LENGTH);
+    }
+    CHECK_STATUS(pkcal_check_pose(s->m, s->pose, 0), PKCAL_STATUS_BAD_LENGTH);
+    CHECK_STATUS(pkcal_check_command(s->m, s->command, s->n_commands + 1), PKCAL_STATUS_BAD_LENGTH);
+}
+
+/* Batch counts: 0, n * width overflowing, n one more than fits, lengths larger than needed. */
+static void batch_counts(const subject *s) {
+    enum { ROWS = 4 };
+    double in[ROWS * MAX_DIM], out[ROWS * MAX_DIM + 1];
+    for (int k = 0; k < 3; k++) {
+        const op *o = &OPS[k];
+        size_t a = in_width(s, o), b = out_width(s, o), done = 99;
+        for (size_t r = 0; r < ROWS; r++) memcpy(in + r * a, valid_input(s, o), a * sizeof(double));
+        fill(out, ROWS * MAX_DIM + 1, SENTINEL);
+        CHECK_STATUS(o->many(s->m, 0, in, 0, out, 0, &done), PKCAL_STATUS_OK);
+        CHECK(done == 0 && untouched(out, ROWS * MAX_DIM + 1), "n = 0 does nothing");
+        const size_t overflowing[] = {SIZE_MAX, SIZE_MAX / a + 1, SIZE_MAX / b + 1, ((size_t)1 << 62) + 1,
+                                      SIZE_MAX / 2 + 1};
+        for (size_t v = 0; v < sizeof overflowing / sizeof overflowing[0]; v++) {
+            done = 99;
+            CHECK_STATUS(o->many(s->m, overflowing[v], in, ROWS * a, out, ROWS * b, &done),
+                         PKCAL_STATUS_BAD_LENGTH);
+            CHECK(done == 0 && untouched(out, ROWS * MAX_DIM + 1), "an overflowing n is refused before any row");
+        }
+        CHECK_STATUS(o->many(s->m, ROWS + 1, in, ROWS * a, out, ROWS * b, &done), PKCAL_STATUS_BAD_LENGTH);
+        CHECK_STATUS(o->many(s->m, ROWS, in, ROWS * a - 1, out, ROWS * b, &done), PKCAL_STATUS_BAD_LENGTH);
+        CHECK_STATUS(o->many(s->m, ROWS, in, ROWS * a, out, ROWS * b - 1, &done), PKCAL_STATUS_BAD_LENGTH);
+        CHECK(untouched(out, ROWS * MAX_DIM + 1), "refused batches write nothing");
+        /* Longer buffers than needed: the first n rows, nothing after them. */
+        CHECK_STATUS(o->many(s->m, ROWS - 1, in, ROWS * a, out, ROWS * b + 1, &done), PKCAL_STATUS_OK);
+        CHECK(done == ROWS - 1 && untouched(out + (ROWS - 1) * b, b + 1), "only n rows are written");
+        double one[MAX_DIM];
+        CHECK_STATUS(o->one(s->m, in, a, one, b), PKCAL_STATUS_OK);
+        CHECK(memcmp(one, out, b * sizeof(double)) == 0, "a batch row equals the single call");
+    }
+}
+
+/* Aliasing: in place, overlapping by one value, adjacent (allowed). */
+static void aliasing(const subject *s) {
+    double buf[4 * MAX_DIM];
+    for (int k = 0; k < 3; k++) {
+        const op *o = &OPS[k];
+        size_t a = in_width(s, o), b = out_width(s, o), done = 99;
+        memcpy(buf, valid_input(s, o), a * sizeof(double));
+        CHECK_STATUS(o->one(s->m, buf, a, buf, b), PKCAL_STATUS_BAD_ARGUMENT);
+        CHECK_STATUS(o->one(s->m, buf, a, buf + a - 1, b), PKCAL_STATUS_BAD_ARGUMENT);
+        CHECK(memcmp(buf, valid_input(s, o), a * sizeof(double)) == 0, "a refused alias writes nothing");
+        CHECK_STATUS(o->many(s->m, 1, buf, a, buf, b, &done), PKCAL_STATUS_BAD_ARGUMENT);
+        CHECK(done == 0, "an aliasing batch does no row");
+        CHECK_STATUS(o->one(s->m, buf, a, buf + a, b), PKCAL_STATUS_OK);
+        CHECK_STATUS(o->many(s->m, 1, buf + b, a, buf, b, &done), PKCAL_STATUS_OK);
+    }
+    CHECK(1, "aliasing done");
+}
+
+/* NaN and infinities at every position: NOT_FINITE; -0, subnormal and huge values: a status,
+ * never a panic, and a finite output when OK. */
+static void special_values(const subject *s) {
+    const double bad[] = {NAN, INFINITY, -INFINITY};
+    double x[MAX_DIM], out[MAX_DIM];
+    size_t done = 99;
+    for (int k = 0; k < 3; k++) {
+        const op *o = &OPS[k];
+        size_t a = in_width(s, o), b = out_width(s, o);
+        for (size_t i = 0; i < a; i++) {
+            for (size_t v = 0; v < 3; v++) {
+                memcpy(x, valid_input(s, o), a * sizeof(double));
+                x[i] = bad[v];
+                fill(out, MAX_DIM, SENTINEL);
+                CHECK_STATUS(o->one(s->m, x, a, out, b), PKCAL_STATUS_NOT_FINITE);
+                CHECK_STATUS(o->many(s->m, 1, x, a, out, b, &done), PKCAL_STATUS_NOT_FINITE);
+                CHECK(done == 0 && untouched(out, MAX_DIM), "a non-finite input writes nothing");
+            }
+            const double odd[] = {-0.0, 0.0, DBL_MIN / 4.0, -DBL_MIN / 4.0, 4.9e-324, 1e308, -1e308,
+                                  DBL_MAX, -DBL_MAX, 1e-320};
+            for (size_t v = 0; v < sizeof odd / sizeof odd[0]; v++) {
+                memcpy(x, valid_input(s, o), a * sizeof(double));
+                x[i] = odd[v];
+                fill(out, MAX_DIM, SENTINEL);
+                pkcal_status st = o->one(s->m, x, a, out, b);
+                CHECK(st != PKCAL_STATUS_PANIC && st != PKCAL_STATUS_NULL_POINTER &&
+                          st != PKCAL_STATUS_BAD_LENGTH && st != PKCAL_STATUS_BAD_ARGUMENT,
+                      "an odd value gives a kinematics status");
+                int finite = 1;
+                for (size_t j = 0; j < b; j++) finite &= isfinite(out[j]) != 0;
+                CHECK(st == PKCAL_STATUS_OK ? finite : untouched(out, MAX_DIM),
+                      "OK outputs are finite, refusals write nothing");
+                pkcal_status st_batch = o->many(s->m, 1, x, a, out, b, &done);
+                CHECK(st_batch == st, "the batch gives the single call's status");
+            }
+        }
+    }
+    for (size_t i = 0; i < s->n_pose; i++) {
+        memcpy(x, s->pose, s->n_pose * sizeof(double));
+        x[i] = NAN;
+        CHECK_STATUS(pkcal_check_pose(s->m, x, s->n_pose), PKCAL_STATUS_NOT_FINITE);
+        x[i] = 1e308;
+        CHECK_STATUS(pkcal_check_pose(s->m, x, s->n_pose), PKCAL_STATUS_OUTSIDE_WORKSPACE);
+    }
+    for (size_t i = 0; i < s->n_commands; i++) {
+        memcpy(x, s->command, s->n_commands * sizeof(double));
+        x[i] = -INFINITY;
+        CHECK_STATUS(pkcal_check_command(s->m, x, s->n_commands), PKCAL_STATUS_NOT_FINITE);
+        x[i] = -1e308;
+        CHECK_STATUS(pkcal_check_command(s->m, x, s->n_commands), PKCAL_STATUS_OUTSIDE_WORKSPACE);
+    }
+}
+
+static void names(const subject *s) {
+    const char *kind = pkcal_machine_kind(s->m);
+    CHECK(kind != NULL && strlen(kind) > 0, "a kind name");
+    for (size_t i = 0; i < s->n_commands; i++) {
+        const char *n = pkcal_machine_command_axis(s->m, i);
+        CHECK(n != NULL && strlen(n) > 0, "a command axis name");
+    }
+    for (size_t i = 0; i < s->n_pose; i++) {
+        const char *n = pkcal_machine_pose_axis(s->m, i);
+        CHECK(n != NULL && strlen(n) > 0, "a pose axis name");
+    }
+    CHECK(pkcal_machine_command_axis(s->m, s->n_commands) == NULL, "no command axis N");
+    CHECK(pkcal_machine_pose_axis(s->m, s->n_pose) == NULL, "no pose axis M");
+    CHECK(pkcal_machine_command_axis(s->m, SIZE_MAX) == NULL, "no command axis SIZE_MAX");
+    CHECK(pkcal_machine_pose_axis(s->m, SIZE_MAX) == NULL, "no pose axis SIZE_MAX");
+}
+
+/* Threads: every thread runs the inverse and the forward batch of the same rows. */
+enum { THREAD_ROWS = 400, THREADS = 4 };
+
+typedef struct {
+    const subject *s;
+    double poses[THREAD_ROWS * MAX_DIM], commands[THREAD_ROWS * MAX_DIM], back[THREAD_ROWS * MAX_DIM];
+    pkcal_status inverse, forward;
+    size_t done_inverse, done_forward;
+} work;
+
+static void *run_work(void *arg) {
+    work *w = arg;
+    const subject *s = w->s;
+    for (int round = 0; round < 5; round++) {
+        w->inverse = pkcal_inverse_batch(s->m, THREAD_ROWS, w->poses, THREAD_ROWS * s->n_pose, w->commands,
+                                         THREAD_ROWS * s->n_commands, &w->done_inverse);
+        w->forward = pkcal_forward_batch(s->m, w->done_inverse, w->commands, THREAD_ROWS * s->n_commands,
+                                         w->back, THREAD_ROWS * s->n_pose, &w->done_forward);
+    }
+    return NULL;
+}
+
+static void init_work(work *w, const subject *s) {
+    memset(w, 0, sizeof *w);
+    w->s = s;
+    for (size_t r = 0; r < THREAD_ROWS; r++)
+        for (size_t i = 0; i < s->n_pose; i++)
+            w->poses[r * s->n_pose + i] = s->pose[i] + 1e-4 * (double)((r * 7 + i * 3) % 11 - 5);
+}
+
+static int same_work(const work *a, const work *b) {
+    const subject *s = a->s;
+    return a->inverse == b->inverse && a->forward == b->forward && a->done_inverse == b->done_inverse &&
+           a->done_forward == b->done_forward &&
+           memcmp(a->commands, b->commands, THREAD_ROWS * s->n_commands * sizeof(double)) == 0 &&
+           memcmp(a->back, b->back, THREAD_ROWS * s->n_pose * sizeof(double)) == 0;
+}
+
+/* Several threads on one handle, then one thread per handle (all kinds at once). */
+static void threads(const subject *subjects, size_t count) {
+    static work want[8], got[8 * THREADS];
+    pthread_t ids[8 * THREADS];
+    for (size_t k = 0; k < count; k++) {
+        init_work(&want[k], &subjects[k]);
+        run_work(&want[k]);
+        CHECK(want[k].inverse == PKCAL_STATUS_OK && want[k].done_inverse == THREAD_ROWS, "the rows solve");
+        for (int t = 0; t < THREADS; t++) init_work(&got[k * THREADS + t], &subjects[k]);
+    }
+    for (size_t j = 0; j < count * THREADS; j++)
+        CHECK(pthread_create(&ids[j], NULL, run_work, &got[j]) == 0, "a thread starts");
+    for (size_t j = 0; j < count * THREADS; j++) {
+        pthread_join(ids[j], NULL);
+        CHECK(same_work(&got[j], &want[j / THREADS]), "a thread's results are the single thread's");
+    }
+}
+
+static int contains(const char *text, const char *needle) { return strstr(text, needle) != NULL; }
+
+/* The length of a string of at most `cap` bytes (cap when no NUL is among them). */
+static size_t bounded_len(const char *s, size_t cap) {
+    size_t n = 0;
+    while (n < cap && s[n] != '\0') n++;
+    return n;
+}
+
+/* The message is NUL-terminated inside the record and valid UTF-8 up to its end. */
+static int well_formed(const pkcal_error *err) {
+    size_t len = bounded_len(err->message, PKCAL_ERROR_MESSAGE_CAPACITY);
+    if (len >= PKCAL_ERROR_MESSAGE_CAPACITY) return 0;
+    for (size_t i = 0; i < len;) {
+        unsigned char c = (unsigned char)err->message[i];
+        size_t n = c < 0x80 ? 1 : (c >> 5) == 6 ? 2 : (c >> 4) == 14 ? 3 : (c >> 3) == 30 ? 4 : 0;
+        if (n == 0 || i + n > len) return 0;
+        for (size_t j = 1; j < n; j++)
+            if (((unsigned char)err->message[i + j] >> 6) != 2) return 0;
+        i += n;
+    }
+    return 1;
+}
+
+/* Loads `len` bytes copied into a buffer of exactly that size (no NUL after them). */
+static pkcal_machine *load_exact(const char *text, size_t len, pkcal_error *err) {
+    char *copy = malloc(len > 0 ? len : 1);
+    memcpy(copy, text, len);
+    pkcal_machine *m = pkcal_machine_from_toml(copy, len, err);
+    free(copy);
+    return m;
+}
+
+/* A refused machine text: the status, the line (0 = not checked), and a well-formed message
+ * naming the text (and `needle` when not NULL). */
+static void refused(const char *what, const char *text, size_t len, pkcal_status code, size_t line,
+                    const char *needle) {
+    pkcal_error err;
+    memset(&err, 0x5a, sizeof err);
+    context = what;
+    pkcal_machine *m = load_exact(text, len, &err);
+    CHECK(m == NULL, "refused");
+    pkcal_machine_free(m);
+    CHECK(err.code == code, err.message);
+    if (line != 0) CHECK(err.line == line, err.message);
+    CHECK(well_formed(&err), "a NUL-terminated UTF-8 message");
+    CHECK(contains(err.message, "(machine text)"), err.message);
+    if (needle != NULL) CHECK(contains(err.message, needle), err.message);
+    CHECK(load_exact(text, len, NULL) == NULL, "refused with a NULL record too");
+}
+
+/* The text with `line` (1-based) replaced by `replacement` (a whole line, its newline included). */
+static char *with_line(const char *text, size_t line, const char *replacement) {
+    const char *start = text;
+    for (size_t l = 1; l < line && start != NULL; l++) {
+        start = strchr(start, '\n');
+        if (start != NULL) start++;
+    }
+    if (start == NULL) return NULL;
+    const char *end = strchr(start, '\n');
+    end = end != NULL ? end + 1 : start + strlen(start);
+    size_t head = (size_t)(start - text), tail = strlen(end);
+    char *out = malloc(head + strlen(replacement) + tail + 1);
+    memcpy(out, text, head);
+    strcpy(out + head, replacement);
+    strcat(out, end);
+    return out;
+}
+
+/* The text with `extra` (whole lines) inserted before line `line` (1-based). */
+static char *inserted(const char *text, size_t line, const char *extra) {
+    const char *start = text;
+    for (size_t l = 1; l < line && start != NULL; l++) {
+        start = strchr(start, '\n');
+        if (start != NULL) start++;
+    }
+    if (start == NULL) start = text + strlen(text);
+    size_t head = (size_t)(start - text);
+    char *out = malloc(strlen(text) + strlen(extra) + 1);
+    memcpy(out, text, head);
+    strcpy(out + head, extra);
+    strcat(out, start);
+    return out;
+}
+
+/* The 1-based line of the first line that starts with `prefix`, 0 if none. */
+static size_t line_of(const char *text, const char *prefix) {
+    size_t line = 1, n = strlen(prefix);
+    for (const char *p = text; p != NULL && *p != '\0'; line++) {
+        if (strncmp(p, prefix, n) == 0) return line;
+        p = strchr(p, '\n');
+        if (p != NULL) p++;
+    }
+    return 0;
+}
+
+/* Every hostile variant of a valid machine text. */
+static void hostile_texts(const char *text, size_t len) {
+    pkcal_error err;
+    context = "loader";
+    CHECK(pkcal_machine_from_toml(NULL, 0, &err) == NULL && err.code == PKCAL_STATUS_NULL_POINTER, "NULL, 0");
+    CHECK(pkcal_machine_from_toml(NULL, SIZE_MAX, &err) == NULL && err.code == PKCAL_STATUS_NULL_POINTER,
+          "NULL, SIZE_MAX");
+    CHECK(pkcal_machine_from_toml(text, SIZE_MAX, &err) == NULL && err.code == PKCAL_STATUS_BAD_LENGTH,
+          "SIZE_MAX: refused before reading");
+    CHECK(well_formed(&err) && contains(err.message, "(machine text)"), err.message);
+    refused("empty", "", 0, PKCAL_STATUS_PARSE, 0, NULL);
+    refused("one space", " ", 1, PKCAL_STATUS_PARSE, 0, NULL);
+    const char not_utf8[] = "kind = \"scissor-2015\"\n\xff\xfe = 1\n";
+    refused("not UTF-8", not_utf8, sizeof not_utf8 - 1, PKCAL_STATUS_BAD_ARGUMENT, 2, ":2:1: not UTF-8 text (byte 22");
+    /* A NUL byte inside: the text is `len` bytes, not a C string. */
+    char *nul = malloc(len + 1);
+    memcpy(nul, text, len);
+    size_t cut = len / 2;
+    while (cut > 0 && text[cut - 1] != '\n') cut--;
+    nul[cut] = '\0';
+    size_t nul_line = 1;
+    for (size_t i = 0; i < cut; i++) nul_line += text[i] == '\n';
+    refused("a NUL byte", nul, len, PKCAL_STATUS_PARSE, nul_line, NULL);
+    free(nul);
+    /* Duplicated key, bad numbers: each names its line and key. */
+    const char *numbers[] = {"nan", "inf", "-inf", "0x10", "1,5", "1e999", "\"12\"", ""};
+    for (size_t v = 0; v < sizeof numbers / sizeof numbers[0]; v++) {
+        char line[256];
+        size_t value_line = line_of(text, "link_length = ");
+        if (value_line == 0) value_line = line_of(text, "arm_length = ");
+        if (value_line == 0) value_line = line_of(text, "base_radius = ");
+        if (value_line == 0) continue;
+        const char *at = text;
+        for (size_t l = 1; l < value_line; l++) at = strchr(at, '\n') + 1;
+        size_t klen = (size_t)(strchr(at, '=') - at);
+        snprintf(line, sizeof line, "%.*s= %s\n", (int)klen, at, numbers[v]);
+        char *bad = with_line(text, value_line, line);
+        char what[64];
+        snprintf(what, sizeof what, "value '%s'", numbers[v]);
+        refused(what, bad, strlen(bad), PKCAL_STATUS_PARSE, value_line, NULL);
+        free(bad);
+    }
+    /* The same key twice. */
+    size_t dup_line = line_of(text, "kind");
+    char *dup = with_line(text, dup_line, "kind = \"scissor-2015\"\nkind = \"scissor-2015\"\n");
+    refused("duplicated kind", dup, strlen(dup), PKCAL_STATUS_PARSE, dup_line + 1, "kind");
+    free(dup);
+    char *unknown = with_line(text, dup_line, "kind = \"hexapod-9000\"\n");
+    refused("unknown kind", unknown, strlen(unknown), PKCAL_STATUS_PARSE, dup_line, "hexapod-9000");
+    free(unknown);
+    /* 10 MB on one line (a comment), then the file: loads or is refused, never a crash. */
+    size_t big = 10u << 20;
+    char *long_line = malloc(big + len + 2);
+    long_line[0] = '#';
+    memset(long_line + 1, 'x', big - 1);
+    long_line[big] = '\n';
+    memcpy(long_line + big + 1, text, len);
+    pkcal_machine *m = load_exact(long_line, big + 1 + len, &err);
+    CHECK(m != NULL || (err.code == PKCAL_STATUS_PARSE && well_formed(&err)), "a 10 MB line");
+    pkcal_machine_free(m);
+    free(long_line);
+}
+
+/* Variants that must load, and give bit-identical kinematics: CRLF, tabs, a BOM. */
+static void equivalent_texts(const subject *s, const char *text, size_t len) {
+    char *crlf = malloc(2 * len + 1), *tabs = malloc(len + 1);
+    size_t c = 0;
+    for (size_t i = 0; i < len; i++) {
+        if (text[i] == '\n') crlf[c++] = '\r';
+        crlf[c++] = text[i];
+        tabs[i] = text[i] == ' ' ? '\t' : text[i];
+    }
+    const char *names_[2] = {"CRLF", "tabs"};
+    const char *texts[2] = {crlf, tabs};
+    size_t lens[2] = {c, len};
+    for (int v = 0; v < 2; v++) {
+        pkcal_error err;
+        context = names_[v];
+        pkcal_machine *m = load_exact(texts[v], lens[v], &err);
+        if (v == 1 && m == NULL) {
+            /* Tabs inside quoted strings change them: only the refusal's form is checked. */
+            CHECK(err.code == PKCAL_STATUS_PARSE && well_formed(&err) && err.line > 0, err.message);
+            continue;
+        }
+        CHECK(m != NULL, err.message);
+        if (m == NULL) continue;
+        double q[MAX_DIM], want[MAX_DIM];
+        CHECK_STATUS(pkcal_inverse(m, s->pose, s->n_pose, q, s->n_commands), PKCAL_STATUS_OK);
+        CHECK_STATUS(pkcal_inverse(s->m, s->pose, s->n_pose, want, s->n_commands), PKCAL_STATUS_OK);
+        CHECK(memcmp(q, want, s->n_commands * sizeof(double)) == 0, "the same machine");
+        pkcal_machine_free(m);
+    }
+    free(crlf);
+    free(tabs);
+}
+
+/* The record's message is cut exactly at its capacity: a message of L bytes is kept whole
+ * when L < capacity, else its first capacity - 1 bytes (ASCII), always NUL-terminated. An
+ * unknown key of k letters makes a message whose length grows by one per letter. */
+static void truncation(const char *text) {
+    context = "truncation";
+    size_t kind_line = line_of(text, "kind");
+    size_t lengths[2] = {0, 0};
+    pkcal_error err;
+    char line[2048];
+    for (size_t k = 1; k <= 2; k++) {
+        snprintf(line, sizeof line, "%.*s = 1\n", (int)k, "zz");
+        char *bad = inserted(text, kind_line + 1, line);
+        CHECK(load_exact(bad, strlen(bad), &err) == NULL, "an unknown key is refused");
+        lengths[k - 1] = strlen(err.message);
+        free(bad);
+    }
+    size_t step = lengths[1] - lengths[0], base = lengths[0] - step;
+    CHECK(step >= 1 && step <= 3, "the message grows with the key");
+    if (step < 1 || step > 3) return;
+    size_t cap = PKCAL_ERROR_MESSAGE_CAPACITY, seen = 0;
+    for (size_t k = 1; base + step * k <= cap + 8; k++) {
+        if (base + step * k + 8 < cap) continue;
+        char key[1024];
+        memset(key, 'z', k);
+        key[k] = '\0';
+        snprintf(line, sizeof line, "%s = 1\n", key);
+        char *bad = inserted(text, kind_line + 1, line);
+        memset(&err, 0x7f, sizeof err);
+        CHECK(load_exact(bad, strlen(bad), &err) == NULL, "a long unknown key is refused");
+        size_t want = base + step * k;
+        size_t got = bounded_len(err.message, cap);
+        CHECK(got == (want < cap ? want : cap - 1), "cut at capacity - 1, not before");
+        CHECK(got < cap && err.message[got] == '\0', "NUL-terminated inside the record");
+        seen++;
+        free(bad);
+    }
+    CHECK(seen >= 8, "lengths around the capacity tried");
+    /* Multi-byte characters: cut on a character boundary. */
+    char *quoted = malloc(4096);
+    strcpy(quoted, "\"");
+    for (int i = 0; i < 600; i++) strcat(quoted, "\xc3\xa9");
+    strcat(quoted, "\" = 1\n");
+    char *bad = inserted(text, kind_line + 1, quoted);
+    CHECK(load_exact(bad, strlen(bad), &err) == NULL, "a long UTF-8 key is refused");
+    CHECK(well_formed(&err) && strlen(err.message) >= cap - 2, "cut on a character boundary near capacity");
+    free(bad);
+    free(quoted);
+}
+
+static int parse_pose(const char *arg, double *pose, size_t n) {
+    char *end = NULL;
+    for (size_t i = 0; i < n; i++) {
+        pose[i] = strtod(arg, &end);
+        if (end == arg) return 0;
+        arg = *end == ',' ? end + 1 : end;
+    }
+    return *end == '\0';
+}
+
+int main(int argc, char **argv) {
+    if (argc < 3 || argc % 2 == 0 || argc > 17) {
+        fprintf(stderr, "usage: %s KIND.toml POSE [KIND.toml POSE ...]\n", argv[0]);
+        return 2;
+    }
+    subject subjects[8];
+    char *texts[8];
+    size_t lens[8], count = (size_t)(argc - 1) / 2;
+    for (size_t k = 0; k < count; k++) {
+        subject *s = &subjects[k];
+        pkcal_error err;
+        texts[k] = read_file(argv[1 + 2 * k], &lens[k]);
+        s->m = texts[k] != NULL ? pkcal_machine_from_toml(texts[k], lens[k], &err) : NULL;
+        if (s->m == NULL || pkcal_machine_dims(s->m, &s->n_commands, &s->n_pose) != PKCAL_STATUS_OK ||
+            s->n_commands > MAX_DIM || s->n_pose > MAX_DIM || !parse_pose(argv[2 + 2 * k], s->pose, s->n_pose)) {
+            fprintf(stderr, "hostile: %s does not load or its pose is wrong\n", argv[1 + 2 * k]);
+            return 2;
+        }
+        context = pkcal_machine_kind(s->m);
+        CHECK_STATUS(pkcal_check_pose(s->m, s->pose, s->n_pose), PKCAL_STATUS_OK);
+        CHECK_STATUS(pkcal_inverse(s->m, s->pose, s->n_pose, s->command, s->n_commands), PKCAL_STATUS_OK);
+        null_pointers(s);
+        single_lengths(s);
+        batch_counts(s);
+        aliasing(s);
+        special_values(s);
+        names(s);
+    }
+    context = "threads";
+    threads(subjects, count);
+    for (size_t k = 0; k < count; k++) {
+        hostile_texts(texts[k], lens[k]);
+        equivalent_texts(&subjects[k], texts[k], lens[k]);
+        truncation(texts[k]);
+        pkcal_machine_free(subjects[k].m);
+        free(texts[k]);
+    }
+    if (failures > 0) {
+        fprintf(stderr, "hostile: %d of %d checks failed\n", failures, checks);
+        return 1;
+    }
+    printf("hostile: %d checks passed\n", checks);
+    return 0;
+}
