@@ -223,6 +223,7 @@ static void aliasing(const subject *s) {
         CHECK_STATUS(o->many(s->m, 1, buf, a, buf, b, &done), PKCAL_STATUS_BAD_ARGUMENT);
         CHECK(done == 0, "an aliasing batch does no row");
         CHECK_STATUS(o->one(s->m, buf, a, buf + a, b), PKCAL_STATUS_OK);
+        memcpy(buf + b, valid_input(s, o), a * sizeof(double));
         CHECK_STATUS(o->many(s->m, 1, buf + b, a, buf, b, &done), PKCAL_STATUS_OK);
     }
     CHECK(1, "aliasing done");
@@ -325,7 +326,7 @@ static void init_work(work *w, const subject *s) {
     w->s = s;
     for (size_t r = 0; r < THREAD_ROWS; r++)
         for (size_t i = 0; i < s->n_pose; i++)
-            w->poses[r * s->n_pose + i] = s->pose[i] + 1e-4 * (double)((r * 7 + i * 3) % 11 - 5);
+            w->poses[r * s->n_pose + i] = s->pose[i] + 1e-4 * ((double)((r * 7 + i * 3) % 11) - 5.0);
 }
 
 static int same_work(const work *a, const work *b) {
@@ -475,7 +476,8 @@ static void hostile_texts(const char *text, size_t len) {
     refused("a NUL byte", nul, len, PKCAL_STATUS_PARSE, nul_line, NULL);
     free(nul);
     /* Duplicated key, bad numbers: each names its line and key. */
-    const char *numbers[] = {"nan", "inf", "-inf", "0x10", "1,5", "1e999", "\"12\"", ""};
+    /* (0x10 is TOML for 16: a valid number, refused or not by the machine's own rules.) */
+    const char *numbers[] = {"nan", "inf", "-inf", "1,5", "1e999", "\"12\"", "", "1.5.2", "--1"};
     for (size_t v = 0; v < sizeof numbers / sizeof numbers[0]; v++) {
         char line[256];
         size_t value_line = line_of(text, "link_length = ");
@@ -487,9 +489,10 @@ static void hostile_texts(const char *text, size_t len) {
         size_t klen = (size_t)(strchr(at, '=') - at);
         snprintf(line, sizeof line, "%.*s= %s\n", (int)klen, at, numbers[v]);
         char *bad = with_line(text, value_line, line);
-        char what[64];
+        char what[64], key[64];
         snprintf(what, sizeof what, "value '%s'", numbers[v]);
-        refused(what, bad, strlen(bad), PKCAL_STATUS_PARSE, value_line, NULL);
+        snprintf(key, sizeof key, "%.*s", (int)(klen - 1), at);
+        refused(what, bad, strlen(bad), PKCAL_STATUS_PARSE, value_line, key);
         free(bad);
     }
     /* The same key twice. */
@@ -513,7 +516,7 @@ static void hostile_texts(const char *text, size_t len) {
     free(long_line);
 }
 
-/* Variants that must load, and give bit-identical kinematics: CRLF, tabs, a BOM. */
+/* Variants that must load, and give bit-identical kinematics: CRLF, tabs, a UTF-8 BOM. */
 static void equivalent_texts(const subject *s, const char *text, size_t len) {
     char *crlf = malloc(2 * len + 1), *tabs = malloc(len + 1);
     size_t c = 0;
@@ -522,10 +525,13 @@ static void equivalent_texts(const subject *s, const char *text, size_t len) {
         crlf[c++] = text[i];
         tabs[i] = text[i] == ' ' ? '\t' : text[i];
     }
-    const char *names_[2] = {"CRLF", "tabs"};
-    const char *texts[2] = {crlf, tabs};
-    size_t lens[2] = {c, len};
-    for (int v = 0; v < 2; v++) {
+    char *bom = malloc(len + 3);
+    memcpy(bom, "\xef\xbb\xbf", 3);
+    memcpy(bom + 3, text, len);
+    const char *names_[3] = {"CRLF", "tabs", "BOM"};
+    const char *texts[3] = {crlf, tabs, bom};
+    size_t lens[3] = {c, len, len + 3};
+    for (int v = 0; v < 3; v++) {
         pkcal_error err;
         context = names_[v];
         pkcal_machine *m = load_exact(texts[v], lens[v], &err);
@@ -544,6 +550,7 @@ static void equivalent_texts(const subject *s, const char *text, size_t len) {
     }
     free(crlf);
     free(tabs);
+    free(bom);
 }
 
 /* The record's message is cut exactly at its capacity: a message of L bytes is kept whole
