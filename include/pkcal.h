@@ -77,7 +77,8 @@ typedef enum {
   PKCAL_STATUS_PARSE = 7,
   // The map belongs to another machine than the one given.
   PKCAL_STATUS_MAP_MISMATCH = 8,
-  // A panic inside pkcal was caught at the boundary (a bug: please report it).
+  // A panic inside pkcal was caught at the boundary: a bug, not reachable by any input
+  // (please report it).
   PKCAL_STATUS_PANIC = 9,
   // A pose or command outside the domain of a kinematic formula.
   PKCAL_STATUS_DOMAIN = 10,
@@ -92,7 +93,8 @@ typedef enum {
   // A map file of a wrong format or version, damaged (its digest does not match) or
   // whose content does not make a map.
   PKCAL_STATUS_INVALID_MAP = 14,
-  // A kinematics failure of a kind this build does not name otherwise.
+  // A kinematics failure of a kind this build does not name otherwise: not reachable
+  // today (kept for failures the core may add).
   PKCAL_STATUS_KINEMATICS = 15,
   // The machine's kind does not support this operation yet (maps of a kind that the map
   // format cannot hold).

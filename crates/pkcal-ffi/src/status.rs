@@ -32,7 +32,8 @@ pub enum PkcalStatus {
     Parse = 7,
     /// The map belongs to another machine than the one given.
     MapMismatch = 8,
-    /// A panic inside pkcal was caught at the boundary (a bug: please report it).
+    /// A panic inside pkcal was caught at the boundary: a bug, not reachable by any input
+    /// (please report it).
     Panic = 9,
     /// A pose or command outside the domain of a kinematic formula.
     Domain = 10,
@@ -47,7 +48,8 @@ pub enum PkcalStatus {
     /// A map file of a wrong format or version, damaged (its digest does not match) or
     /// whose content does not make a map.
     InvalidMap = 14,
-    /// A kinematics failure of a kind this build does not name otherwise.
+    /// A kinematics failure of a kind this build does not name otherwise: not reachable
+    /// today (kept for failures the core may add).
     Kinematics = 15,
     /// The machine's kind does not support this operation yet (maps of a kind that the map
     /// format cannot hold).

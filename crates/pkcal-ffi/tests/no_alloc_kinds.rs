@@ -274,7 +274,14 @@ fn every_per_move_call_of_every_kind_allocates_nothing_on_any_path() {
         }
     }
     // Across the kinds, the sweep reaches the kinematics failures too.
-    for want in [PkcalStatus::Domain, PkcalStatus::CannotAssemble] {
+    let failures = [
+        PkcalStatus::Domain,
+        PkcalStatus::CannotAssemble,
+        PkcalStatus::NoConvergence,
+        PkcalStatus::Singular,
+        PkcalStatus::OutsideMap,
+    ];
+    for want in failures {
         assert!(union.has(want), "{want:?} not reached: {:?}", union.0);
     }
     eprintln!("statuses reached, by code: {:?}", union.0);
