@@ -153,3 +153,94 @@ proptest! {
         }
     }
 }
+
+/// A machine of kind `kind` with its geometry's lengths (the values in mm) scaled by
+/// `size` and its errors drawn at `errors` × their typical size, if the kind accepts it.
+fn drawn(kind: usize, size: f64, errors: f64, seed: u64) -> Option<AnyMachine> {
+    let info = KINDS[kind];
+    let nominal = AnyMachine::default_of(info)?;
+    let mut rng = common::Rng(seed);
+    let geometry: Vec<Vec<f64>> = nominal
+        .geometry_values()
+        .iter()
+        .zip(info.geometry)
+        .map(|(values, key)| {
+            let length = key.unit == pkcal_core::kind::Unit::Millimetre;
+            values.iter().map(|v| if length { v * size } else { *v }).collect()
+        })
+        .collect();
+    let params: Vec<f64> = info
+        .params
+        .iter()
+        .map(|p| errors * p.typical * rng.range(-1.0, 1.0))
+        .collect();
+    AnyMachine::from_values(info, &geometry, &params).ok()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// Machines far from the default (tiny, huge, errors up to 100 × typical): the machine
+    /// file loads through C, and every pose in its bounds either round trips (inverse then
+    /// forward, to 1e-9 of the machine's size) or is refused with a status (the pose outside
+    /// the workspace, its command not admissible, a kinematics failure); never a panic,
+    /// never a non-finite output.
+    #[test]
+    fn machines_far_from_the_default_round_trip_or_refuse(
+        kind in 0..KINDS.len(),
+        size in prop::sample::select(vec![1e-3, 0.1, 1.0, 10.0, 1e3]),
+        errors in prop::sample::select(vec![0.0, 1.0, 10.0, 100.0]),
+        seed in any::<u64>(),
+    ) {
+        let Some(machine) = drawn(kind, size, errors, seed) else {
+            return Ok(()); // the kind refuses the draw: nothing to load
+        };
+        let m = load_machine(&any_machine_to_toml(&machine)).expect("a machine the kind accepts loads");
+        let (mut n, mut dim) = (0, 0);
+        let bounds = pkcal_core::with_machine!(&machine, k => pkcal_core::kind::Kind::pose_bounds(k).to_vec());
+        let mut rng = common::Rng(seed ^ 0x5eed);
+        let mut outcome = Ok(());
+        let mut round_trips = 0;
+        for _ in 0..20 {
+            let p: Vec<f64> = bounds.iter().map(|[a, b]| rng.range(*a, *b)).collect();
+            let (mut q, mut back) = ([0.0; 6], [0.0; 6]);
+            // SAFETY: live handle; buffers of the lengths passed.
+            let (si, sf) = unsafe {
+                pkcal_machine_dims(m, &mut n, &mut dim);
+                let mut si = pkcal_inverse(m, p.as_ptr(), dim, q.as_mut_ptr(), n);
+                if si == PkcalStatus::Ok {
+                    // Outside the workspace, the forward solution need not be the pose's.
+                    si = pkcal_check_pose(m, p.as_ptr(), dim);
+                }
+                if si == PkcalStatus::Ok {
+                    si = pkcal_check_command(m, q.as_ptr(), n);
+                }
+                let sf = if si == PkcalStatus::Ok {
+                    pkcal_forward(m, q.as_ptr(), n, back.as_mut_ptr(), dim)
+                } else {
+                    si
+                };
+                (si, sf)
+            };
+            if si == PkcalStatus::Panic || sf == PkcalStatus::Panic {
+                outcome = Err(format!("panic at {p:?}"));
+                break;
+            }
+            if si == PkcalStatus::Ok && sf == PkcalStatus::Ok {
+                let scale = bounds.iter().map(|[a, b]| (b - a).abs()).fold(1.0, f64::max);
+                let gap = p.iter().zip(&back).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                round_trips += 1;
+                if !(gap <= 1e-9 * scale) {
+                    outcome = Err(format!("{}: {p:?} -> {:?} -> {:?}: off by {gap:e}", machine.info().name, &q[..n], &back[..dim]));
+                    break;
+                }
+            }
+        }
+        // SAFETY: not used after.
+        unsafe { pkcal_machine_free(m) };
+        prop_assert!(outcome.is_ok(), "{:?}", outcome);
+        if size == 1.0 && errors <= 1.0 {
+            prop_assert!(round_trips > 0, "no pose of a near-default machine round trips");
+        }
+    }
+}
