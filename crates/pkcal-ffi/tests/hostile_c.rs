@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use common::cc::{self, fresh_dir, libraries, repo_root};
-use pkcal_core::{AnyMachine, KINDS, with_machine};
 use pkcal_core::kind::Kind;
+use pkcal_core::{AnyMachine, KINDS, with_machine};
 use pkcal_ffi::{PKCAL_ERROR_MESSAGE_CAPACITY, PkcalError, PkcalOutside, PkcalStatus};
 use pkcal_io::machine_file::any_machine_to_toml;
 
@@ -66,7 +66,10 @@ fn the_c_interface_refuses_hostile_calls_of_every_kind_from_c99() {
         args.push(with_machine!(&machine, k => centre(k)));
     }
     let out = run(&program, &args);
-    assert!(out.starts_with("hostile: ") && out.contains("checks passed"), "{out}");
+    assert!(
+        out.starts_with("hostile: ") && out.contains("checks passed"),
+        "{out}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -78,7 +81,9 @@ fn declared_functions(header: &str) -> BTreeSet<String> {
         .filter(|l| !l.starts_with(' ') && !l.starts_with("//") && !l.starts_with('#'))
         .filter_map(|l| {
             let open = l.find('(')?;
-            let name = l[..open].rsplit(|c: char| !(c.is_alphanumeric() || c == '_')).next()?;
+            let name = l[..open]
+                .rsplit(|c: char| !(c.is_alphanumeric() || c == '_'))
+                .next()?;
             name.starts_with("pkcal_").then(|| name.to_owned())
         })
         .collect()
@@ -175,10 +180,22 @@ fn the_header_compiles_warning_free_as_c99_and_cpp11_with_the_rust_layout() {
     let dir = fresh_dir("layout");
     let want: Vec<(String, usize)> = [
         ("sizeof(pkcal_error)", size_of::<PkcalError>()),
-        ("offsetof(pkcal_error, code)", core::mem::offset_of!(PkcalError, code)),
-        ("offsetof(pkcal_error, line)", core::mem::offset_of!(PkcalError, line)),
-        ("offsetof(pkcal_error, column)", core::mem::offset_of!(PkcalError, column)),
-        ("offsetof(pkcal_error, message)", core::mem::offset_of!(PkcalError, message)),
+        (
+            "offsetof(pkcal_error, code)",
+            core::mem::offset_of!(PkcalError, code),
+        ),
+        (
+            "offsetof(pkcal_error, line)",
+            core::mem::offset_of!(PkcalError, line),
+        ),
+        (
+            "offsetof(pkcal_error, column)",
+            core::mem::offset_of!(PkcalError, column),
+        ),
+        (
+            "offsetof(pkcal_error, message)",
+            core::mem::offset_of!(PkcalError, message),
+        ),
         ("sizeof(pkcal_status)", size_of::<PkcalStatus>()),
         ("sizeof(pkcal_outside)", size_of::<PkcalOutside>()),
         ("PKCAL_ERROR_MESSAGE_CAPACITY", PKCAL_ERROR_MESSAGE_CAPACITY),

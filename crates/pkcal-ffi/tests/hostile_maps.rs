@@ -65,11 +65,15 @@ fn equivalent_variants(map: &str) -> Vec<(&'static str, String)> {
     ]
 }
 
-fn load_bytes(text: &[u8], m: *const PkcalMachine) -> Result<*mut PkcalMap, PkcalError> {
+fn load_bytes(text: &[u8], m: *const PkcalMachine) -> Result<*mut PkcalMap, Box<PkcalError>> {
     let mut err = PkcalError::ok();
     // SAFETY: the bytes are valid for their length; m is live; err is a live record.
     let map = unsafe { pkcal_map_from_json(text.as_ptr().cast(), text.len(), m, &mut err) };
-    if map.is_null() { Err(err) } else { Ok(map) }
+    if map.is_null() {
+        Err(Box::new(err))
+    } else {
+        Ok(map)
+    }
 }
 
 #[test]
@@ -91,7 +95,11 @@ fn hostile_map_texts_are_refused_with_a_status_and_a_message_or_load_alike() {
                 e.code,
                 e.message_text()
             );
-            assert!(e.message_text().contains("(map text)"), "{what}: {}", e.message_text());
+            assert!(
+                e.message_text().contains("(map text)"),
+                "{what}: {}",
+                e.message_text()
+            );
             if matches!(e.code, PkcalStatus::Parse | PkcalStatus::BadArgument) && !text.is_empty() {
                 assert!(e.line > 0, "{what}: no line: {}", e.message_text());
             }

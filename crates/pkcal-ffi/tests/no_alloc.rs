@@ -8,10 +8,10 @@ mod common;
 mod counting;
 
 use common::{Rng, load_machine, load_map, machine_text, map_json, random_errors};
+use counting::allocations;
 use pkcal_calib::maps::Method;
 use pkcal_core::kind::Kind;
 use pkcal_core::{AnyMachine, KINDS, Mechanism, Scissor, with_machine};
-use counting::allocations;
 use pkcal_ffi::*;
 use pkcal_io::machine_file::any_machine_to_toml;
 

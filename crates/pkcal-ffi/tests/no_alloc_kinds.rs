@@ -21,8 +21,15 @@ use pkcal_io::machine_file::any_machine_to_toml;
 const MAX: usize = 6;
 
 type Single = unsafe extern "C" fn(*const PkcalMachine, *const f64, usize, *mut f64, usize) -> PkcalStatus;
-type Batch =
-    unsafe extern "C" fn(*const PkcalMachine, usize, *const f64, usize, *mut f64, usize, *mut usize) -> PkcalStatus;
+type Batch = unsafe extern "C" fn(
+    *const PkcalMachine,
+    usize,
+    *const f64,
+    usize,
+    *mut f64,
+    usize,
+    *mut usize,
+) -> PkcalStatus;
 
 /// A kinematics direction: its single and batch calls, and whether its input is a pose.
 const OPS: [(Single, Batch, bool); 3] = [
@@ -95,7 +102,12 @@ fn subject(machine: &AnyMachine) -> Subject {
     let mut command = [0.0; MAX];
     // SAFETY: live handle, buffers of the lengths given.
     let s = unsafe { pkcal_inverse(m, pose.as_ptr(), dim, command.as_mut_ptr(), n) };
-    assert_eq!(s, PkcalStatus::Ok, "{}: the centre of the pose bounds", machine.info().name);
+    assert_eq!(
+        s,
+        PkcalStatus::Ok,
+        "{}: the centre of the pose bounds",
+        machine.info().name
+    );
     Subject {
         m,
         n,
@@ -167,7 +179,15 @@ fn value_sweep(s: &Subject, seen: &mut Seen) {
                 // SAFETY: live handle, buffers valid for the lengths passed, not overlapping.
                 unsafe {
                     seen.add(one(s.m, x, a, out.as_mut_ptr(), b));
-                    seen.add(many(s.m, 3, rows.as_ptr(), 3 * a, out.as_mut_ptr(), 3 * b, &mut done));
+                    seen.add(many(
+                        s.m,
+                        3,
+                        rows.as_ptr(),
+                        3 * a,
+                        out.as_mut_ptr(),
+                        3 * b,
+                        &mut done,
+                    ));
                     if from_pose {
                         seen.add(pkcal_check_pose(s.m, x, a));
                     } else {
@@ -203,7 +223,17 @@ fn compensation(s: &Subject, map: *const PkcalMap, others: [*const PkcalMachine;
         seen.add(pkcal_compensate(map, s.m, t, m + 1, o, n, 0));
         seen.add(pkcal_compensate(map, s.m, t, usize::MAX, o, n, 0));
         seen.add(pkcal_compensate(map, s.m, t, m, t.cast_mut(), n, 0));
-        seen.add(pkcal_compensate_batch(map, s.m, usize::MAX / m + 1, t, m, o, n, 0, &mut done));
+        seen.add(pkcal_compensate_batch(
+            map,
+            s.m,
+            usize::MAX / m + 1,
+            t,
+            m,
+            o,
+            n,
+            0,
+            &mut done,
+        ));
         for i in 0..m {
             for v in VALUES {
                 let mut target = s.pose;
@@ -239,9 +269,12 @@ fn every_per_move_call_of_every_kind_allocates_nothing_on_any_path() {
         let s = subject(machine);
         let mut params = machine.params();
         params[0] += 0.01;
-        let twin = load_machine(&any_machine_to_toml(&machine.try_with_params(&params).expect("valid")))
-            .expect("loads");
-        let other_kind = load_machine(&any_machine_to_toml(&machines[(k + 1) % machines.len()])).expect("loads");
+        let twin = load_machine(&any_machine_to_toml(
+            &machine.try_with_params(&params).expect("valid"),
+        ))
+        .expect("loads");
+        let other_kind =
+            load_machine(&any_machine_to_toml(&machines[(k + 1) % machines.len()])).expect("loads");
         let map = v2_map_json(machine, &mut rng, 0.05).map(|text| load_map(&text, s.m).expect("loads"));
         let mut seen = Seen::default();
         let calls = allocations(|| {

@@ -21,12 +21,12 @@ fn machine_texts() -> Vec<String> {
 }
 
 /// Loads `bytes` as a machine text: the handle (freed) or the error record.
-fn load(bytes: &[u8]) -> Result<(), PkcalError> {
+fn load(bytes: &[u8]) -> Result<(), Box<PkcalError>> {
     let mut err = PkcalError::ok();
     // SAFETY: the bytes are valid for their length; err is a live record.
     let m = unsafe { pkcal_machine_from_toml(bytes.as_ptr().cast(), bytes.len(), &mut err) };
     if m.is_null() {
-        Err(err)
+        Err(Box::new(err))
     } else {
         // SAFETY: a live handle, not used after.
         unsafe { pkcal_machine_free(m) };
@@ -166,7 +166,10 @@ fn drawn(kind: usize, size: f64, errors: f64, seed: u64) -> Option<AnyMachine> {
         .zip(info.geometry)
         .map(|(values, key)| {
             let length = key.unit == pkcal_core::kind::Unit::Millimetre;
-            values.iter().map(|v| if length { v * size } else { *v }).collect()
+            values
+                .iter()
+                .map(|v| if length { v * size } else { *v })
+                .collect()
         })
         .collect();
     let params: Vec<f64> = info

@@ -34,21 +34,45 @@ fn every_loading_status_is_reachable_with_a_message() {
     // SAFETY: NULL text with a length; a text of a huge length, refused before it is read.
     let (null, huge) = unsafe {
         (
-            pkcal_machine_from_toml(core::ptr::null(), 4, &mut err).is_null().then_some(err),
-            pkcal_machine_from_toml(c"x".as_ptr(), usize::MAX, &mut err).is_null().then_some(err),
+            pkcal_machine_from_toml(core::ptr::null(), 4, &mut err)
+                .is_null()
+                .then_some(err),
+            pkcal_machine_from_toml(c"x".as_ptr(), usize::MAX, &mut err)
+                .is_null()
+                .then_some(err),
         )
     };
     let e = common::load_map(&v1, delta).expect_err("a version-1 map for a delta");
     let cases = [
         (null.expect("refused"), PkcalStatus::NullPointer, "NULL"),
-        (huge.expect("refused"), PkcalStatus::BadLength, "exceeds the largest object"),
-        (machine_refusal(b"kind = 1\n"), PkcalStatus::Parse, "(machine text)"),
-        (machine_refusal(b"\xc3("), PkcalStatus::BadArgument, ":1:1: not UTF-8"),
-        (*e, PkcalStatus::Unsupported, "exist for the scissor only, not for a linear-delta"),
+        (
+            huge.expect("refused"),
+            PkcalStatus::BadLength,
+            "exceeds the largest object",
+        ),
+        (
+            machine_refusal(b"kind = 1\n"),
+            PkcalStatus::Parse,
+            "(machine text)",
+        ),
+        (
+            machine_refusal(b"\xc3("),
+            PkcalStatus::BadArgument,
+            ":1:1: not UTF-8",
+        ),
+        (
+            *e,
+            PkcalStatus::Unsupported,
+            "exist for the scissor only, not for a linear-delta",
+        ),
     ];
     for (err, code, says) in cases {
         assert_eq!(err.code, code, "{}", err.message_text());
-        assert!(err.message_text().contains(says), "{code:?}: {}", err.message_text());
+        assert!(
+            err.message_text().contains(says),
+            "{code:?}: {}",
+            err.message_text()
+        );
     }
     // SAFETY: not used after.
     unsafe { pkcal_machine_free(delta) };
@@ -64,7 +88,10 @@ fn every_status_is_documented_in_the_header_and_described() {
             .iter()
             .position(|l| l.trim().ends_with(&format!(" = {code},")) && l.contains("PKCAL_STATUS_"))
             .unwrap_or_else(|| panic!("{status:?} is not in the header"));
-        assert!(lines[at - 1].trim().starts_with("//"), "{status:?}: no comment above it");
+        assert!(
+            lines[at - 1].trim().starts_with("//"),
+            "{status:?}: no comment above it"
+        );
         // SAFETY: pkcal_status_str returns a static NUL-terminated string.
         let text = unsafe { core::ffi::CStr::from_ptr(pkcal_status_str(code)) };
         assert_ne!(text.to_bytes(), b"unknown status code", "{status:?}");
@@ -73,7 +100,10 @@ fn every_status_is_documented_in_the_header_and_described() {
     assert_eq!(code, 17);
     for unreachable in ["PKCAL_STATUS_PANIC", "PKCAL_STATUS_KINEMATICS"] {
         let declared = format!("{unreachable} = ");
-        let at = lines.iter().position(|l| l.contains(&declared)).expect("declared");
+        let at = lines
+            .iter()
+            .position(|l| l.contains(&declared))
+            .expect("declared");
         assert!(
             lines[at - 2..at].iter().any(|l| l.contains("not reachable")),
             "{unreachable}: the header says it is not reachable"

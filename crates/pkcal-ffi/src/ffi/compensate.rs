@@ -37,7 +37,10 @@ pub unsafe extern "C" fn pkcal_compensate(
         // SAFETY: forwarded from this function's contract.
         let (map, machine) = unsafe { (handle(map)?, handle(machine)?) };
         let (a, b) = map.0.target_to_command();
-        let (x, y) = ((target, target_len, Need::Row(a)), (command, command_len, Need::Row(b)));
+        let (x, y) = (
+            (target, target_len, Need::Row(a)),
+            (command, command_len, Need::Row(b)),
+        );
         // SAFETY: forwarded from this function's contract.
         let (x, y) = unsafe { buffers(x, y) }?;
         let outside = adapter::outside_policy(outside_policy).ok_or(PkcalStatus::BadArgument)?;
@@ -71,7 +74,10 @@ pub unsafe extern "C" fn pkcal_compensate_batch(
         let (map, machine) = unsafe { (handle(map), handle(machine)) };
         let (map, machine) = (map.map_err(at_start)?, machine.map_err(at_start)?);
         let (a, b) = map.0.target_to_command();
-        let (x, y) = ((targets, targets_len, Need::Rows(n, a)), (commands, commands_len, Need::Rows(n, b)));
+        let (x, y) = (
+            (targets, targets_len, Need::Rows(n, a)),
+            (commands, commands_len, Need::Rows(n, b)),
+        );
         // SAFETY: forwarded from this function's contract.
         let (x, y) = unsafe { buffers(x, y) }.map_err(at_start)?;
         let outside = adapter::outside_policy(outside_policy).ok_or((PkcalStatus::BadArgument, 0))?;

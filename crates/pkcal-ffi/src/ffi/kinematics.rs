@@ -172,7 +172,16 @@ pub unsafe extern "C" fn pkcal_ideal_inverse_batch(
 ) -> PkcalStatus {
     let (x, y) = ((poses, poses_len), (commands, commands_len));
     // SAFETY: forwarded from this function's contract.
-    unsafe { many(machine, n, x, y, done, (Machine::ideal_inverse_batch, Machine::pose_to_command)) }
+    unsafe {
+        many(
+            machine,
+            n,
+            x,
+            y,
+            done,
+            (Machine::ideal_inverse_batch, Machine::pose_to_command),
+        )
+    }
 }
 
 /// `pkcal_forward` of `n` commands, row after row (`commands`: `n * N` values at least,
@@ -194,7 +203,16 @@ pub unsafe extern "C" fn pkcal_forward_batch(
 ) -> PkcalStatus {
     let (x, y) = ((commands, commands_len), (poses, poses_len));
     // SAFETY: forwarded from this function's contract.
-    unsafe { many(machine, n, x, y, done, (Machine::forward_batch, Machine::command_to_pose)) }
+    unsafe {
+        many(
+            machine,
+            n,
+            x,
+            y,
+            done,
+            (Machine::forward_batch, Machine::command_to_pose),
+        )
+    }
 }
 
 /// `pkcal_inverse` of `n` poses, row after row; buffers, failures and `done` as
@@ -216,7 +234,16 @@ pub unsafe extern "C" fn pkcal_inverse_batch(
 ) -> PkcalStatus {
     let (x, y) = ((poses, poses_len), (commands, commands_len));
     // SAFETY: forwarded from this function's contract.
-    unsafe { many(machine, n, x, y, done, (Machine::inverse_batch, Machine::pose_to_command)) }
+    unsafe {
+        many(
+            machine,
+            n,
+            x,
+            y,
+            done,
+            (Machine::inverse_batch, Machine::pose_to_command),
+        )
+    }
 }
 
 /// Whether `pose` (M values) lies in the machine's nominal workspace:

@@ -163,7 +163,11 @@ pub(super) unsafe fn buffers<'a>(
 /// # Safety
 /// When not NULL, `input` is valid for `width` reads of f64 for the duration of the call.
 #[inline]
-pub(super) unsafe fn input<'a>(input: *const f64, len: usize, width: usize) -> Result<&'a [f64], PkcalStatus> {
+pub(super) unsafe fn input<'a>(
+    input: *const f64,
+    len: usize,
+    width: usize,
+) -> Result<&'a [f64], PkcalStatus> {
     check_pointer(input)?;
     let len = Need::Row(width).used(len)?;
     // SAFETY: non-NULL, aligned, a length that fits, memory promised by the caller.
@@ -237,9 +241,15 @@ mod tests {
         assert_eq!(Need::Rows(0, 3).used(0), Ok(0));
         assert_eq!(Need::Rows(3, 3).used(8), Err(PkcalStatus::BadLength));
         // n * width overflowing (wrapping to 2) and more bytes than an object may have.
-        assert_eq!(Need::Rows(usize::MAX / 2 + 1, 2).used(4), Err(PkcalStatus::BadLength));
+        assert_eq!(
+            Need::Rows(usize::MAX / 2 + 1, 2).used(4),
+            Err(PkcalStatus::BadLength)
+        );
         let most = isize::MAX as usize / 8;
         assert_eq!(Need::Rows(1, most).used(usize::MAX), Ok(most));
-        assert_eq!(Need::Rows(1, most + 1).used(usize::MAX), Err(PkcalStatus::BadLength));
+        assert_eq!(
+            Need::Rows(1, most + 1).used(usize::MAX),
+            Err(PkcalStatus::BadLength)
+        );
     }
 }

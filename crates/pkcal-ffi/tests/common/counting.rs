@@ -54,4 +54,3 @@ pub fn allocations(f: impl FnOnce()) -> usize {
     COUNTING.with(|c| c.set(false));
     CALLS.with(Cell::get)
 }
-
