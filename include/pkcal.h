@@ -27,12 +27,15 @@
  *    overlapping buffers and unknown policies (PKCAL_STATUS_BAD_ARGUMENT) are error codes,
  *    never undefined behaviour. Lengths are checked before any value is read or written:
  *    a call uses exactly the N or M values of one row, or the first n rows of a batch.
+ *  - A live handle of the other type (a pkcal_map cast to a pkcal_machine, or the
+ *    reverse) is refused with PKCAL_STATUS_BAD_ARGUMENT (NULL from the name calls), and
+ *    freeing it with the other type's call is ignored: every handle carries its type.
  *  - What cannot be checked is the caller's part: the values a call uses must be behind
- *    its pointers, and a handle must be live and of its type. Using a freed handle,
- *    freeing one twice, a forged pointer or a pkcal_map cast to a pkcal_machine is
- *    undefined behaviour, as for free() (set the pointer to NULL after freeing: freeing
- *    NULL is a no-op). A misaligned double pointer is undefined in C before the call;
- *    pkcal refuses one it is given (PKCAL_STATUS_BAD_ARGUMENT) rather than read it.
+ *    its pointers, and a handle must be live. Using a freed handle, freeing one twice or
+ *    a forged pointer is undefined behaviour, as for free() (set the pointer to NULL after
+ *    freeing: freeing NULL is a no-op). A misaligned double pointer is undefined in C
+ *    before the call; pkcal refuses one it is given (PKCAL_STATUS_BAD_ARGUMENT) rather
+ *    than read it.
  *  - Outputs are written only on success (a batch writes the rows before the first
  *    failure and reports their count in *done).
  *  - Results are bit-identical to pkcal's Rust API and to the pkcal command line.
@@ -51,6 +54,14 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <stdlib.h>
+
+// A machine of any registered kind, loaded from its machine file. Immutable: it may be
+// shared between threads and used by several at once.
+typedef struct pkcal_machine pkcal_machine;
+
+// A compensation map loaded for one machine. Immutable: it may be shared between threads
+// and used by several at once.
+typedef struct pkcal_map pkcal_map;
 
 // Bytes in the message buffer of `pkcal_error`, the terminating NUL included.
 #define PKCAL_ERROR_MESSAGE_CAPACITY 512
@@ -112,14 +123,6 @@ typedef enum {
   PKCAL_OUTSIDE_EXTRAPOLATE = 2,
 } pkcal_outside;
 
-// A machine of any registered kind, loaded from its machine file. Immutable: it may be
-// shared between threads and used by several at once.
-typedef struct pkcal_machine pkcal_machine;
-
-// A compensation map loaded for one machine. Immutable: it may be shared between threads
-// and used by several at once.
-typedef struct pkcal_map pkcal_map;
-
 // The error record a loading call fills: the status, where in the text (1-based line
 // and column, 0 when unknown) and a NUL-terminated message (UTF-8).
 typedef struct {
@@ -152,8 +155,8 @@ extern "C" {
 // `pkcal_error`.
 pkcal_machine *pkcal_machine_from_toml(const char *text, size_t len, pkcal_error *err);
 
-// Frees a machine. NULL is ignored. Free maps loaded for it first, or keep the machine
-// alive as long as they are used with it.
+// Frees a machine. NULL is ignored, and so is a map handle cast to a machine. Free maps
+// loaded for it first, or keep the machine alive as long as they are used with it.
 //
 // # Safety
 // `machine` is NULL or a handle from `pkcal_machine_from_toml` not yet freed; no other
@@ -183,7 +186,7 @@ pkcal_map *pkcal_map_from_json(const char *text,
                                const pkcal_machine *machine,
                                pkcal_error *err);
 
-// Frees a map. NULL is ignored.
+// Frees a map. NULL is ignored, and so is a machine handle cast to a map.
 //
 // # Safety
 // `map` is NULL or a handle from `pkcal_map_from_json` not yet freed; no other thread

@@ -117,3 +117,53 @@ fn hostile_map_texts_are_refused_with_a_status_and_a_message_or_load_alike() {
         }
     }
 }
+
+/// A map passed where a machine goes and a machine where a map goes (a cast in C) are
+/// refused with `BAD_ARGUMENT`, not read as the other type; freeing one with the other's
+/// call is ignored (the handle stays usable).
+#[test]
+fn a_handle_of_the_other_type_is_refused_not_read() {
+    let (machine, map) = maps().swap_remove(0);
+    let m = load_machine(&machine).expect("loads");
+    let h = load_map(&map, m).expect("loads");
+    let (mut n, mut dim) = (0, 0);
+    let (mut q, mut p) = ([0.0; 6], [0.0; 6]);
+    let as_machine: *const PkcalMachine = h.cast_const().cast();
+    let as_map: *const PkcalMap = m.cast_const().cast();
+    let mut err = PkcalError::ok();
+    // SAFETY: live handles of either type (the point of the test); buffers valid.
+    unsafe {
+        pkcal_machine_dims(m, &mut n, &mut dim);
+        assert_eq!(
+            pkcal_forward(as_machine, q.as_ptr(), n, p.as_mut_ptr(), dim),
+            PkcalStatus::BadArgument
+        );
+        assert_eq!(
+            pkcal_machine_dims(as_machine, &mut n, &mut dim),
+            PkcalStatus::BadArgument
+        );
+        assert!(pkcal_machine_kind(as_machine).is_null());
+        let text = map.as_bytes();
+        assert!(pkcal_map_from_json(text.as_ptr().cast(), text.len(), as_machine, &mut err).is_null());
+        assert_eq!(err.code, PkcalStatus::BadArgument);
+        assert_eq!(
+            pkcal_compensate(as_map, m, p.as_ptr(), dim, q.as_mut_ptr(), n, 0),
+            PkcalStatus::BadArgument
+        );
+        assert_eq!(
+            pkcal_compensate(h, as_machine, p.as_ptr(), dim, q.as_mut_ptr(), n, 0),
+            PkcalStatus::BadArgument
+        );
+        pkcal_machine_free(h.cast());
+        pkcal_map_free(m.cast());
+        // Both still live: the wrong frees were ignored.
+        assert_eq!(pkcal_machine_dims(m, &mut n, &mut dim), PkcalStatus::Ok);
+        let mut centre = [0.0; 6];
+        assert_eq!(
+            pkcal_inverse(m, p.as_ptr(), dim, centre.as_mut_ptr(), n),
+            pkcal_inverse(m, p.as_ptr(), dim, q.as_mut_ptr(), n)
+        );
+        pkcal_map_free(h);
+        pkcal_machine_free(m);
+    }
+}

@@ -36,7 +36,7 @@ pub unsafe extern "C" fn pkcal_compensate(
     guard(|| {
         // SAFETY: forwarded from this function's contract.
         let (map, machine) = unsafe { (handle(map)?, handle(machine)?) };
-        let (a, b) = map.0.target_to_command();
+        let (a, b) = map.inner.target_to_command();
         let (x, y) = (
             (target, target_len, Need::Row(a)),
             (command, command_len, Need::Row(b)),
@@ -44,7 +44,7 @@ pub unsafe extern "C" fn pkcal_compensate(
         // SAFETY: forwarded from this function's contract.
         let (x, y) = unsafe { buffers(x, y) }?;
         let outside = adapter::outside_policy(outside_policy).ok_or(PkcalStatus::BadArgument)?;
-        map.0.compensate(&machine.0, x, y, outside)
+        map.inner.compensate(&machine.inner, x, y, outside)
     })
 }
 
@@ -73,7 +73,7 @@ pub unsafe extern "C" fn pkcal_compensate_batch(
         // SAFETY: forwarded from this function's contract.
         let (map, machine) = unsafe { (handle(map), handle(machine)) };
         let (map, machine) = (map.map_err(at_start)?, machine.map_err(at_start)?);
-        let (a, b) = map.0.target_to_command();
+        let (a, b) = map.inner.target_to_command();
         let (x, y) = (
             (targets, targets_len, Need::Rows(n, a)),
             (commands, commands_len, Need::Rows(n, b)),
@@ -81,6 +81,6 @@ pub unsafe extern "C" fn pkcal_compensate_batch(
         // SAFETY: forwarded from this function's contract.
         let (x, y) = unsafe { buffers(x, y) }.map_err(at_start)?;
         let outside = adapter::outside_policy(outside_policy).ok_or((PkcalStatus::BadArgument, 0))?;
-        map.0.compensate_batch(&machine.0, n, x, y, outside)
+        map.inner.compensate_batch(&machine.inner, n, x, y, outside)
     })
 }

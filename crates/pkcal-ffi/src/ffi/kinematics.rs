@@ -28,10 +28,10 @@ unsafe fn single(
     guard(|| {
         // SAFETY: forwarded from this function's contract.
         let m = unsafe { handle(machine) }?;
-        let (a, b) = widths(&m.0);
+        let (a, b) = widths(&m.inner);
         // SAFETY: forwarded from this function's contract.
         let (x, y) = unsafe { buffers((x, x_len, Need::Row(a)), (y, y_len, Need::Row(b))) }?;
-        f(&m.0, x, y)
+        f(&m.inner, x, y)
     })
 }
 
@@ -53,11 +53,11 @@ unsafe fn many(
     guard_batch(n, done, || {
         // SAFETY: forwarded from this function's contract.
         let m = unsafe { handle(machine) }.map_err(|s| (s, 0))?;
-        let (a, b) = widths(&m.0);
+        let (a, b) = widths(&m.inner);
         let (x, y) = ((x, x_len, Need::Rows(n, a)), (y, y_len, Need::Rows(n, b)));
         // SAFETY: forwarded from this function's contract.
         let (x, y) = unsafe { buffers(x, y) }.map_err(|s| (s, 0))?;
-        f(&m.0, n, x, y)
+        f(&m.inner, n, x, y)
     })
 }
 
@@ -261,8 +261,8 @@ pub unsafe extern "C" fn pkcal_check_pose(
         // SAFETY: forwarded from this function's contract.
         let m = unsafe { handle(machine) }?;
         // SAFETY: forwarded from this function's contract.
-        let pose = unsafe { input(pose, pose_len, m.0.pose_to_command().0) }?;
-        m.0.check_pose(pose)
+        let pose = unsafe { input(pose, pose_len, m.inner.pose_to_command().0) }?;
+        m.inner.check_pose(pose)
     })
 }
 
@@ -281,7 +281,7 @@ pub unsafe extern "C" fn pkcal_check_command(
         // SAFETY: forwarded from this function's contract.
         let m = unsafe { handle(machine) }?;
         // SAFETY: forwarded from this function's contract.
-        let command = unsafe { input(command, command_len, m.0.command_to_pose().0) }?;
-        m.0.check_command(command)
+        let command = unsafe { input(command, command_len, m.inner.command_to_pose().0) }?;
+        m.inner.check_command(command)
     })
 }

@@ -17,22 +17,57 @@ pub use kinematics::*;
 
 use core::ffi::{c_char, c_int};
 use core::ptr;
-use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use crate::adapter::{self, Machine, Map};
 use crate::names;
 use crate::status::{LoadError, PkcalError, PkcalStatus, describe_code};
-use raw::{guard, handle, load};
+use raw::{Tagged, free, guard, handle, load};
 
 /// A machine of any registered kind, loaded from its machine file. Immutable: it may be
 /// shared between threads and used by several at once.
+#[repr(C)]
 #[derive(Debug)]
-pub struct PkcalMachine(Machine);
+pub struct PkcalMachine {
+    // First (`repr(C)`): what a handle is, checked on every call (see [`Tagged`]).
+    tag: u64,
+    inner: Machine,
+}
 
 /// A compensation map loaded for one machine. Immutable: it may be shared between threads
 /// and used by several at once.
+#[repr(C)]
 #[derive(Debug)]
-pub struct PkcalMap(Map);
+pub struct PkcalMap {
+    // First (`repr(C)`): what a handle is, checked on every call (see [`Tagged`]).
+    tag: u64,
+    inner: Map,
+}
+
+impl Tagged for PkcalMachine {
+    const TAG: u64 = u64::from_be_bytes(*b"pkcalMCH");
+}
+
+impl Tagged for PkcalMap {
+    const TAG: u64 = u64::from_be_bytes(*b"pkcalMAP");
+}
+
+impl PkcalMachine {
+    fn new(inner: Machine) -> Self {
+        Self {
+            tag: Self::TAG,
+            inner,
+        }
+    }
+}
+
+impl PkcalMap {
+    fn new(inner: Map) -> Self {
+        Self {
+            tag: Self::TAG,
+            inner,
+        }
+    }
+}
 
 /// Loads a machine from the text of its machine file (TOML, as `pkcal machine` prints it;
 /// `kind = "..."` selects the mechanism). `text` need not be NUL-terminated: `len` bytes
@@ -55,24 +90,20 @@ pub unsafe extern "C" fn pkcal_machine_from_toml(
         names::table();
         // SAFETY: forwarded from this function's contract.
         let text = unsafe { raw::text(adapter::MACHINE_TEXT, text, len) }?;
-        Machine::from_toml(text).map(PkcalMachine)
+        Machine::from_toml(text).map(PkcalMachine::new)
     })
 }
 
-/// Frees a machine. NULL is ignored. Free maps loaded for it first, or keep the machine
-/// alive as long as they are used with it.
+/// Frees a machine. NULL is ignored, and so is a map handle cast to a machine. Free maps
+/// loaded for it first, or keep the machine alive as long as they are used with it.
 ///
 /// # Safety
 /// `machine` is NULL or a handle from `pkcal_machine_from_toml` not yet freed; no other
 /// thread uses it during or after the call.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn pkcal_machine_free(machine: *mut PkcalMachine) {
-    if machine.is_null() {
-        return;
-    }
-    // SAFETY: by the contract, a live handle made by `Box::into_raw` in `load`, and the
-    // last use of it: ownership returns to the Box, which drops it.
-    let _ = catch_unwind(AssertUnwindSafe(|| drop(unsafe { Box::from_raw(machine) })));
+    // SAFETY: forwarded from this function's contract.
+    unsafe { free(machine) }
 }
 
 /// Loads a compensation map (JSON) for `machine`: the map must have been built for that
@@ -112,23 +143,19 @@ pub unsafe extern "C" fn pkcal_map_from_json(
         })?;
         // SAFETY: forwarded from this function's contract.
         let text = unsafe { raw::text(adapter::MAP_TEXT, text, len) }?;
-        Map::from_json(text, &machine.0).map(PkcalMap)
+        Map::from_json(text, &machine.inner).map(PkcalMap::new)
     })
 }
 
-/// Frees a map. NULL is ignored.
+/// Frees a map. NULL is ignored, and so is a machine handle cast to a map.
 ///
 /// # Safety
 /// `map` is NULL or a handle from `pkcal_map_from_json` not yet freed; no other thread
 /// uses it during or after the call.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn pkcal_map_free(map: *mut PkcalMap) {
-    if map.is_null() {
-        return;
-    }
-    // SAFETY: by the contract, a live handle made by `Box::into_raw` in `load`, and the
-    // last use of it.
-    let _ = catch_unwind(AssertUnwindSafe(|| drop(unsafe { Box::from_raw(map) })));
+    // SAFETY: forwarded from this function's contract.
+    unsafe { free(map) }
 }
 
 /// The machine's kind (`"scissor-2015"`), a static NUL-terminated string (never freed);
@@ -142,7 +169,7 @@ pub unsafe extern "C" fn pkcal_machine_kind(machine: *const PkcalMachine) -> *co
     let Ok(m) = (unsafe { handle(machine) }) else {
         return ptr::null();
     };
-    names::pointer(names::of_kind(m.0.kind_index()).map(|n| &n.kind))
+    names::pointer(names::of_kind(m.inner.kind_index()).map(|n| &n.kind))
 }
 
 /// The name of command axis `index` (from 0; `"d1"`), a static string; NULL when
@@ -159,7 +186,7 @@ pub unsafe extern "C" fn pkcal_machine_command_axis(
     let Ok(m) = (unsafe { handle(machine) }) else {
         return ptr::null();
     };
-    names::pointer(names::of_kind(m.0.kind_index()).and_then(|n| n.commands.get(index)))
+    names::pointer(names::of_kind(m.inner.kind_index()).and_then(|n| n.commands.get(index)))
 }
 
 /// The name of pose axis `index` (from 0; `"x"`), a static string; NULL when `machine` is
@@ -176,7 +203,7 @@ pub unsafe extern "C" fn pkcal_machine_pose_axis(
     let Ok(m) = (unsafe { handle(machine) }) else {
         return ptr::null();
     };
-    names::pointer(names::of_kind(m.0.kind_index()).and_then(|n| n.poses.get(index)))
+    names::pointer(names::of_kind(m.inner.kind_index()).and_then(|n| n.poses.get(index)))
 }
 
 /// The machine's dimensions: `*n_commands` actuators (N), `*n_pose` pose coordinates (M).
@@ -201,7 +228,7 @@ pub unsafe extern "C" fn pkcal_machine_dims(
         if !(n_commands.is_aligned() && n_pose.is_aligned()) {
             return Err(PkcalStatus::BadArgument);
         }
-        let (n, m) = m.0.dims();
+        let (n, m) = m.inner.dims();
         // SAFETY: both non-NULL, aligned, writable by the caller's contract.
         unsafe {
             n_commands.write(n);

@@ -63,21 +63,59 @@ pub(super) fn load<T>(err: *mut PkcalError, f: impl FnOnce() -> Result<T, LoadEr
     handle
 }
 
-/// A shared reference to a handle, or `NullPointer` / `BadArgument` (misaligned).
+/// A handle type: `repr(C)` with a `u64` tag first, so that the first 8 bytes of any live
+/// handle say which type it is. A handle of the other type (a `pkcal_map` cast to a
+/// `pkcal_machine` in C) is refused instead of being read as this one.
+pub(crate) trait Tagged {
+    /// The tag of a live handle of this type.
+    const TAG: u64;
+}
+
+/// The tag a handle holds from the start of its freeing on.
+const FREED: u64 = u64::from_be_bytes(*b"pkcalDEL");
+
+/// A shared reference to a handle, or `NullPointer` / `BadArgument` (misaligned, or a
+/// live handle of the other type).
 ///
 /// # Safety
-/// `p` is NULL or was returned by the matching `..._from_...` call and not freed.
+/// `p` is NULL or a live handle of either type (returned by a `..._from_...` call and not
+/// freed).
 #[inline]
-pub(super) unsafe fn handle<'a, T>(p: *const T) -> Result<&'a T, PkcalStatus> {
+pub(super) unsafe fn handle<'a, T: Tagged>(p: *const T) -> Result<&'a T, PkcalStatus> {
     if p.is_null() {
         return Err(PkcalStatus::NullPointer);
     }
     if !p.is_aligned() {
         return Err(PkcalStatus::BadArgument);
     }
-    // SAFETY: not NULL, aligned, and by the caller's contract a live handle that nothing
-    // mutates (handles are immutable after loading).
+    // SAFETY: not NULL, aligned, and by the caller's contract a live handle of one of the
+    // two types, both `repr(C)` with an initialised u64 first (and 8-byte aligned).
+    if unsafe { p.cast::<u64>().read() } != T::TAG {
+        return Err(PkcalStatus::BadArgument);
+    }
+    // SAFETY: a live handle of type T, which nothing mutates (handles are immutable after
+    // loading).
     Ok(unsafe { &*p })
+}
+
+/// Frees a handle made by [`load`]: NULL and handles of the other type are ignored (a leak
+/// rather than a crash); the tag is overwritten first, so that a later call with the same
+/// pointer that finds the memory unchanged refuses it (a diagnosis only: a freed handle
+/// is undefined behaviour to use).
+///
+/// # Safety
+/// `p` is NULL or a live handle of either type, not used by any other thread during or
+/// after the call.
+pub(super) unsafe fn free<T: Tagged>(p: *mut T) {
+    // SAFETY: forwarded from this function's contract.
+    if unsafe { handle(p.cast_const()) }.is_err() {
+        return;
+    }
+    // SAFETY: a live handle of type T (checked above), made by `Box::into_raw` in `load`;
+    // the volatile write keeps the store to memory about to be freed.
+    unsafe { p.cast::<u64>().write_volatile(FREED) };
+    // SAFETY: as above, and the last use of it: ownership returns to the Box, which drops it.
+    let _ = catch_unwind(AssertUnwindSafe(|| drop(unsafe { Box::from_raw(p) })));
 }
 
 /// How many values of a buffer a call uses, given its length: all of exactly `width`
