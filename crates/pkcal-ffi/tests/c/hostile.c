@@ -500,6 +500,14 @@ static void hostile_texts(const char *text, size_t len) {
     char *dup = with_line(text, dup_line, "kind = \"scissor-2015\"\nkind = \"scissor-2015\"\n");
     refused("duplicated kind", dup, strlen(dup), PKCAL_STATUS_PARSE, dup_line + 1, "kind");
     free(dup);
+    /* The same section twice (at the end of the text). */
+    size_t section_line = line_of(text, "[geometry]"), last_line = 1;
+    for (size_t i = 0; i + 1 < len; i++) last_line += text[i] == '\n';
+    CHECK(section_line > 0, "the machine text has a [geometry] section");
+    char *twice = inserted(text, last_line + 1, "[geometry]\n");
+    /* (The message, "duplicate key", does not name the section yet: reported for pkcal-io.) */
+    refused("duplicated section", twice, strlen(twice), PKCAL_STATUS_PARSE, last_line + 1, "duplicate");
+    free(twice);
     char *unknown = with_line(text, dup_line, "kind = \"hexapod-9000\"\n");
     refused("unknown kind", unknown, strlen(unknown), PKCAL_STATUS_PARSE, dup_line, "hexapod-9000");
     free(unknown);
