@@ -9,7 +9,8 @@
 //! - handles are immutable and may be shared between threads;
 //! - no panic crosses the boundary: every entry point catches it and returns
 //!   `PKCAL_STATUS_PANIC`;
-//! - NULL pointers, wrong lengths, overlapping buffers and non-finite inputs are error
+//! - NULL pointers, wrong lengths (checked before any value is read or written),
+//!   overlapping buffers, a handle of the other type and non-finite inputs are error
 //!   codes, never undefined behaviour.
 //!
 //! Units: millimetres and radians, as in `pkcal-core`.

@@ -511,6 +511,15 @@ static void hostile_texts(const char *text, size_t len) {
     char *unknown = with_line(text, dup_line, "kind = \"hexapod-9000\"\n");
     refused("unknown kind", unknown, strlen(unknown), PKCAL_STATUS_PARSE, dup_line, "hexapod-9000");
     free(unknown);
+    /* A million comment lines, then the text with a bad value: refused at its line. */
+    size_t million = 1000000, bad_at = line_of(text, "kind");
+    char *tall = malloc(2 * million + len + 1);
+    for (size_t i = 0; i < million; i++) memcpy(tall + 2 * i, "#\n", 2);
+    char *bad_kind = with_line(text, bad_at, "kind = 7\n");
+    memcpy(tall + 2 * million, bad_kind, strlen(bad_kind) + 1);
+    refused("a million lines", tall, strlen(tall), PKCAL_STATUS_PARSE, million + bad_at, "kind");
+    free(bad_kind);
+    free(tall);
     /* 10 MB on one line (a comment), then the file: loads or is refused, never a crash. */
     size_t big = 10u << 20;
     char *long_line = malloc(big + len + 2);
