@@ -24,9 +24,10 @@
  *  - NULL pointers (PKCAL_STATUS_NULL_POINTER), buffer lengths that do not match the
  *    machine or n rows that do not fit in the length given, n * width overflowing
  *    included (PKCAL_STATUS_BAD_LENGTH), NaN or infinite inputs (PKCAL_STATUS_NOT_FINITE),
- *    overlapping buffers and unknown policies (PKCAL_STATUS_BAD_ARGUMENT) are error codes,
- *    never undefined behaviour. Lengths are checked before any value is read or written:
- *    a call uses exactly the N or M values of one row, or the first n rows of a batch.
+ *    an input and an output that overlap and unknown policies (PKCAL_STATUS_BAD_ARGUMENT)
+ *    are error codes, never undefined behaviour. Lengths are checked before any value is
+ *    read or written: a call uses exactly the N or M values of one row, or the first n
+ *    rows of a batch (and overlap is judged on the values used).
  *  - A live handle of the other type (a pkcal_map cast to a pkcal_machine, or the
  *    reverse) is refused with PKCAL_STATUS_BAD_ARGUMENT (NULL from the name calls), and
  *    freeing it with the other type's call is ignored: every handle carries its type.

@@ -207,6 +207,17 @@ static void batch_counts(const subject *s) {
         double one[MAX_DIM];
         CHECK_STATUS(o->one(s->m, in, a, one, b), PKCAL_STATUS_OK);
         CHECK(memcmp(one, out, b * sizeof(double)) == 0, "a batch row equals the single call");
+        /* A failing row: the rows before it written, it and those after it untouched. */
+        for (size_t bad = 0; bad < ROWS; bad++) {
+            in[bad * a] = NAN;
+            fill(out, ROWS * MAX_DIM + 1, SENTINEL);
+            CHECK_STATUS(o->many(s->m, ROWS, in, ROWS * a, out, ROWS * b, &done), PKCAL_STATUS_NOT_FINITE);
+            CHECK(done == bad, "done is the failing row");
+            for (size_t r = 0; r < bad; r++)
+                CHECK(memcmp(out + r * b, one, b * sizeof(double)) == 0, "the rows before it are written");
+            CHECK(untouched(out + bad * b, (ROWS - bad) * b + 1), "the failing row and those after it are not");
+            in[bad * a] = valid_input(s, o)[0];
+        }
     }
 }
 
@@ -225,6 +236,10 @@ static void aliasing(const subject *s) {
         CHECK_STATUS(o->one(s->m, buf, a, buf + a, b), PKCAL_STATUS_OK);
         memcpy(buf + b, valid_input(s, o), a * sizeof(double));
         CHECK_STATUS(o->many(s->m, 1, buf + b, a, buf, b, &done), PKCAL_STATUS_OK);
+        /* Overlap is judged on the values used: longer buffers may overlap past them. */
+        memcpy(buf, valid_input(s, o), a * sizeof(double));
+        CHECK_STATUS(o->many(s->m, 1, buf, 4 * MAX_DIM, buf + a, b, &done), PKCAL_STATUS_OK);
+        CHECK_STATUS(o->many(s->m, 2, buf, 4 * MAX_DIM, buf + a, 2 * b, &done), PKCAL_STATUS_BAD_ARGUMENT);
     }
     CHECK(1, "aliasing done");
 }
