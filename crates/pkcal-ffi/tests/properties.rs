@@ -77,9 +77,12 @@ proptest! {
         if let Err(e) = load(edited.as_bytes()) {
             prop_assert!(well_formed(&e, "(machine text)"), "{}", e.message_text());
             prop_assert_eq!(e.code, PkcalStatus::Parse, "{}", e.message_text());
-            // A value that is no TOML at all may be reported where the parser gave up (the
-            // line itself or a later one); one of the right type names the line.
-            prop_assert!(e.line == 0 || e.line > line, "line {} for line {}: {}", e.line, line + 1, e.message_text());
+            // Every refusal names a line. A value that is no number is reported at its line
+            // or, when it is no TOML at all, where the parser gave up (a later line); a
+            // number may break a rule that ties it to another key, reported at that key.
+            let number = value.trim_start().starts_with(|c: char| c.is_ascii_digit() || "+-.in".contains(c));
+            prop_assert!(e.line > 0, "no line: {}", e.message_text());
+            prop_assert!(number || e.line > line, "line {} for line {}: {}", e.line, line + 1, e.message_text());
             if e.line == line + 1 {
                 prop_assert!(e.message_text().contains(key.trim()), "{}", e.message_text());
             }
