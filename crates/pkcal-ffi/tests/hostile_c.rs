@@ -65,11 +65,13 @@ fn the_c_interface_refuses_hostile_calls_of_every_kind_from_c99() {
         args.push(path.display().to_string());
         args.push(with_machine!(&machine, k => centre(k)));
     }
+    eprintln!("hostile {}", args.join(" "));
     let out = run(&program, &args);
     assert!(
         out.starts_with("hostile: ") && out.contains("checks passed"),
         "{out}"
     );
+    eprintln!("{}", out.trim());
     let _ = std::fs::remove_dir_all(&dir);
 }
 
