@@ -1,5 +1,6 @@
-//! The C interface as a hostile integrator uses it, from C: `tests/c/hostile.c` (C99,
-//! `-pedantic -Werror`) on a machine of every registered kind; and the header against the
+//! The C interface as a hostile integrator uses it, from C: `tests/c/hostile.c` and
+//! `tests/c/hostile_texts.c` (C99, `-pedantic -Werror`) on a machine of every registered
+//! kind; and the header against the
 //! library: every declared function exported and every exported one declared, the enum
 //! values and constants equal to the Rust ones, the types laid out alike in C99 and C++11.
 
@@ -54,7 +55,7 @@ fn the_c_interface_refuses_hostile_calls_of_every_kind_from_c99() {
     cc::compile(
         "cc",
         &["-std=c99", "-pedantic", "-O1", "-pthread"],
-        &[c_source("hostile.c")],
+        &[c_source("hostile.c"), c_source("hostile_texts.c")],
         &program,
     );
     let mut args = Vec::new();
