@@ -35,6 +35,8 @@ pub struct Machine {
     // Unique per loading (never reused), so that a map recognises the machine it was loaded
     // with in one comparison; any other machine is compared by value.
     serial: u64,
+    // (N, M), kept so that the per-call length checks need no dispatch on the kind.
+    dims: (usize, usize),
 }
 
 /// The serial number of the next machine loaded.
@@ -112,10 +114,12 @@ impl Machine {
         let name = machine.info().name;
         let kind_index = KINDS.iter().position(|k| k.name == name).unwrap_or(0);
         let serial = NEXT_SERIAL.fetch_add(1, Ordering::Relaxed);
+        let dims = with_machine!(&machine, m => dims_of(m));
         Ok(Self {
             machine,
             kind_index,
             serial,
+            dims,
         })
     }
 
@@ -127,12 +131,14 @@ impl Machine {
 
     /// (command length N, pose length M).
     #[must_use]
+    #[inline]
     pub fn dims(&self) -> (usize, usize) {
-        with_machine!(&self.machine, m => dims_of(m))
+        self.dims
     }
 
     /// The (input, output) widths of a call from a pose to a command: (M, N).
     #[must_use]
+    #[inline]
     pub fn pose_to_command(&self) -> (usize, usize) {
         let (n, m) = self.dims();
         (m, n)
@@ -140,6 +146,7 @@ impl Machine {
 
     /// The (input, output) widths of a call from a command to a pose: (N, M).
     #[must_use]
+    #[inline]
     pub fn command_to_pose(&self) -> (usize, usize) {
         self.dims()
     }

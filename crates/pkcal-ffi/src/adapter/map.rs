@@ -13,7 +13,7 @@ use pkcal_core::{AnyMachine, Mechanism, with_machine};
 #[cfg(feature = "v1-maps")]
 use pkcal_io::map::{LoadedMap, MapFileError, load_map};
 
-use super::{BatchFailure, MAP_TEXT, Machine, batch, compensation, dims_of, error, kinematics, map_one};
+use super::{BatchFailure, MAP_TEXT, Machine, batch, compensation, error, kinematics, map_one};
 use crate::status::{LoadError, PkcalStatus};
 
 /// A loaded compensation map, with the machine it was loaded for.
@@ -22,6 +22,8 @@ pub struct Map {
     content: Content,
     machine: AnyMachine,
     machine_serial: u64,
+    // (M, N) of the machine: the widths of a compensation, without a dispatch per call.
+    widths: (usize, usize),
 }
 
 /// What a map file gave.
@@ -215,15 +217,16 @@ impl Map {
             content,
             machine: machine.machine.clone(),
             machine_serial: machine.serial,
+            widths: machine.pose_to_command(),
         })
     }
 
     /// The widths of a compensation with this map: (M pose values in, N command values out)
     /// of the machine it was loaded for.
     #[must_use]
+    #[inline]
     pub fn target_to_command(&self) -> (usize, usize) {
-        let (n, m) = with_machine!(&self.machine, k => dims_of(k));
-        (m, n)
+        self.widths
     }
 
     /// [`Map::compensate`] of `n` targets, row after row.

@@ -135,12 +135,13 @@ impl Need {
     /// bytes than the largest object.
     #[inline]
     fn used(self, len: usize) -> Result<usize, PkcalStatus> {
+        const MOST: usize = isize::MAX as usize / size_of::<f64>();
         let used = match self {
+            // A row's width is a kind's dimension (1 to 6), far below MOST.
             Self::Row(width) => (len == width).then_some(width),
-            Self::Rows(rows, width) => rows.checked_mul(width).filter(|u| *u <= len),
+            Self::Rows(rows, width) => rows.checked_mul(width).filter(|u| *u <= len && *u <= MOST),
         };
-        used.filter(|u| *u <= isize::MAX as usize / size_of::<f64>())
-            .ok_or(PkcalStatus::BadLength)
+        used.ok_or(PkcalStatus::BadLength)
     }
 }
 
@@ -161,8 +162,10 @@ pub(super) fn check_pointer(p: *const f64) -> Result<(), PkcalStatus> {
 #[inline]
 pub(super) fn overlap(a: *const f64, a_len: usize, b: *const f64, b_len: usize) -> bool {
     let (a0, b0) = (a as usize, b as usize);
-    let a1 = a0.saturating_add(a_len.saturating_mul(size_of::<f64>()));
-    let b1 = b0.saturating_add(b_len.saturating_mul(size_of::<f64>()));
+    // The lengths are at most isize::MAX bytes: only the additions can overflow (for
+    // addresses in the top half, which no user-space pointer has), and they saturate.
+    let a1 = a0.saturating_add(a_len * size_of::<f64>());
+    let b1 = b0.saturating_add(b_len * size_of::<f64>());
     a0 < b1 && b0 < a1
 }
 
@@ -265,8 +268,9 @@ mod tests {
         assert!(!overlap(p, 0, p, 2));
         // Lengths up to the largest, at the top of the address space: no overflow.
         let top = ((usize::MAX & !7) - 8) as *const f64;
-        assert!(overlap(p, usize::MAX, top, 1));
-        assert!(!overlap(top, usize::MAX, p, 1));
+        let most = isize::MAX as usize / 8;
+        assert!(overlap(top, most, top.wrapping_add(1), 1));
+        assert!(!overlap(top, most, p, 1));
     }
 
     #[test]
