@@ -341,4 +341,5 @@ fn a_delta_map_from_pkcal_calibrate_compensates_in_c_as_in_the_cli() {
         assert_eq!(bits(a), bits(b), "row {k}: C {a:?}, CLI {b:?}");
     }
     let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&build);
 }
