@@ -1,7 +1,7 @@
 /*
  * pkcal.h: the C interface of pkcal (calibration and compensation of parallel mechanisms).
  *
- * A machine of any registered kind (scissor-2015 today) is loaded from its machine file
+ * A machine of any registered kind (scissor-2015, linear-delta, stewart) is loaded from its machine file
  * (pkcal_machine_from_toml), a compensation map from the JSON that `pkcal calibrate`
  * writes (pkcal_map_from_json). Both are opaque handles, freed with pkcal_machine_free and
  * pkcal_map_free. The kinematics and the compensation work on plain double arrays whose
@@ -17,15 +17,26 @@
  *    freeing do allocate.
  *  - Handles are immutable after loading: a handle may be used by several threads at
  *    once, without synchronisation, until it is freed (by one thread, after the others are
- *    done with it). Free the maps before the machine they were loaded for.
+ *    done with it); threads on one handle and on several get the single-thread results
+ *    bit for bit. Free the maps before the machine they were loaded for.
  *  - No panic crosses the boundary: every entry point catches one and returns
  *    PKCAL_STATUS_PANIC (or NULL with err->code = PKCAL_STATUS_PANIC).
  *  - NULL pointers (PKCAL_STATUS_NULL_POINTER), buffer lengths that do not match the
- *    machine or n rows that do not fit in the length given (PKCAL_STATUS_BAD_LENGTH),
- *    NaN or infinite inputs (PKCAL_STATUS_NOT_FINITE), misaligned or overlapping buffers
- *    and unknown policies (PKCAL_STATUS_BAD_ARGUMENT) are error codes, never undefined
- *    behaviour. What cannot be checked is the caller's part: a length must not exceed the
- *    memory behind its pointer, and a handle must be live (not freed, not forged).
+ *    machine or n rows that do not fit in the length given, n * width overflowing
+ *    included (PKCAL_STATUS_BAD_LENGTH), NaN or infinite inputs (PKCAL_STATUS_NOT_FINITE),
+ *    an input and an output that overlap and unknown policies (PKCAL_STATUS_BAD_ARGUMENT)
+ *    are error codes, never undefined behaviour. Lengths are checked before any value is
+ *    read or written: a call uses exactly the N or M values of one row, or the first n
+ *    rows of a batch (and overlap is judged on the values used).
+ *  - A live handle of the other type (a pkcal_map cast to a pkcal_machine, or the
+ *    reverse) is refused with PKCAL_STATUS_BAD_ARGUMENT (NULL from the name calls), and
+ *    freeing it with the other type's call is ignored: every handle carries its type.
+ *  - What cannot be checked is the caller's part: the values a call uses must be behind
+ *    its pointers, and a handle must be live. Using a freed handle, freeing one twice or
+ *    a forged pointer is undefined behaviour, as for free() (set the pointer to NULL after
+ *    freeing: freeing NULL is a no-op). A misaligned double pointer is undefined in C
+ *    before the call; pkcal refuses one it is given (PKCAL_STATUS_BAD_ARGUMENT) rather
+ *    than read it.
  *  - Outputs are written only on success (a batch writes the rows before the first
  *    failure and reports their count in *done).
  *  - Results are bit-identical to pkcal's Rust API and to the pkcal command line.
@@ -44,6 +55,14 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <stdlib.h>
+
+// A machine of any registered kind, loaded from its machine file. Immutable: it may be
+// shared between threads and used by several at once.
+typedef struct pkcal_machine pkcal_machine;
+
+// A compensation map loaded for one machine. Immutable: it may be shared between threads
+// and used by several at once.
+typedef struct pkcal_map pkcal_map;
 
 // Bytes in the message buffer of `pkcal_error`, the terminating NUL included.
 #define PKCAL_ERROR_MESSAGE_CAPACITY 512
@@ -70,7 +89,8 @@ typedef enum {
   PKCAL_STATUS_PARSE = 7,
   // The map belongs to another machine than the one given.
   PKCAL_STATUS_MAP_MISMATCH = 8,
-  // A panic inside pkcal was caught at the boundary (a bug: please report it).
+  // A panic inside pkcal was caught at the boundary: a bug, not reachable by any input
+  // (please report it).
   PKCAL_STATUS_PANIC = 9,
   // A pose or command outside the domain of a kinematic formula.
   PKCAL_STATUS_DOMAIN = 10,
@@ -85,7 +105,8 @@ typedef enum {
   // A map file of a wrong format or version, damaged (its digest does not match) or
   // whose content does not make a map.
   PKCAL_STATUS_INVALID_MAP = 14,
-  // A kinematics failure of a kind this build does not name otherwise.
+  // A kinematics failure of a kind this build does not name otherwise: not reachable
+  // today (kept for failures the core may add).
   PKCAL_STATUS_KINEMATICS = 15,
   // The machine's kind does not support this operation yet (maps of a kind that the map
   // format cannot hold).
@@ -102,14 +123,6 @@ typedef enum {
   // Use the map's smooth extension.
   PKCAL_OUTSIDE_EXTRAPOLATE = 2,
 } pkcal_outside;
-
-// A machine of any registered kind, loaded from its machine file. Immutable: it may be
-// shared between threads and used by several at once.
-typedef struct pkcal_machine pkcal_machine;
-
-// A compensation map loaded for one machine. Immutable: it may be shared between threads
-// and used by several at once.
-typedef struct pkcal_map pkcal_map;
 
 // The error record a loading call fills: the status, where in the text (1-based line
 // and column, 0 when unknown) and a NUL-terminated message (UTF-8).
@@ -143,8 +156,8 @@ extern "C" {
 // `pkcal_error`.
 pkcal_machine *pkcal_machine_from_toml(const char *text, size_t len, pkcal_error *err);
 
-// Frees a machine. NULL is ignored. Free maps loaded for it first, or keep the machine
-// alive as long as they are used with it.
+// Frees a machine. NULL is ignored, and so is a map handle cast to a machine. Free maps
+// loaded for it first, or keep the machine alive as long as they are used with it.
 //
 // # Safety
 // `machine` is NULL or a handle from `pkcal_machine_from_toml` not yet freed; no other
@@ -174,7 +187,7 @@ pkcal_map *pkcal_map_from_json(const char *text,
                                const pkcal_machine *machine,
                                pkcal_error *err);
 
-// Frees a map. NULL is ignored.
+// Frees a map. NULL is ignored, and so is a machine handle cast to a map.
 //
 // # Safety
 // `map` is NULL or a handle from `pkcal_map_from_json` not yet freed; no other thread

@@ -22,6 +22,8 @@ pub struct Map {
     content: Content,
     machine: AnyMachine,
     machine_serial: u64,
+    // (M, N) of the machine: the widths of a compensation, without a dispatch per call.
+    widths: (usize, usize),
 }
 
 /// What a map file gave.
@@ -215,7 +217,16 @@ impl Map {
             content,
             machine: machine.machine.clone(),
             machine_serial: machine.serial,
+            widths: machine.pose_to_command(),
         })
+    }
+
+    /// The widths of a compensation with this map: (M pose values in, N command values out)
+    /// of the machine it was loaded for.
+    #[must_use]
+    #[inline]
+    pub fn target_to_command(&self) -> (usize, usize) {
+        self.widths
     }
 
     /// [`Map::compensate`] of `n` targets, row after row.
