@@ -142,6 +142,13 @@ pub enum GcodeErrorKind {
         /// The axis.
         axis: char,
     },
+    /// A move with a letter given twice (`G1 X5 X6`): firmwares differ on which value
+    /// they take.
+    #[error("`{letter}` is given twice in this move: firmwares differ on which value they take; give it once")]
+    Repeated {
+        /// The letter.
+        letter: char,
+    },
     /// A move combined with other commands or a line number on one line.
     #[error("`{0}`: a move must stand alone on its line (no N numbers, no other commands)")]
     Compound(String),
@@ -158,12 +165,16 @@ pub enum GcodeErrorKind {
         reason: String,
     },
     /// A move that even 2^k pieces do not bring within tolerance.
-    #[error("the move stays {deviation_um:.3} µm off the tolerance after splitting into {pieces} pieces")]
+    #[error(
+        "the move still deviates {deviation_um:.3e} µm from its path in {pieces} pieces, above the tolerance of {tolerance_um:.3e} µm (give a larger --tolerance-um)"
+    )]
     Tolerance {
         /// Pieces tried.
         pieces: usize,
         /// Largest deviation left, µm.
         deviation_um: f64,
+        /// The tolerance, µm.
+        tolerance_um: f64,
     },
 }
 

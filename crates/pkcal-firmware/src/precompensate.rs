@@ -285,6 +285,14 @@ fn handle_line(
     bufs: &mut Buffers,
     counts: &mut Counts,
 ) -> Result<bool, GcodeErrorKind> {
+    // A move after another code (`G17 G2 ...`): firmwares differ on whether it runs. After
+    // an M code (`M117 G1 X5`, a message) it is the M code's text.
+    if line.later_move && !matches!(line.code, Some(('M', _))) {
+        return Err(GcodeErrorKind::Compound(raw.trim().to_string()));
+    }
+    if let (Some(('G', 0..=3)), Some(letter)) = (line.code, repeated_letter(&line.words)) {
+        return Err(GcodeErrorKind::Repeated { letter });
+    }
     match line.code {
         Some(('G', 0 | 1)) if line.words.iter().any(|w| matches!(w.letter, 'X' | 'Y' | 'Z')) => {
             if line.compound {
@@ -304,6 +312,16 @@ fn handle_line(
         None => {}
     }
     Ok(false)
+}
+
+/// A letter given twice among a move's words (`G1 X5 X6`), which firmwares resolve
+/// differently (the first or the last value).
+fn repeated_letter(words: &[Word<'_>]) -> Option<char> {
+    words
+        .iter()
+        .enumerate()
+        .find(|(k, w)| words[..*k].iter().any(|v| v.letter == w.letter))
+        .map(|(_, w)| w.letter)
 }
 
 /// Buffers reused from move to move: the told points of the pieces, the images of their

@@ -59,7 +59,8 @@ impl Circle {
             let sagitta = r * (1.0 - (self.sweep.abs() / (2.0 * max_pieces as f64)).cos());
             return Err(GcodeErrorKind::Tolerance {
                 pieces: max_pieces,
-                deviation_um: (sagitta - tolerance) * 1e3,
+                deviation_um: sagitta * 1e3,
+                tolerance_um: tolerance * 1e3,
             });
         }
         Ok(n as usize)

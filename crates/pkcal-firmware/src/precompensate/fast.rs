@@ -55,8 +55,9 @@ pub(super) fn plain_move<'a>(raw: &'a str, mut words: Vec<Word<'a>>) -> Result<L
     Ok(Line {
         code: Some(('G', code)),
         words,
-        comment,
+        comment: comment.into(),
         compound: false,
+        later_move: false,
     })
 }
 

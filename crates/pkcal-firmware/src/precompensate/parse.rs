@@ -2,6 +2,8 @@
 //! from the source text, and its comment; plain G0/G1 lines through a fast path (`fast`),
 //! every other line through the `gcode` crate's core parser.
 
+use std::borrow::Cow;
+
 use super::Scan;
 use super::fast;
 use crate::GcodeErrorKind;
@@ -17,8 +19,12 @@ pub(super) struct Word<'a> {
 pub(super) struct Line<'a> {
     pub(super) code: Option<(char, u32)>,
     pub(super) words: Vec<Word<'a>>,
-    pub(super) comment: &'a str,
+    /// The line's comments: its tail from the first comment, or (when words follow a
+    /// comment) the comments alone, joined by spaces.
+    pub(super) comment: Cow<'a, str>,
     pub(super) compound: bool,
+    /// A G0–G3 code after the line's first code.
+    pub(super) later_move: bool,
 }
 
 /// A line's first code and words: a plain G0/G1 line through [`fast::plain_move`],
@@ -46,15 +52,15 @@ pub(super) fn parse_line_gcode<'a>(
     words: Vec<Word<'a>>,
 ) -> Result<Line<'a>, GcodeErrorKind> {
     scan.line(raw);
-    let comment = scan.comment_start.map_or("", |start| &raw[start..]);
     let mut line = Line {
         code: None,
         words,
-        comment,
+        comment: comments(raw, scan),
         compound: scan.codes > 1 || scan.extra_words,
+        later_move: scan.later_move,
     };
     if scan.trouble {
-        return if starts_like_move(raw) {
+        return if starts_like_move(raw) || scan.later_move || is_move(scan.first) {
             Err(GcodeErrorKind::Malformed(raw.trim().to_string()))
         } else {
             Ok(line)
@@ -67,6 +73,29 @@ pub(super) fn parse_line_gcode<'a>(
         }
     }
     Ok(line)
+}
+
+/// The comments of a scanned line (see [`Line::comment`]).
+fn comments<'a>(raw: &'a str, scan: &Scan) -> Cow<'a, str> {
+    let Some(start) = scan.comment_start else {
+        return Cow::Borrowed("");
+    };
+    // The tail from the first comment, when only comments and blanks make it up.
+    let mut pos = start;
+    let only_comments = scan.comments.iter().all(|span| {
+        let blank = span.start >= pos && raw[pos..span.start].trim().is_empty();
+        pos = span.end();
+        blank
+    }) && raw[pos..].trim().is_empty();
+    if only_comments {
+        return Cow::Borrowed(&raw[start..]);
+    }
+    let parts: Vec<&str> = scan.comments.iter().map(|s| raw[s.start..s.end()].trim()).collect();
+    Cow::Owned(parts.join(" "))
+}
+
+fn is_move(code: Option<(char, u32)>) -> bool {
+    matches!(code, Some(('G', 0..=3)))
 }
 
 fn starts_like_move(raw: &str) -> bool {

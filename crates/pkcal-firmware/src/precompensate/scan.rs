@@ -17,6 +17,10 @@ pub(super) struct Scan {
     pub args: Vec<(char, Span)>,
     /// Where the first comment starts (byte offset).
     pub comment_start: Option<usize>,
+    /// The comments' spans, in order.
+    pub comments: Vec<Span>,
+    /// A G0–G3 code after the first code (`G17 G2 ...`, `T0 G1 ...`).
+    pub later_move: bool,
     /// An N line number or a bare word address (X5 without a code) on the line.
     pub extra_words: bool,
     /// The parser reported a problem.
@@ -30,6 +34,8 @@ impl Scan {
         self.first = None;
         self.args.clear();
         self.comment_start = None;
+        self.comments.clear();
+        self.later_move = false;
         self.extra_words = false;
         self.trouble = false;
         gcode::core::parse(text, self);
@@ -40,6 +46,8 @@ impl Scan {
         let record = self.codes == 1;
         if record {
             self.first = Some((letter, number.major()));
+        } else if letter == 'G' && number.major() <= 3 {
+            self.later_move = true;
         }
         ControlFlow::Continue(CommandScan { scan: self, record })
     }
@@ -88,9 +96,17 @@ impl BlockVisitor for BlockScan<'_> {
     }
     fn comment(&mut self, _value: &str, span: Span) {
         self.scan.comment_start = Some(self.scan.comment_start.map_or(span.start, |s| s.min(span.start)));
+        self.scan.comments.push(span);
     }
-    fn word_address(&mut self, _letter: char, _value: Value<'_>, _span: Span) {
-        self.scan.extra_words = true;
+    /// The parser ends a command at a comment: a word after it (`G1 (c) X5`) still
+    /// belongs to the line's only code, as RepRapFirmware and LinuxCNC read it. Any other
+    /// bare word (before every code, or with several codes) is an extra word.
+    fn word_address(&mut self, letter: char, _value: Value<'_>, span: Span) {
+        if self.scan.codes == 1 && self.scan.comment_start.is_some() {
+            self.scan.args.push((letter, span));
+        } else {
+            self.scan.extra_words = true;
+        }
     }
     fn start_general_code(&mut self, number: Number) -> ControlFlow<impl CommandVisitor + '_> {
         self.scan.start_code('G', number)

@@ -46,10 +46,10 @@ pub(super) fn split(
             return Ok(());
         }
         if 2 * n > options.max_pieces {
-            let deviation_um = (worst - options.tolerance) * 1e3;
             return Err(GcodeErrorKind::Tolerance {
                 pieces: n,
-                deviation_um,
+                deviation_um: worst * 1e3,
+                tolerance_um: options.tolerance * 1e3,
             });
         }
         next.clear();

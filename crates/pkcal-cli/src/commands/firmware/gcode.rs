@@ -25,6 +25,13 @@ use crate::output::{ensure_distinct, write_atomic_with};
 /// Bytes read from the input at a time, and the output written once it holds this many.
 const BLOCK: usize = 1 << 20;
 
+/// The longest line read, bytes: G-code lines are short (a slicer's longest are its
+/// thumbnail's, under 100 bytes), and a stream without line breaks must not fill memory.
+const MAX_LINE_BYTES: usize = 16 << 20;
+
+/// The largest file read whole to decode it (UTF-16), bytes.
+const MAX_WHOLE_BYTES: u64 = 256 << 20;
+
 /// `pkcal gcode`: every move rewritten so that the real machine, driven by the firmware's
 /// kinematics, follows the intended path; G28 homes both to their switches.
 pub fn gcode(args: &GcodeArgs) -> Result<()> {
@@ -215,13 +222,30 @@ impl<'a> Blocks<'a> {
             whole: None,
         };
         blocks.fill()?;
-        if blocks.buf.iter().take(128).any(|&b| b == 0) {
-            blocks.whole = Some(read_text(path)?);
+        if let Some(nul) = blocks.buf.iter().take(128).position(|&b| b == 0) {
+            blocks.whole = Some(blocks.read_whole(nul)?);
             blocks.eof = true;
         } else if blocks.buf.starts_with("\u{feff}".as_bytes()) {
             blocks.start = 3;
         }
         Ok(blocks)
+    }
+
+    /// The whole text of a file with a NUL byte near its start (UTF-16, decoded by
+    /// [`read_text`]), when it is a regular file of at most [`MAX_WHOLE_BYTES`]; any other
+    /// (a device such as /dev/zero, a pipe, a huge file) is refused at the NUL byte.
+    fn read_whole(&self, nul: usize) -> Result<String> {
+        let size = self.file.metadata().ok().filter(|m| m.is_file()).map(|m| m.len());
+        if size.is_some_and(|len| len <= MAX_WHOLE_BYTES) {
+            return read_text(self.path);
+        }
+        let line = self.buf[..nul].iter().filter(|&&b| b == b'\n').count() + 1;
+        bail!(
+            "{} cannot be read as text: line {line}, byte {} is a NUL byte (UTF-16 is read from regular files of at most {} MiB): save it as UTF-8",
+            self.path.display(),
+            nul + 1,
+            MAX_WHOLE_BYTES >> 20
+        )
     }
 
     /// Reads up to a block more (fewer at the end of the file).
@@ -258,6 +282,15 @@ impl<'a> Blocks<'a> {
             }
             if self.eof {
                 break self.buf.len();
+            }
+            if self.buf.len() > MAX_LINE_BYTES {
+                bail!(
+                    "{}: line {} is longer than {} MiB (byte {} has no line break before it): not G-code text",
+                    self.path.display(),
+                    lines_before + 1,
+                    MAX_LINE_BYTES >> 20,
+                    self.offset + self.buf.len()
+                );
             }
             self.fill()?;
         };
