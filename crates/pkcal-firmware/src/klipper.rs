@@ -2,7 +2,8 @@
 //! `[delta_calibrate]` records, typed (`klippy/kinematics/delta.py`,
 //! `klippy/extras/delta_calibrate.py`, `klippy/stepper.py`).
 
-use pkcal_core::delta::{DEFAULT_TOWER_ANGLES_DEG, Geometry, GeometrySpec, klipper_min_arm_angle_deg};
+use pkcal_core::delta::{COMMAND_TOLERANCE, DEFAULT_TOWER_ANGLES_DEG, Geometry, GeometrySpec, klipper_min_arm_angle_deg};
+use pkcal_core::{Command, LinearDelta, Mechanism};
 
 use crate::ConfigError;
 use crate::config::{ConfigValue, KlipperConfig};
@@ -74,17 +75,21 @@ pub fn parse_klipper_delta(text: &str) -> Result<KlipperDelta, ConfigError> {
     check_kinematics(&config)?;
     let geometry = read_geometry(&config)?;
     let step_distance = read_step_distances(&config)?;
-    let (probes, manual_heights) = (
-        read_probes(&config, "height", &step_distance)?,
-        read_probes(&config, "manual_height", &step_distance)?,
-    );
+    let records = Records {
+        config: &config,
+        step_distance,
+        model: Geometry::new(&geometry)
+            .map(LinearDelta::nominal)
+            .map_err(|source| invalid_geometry(&config, source))?,
+    };
+    let (probes, manual_heights) = (records.probes("height")?, records.probes("manual_height")?);
     Ok(KlipperDelta {
         geometry,
         step_distance,
         probe_radius: optional_float(&config, "delta_calibrate", "radius", Range::Positive)?,
         probes,
         manual_heights,
-        distances: read_distances(&config, &step_distance)?,
+        distances: records.distances()?,
     })
 }
 
@@ -213,10 +218,21 @@ fn invalid_geometry(config: &KlipperConfig, source: pkcal_core::InvalidModel) ->
 fn read_step_distances(config: &KlipperConfig) -> Result<[f64; 3], ConfigError> {
     let mut out = [0.0; 3];
     for (i, stepper) in STEPPERS.iter().enumerate() {
-        out[i] = match optional_float(config, stepper, "step_distance", Range::Positive)? {
-            Some(d) => d,
-            None => rotation_step_distance(config, stepper)?,
+        let (d, key) = match optional_float(config, stepper, "step_distance", Range::Positive)? {
+            Some(d) => (d, "step_distance"),
+            None => (rotation_step_distance(config, stepper)?, "rotation_distance"),
         };
+        // A subnormal rotation_distance (1e-320) divides to 0: every command would be 0.
+        if !d.is_normal() {
+            let v = required(config, stepper, key)?;
+            return Err(malformed(
+                v,
+                stepper,
+                key,
+                &format!("gives a step distance of {d:e} mm, below the smallest normal number {:e}", f64::MIN_POSITIVE),
+            ));
+        }
+        out[i] = d;
     }
     Ok(out)
 }
@@ -322,66 +338,96 @@ fn to_command(steps: [f64; 3], step_distance: &[f64; 3]) -> [f64; 3] {
     core::array::from_fn(|i| steps[i] * step_distance[i])
 }
 
-fn read_probes(
-    config: &KlipperConfig,
-    prefix: &str,
-    step_distance: &[f64; 3],
-) -> Result<Vec<ProbeRecord>, ConfigError> {
-    let mut out = Vec::new();
-    for index in 0.. {
-        let key = format!("{prefix}{index}");
-        let Some(height) = optional_float(config, "delta_calibrate", &key, Range::Any)? else {
-            break;
-        };
-        let pos_key = format!("{key}_pos");
-        let pos = required(config, "delta_calibrate", &pos_key)?;
-        let steps = stable_position(pos, &pos_key)?;
-        let command = to_command(steps, step_distance);
-        out.push(ProbeRecord {
-            index,
-            line: pos.line,
-            height,
-            steps,
-            command,
-        });
-    }
-    Ok(out)
+/// What the SAVE_CONFIG records are read with: the config, the step distances and the
+/// config's own (nominal) machine, which every stored position must assemble on.
+struct Records<'c> {
+    config: &'c KlipperConfig,
+    step_distance: [f64; 3],
+    model: LinearDelta,
 }
 
-fn read_distances(
-    config: &KlipperConfig,
-    step_distance: &[f64; 3],
-) -> Result<Vec<DistanceRecord>, ConfigError> {
-    let mut out = Vec::new();
-    for index in 0.. {
-        let key = format!("distance{index}");
-        let Some(value) = config.get("delta_calibrate", &key) else {
-            break;
-        };
-        let distance = parse_float(value, "delta_calibrate", &key, Range::Positive)?;
-        let mut steps = [[0.0; 3]; 2];
-        for (k, slot) in steps.iter_mut().enumerate() {
-            let pos_key = format!("{key}_pos{}", k + 1);
-            *slot = stable_position(required(config, "delta_calibrate", &pos_key)?, &pos_key)?;
+impl Records<'_> {
+    /// The carriage commands of a stable position, refused (naming the option) when the
+    /// config's own machine cannot be there: a carriage beyond its travel (above its
+    /// switch, or below the lowest point the arms allow: a position of 10^308 steps, say),
+    /// arms that do not meet, or a meeting point that is not finite.
+    fn command(&self, steps: [f64; 3], v: &ConfigValue, key: &str) -> Result<[f64; 3], ConfigError> {
+        let command = to_command(steps, &self.step_distance);
+        let q = Command::<3>::from(command);
+        if let Err(e) = self.model.geometry().check_travel(&q, COMMAND_TOLERANCE) {
+            return Err(unplaceable(v, key, &command, &e.to_string()));
         }
-        if steps[0] == steps[1] {
-            return Err(malformed(
-                value,
-                "delta_calibrate",
-                &key,
-                "is measured between two identical positions",
-            ));
+        match self.model.ideal_forward(&q) {
+            Ok(p) if p.iter().all(|x| x.is_finite()) => Ok(command),
+            Ok(_) => Err(unplaceable(v, key, &command, "the effector is not a finite point")),
+            Err(e) => Err(unplaceable(v, key, &command, &e.to_string())),
         }
-        let command = steps.map(|s| to_command(s, step_distance));
-        out.push(DistanceRecord {
-            index,
-            line: value.line,
-            distance,
-            steps,
-            command,
-        });
     }
-    Ok(out)
+
+    fn probes(&self, prefix: &str) -> Result<Vec<ProbeRecord>, ConfigError> {
+        let mut out = Vec::new();
+        for index in 0.. {
+            let key = format!("{prefix}{index}");
+            let Some(height) = optional_float(self.config, "delta_calibrate", &key, Range::Any)? else {
+                break;
+            };
+            let pos_key = format!("{key}_pos");
+            let pos = required(self.config, "delta_calibrate", &pos_key)?;
+            let steps = stable_position(pos, &pos_key)?;
+            out.push(ProbeRecord {
+                index,
+                line: pos.line,
+                height,
+                steps,
+                command: self.command(steps, pos, &pos_key)?,
+            });
+        }
+        Ok(out)
+    }
+
+    fn distances(&self) -> Result<Vec<DistanceRecord>, ConfigError> {
+        let mut out = Vec::new();
+        for index in 0.. {
+            let key = format!("distance{index}");
+            let Some(value) = self.config.get("delta_calibrate", &key) else {
+                break;
+            };
+            let distance = parse_float(value, "delta_calibrate", &key, Range::Positive)?;
+            let (mut steps, mut command) = ([[0.0; 3]; 2], [[0.0; 3]; 2]);
+            for k in 0..2 {
+                let pos_key = format!("{key}_pos{}", k + 1);
+                let pos = required(self.config, "delta_calibrate", &pos_key)?;
+                steps[k] = stable_position(pos, &pos_key)?;
+                command[k] = self.command(steps[k], pos, &pos_key)?;
+            }
+            if steps[0] == steps[1] {
+                return Err(malformed(
+                    value,
+                    "delta_calibrate",
+                    &key,
+                    "is measured between two identical positions",
+                ));
+            }
+            out.push(DistanceRecord {
+                index,
+                line: value.line,
+                distance,
+                steps,
+                command,
+            });
+        }
+        Ok(out)
+    }
+}
+
+fn unplaceable(v: &ConfigValue, key: &str, command: &[f64; 3], why: &str) -> ConfigError {
+    let [a, b, c] = command;
+    malformed(
+        v,
+        "delta_calibrate",
+        key,
+        &format!("puts the carriages {a:e}, {b:e}, {c:e} mm below their switches, where the config's delta cannot be: {why}"),
+    )
 }
 
 /// The name of tower i's Klipper section (`stepper_a`, ...).

@@ -38,7 +38,9 @@ pub struct ImportArgs {
     pub config: PathBuf,
     /// The machine file to write (default: standard output); the stored probe and distance
     /// records go beside it as STEM.probes.csv, STEM.manual-probes.csv, STEM.distances.csv.
-    #[arg(short = 'o', long, value_name = "FILE")]
+    /// A folder (one that exists, or a path ending in `/`, created): DIR/machine.toml,
+    /// DIR/probes.csv, DIR/manual-probes.csv, DIR/distances.csv.
+    #[arg(short = 'o', long, value_name = "FILE|DIR")]
     pub output: Option<PathBuf>,
     /// Overwrite existing output files.
     #[arg(long, requires = "output")]
@@ -145,12 +147,15 @@ pub fn import(args: &ImportArgs) -> Result<()> {
         }
         return Ok(());
     };
-    let mut outputs = vec![(output.clone(), toml)];
-    outputs.extend(
-        records
-            .into_iter()
-            .map(|(suffix, csv)| (beside(output, suffix), csv)),
-    );
+    let folder = output_folder(output)?;
+    let mut outputs = vec![(folder.as_ref().map_or_else(|| output.clone(), |d| d.join("machine.toml")), toml)];
+    outputs.extend(records.into_iter().map(|(suffix, csv)| {
+        let path = match &folder {
+            Some(dir) => dir.join(suffix.trim_start_matches('.')),
+            None => beside(output, suffix),
+        };
+        (path, csv)
+    }));
     for (path, _) in &outputs {
         ensure_distinct(path, &[&args.config])?;
         if !args.force && std::fs::symlink_metadata(path).is_ok() {
@@ -160,11 +165,40 @@ pub fn import(args: &ImportArgs) -> Result<()> {
             );
         }
     }
+    create_folder(folder.as_deref())?;
     for (path, contents) in &outputs {
         write_atomic(path, contents.as_bytes(), args.force)?;
         eprintln!("wrote {}", path.display());
     }
     Ok(())
+}
+
+/// The folder that `-o` names, if it names one: an existing folder (a link to one
+/// included), or a path ending in `/` (created by [`create_folder`] once every check has
+/// passed).
+fn output_folder(output: &Path) -> Result<Option<PathBuf>> {
+    let text = output.as_os_str().to_string_lossy();
+    if output.is_dir() {
+        return Ok(Some(output.to_path_buf()));
+    }
+    let trimmed = text.trim_end_matches(['/', std::path::MAIN_SEPARATOR]);
+    if trimmed.len() == text.len() {
+        return Ok(None);
+    }
+    if std::fs::symlink_metadata(trimmed).is_ok() {
+        bail!("{} is not a folder (nothing was written)", output.display());
+    }
+    Ok(Some(output.to_path_buf()))
+}
+
+/// Creates the `-o` folder (and its parents) if missing.
+fn create_folder(folder: Option<&Path>) -> Result<()> {
+    match folder {
+        Some(dir) if !dir.is_dir() => {
+            std::fs::create_dir_all(dir).with_context(|| format!("cannot create the folder {}", dir.display()))
+        }
+        _ => Ok(()),
+    }
 }
 
 /// `M.toml` + `.probes.csv` → `M.probes.csv`.
