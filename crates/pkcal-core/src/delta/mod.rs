@@ -38,7 +38,7 @@ use nalgebra::{DMatrix, Matrix3, SMatrix, Vector3};
 use crate::mechanism::{Command, Mechanism, NewtonOptions, Pose};
 use crate::{InvalidModel, KinematicsError};
 use rail::Rail;
-use trilateration::{Miss, lower_intersection};
+use trilateration::{Miss, depth_on_lower_side, lower_intersection};
 
 const CARRIAGES: [&str; 3] = ["carriage a", "carriage b", "carriage c"];
 
@@ -165,6 +165,23 @@ impl LinearDelta {
         let c = Self::closure(rails, command)?;
         let diag = Vector3::from_fn(|i, _| -rails[i].gain * c.offsets[i].dot(&rails[i].dir));
         Ok(c.inverse * Matrix3::from_diagonal(&diag))
+    }
+}
+
+impl LinearDelta {
+    /// Refuses a pose on the far side of the plane of its carriage joints (rails leaning
+    /// near 45°, radius errors of tens of percent): the arms reach it, but only in the
+    /// upper assembly, which the forward kinematics (the lower point) never returns, so
+    /// the command would not round trip.
+    fn check_assembly(&self, pose: &Pose<3>, command: &Command<3>) -> Result<(), KinematicsError> {
+        let carriages = self.carriage_points(command);
+        match depth_on_lower_side(&carriages, pose) {
+            Some(depth) if depth < 0.0 => Err(KinematicsError::Domain {
+                what: "the effector's depth below the plane of the carriage joints, mm (above it: the upper assembly, which the forward kinematics does not take)",
+                value: depth,
+            }),
+            _ => Ok(()),
+        }
     }
 }
 
@@ -313,6 +330,7 @@ impl Mechanism<3, 3> for LinearDelta {
                 });
             }
         }
+        self.check_assembly(pose, &d)?;
         Ok(d)
     }
 }

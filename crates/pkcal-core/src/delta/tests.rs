@@ -361,4 +361,5 @@ fn tilted_rails_put_the_carriages_where_the_lean_says() {
     }
 }
 
+mod extreme;
 mod limits;

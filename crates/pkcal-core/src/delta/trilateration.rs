@@ -52,3 +52,12 @@ pub(crate) fn lower_intersection(c: &[Vector3<f64>; 3], r2: [f64; 3]) -> Result<
     let w = if ez.z > 0.0 { -w2.sqrt() } else { w2.sqrt() };
     Ok(c[0] + ex * u + ey * v + ez * w)
 }
+
+/// How far `p` lies on the side of the centres' plane that [`lower_intersection`] takes,
+/// mm (negative: on the other side, the upper assembly); `None` for degenerate centres.
+pub(crate) fn depth_on_lower_side(c: &[Vector3<f64>; 3], p: &Vector3<f64>) -> Option<f64> {
+    let normal = (c[1] - c[0]).cross(&(c[2] - c[0])).try_normalize(0.0)?;
+    // lower_intersection steps along −ez when ez points up, else along ez.
+    let lower = if normal.z > 0.0 { -normal } else { normal };
+    Some((p - c[0]).dot(&lower))
+}
