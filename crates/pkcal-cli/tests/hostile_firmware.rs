@@ -105,3 +105,25 @@ fn stored_positions_the_printer_cannot_be_at_are_refused() {
         );
     }
 }
+
+/// `delta_radius = 1e-320` (positive, subnormal) put the three towers on the axis: every
+/// pose is singular, yet `export rrf` fitted and printed a geometry. Now refused by key.
+#[test]
+fn a_delta_radius_that_puts_the_towers_together_is_refused() {
+    let dir = folder("hostile-export-radius");
+    ok(&dir, &["import", "klipper", "printer.cfg", "-o", "delta.toml"]);
+    let nominal = read(&dir, "delta.toml");
+    let tiny: String = real_toml(&nominal)
+        .lines()
+        .map(|l| if l.starts_with("delta_radius = ") { "delta_radius = 1e-320" } else { l })
+        .collect::<Vec<_>>()
+        .join("\n");
+    write(&dir, "tiny.toml", &tiny);
+    for firmware in ["klipper", "marlin", "rrf"] {
+        refused(
+            &dir,
+            &["export", firmware, "--machine", "tiny.toml"],
+            &["tiny.toml", "delta_radius", "the towers coincide"],
+        );
+    }
+}

@@ -3,7 +3,7 @@
 
 #[cfg(not(feature = "std"))]
 use crate::prelude::*;
-use nalgebra::{Vector2, Vector3};
+use nalgebra::{Matrix3, Vector2, Vector3};
 
 use crate::{InvalidModel, KinematicsError, Limit, LimitViolation};
 
@@ -130,7 +130,29 @@ impl Geometry {
             travel_max,
         };
         geometry.check_centre_admissible()?;
+        geometry.check_centre_conditioning()?;
         Ok(geometry)
+    }
+
+    /// Refuses towers that coincide to rounding (a delta radius of 1e-320 mm, say): at the
+    /// centre the three arms must span space, |det M| above 1e-10 of the product of the
+    /// arm lengths (the forward kinematics' own test), else every pose is singular.
+    fn check_centre_conditioning(&self) -> Result<(), InvalidModel> {
+        let rows: [Vector3<f64>; 3] = core::array::from_fn(|i| {
+            let rise = (self.spec.arm_length[i].powi(2) - self.spec.delta_radius.powi(2)).sqrt();
+            Vector3::new(self.towers[i].x, self.towers[i].y, rise)
+        });
+        let det = Matrix3::from_rows(&rows.map(|r| r.transpose())).determinant();
+        let scale: f64 = self.spec.arm_length.iter().product();
+        if det.abs() > 1e-10 * scale {
+            return Ok(());
+        }
+        let reason = format!(
+            "is too small for arms of {:?} mm: the towers coincide to rounding, so every pose is singular (|det| {:.3e} of the arms' product {scale:.3e})",
+            self.spec.arm_length,
+            det.abs()
+        );
+        Err(invalid("delta_radius", self.spec.delta_radius, reason))
     }
 
     fn check_centre_admissible(&self) -> Result<(), InvalidModel> {

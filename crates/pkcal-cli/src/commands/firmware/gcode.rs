@@ -285,10 +285,11 @@ impl<'a> Blocks<'a> {
             }
             if self.buf.len() > MAX_LINE_BYTES {
                 bail!(
-                    "{}: line {} is longer than {} MiB (byte {} has no line break before it): not G-code text",
+                    "{}: line {} is longer than {} MiB (no line break in bytes {} to {}): not G-code text",
                     self.path.display(),
                     lines_before + 1,
                     MAX_LINE_BYTES >> 20,
+                    self.offset + 1,
                     self.offset + self.buf.len()
                 );
             }

@@ -174,6 +174,21 @@ fn invalid_geometries_name_their_key() {
             },
             "position_endstop",
         ),
+        // Towers that coincide to rounding: every pose was singular (export fitted one).
+        (
+            GeometrySpec {
+                delta_radius: 1e-320,
+                ..spec()
+            },
+            "delta_radius",
+        ),
+        (
+            GeometrySpec {
+                tower_angle_deg: [90.0, 90.00001, 90.00002],
+                ..spec()
+            },
+            "delta_radius",
+        ),
     ];
     for (s, key) in cases {
         let err = Geometry::new(&s).expect_err("invalid");
