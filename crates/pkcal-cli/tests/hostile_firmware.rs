@@ -127,3 +127,18 @@ fn a_delta_radius_that_puts_the_towers_together_is_refused() {
         );
     }
 }
+
+/// With --force, an output beside the machine file that is a folder (`m.probes.csv/`) was
+/// refused only after `m.toml` had been written: a partial set. Every output is now
+/// checked before anything is written.
+#[test]
+fn an_output_that_is_not_a_file_is_refused_before_anything_is_written() {
+    let dir = folder("hostile-import-partial");
+    std::fs::create_dir(dir.join("m.probes.csv")).expect("mkdir");
+    refused(
+        &dir,
+        &["import", "klipper", "printer.cfg", "-o", "m.toml", "--force"],
+        &["m.probes.csv exists and is not a regular file", "nothing was written"],
+    );
+    assert!(!dir.join("m.toml").exists(), "m.toml was written");
+}

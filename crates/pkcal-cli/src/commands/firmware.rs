@@ -157,18 +157,59 @@ pub fn import(args: &ImportArgs) -> Result<()> {
         (path, csv)
     }));
     for (path, _) in &outputs {
-        ensure_distinct(path, &[&args.config])?;
-        if !args.force && std::fs::symlink_metadata(path).is_ok() {
-            bail!(
-                "{} exists: give --force to overwrite it (nothing was written)",
-                path.display()
-            );
-        }
+        check_output(path, &args.config, args.force)?;
     }
     create_folder(folder.as_deref())?;
-    for (path, contents) in &outputs {
-        write_atomic(path, contents.as_bytes(), args.force)?;
+    write_all(&outputs, args.force)?;
+    for (path, _) in &outputs {
         eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// Refuses, before anything is written, an output that is the input, that exists without
+/// --force, or that exists and is not a regular file (a folder, a device, a FIFO: the
+/// first outputs would be written before its refusal).
+fn check_output(path: &Path, input: &Path, force: bool) -> Result<()> {
+    ensure_distinct(path, &[input])?;
+    let Ok(meta) = std::fs::metadata(path) else {
+        return Ok(());
+    };
+    if !meta.is_file() {
+        bail!(
+            "{} exists and is not a regular file: outputs are written to regular files only (nothing was written)",
+            path.display()
+        );
+    }
+    if !force {
+        bail!(
+            "{} exists: give --force to overwrite it (nothing was written)",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+/// Writes every output atomically; when one fails (a full disk), the outputs this run
+/// created are removed again, so no partial set is left (files replaced with --force
+/// stay replaced).
+fn write_all(outputs: &[(PathBuf, String)], force: bool) -> Result<()> {
+    let mut created: Vec<&Path> = Vec::new();
+    for (path, contents) in outputs {
+        let existed = std::fs::symlink_metadata(path).is_ok();
+        if let Err(err) = write_atomic(path, contents.as_bytes(), force) {
+            for done in &created {
+                let _ = std::fs::remove_file(done);
+            }
+            return Err(err.context(format!(
+                "cannot write {}; the {} file(s) written before it were removed",
+                path.display(),
+                created.len()
+            )));
+        }
+        if !existed {
+            created.push(path);
+        }
     }
     Ok(())
 }
