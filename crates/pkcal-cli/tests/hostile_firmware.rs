@@ -45,7 +45,10 @@ fn import_into_a_folder_writes_the_issues_file_names() {
     }
     #[cfg(unix)]
     {
-        ok(&dir, &["import", "klipper", "printer.cfg", "-o", "link", "--force"]);
+        ok(
+            &dir,
+            &["import", "klipper", "printer.cfg", "-o", "link", "--force"],
+        );
         assert!(dir.join("link").is_symlink(), "the link is kept");
     }
     // A file named as a folder is refused; nothing is created.
@@ -84,9 +87,15 @@ fn a_step_distance_that_underflows_is_refused() {
 fn stored_positions_the_printer_cannot_be_at_are_refused() {
     let dir = folder("hostile-import-positions");
     for (from, to) in [
-        ("height0_pos = 30120.5,30080.25,30055", "height0_pos = 1e308,1e308,1e308"),
+        (
+            "height0_pos = 30120.5,30080.25,30055",
+            "height0_pos = 1e308,1e308,1e308",
+        ),
         ("height0_pos = 30120.5,30080.25,30055", "height0_pos = 0,0,90000"),
-        ("distance0_pos2 = 28000,32000,31000", "distance0_pos2 = -90000,0,0"),
+        (
+            "distance0_pos2 = 28000,32000,31000",
+            "distance0_pos2 = -90000,0,0",
+        ),
     ] {
         let cfg = CFG.replacen(from, to, 1);
         assert_ne!(cfg, CFG, "{from}");
@@ -115,7 +124,13 @@ fn a_delta_radius_that_puts_the_towers_together_is_refused() {
     let nominal = read(&dir, "delta.toml");
     let tiny: String = real_toml(&nominal)
         .lines()
-        .map(|l| if l.starts_with("delta_radius = ") { "delta_radius = 1e-320" } else { l })
+        .map(|l| {
+            if l.starts_with("delta_radius = ") {
+                "delta_radius = 1e-320"
+            } else {
+                l
+            }
+        })
         .collect::<Vec<_>>()
         .join("\n");
     write(&dir, "tiny.toml", &tiny);
@@ -138,7 +153,35 @@ fn an_output_that_is_not_a_file_is_refused_before_anything_is_written() {
     refused(
         &dir,
         &["import", "klipper", "printer.cfg", "-o", "m.toml", "--force"],
-        &["m.probes.csv exists and is not a regular file", "nothing was written"],
+        &[
+            "m.probes.csv exists and is not a regular file",
+            "nothing was written",
+        ],
     );
     assert!(!dir.join("m.toml").exists(), "m.toml was written");
+}
+
+/// An option after the SAVE_CONFIG block was merged into the config (here overriding the
+/// block's arm length); Klipper ignores the whole block then ("autosave state
+/// corrupted"). Now refused with the line; blank and comment lines after it are fine.
+#[test]
+fn an_option_after_the_save_config_block_is_refused() {
+    let dir = folder("hostile-import-after-block");
+    let mut cfg = CFG.to_string();
+    cfg.push_str("\n# a comment after the block is fine\n");
+    write(&dir, "fine.cfg", &cfg);
+    ok(&dir, &["import", "klipper", "fine.cfg", "-o", "fine.toml"]);
+    cfg.push_str("[stepper_a]\narm_length: 250\n");
+    write(&dir, "after.cfg", &cfg);
+    let line = cfg.lines().count() - 1;
+    refused(
+        &dir,
+        &["import", "klipper", "after.cfg", "-o", "m.toml"],
+        &[
+            "after.cfg",
+            &format!("line {line}"),
+            "[stepper_a]",
+            "follows the SAVE_CONFIG block",
+        ],
+    );
 }

@@ -95,12 +95,20 @@ fn endless_input_is_refused_with_its_place() {
     let dir = printer("hostile-endless");
     let args = |input: &'static str| ["gcode", input, "--machine", "real.toml", "-o", "out.gcode"];
     if std::path::Path::new("/dev/zero").exists() {
-        refused(&dir, &args("/dev/zero"), &["/dev/zero", "line 1, byte 1 is a NUL byte"]);
+        refused(
+            &dir,
+            &args("/dev/zero"),
+            &["/dev/zero", "line 1, byte 1 is a NUL byte"],
+        );
     }
     let mut long = START.to_string();
     long.push_str(&"; ".repeat(9 << 20));
     write(&dir, "long.gcode", &long);
-    refused(&dir, &args("long.gcode"), &["long.gcode", "line 3 is longer than 16 MiB"]);
+    refused(
+        &dir,
+        &args("long.gcode"),
+        &["long.gcode", "line 3 is longer than 16 MiB"],
+    );
 }
 
 /// A tolerance no split can meet said "stays 0.000 µm off the tolerance"; it now gives

@@ -3,7 +3,8 @@
 //! continuation lines, and the SAVE_CONFIG block whose lines start with `#*# `.
 //!
 //! As Klipper does (`_strip_duplicates` in `configfile.py`), an option set both in the
-//! body and in the SAVE_CONFIG block takes the body's value.
+//! body and in the SAVE_CONFIG block takes the body's value. An option after the block
+//! is refused: Klipper would then ignore the whole block ("autosave state corrupted").
 
 use crate::ConfigError;
 
@@ -72,15 +73,24 @@ impl KlipperConfig {
             section: None,
             option: None,
         };
-        let mut in_autosave = false;
+        let mut block: Option<usize> = None;
         for (index, raw) in text.lines().enumerate() {
             let line = index + 1;
             let (content, autosave) = match raw.strip_prefix("#*#") {
                 Some(rest) => (rest.strip_prefix(' ').unwrap_or(rest), true),
                 None => (raw, false),
             };
-            if autosave && !in_autosave {
-                in_autosave = true;
+            if let (Some(block_line), false) = (block, autosave)
+                && !strip_comment(content).trim().is_empty()
+            {
+                return Err(ConfigError::AfterSaveConfig {
+                    line,
+                    block_line,
+                    text: content.to_string(),
+                });
+            }
+            if autosave && block.is_none() {
+                block = Some(line);
                 cursor = Cursor {
                     section: None,
                     option: None,
@@ -287,6 +297,16 @@ max_velocity: 300
             ConfigError::Include {
                 line: 2,
                 file: "macros.cfg".into()
+            }
+        );
+        let err = KlipperConfig::parse("[printer]\n#*# [printer]\n#*# delta_radius = 1\n\n# ok\narm: 2\n")
+            .expect_err("after the block");
+        assert_eq!(
+            err,
+            ConfigError::AfterSaveConfig {
+                line: 6,
+                block_line: 2,
+                text: "arm: 2".into()
             }
         );
         let err = KlipperConfig::parse("  G28\n").expect_err("orphan continuation");

@@ -24,6 +24,20 @@ pub enum ConfigError {
         /// The file named.
         file: String,
     },
+    /// A line of the body after the SAVE_CONFIG block has begun: Klipper would ignore the
+    /// whole block ("autosave state corrupted"), and its options would join the block's
+    /// last section here.
+    #[error(
+        "line {line}: `{text}` follows the SAVE_CONFIG block (`#*#` lines from line {block_line}): Klipper then ignores the whole block; move it above the block"
+    )]
+    AfterSaveConfig {
+        /// The line.
+        line: usize,
+        /// The block's first line.
+        block_line: usize,
+        /// Its text.
+        text: String,
+    },
     /// `[printer] kinematics` is not `delta`.
     #[error("line {line}: kinematics: {value} is not a linear delta (expected `delta`)")]
     NotADelta {
@@ -144,7 +158,9 @@ pub enum GcodeErrorKind {
     },
     /// A move with a letter given twice (`G1 X5 X6`): firmwares differ on which value
     /// they take.
-    #[error("`{letter}` is given twice in this move: firmwares differ on which value they take; give it once")]
+    #[error(
+        "`{letter}` is given twice in this move: firmwares differ on which value they take; give it once"
+    )]
     Repeated {
         /// The letter.
         letter: char,

@@ -2,7 +2,9 @@
 //! `[delta_calibrate]` records, typed (`klippy/kinematics/delta.py`,
 //! `klippy/extras/delta_calibrate.py`, `klippy/stepper.py`).
 
-use pkcal_core::delta::{COMMAND_TOLERANCE, DEFAULT_TOWER_ANGLES_DEG, Geometry, GeometrySpec, klipper_min_arm_angle_deg};
+use pkcal_core::delta::{
+    COMMAND_TOLERANCE, DEFAULT_TOWER_ANGLES_DEG, Geometry, GeometrySpec, klipper_min_arm_angle_deg,
+};
 use pkcal_core::{Command, LinearDelta, Mechanism};
 
 use crate::ConfigError;
@@ -229,7 +231,10 @@ fn read_step_distances(config: &KlipperConfig) -> Result<[f64; 3], ConfigError> 
                 v,
                 stepper,
                 key,
-                &format!("gives a step distance of {d:e} mm, below the smallest normal number {:e}", f64::MIN_POSITIVE),
+                &format!(
+                    "gives a step distance of {d:e} mm, below the smallest normal number {:e}",
+                    f64::MIN_POSITIVE
+                ),
             ));
         }
         out[i] = d;
@@ -359,7 +364,12 @@ impl Records<'_> {
         }
         match self.model.ideal_forward(&q) {
             Ok(p) if p.iter().all(|x| x.is_finite()) => Ok(command),
-            Ok(_) => Err(unplaceable(v, key, &command, "the effector is not a finite point")),
+            Ok(_) => Err(unplaceable(
+                v,
+                key,
+                &command,
+                "the effector is not a finite point",
+            )),
             Err(e) => Err(unplaceable(v, key, &command, &e.to_string())),
         }
     }
@@ -426,7 +436,9 @@ fn unplaceable(v: &ConfigValue, key: &str, command: &[f64; 3], why: &str) -> Con
         v,
         "delta_calibrate",
         key,
-        &format!("puts the carriages {a:e}, {b:e}, {c:e} mm below their switches, where the config's delta cannot be: {why}"),
+        &format!(
+            "puts the carriages {a:e}, {b:e}, {c:e} mm below their switches, where the config's delta cannot be: {why}"
+        ),
     )
 }
 

@@ -21,6 +21,7 @@ fn line_of(err: &ConfigError) -> Option<usize> {
     match err {
         ConfigError::Syntax { line, .. }
         | ConfigError::Include { line, .. }
+        | ConfigError::AfterSaveConfig { line, .. }
         | ConfigError::NotADelta { line, .. }
         | ConfigError::Malformed { line, .. }
         | ConfigError::Invalid { line, .. } => Some(*line),
@@ -36,9 +37,15 @@ const DELTA: &str = "[printer]\nkinematics: delta\ndelta_radius: 134.4\n\
 /// The nominal Kossel, its firmware told exactly what is intended, homed at the top.
 fn rewrite(program: &str) -> Result<String, pkcal_firmware::GcodeError> {
     let real = LinearDelta::kossel_plus_2017();
-    let top: [f64; 3] = real.forward(&pkcal_core::Command::<3>::zeros()).expect("homes").into();
+    let top: [f64; 3] = real
+        .forward(&pkcal_core::Command::<3>::zeros())
+        .expect("homes")
+        .into();
     let options = Options {
-        home: Some(Home { intended: top, told: top }),
+        home: Some(Home {
+            intended: top,
+            told: top,
+        }),
         ..Options::default()
     };
     let map = |p: [f64; 3]| -> Result<[f64; 3], String> {

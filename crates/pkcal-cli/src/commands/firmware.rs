@@ -148,7 +148,12 @@ pub fn import(args: &ImportArgs) -> Result<()> {
         return Ok(());
     };
     let folder = output_folder(output)?;
-    let mut outputs = vec![(folder.as_ref().map_or_else(|| output.clone(), |d| d.join("machine.toml")), toml)];
+    let mut outputs = vec![(
+        folder
+            .as_ref()
+            .map_or_else(|| output.clone(), |d| d.join("machine.toml")),
+        toml,
+    )];
     outputs.extend(records.into_iter().map(|(suffix, csv)| {
         let path = match &folder {
             Some(dir) => dir.join(suffix.trim_start_matches('.')),
@@ -159,8 +164,14 @@ pub fn import(args: &ImportArgs) -> Result<()> {
     for (path, _) in &outputs {
         check_output(path, &args.config, args.force)?;
     }
-    create_folder(folder.as_deref())?;
-    write_all(&outputs, args.force)?;
+    let created = create_folder(folder.as_deref())?;
+    if let Err(err) = write_all(&outputs, args.force) {
+        // A folder created for this run goes too (it is empty again).
+        if let (true, Some(dir)) = (created, &folder) {
+            let _ = std::fs::remove_dir(dir);
+        }
+        return Err(err);
+    }
     for (path, _) in &outputs {
         eprintln!("wrote {}", path.display());
     }
@@ -232,13 +243,15 @@ fn output_folder(output: &Path) -> Result<Option<PathBuf>> {
     Ok(Some(output.to_path_buf()))
 }
 
-/// Creates the `-o` folder (and its parents) if missing.
-fn create_folder(folder: Option<&Path>) -> Result<()> {
+/// Creates the `-o` folder (and its parents) if missing; whether it was created.
+fn create_folder(folder: Option<&Path>) -> Result<bool> {
     match folder {
         Some(dir) if !dir.is_dir() => {
-            std::fs::create_dir_all(dir).with_context(|| format!("cannot create the folder {}", dir.display()))
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create the folder {}", dir.display()))?;
+            Ok(true)
         }
-        _ => Ok(()),
+        _ => Ok(false),
     }
 }
 

@@ -90,7 +90,11 @@ fn comments<'a>(raw: &'a str, scan: &Scan) -> Cow<'a, str> {
     if only_comments {
         return Cow::Borrowed(&raw[start..]);
     }
-    let parts: Vec<&str> = scan.comments.iter().map(|s| raw[s.start..s.end()].trim()).collect();
+    let parts: Vec<&str> = scan
+        .comments
+        .iter()
+        .map(|s| raw[s.start..s.end()].trim())
+        .collect();
     Cow::Owned(parts.join(" "))
 }
 

@@ -14,20 +14,23 @@ fn thin_geometry() -> impl Strategy<Value = Geometry> {
         proptest::array::uniform3(10.0f64..600.0),
         (0.05f64..0.99, 0.01f64..30.0),
     )
-        .prop_filter_map("rejected geometry", |(r, ratio, dtheta, endstop, (frac, angle))| {
-            let arm_length = ratio.map(|k| k * r);
-            let reach = arm_length.iter().copied().fold(f64::INFINITY, f64::min) - r;
-            let spec = GeometrySpec {
-                delta_radius: r,
-                arm_length,
-                tower_angle_deg: core::array::from_fn(|i| DEFAULT_TOWER_ANGLES_DEG[i] + dtheta[i]),
-                position_endstop: endstop,
-                print_radius: frac * reach,
-                min_arm_angle_deg: angle,
-                minimum_z_position: 0.0,
-            };
-            Geometry::new(&spec).ok()
-        })
+        .prop_filter_map(
+            "rejected geometry",
+            |(r, ratio, dtheta, endstop, (frac, angle))| {
+                let arm_length = ratio.map(|k| k * r);
+                let reach = arm_length.iter().copied().fold(f64::INFINITY, f64::min) - r;
+                let spec = GeometrySpec {
+                    delta_radius: r,
+                    arm_length,
+                    tower_angle_deg: core::array::from_fn(|i| DEFAULT_TOWER_ANGLES_DEG[i] + dtheta[i]),
+                    position_endstop: endstop,
+                    print_radius: frac * reach,
+                    min_arm_angle_deg: angle,
+                    minimum_z_position: 0.0,
+                };
+                Geometry::new(&spec).ok()
+            },
+        )
 }
 
 /// Errors up to their validated limits: radius ±0.9 R, angle ±30°, arm −0.5 L..+0.5 L,
@@ -42,22 +45,23 @@ fn wild_errors(g: &Geometry) -> impl Strategy<Value = ErrorParams> + use<> {
         proptest::array::uniform6(-0.78f64..0.78),
         proptest::array::uniform3(-0.999f64..1.0),
     )
-        .prop_map(move |(radius, angle_deg, arm, endstop, tilt, scale)| ErrorParams {
-            radius: radius.map(|k| k * r),
-            angle_deg,
-            arm: core::array::from_fn(|i| arm[i] * arms[i]),
-            endstop,
-            tilt_radial: [tilt[0], tilt[1], tilt[2]],
-            tilt_tangential: [tilt[3], tilt[4], tilt[5]],
-            scale,
-        })
+        .prop_map(
+            move |(radius, angle_deg, arm, endstop, tilt, scale)| ErrorParams {
+                radius: radius.map(|k| k * r),
+                angle_deg,
+                arm: core::array::from_fn(|i| arm[i] * arms[i]),
+                endstop,
+                tilt_radial: [tilt[0], tilt[1], tilt[2]],
+                tilt_tangential: [tilt[3], tilt[4], tilt[5]],
+                scale,
+            },
+        )
 }
 
 fn machine() -> impl Strategy<Value = (LinearDelta, (f64, f64, f64))> {
     thin_geometry().prop_flat_map(|g| {
-        (wild_errors(&g), unit3()).prop_map(move |(e, u)| {
-            (LinearDelta::new(g, e).expect("errors within their limits"), u)
-        })
+        (wild_errors(&g), unit3())
+            .prop_map(move |(e, u)| (LinearDelta::new(g, e).expect("errors within their limits"), u))
     })
 }
 
@@ -75,7 +79,11 @@ fn named(e: &KinematicsError) -> bool {
 fn target(g: &Geometry, u: (f64, f64, f64)) -> Vector3<f64> {
     let r = 0.98 * g.max_xy() * u.0.sqrt();
     let phi = core::f64::consts::TAU * u.1;
-    Vector3::new(r * phi.cos(), r * phi.sin(), g.min_z() + (g.max_z() - g.min_z()) * u.2)
+    Vector3::new(
+        r * phi.cos(),
+        r * phi.sin(),
+        g.min_z() + (g.max_z() - g.min_z()) * u.2,
+    )
 }
 
 /// Not everything is refused: about a fifth of these extreme cases round trip (so
