@@ -9,8 +9,8 @@ use nalgebra::Vector3;
 pub(crate) enum Miss {
     /// Two centres coincide or the three are collinear: the frame is undefined.
     Degenerate,
-    /// The spheres do not meet: the point where their radical planes cross lies this far
-    /// outside the first sphere, mm (positive).
+    /// The spheres do not meet: two of them are this far apart, or the point where their
+    /// radical planes cross lies this far outside the first sphere, mm (positive).
     Apart(f64),
     /// A carriage command that is not a finite number.
     NotFinite(f64),
@@ -26,6 +26,9 @@ pub(crate) enum Miss {
 /// defaults do; here the sign is the one that gives the lower point for any order.
 #[inline]
 pub(crate) fn lower_intersection(c: &[Vector3<f64>; 3], r2: [f64; 3]) -> Result<Vector3<f64>, Miss> {
+    if let Some(gap) = pair_apart(c, r2) {
+        return Err(Miss::Apart(gap));
+    }
     let s21 = c[1] - c[0];
     let s31 = c[2] - c[0];
     let d = s21.norm();
@@ -51,6 +54,19 @@ pub(crate) fn lower_intersection(c: &[Vector3<f64>; 3], r2: [f64; 3]) -> Result<
     }
     let w = if ez.z > 0.0 { -w2.sqrt() } else { w2.sqrt() };
     Ok(c[0] + ex * u + ey * v + ez * w)
+}
+
+/// How far two of the spheres are apart, mm, if two are: |cᵢ − cⱼ| > rᵢ + rⱼ. The
+/// largest coordinate difference decides first, so that centres 10^308 mm apart (whose
+/// distance overflows) are apart by a finite gap rather than a degenerate frame.
+fn pair_apart(c: &[Vector3<f64>; 3], r2: [f64; 3]) -> Option<f64> {
+    [(0, 1), (1, 2), (0, 2)].into_iter().find_map(|(i, j)| {
+        let reach = r2[i].sqrt() + r2[j].sqrt();
+        let diff = c[i] - c[j];
+        let coarse = diff.amax();
+        let distance = if coarse > reach { coarse } else { diff.norm() };
+        (distance > reach).then_some(distance - reach)
+    })
 }
 
 /// How far `p` lies on the side of the centres' plane that [`lower_intersection`] takes,

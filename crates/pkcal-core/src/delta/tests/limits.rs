@@ -108,6 +108,26 @@ fn unreachable_inputs_are_errors_not_nans() {
     ));
 }
 
+/// A command of 10^308 mm: the carriages' distance overflowed and the frame was reported
+/// degenerate ("singular Jacobian, |det| = 0"); the arms simply cannot meet, by a gap.
+#[test]
+fn carriages_far_apart_cannot_assemble_by_a_finite_gap() {
+    let m = LinearDelta::new(*kossel().geometry(), ErrorParams::default()).expect("valid");
+    for q in [[1e308, 300.0, 300.0], [300.0, -1e300, 300.0], [0.0, 0.0, 900.0]] {
+        for result in [m.forward(&Vector3::from(q)), m.ideal_forward(&Vector3::from(q))] {
+            match result {
+                Err(KinematicsError::CannotAssemble { gap, .. }) => {
+                    assert!(gap.is_finite() && gap > 0.0, "{q:?}: {gap}");
+                }
+                Err(KinematicsError::Domain { value, .. }) => {
+                    assert!(value.is_finite() && value > 0.0, "{q:?}: {value}");
+                }
+                other => panic!("{q:?}: {other:?}"),
+            }
+        }
+    }
+}
+
 #[test]
 fn invalid_geometries_name_their_key() {
     let cases = [
