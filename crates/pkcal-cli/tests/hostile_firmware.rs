@@ -185,3 +185,39 @@ fn an_option_after_the_save_config_block_is_refused() {
         ],
     );
 }
+
+/// `step_distance: 0.02` beside `rotation_distance: 32` (0.01 mm per step at 16
+/// microsteps) took step_distance silently, doubling every stored position. Now refused;
+/// the two agreeing are accepted.
+#[test]
+fn a_step_distance_that_contradicts_the_rotation_distance_is_refused() {
+    let dir = folder("hostile-import-both");
+    let agree = CFG.replacen(
+        "rotation_distance: 32",
+        "rotation_distance: 32\nstep_distance: 0.01",
+        1,
+    );
+    write(&dir, "agree.cfg", &agree);
+    ok(&dir, &["import", "klipper", "agree.cfg", "-o", "agree.toml"]);
+    let cfg = CFG.replacen(
+        "rotation_distance: 32",
+        "rotation_distance: 32\nstep_distance: 0.02",
+        1,
+    );
+    write(&dir, "both.cfg", &cfg);
+    let line = cfg
+        .lines()
+        .position(|l| l == "step_distance: 0.02")
+        .expect("there")
+        + 1;
+    refused(
+        &dir,
+        &["import", "klipper", "both.cfg", "-o", "m.toml"],
+        &[
+            &format!("line {line}"),
+            "[stepper_a] step_distance",
+            "`0.02`",
+            "contradicts rotation_distance, which gives 0.01 mm per step",
+        ],
+    );
+}

@@ -221,7 +221,10 @@ fn read_step_distances(config: &KlipperConfig) -> Result<[f64; 3], ConfigError> 
     let mut out = [0.0; 3];
     for (i, stepper) in STEPPERS.iter().enumerate() {
         let (d, key) = match optional_float(config, stepper, "step_distance", Range::Positive)? {
-            Some(d) => (d, "step_distance"),
+            Some(d) => {
+                agrees_with_rotation(config, stepper, d)?;
+                (d, "step_distance")
+            }
             None => (rotation_step_distance(config, stepper)?, "rotation_distance"),
         };
         // A subnormal rotation_distance (1e-320) divides to 0: every command would be 0.
@@ -240,6 +243,25 @@ fn read_step_distances(config: &KlipperConfig) -> Result<[f64; 3], ConfigError> 
         out[i] = d;
     }
     Ok(out)
+}
+
+/// A `step_distance` given beside a `rotation_distance` must be the step distance that
+/// one gives (to 1e-9 relative): two different values leave the commands ambiguous.
+fn agrees_with_rotation(config: &KlipperConfig, stepper: &str, step: f64) -> Result<(), ConfigError> {
+    if config.get(stepper, "rotation_distance").is_none() {
+        return Ok(());
+    }
+    let rotation = rotation_step_distance(config, stepper)?;
+    if (step - rotation).abs() <= 1e-9 * rotation {
+        return Ok(());
+    }
+    let v = required(config, stepper, "step_distance")?;
+    Err(malformed(
+        v,
+        stepper,
+        "step_distance",
+        &format!("contradicts rotation_distance, which gives {rotation} mm per step: give one of them"),
+    ))
 }
 
 /// Klipper's `stepper.parse_step_distance`: rotation_distance / (full_steps × microsteps ×
