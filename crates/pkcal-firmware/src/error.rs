@@ -24,6 +24,20 @@ pub enum ConfigError {
         /// The file named.
         file: String,
     },
+    /// A line of the body after the SAVE_CONFIG block has begun: Klipper would ignore the
+    /// whole block ("autosave state corrupted"), and its options would join the block's
+    /// last section here.
+    #[error(
+        "line {line}: `{text}` follows the SAVE_CONFIG block (`#*#` lines from line {block_line}): Klipper then ignores the whole block; move it above the block"
+    )]
+    AfterSaveConfig {
+        /// The line.
+        line: usize,
+        /// The block's first line.
+        block_line: usize,
+        /// Its text.
+        text: String,
+    },
     /// `[printer] kinematics` is not `delta`.
     #[error("line {line}: kinematics: {value} is not a linear delta (expected `delta`)")]
     NotADelta {
@@ -142,6 +156,15 @@ pub enum GcodeErrorKind {
         /// The axis.
         axis: char,
     },
+    /// A move with a letter given twice (`G1 X5 X6`): firmwares differ on which value
+    /// they take.
+    #[error(
+        "`{letter}` is given twice in this move: firmwares differ on which value they take; give it once"
+    )]
+    Repeated {
+        /// The letter.
+        letter: char,
+    },
     /// A move combined with other commands or a line number on one line.
     #[error("`{0}`: a move must stand alone on its line (no N numbers, no other commands)")]
     Compound(String),
@@ -158,12 +181,16 @@ pub enum GcodeErrorKind {
         reason: String,
     },
     /// A move that even 2^k pieces do not bring within tolerance.
-    #[error("the move stays {deviation_um:.3} µm off the tolerance after splitting into {pieces} pieces")]
+    #[error(
+        "the move still deviates {deviation_um:.3e} µm from its path in {pieces} pieces, above the tolerance of {tolerance_um:.3e} µm (give a larger --tolerance-um)"
+    )]
     Tolerance {
         /// Pieces tried.
         pieces: usize,
         /// Largest deviation left, µm.
         deviation_um: f64,
+        /// The tolerance, µm.
+        tolerance_um: f64,
     },
 }
 

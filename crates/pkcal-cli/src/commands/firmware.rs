@@ -38,7 +38,9 @@ pub struct ImportArgs {
     pub config: PathBuf,
     /// The machine file to write (default: standard output); the stored probe and distance
     /// records go beside it as STEM.probes.csv, STEM.manual-probes.csv, STEM.distances.csv.
-    #[arg(short = 'o', long, value_name = "FILE")]
+    /// A folder (one that exists, or a path ending in `/`, created): DIR/machine.toml,
+    /// DIR/probes.csv, DIR/manual-probes.csv, DIR/distances.csv.
+    #[arg(short = 'o', long, value_name = "FILE|DIR")]
     pub output: Option<PathBuf>,
     /// Overwrite existing output files.
     #[arg(long, requires = "output")]
@@ -145,26 +147,112 @@ pub fn import(args: &ImportArgs) -> Result<()> {
         }
         return Ok(());
     };
-    let mut outputs = vec![(output.clone(), toml)];
-    outputs.extend(
-        records
-            .into_iter()
-            .map(|(suffix, csv)| (beside(output, suffix), csv)),
-    );
+    let folder = output_folder(output)?;
+    let mut outputs = vec![(
+        folder
+            .as_ref()
+            .map_or_else(|| output.clone(), |d| d.join("machine.toml")),
+        toml,
+    )];
+    outputs.extend(records.into_iter().map(|(suffix, csv)| {
+        let path = match &folder {
+            Some(dir) => dir.join(suffix.trim_start_matches('.')),
+            None => beside(output, suffix),
+        };
+        (path, csv)
+    }));
     for (path, _) in &outputs {
-        ensure_distinct(path, &[&args.config])?;
-        if !args.force && std::fs::symlink_metadata(path).is_ok() {
-            bail!(
-                "{} exists: give --force to overwrite it (nothing was written)",
-                path.display()
-            );
-        }
+        check_output(path, &args.config, args.force)?;
     }
-    for (path, contents) in &outputs {
-        write_atomic(path, contents.as_bytes(), args.force)?;
+    let created = create_folder(folder.as_deref())?;
+    if let Err(err) = write_all(&outputs, args.force) {
+        // A folder created for this run goes too (it is empty again).
+        if let (true, Some(dir)) = (created, &folder) {
+            let _ = std::fs::remove_dir(dir);
+        }
+        return Err(err);
+    }
+    for (path, _) in &outputs {
         eprintln!("wrote {}", path.display());
     }
     Ok(())
+}
+
+/// Refuses, before anything is written, an output that is the input, that exists without
+/// --force, or that exists and is not a regular file (a folder, a device, a FIFO: the
+/// first outputs would be written before its refusal).
+fn check_output(path: &Path, input: &Path, force: bool) -> Result<()> {
+    ensure_distinct(path, &[input])?;
+    let Ok(meta) = std::fs::metadata(path) else {
+        return Ok(());
+    };
+    if !meta.is_file() {
+        bail!(
+            "{} exists and is not a regular file: outputs are written to regular files only (nothing was written)",
+            path.display()
+        );
+    }
+    if !force {
+        bail!(
+            "{} exists: give --force to overwrite it (nothing was written)",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+/// Writes every output atomically; when one fails (a full disk), the outputs this run
+/// created are removed again, so no partial set is left (files replaced with --force
+/// stay replaced).
+fn write_all(outputs: &[(PathBuf, String)], force: bool) -> Result<()> {
+    let mut created: Vec<&Path> = Vec::new();
+    for (path, contents) in outputs {
+        let existed = std::fs::symlink_metadata(path).is_ok();
+        if let Err(err) = write_atomic(path, contents.as_bytes(), force) {
+            for done in &created {
+                let _ = std::fs::remove_file(done);
+            }
+            return Err(err.context(format!(
+                "cannot write {}; the {} file(s) written before it were removed",
+                path.display(),
+                created.len()
+            )));
+        }
+        if !existed {
+            created.push(path);
+        }
+    }
+    Ok(())
+}
+
+/// The folder that `-o` names, if it names one: an existing folder (a link to one
+/// included), or a path ending in `/` (created by [`create_folder`] once every check has
+/// passed).
+fn output_folder(output: &Path) -> Result<Option<PathBuf>> {
+    let text = output.as_os_str().to_string_lossy();
+    if output.is_dir() {
+        return Ok(Some(output.to_path_buf()));
+    }
+    let trimmed = text.trim_end_matches(['/', std::path::MAIN_SEPARATOR]);
+    if trimmed.len() == text.len() {
+        return Ok(None);
+    }
+    if std::fs::symlink_metadata(trimmed).is_ok() {
+        bail!("{} is not a folder (nothing was written)", output.display());
+    }
+    Ok(Some(output.to_path_buf()))
+}
+
+/// Creates the `-o` folder (and its parents) if missing; whether it was created.
+fn create_folder(folder: Option<&Path>) -> Result<bool> {
+    match folder {
+        Some(dir) if !dir.is_dir() => {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create the folder {}", dir.display()))?;
+            Ok(true)
+        }
+        _ => Ok(false),
+    }
 }
 
 /// `M.toml` + `.probes.csv` → `M.probes.csv`.
