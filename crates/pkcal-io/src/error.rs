@@ -22,7 +22,7 @@ pub enum FormatError {
         "{}:{line}:{column}: `{}` = {}: {}",
         shown(file),
         shown(key),
-        shown(value),
+        shown_value(value),
         shown(reason)
     )]
     Value {
@@ -91,6 +91,32 @@ fn shown(text: &str) -> String {
     escape_controls(text)
 }
 
+/// The most characters of a value echoed from a file into a message: a 10 MB field is
+/// named by its start and its length, not printed whole.
+const MAX_SHOWN_CHARS: usize = 40;
+
+/// `raw` as a message quotes it: at most [`MAX_SHOWN_CHARS`] characters of it (then `…`
+/// and its length in characters), control characters escaped.
+#[must_use]
+pub fn excerpt(raw: &str) -> String {
+    let count = raw.chars().count();
+    if count <= MAX_SHOWN_CHARS {
+        return escape_controls(raw);
+    }
+    let start: String = raw.chars().take(MAX_SHOWN_CHARS - 8).collect();
+    format!("{}… ({count} characters)", escape_controls(&start))
+}
+
+/// A value as a message shows it: a number written out in hundreds of digits (`1e308`
+/// as f64's `Display` writes it) in its shortest exponent form, any other long text as an
+/// [`excerpt`].
+fn shown_value(value: &str) -> String {
+    match value.parse::<f64>() {
+        Ok(v) if v.is_finite() && value.len() > 24 => format!("{v:e}"),
+        _ => excerpt(value),
+    }
+}
+
 #[cfg(test)]
 mod tests {
 
@@ -114,6 +140,36 @@ mod tests {
     }
 
     use super::*;
+
+    #[test]
+    fn long_values_are_shortened_and_huge_numbers_written_with_an_exponent() {
+        let e = |value: String| FormatError::Value {
+            file: "m.toml".into(),
+            line: 2,
+            column: 3,
+            key: "k".into(),
+            value,
+            reason: "too big".into(),
+        };
+        assert_eq!(
+            e(1e308.to_string()).to_string(),
+            "m.toml:2:3: `k` = 1e308: too big"
+        );
+        assert_eq!(
+            e(1e-320.to_string()).to_string(),
+            "m.toml:2:3: `k` = 1e-320: too big"
+        );
+        assert_eq!(e("400".into()).to_string(), "m.toml:2:3: `k` = 400: too big");
+        assert_eq!(
+            e("[480, 330]".into()).to_string(),
+            "m.toml:2:3: `k` = [480, 330]: too big"
+        );
+        let long = "7".repeat(10_000_000);
+        let shown = excerpt(&long);
+        assert!(shown.len() < 80, "{shown}");
+        assert!(shown.ends_with("… (10000000 characters)"), "{shown}");
+        assert_eq!(excerpt("a\u{1b}b"), "a\\u{1b}b");
+    }
 
     #[test]
     fn control_characters_are_escaped_in_every_field() {

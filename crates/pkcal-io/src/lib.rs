@@ -15,6 +15,7 @@
 mod error;
 #[cfg(feature = "calib")]
 pub mod frame;
+pub mod input;
 #[cfg(feature = "sim")]
 pub mod kind_scenario;
 #[cfg(feature = "sim")]
@@ -35,7 +36,7 @@ pub mod table;
 #[cfg(feature = "sim")]
 pub mod tolerances;
 
-pub use error::{FormatError, error_line, escape_controls};
+pub use error::{FormatError, error_line, escape_controls, excerpt};
 pub use machine::{machine_to_toml, parse_machine};
 #[cfg(feature = "sim")]
 pub use scenario::{parse_scenario, scenario_to_toml};

@@ -28,7 +28,8 @@ pub const DEFAULT_KIND: &str = "scissor-2015";
 #[serde(deny_unknown_fields)]
 struct RawMachine {
     kind: Option<Spanned<String>>,
-    geometry: Spanned<BTreeMap<String, Spanned<Value>>>,
+    /// Optional to serde only, so that an unknown `kind` is named before a missing table.
+    geometry: Option<Spanned<BTreeMap<String, Spanned<Value>>>>,
     #[serde(default)]
     errors: BTreeMap<String, Spanned<f64>>,
 }
@@ -79,16 +80,26 @@ pub fn parse_any_machine(file: &str, text: &str) -> Result<AnyMachine, FormatErr
 
 fn build(raw: &RawMachine, src: &Source<'_>) -> Result<AnyMachine, FormatError> {
     let info = kind_of(raw, src)?;
-    let geometry = geometry_values(info, &raw.geometry, src)?;
+    let Some(table) = &raw.geometry else {
+        return Err(src.error(
+            0..0,
+            "geometry",
+            "(missing)",
+            format!(
+                "a {} machine file needs a [geometry] table (pkcal machine --kind {} prints one)",
+                info.name, info.name
+            ),
+        ));
+    };
+    let geometry = geometry_values(info, table, src)?;
     let params = param_values(info, &raw.errors, src)?;
     AnyMachine::from_values(info, &geometry, &params).map_err(|e| {
-        let span = raw
-            .geometry
+        let span = table
             .get_ref()
             .get(e.key)
             .map(Spanned::span)
             .or_else(|| raw.errors.get(e.key).map(Spanned::span))
-            .unwrap_or_else(|| raw.geometry.span());
+            .unwrap_or_else(|| table.span());
         let table = if info.param_index(e.key).is_some() {
             "errors"
         } else {
@@ -435,6 +446,21 @@ mod tests {
         let e = refusal(&good.replace("scissor-2015", "hexapod-9"));
         assert!(
             matches!(&e, FormatError::Value { key, line: 1, .. } if key == "kind"),
+            "{e}"
+        );
+        // A misspelt kind is named as such, even in a file with no [geometry] yet.
+        let e = refusal("kind = \"stewrt\"\n");
+        assert!(
+            matches!(&e, FormatError::Value { key, line: 1, .. } if key == "kind"),
+            "{e}"
+        );
+        assert!(
+            e.to_string().contains("unknown kind") && e.to_string().contains("stewart"),
+            "{e}"
+        );
+        let e = refusal("kind = \"stewart\"\n");
+        assert!(
+            e.to_string().contains("`geometry` = (missing)") && e.to_string().contains("--kind stewart"),
             "{e}"
         );
         let e = refusal(&good.replace("stroke = [0, 600]", "stroke = [0, 600, 9]"));

@@ -115,7 +115,10 @@ impl Columns<'_> {
                     file,
                     header_line,
                     col + 1,
-                    format!("unknown column `{name}` in the header; expected `{expected}`"),
+                    format!(
+                        "unknown column `{}` in the header; expected `{expected}`",
+                        crate::excerpt(name)
+                    ),
                 ));
             };
             if self.index[k].is_some() {
@@ -123,7 +126,7 @@ impl Columns<'_> {
                     file,
                     header_line,
                     col + 1,
-                    format!("column `{name}` appears twice in the header"),
+                    format!("column `{}` appears twice in the header", crate::excerpt(name)),
                 ));
             }
             self.index[k] = Some(col);
@@ -168,15 +171,21 @@ impl Columns<'_> {
 
 /// The finite number `raw` of column `name` (0-based `col`) on line `line`.
 fn number(file: &str, line: usize, col: usize, name: &str, raw: &str) -> Result<f64, FormatError> {
-    let value: f64 = raw
-        .parse()
-        .map_err(|_| syntax(file, line, col + 1, format!("`{name}` = `{raw}` is not a number")))?;
+    let shown = crate::excerpt(raw);
+    let value: f64 = raw.parse().map_err(|_| {
+        syntax(
+            file,
+            line,
+            col + 1,
+            format!("`{name}` = `{shown}` is not a number"),
+        )
+    })?;
     if !value.is_finite() {
         return Err(syntax(
             file,
             line,
             col + 1,
-            format!("`{name}` = {raw} is not a finite number"),
+            format!("`{name}` = {shown} is not a finite number"),
         ));
     }
     Ok(value)
@@ -269,6 +278,11 @@ mod tests {
         assert_eq!(at(&err("x,y\ninf,1\n")), (2, 1));
         assert_eq!(at(&err("x,y\n1,2,3\n")), (2, 1));
         assert!(err("x,x\n1,2\n").to_string().contains("twice"));
+        let long = format!("x,y\n1,{}\n", "9".repeat(10_000_000));
+        let e = err(&long);
+        assert_eq!(at(&e), (2, 2));
+        assert!(e.to_string().len() < 200, "{}", &e.to_string()[..200]);
+        assert!(e.to_string().contains("(10000000 characters)"), "{e}");
     }
 
     #[test]

@@ -11,7 +11,6 @@ mod report;
 pub mod simulate;
 mod workflow;
 
-use std::fs;
 use std::path::Path;
 
 use anyhow::{Context, Result};
@@ -98,11 +97,13 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
-/// Reads a text file, naming it when it cannot be read. UTF-8 (a byte-order mark is
+/// Reads a text file (at most `pkcal_io::input::MAX_INPUT_BYTES`: an endless device or
+/// FIFO is refused once past it), naming it when it cannot be read. UTF-8 (a byte-order mark is
 /// accepted and ignored) and UTF-16 with its byte-order mark (decoded) are read; UTF-16
 /// without one, or any other encoding, is refused by name.
 pub fn read_text(path: &Path) -> Result<String> {
-    let bytes = fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let bytes =
+        pkcal_io::input::read_capped(path).with_context(|| format!("cannot read {}", path.display()))?;
     decode_text(&bytes).with_context(|| format!("{} cannot be read as text", path.display()))
 }
 

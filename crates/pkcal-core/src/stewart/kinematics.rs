@@ -67,6 +67,32 @@ fn residuals_and_rows(
     Ok((f, a))
 }
 
+/// A starting pose: finite, its angles within ±180° (as a target's), so that an angle
+/// of 1e300° (whose sine means nothing) cannot start the solve in an arbitrary basin.
+fn check_guess(guess: &Pose<6>) -> Result<(), KinematicsError> {
+    match guess
+        .iter()
+        .enumerate()
+        .find(|(i, v)| !v.is_finite() || (*i >= 3 && v.abs() > 180.0))
+    {
+        Some((i, v)) => Err(KinematicsError::Domain {
+            what: GUESS_WHAT[i],
+            value: *v,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// What each coordinate of a guess must be, as [`check_guess`] names it.
+const GUESS_WHAT: [&str; 6] = [
+    "the guess's x (finite, mm)",
+    "the guess's y (finite, mm)",
+    "the guess's z (finite, mm)",
+    "the guess's a (within ±180°)",
+    "the guess's b (within ±180°)",
+    "the guess's c (within ±180°)",
+];
+
 /// Newton's method on Lᵢ(t, R) = lengthsᵢ from `guess`, updating R ← exp(ω)·R. The
 /// tolerance is checked once more on the returned pose (its roll-pitch-yaw angles turned
 /// back into a rotation), so that the conversion cannot push a leg over it; within about
@@ -85,6 +111,7 @@ fn solve_forward(
             value: *l,
         });
     }
+    check_guess(guess)?;
     let (mut t, mut r) = frame_of(guess)?;
     let longest = lengths.iter().fold(0.0, |m: f64, l| m.max(*l));
     let mut iterations = 0;

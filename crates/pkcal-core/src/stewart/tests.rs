@@ -387,3 +387,35 @@ fn a_command_that_cannot_close_reports_no_convergence_with_its_residual() {
         Err(KinematicsError::Domain { .. })
     ));
 }
+
+#[test]
+fn a_guess_that_means_nothing_is_refused_by_name() {
+    // An angle of 1e300° has a sine, but none that a user meant: it started Newton in an
+    // arbitrary basin (z = 193 instead of 341 mm at legs of 350 mm on the real-sized
+    // machine), reported as success.
+    let m = Stewart::real_sized();
+    let q = m.ideal_inverse(&m.geometry().home()).expect("finite");
+    for (k, bad) in [(3, 1e300), (5, -180.5), (2, f64::NAN), (0, f64::INFINITY)] {
+        let mut guess = m.geometry().home();
+        guess[k] = bad;
+        match m.forward_from(&q, &guess) {
+            Err(KinematicsError::Domain { what, value }) => {
+                assert!(
+                    what.contains(&format!("guess's {}", ["x", "y", "z", "a", "b", "c"][k])),
+                    "{what}"
+                );
+                assert!(value.is_nan() && bad.is_nan() || value == bad);
+            }
+            other => panic!("{k} = {bad}: {other:?}"),
+        }
+    }
+    // ±180° is still a guess: from c = 180° to the pose at c = 179.5°.
+    let mut pose = m.geometry().home();
+    pose[5] = 179.5;
+    let mut guess = pose;
+    guess[5] = 180.0;
+    let found = m
+        .forward_from(&m.ideal_inverse(&pose).expect("finite"), &guess)
+        .expect("converges");
+    assert!(pose_error(&found, &pose).norm() < 1e-9, "{found}");
+}

@@ -1,0 +1,144 @@
+//! Hostile inputs found by the hostile pass of issues 12 and 14, each refused with a short
+//! message that names the file, line, key and limit: endless devices, 10 MB fields,
+//! misspelt kinds, numbers of hundreds of digits, meaningless forward-kinematics guesses.
+//!
+//! `PKCAL_BIN=/path/to/old/pkcal cargo test --test hostile_inputs` runs these against
+//! another build.
+
+mod common;
+
+use std::path::PathBuf;
+
+use common::{ok, pkcal, refused};
+
+fn folder(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pkcal-hostile-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn an_endless_device_as_input_is_refused_at_the_size_cap() {
+    // Was: memory grew until the kernel killed pkcal (exit 137, no message).
+    let dir = folder("devzero");
+    for args in [
+        &["ik", "300", "300", "--machine", "/dev/zero"][..],
+        &[
+            "compensate",
+            "--map",
+            "/dev/zero",
+            "--targets",
+            "/dev/zero",
+            "-o",
+            "c.csv",
+        ][..],
+    ] {
+        refused(
+            &dir,
+            args,
+            &["cannot read /dev/zero", "more than 512 MiB", "an input may hold"],
+        );
+    }
+}
+
+#[test]
+fn a_folder_as_input_is_named_as_a_folder() {
+    let dir = folder("folder-in");
+    refused(
+        &dir,
+        &["ik", "300", "300", "--machine", "."],
+        &["cannot read .", "a folder"],
+    );
+}
+
+#[test]
+fn a_ten_megabyte_field_is_quoted_by_its_start_and_length() {
+    // Was: the whole 10 MB field was echoed on one error line.
+    let dir = folder("long-field");
+    std::fs::write(dir.join("real.toml"), ok(&dir, &["machine"])).expect("write");
+    let field = "1".repeat(10_000_000);
+    std::fs::write(dir.join("poses.csv"), format!("x,y\n300,300\n{field},2\n")).expect("write");
+    std::fs::write(dir.join("wide.csv"), format!("x,{field}\n300,300\n")).expect("write");
+    for (file, at) in [("poses.csv", "poses.csv:3:1:"), ("wide.csv", "wide.csv:1:2:")] {
+        let args = [
+            "measure",
+            "--machine",
+            "real.toml",
+            "--poses",
+            file,
+            "-o",
+            "m.csv",
+        ];
+        refused(&dir, &args, &[at, "(10000000 characters)"]);
+        let o = pkcal(&dir, &args);
+        assert!(stderr(&o).len() < 300, "{} bytes of message", stderr(&o).len());
+    }
+}
+
+#[test]
+fn a_misspelt_kind_is_named_before_the_missing_geometry() {
+    // Was: "`kind`: missing field `geometry`" for `kind = "stewrt"`.
+    let dir = folder("kind");
+    std::fs::write(dir.join("typo.toml"), "kind = \"stewrt\"\n").expect("write");
+    std::fs::write(dir.join("bare.toml"), "kind = \"stewart\"\n").expect("write");
+    let ik = |file| ["ik", "0", "0", "350", "0", "0", "0", "--machine", file];
+    refused(
+        &dir,
+        &ik("typo.toml"),
+        &["typo.toml:1:8: `kind` = \"stewrt\"", "unknown kind", "stewart"],
+    );
+    refused(
+        &dir,
+        &ik("bare.toml"),
+        &[
+            "bare.toml:1:1: `geometry` = (missing)",
+            "[geometry]",
+            "pkcal machine --kind stewart",
+        ],
+    );
+}
+
+#[test]
+fn a_number_of_hundreds_of_digits_is_shown_with_an_exponent() {
+    // Was: `geometry.min_gap` = 1000…000 (309 digits).
+    let dir = folder("huge");
+    let text = ok(&dir, &["machine"]).replace("min_gap = 40.0", "min_gap = 1e308");
+    std::fs::write(dir.join("m.toml"), text).expect("write");
+    let args = ["ik", "300", "300", "--machine", "m.toml"];
+    refused(
+        &dir,
+        &args,
+        &["`geometry.min_gap` = 1e308: must be smaller than 2 l = 400 mm"],
+    );
+}
+
+#[test]
+fn a_meaningless_guess_is_refused_not_solved_into_another_pose() {
+    // Was: `--guess 0,0,350,1e300,0,0` returned z = 193 mm, a = 85° with exit code 0.
+    let dir = folder("guess");
+    std::fs::write(dir.join("st.toml"), ok(&dir, &["machine", "--kind", "stewart"])).expect("write");
+    let fk = |guess| {
+        [
+            "fk",
+            "350",
+            "350",
+            "350",
+            "350",
+            "350",
+            "350",
+            "--machine",
+            "st.toml",
+            "--guess",
+            guess,
+        ]
+    };
+    refused(&dir, &fk("0,0,350,1e300,0,0"), &["the guess's a (within ±180°)"]);
+    refused(&dir, &fk("0,0,NaN,0,0,0"), &["the guess's z"]);
+    let found = ok(&dir, &fk("0,0,350,0,0,0"));
+    assert_eq!(found.split_whitespace().count(), 6, "{found}");
+}
