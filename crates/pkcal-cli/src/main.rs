@@ -24,7 +24,7 @@ fn main() -> ExitCode {
         Err(err) => {
             let line = pkcal_io::error_line(err.chain().map(ToString::to_string));
             // Values echoed from files and arguments cannot drive the terminal.
-            eprintln!("error: {}", pkcal_io::escape_controls(&line));
+            errln!("error: {}", pkcal_io::escape_controls(&line));
             // A command line that does not fit the machine's kind is a usage error.
             let usage = err.chain().any(|e| e.is::<solve::UsageError>());
             ExitCode::from(if usage { 2 } else { 1 })

@@ -27,6 +27,16 @@ macro_rules! outln {
     ($($arg:tt)*) => { $crate::output::emit_fmt(format_args!("{}\n", format_args!($($arg)*))) };
 }
 
+/// Prints a line to standard error, ignoring a failed write (a full device, a closed
+/// pipe): a notice nobody can read is no reason to fail a run that did its work, and
+/// `eprintln!` would panic (exit code 101) there.
+macro_rules! errln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
 /// Writes `text` to standard output and flushes it; see the module's doc for what a failed
 /// write does.
 pub fn emit(text: &[u8]) {
@@ -52,7 +62,8 @@ fn stdout_failed(err: &str, closed_pipe: bool) -> ! {
 }
 
 /// A safety net for `print!`/`println!` left in code that does not use [`emit`]: their
-/// panic on a failed write ends the run as [`emit`] would, not with a panic message.
+/// panic on a failed write ends the run as [`emit`] would, not with a panic message; an
+/// `eprintln!` (code that does not use `errln!`) that fails ends it with exit code 1.
 pub fn guard_stdout_panics() {
     let default = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
@@ -64,6 +75,10 @@ pub fn guard_stdout_panics() {
             .unwrap_or("");
         if let Some(err) = message.strip_prefix("failed printing to stdout: ") {
             stdout_failed(err, err.contains("os error 32"));
+        }
+        // An `eprintln!` that could not write: there is nobody to tell, and no panic.
+        if message.starts_with("failed printing to stderr: ") {
+            std::process::exit(1);
         }
         default(info);
     }));

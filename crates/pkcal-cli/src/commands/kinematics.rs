@@ -66,7 +66,7 @@ fn real_ik(machine: &Scissor, target: &Pose<2>, json: bool) -> Result<()> {
     } else {
         outln!("{d1} {d2}");
         if !others.is_empty() {
-            eprintln!(
+            errln!(
                 "ik: {} commands reach the target; printed the one {branch}; the others (d1, d2): {others:?}",
                 found.commands.len()
             );
@@ -103,7 +103,7 @@ pub fn workspace(
         match output {
             Some(path) => {
                 write_atomic(path, csv.as_bytes(), force)?;
-                eprintln!(
+                errln!(
                     "wrote {kept} admissible points of the {n}×{n} grid to {}",
                     path.display()
                 );

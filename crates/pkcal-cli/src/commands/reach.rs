@@ -331,7 +331,7 @@ where
         Some(path) if path != Path::new("-") => {
             write_atomic(path, csv.as_bytes(), request.force)?;
             let n = section.cells;
-            eprintln!(
+            errln!(
                 "wrote {kept} admissible cell centres of the {n}-per-axis grid over {} to {}",
                 axes.join(","),
                 path.display()

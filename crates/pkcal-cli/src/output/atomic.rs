@@ -88,7 +88,14 @@ fn closed<T>(err: &std::io::Error) -> std::io::Result<T> {
 
 /// Fills an open file with what `produce` writes, then syncs it.
 fn fill(file: &mut fs::File, produce: &mut Produce<'_>, shown: &Path) -> Result<()> {
-    produce(file)?;
+    // A failed write (a full disk) names the file; other errors of `produce` say their own.
+    produce(file).map_err(|e| {
+        if e.downcast_ref::<std::io::Error>().is_some() {
+            e.context(format!("cannot write {}", shown.display()))
+        } else {
+            e
+        }
+    })?;
     write_synced(file, &[], shown)
 }
 

@@ -185,7 +185,7 @@ fn gross_errors<K: Kind<N, M>, const N: usize, const M: usize>(
             args.drop_outliers,
             "{list}; check those readings, or pass --drop-outliers to leave them out; nothing was written"
         );
-        eprintln!("warning: left out: {list}");
+        errln!("warning: left out: {list}");
     }
     Ok(Dropped::new(&outliers, method, data, groups))
 }

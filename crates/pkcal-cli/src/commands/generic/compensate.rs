@@ -73,7 +73,7 @@ fn compensate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     let given = rows.len();
     if args.path.is_some() {
         rows = split(args, machine, &target, &targets, &rows)?;
-        eprintln!(
+        errln!(
             "compensate: {given} path points split into {} commands (tolerance {} µm{})",
             rows.len(),
             args.tolerance_um,
@@ -85,7 +85,7 @@ fn compensate_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         write_command_set(info, &rows)?.as_bytes(),
         args.force,
     )?;
-    eprintln!(
+    errln!(
         "compensate: wrote {} commands to {}",
         rows.len(),
         args.output.display()

@@ -93,7 +93,7 @@ fn measure_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     match &args.output {
         Some(path) => {
             write_atomic(path, text.as_bytes(), args.force)?;
-            eprintln!(
+            errln!(
                 "measure: wrote {} readings of {} poses to {}",
                 readings.len(),
                 jobs.len(),
@@ -133,7 +133,7 @@ fn report_verification<K: Kind<N, M>, const N: usize, const M: usize>(
         }
     }
     if position_um.is_empty() {
-        eprintln!(
+        errln!(
             "measure: {} commands measured; the file gives no targets, so there is no error to report",
             readings.len() / repeats.max(1) as usize
         );

@@ -112,18 +112,18 @@ pub fn plan_object<K: Kind<N, M>, const N: usize, const M: usize>(
     write_atomic(path, scad(r).as_bytes(), args.force)?;
     write_atomic(&dfile, distances.as_bytes(), args.force)?;
     write_atomic(&hfile, heights.as_bytes(), args.force)?;
-    eprintln!(
+    errln!(
         "plan: wrote the calibration object {} (6 pillars of {PILLAR_MM} mm at r = {r} mm, {} mm tall) and the templates {} and {}",
         path.display(),
         HEIGHTS_MM[2],
         dfile.display(),
         hfile.display()
     );
-    eprintln!(
+    errln!(
         "  measure with calipers, at z = 0, 100 and 200 mm: the outside distance between the collars of pillars 1–2, 2–3, …, 6–1, 1–4, 2–5, 3–6, minus one collar diameter ({} distances), into `distance`; each pillar's height into `z` (6 heights)",
         3 * pairs().len()
     );
-    eprintln!(
+    errln!(
         "  then: pkcal identify --machine MACHINE --measurements {} --distances {} --sigma-um 20 -o IDENTIFIED.toml (with your bed probes, add them to the heights file)",
         hfile.display(),
         dfile.display()

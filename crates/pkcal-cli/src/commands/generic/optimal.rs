@@ -66,13 +66,13 @@ pub fn plan_optimal<K: Kind<N, M>, const N: usize, const M: usize>(args: &PlanAr
         Some(path) => write_atomic(path, text.as_bytes(), args.force)?,
         None => out!("{text}"),
     }
-    eprintln!(
+    errln!(
         "plan --optimal: {n} of {} candidates, D-optimal for the {} parameters they can identify",
         poses.len(),
         design.parameters.len()
     );
-    eprintln!("  ln det(JᵀJ) (columns scaled by each parameter's typical error, σ {SIGMA} per coordinate)");
-    eprintln!("  {:<34}{:>14.4}", "optimal plan", design.log_det);
-    eprintln!("  {:<34}{:>14.4}", format!("{n} evenly spaced candidates"), plain);
+    errln!("  ln det(JᵀJ) (columns scaled by each parameter's typical error, σ {SIGMA} per coordinate)");
+    errln!("  {:<34}{:>14.4}", "optimal plan", design.log_det);
+    errln!("  {:<34}{:>14.4}", format!("{n} evenly spaced candidates"), plain);
     Ok(())
 }

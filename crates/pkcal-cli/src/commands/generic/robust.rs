@@ -209,11 +209,11 @@ pub fn add_json(v: &mut Value, f: &Findings) {
 pub fn print(f: &Findings) {
     if !f.dropped.is_empty() {
         let list = gross_list(&f.dropped, f.scale);
-        eprintln!("warning: left out: {list}");
+        errln!("warning: left out: {list}");
         outln!("  left out (--drop-outliers), lines: {:?}", lines(&f.dropped));
     }
     if f.loss == "huber" && !f.gross.is_empty() {
-        eprintln!(
+        errln!(
             "warning: down-weighted by the Huber loss: {}",
             gross_list(&f.gross, f.scale)
         );

@@ -186,7 +186,7 @@ fn screen_outliers(
             );
         }
         if args.drop_outliers {
-            eprintln!("warning: left out: {list}");
+            errln!("warning: left out: {list}");
             let drop: Vec<usize> = outliers.iter().map(|o| o.index).collect();
             samples = samples
                 .iter()
@@ -201,7 +201,7 @@ fn screen_outliers(
                 .map(|(_, l)| *l)
                 .collect();
         } else {
-            eprintln!("warning: down-weighted by the Huber loss: {list}");
+            errln!("warning: down-weighted by the Huber loss: {list}");
         }
     }
     Ok((samples, lines))

@@ -65,7 +65,7 @@ pub fn plan_optimal(args: &PlanArgs, machine: &Scissor) -> Result<()> {
         Some(path) => write_atomic(path, text.as_bytes(), args.force)?,
         None => print!("{text}"),
     }
-    eprintln!(
+    errln!(
         "plan --optimal: {n} of {} candidates, D-optimal for the {p} identifiable parameters ({})",
         candidates.len(),
         design.base.join(", ")
@@ -252,15 +252,21 @@ fn plain_grid(machine: &Scissor, candidates: &[Pose<2>], n: usize, design: &Desi
 
 /// The observability table of the optimal plan and the plain grid, on standard error.
 fn print_observability(n: usize, optimal: Observability, plain: Observability) {
-    eprintln!(
+    errln!(
         "  {:<26}{:>14}{:>14}{:>14}",
-        "observability", "O1 (Π σ)", "O2 (σmin/σmax)", "O3 (σmin)"
+        "observability",
+        "O1 (Π σ)",
+        "O2 (σmin/σmax)",
+        "O3 (σmin)"
     );
-    eprintln!(
+    errln!(
         "  {:<26}{:>14.4e}{:>14.4e}{:>14.4e}",
-        "optimal plan", optimal.0, optimal.1, optimal.2
+        "optimal plan",
+        optimal.0,
+        optimal.1,
+        optimal.2
     );
-    eprintln!(
+    errln!(
         "  {:<26}{:>14.4e}{:>14.4e}{:>14.4e}",
         format!("plain grid of {n}"),
         plain.0,

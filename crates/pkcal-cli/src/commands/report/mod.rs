@@ -136,7 +136,7 @@ pub fn report(args: &ReportArgs) -> Result<()> {
     }
     .to_html()?;
     write_atomic(&args.output, html.as_bytes(), args.force)?;
-    eprintln!("report: wrote {}", args.output.display());
+    errln!("report: wrote {}", args.output.display());
     Ok(())
 }
 
@@ -177,11 +177,15 @@ pub fn plot(args: &PlotArgs) -> Result<()> {
     match ext.as_str() {
         "svg" => write_atomic(&args.output, to_svg(&fig.figure, size)?.as_bytes(), args.force)?,
         "png" => write_atomic(&args.output, &png_bytes(&fig.figure, size)?, args.force)?,
+        "" => bail!(
+            "{}: the output must end in .svg or .png; it has no extension",
+            args.output.display()
+        ),
         other => bail!(
             "{}: the output must end in .svg or .png, not .{other}",
             args.output.display()
         ),
     }
-    eprintln!("plot: wrote {}", args.output.display());
+    errln!("plot: wrote {}", args.output.display());
     Ok(())
 }

@@ -149,7 +149,7 @@ fn drop_outliers(
         if !args.drop_outliers {
             bail!("{list}; check those readings, or pass --drop-outliers to leave them out");
         }
-        eprintln!("warning: left out: {list}");
+        errln!("warning: left out: {list}");
         for o in outliers {
             let s = &mut samples[o.index];
             dropped.push(MapMeasurement {
@@ -269,9 +269,12 @@ fn write_map(
 /// A warning for each place the measurements leave uncovered.
 fn warn_gaps(report: &FitReport) {
     for gap in &report.gaps {
-        eprintln!(
+        errln!(
             "warning: the measurements leave a gap around (x, y) = ({:.1}, {:.1}) mm: {:.1} mm to the nearest measured pose (typical spacing {:.1} mm); the map is less accurate there",
-            gap.at.x, gap.at.y, gap.radius, gap.typical
+            gap.at.x,
+            gap.at.y,
+            gap.radius,
+            gap.typical
         );
     }
 }

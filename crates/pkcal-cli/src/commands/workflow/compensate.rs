@@ -51,7 +51,7 @@ pub fn compensate_cmd(args: &CompensateArgs) -> Result<()> {
     }
     write_atomic(&args.output, write_commands(&rows)?.as_bytes(), args.force)?;
     if args.path.is_none() {
-        eprintln!(
+        errln!(
             "compensate: wrote {} commands to {}",
             rows.len(),
             args.output.display()
@@ -148,7 +148,7 @@ fn split_along_path(
     let real = |q: &Command<2>| -> Result<Pose<2>> { Ok(predict(model, field, q)?) };
     let out =
         split_path(model, rows, tol, &mut solve_at, &real).with_context(|| format!("{file}: --path"))?;
-    eprintln!(
+    errln!(
         "compensate: {} path points split into {} commands (tolerance {} µm)",
         rows.len(),
         out.len(),

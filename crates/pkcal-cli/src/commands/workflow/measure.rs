@@ -147,7 +147,7 @@ fn write_readings(args: &MeasureArgs, readings: &[Reading], poses: usize) -> Res
     match &args.output {
         Some(path) => {
             write_atomic(path, text.as_bytes(), args.force)?;
-            eprintln!(
+            errln!(
                 "measure: wrote {} readings of {} poses to {}",
                 readings.len(),
                 poses,
@@ -162,7 +162,7 @@ fn write_readings(args: &MeasureArgs, readings: &[Reading], poses: usize) -> Res
 
 fn report_verification(errors_um: &[f64], commands: usize, json: bool) -> Result<()> {
     if errors_um.is_empty() {
-        eprintln!(
+        errln!(
             "measure: {commands} commands measured; the file gives no targets, so there is no error to report"
         );
         return Ok(());

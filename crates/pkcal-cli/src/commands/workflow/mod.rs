@@ -104,11 +104,11 @@ pub(crate) fn write_plan(args: &PlanArgs, text: &str, count: usize, description:
     match &args.output {
         Some(path) => {
             write_atomic(path, text.as_bytes(), args.force)?;
-            eprintln!("plan: wrote {count} poses to {} ({description})", path.display());
+            errln!("plan: wrote {count} poses to {} ({description})", path.display());
         }
         None => {
             out!("{text}");
-            eprintln!("plan: {count} poses ({description})");
+            errln!("plan: {count} poses ({description})");
         }
     }
     Ok(())
