@@ -142,3 +142,31 @@ fn a_meaningless_guess_is_refused_not_solved_into_another_pose() {
     let found = ok(&dir, &fk("0,0,350,0,0,0"));
     assert_eq!(found.split_whitespace().count(), 6, "{found}");
 }
+
+#[test]
+fn a_scenario_sigma_beyond_the_noise_limit_is_refused_at_its_line() {
+    // Was: σ = 1e308 mm was taken, every reading came out infinite, the map failed and
+    // `simulate` printed an "after" column of zeros with exit code 0.
+    let dir = folder("sigma");
+    let text = ok(&dir, &["scenario", "--kind", "linear-delta"]);
+    let line = text
+        .lines()
+        .position(|l| l.starts_with("sigma = ["))
+        .expect("sigma line")
+        + 1;
+    let bad = text.replacen("sigma = [0.01,", "sigma = [1e308,", 1);
+    assert_ne!(bad, text, "the default scenario's sigma line moved");
+    std::fs::write(dir.join("s.toml"), bad).expect("write");
+    refused(
+        &dir,
+        &["simulate", "--scenario", "s.toml"],
+        &[&format!("s.toml:{line}:"), "`instrument.sigma`", "x ≤ 10 mm"],
+    );
+    let scissor = ok(&dir, &["scenario"]).replacen("noise_um = 0.0", "noise_um = 1e308", 1);
+    std::fs::write(dir.join("p.toml"), scissor).expect("write");
+    refused(
+        &dir,
+        &["simulate", "--scenario", "p.toml"],
+        &["`instrument.noise_um` = 1e308: must be a finite number from 0 to 10000 µm"],
+    );
+}

@@ -266,12 +266,13 @@ const MAX_DISTANCES: i64 = 10_000;
 fn distances_of(src: &Src<'_>, d: &DistancesToml) -> Result<DistancePlan, FormatError> {
     let count = src.count(&d.count, "distances.count", 1, MAX_DISTANCES)?;
     let sigma_mm = *d.sigma.get_ref();
-    if !(sigma_mm.is_finite() && sigma_mm > 0.0) {
+    let most = crate::limits::MAX_SIGMA_MM;
+    if !(sigma_mm > 0.0 && sigma_mm <= most) {
         return src.bad(
             d.sigma.span(),
             "distances.sigma",
             sigma_mm,
-            "must be a finite σ > 0 (mm)",
+            format!("must be a finite σ > 0 and ≤ {most} mm"),
         );
     }
     let seed = src.seed(&d.seed, "distances.seed", 5)?;
@@ -288,29 +289,15 @@ fn instrument(
     info: &KindInfo,
     sensor: &mut pkcal_sim::generic::PoseSensor,
 ) -> Result<(), FormatError> {
-    let m = info.pose_axes.len();
     if let Some(s) = &i.sigma {
         let v = s.get_ref();
-        if v.len() != m || v.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
-            let units: Vec<String> = info
-                .pose_axes
-                .iter()
-                .map(|a| format!("{} {}", a.name, a.unit.symbol()))
-                .collect();
-            return src.bad(
-                s.span(),
-                "instrument.sigma",
-                format!("{v:?}"),
-                format!(
-                    "must be {m} finite numbers ≥ 0, one per pose axis ({})",
-                    units.join(", ")
-                ),
-            );
+        if let Some(problem) = crate::limits::sigma_problem(info.pose_axes, v) {
+            return src.bad(s.span(), "instrument.sigma", format!("{v:?}"), problem);
         }
         sensor.sigma.clone_from(v);
     }
     if let Some(names) = &i.measure {
-        let mut measured = vec![false; m];
+        let mut measured = vec![false; info.pose_axes.len()];
         for n in names.get_ref() {
             let Some(k) = info.pose_names().position(|a| a == n) else {
                 let axes: Vec<&str> = info.pose_names().collect();
@@ -468,6 +455,9 @@ mod tests {
         let line = |t: &str, needle: &str| t.lines().position(|l| l.starts_with(needle)).expect("line") + 1;
         for (from, to, key) in [
             ("sigma = [", "sigma = [0.01, -1.0, 0.01] #", "instrument.sigma"),
+            // σ = 1e308 mm made every reading infinite and the map fail.
+            ("sigma = [", "sigma = [1e308, 0.01, 0.01] #", "instrument.sigma"),
+            ("sigma = [", "sigma = [10.5, 0.01, 0.01] #", "instrument.sigma"),
             ("measure = [", "measure = [\"q\"] #", "instrument.measure"),
             ("grid = [", "grid = [7, 1, 4] #", "plan.grid"),
             ("method = ", "method = \"magic\" #", "calibration.method"),

@@ -29,6 +29,44 @@ pub const FRAME_ROTATION_RAD: f64 = std::f64::consts::PI;
 /// range, and far from overflow.
 pub const FRAME_OFFSET_MM: f64 = 1e6;
 
+/// Largest σ of an instrument reading or a distance, mm (the CLI's `--noise-um` limit,
+/// 10 000 µm): a σ of 1e308 mm made every simulated reading infinite.
+pub const MAX_SIGMA_MM: f64 = 10.0;
+/// Largest σ of an angle reading, degrees.
+pub const MAX_SIGMA_DEG: f64 = 10.0;
+
+/// The largest σ of a reading in `unit`.
+#[must_use]
+pub fn max_sigma(unit: pkcal_core::kind::Unit) -> f64 {
+    use pkcal_core::kind::Unit;
+    match unit {
+        Unit::Degree => MAX_SIGMA_DEG,
+        Unit::Radian => MAX_SIGMA_DEG.to_radians(),
+        _ => MAX_SIGMA_MM,
+    }
+}
+
+/// What is wrong with `sigma`, one σ per pose axis of `axes` (each finite, from 0 to
+/// [`max_sigma`] of its unit), or `None`.
+pub(crate) fn sigma_problem(axes: &[pkcal_core::kind::Axis], sigma: &[f64]) -> Option<String> {
+    let fits = sigma.len() == axes.len()
+        && sigma
+            .iter()
+            .zip(axes)
+            .all(|(s, a)| (0.0..=max_sigma(a.unit)).contains(s));
+    let limits: Vec<String> = axes
+        .iter()
+        .map(|a| format!("{} ≤ {} {}", a.name, max_sigma(a.unit), a.unit.symbol()))
+        .collect();
+    (!fits).then(|| {
+        format!(
+            "must be {} finite numbers ≥ 0, one per pose axis ({})",
+            axes.len(),
+            limits.join(", ")
+        )
+    })
+}
+
 /// Checks the geometry's values against the limits above: `Err((key, limit))`.
 pub(crate) fn check_geometry(
     link_length: f64,

@@ -132,12 +132,13 @@ impl Source<'_> {
         let mut seed = 1u64;
         if let Some(n) = &i.noise_um {
             let v = *n.get_ref();
-            if !(v.is_finite() && v >= 0.0) {
+            let most = crate::limits::MAX_SIGMA_MM * 1e3;
+            if !(0.0..=most).contains(&v) {
                 return self.bad(
                     n.span(),
                     "instrument.noise_um",
                     &v,
-                    "must be a finite number ≥ 0 (µm)",
+                    &format!("must be a finite number from 0 to {most} µm"),
                 );
             }
             instrument.noise_um = v;
@@ -412,6 +413,10 @@ mod tests {
             key_of(refusal("noise_um = 0.0", "noise_um = -1.0")),
             "instrument.noise_um"
         );
+        // 1e308 µm made every simulated reading infinite.
+        let loud = refusal("noise_um = 0.0", "noise_um = 1e308");
+        assert!(loud.to_string().contains("from 0 to 10000 µm"), "{loud}");
+        assert_eq!(key_of(loud), "instrument.noise_um");
         assert_eq!(
             key_of(refusal("repeats = 1", "repeats = 0")),
             "instrument.repeats"
