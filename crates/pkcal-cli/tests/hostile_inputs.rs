@@ -170,3 +170,57 @@ fn a_scenario_sigma_beyond_the_noise_limit_is_refused_at_its_line() {
         &["`instrument.noise_um` = 1e308: must be a finite number from 0 to 10000 µm"],
     );
 }
+
+/// Every number in `value` (a TOML array of numbers) times `s`.
+fn scale_numbers(value: &str, s: f64) -> String {
+    let mut out = String::new();
+    let mut number = String::new();
+    for c in value.chars().chain(std::iter::once(' ')) {
+        if c.is_ascii_digit() || "-+.eE".contains(c) {
+            number.push(c);
+            continue;
+        }
+        if !number.is_empty() {
+            out.push_str(&format!("{:?}", number.parse::<f64>().expect("a number") * s));
+            number.clear();
+        }
+        out.push(c);
+    }
+    out.trim_end().to_owned()
+}
+
+#[test]
+fn a_hexapod_of_kilometres_solves_its_poses() {
+    // Was: every `pkcal ik` on the default hexapod scaled by 10^5 failed with "Newton did
+    // not converge … residual 7.451e-9 mm, tolerance 1.0e-11 mm": legs of 40 km do not
+    // resolve to 1e-11 mm in f64.
+    let dir = folder("huge-hexapod");
+    let s = 1e5;
+    let text: String = ok(&dir, &["machine", "--kind", "stewart"])
+        .lines()
+        .map(|l| match l.split_once(" = ") {
+            Some((k @ ("base_joints" | "platform_joints" | "leg_range"), v)) => {
+                format!("{k} = {}\n", scale_numbers(v, s))
+            }
+            Some(("home", _)) => format!("home = [0.0, 0.0, {:?}, 0.0, 0.0, 0.0]\n", 350.0 * s),
+            _ => format!("{l}\n"),
+        })
+        .collect();
+    std::fs::write(dir.join("huge.toml"), text).expect("write");
+    let z = format!("{:?}", 350.0 * s);
+    let legs = ok(
+        &dir,
+        &["ik", "0", "0", &z, "1", "2", "3", "--machine", "huge.toml"],
+    );
+    let mut args = vec!["fk"];
+    args.extend(legs.split_whitespace());
+    args.extend(["--machine", "huge.toml"]);
+    let pose: Vec<f64> = ok(&dir, &args)
+        .split_whitespace()
+        .map(|v| v.parse().expect("a number"))
+        .collect();
+    let want = [0.0, 0.0, 350.0 * s, 1.0, 2.0, 3.0];
+    for (got, want) in pose.iter().zip(want) {
+        assert!((got - want).abs() < 1e-6, "{pose:?}");
+    }
+}

@@ -12,7 +12,8 @@ use crate::KinematicsError;
 use crate::mechanism::{Command, NewtonOptions, Pose};
 
 /// Options of the forward kinematics' Newton solve: stop when every leg residual
-/// |Lᵢ(pose) − Lᵢ| is at most 1e-11 mm, give up after 30 iterations.
+/// |Lᵢ(pose) − Lᵢ| is at most 1e-11 mm (or 16 ulps of the longest leg, where that is
+/// coarser: legs longer than about 2.8 m), give up after 30 iterations.
 pub const FORWARD_OPTIONS: NewtonOptions = NewtonOptions {
     tolerance: 1e-11,
     max_iterations: 30,
@@ -114,6 +115,7 @@ fn solve_forward(
     check_guess(guess)?;
     let (mut t, mut r) = frame_of(guess)?;
     let longest = lengths.iter().fold(0.0, |m: f64, l| m.max(*l));
+    let tolerance = resolvable(options.tolerance, longest);
     let mut iterations = 0;
     let mut system = [[0.0; 7]; 6];
     // The pose as it will be returned (angles in degrees) once (t, r) was rebuilt from it:
@@ -121,7 +123,7 @@ fn solve_forward(
     let mut returned: Option<Pose<6>> = None;
     let residual = loop {
         let residual = newton_system(base, platform, lengths, &t, &r, &mut system)?;
-        if residual <= options.tolerance {
+        if residual <= tolerance {
             if let Some(pose) = returned {
                 return Ok(pose);
             }
@@ -148,8 +150,18 @@ fn solve_forward(
         solver: "Newton (Stewart forward kinematics)",
         iterations,
         residual,
-        tolerance: options.tolerance,
+        tolerance,
     })
+}
+
+/// Leg lengths resolvable in f64, as multiples of the longest leg: a few ulps.
+const LENGTH_RESOLUTION: f64 = 16.0 * f64::EPSILON;
+
+/// The tolerance Newton can reach on legs up to `longest` mm: `tolerance`, or a few ulps
+/// of the longest leg where that is coarser (legs of 40 km resolve only to 7e-9 mm: an
+/// absolute 1e-11 mm there could never be met). Unchanged below legs of about 2.8 m.
+fn resolvable(tolerance: f64, longest: f64) -> f64 {
+    tolerance.max(LENGTH_RESOLUTION * longest)
 }
 
 /// The Newton step as (translation mm, rotation vector rad), shortened as a whole when it

@@ -7,6 +7,7 @@ use super::*;
 use nalgebra::{Matrix3, Matrix6, Rotation3, Unit, Vector6};
 use proptest::prelude::*;
 
+mod extreme;
 mod gauge_and_limits;
 
 /// R = Rz(c)·Ry(b)·Rx(a) built from nalgebra's axis-angle rotations (degrees in).
