@@ -224,3 +224,117 @@ fn a_hexapod_of_kilometres_solves_its_poses() {
         assert!((got - want).abs() < 1e-6, "{pose:?}");
     }
 }
+
+#[test]
+fn an_edited_coefficient_of_a_delta_map_is_refused() {
+    // Was: a version-2 map with one coefficient changed (1.0 → 2.0) compensated as if
+    // nothing had happened; the README promises an edited map is refused.
+    let dir = folder("edited-map");
+    std::fs::write(
+        dir.join("delta.toml"),
+        ok(&dir, &["machine", "--kind", "linear-delta"]),
+    )
+    .expect("write");
+    ok(
+        &dir,
+        &[
+            "plan",
+            "--machine",
+            "delta.toml",
+            "--grid",
+            "5x5x4",
+            "--region",
+            "-60,60,-60,60,20,200",
+            "-o",
+            "p.csv",
+        ],
+    );
+    ok(
+        &dir,
+        &[
+            "measure",
+            "--machine",
+            "delta.toml",
+            "--poses",
+            "p.csv",
+            "-o",
+            "m.csv",
+        ],
+    );
+    ok(
+        &dir,
+        &[
+            "calibrate",
+            "--machine",
+            "delta.toml",
+            "--measurements",
+            "m.csv",
+            "-o",
+            "map.json",
+        ],
+    );
+    ok(
+        &dir,
+        &[
+            "plan",
+            "--machine",
+            "delta.toml",
+            "--random",
+            "20",
+            "--seed",
+            "7",
+            "--region",
+            "-50,50,-50,50,30,190",
+            "-o",
+            "t.csv",
+        ],
+    );
+    let text = std::fs::read_to_string(dir.join("map.json")).expect("map");
+    let at = text.find("\"field\"").expect("a field");
+    // The first digit of a number (after a space or a sign), not of a name like `r3`.
+    let k = at
+        + 1
+        + text[at..]
+            .as_bytes()
+            .windows(2)
+            .position(|w| b" -".contains(&w[0]) && w[1].is_ascii_digit())
+            .expect("a number");
+    let mut edited = text.clone();
+    edited.replace_range(k..=k, if &text[k..=k] == "9" { "8" } else { "9" });
+    std::fs::write(dir.join("edited.json"), edited).expect("write");
+    let field_line = text[..at].matches('\n').count() + 1;
+    let args = [
+        "compensate",
+        "--machine",
+        "delta.toml",
+        "--map",
+        "edited.json",
+        "--targets",
+        "t.csv",
+        "-o",
+        "c.csv",
+    ];
+    refused(
+        &dir,
+        &args,
+        &[
+            &format!("edited.json:{field_line}:1:"),
+            "edited or damaged",
+            "pkcal calibrate",
+        ],
+    );
+    ok(
+        &dir,
+        &[
+            "compensate",
+            "--machine",
+            "delta.toml",
+            "--map",
+            "map.json",
+            "--targets",
+            "t.csv",
+            "-o",
+            "c.csv",
+        ],
+    );
+}

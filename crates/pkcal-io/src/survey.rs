@@ -151,15 +151,64 @@ pub fn map_to_json<const M: usize>(
     let commands: Vec<&str> = info.command_names().collect();
     let poses: Vec<&str> = info.pose_names().collect();
     let poses: [&str; M] = core::array::from_fn(|k| poses.get(k).copied().unwrap_or(""));
-    MapFile::new(
-        info.name,
-        &commands,
-        &poses,
-        &machine_sha256(machine),
-        field,
-        audit,
+    let file = |audit| {
+        MapFile::new(
+            info.name,
+            &commands,
+            &poses,
+            &machine_sha256(machine),
+            field,
+            audit,
+        )
+    };
+    let unsealed = file(audit.clone()).to_json();
+    match (field_digest(&unsealed), audit) {
+        (Some(digest), serde_json::Value::Object(mut audit)) => {
+            audit.insert(FIELD_SHA256.into(), digest.into());
+            file(serde_json::Value::Object(audit)).to_json()
+        }
+        _ => unsealed,
+    }
+}
+
+/// The key in a version-2 map's `audit` that holds the SHA-256 of its `field`, so that an
+/// edited or damaged coefficient is refused (the core's reader, which needs no hash,
+/// ignores it).
+pub const FIELD_SHA256: &str = "field_sha256";
+
+/// SHA-256 (hex) of the `field` of a map's JSON text, as parsed and written again
+/// compactly (the same text gives the same digest); `None` for text that is not JSON.
+fn field_digest(text: &str) -> Option<String> {
+    let value: serde_json::Value = serde_json::from_str(text).ok()?;
+    let field = serde_json::to_string(value.get("field")?).ok()?;
+    Some(
+        Sha256::digest(field.as_bytes())
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect(),
     )
-    .to_json()
+}
+
+/// Refuses a map whose `field` no longer matches the digest its `audit` records (a map
+/// written before the digest was kept has none, and loads as before).
+fn check_field_digest(file: &str, text: &str) -> Result<(), FormatError> {
+    let Ok(value) = serde_json::from_str::<serde_json::Value>(text) else {
+        return Ok(());
+    };
+    let Some(recorded) = value.pointer(&format!("/audit/{FIELD_SHA256}")) else {
+        return Ok(());
+    };
+    if recorded.as_str().is_some() && recorded.as_str() == field_digest(text).as_deref() {
+        return Ok(());
+    }
+    Err(syntax(
+        file,
+        line_of_key(text, "field"),
+        1,
+        format!(
+            "the map's field does not match its SHA-256 (`audit.{FIELD_SHA256}`): the file was edited or damaged; rebuild it with `pkcal calibrate`"
+        ),
+    ))
 }
 
 /// Reads a version-2 map for `machine`: its format, its kind (that of the machine), its
@@ -176,6 +225,8 @@ pub fn load_map<const M: usize>(
     machine: &AnyMachine,
 ) -> Result<Field<M>, FormatError> {
     let info = machine.info();
+    // First: an edit can also make the field malformed, and that is what to say.
+    check_field_digest(file, text)?;
     let map = MapFile::from_json(text).map_err(|e| match e {
         MapFormatError::Syntax {
             line,
@@ -295,6 +346,37 @@ mod tests {
         )
         .expect_err("v1");
         assert!(e.to_string().contains("version-1 map"), "{e}");
+    }
+
+    #[test]
+    fn an_edited_coefficient_is_refused_and_a_map_without_the_digest_still_loads() {
+        let m = delta();
+        let text = map_to_json(&m, &field(), serde_json::json!({"note": "test"}));
+        assert!(text.contains(FIELD_SHA256), "{text}");
+        let at = text.find("\"field\"").expect("field");
+        // The first digit of a number (after a space or a sign), not of a name like `r3`.
+        let k = at
+            + 1
+            + text[at..]
+                .as_bytes()
+                .windows(2)
+                .position(|w| b" -".contains(&w[0]) && w[1].is_ascii_digit())
+                .expect("a number");
+        let mut edited = text.clone();
+        let digit = if &text[k..=k] == "9" { "8" } else { "9" };
+        edited.replace_range(k..=k, digit);
+        let e = load_map::<3>("map.json", &edited, &m).expect_err("edited");
+        assert_eq!(e.line(), line_of_key(&text, "field"), "{e}");
+        assert!(e.to_string().contains("edited or damaged"), "{e}");
+        let mut value: serde_json::Value = serde_json::from_str(&text).expect("json");
+        value["audit"]
+            .as_object_mut()
+            .expect("object")
+            .remove(FIELD_SHA256);
+        let unsealed = serde_json::to_string_pretty(&value).expect("json");
+        let back: Field<3> = load_map("map.json", &unsealed, &m).expect("loads");
+        let u = SVector::<f64, 3>::new(0.5, 0.25, 0.125);
+        assert_eq!(back.error(&u), field().error(&u));
     }
 
     #[test]
