@@ -290,7 +290,7 @@ fn an_edited_coefficient_of_a_delta_map_is_refused() {
         ],
     );
     let text = std::fs::read_to_string(dir.join("map.json")).expect("map");
-    let at = text.find("\"field\"").expect("a field");
+    let at = text.find("\"coefficients\"").expect("coefficients");
     // The first digit of a number (after a space or a sign), not of a name like `r3`.
     let k = at
         + 1
@@ -302,7 +302,10 @@ fn an_edited_coefficient_of_a_delta_map_is_refused() {
     let mut edited = text.clone();
     edited.replace_range(k..=k, if &text[k..=k] == "9" { "8" } else { "9" });
     std::fs::write(dir.join("edited.json"), edited).expect("write");
-    let field_line = text[..at].matches('\n').count() + 1;
+    let field_line = text[..text.find("\"field\"").expect("a field")]
+        .matches('\n')
+        .count()
+        + 1;
     let args = [
         "compensate",
         "--machine",
