@@ -294,8 +294,7 @@ fn an_edited_coefficient_of_a_delta_map_is_refused() {
     // The first digit of a number (after a space or a sign), not of a name like `r3`.
     let k = at
         + 1
-        + text[at..]
-            .as_bytes()
+        + text.as_bytes()[at..]
             .windows(2)
             .position(|w| b" -".contains(&w[0]) && w[1].is_ascii_digit())
             .expect("a number");

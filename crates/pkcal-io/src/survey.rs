@@ -357,8 +357,7 @@ mod tests {
         // The first digit of a number (after a space or a sign), not of a name like `r3`.
         let k = at
             + 1
-            + text[at..]
-                .as_bytes()
+            + text.as_bytes()[at..]
                 .windows(2)
                 .position(|w| b" -".contains(&w[0]) && w[1].is_ascii_digit())
                 .expect("a number");

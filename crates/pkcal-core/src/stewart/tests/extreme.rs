@@ -3,7 +3,6 @@
 //! by name; never a NaN, never a panic.
 
 use super::*;
-use proptest::prelude::*;
 
 /// The real-sized geometry scaled by `s` (joints, leg range, home position).
 fn scaled(s: f64) -> Geometry {
