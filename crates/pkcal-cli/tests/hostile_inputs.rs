@@ -340,3 +340,21 @@ fn an_edited_coefficient_of_a_delta_map_is_refused() {
         ],
     );
 }
+
+#[test]
+fn a_held_orientation_beyond_180_degrees_is_refused() {
+    // Was: `workspace --orientation 1e308,0,0` printed a section of 0 mm³ (every cell out
+    // of the angle range) with exit code 0.
+    let dir = folder("orientation");
+    std::fs::write(dir.join("st.toml"), ok(&dir, &["machine", "--kind", "stewart"])).expect("write");
+    refused(
+        &dir,
+        &["workspace", "--machine", "st.toml", "--orientation", "1e308,0,0"],
+        &["--orientation: a = 1e308 is outside ±180 (degrees)"],
+    );
+    refused(
+        &dir,
+        &["workspace", "--machine", "st.toml", "--orientation", "0,0,-180.5"],
+        &["c = -180.5 is outside ±180"],
+    );
+}

@@ -285,6 +285,47 @@ mod tests {
         assert!(e.to_string().contains("(10000000 characters)"), "{e}");
     }
 
+    proptest::proptest! {
+        #[test]
+        fn any_text_is_read_or_refused_at_a_line_of_the_file(
+            lines in proptest::collection::vec("[ -~\t\r\u{feff}\u{0}é]{0,12}", 0..20),
+        ) {
+            let text = lines.join("\n");
+            match read_table("t.csv", &text, &["x", "y"], &["z"]) {
+                Ok(rows) => {
+                    for row in &rows {
+                        proptest::prop_assert!(row.line >= 1 && row.line <= lines.len());
+                        proptest::prop_assert!(row.values.iter().flatten().all(|v| v.is_finite()));
+                    }
+                }
+                Err(e) => proptest::prop_assert!(e.line() >= 1 && e.line() <= lines.len() + 1, "{e}"),
+            }
+        }
+
+        #[test]
+        fn a_bad_value_is_named_at_its_line_and_column(
+            n in 1usize..30,
+            row in 0usize..30,
+            col in 0usize..2,
+            junk in proptest::sample::select(vec!["NaN", "inf", "-inf", "1,5", "0x10", "abc", "", "1e309", "\"1\""]),
+        ) {
+            let row = row % n;
+            let body: Vec<String> = (0..n)
+                .map(|k| {
+                    let mut v = vec!["1.5".to_owned(), "-2e-3".to_owned()];
+                    if k == row {
+                        v[col] = junk.to_owned();
+                    }
+                    v.join(",")
+                })
+                .collect();
+            let text = format!("# a comment\r\ny,x\r\n{}\r\n", body.join("\r\n"));
+            let e = read_table("t.csv", &text, &["x", "y"], &[]).expect_err("refused");
+            let column = if junk.contains(',') { 1 } else { col + 1 };
+            proptest::prop_assert_eq!(at(&e), (row + 3, column), "{}", e);
+        }
+    }
+
     #[test]
     fn written_tables_read_back_exactly() {
         let text =

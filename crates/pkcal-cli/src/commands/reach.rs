@@ -158,8 +158,8 @@ fn sections<K: Kind<N, M>, const N: usize, const M: usize>(
     if angles.is_empty() && (request.orientation.is_some() || request.position.is_some()) {
         bail!("--orientation and --position are for kinds whose pose has angles; {name} has none");
     }
-    let orientation_held = hold(centre, &angles, request.orientation, "--orientation")?;
-    let position_held = hold(centre, &positions, request.position, "--position")?;
+    let orientation_held = hold(centre, &angles, request.orientation, "--orientation", MAX_ANGLE_DEG)?;
+    let position_held = hold(centre, &positions, request.position, "--position", f64::INFINITY)?;
     let mut out = Vec::new();
     if request.position.is_none() {
         out.push(plan(
@@ -182,12 +182,18 @@ fn sections<K: Kind<N, M>, const N: usize, const M: usize>(
     Ok(out)
 }
 
-/// `centre` with the coordinates of `axes` set to `values` (when given).
+/// The largest size of a held roll-pitch-yaw angle, degrees (every orientation has angles
+/// within it; 1e308° gave an empty section of 0 mm³ instead of a refusal).
+const MAX_ANGLE_DEG: f64 = 180.0;
+
+/// `centre` with the coordinates of `axes` set to `values` (when given), each finite and
+/// at most `most` in size.
 fn hold<const M: usize>(
     centre: Pose<M>,
     axes: &[(usize, &'static str)],
     values: Option<&[f64]>,
     flag: &str,
+    most: f64,
 ) -> Result<Pose<M>> {
     let mut pose = centre;
     let Some(values) = values else { return Ok(pose) };
@@ -201,6 +207,8 @@ fn hold<const M: usize>(
     );
     for ((k, n), v) in axes.iter().zip(values) {
         ensure!(v.is_finite(), "{flag}: {n} = {v} is not a finite number");
+        let shown = if v.abs() < 1e16 { v.to_string() } else { format!("{v:e}") };
+        ensure!(v.abs() <= most, "{flag}: {n} = {shown} is outside ±{most} (degrees)");
         pose[*k] = *v;
     }
     Ok(pose)

@@ -105,6 +105,8 @@ fn write_set(out: &mut String, set: &SetResult) {
         "{:<16}{:>12}{:>12}{:>12}  |{:>12}{:>12}{:>12}",
         "axis", "max", "mean", "rms", "max", "mean", "rms"
     );
+    // A column of no evaluated pose (every one failed) has no figure: a dash, not 0.
+    let cell = |v: f64, s: &ErrorSummary| if s.evaluated == 0 { "—".to_owned() } else { um(v) };
     for (x, y) in b
         .axes
         .iter()
@@ -115,12 +117,12 @@ fn write_set(out: &mut String, set: &SetResult) {
         let _ = writeln!(
             out,
             "{label:<16}{:>12}{:>12}{:>12}  |{:>12}{:>12}{:>12}",
-            um(x.max),
-            um(x.mean),
-            um(x.rms),
-            um(y.max),
-            um(y.mean),
-            um(y.rms)
+            cell(x.max, b),
+            cell(x.mean, b),
+            cell(x.rms, b),
+            cell(y.max, a),
+            cell(y.mean, a),
+            cell(y.rms, a)
         );
     }
     let _ = writeln!(
@@ -270,4 +272,32 @@ pub fn scenario_text(kind: &str) -> Result<String> {
         bail!("--kind {kind:?}: no default scenario");
     };
     Ok(pkcal_io::kind_scenario::kind_scenario_to_toml(&s))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pkcal_core::Kind;
+    use pkcal_core::mechanism::Pose;
+
+    #[test]
+    fn a_column_where_every_pose_failed_shows_dashes_not_zeros() {
+        // Was: a failed calibration printed an "after" column of 0 µm (the statistics of
+        // no pose), which reads as a perfect machine.
+        let info = <pkcal_core::LinearDelta as Kind<3, 3>>::INFO;
+        let errors = [Pose::<3>::new(0.001, -0.002, 0.003)];
+        let failed = Failures::default();
+        let set = SetResult {
+            name: "held-out".into(),
+            points: 1,
+            before: ErrorSummary::of(info, &errors, failed),
+            after: ErrorSummary::of::<3>(info, &[], failed),
+        };
+        let mut out = String::new();
+        write_set(&mut out, &set);
+        let x = out.lines().find(|l| l.starts_with("x (")).expect("the x row");
+        let (before, after) = x.split_once('|').expect("two halves");
+        assert!(!before.contains('—') && before.contains('3'), "{x}");
+        assert_eq!(after.split_whitespace().collect::<Vec<_>>(), ["—", "—", "—"], "{x}");
+    }
 }
