@@ -158,7 +158,13 @@ fn sections<K: Kind<N, M>, const N: usize, const M: usize>(
     if angles.is_empty() && (request.orientation.is_some() || request.position.is_some()) {
         bail!("--orientation and --position are for kinds whose pose has angles; {name} has none");
     }
-    let orientation_held = hold(centre, &angles, request.orientation, "--orientation", MAX_ANGLE_DEG)?;
+    let orientation_held = hold(
+        centre,
+        &angles,
+        request.orientation,
+        "--orientation",
+        MAX_ANGLE_DEG,
+    )?;
     let position_held = hold(centre, &positions, request.position, "--position", f64::INFINITY)?;
     let mut out = Vec::new();
     if request.position.is_none() {
@@ -207,8 +213,15 @@ fn hold<const M: usize>(
     );
     for ((k, n), v) in axes.iter().zip(values) {
         ensure!(v.is_finite(), "{flag}: {n} = {v} is not a finite number");
-        let shown = if v.abs() < 1e16 { v.to_string() } else { format!("{v:e}") };
-        ensure!(v.abs() <= most, "{flag}: {n} = {shown} is outside ±{most} (degrees)");
+        let shown = if v.abs() < 1e16 {
+            v.to_string()
+        } else {
+            format!("{v:e}")
+        };
+        ensure!(
+            v.abs() <= most,
+            "{flag}: {n} = {shown} is outside ±{most} (degrees)"
+        );
         pose[*k] = *v;
     }
     Ok(pose)

@@ -278,7 +278,7 @@ pub fn scenario_text(kind: &str) -> Result<String> {
 mod tests {
     use super::*;
     use pkcal_core::Kind;
-    use pkcal_core::mechanism::Pose;
+    use pkcal_core::Pose;
 
     #[test]
     fn a_column_where_every_pose_failed_shows_dashes_not_zeros() {
@@ -297,7 +297,15 @@ mod tests {
         write_set(&mut out, &set);
         let x = out.lines().find(|l| l.starts_with("x (")).expect("the x row");
         let (before, after) = x.split_once('|').expect("two halves");
-        assert!(!before.contains('—') && before.contains('3'), "{x}");
-        assert_eq!(after.split_whitespace().collect::<Vec<_>>(), ["—", "—", "—"], "{x}");
+        assert_eq!(
+            before.split_whitespace().skip(2).collect::<Vec<_>>(),
+            ["1.0000", "1.0000", "1.0000"],
+            "{x}"
+        );
+        assert_eq!(
+            after.split_whitespace().collect::<Vec<_>>(),
+            ["—", "—", "—"],
+            "{x}"
+        );
     }
 }
