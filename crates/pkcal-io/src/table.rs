@@ -312,7 +312,7 @@ mod tests {
             let row = row % n;
             let body: Vec<String> = (0..n)
                 .map(|k| {
-                    let mut v = vec!["1.5".to_owned(), "-2e-3".to_owned()];
+                    let mut v = ["1.5".to_owned(), "-2e-3".to_owned()];
                     if k == row {
                         v[col] = junk.to_owned();
                     }
