@@ -358,3 +358,32 @@ fn a_held_orientation_beyond_180_degrees_is_refused() {
         &["c = -180.5 is outside ±180"],
     );
 }
+
+#[test]
+fn a_path_tolerance_below_a_picometre_is_a_usage_error() {
+    // Was: `--tolerance-um 1e-300` ran 30 halvings, then failed naming the tolerance in
+    // 300 digits and a deviation of "0.0000 µm".
+    let dir = folder("tolerance");
+    std::fs::write(dir.join("path.csv"), "x,y\n250,300\n350,300\n").expect("write");
+    let o = pkcal(
+        &dir,
+        &[
+            "compensate",
+            "--path",
+            "path.csv",
+            "--map",
+            "none.json",
+            "--tolerance-um",
+            "1e-300",
+            "-o",
+            "c.csv",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("'1e-300' for '--tolerance-um <T>': must be at least 1e-6 µm (1 pm)"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!dir.join("c.csv").exists());
+}

@@ -174,11 +174,20 @@ pub fn noise_um(text: &str) -> Result<f64, String> {
     Ok(v)
 }
 
-/// A length that must be above zero (`--tolerance-um`, `--spec-um`), µm.
+/// The smallest `--tolerance-um` or `--spec-um`, µm (1 pm): a 100 mm path of the paper's
+/// machine splits to it in about 600 pieces, while far below it the deviation no longer
+/// resolves (1e-300 µm ran 30 halvings and failed "deviating by 0.0000 µm").
+pub const MIN_LENGTH_UM: f64 = 1e-6;
+
+/// A length that must be above zero (`--tolerance-um`, `--spec-um`), µm: at least
+/// [`MIN_LENGTH_UM`].
 pub fn positive_um(text: &str) -> Result<f64, String> {
     let v = number(text)?;
     if !(v > 0.0) {
         return Err("must be above 0 µm".to_owned());
+    }
+    if v < MIN_LENGTH_UM {
+        return Err(format!("must be at least {MIN_LENGTH_UM:e} µm (1 pm)"));
     }
     Ok(v)
 }
