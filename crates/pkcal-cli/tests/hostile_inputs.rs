@@ -387,3 +387,21 @@ fn a_path_tolerance_below_a_picometre_is_a_usage_error() {
     );
     assert!(!dir.join("c.csv").exists());
 }
+
+#[test]
+fn a_margin_of_hundreds_of_digits_is_a_usage_error() {
+    // Was: "no pose of the plan lies inside the workspace (margin 1000…000 mm)", 309 digits.
+    let dir = folder("margin");
+    let o = pkcal(
+        &dir,
+        &["plan", "--grid", "5x5", "--margin", "1e308", "-o", "p.csv"],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("'1e308' for '--margin <MM>': must be within ±1e6 mm"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(stderr(&o).len() < 300, "{}", stderr(&o));
+    assert!(!dir.join("p.csv").exists());
+}

@@ -192,9 +192,18 @@ pub fn positive_um(text: &str) -> Result<f64, String> {
     Ok(v)
 }
 
-/// A finite length in mm (`--margin`).
+/// The largest size of a `--margin`, mm (1 km, beyond every workspace: 1e308 was
+/// echoed in 309 digits).
+pub const MAX_MARGIN_MM: f64 = 1e6;
+
+/// A finite length in mm (`--margin`), at most [`MAX_MARGIN_MM`] in size (its sign is the
+/// command's to judge).
 pub fn finite_mm(text: &str) -> Result<f64, String> {
-    number(text)
+    let v = number(text)?;
+    if v.abs() > MAX_MARGIN_MM {
+        return Err(format!("must be within ±{MAX_MARGIN_MM:e} mm"));
+    }
+    Ok(v)
 }
 
 #[cfg(test)]
