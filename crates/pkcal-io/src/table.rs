@@ -115,7 +115,10 @@ impl Columns<'_> {
                     file,
                     header_line,
                     col + 1,
-                    format!("unknown column `{name}` in the header; expected `{expected}`"),
+                    format!(
+                        "unknown column `{}` in the header; expected `{expected}`",
+                        crate::excerpt(name)
+                    ),
                 ));
             };
             if self.index[k].is_some() {
@@ -123,7 +126,7 @@ impl Columns<'_> {
                     file,
                     header_line,
                     col + 1,
-                    format!("column `{name}` appears twice in the header"),
+                    format!("column `{}` appears twice in the header", crate::excerpt(name)),
                 ));
             }
             self.index[k] = Some(col);
@@ -168,15 +171,21 @@ impl Columns<'_> {
 
 /// The finite number `raw` of column `name` (0-based `col`) on line `line`.
 fn number(file: &str, line: usize, col: usize, name: &str, raw: &str) -> Result<f64, FormatError> {
-    let value: f64 = raw
-        .parse()
-        .map_err(|_| syntax(file, line, col + 1, format!("`{name}` = `{raw}` is not a number")))?;
+    let shown = crate::excerpt(raw);
+    let value: f64 = raw.parse().map_err(|_| {
+        syntax(
+            file,
+            line,
+            col + 1,
+            format!("`{name}` = `{shown}` is not a number"),
+        )
+    })?;
     if !value.is_finite() {
         return Err(syntax(
             file,
             line,
             col + 1,
-            format!("`{name}` = {raw} is not a finite number"),
+            format!("`{name}` = {shown} is not a finite number"),
         ));
     }
     Ok(value)
@@ -269,6 +278,52 @@ mod tests {
         assert_eq!(at(&err("x,y\ninf,1\n")), (2, 1));
         assert_eq!(at(&err("x,y\n1,2,3\n")), (2, 1));
         assert!(err("x,x\n1,2\n").to_string().contains("twice"));
+        let long = format!("x,y\n1,{}\n", "9".repeat(10_000_000));
+        let e = err(&long);
+        assert_eq!(at(&e), (2, 2));
+        assert!(e.to_string().len() < 200, "{}", &e.to_string()[..200]);
+        assert!(e.to_string().contains("(10000000 characters)"), "{e}");
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn any_text_is_read_or_refused_at_a_line_of_the_file(
+            lines in proptest::collection::vec("[ -~\t\r\u{feff}\u{0}é]{0,12}", 0..20),
+        ) {
+            let text = lines.join("\n");
+            match read_table("t.csv", &text, &["x", "y"], &["z"]) {
+                Ok(rows) => {
+                    for row in &rows {
+                        proptest::prop_assert!(row.line >= 1 && row.line <= lines.len());
+                        proptest::prop_assert!(row.values.iter().flatten().all(|v| v.is_finite()));
+                    }
+                }
+                Err(e) => proptest::prop_assert!(e.line() >= 1 && e.line() <= lines.len() + 1, "{e}"),
+            }
+        }
+
+        #[test]
+        fn a_bad_value_is_named_at_its_line_and_column(
+            n in 1usize..30,
+            row in 0usize..30,
+            col in 0usize..2,
+            junk in proptest::sample::select(vec!["NaN", "inf", "-inf", "1,5", "0x10", "abc", "", "1e309", "\"1\""]),
+        ) {
+            let row = row % n;
+            let body: Vec<String> = (0..n)
+                .map(|k| {
+                    let mut v = ["1.5".to_owned(), "-2e-3".to_owned()];
+                    if k == row {
+                        v[col] = junk.to_owned();
+                    }
+                    v.join(",")
+                })
+                .collect();
+            let text = format!("# a comment\r\ny,x\r\n{}\r\n", body.join("\r\n"));
+            let e = read_table("t.csv", &text, &["x", "y"], &[]).expect_err("refused");
+            let column = if junk.contains(',') { 1 } else { col + 1 };
+            proptest::prop_assert_eq!(at(&e), (row + 3, column), "{}", e);
+        }
     }
 
     #[test]

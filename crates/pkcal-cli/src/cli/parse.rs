@@ -174,18 +174,36 @@ pub fn noise_um(text: &str) -> Result<f64, String> {
     Ok(v)
 }
 
-/// A length that must be above zero (`--tolerance-um`, `--spec-um`), µm.
+/// The smallest `--tolerance-um` or `--spec-um`, µm (1 pm): a 100 mm path of the paper's
+/// machine splits to it in about 600 pieces, while far below it the deviation no longer
+/// resolves (1e-300 µm ran 30 halvings and failed "deviating by 0.0000 µm").
+pub const MIN_LENGTH_UM: f64 = 1e-6;
+
+/// A length that must be above zero (`--tolerance-um`, `--spec-um`), µm: at least
+/// [`MIN_LENGTH_UM`].
 pub fn positive_um(text: &str) -> Result<f64, String> {
     let v = number(text)?;
     if !(v > 0.0) {
         return Err("must be above 0 µm".to_owned());
     }
+    if v < MIN_LENGTH_UM {
+        return Err(format!("must be at least {MIN_LENGTH_UM:e} µm (1 pm)"));
+    }
     Ok(v)
 }
 
-/// A finite length in mm (`--margin`).
+/// The largest size of a `--margin`, mm (1 km, beyond every workspace: 1e308 was
+/// echoed in 309 digits).
+pub const MAX_MARGIN_MM: f64 = 1e6;
+
+/// A finite length in mm (`--margin`), at most [`MAX_MARGIN_MM`] in size (its sign is the
+/// command's to judge).
 pub fn finite_mm(text: &str) -> Result<f64, String> {
-    number(text)
+    let v = number(text)?;
+    if v.abs() > MAX_MARGIN_MM {
+        return Err(format!("must be within ±{MAX_MARGIN_MM:e} mm"));
+    }
+    Ok(v)
 }
 
 #[cfg(test)]
