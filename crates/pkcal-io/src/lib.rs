@@ -15,6 +15,8 @@
 mod error;
 #[cfg(feature = "calib")]
 pub mod frame;
+#[cfg(all(feature = "sim", feature = "calib"))]
+pub mod ident_options;
 pub mod input;
 #[cfg(feature = "sim")]
 pub mod kind_scenario;

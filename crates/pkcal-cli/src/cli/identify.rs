@@ -65,6 +65,17 @@ pub struct IdentifyArgs {
     /// Parameters to keep at their start values (comma-separated names).
     #[arg(long, value_name = "LIST")]
     pub fix: Option<String>,
+    /// Enforced bounds, in each parameter's unit: `NAME=MIN:MAX`, comma-separated (e.g.
+    /// `arm_a=-0.5:0.5,scale_b=-0.005:0.005`). Not for the scissor.
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+    pub bounds: Option<String>,
+    /// A prior σ per parameter from a tolerance file (as `montecarlo --tolerances`:
+    /// `[tolerances]` with `NAME = { normal = σ }` or `{ uniform = h }`, σ = h/√3): a
+    /// regularised fit that moves each listed parameter only as far as the data and its
+    /// prior agree; a tolerance of 0 holds it. Unlisted parameters get no prior. Not for
+    /// the scissor.
+    #[arg(long, value_name = "FILE")]
+    pub tolerances: Option<PathBuf>,
     /// `l2` (least squares) or `huber` (robust to gross errors).
     #[arg(long, default_value = "l2", value_parser = ["l2", "huber"], conflicts_with = "analyze")]
     pub loss: String,

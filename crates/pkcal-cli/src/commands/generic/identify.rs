@@ -10,6 +10,7 @@ use pkcal_calib::ident::{
     weighted_jacobian,
 };
 use pkcal_core::{AnyMachine, Kind, with_machine};
+use pkcal_io::ident_options::{parse_bounds, tolerance_priors};
 use pkcal_io::machine_file::any_machine_to_toml;
 use pkcal_io::samples::parse_pose_set;
 use pkcal_io::survey::with_kind_hint;
@@ -40,15 +41,34 @@ pub fn identify(args: &IdentifyArgs, machine: &AnyMachine) -> Result<()> {
     if args.weights == "klipper" {
         return super::klipper_weights::identify(args, machine);
     }
-    let options = IdentOptions {
+    let mut options = IdentOptions {
         free: (args.params.trim() != "all").then(|| list(&args.params)),
         fix: args.fix.as_deref().map(list).unwrap_or_default(),
         ..IdentOptions::default()
     };
+    bounds_and_priors(args, machine.info(), &mut options)?;
     if args.frame {
         return super::frame::identify(args, machine, &options);
     }
     with_machine!(machine, m => identify_kind(args, machine, m, &options))
+}
+
+/// `--bounds` and `--tolerances` (prior σ per parameter; a tolerance of 0 holds it) into
+/// `options`.
+fn bounds_and_priors(
+    args: &IdentifyArgs,
+    kind: &pkcal_core::KindInfo,
+    options: &mut IdentOptions,
+) -> Result<()> {
+    if let Some(text) = &args.bounds {
+        options.bounds = parse_bounds(text, kind).map_err(anyhow::Error::msg)?;
+    }
+    if let Some(path) = &args.tolerances {
+        let from_file = tolerance_priors(&path.display().to_string(), &read_text(path)?, kind)?;
+        options.priors = from_file.priors;
+        options.fix.extend(from_file.fixed);
+    }
+    Ok(())
 }
 
 pub(super) fn ident_error<const N: usize, const M: usize>(
@@ -105,7 +125,9 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
         return analyze(path, m, options, args.json.json);
     }
     let inputs = input_paths(args);
-    let output = checked_output(args, &inputs)?;
+    let mut read: Vec<&Path> = inputs.clone();
+    read.extend(args.tolerances.as_deref());
+    let output = checked_output(args, &read)?;
     let sigmas = Sigmas::of(args)?;
     let mut loaded = load(
         m,

@@ -41,6 +41,8 @@ fn refuse_options(args: &IdentifyArgs) -> Result<()> {
     let changed = [
         (args.params.trim() != "all", "--params"),
         (args.fix.is_some(), "--fix"),
+        (args.bounds.is_some(), "--bounds"),
+        (args.tolerances.is_some(), "--tolerances"),
         (args.frame, "--frame"),
         (args.loss != "l2", "--loss huber"),
         (args.drop_outliers, "--drop-outliers"),

@@ -84,6 +84,10 @@ pub fn identify_cmd(args: &IdentifyArgs) -> Result<()> {
 /// Refuses the flags that only the linear delta and the Stewart platform take.
 fn refuse_other_kinds_flags(args: &IdentifyArgs) -> Result<()> {
     anyhow::ensure!(
+        args.bounds.is_none() && args.tolerances.is_none(),
+        "`pkcal identify --bounds` and `--tolerances` are for the linear delta and the Stewart platform; the scissor-2015 identification takes --params and --fix"
+    );
+    anyhow::ensure!(
         args.residuals == "pose",
         "`pkcal identify --residuals ik` is for the linear delta and the Stewart platform; the scissor-2015 identification compares poses"
     );
