@@ -6,7 +6,7 @@
 //! Every row equals the scalar call bit for bit, and a failure names the lowest failing
 //! row.
 
-use numpy::ndarray::ArrayView2;
+use numpy::ndarray::{ArrayView2, Axis, Slice};
 use pkcal_core::batch::CHUNK;
 use pkcal_core::nalgebra::SVector;
 use pkcal_core::{KinematicsError, Mechanism};
@@ -121,7 +121,17 @@ fn run_on<Mech: RealInverse<N, M>, const N: usize, const M: usize>(
     }
     let (width, _) = output_width(machine, op);
     let row = |k: usize, o: &mut [f64]| one_row(mech, &names, op, options.check, input, k, o);
-    rows(out, width, options.nan, row)
+    if !options.nan {
+        return rows(out, width, row);
+    }
+    // errors="nan": each chunk through the same kernel first; only a chunk where a row
+    // fails goes row by row (the same values either way, bit for bit).
+    let chunk_kernel = |c: usize, o: &mut [f64]| {
+        let first = c * CHUNK;
+        let sub = input.slice_axis(Axis(0), Slice::from(first..first + o.len() / width));
+        kernel_path(mech, op, &sub, options.check, o)
+    };
+    nan_rows(out, width, chunk_kernel, row).map(Some)
 }
 
 /// The fast path of `forward` (the mechanism's batch kernel on rows, after the CLI's checks
@@ -172,7 +182,11 @@ fn forward_rows<Mech: Mechanism<N, M>, const N: usize, const M: usize>(
     };
     rows.par_chunks(CHUNK * N)
         .zip(out.par_chunks_mut(CHUNK * M))
-        .all(|(ins, outs)| (!check || mech.admits_command_rows(ins)) && mech.forward_rows(ins, outs).is_ok())
+        .all(|(ins, outs)| {
+            (!check || mech.admits_command_rows(ins))
+                && mech.forward_rows(ins, outs).is_ok()
+                && outs.iter().all(|x| x.is_finite())
+        })
 }
 
 /// `f` on every row of `input` (I values) into `out` (O values a row), over rayon's
@@ -182,7 +196,11 @@ fn fill<const I: usize, const O: usize>(
     out: &mut [f64],
     f: impl Fn(&SVector<f64, I>) -> Option<SVector<f64, O>> + Sync,
 ) -> bool {
-    let one = |v: &SVector<f64, I>, o: &mut [f64]| f(v).map(|w| o.copy_from_slice(w.as_slice())).is_some();
+    let one = |v: &SVector<f64, I>, o: &mut [f64]| {
+        f(v).filter(|w| w.iter().all(|x| x.is_finite()))
+            .map(|w| o.copy_from_slice(w.as_slice()))
+            .is_some()
+    };
     if let Some(rows) = input.as_slice() {
         return rows
             .par_chunks(CHUNK * I.max(1))
@@ -244,9 +262,44 @@ impl Names {
         } else {
             ("command", &self.command)
         };
-        let numbers: Vec<String> = values.iter().map(ToString::to_string).collect();
-        format!("{what} ({}) = ({})", axes.join(", "), numbers.join(", "))
+        format!("{what} ({}) = ({})", axes.join(", "), numbers(values))
     }
+}
+
+/// A number for a message: as Rust prints it (the shortest text that reads back the same
+/// value) where that is short, in exponent form below 1e-4 and from 1e16 on (1e308 is
+/// `1e308`, not 309 digits; 1e-320 is `1e-320`, not 320 zeros).
+#[must_use]
+pub fn number(v: f64) -> String {
+    let size = v.abs();
+    if v == 0.0 || !v.is_finite() || (1e-4..1e16).contains(&size) {
+        v.to_string()
+    } else {
+        format!("{v:e}")
+    }
+}
+
+fn numbers(values: &[f64]) -> String {
+    values.iter().map(|v| number(*v)).collect::<Vec<_>>().join(", ")
+}
+
+/// Refuses a row whose result is not finite (a bare formula, `check=False`, far outside
+/// the workspace): never an inf or NaN returned as a value.
+fn finite_result(names: &Names, op: Op, out: &[f64]) -> Result<(), String> {
+    if out.iter().all(|v| v.is_finite()) {
+        return Ok(());
+    }
+    let what = match op {
+        Op::IdealInverse | Op::Inverse => names.describe(false, out),
+        Op::IdealForward | Op::Forward => {
+            let axes = names.pose.join(", ");
+            format!("pose ({axes}) = ({})", numbers(out))
+        }
+        Op::IdealJacobian | Op::Jacobian | Op::ParamJacobian => "Jacobian".to_owned(),
+    };
+    Err(format!(
+        "the {what} is not finite: the formula has no usable result there (check=True refuses such inputs by the workspace limits)"
+    ))
 }
 
 fn row_vector<const K: usize>(input: &ArrayView2<'_, f64>, k: usize) -> SVector<f64, K> {
@@ -260,8 +313,26 @@ fn fail(row: usize, message: String) -> Failure {
     }
 }
 
-/// Computes one row into `out` (width values), with the CLI's checks when `check`.
+/// Computes one row into `out` (width values), with the CLI's checks when `check`, and
+/// refuses a result that is not finite.
 fn one_row<Mech: RealInverse<N, M>, const N: usize, const M: usize>(
+    mech: &Mech,
+    names: &Names,
+    op: Op,
+    check: bool,
+    input: ArrayView2<'_, f64>,
+    k: usize,
+    out: &mut [f64],
+) -> Result<(), Failure> {
+    compute_row(mech, names, op, check, input, k, out)?;
+    finite_result(names, op, out).map_err(|m| {
+        let poses = op.takes_poses();
+        fail(k, format!("{}: {m}", names.describe(poses, &input.row(k).to_vec())))
+    })
+}
+
+/// Computes one row into `out` (width values), with the CLI's checks when `check`.
+fn compute_row<Mech: RealInverse<N, M>, const N: usize, const M: usize>(
     mech: &Mech,
     names: &Names,
     op: Op,
@@ -348,33 +419,45 @@ fn row_major<R: pkcal_core::nalgebra::Dim, C: pkcal_core::nalgebra::Dim, S>(
 }
 
 /// Computes every row with `f` into `values` (over rayon's threads in chunks of [`CHUNK`]
-/// rows): the lowest failing row, or with `nan` NaN rows and the mask.
+/// rows); the lowest failing row.
 fn rows(
     values: &mut [f64],
     width: usize,
-    nan: bool,
     f: impl Fn(usize, &mut [f64]) -> Result<(), Failure> + Sync,
 ) -> Result<Option<Vec<bool>>, Failure> {
     let step = CHUNK * width.max(1);
-    if !nan {
-        let results: Vec<Result<(), Failure>> = values
-            .par_chunks_mut(step)
-            .enumerate()
-            .map(|(c, chunk)| {
-                chunk
-                    .chunks_mut(width)
-                    .enumerate()
-                    .try_for_each(|(i, out)| f(c * CHUNK + i, out))
-            })
-            .collect();
-        return results.into_iter().collect::<Result<(), _>>().map(|()| None);
-    }
+    let results: Vec<Result<(), Failure>> = values
+        .par_chunks_mut(step)
+        .enumerate()
+        .map(|(c, chunk)| {
+            chunk
+                .chunks_mut(width)
+                .enumerate()
+                .try_for_each(|(i, out)| f(c * CHUNK + i, out))
+        })
+        .collect();
+    results.into_iter().collect::<Result<(), _>>().map(|()| None)
+}
+
+/// errors="nan": every chunk of [`CHUNK`] rows through `kernel` (chunk index, its output;
+/// `false` where a row fails), and a chunk it refuses row by row with `f`: NaN rows and
+/// the mask.
+fn nan_rows(
+    values: &mut [f64],
+    width: usize,
+    kernel: impl Fn(usize, &mut [f64]) -> bool + Sync,
+    f: impl Fn(usize, &mut [f64]) -> Result<(), Failure> + Sync,
+) -> Result<Vec<bool>, Failure> {
+    let step = CHUNK * width.max(1);
     let mut ok = vec![true; values.len() / width.max(1)];
     values
         .par_chunks_mut(step)
         .zip(ok.par_chunks_mut(CHUNK))
         .enumerate()
         .for_each(|(c, (chunk, flags))| {
+            if kernel(c, chunk) {
+                return;
+            }
             for (i, (out, flag)) in chunk.chunks_mut(width).zip(flags.iter_mut()).enumerate() {
                 if f(c * CHUNK + i, out).is_err() {
                     out.fill(f64::NAN);
@@ -382,5 +465,5 @@ fn rows(
                 }
             }
         });
-    Ok(Some(ok))
+    Ok(ok)
 }

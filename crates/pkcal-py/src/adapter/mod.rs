@@ -11,6 +11,7 @@
 //! plans and instrument are the scissor paper's (`sim`) and pkcal-sim's generic ones for
 //! every kind (`kind_sim`).
 
+pub mod files;
 pub mod identify;
 pub mod kind_sim;
 pub mod kinematics;
@@ -21,6 +22,7 @@ pub mod nd_maps;
 pub mod nd_robust;
 pub mod sim;
 
+pub use files::{read_text, write_atomic};
 use pkcal_core::{AnyMachine, LinearDelta, Scissor, Stewart};
 
 /// A machine of one of the registered kinds (`pkcal_core::KINDS`), with its error
@@ -137,50 +139,6 @@ pub fn canonical_kind(kind: &str) -> Result<&'static str, Failure> {
     pkcal_core::find_kind(kind)
         .map(|info| info.name)
         .map_err(|e| Failure::Argument(e.to_string()))
-}
-
-/// Reads a text file as the CLI does (UTF-8, a byte-order mark ignored).
-///
-/// # Errors
-/// [`Failure::Io`] naming the file.
-pub fn read_text(path: &str) -> Result<String, Failure> {
-    let bytes = std::fs::read(path).map_err(|e| Failure::Io(format!("cannot read {path}: {e}")))?;
-    let text = String::from_utf8(bytes).map_err(|e| Failure::Io(format!("{path} is not UTF-8 text: {e}")))?;
-    Ok(text.strip_prefix('\u{feff}').map(str::to_owned).unwrap_or(text))
-}
-
-/// Writes a file atomically (a synced temporary file renamed over the target), refusing to
-/// replace an existing file unless `overwrite`.
-///
-/// # Errors
-/// [`Failure::Io`] naming the file.
-pub fn write_atomic(path: &str, contents: &[u8], overwrite: bool) -> Result<(), Failure> {
-    use std::io::Write as _;
-    let target = std::path::Path::new(path);
-    if target.exists() && !overwrite {
-        return Err(Failure::Io(format!(
-            "{path} exists already: pass overwrite=True to replace it"
-        )));
-    }
-    let io = |what: &str, e: std::io::Error| Failure::Io(format!("cannot {what} {path}: {e}"));
-    let dir = target.parent().filter(|p| !p.as_os_str().is_empty());
-    let name = target
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir
-        .unwrap_or(std::path::Path::new("."))
-        .join(format!(".{name}.tmp-{}", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp).map_err(|e| io("create a temporary file for", e))?;
-        f.write_all(contents).map_err(|e| io("write", e))?;
-        f.sync_all().map_err(|e| io("sync", e))?;
-        std::fs::rename(&tmp, target).map_err(|e| io("rename onto", e))
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
 }
 
 /// An error with its causes, one line, as the CLI prints it (`error: a: b: c`).
