@@ -4,7 +4,7 @@
 use numpy::PyArrayMethods;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBool, PyDict};
 
 use crate::adapter::kinematics::{Op, Options, output_width, run_into};
 use crate::adapter::machine::{Value, default_machine, from_keywords, from_toml};
@@ -65,15 +65,44 @@ pub fn source_text(obj: &Bound<'_, PyAny>) -> PyResult<(String, String)> {
     Ok((path.clone(), read_text(&path).py_err(py)?))
 }
 
+/// A number given for `what`: a float or an int (NumPy's too), never a bool (True is not
+/// 1 mm) nor a string.
+///
+/// # Errors
+/// `TypeError` naming `what`, the type given and what is expected (`unit`).
+pub fn number_of(what: &str, value: &Bound<'_, PyAny>, unit: &str) -> PyResult<f64> {
+    let refused = || -> PyResult<PyErr> {
+        Ok(PyTypeError::new_err(format!(
+            "{what}: expected a number ({unit}), got {}",
+            value.get_type().name()?
+        )))
+    };
+    let type_name = value.get_type().name()?;
+    if value.cast::<PyBool>().is_ok() || type_name == "bool" || type_name == "bool_" {
+        return Err(refused()?);
+    }
+    match value.extract::<f64>() {
+        Ok(v) => Ok(v),
+        Err(_) => Err(refused()?),
+    }
+}
+
 fn geometry_value(key: &str, value: &Bound<'_, PyAny>) -> PyResult<Value> {
+    let what = format!("geometry key `{key}`");
+    let wrong = || PyTypeError::new_err(format!("{what}: expected a number or a list of numbers (mm)"));
+    if value.cast::<PyBool>().is_ok() {
+        return Err(wrong());
+    }
     if let Ok(v) = value.extract::<f64>() {
         return Ok(Value::Number(v));
     }
-    value.extract::<Vec<f64>>().map(Value::List).map_err(|_| {
-        PyTypeError::new_err(format!(
-            "geometry key `{key}`: expected a number or a list of numbers (mm)"
-        ))
-    })
+    let items: Vec<Bound<'_, PyAny>> = value.extract().map_err(|_| wrong())?;
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, v)| number_of(&format!("{what}[{i}]"), v, "mm"))
+        .collect::<PyResult<_>>()
+        .map(Value::List)
 }
 
 fn errors_of(errors: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<(String, f64)>> {
@@ -84,9 +113,7 @@ fn errors_of(errors: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<(String, f64)>>
         .iter()
         .map(|(k, v)| {
             let key: String = k.extract()?;
-            let value = v
-                .extract::<f64>()
-                .map_err(|_| PyTypeError::new_err(format!("errors[{key:?}]: expected a number")))?;
+            let value = number_of(&format!("errors[{key:?}]"), &v, "mm, rad or dimensionless")?;
             Ok((key, value))
         })
         .collect()
@@ -94,7 +121,9 @@ fn errors_of(errors: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<(String, f64)>>
 
 fn set_params(names: &[&str], values: &mut [f64], d: &Bound<'_, PyDict>) -> PyResult<()> {
     for (k, v) in d.iter() {
-        set_param(names, values, k.extract()?, v.extract()?)?;
+        let key: String = k.extract()?;
+        let value = number_of(&format!("params[{key:?}]"), &v, "mm, rad or dimensionless")?;
+        set_param(names, values, key, value)?;
     }
     Ok(())
 }
@@ -263,9 +292,17 @@ impl PyMachine {
             if let Ok(d) = p.cast::<PyDict>() {
                 set_params(&names, &mut values, d)?;
             } else {
-                let all: Vec<f64> = p.extract().map_err(|_| {
+                let items: Vec<Bound<'_, PyAny>> = p.extract().map_err(|_| {
                     PyTypeError::new_err("params: expected a dict name → value or a sequence of numbers")
                 })?;
+                let all = items
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| {
+                        let name = names.get(i).copied().unwrap_or("?");
+                        number_of(&format!("params[{i}] ({name})"), v, "mm, rad or dimensionless")
+                    })
+                    .collect::<PyResult<Vec<f64>>>()?;
                 if all.len() != names.len() {
                     return Err(PyValueError::new_err(format!(
                         "params: {} values given, the {} mechanism has {} error parameters ({})",

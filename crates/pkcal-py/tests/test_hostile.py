@@ -190,9 +190,10 @@ def test_huge_and_subnormal_numbers_are_written_short_in_messages(kind):
     with pytest.raises(pkcal.KinematicsError) as e:
         m.ideal_inverse(np.full((1, width), 1e308))
     assert f"target ({', '.join(m.pose_axes)}) = ({', '.join(['1e308'] * width)})" in str(e.value)
+    n = len(m.command_axes)
     with pytest.raises(pkcal.KinematicsError) as e:
-        m.forward(np.full((1, len(m.command_axes)), 1e-320))
-    assert f"= ({', '.join(['1e-320'] * len(m.command_axes))})" in str(e.value)
+        m.forward([[1e-320] + [1e308] * (n - 1)])
+    assert f"= ({', '.join(['1e-320'] + ['1e308'] * (n - 1))})" in str(e.value)
 
 
 BARE_OUTSIDE = [  # check=False far outside the workspace: formulas that gave inf silently
@@ -239,10 +240,15 @@ def test_errors_nan_equals_errors_raise_bit_for_bit(kind, op, check):
     real, rows = kind_rows(kind, n, op, seed=5)
     f = getattr(real, op)
     values, ok = f(rows, check=check, errors="nan")
-    assert ok.all()
-    assert np.array_equal(values, f(rows, check=check), equal_nan=False)
+    assert ok.mean() > 0.9  # the real machine may leave a few targets at the edge
+    if not ok.all():  # raise names the first of them
+        with pytest.raises(pkcal.KinematicsError) as e:
+            f(rows, check=check)
+        assert e.value.row == np.flatnonzero(~ok)[0]
+        assert np.isnan(values[~ok]).all()
+    assert np.array_equal(values[ok], f(rows[ok], check=check), equal_nan=False)
     strided = np.repeat(rows, 2, axis=0)[::2]
-    assert np.array_equal(f(strided, check=check, errors="nan")[0], values)
+    assert np.array_equal(f(strided, check=check, errors="nan")[0], values, equal_nan=True)
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -278,3 +284,40 @@ def test_threads_calling_at_once_get_the_serial_results(kind):
     for k, r in enumerate(results):
         got = r[0] if k % 2 else r
         assert np.array_equal(got, serial)
+
+
+def test_a_bool_is_not_a_number_of_mm():
+    with pytest.raises(TypeError, match=r"geometry key `link_length`: expected a number or a list"):
+        pkcal.Machine("scissor", link_length=True)
+    with pytest.raises(TypeError, match=r"geometry key `stroke`\[1\]: expected a number \(mm\), got bool"):
+        pkcal.Machine("scissor", stroke=[0.0, True])
+    with pytest.raises(TypeError, match=r"errors\[\"e1\"\]: expected a number .*, got bool"):
+        pkcal.Machine("scissor", errors={"e1": True})
+    m = pkcal.Machine("linear-delta")
+    with pytest.raises(TypeError, match=r"params\[\"arm_a\"\]: expected a number .*, got bool"):
+        m.with_params(arm_a=np.True_)
+    with pytest.raises(TypeError, match=r"params\[\"radius_a\"\]: expected a number .*, got str"):
+        m.with_params({"radius_a": "1"})
+    with pytest.raises(TypeError, match=r"params\[2\] \(radius_c\): expected a number .*, got str"):
+        m.with_params([0.0, 0.0, "x"] + [0.0] * (len(m.param_names) - 3))
+    assert m.with_params(np.zeros(len(m.param_names))) == m  # NumPy numbers still count
+    assert pkcal.Machine("scissor", link_length=np.float64(200), stroke=np.array([0.0, 600.0]))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_plans_and_measurements_too_large_to_hold_are_refused_before_allocating(kind):
+    m = pkcal.Machine(kind)
+    sides = 2 if kind == "scissor-2015" else 3
+    code = (
+        "import pkcal\nm = pkcal.Machine(%r)\n"
+        "for call in [lambda: pkcal.plan(m, grid=(10**6,) * %d), lambda: pkcal.plan(m, random=10**12),\n"
+        "             lambda: pkcal.measure(m, m.ideal_inverse(pkcal.plan(m, random=5, seed=1)), repeats=10**9)]:\n"
+        "    try:\n        call()\n        print('no exception')\n"
+        "    except BaseException as e:\n        print(type(e).__name__, e)\n"
+    ) % (kind, sides)
+    lines = run_child(code, timeout=60).splitlines()
+    assert lines[0] == f"ValueError grid=({', '.join(['1000000'] * sides)}): at most 1000 per side and 1000000 poses in all"
+    assert lines[1] == "ValueError random=1000000000000: at most 10000000 poses"
+    assert lines[2].startswith("ValueError repeats=1000000000: 5 commands read 1000000000 times make more than")
+    with pytest.raises(ValueError, match=r"\(margin 1e308 mm\)"):
+        pkcal.plan(m, random=5, margin=1e308)

@@ -18,6 +18,12 @@ use super::{Failure, Machine, chain, finite, with_mechanism};
 pub const MAX_GRID_SIDE: usize = 1000;
 /// The most poses of a grid plan.
 pub const MAX_POSES: usize = 1_000_000;
+/// The most readings of one `measure` call (commands × repeats): more would be refused
+/// only when the memory runs out, which aborts the interpreter.
+pub const MAX_READINGS: usize = 100_000_000;
+/// The most poses of a random plan (as the most points of a scenario's path): more would
+/// be refused only when the memory runs out, which aborts the interpreter.
+pub const MAX_RANDOM_POSES: usize = 10_000_000;
 
 /// The scenario of a file's text when it names a `kind` (`None`: a scissor scenario of
 /// the paper's layout), with the overrides applied as `pkcal simulate` applies them.
@@ -156,10 +162,39 @@ fn check_grid(counts: &[usize], info: &KindInfo, m: usize) -> Result<(), Failure
             names.join(", ")
         )));
     }
+    grid_size(counts)
+}
+
+/// Refuses a grid of more than [`MAX_GRID_SIDE`] a side or [`MAX_POSES`] in all, before
+/// anything is allocated.
+///
+/// # Errors
+/// [`Failure::Argument`] naming the grid and both limits.
+pub fn grid_size(counts: &[usize]) -> Result<(), Failure> {
     let total = counts.iter().try_fold(1usize, |a, n| a.checked_mul(*n));
     if counts.iter().any(|n| *n > MAX_GRID_SIDE) || total.is_none_or(|t| t > MAX_POSES) {
+        let shown: Vec<String> = counts.iter().map(usize::to_string).collect();
         return Err(Failure::Argument(format!(
-            "grid=({text}): at most {MAX_GRID_SIDE} per side and {MAX_POSES} poses in all"
+            "grid=({}): at most {MAX_GRID_SIDE} per side and {MAX_POSES} poses in all",
+            shown.join(", ")
+        )));
+    }
+    Ok(())
+}
+
+/// Refuses a random plan of no pose or of more than [`MAX_RANDOM_POSES`].
+///
+/// # Errors
+/// [`Failure::Argument`] naming the count and the limit.
+pub fn random_size(n: usize) -> Result<(), Failure> {
+    if n < 1 {
+        return Err(Failure::Argument(format!(
+            "random={n}: at least one pose is needed"
+        )));
+    }
+    if n > MAX_RANDOM_POSES {
+        return Err(Failure::Argument(format!(
+            "random={n}: at most {MAX_RANDOM_POSES} poses"
         )));
     }
     Ok(())
@@ -193,7 +228,8 @@ fn plan_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     };
     if poses.is_empty() {
         return Err(Failure::Argument(format!(
-            "region: no pose of the plan lies inside the workspace (margin {margin} mm)"
+            "region: no pose of the plan lies inside the workspace (margin {} mm)",
+            super::kinematics::number(margin)
         )));
     }
     Ok(poses.iter().flat_map(|p| p.iter().copied()).collect())
@@ -206,16 +242,13 @@ fn random_poses<const M: usize>(
     margin: f64,
     keep: impl Fn(&Pose<M>) -> bool,
 ) -> Result<Vec<Pose<M>>, Failure> {
-    if n < 1 {
-        return Err(Failure::Argument(format!(
-            "random={n}: at least one pose is needed"
-        )));
-    }
+    random_size(n)?;
     let poses = random(region, n, seed, keep);
     if poses.len() != n {
         return Err(Failure::Argument(format!(
-            "region: only {} of {n} random poses fall inside the workspace (margin {margin} mm) after {} draws",
+            "region: only {} of {n} random poses fall inside the workspace (margin {} mm) after {} draws",
             poses.len(),
+            super::kinematics::number(margin),
             n.saturating_mul(1000)
         )));
     }
@@ -238,7 +271,7 @@ pub fn measure(
     repeats: u32,
     seed: u64,
 ) -> Result<Vec<f64>, Failure> {
-    check_measure_args(noise_um, repeats)?;
+    check_measure_args(noise_um, repeats, commands.nrows())?;
     with_mechanism!(machine, m => measure_kind(m, commands, noise_um, repeats, seed))
 }
 
@@ -246,7 +279,7 @@ pub fn measure(
 ///
 /// # Errors
 /// [`Failure::Argument`] naming the value.
-pub(super) fn check_measure_args(noise_um: f64, repeats: u32) -> Result<(), Failure> {
+pub(super) fn check_measure_args(noise_um: f64, repeats: u32, rows: usize) -> Result<(), Failure> {
     if !(noise_um.is_finite() && noise_um >= 0.0) {
         return Err(Failure::Argument(format!(
             "noise_um={noise_um}: must be a finite number ≥ 0 (µm)"
@@ -255,6 +288,11 @@ pub(super) fn check_measure_args(noise_um: f64, repeats: u32) -> Result<(), Fail
     if repeats < 1 {
         return Err(Failure::Argument(format!(
             "repeats={repeats}: at least one reading is needed"
+        )));
+    }
+    if rows.saturating_mul(repeats as usize) > MAX_READINGS {
+        return Err(Failure::Argument(format!(
+            "repeats={repeats}: {rows} commands read {repeats} times make more than the {MAX_READINGS} readings a measurement may have"
         )));
     }
     Ok(())

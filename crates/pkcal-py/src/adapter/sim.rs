@@ -137,27 +137,27 @@ pub fn plan(
         .all(|(dx, dy)| m.check_pose(&Pose::<2>::new(p.x + dx, p.y + dy)).is_ok())
     };
     let poses: Vec<Pose<2>> = match layout {
-        Layout::Grid(nx, ny) if nx >= 2 && ny >= 2 => pkcal_sim::paths::grid(rx, ry, nx, ny)
-            .into_iter()
-            .filter(|p| admissible(p))
-            .collect(),
+        Layout::Grid(nx, ny) if nx >= 2 && ny >= 2 => {
+            super::kind_sim::grid_size(&[nx, ny])?;
+            pkcal_sim::paths::grid(rx, ry, nx, ny)
+                .into_iter()
+                .filter(|p| admissible(p))
+                .collect()
+        }
         Layout::Grid(nx, ny) => {
             return Err(Failure::Argument(format!(
                 "grid=({nx}, {ny}): expected whole numbers of at least 2 each, e.g. (21, 21)"
             )));
         }
         Layout::Random(n, seed) => {
-            if n < 1 {
-                return Err(Failure::Argument(format!(
-                    "random={n}: at least one pose is needed"
-                )));
-            }
+            super::kind_sim::random_size(n)?;
             let poses = pkcal_sim::paths::random_targets_where(rx, ry, n, seed, admissible);
             if poses.len() != n {
                 return Err(Failure::Argument(format!(
-                    "region: only {} of {n} random poses fall inside the workspace (margin {margin} mm) after {} draws",
+                    "region: only {} of {n} random poses fall inside the workspace (margin {} mm) after {} draws",
                     poses.len(),
-                    n * 1000
+                    super::kinematics::number(margin),
+                    n.saturating_mul(1000)
                 )));
             }
             poses
@@ -165,7 +165,8 @@ pub fn plan(
     };
     if poses.is_empty() {
         return Err(Failure::Argument(format!(
-            "region: no pose of the plan lies inside the workspace (margin {margin} mm)"
+            "region: no pose of the plan lies inside the workspace (margin {} mm)",
+            super::kinematics::number(margin)
         )));
     }
     Ok(poses.iter().flat_map(|p| [p.x, p.y]).collect())
@@ -188,7 +189,7 @@ pub fn measure(
 ) -> Result<Vec<f64>, Failure> {
     use pkcal_core::{Command, Kind, Mechanism, Scissor};
     use pkcal_sim::{Instrument, PhysicalMachine, Unmodelled, VirtualInstrument};
-    super::kind_sim::check_measure_args(noise_um, repeats)?;
+    super::kind_sim::check_measure_args(noise_um, repeats, commands.nrows())?;
     let real = super::maps::two_d(machine)?;
     let fail = |k: usize, q: &Command<2>, e: &dyn std::error::Error| {
         super::kind_sim::command_failure(<Scissor as Kind<2, 2>>::INFO, k, q, e)
