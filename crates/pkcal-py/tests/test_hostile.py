@@ -317,7 +317,18 @@ def test_plans_and_measurements_too_large_to_hold_are_refused_before_allocating(
     ) % (kind, sides)
     lines = run_child(code, timeout=60).splitlines()
     assert lines[0] == f"ValueError grid=({', '.join(['1000000'] * sides)}): at most 1000 per side and 1000000 poses in all"
-    assert lines[1] == "ValueError random=1000000000000: at most 10000000 poses"
+    assert lines[1] == "ValueError random=1000000000000: at most 1000000 poses"
     assert lines[2].startswith("ValueError repeats=1000000000: 5 commands read 1000000000 times make more than")
     with pytest.raises(ValueError, match=r"\(margin 1e308 mm\)"):
         pkcal.plan(m, random=5, margin=1e308)
+
+
+def test_an_empty_or_cut_map_file_names_line_and_column_from_1(tmp_path):
+    empty = tmp_path / "empty.json"
+    empty.write_text("")
+    with pytest.raises(pkcal.MapFileError, match=r"^.*empty.json:1:1: not a valid map file: EOF while parsing a value$"):
+        pkcal.Map.load(empty)
+    cut = tmp_path / "cut.json"
+    cut.write_text('{\n  "format": ')
+    with pytest.raises(pkcal.MapFileError, match=r"cut.json:2:[1-9][0-9]*: not a valid map file: EOF while parsing a value$"):
+        pkcal.Map.load(cut)

@@ -229,6 +229,10 @@ def test_the_gil_is_released_during_a_batch(real):
     commands, ok = real.nominal().ideal_inverse(poses, errors="nan")
     commands = commands[ok]
     assert len(commands) > 20_000
+    # Long enough (10⁶ rows, tens of ms) that the main thread, woken when the worker lets
+    # the GIL go, is scheduled before the batch ends even on a loaded machine: errors="nan"
+    # runs the batch kernel too, some 2× faster than its former row by row path.
+    commands = np.tile(commands, (1_000_000 // len(commands) + 1, 1))
     old = sys.getswitchinterval()
     sys.setswitchinterval(100.0)
     try:

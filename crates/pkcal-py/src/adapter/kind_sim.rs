@@ -21,9 +21,9 @@ pub const MAX_POSES: usize = 1_000_000;
 /// The most readings of one `measure` call (commands × repeats): more would be refused
 /// only when the memory runs out, which aborts the interpreter.
 pub const MAX_READINGS: usize = 100_000_000;
-/// The most poses of a random plan (as the most points of a scenario's path): more would
-/// be refused only when the memory runs out, which aborts the interpreter.
-pub const MAX_RANDOM_POSES: usize = 10_000_000;
+/// The most poses of a random plan (the CLI's `--random` limit): more would be refused
+/// only when the memory runs out, which aborts the interpreter.
+pub const MAX_RANDOM_POSES: usize = MAX_POSES;
 
 /// The scenario of a file's text when it names a `kind` (`None`: a scissor scenario of
 /// the paper's layout), with the overrides applied as `pkcal simulate` applies them.

@@ -308,14 +308,20 @@ pub fn load_map(file: &str, text: &str, given: Option<&Machine>) -> Result<Map, 
 }
 
 /// The machine stored in a map file, without any other check.
+/// A JSON error as `file:line:column: not a valid map file: what`, both from 1 (serde
+/// counts the column of an error at the end of a line, or of an empty file, from 0), its
+/// position said once.
+fn json_error(file: &str, e: &serde_json::Error) -> String {
+    let (line, column) = (e.line(), e.column());
+    let text = e.to_string();
+    let what = text
+        .strip_suffix(&format!(" at line {line} column {column}"))
+        .unwrap_or(&text);
+    format!("{file}:{line}:{}: not a valid map file: {what}", column.max(1))
+}
+
 fn own_machine(file: &str, text: &str) -> Result<Scissor, Failure> {
-    let value: Value = serde_json::from_str(text).map_err(|e| {
-        Failure::MapFile(format!(
-            "{file}:{}:{}: not a valid map file: {e}",
-            e.line(),
-            e.column()
-        ))
-    })?;
+    let value: Value = serde_json::from_str(text).map_err(|e| Failure::MapFile(json_error(file, &e)))?;
     let toml = value
         .pointer("/machine/toml")
         .and_then(Value::as_str)
