@@ -11,6 +11,7 @@ import pathlib
 import subprocess
 import sys
 import threading
+import zlib
 
 import numpy as np
 import pytest
@@ -332,3 +333,32 @@ def test_an_empty_or_cut_map_file_names_line_and_column_from_1(tmp_path):
     cut.write_text('{\n  "format": ')
     with pytest.raises(pkcal.MapFileError, match=r"cut.json:2:[1-9][0-9]*: not a valid map file: EOF while parsing a value$"):
         pkcal.Map.load(cut)
+
+
+HOSTILE_VALUES = np.array([np.nan, np.inf, -np.inf, 1e308, -1e308, 1e-320, -0.0, 0.0, 1e16, -1e3])
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("op", OPS + ["ideal_jacobian", "param_jacobian"])
+@pytest.mark.parametrize("check", [True, False])
+def test_property_any_rows_give_finite_values_or_a_named_row(kind, op, check):
+    """Random batches mixing valid rows with NaN, inf, ±1e308, subnormals, -0 and far
+    values: errors="nan" gives finite rows where ok and NaN rows elsewhere, and
+    errors="raise" gives the same values or raises naming the first failing row."""
+    real, valid = kind_rows(kind, 64, op, seed=11)
+    rng = np.random.default_rng(zlib.crc32(f"{kind} {op} {check}".encode()))
+    f = getattr(real, op)
+    for _ in range(8):
+        rows = valid[rng.integers(0, len(valid), 40)].copy()
+        spoilt = rng.random(rows.shape) < 0.03
+        rows[spoilt] = rng.choice(HOSTILE_VALUES, spoilt.sum())
+        values, ok = f(rows, check=check, errors="nan")
+        assert np.isfinite(values[ok]).all()
+        assert np.isnan(values[~ok]).all()
+        if ok.all():
+            assert np.array_equal(f(rows, check=check), values)
+            continue
+        with pytest.raises(pkcal.KinematicsError) as e:
+            f(rows, check=check)
+        first = int(np.flatnonzero(~ok)[0])
+        assert e.value.row == first and str(e.value).startswith(f"row {first}: ")

@@ -327,7 +327,10 @@ fn one_row<Mech: RealInverse<N, M>, const N: usize, const M: usize>(
     compute_row(mech, names, op, check, input, k, out)?;
     finite_result(names, op, out).map_err(|m| {
         let poses = op.takes_poses();
-        fail(k, format!("{}: {m}", names.describe(poses, &input.row(k).to_vec())))
+        fail(
+            k,
+            format!("{}: {m}", names.describe(poses, &input.row(k).to_vec())),
+        )
     })
 }
 
