@@ -362,3 +362,18 @@ def test_property_any_rows_give_finite_values_or_a_named_row(kind, op, check):
             f(rows, check=check)
         first = int(np.flatnonzero(~ok)[0])
         assert e.value.row == first and str(e.value).startswith(f"row {first}: ")
+
+
+@pytest.mark.parametrize("call", ["pkcal.fit_map(nom, q, p)", "pkcal.fit_map(nom, q, p, method='rbf')",
+                                  "pkcal.identify(nom, q, p)"])
+def test_one_pose_measured_thirty_times_is_refused_not_fitted_forever(call):
+    """The CLI's plausibility check runs first (`pkcal calibrate` refuses the same file):
+    without it the fit's gross-error test never returned on these data."""
+    code = (
+        "import numpy as np, pkcal\nnom = pkcal.Machine('scissor')\n"
+        "q = np.repeat([[5.96, 220.70]], 30, axis=0)\np = pkcal.measure(nom, q, noise_um=2, seed=1)\n"
+        + raised(call).split("\n", 1)[1]
+    )
+    out = run_child(code, timeout=60)
+    assert out == ("CalibrationError measured (rows from 1): all 30 measurements command one and the "
+                   "same pose: nothing can be calibrated from them; measure poses spread over the workspace"), out

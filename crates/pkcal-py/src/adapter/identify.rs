@@ -258,6 +258,7 @@ type Screened = (Vec<Sample>, Vec<usize>, Vec<String>);
 /// The CLI's screen for gross errors: refused, dropped (`drop_outliers`) or left to the
 /// Huber loss. The samples kept, their rows in the given arrays, and the warnings.
 fn screen(start: &Scissor, samples: Vec<Sample>, args: &IdentifyArgs) -> Result<Screened, Failure> {
+    super::maps::check_plausible(start, &samples, args.frame)?;
     let rows: Vec<usize> = (0..samples.len()).collect();
     let outliers = if args.frame {
         Vec::new()

@@ -44,6 +44,27 @@ pub(super) fn two_d(machine: &Machine) -> Result<&Scissor, Failure> {
     }
 }
 
+/// The CLI's physical-plausibility check of the measurements (`pkcal calibrate` and
+/// `identify` run it before any fit): data that cannot be this machine's poses at these
+/// commands (one pose repeated, swapped columns, another unit, readings that are not finite)
+/// are refused with the diagnosis; measurements are numbered from 1. `frame_free`: the
+/// instrument's frame is fitted with the machine.
+///
+/// # Errors
+/// [`Failure::Calibration`] with pkcal's diagnosis.
+pub(super) fn check_plausible(machine: &Scissor, samples: &[Sample], frame_free: bool) -> Result<(), Failure> {
+    use pkcal_calib::plausibility::{Options, Source, check};
+    let commands: Vec<Command<2>> = samples.iter().map(|s| s.command).collect();
+    let measured: Vec<Pose<2>> = samples.iter().map(|s| s.measured).collect();
+    let source = Source {
+        file: "measured (rows from 1)",
+        lines: &[],
+    };
+    check(machine, &commands, &measured, &source, Options { frame_free })
+        .map(|_| ())
+        .map_err(|e| Failure::Calibration(e.to_string()))
+}
+
 pub(super) fn samples_of(commands: &ArrayView2<'_, f64>, measured: &ArrayView2<'_, f64>) -> Vec<Sample> {
     (0..commands.nrows())
         .map(|k| Sample {
@@ -137,6 +158,7 @@ pub fn fit_map(
     let machine = two_d(machine)?;
     let mut samples = samples_of(&commands, &measured);
     check_commands(machine, &samples)?;
+    check_plausible(machine, &samples, false)?;
     let calibration =
         |what: &str, e: &dyn std::error::Error| Failure::Calibration(format!("{what}: {}", chain(e)));
     let outliers =
