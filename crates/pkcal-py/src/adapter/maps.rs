@@ -52,7 +52,11 @@ pub(super) fn two_d(machine: &Machine) -> Result<&Scissor, Failure> {
 ///
 /// # Errors
 /// [`Failure::Calibration`] with pkcal's diagnosis.
-pub(super) fn check_plausible(machine: &Scissor, samples: &[Sample], frame_free: bool) -> Result<(), Failure> {
+pub(super) fn check_plausible(
+    machine: &Scissor,
+    samples: &[Sample],
+    frame_free: bool,
+) -> Result<(), Failure> {
     use pkcal_calib::plausibility::{Options, Source, check};
     let commands: Vec<Command<2>> = samples.iter().map(|s| s.command).collect();
     let measured: Vec<Pose<2>> = samples.iter().map(|s| s.measured).collect();
