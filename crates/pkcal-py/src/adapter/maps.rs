@@ -44,6 +44,31 @@ pub(super) fn two_d(machine: &Machine) -> Result<&Scissor, Failure> {
     }
 }
 
+/// The CLI's physical-plausibility check of the measurements (`pkcal calibrate` and
+/// `identify` run it before any fit): data that cannot be this machine's poses at these
+/// commands (one pose repeated, swapped columns, another unit, readings that are not finite)
+/// are refused with the diagnosis; measurements are numbered from 1. `frame_free`: the
+/// instrument's frame is fitted with the machine.
+///
+/// # Errors
+/// [`Failure::Calibration`] with pkcal's diagnosis.
+pub(super) fn check_plausible(
+    machine: &Scissor,
+    samples: &[Sample],
+    frame_free: bool,
+) -> Result<(), Failure> {
+    use pkcal_calib::plausibility::{Options, Source, check};
+    let commands: Vec<Command<2>> = samples.iter().map(|s| s.command).collect();
+    let measured: Vec<Pose<2>> = samples.iter().map(|s| s.measured).collect();
+    let source = Source {
+        file: "measured (rows from 1)",
+        lines: &[],
+    };
+    check(machine, &commands, &measured, &source, Options { frame_free })
+        .map(|_| ())
+        .map_err(|e| Failure::Calibration(e.to_string()))
+}
+
 pub(super) fn samples_of(commands: &ArrayView2<'_, f64>, measured: &ArrayView2<'_, f64>) -> Vec<Sample> {
     (0..commands.nrows())
         .map(|k| Sample {
@@ -137,6 +162,7 @@ pub fn fit_map(
     let machine = two_d(machine)?;
     let mut samples = samples_of(&commands, &measured);
     check_commands(machine, &samples)?;
+    check_plausible(machine, &samples, false)?;
     let calibration =
         |what: &str, e: &dyn std::error::Error| Failure::Calibration(format!("{what}: {}", chain(e)));
     let outliers =
@@ -308,14 +334,20 @@ pub fn load_map(file: &str, text: &str, given: Option<&Machine>) -> Result<Map, 
 }
 
 /// The machine stored in a map file, without any other check.
+/// A JSON error as `file:line:column: not a valid map file: what`, both from 1 (serde
+/// counts the column of an error at the end of a line, or of an empty file, from 0), its
+/// position said once.
+fn json_error(file: &str, e: &serde_json::Error) -> String {
+    let (line, column) = (e.line(), e.column());
+    let text = e.to_string();
+    let what = text
+        .strip_suffix(&format!(" at line {line} column {column}"))
+        .unwrap_or(&text);
+    format!("{file}:{line}:{}: not a valid map file: {what}", column.max(1))
+}
+
 fn own_machine(file: &str, text: &str) -> Result<Scissor, Failure> {
-    let value: Value = serde_json::from_str(text).map_err(|e| {
-        Failure::MapFile(format!(
-            "{file}:{}:{}: not a valid map file: {e}",
-            e.line(),
-            e.column()
-        ))
-    })?;
+    let value: Value = serde_json::from_str(text).map_err(|e| Failure::MapFile(json_error(file, &e)))?;
     let toml = value
         .pointer("/machine/toml")
         .and_then(Value::as_str)
