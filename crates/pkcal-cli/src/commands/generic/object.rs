@@ -102,6 +102,9 @@ pub fn plan_object<K: Kind<N, M>, const N: usize, const M: usize>(
     let beside = |suffix: &str| PathBuf::from(format!("{}{suffix}", stem.display()));
     let (dfile, hfile) = (beside(".distances.csv"), beside(".heights.csv"));
     for f in [path, dfile.as_path(), hfile.as_path()] {
+        if let Some(machine) = args.machine.machine.as_deref() {
+            crate::output::ensure_distinct(f, &[machine])?;
+        }
         if f.exists() && !args.force {
             bail!(
                 "{} exists already: pass --force to overwrite it; nothing was written",

@@ -38,6 +38,9 @@ fn parse_region(text: &str) -> Result<([f64; 2], [f64; 2])> {
 }
 
 pub fn plan(args: &PlanArgs) -> Result<()> {
+    if let (Some(machine), Some(out)) = (args.machine.machine.as_deref(), args.output.as_deref()) {
+        crate::output::ensure_distinct(out, &[machine])?;
+    }
     if let Some(other) = super::generic::other_kind(args.machine.machine.as_deref())? {
         return super::generic::plan(args, &other);
     }
