@@ -169,13 +169,20 @@ impl LinearDelta {
 }
 
 impl LinearDelta {
-    /// Refuses a pose on the far side of the plane of its carriage joints (rails leaning
-    /// near 45°, radius errors of tens of percent): the arms reach it, but only in the
-    /// upper assembly, which the forward kinematics (the lower point) never returns, so
-    /// the command would not round trip.
-    fn check_assembly(&self, pose: &Pose<3>, command: &Command<3>) -> Result<(), KinematicsError> {
-        let carriages = self.carriage_points(command);
-        match depth_on_lower_side(&carriages, pose) {
+    /// Refuses a pose on the far side of the plane of its carriage joints `carriages`
+    /// (rails leaning near 45°, radius errors of tens of percent): the arms reach it, but
+    /// only in the upper assembly, which the forward kinematics (the lower point) never
+    /// returns, so the command would not round trip. The side is a sign (no square root
+    /// on the way of every inverse); the depth is computed for the message only.
+    fn check_assembly(pose: &Pose<3>, carriages: &[Vector3<f64>; 3]) -> Result<(), KinematicsError> {
+        let c = carriages;
+        let normal = (c[1] - c[0]).cross(&(c[2] - c[0]));
+        // lower_intersection steps along −ez when ez points up, else along ez.
+        let lower_side = if normal.z > 0.0 { -normal } else { normal };
+        if (pose - c[0]).dot(&lower_side) >= 0.0 {
+            return Ok(());
+        }
+        match depth_on_lower_side(c, pose) {
             Some(depth) if depth < 0.0 => Err(KinematicsError::Domain {
                 what: "the effector's depth below the plane of the carriage joints, mm (above it: the upper assembly, which the forward kinematics does not take)",
                 value: depth,
@@ -315,13 +322,14 @@ impl Mechanism<3, 3> for LinearDelta {
     /// Newton options are not used.
     fn inverse_with(&self, pose: &Pose<3>, _options: NewtonOptions) -> Result<Command<3>, KinematicsError> {
         let mut d = Command::<3>::zeros();
+        let mut carriages = [Vector3::zeros(); 3];
         for (i, rail) in self.rails.iter().enumerate() {
-            d[i] = rail
-                .command_for(pose)
-                .map_err(|e| KinematicsError::CannotAssemble {
-                    joint: CARRIAGES[i],
-                    gap: e.gap,
-                })?;
+            (d[i], carriages[i]) =
+                rail.carriage_above(pose)
+                    .map_err(|e| KinematicsError::CannotAssemble {
+                        joint: CARRIAGES[i],
+                        gap: e.gap,
+                    })?;
             // Unvalidated errors (with_params) can make a scale of −1: no finite command.
             if !d[i].is_finite() {
                 return Err(KinematicsError::Domain {
@@ -330,7 +338,7 @@ impl Mechanism<3, 3> for LinearDelta {
                 });
             }
         }
-        self.check_assembly(pose, &d)?;
+        Self::check_assembly(pose, &carriages)?;
         Ok(d)
     }
 }

@@ -88,12 +88,13 @@ impl Rail {
         self.base + self.dir * self.travel(d)
     }
 
-    /// The command that puts the carriage at arm's length above `effector`: with
-    /// w = effector − base, the rail distance s solves |w − s dir|² = L², whose upper root
-    /// is s = w·dir + sqrt(L² − |w⊥|²), w⊥ = w − (w·dir) dir (the carriage above the
-    /// effector); then d = (switch − s)/(1 + scale).
+    /// The command that puts the carriage at arm's length above `effector`, and the
+    /// carriage's joint there (mm): with w = effector − base, the rail distance s solves
+    /// |w − s dir|² = L², whose upper root is s = w·dir + sqrt(L² − |w⊥|²), w⊥ = w −
+    /// (w·dir) dir (the carriage above the effector); then d = (switch − s)/(1 + scale) and
+    /// the joint is base + s dir.
     #[inline]
-    pub fn command_for(&self, effector: &Vector3<f64>) -> Result<f64, OutOfReach> {
+    pub fn carriage_above(&self, effector: &Vector3<f64>) -> Result<(f64, Vector3<f64>), OutOfReach> {
         let w = effector - self.base;
         let along = w.dot(&self.dir);
         let across = (w - self.dir * along).norm();
@@ -103,7 +104,8 @@ impl Rail {
                 gap: across - self.arm,
             });
         }
-        Ok((self.switch - (along + sq.sqrt())) / self.gain)
+        let s = along + sq.sqrt();
+        Ok(((self.switch - s) / self.gain, self.base + self.dir * s))
     }
 
     /// ∂carriage/∂(radius, angle, endstop, tilt_radial, tilt_tangential, scale) at command

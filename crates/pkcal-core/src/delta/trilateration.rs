@@ -26,14 +26,15 @@ pub(crate) enum Miss {
 /// defaults do; here the sign is the one that gives the lower point for any order.
 #[inline]
 pub(crate) fn lower_intersection(c: &[Vector3<f64>; 3], r2: [f64; 3]) -> Result<Vector3<f64>, Miss> {
-    if let Some(gap) = pair_apart(c, r2) {
-        return Err(Miss::Apart(gap));
-    }
+    // Two spheres apart are looked for only once the frame or the root fails (their
+    // square roots stay off the way of every forward solve): spheres that meet in a
+    // point are never apart.
+    let degenerate = || Err(pair_apart(c, r2).map_or(Miss::Degenerate, Miss::Apart));
     let s21 = c[1] - c[0];
     let s31 = c[2] - c[0];
     let d = s21.norm();
-    if !(d > 0.0) {
-        return Err(Miss::Degenerate);
+    if !(d > 0.0 && d.is_finite()) {
+        return degenerate();
     }
     let ex = s21 / d;
     let i = ex.dot(&s31);
@@ -41,7 +42,7 @@ pub(crate) fn lower_intersection(c: &[Vector3<f64>; 3], r2: [f64; 3]) -> Result<
     let j2 = towards_third.norm_squared();
     // Collinear centres: the third is (almost) on the line of the first two.
     if !(j2 > 1e-18 * s31.norm_squared()) {
-        return Err(Miss::Degenerate);
+        return degenerate();
     }
     let j = j2.sqrt();
     let ey = towards_third / j;
@@ -50,7 +51,9 @@ pub(crate) fn lower_intersection(c: &[Vector3<f64>; 3], r2: [f64; 3]) -> Result<
     let v = (r2[0] - r2[2] + i * i + j * j - 2.0 * i * u) / (2.0 * j);
     let w2 = r2[0] - u * u - v * v;
     if !(w2 >= 0.0) {
-        return Err(Miss::Apart(u.hypot(v) - r2[0].sqrt()));
+        return Err(Miss::Apart(
+            pair_apart(c, r2).unwrap_or_else(|| u.hypot(v) - r2[0].sqrt()),
+        ));
     }
     let w = if ez.z > 0.0 { -w2.sqrt() } else { w2.sqrt() };
     Ok(c[0] + ex * u + ey * v + ez * w)
