@@ -116,8 +116,9 @@ fn endless_input_is_refused_with_its_place() {
 #[test]
 fn an_unattainable_tolerance_names_the_deviation_and_the_tolerance() {
     let dir = printer("hostile-tolerance");
-    // The first move (line 2, G1 Z5) is the first that cannot meet it.
-    write(&dir, "in.gcode", &format!("{START}G1 X30 Y10\n"));
+    // The first move from a known point (line 3) is the first that cannot meet it (1 pm,
+    // the smallest tolerance accepted; below it is a usage error).
+    write(&dir, "in.gcode", "G90\nG1 X-80 Y-40 Z5 F3000\nG1 X80 Y40\n");
     let o = pkcal(
         &dir,
         &[
@@ -126,20 +127,20 @@ fn an_unattainable_tolerance_names_the_deviation_and_the_tolerance() {
             "--machine",
             "real.toml",
             "--tolerance-um",
-            "1e-300",
+            "1e-6",
             "-o",
             "out.gcode",
         ],
     );
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("line 2") && err.contains("1.000e-300 µm"), "{err}");
+    assert!(err.contains("line 3") && err.contains("1.000e-6 µm"), "{err}");
     let deviation: f64 = err
         .split("deviates ")
         .nth(1)
         .and_then(|rest| rest.split(' ').next())
         .and_then(|v| v.parse().ok())
         .unwrap_or_else(|| panic!("no deviation in {err}"));
-    assert!(deviation > 1e-300 && deviation < 1.0, "{err}");
+    assert!(deviation > 1e-6 && deviation < 1.0, "{err}");
     assert!(!dir.join("out.gcode").exists());
 }
