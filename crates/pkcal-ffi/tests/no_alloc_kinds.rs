@@ -306,12 +306,14 @@ fn every_per_move_call_of_every_kind_allocates_nothing_on_any_path() {
             pkcal_machine_free(s.m);
         }
     }
-    // Across the kinds, the sweep reaches the kinematics failures too.
+    // Across the kinds, the sweep reaches the kinematics failures too. SINGULAR is not
+    // among them any more: the sweep reached it only through a delta told carriages 10³⁰⁸
+    // mm apart, which the trilateration now reports as CANNOT_ASSEMBLE with the gap (the
+    // delta's hostile pass); no other value of the sweep makes a singular configuration.
     let failures = [
         PkcalStatus::Domain,
         PkcalStatus::CannotAssemble,
         PkcalStatus::NoConvergence,
-        PkcalStatus::Singular,
         PkcalStatus::OutsideMap,
     ];
     for want in failures {
