@@ -230,6 +230,17 @@ fn bad_bounds_and_tolerance_files_are_refused_by_name() {
         &["neg.toml:2:", "arm_a"],
     );
     refused(&dir, &with(&["--tolerances", "missing.toml"]), &["missing.toml"]);
+    // The tolerance file is an input: never the output, with or without --frame.
+    write(&dir, "tol.toml", "[tolerances]\narm_a = { normal = 0.3 }\n");
+    for frame in [&[][..], &["--frame"][..]] {
+        let args = [
+            &base[..5],
+            frame,
+            &["--tolerances", "tol.toml", "-o", "tol.toml", "--force"],
+        ]
+        .concat();
+        refused(&dir, &args, &["tol.toml is also an input"]);
+    }
     refused(
         &dir,
         &with(&["--tolerances", "tol.toml", "--weights", "klipper"]),

@@ -124,10 +124,7 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     if let Some(path) = &args.analyze {
         return analyze(path, m, options, args.json.json);
     }
-    let inputs = input_paths(args);
-    let mut read: Vec<&Path> = inputs.clone();
-    read.extend(args.tolerances.as_deref());
-    let output = checked_output(args, &read)?;
+    let output = checked_output(args, &input_paths(args))?;
     let sigmas = Sigmas::of(args)?;
     let mut loaded = load(
         m,
@@ -139,7 +136,8 @@ fn identify_kind<K: Kind<N, M>, const N: usize, const M: usize>(
     if args.residuals == "ik" {
         to_inverse(&mut loaded, sigmas.pose)?;
     }
-    let files: Vec<String> = inputs[1..].iter().map(|p| name(p)).collect();
+    let data = [args.measurements.as_deref(), args.distances.as_deref()];
+    let files: Vec<String> = data.into_iter().flatten().map(name).collect();
     let files = files.join(" + ");
     let mut options = options.clone();
     let locks = lock(m, &loaded, &mut options);
@@ -338,12 +336,14 @@ fn analyze<K: Kind<N, M>, const N: usize, const M: usize>(
     Ok(())
 }
 
-/// The files `identify` reads (the machine, measurements, distances), which no output may be.
+/// The files `identify` reads (the machine, measurements, distances, tolerances), which no
+/// output may be.
 pub(super) fn input_paths(args: &IdentifyArgs) -> Vec<&Path> {
     [
         args.machine.as_deref(),
         args.measurements.as_deref(),
         args.distances.as_deref(),
+        args.tolerances.as_deref(),
     ]
     .into_iter()
     .flatten()
